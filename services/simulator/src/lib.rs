@@ -1,0 +1,8 @@
+//! The simulator service's core: the building backends behind one [`Backend`] interface.
+//!
+//! - `embedded` (default): a pure-Rust multi-zone resistance–capacitance model of the 5-zone office,
+//!   derived from its epJSON, driven by EPW weather.
+//! - `energyplus` (optional, run-time loaded): EnergyPlus 25.2 through its C API.
+
+pub mod backend;
+pub use backend::{Backend, Period, SimError};
