@@ -5,4 +5,6 @@
 //! - `energyplus` (optional, run-time loaded): EnergyPlus 25.2 through its C API.
 
 pub mod backend;
+pub mod embedded;
+pub mod energyplus;
 pub use backend::{Backend, Period, SimError};

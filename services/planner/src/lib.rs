@@ -1,0 +1,1 @@
+//! The planner service: rule-based, random shooting, CEM and MPPI over a rollout model

@@ -1,0 +1,1 @@
+//! iceoryx2 glue: typed publish-subscribe with paired events, batched f32 sample services, deadlines

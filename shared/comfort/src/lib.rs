@@ -1,0 +1,1 @@
+//! ISO 7730 PMV/PPD and psychrometrics

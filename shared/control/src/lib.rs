@@ -1,0 +1,1 @@
+//! Rule-based policy, exploration, the paper's reward and the KPIs

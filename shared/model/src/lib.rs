@@ -1,0 +1,1 @@
+//! The ensemble of environment-conditioned neural networks (ENN): layers, training, weighting, model files

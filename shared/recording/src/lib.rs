@@ -1,0 +1,1 @@
+//! MCAP recording, reading, recovery and CSV export of mb2c topics

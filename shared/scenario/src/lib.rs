@@ -1,0 +1,1 @@
+//! Scenario files (TOML): building, weather, period, controller, seed, hyper-parameters

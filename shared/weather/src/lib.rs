@@ -1,0 +1,1 @@
+//! EPW weather files and solar geometry
