@@ -1,1 +1,462 @@
-//! Scenario files (TOML): building, weather, period, controller, seed, hyper-parameters
+//! Scenario files: what a run simulates and how it is controlled.
+//!
+//! A scenario is a TOML file; every key has a default, so an empty file (or none) is the embedded
+//! default: Chicago, January 1991, the rule-based controller. Unknown keys are errors (a typo must
+//! never be silently ignored), and every error names the file, the line and the key.
+//!
+//! ```toml
+//! name = "chicago-january"
+//! seed = 7
+//!
+//! [simulator]
+//! backend = "embedded"      # or "energyplus"
+//! weather = "chicago"       # built-in name ("chicago", "fresno") or a path to an EPW file
+//! start = "01-01"           # MM-DD
+//! year = 1991
+//! days = 31
+//!
+//! [controller]
+//! kind = "mppi"             # rule-based | exploration | random-shooting | cem | mppi
+//! ```
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// TOML syntax errors and unknown or mistyped keys; the message carries line, column and key.
+    #[error("scenario {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("scenario {origin}: key `{key}`: {message}")]
+    Invalid { origin: String, key: String, message: String },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// A label for the run (used in recording names).
+    pub name: String,
+    /// Master seed; every service derives its own streams from it.
+    pub seed: u64,
+    pub simulator: SimulatorSection,
+    pub controller: ControllerSection,
+    pub model: ModelSection,
+    pub trainer: TrainerSection,
+    pub recording: RecordingSection,
+    pub run: RunSection,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "default".into(),
+            seed: 1,
+            simulator: SimulatorSection::default(),
+            controller: ControllerSection::default(),
+            model: ModelSection::default(),
+            trainer: TrainerSection::default(),
+            recording: RecordingSection::default(),
+            run: RunSection::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendKind {
+    Embedded,
+    Energyplus,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulatorSection {
+    pub backend: BackendKind,
+    /// Built-in building name or a path to an epJSON file.
+    pub building: String,
+    /// Built-in weather name (`chicago`, `fresno`) or a path to an EPW file.
+    pub weather: String,
+    /// First day, `MM-DD`.
+    pub start: String,
+    /// Calendar year of the first day (sets the weekdays).
+    pub year: i32,
+    /// Episode length in days.
+    pub days: u32,
+    /// Probability that a weekday evening has people working late (0 = the building's schedule exactly).
+    pub late_occupancy_probability: f64,
+    /// How long the simulator waits for an action before applying the rule-based fallback.
+    pub action_deadline_ms: u64,
+    /// Forecast length published with each observation (steps).
+    pub forecast_steps: usize,
+}
+
+impl Default for SimulatorSection {
+    fn default() -> Self {
+        Self {
+            backend: BackendKind::Embedded,
+            building: "5ZoneAutoDXVAV".into(),
+            weather: "chicago".into(),
+            start: "01-01".into(),
+            year: 1991,
+            days: 31,
+            late_occupancy_probability: 0.0,
+            action_deadline_ms: 5_000,
+            forecast_steps: 40,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    RuleBased,
+    /// Rule-based with seeded setpoint perturbations, for collecting training data.
+    Exploration,
+    RandomShooting,
+    Cem,
+    Mppi,
+}
+
+impl ControllerKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::RuleBased => "rule-based",
+            Self::Exploration => "exploration",
+            Self::RandomShooting => "random-shooting",
+            Self::Cem => "cem",
+            Self::Mppi => "mppi",
+        }
+    }
+    /// Whether this controller needs a dynamics model (learned or ground truth).
+    pub fn needs_model(self) -> bool {
+        matches!(self, Self::RandomShooting | Self::Cem | Self::Mppi)
+    }
+}
+
+/// Which dynamics the model-based planners roll out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RolloutSource {
+    /// The learned ensemble served by the predictor process.
+    Learned,
+    /// Cloned embedded-simulator states: the paper's "ground-truth model" experiment.
+    GroundTruth,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    pub kind: ControllerKind,
+    pub rollouts: RolloutSource,
+    pub samples: usize,
+    pub horizon: usize,
+    pub mppi: MppiSection,
+    pub cem: CemSection,
+    pub exploration: ExplorationSection,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::RuleBased,
+            rollouts: RolloutSource::Learned,
+            samples: 1000,
+            horizon: 20,
+            mppi: MppiSection::default(),
+            cem: CemSection::default(),
+            exploration: ExplorationSection::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MppiSection {
+    /// Sampling noise standard deviation (°C) of every setpoint.
+    pub sigma_c: f64,
+    /// Temperature λ of the importance weights (in cost units).
+    pub lambda: f64,
+    pub iterations: u32,
+}
+
+impl Default for MppiSection {
+    fn default() -> Self {
+        Self { sigma_c: 1.0, lambda: 1.0, iterations: 1 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CemSection {
+    pub iterations: u32,
+    pub elites: usize,
+}
+
+impl Default for CemSection {
+    fn default() -> Self {
+        Self { iterations: 5, elites: 100 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExplorationSection {
+    /// Largest perturbation of a setpoint (K).
+    pub amplitude_k: f64,
+    /// Probability per zone-step of starting a new perturbation.
+    pub probability: f64,
+    /// Longest a perturbation is held (steps).
+    pub max_hold_steps: u32,
+}
+
+impl Default for ExplorationSection {
+    fn default() -> Self {
+        Self { amplitude_k: 2.0, probability: 0.1, max_hold_steps: 8 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weighting {
+    /// The paper's error-based weights.
+    Weighted,
+    Uniform,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelSection {
+    /// A model file to load; if absent, model-based controllers train one first.
+    pub path: Option<PathBuf>,
+    pub members: usize,
+    pub hidden: Vec<usize>,
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub validation_fraction: f64,
+    pub weighting: Weighting,
+    /// Steps of history in the ensemble weights (C) and its discount (φ).
+    pub weight_history: usize,
+    pub weight_discount: f64,
+}
+
+impl Default for ModelSection {
+    fn default() -> Self {
+        Self {
+            path: None,
+            members: 5,
+            hidden: vec![200, 200],
+            epochs: 40,
+            batch_size: 512,
+            learning_rate: 1e-3,
+            validation_fraction: 0.2,
+            weighting: Weighting::Weighted,
+            weight_history: 4,
+            weight_discount: 0.9,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainerSection {
+    /// Retrain in situ every this many simulated days (0 = never).
+    pub retrain_every_days: u32,
+    /// Sliding window of the newest data used for each retraining.
+    pub window_days: u32,
+}
+
+impl Default for TrainerSection {
+    fn default() -> Self {
+        Self { retrain_every_days: 7, window_days: 60 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordingSection {
+    /// Directory the recording is written to.
+    pub dir: PathBuf,
+    /// Record rollout batches in full (large) instead of their seeds and parameters.
+    pub full_rollouts: bool,
+}
+
+impl Default for RecordingSection {
+    fn default() -> Self {
+        Self { dir: PathBuf::from("recordings"), full_rollouts: false }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSection {
+    /// How long the launcher waits for every service to connect before giving up.
+    pub startup_timeout_ms: u64,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self { startup_timeout_ms: 20_000 }
+    }
+}
+
+impl Scenario {
+    /// Parses scenario TOML; `origin` names the source in errors (a path or `<inline>`).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: describe_toml_error(text, &e),
+        })?;
+        scenario.validate(origin)?;
+        Ok(scenario)
+    }
+
+    pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises to TOML")
+    }
+
+    /// The first day as (month, day).
+    pub fn start_month_day(&self) -> (u32, u32) {
+        parse_month_day(&self.simulator.start).expect("validated on load")
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
+        let invalid = |key: &str, message: String| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            key: key.to_string(),
+            message,
+        };
+        if let Err(message) = parse_month_day(&self.simulator.start) {
+            return Err(invalid("simulator.start", message));
+        }
+        if self.simulator.days == 0 {
+            return Err(invalid("simulator.days", "must be at least 1".into()));
+        }
+        if !(0.0..=1.0).contains(&self.simulator.late_occupancy_probability) {
+            return Err(invalid("simulator.late_occupancy_probability", "must be within [0, 1]".into()));
+        }
+        if self.simulator.forecast_steps < self.controller.horizon {
+            return Err(invalid(
+                "simulator.forecast_steps",
+                format!("must be at least controller.horizon ({})", self.controller.horizon),
+            ));
+        }
+        if self.controller.samples == 0 {
+            return Err(invalid("controller.samples", "must be at least 1".into()));
+        }
+        if self.controller.horizon == 0 {
+            return Err(invalid("controller.horizon", "must be at least 1".into()));
+        }
+        if !(self.controller.mppi.sigma_c > 0.0) {
+            return Err(invalid("controller.mppi.sigma_c", "must be positive".into()));
+        }
+        if !(self.controller.mppi.lambda > 0.0) {
+            return Err(invalid("controller.mppi.lambda", "must be positive".into()));
+        }
+        if self.controller.cem.elites == 0 || self.controller.cem.elites > self.controller.samples {
+            return Err(invalid("controller.cem.elites", "must be within 1..=controller.samples".into()));
+        }
+        if self.model.members == 0 {
+            return Err(invalid("model.members", "must be at least 1".into()));
+        }
+        if self.model.hidden.is_empty() || self.model.hidden.contains(&0) {
+            return Err(invalid("model.hidden", "needs at least one layer, each of at least one unit".into()));
+        }
+        if !(self.model.validation_fraction > 0.0 && self.model.validation_fraction < 1.0) {
+            return Err(invalid("model.validation_fraction", "must be within (0, 1)".into()));
+        }
+        if !(0.0..=1.0).contains(&self.model.weight_discount) {
+            return Err(invalid("model.weight_discount", "must be within [0, 1]".into()));
+        }
+        Ok(())
+    }
+}
+
+fn parse_month_day(text: &str) -> Result<(u32, u32), String> {
+    const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+    let bad = || format!("\"{text}\" is not a date as MM-DD (for example \"07-01\")");
+    let (m, d) = text.split_once('-').ok_or_else(bad)?;
+    let month: u32 = m.parse().map_err(|_| bad())?;
+    let day: u32 = d.parse().map_err(|_| bad())?;
+    if !(1..=12).contains(&month) || day == 0 || day > DAYS[(month - 1) as usize] {
+        return Err(bad());
+    }
+    Ok((month, day))
+}
+
+/// toml's messages already name the key; add the line number, which people look for first.
+fn describe_toml_error(text: &str, error: &toml::de::Error) -> String {
+    let message = error.message().trim().to_string();
+    match error.span() {
+        Some(span) => {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            let snippet = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!("line {line} (`{snippet}`): {message}")
+        }
+        None => message,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_is_the_embedded_default() {
+        let s = Scenario::from_toml("", "<inline>").unwrap();
+        assert_eq!(s, Scenario::default());
+        assert_eq!(s.simulator.backend, BackendKind::Embedded);
+        assert_eq!(s.controller.kind, ControllerKind::RuleBased);
+        assert_eq!(s.start_month_day(), (1, 1));
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let mut s = Scenario::default();
+        s.controller.kind = ControllerKind::Mppi;
+        s.simulator.weather = "fresno".into();
+        s.model.path = Some("models/a.enn".into());
+        let again = Scenario::from_toml(&s.to_toml(), "<inline>").unwrap();
+        assert_eq!(again, s);
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let err = Scenario::from_toml("seed = 3\n[controller]\nsamplse = 10\n", "x.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("x.toml"), "{msg}");
+        assert!(msg.contains("line 3"), "{msg}");
+        assert!(msg.contains("samplse"), "{msg}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let msg = Scenario::from_toml("[simulator]\ndays = \"many\"\n", "y.toml").unwrap_err().to_string();
+        assert!(msg.contains("line 2") && msg.contains("days"), "{msg}");
+        let msg = Scenario::from_toml("[controller]\nkind = \"ppo\"\n", "y.toml").unwrap_err().to_string();
+        assert!(msg.contains("kind") || msg.contains("ppo"), "{msg}");
+    }
+
+    #[test]
+    fn invalid_values_name_the_key() {
+        for (text, key) in [
+            ("[simulator]\nstart = \"13-01\"\n", "simulator.start"),
+            ("[simulator]\ndays = 0\n", "simulator.days"),
+            ("[controller]\nsamples = 0\n", "controller.samples"),
+            ("[controller.mppi]\nlambda = -1.0\n", "controller.mppi.lambda"),
+            ("[model]\nhidden = []\n", "model.hidden"),
+            ("[controller]\nhorizon = 80\n", "simulator.forecast_steps"),
+        ] {
+            let msg = Scenario::from_toml(text, "z.toml").unwrap_err().to_string();
+            assert!(msg.contains(key), "{text:?} gave {msg}");
+        }
+    }
+}
