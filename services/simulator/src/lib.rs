@@ -7,4 +7,5 @@
 pub mod backend;
 pub mod embedded;
 pub mod energyplus;
+pub mod reference;
 pub use backend::{Backend, Period, SimError};
