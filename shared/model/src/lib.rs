@@ -1,1 +1,38 @@
-//! The ensemble of environment-conditioned neural networks (ENN): layers, training, weighting, model files
+//! The ensemble of environment-conditioned neural networks (ENN): layers, training, weighting,
+//! model files.
+//!
+//! - [`mlp`]: dense ReLU networks on row-major f32 batches (forward, backward, Xavier, Adam), all
+//!   buffers in a [`Workspace`] allocated once.
+//! - [`Dataset`]: transitions (s, a, e, s') with variable names and step indices; [`Normalisation`]
+//!   from the training split.
+//! - [`train()`]: the paper's training (Adam, batch 512, 40 epochs, ½‖Δs − f‖²), members in parallel,
+//!   bit-identical for the same data and seed.
+//! - [`Ensemble`]: per-member and combined one-step predictions, batched rollouts split across the
+//!   cores; [`EnsembleWeighter`]: the paper's weights from recent accuracy.
+//! - [`file`]: the versioned model file.
+//!
+//! Vector layouts follow `mb2c_msgs::layout`: input = [state, action, environment].
+
+pub mod dataset;
+pub mod ensemble;
+pub mod file;
+pub mod linalg;
+pub mod mlp;
+pub mod train;
+pub mod weighting;
+
+pub use dataset::{DataRange, Dataset, DatasetError, LayoutMismatch, Normalisation, VariableNames, split_rows};
+pub use ensemble::{Ensemble, ShapeError, TrainingInfo};
+pub use file::{FORMAT_VERSION, ModelFileError, ModelPayload};
+pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
+pub use train::{
+    EarlyStopping, MemberMetrics, TrainConfig, TrainError, TrainProgress, ValidationMetrics, VariableErrors, train,
+};
+pub use weighting::{EnsembleMode, EnsembleWeighter, WeightingConfig, weights_from_errors};
+
+// ChaCha8 streams of the training seed, one purpose each, so that no two draw the same numbers.
+pub(crate) const SPLIT_STREAM: u64 = 1;
+/// Member i's initialisation uses stream `INIT_STREAM + i`.
+pub(crate) const INIT_STREAM: u64 = 1 << 32;
+/// Member i's minibatch order uses stream `SHUFFLE_STREAM + i`.
+pub(crate) const SHUFFLE_STREAM: u64 = 2 << 32;

@@ -1,0 +1,429 @@
+//! The ensemble of environment-conditioned networks: one-step predictions and batched rollouts.
+//!
+//! Member i maps the normalised input [s, a, e] to a normalised Δstate f_i; the ensemble predicts
+//! s' = s + Σ_i W_i · (σ ⊙ f_i + μ) = s + σ ⊙ (Σ_i W_i f_i) + μ · Σ_i W_i, with (μ, σ) the Δstate
+//! statistics of the training data. In a rollout every member steps from the same, combined
+//! state, as in the paper.
+
+use crate::dataset::{DataRange, Normalisation, VariableNames};
+use crate::mlp::{Mlp, MlpShape, Workspace};
+use crate::train::{TrainConfig, ValidationMetrics};
+use crate::weighting::EnsembleMode;
+use serde::{Deserialize, Serialize};
+
+/// Below this many samples per core a rollout runs on the calling thread alone: splitting would
+/// cost more in hand-over than it saves.
+const MIN_SAMPLES_PER_PART: usize = 32;
+
+/// How and on what an ensemble was trained (kept in the model file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingInfo {
+    pub config: TrainConfig,
+    /// Rows and times of the whole dataset (training and validation).
+    pub data_range: Option<DataRange>,
+    pub train_rows: u64,
+    pub validation_rows: u64,
+    pub metrics: Option<ValidationMetrics>,
+}
+
+/// A call's arguments do not fit the model's dimensions.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ShapeError {
+    #[error("{what} has {found} values, expected {expected}")]
+    Length { what: &'static str, found: usize, expected: usize },
+    #[error("ensemble weights: {0}")]
+    Weights(String),
+}
+
+fn check_len(what: &'static str, values: &[f32], expected: usize) -> Result<(), ShapeError> {
+    if values.len() == expected { Ok(()) } else { Err(ShapeError::Length { what, found: values.len(), expected }) }
+}
+
+/// The trained ensemble with the buffers its predictions use.
+#[derive(Debug, Clone)]
+pub struct Ensemble {
+    names: VariableNames,
+    shape: MlpShape,
+    normalisation: Normalisation,
+    members: Vec<Mlp>,
+    mode: EnsembleMode,
+    weights: Vec<f32>,
+    info: TrainingInfo,
+    engine: RolloutEngine,
+}
+
+/// What a prediction needs besides the buffers (shared read-only by the cores).
+struct Model<'a> {
+    members: &'a [Mlp],
+    normalisation: &'a Normalisation,
+    weights: &'a [f32],
+    weight_sum: f32,
+    s: usize,
+    a: usize,
+    e: usize,
+}
+
+/// The start of a prediction: one state for every sample (rollouts) or a state per sample.
+#[derive(Clone, Copy)]
+enum Start<'a> {
+    Shared(&'a [f32]),
+    PerSample(&'a [f32]),
+}
+
+/// Buffers of one core's share of the samples.
+#[derive(Debug, Clone)]
+struct Part {
+    capacity: usize,
+    input: Vec<f32>,
+    state: Vec<f32>,
+    combined: Vec<f32>,
+    workspace: Workspace,
+}
+
+impl Part {
+    fn new(shape: &MlpShape, states: usize, capacity: usize) -> Self {
+        Self {
+            capacity,
+            input: vec![0.0; capacity * shape.input],
+            state: vec![0.0; capacity * states],
+            combined: vec![0.0; capacity * states],
+            workspace: Workspace::for_inference(shape, capacity),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+struct RolloutEngine {
+    parts: Vec<Part>,
+}
+
+impl Ensemble {
+    /// Assembles an ensemble; every member must have `shape`, which must fit `names`.
+    pub fn new(
+        names: VariableNames,
+        shape: MlpShape,
+        normalisation: Normalisation,
+        members: Vec<Mlp>,
+        mode: EnsembleMode,
+        info: TrainingInfo,
+    ) -> Result<Self, String> {
+        shape.validate()?;
+        if shape.input != names.input_dim() || shape.output != names.state_dim() {
+            return Err(format!(
+                "network {}→{} does not fit {} inputs and {} state variables",
+                shape.input,
+                shape.output,
+                names.input_dim(),
+                names.state_dim()
+            ));
+        }
+        if members.is_empty() {
+            return Err("an ensemble needs at least one member".into());
+        }
+        if mode == EnsembleMode::SingleNetwork && members.len() != 1 {
+            return Err(format!("the single-network mode has one member, not {}", members.len()));
+        }
+        if let Some(i) = members.iter().position(|m| m.shape() != &shape) {
+            return Err(format!("member {i} has another shape than the ensemble"));
+        }
+        if let Some(i) = members.iter().position(|m| m.parameters().iter().any(|p| !p.is_finite())) {
+            return Err(format!("member {i} has a parameter that is not a finite number"));
+        }
+        if !normalisation.is_valid(names.input_dim(), names.state_dim()) {
+            return Err("normalisation statistics have the wrong length, a non-finite value or a std ≤ 0".into());
+        }
+        let m = members.len();
+        Ok(Self {
+            names,
+            shape,
+            normalisation,
+            members,
+            mode,
+            weights: vec![1.0 / m as f32; m],
+            info,
+            engine: RolloutEngine::default(),
+        })
+    }
+
+    pub fn names(&self) -> &VariableNames {
+        &self.names
+    }
+    pub fn shape(&self) -> &MlpShape {
+        &self.shape
+    }
+    pub fn normalisation(&self) -> &Normalisation {
+        &self.normalisation
+    }
+    pub fn members(&self) -> &[Mlp] {
+        &self.members
+    }
+    pub fn member_count(&self) -> usize {
+        self.members.len()
+    }
+    pub fn mode(&self) -> EnsembleMode {
+        self.mode
+    }
+    pub fn info(&self) -> &TrainingInfo {
+        &self.info
+    }
+    pub fn state_dim(&self) -> usize {
+        self.names.state_dim()
+    }
+    pub fn action_dim(&self) -> usize {
+        self.names.action_dim()
+    }
+    pub fn environment_dim(&self) -> usize {
+        self.names.environment_dim()
+    }
+    /// Δstate standard deviations: the scale of [`crate::EnsembleWeighter::record_prediction`].
+    pub fn delta_std(&self) -> &[f32] {
+        &self.normalisation.delta_std
+    }
+
+    /// The member weights W in use (sum 1; uniform until set).
+    pub fn member_weights(&self) -> &[f32] {
+        &self.weights
+    }
+
+    /// Sets W (e.g. from [`crate::EnsembleWeighter::weights`]); rescaled to sum 1. Members with
+    /// weight 0 are skipped in predictions.
+    pub fn set_member_weights(&mut self, weights: &[f64]) -> Result<(), ShapeError> {
+        if weights.len() != self.members.len() {
+            return Err(ShapeError::Weights(format!("{} weights for {} members", weights.len(), self.members.len())));
+        }
+        if let Some(i) = weights.iter().position(|w| !(w.is_finite() && *w >= 0.0)) {
+            return Err(ShapeError::Weights(format!("weight {i} is {}, not a finite number ≥ 0", weights[i])));
+        }
+        let total: f64 = weights.iter().sum();
+        if total <= 0.0 {
+            return Err(ShapeError::Weights("the weights sum to 0".into()));
+        }
+        for (w, &v) in self.weights.iter_mut().zip(weights) {
+            *w = (v / total) as f32;
+        }
+        Ok(())
+    }
+
+    /// Allocates the rollout buffers for up to `max_samples` samples per call, split across the
+    /// threads of the current rayon pool. Called by [`Self::rollout_into`] when needed; call it
+    /// up front so that the first decision does not pay for it.
+    pub fn prepare_rollouts(&mut self, max_samples: usize) {
+        let parts = parts_for(max_samples);
+        let capacity = max_samples.div_ceil(parts) + 1;
+        let fits = self.engine.parts.len() == parts && self.engine.parts.iter().all(|p| p.capacity >= capacity);
+        if !fits {
+            let s = self.state_dim();
+            self.engine.parts = (0..parts).map(|_| Part::new(&self.shape, s, capacity)).collect();
+        }
+    }
+
+    /// Batched rollouts: from `initial_state` (S), with the environment of `horizon` steps
+    /// (`horizon × E`) and `samples` action sequences (`samples × horizon × A`, sample-major),
+    /// writes the predicted states (`samples × horizon × S`, sample-major: `out[k][h]` is the state
+    /// after applying action h of sample k) into `out`.
+    ///
+    /// The samples are split into one contiguous share per thread of the rayon pool (two on this
+    /// machine), each run single-threaded through every member. No allocation once the buffers
+    /// are prepared. Results are deterministic for a given thread count.
+    pub fn rollout_into(
+        &mut self,
+        initial_state: &[f32],
+        environment: &[f32],
+        actions: &[f32],
+        samples: usize,
+        horizon: usize,
+        out: &mut [f32],
+    ) -> Result<(), ShapeError> {
+        let (s, a, e) = (self.state_dim(), self.action_dim(), self.environment_dim());
+        check_len("initial state", initial_state, s)?;
+        check_len("environment (horizon × E)", environment, horizon * e)?;
+        check_len("actions (samples × horizon × A)", actions, samples * horizon * a)?;
+        check_len("output (samples × horizon × S)", out, samples * horizon * s)?;
+        self.run(Start::Shared(initial_state), environment, actions, samples, horizon, out);
+        Ok(())
+    }
+
+    /// One step for a batch: state `states[k]` (K × S) with action `actions[k]` (K × A) under
+    /// the environment `environment` (E) → `out[k]` (K × S). Exactly the computation of one
+    /// rollout step.
+    pub fn predict_batch_into(
+        &mut self,
+        states: &[f32],
+        actions: &[f32],
+        environment: &[f32],
+        samples: usize,
+        out: &mut [f32],
+    ) -> Result<(), ShapeError> {
+        let (s, a, e) = (self.state_dim(), self.action_dim(), self.environment_dim());
+        check_len("states (samples × S)", states, samples * s)?;
+        check_len("actions (samples × A)", actions, samples * a)?;
+        check_len("environment", environment, e)?;
+        check_len("output (samples × S)", out, samples * s)?;
+        self.run(Start::PerSample(states), environment, actions, samples, 1, out);
+        Ok(())
+    }
+
+    /// The ensemble's one-step prediction of the next state (S) with the current weights.
+    pub fn predict_into(&mut self, state: &[f32], action: &[f32], environment: &[f32], out: &mut [f32]) -> Result<(), ShapeError> {
+        self.predict_batch_into(state, action, environment, 1, out)
+    }
+
+    /// Every member's one-step prediction of the next state, member-major (M × S), into `out`.
+    pub fn predict_members_into(
+        &mut self,
+        state: &[f32],
+        action: &[f32],
+        environment: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ShapeError> {
+        let (s, a, e) = (self.state_dim(), self.action_dim(), self.environment_dim());
+        check_len("state", state, s)?;
+        check_len("action", action, a)?;
+        check_len("environment", environment, e)?;
+        check_len("output (members × S)", out, self.members.len() * s)?;
+        if self.engine.parts.is_empty() {
+            self.prepare_rollouts(1);
+        }
+        let part = &mut self.engine.parts[0];
+        let norm = &self.normalisation;
+        write_input_row(norm, state, action, environment, s, a, &mut part.input[..self.shape.input]);
+        for (member, prediction) in self.members.iter().zip(out.chunks_exact_mut(s)) {
+            let f = member.forward(&part.input, 1, &mut part.workspace);
+            for (j, (p, &v)) in prediction.iter_mut().zip(f).enumerate() {
+                *p = state[j] + norm.denormalise_delta(j, v);
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Self::predict_members_into`] into a new vector.
+    pub fn predict_members(&mut self, state: &[f32], action: &[f32], environment: &[f32]) -> Result<Vec<f32>, ShapeError> {
+        let mut out = vec![0.0; self.members.len() * self.state_dim()];
+        self.predict_members_into(state, action, environment, &mut out)?;
+        Ok(out)
+    }
+
+    fn run(&mut self, start: Start<'_>, environment: &[f32], actions: &[f32], samples: usize, horizon: usize, out: &mut [f32]) {
+        if samples == 0 || horizon == 0 {
+            return;
+        }
+        let needed = parts_for(samples);
+        let per_part = samples.div_ceil(needed) + 1;
+        if self.engine.parts.len() < needed || self.engine.parts[..needed].iter().any(|p| p.capacity < per_part) {
+            tracing::debug!(samples, "allocating rollout buffers");
+            self.prepare_rollouts(samples);
+        }
+        let model = Model {
+            members: &self.members,
+            normalisation: &self.normalisation,
+            weights: &self.weights,
+            weight_sum: self.weights.iter().sum(),
+            s: self.names.state_dim(),
+            a: self.names.action_dim(),
+            e: self.names.environment_dim(),
+        };
+        let parts = &mut self.engine.parts[..needed];
+        run_parts(&model, parts, start, environment, actions, samples, horizon, out);
+    }
+}
+
+/// Contiguous shares, one per thread of the pool, unless the batch is too small to be worth it.
+fn parts_for(samples: usize) -> usize {
+    let threads = rayon::current_num_threads().max(1);
+    (samples / MIN_SAMPLES_PER_PART).clamp(1, threads)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_parts(
+    model: &Model<'_>,
+    parts: &mut [Part],
+    start: Start<'_>,
+    environment: &[f32],
+    actions: &[f32],
+    samples: usize,
+    horizon: usize,
+    out: &mut [f32],
+) {
+    if parts.len() == 1 {
+        rollout_part(model, &mut parts[0], start, environment, actions, samples, horizon, out);
+        return;
+    }
+    // Recursive halving with rayon::join: no allocation, one share per thread.
+    let half = parts.len() / 2;
+    let first = samples * half / parts.len();
+    let (parts_a, parts_b) = parts.split_at_mut(half);
+    let (actions_a, actions_b) = actions.split_at(first * horizon * model.a);
+    let (out_a, out_b) = out.split_at_mut(first * horizon * model.s);
+    let (start_a, start_b) = match start {
+        Start::Shared(s) => (Start::Shared(s), Start::Shared(s)),
+        Start::PerSample(s) => {
+            let (x, y) = s.split_at(first * model.s);
+            (Start::PerSample(x), Start::PerSample(y))
+        }
+    };
+    rayon::join(
+        || run_parts(model, parts_a, start_a, environment, actions_a, first, horizon, out_a),
+        || run_parts(model, parts_b, start_b, environment, actions_b, samples - first, horizon, out_b),
+    );
+}
+
+fn write_input_row(norm: &Normalisation, state: &[f32], action: &[f32], environment: &[f32], s: usize, a: usize, row: &mut [f32]) {
+    let (so, rest) = row.split_at_mut(s);
+    let (ao, eo) = rest.split_at_mut(a);
+    norm.normalise_input_part(state, 0, so);
+    norm.normalise_input_part(action, s, ao);
+    norm.normalise_input_part(environment, s + a, eo);
+}
+
+/// One core's share: `samples` rows through `horizon` steps, single-threaded.
+#[allow(clippy::too_many_arguments)]
+fn rollout_part(
+    model: &Model<'_>,
+    part: &mut Part,
+    start: Start<'_>,
+    environment: &[f32],
+    actions: &[f32],
+    samples: usize,
+    horizon: usize,
+    out: &mut [f32],
+) {
+    let Model { members, normalisation: norm, weights, weight_sum, s, a, e } = *model;
+    let input_width = s + a + e;
+    let state = &mut part.state[..samples * s];
+    match start {
+        Start::Shared(initial) => state.chunks_exact_mut(s).for_each(|row| row.copy_from_slice(initial)),
+        Start::PerSample(states) => state.copy_from_slice(states),
+    }
+    for h in 0..horizon {
+        let env = &environment[h * e..(h + 1) * e];
+        // The environment part of the input is the same for every sample: normalise it once.
+        let (first_row, other_rows) = part.input[..samples * input_width].split_at_mut(input_width);
+        norm.normalise_input_part(env, s + a, &mut first_row[s + a..]);
+        for row in other_rows.chunks_exact_mut(input_width) {
+            row[s + a..].copy_from_slice(&first_row[s + a..]);
+        }
+        for (k, (row, st)) in part.input.chunks_exact_mut(input_width).zip(state.chunks_exact(s)).enumerate() {
+            let action = &actions[(k * horizon + h) * a..(k * horizon + h + 1) * a];
+            norm.normalise_input_part(st, 0, &mut row[..s]);
+            norm.normalise_input_part(action, s, &mut row[s..s + a]);
+        }
+        let combined = &mut part.combined[..samples * s];
+        combined.fill(0.0);
+        for (member, &w) in members.iter().zip(weights) {
+            if w == 0.0 {
+                continue;
+            }
+            let f = member.forward(&part.input, samples, &mut part.workspace);
+            for (c, &v) in combined.iter_mut().zip(f) {
+                *c += w * v;
+            }
+        }
+        for (k, (st, c)) in state.chunks_exact_mut(s).zip(combined.chunks_exact(s)).enumerate() {
+            let o = &mut out[(k * horizon + h) * s..(k * horizon + h + 1) * s];
+            for ((((x, o), &c), &sd), &mean) in st.iter_mut().zip(o).zip(c).zip(&norm.delta_std).zip(&norm.delta_mean) {
+                *x += c * sd + mean * weight_sum;
+                *o = *x;
+            }
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! The model file: a small fixed header, then the ensemble as bincode through `mb2c-codec`.
+//!
+//! ```text
+//! offset  size  field
+//! 0       8     magic "MB2C-ENN"
+//! 8       4     format version (u32 little-endian)
+//! 12      8     payload length in bytes (u64 little-endian)
+//! 20      8     FNV-1a 64 checksum of the payload (u64 little-endian)
+//! 28      …     payload: `mb2c_codec::encode(&ModelPayload)`
+//! ```
+//! The header is read before any decoding so that a foreign, truncated or corrupted file is
+//! named as such; the payload is then checked for consistency (shapes, finite numbers) before an
+//! [`Ensemble`] is built, so that no later prediction can fail on what was loaded.
+
+use crate::dataset::{LayoutMismatch, Normalisation, VariableNames};
+use crate::ensemble::{Ensemble, TrainingInfo};
+use crate::mlp::{Mlp, MlpShape};
+use crate::weighting::EnsembleMode;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub const MAGIC: [u8; 8] = *b"MB2C-ENN";
+/// Bumped on any change of [`ModelPayload`] (bincode is positional).
+pub const FORMAT_VERSION: u32 = 1;
+const HEADER_LEN: usize = 28;
+
+/// Why a model file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelFileError {
+    #[error("{len} bytes are too short for a model file (the header alone is {HEADER_LEN})")]
+    TooShort { len: usize },
+    #[error("not an mb2c model file: the first bytes are {found:?}, expected {MAGIC:?}")]
+    BadMagic { found: [u8; 8] },
+    #[error("model file format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
+    UnsupportedVersion { found: u32 },
+    #[error("model file is truncated or padded: the header announces {expected} payload bytes, {found} follow")]
+    Length { expected: u64, found: usize },
+    #[error("model file is corrupted: payload checksum {found:#018x}, header says {expected:#018x}")]
+    Checksum { expected: u64, found: u64 },
+    #[error("model file payload does not decode: {0}")]
+    Decode(#[source] mb2c_codec::CodecError),
+    #[error("cannot encode the model: {0}")]
+    Encode(#[source] mb2c_codec::CodecError),
+    #[error("model file is inconsistent: {0}")]
+    Inconsistent(String),
+    #[error("the model does not fit this building: {0}")]
+    Layout(#[from] LayoutMismatch),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {source}")]
+    InFile {
+        path: PathBuf,
+        #[source]
+        source: Box<ModelFileError>,
+    },
+}
+
+/// Everything in a model file after the header.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelPayload {
+    pub names: VariableNames,
+    pub shape: MlpShape,
+    pub normalisation: Normalisation,
+    pub mode: EnsembleMode,
+    pub info: TrainingInfo,
+    /// Each member's flat parameters (per layer: row-major in × out weights, then biases).
+    pub members: Vec<Vec<f32>>,
+}
+
+/// FNV-1a, 64 bit: catches flipped or shifted bytes (not an authenticity check).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+impl Ensemble {
+    /// The model file's bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ModelFileError> {
+        let payload = ModelPayload {
+            names: self.names().clone(),
+            shape: self.shape().clone(),
+            normalisation: self.normalisation().clone(),
+            mode: self.mode(),
+            info: self.info().clone(),
+            members: self.members().iter().map(|m| m.parameters().to_vec()).collect(),
+        };
+        let body = mb2c_codec::encode(&payload).map_err(ModelFileError::Encode)?;
+        let mut out = Vec::with_capacity(HEADER_LEN + body.len());
+        out.extend_from_slice(&MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(&fnv1a(&body).to_le_bytes());
+        out.extend_from_slice(&body);
+        Ok(out)
+    }
+
+    /// Reads a model file's bytes, checking header, checksum and consistency.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelFileError> {
+        if bytes.len() < HEADER_LEN {
+            return Err(ModelFileError::TooShort { len: bytes.len() });
+        }
+        let field = |at: usize, len: usize| &bytes[at..at + len];
+        let magic: [u8; 8] = field(0, 8).try_into().expect("8 bytes");
+        if magic != MAGIC {
+            return Err(ModelFileError::BadMagic { found: magic });
+        }
+        let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+        if version != FORMAT_VERSION {
+            return Err(ModelFileError::UnsupportedVersion { found: version });
+        }
+        let expected = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
+        let body = &bytes[HEADER_LEN..];
+        if expected != body.len() as u64 {
+            return Err(ModelFileError::Length { expected, found: body.len() });
+        }
+        let checksum = u64::from_le_bytes(field(20, 8).try_into().expect("8 bytes"));
+        let found = fnv1a(body);
+        if found != checksum {
+            return Err(ModelFileError::Checksum { expected: checksum, found });
+        }
+        let payload: ModelPayload = mb2c_codec::decode(body).map_err(ModelFileError::Decode)?;
+        Self::from_payload(payload)
+    }
+
+    /// Reads a model file's bytes and checks that it was trained for `expected` variables.
+    pub fn from_bytes_for(bytes: &[u8], expected: &VariableNames) -> Result<Self, ModelFileError> {
+        let model = Self::from_bytes(bytes)?;
+        model.names().check_matches(expected)?;
+        Ok(model)
+    }
+
+    fn from_payload(p: ModelPayload) -> Result<Self, ModelFileError> {
+        let count = p.shape.parameter_count();
+        let mut members = Vec::with_capacity(p.members.len());
+        for (i, params) in p.members.into_iter().enumerate() {
+            let len = params.len();
+            let mlp = Mlp::from_parameters(p.shape.clone(), params).ok_or_else(|| {
+                ModelFileError::Inconsistent(format!("member {i} has {len} parameters, its shape needs {count}"))
+            })?;
+            members.push(mlp);
+        }
+        Ensemble::new(p.names, p.shape, p.normalisation, members, p.mode, p.info).map_err(ModelFileError::Inconsistent)
+    }
+
+    /// Writes the model file to `path`.
+    pub fn save(&self, path: &Path) -> Result<(), ModelFileError> {
+        let bytes = self.to_bytes()?;
+        std::fs::write(path, bytes).map_err(|source| ModelFileError::Io { path: path.to_path_buf(), source })
+    }
+
+    /// Reads a model file from `path`; errors name the file.
+    pub fn load(path: &Path) -> Result<Self, ModelFileError> {
+        let bytes = std::fs::read(path).map_err(|source| ModelFileError::Io { path: path.to_path_buf(), source })?;
+        Self::from_bytes(&bytes).map_err(|e| ModelFileError::InFile { path: path.to_path_buf(), source: Box::new(e) })
+    }
+}
