@@ -1,0 +1,139 @@
+//! The planners' own overhead (selection time: sampling, projection, costing, weighting,
+//! updating) with a trivially cheap rollout model, so that the model's time is out of the way.
+//!
+//! Each measurement is the selection time only (the plan's `Timing::selection_ns`, from the
+//! caller's clock), summed over the iterations criterion asks for. 5 zones: A = 10, S = 25, E = 12.
+//!
+//! `cargo bench -p mb2c-planner --bench planner_overhead`
+
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use mb2c_msgs::{Layout, SetpointBounds};
+use mb2c_planner::{
+    BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, QuadraticCost,
+    RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, StepView, WarmStart,
+};
+
+const ZONES: usize = 5;
+
+/// x' = 0.9 x + 0.01 a (per index): as cheap as a model can be while still depending on its inputs.
+struct Cheap(RolloutDims);
+
+impl BatchDynamics for Cheap {
+    fn dims(&self) -> RolloutDims {
+        self.0
+    }
+    fn step(&mut self, view: &mut StepView<'_>) -> Result<(), RolloutError> {
+        view.for_each_sample(|_, state, action, _env, next| {
+            for (i, (n, &s)) in next.iter_mut().zip(state).enumerate() {
+                *n = 0.9 * s + 0.01 * action[i % action.len()];
+            }
+        });
+        Ok(())
+    }
+}
+
+fn cost(dims: RolloutDims) -> QuadraticCost {
+    QuadraticCost {
+        state_weights: vec![1.0; dims.state],
+        state_target: vec![0.5; dims.state],
+        action_weights: vec![0.1; dims.action],
+        action_target: vec![21.0; dims.action],
+    }
+}
+
+struct Setup {
+    dims: RolloutDims,
+    state: Vec<f32>,
+    env: Vec<f32>,
+    occupied: Vec<bool>,
+}
+
+impl Setup {
+    fn new(horizon: usize) -> Self {
+        let dims = RolloutDims::for_layout(Layout::new(ZONES));
+        Self {
+            dims,
+            state: (0..dims.state).map(|i| i as f32 * 0.1).collect(),
+            env: vec![0.0; horizon * dims.environment],
+            occupied: (0..horizon * ZONES).map(|i| i % 3 != 0).collect(),
+        }
+    }
+}
+
+/// Total selection time of `iters` plans at consecutive steps.
+fn selection_time(planner: &mut dyn Planner, setup: &Setup, step: &mut u64, iters: u64) -> Duration {
+    let mut model = DynamicsRollout::new(Cheap(setup.dims));
+    let origin = Instant::now();
+    let clock = move || origin.elapsed().as_nanos() as u64;
+    let mut total = 0u64;
+    for _ in 0..iters {
+        let input = PlanInput {
+            step: *step,
+            state: &setup.state,
+            forecast_env: &setup.env,
+            occupied: &setup.occupied,
+            bounds: SetpointBounds::default(),
+            zones: ZONES,
+            clock: Some(&clock),
+        };
+        *step += 1;
+        let out = planner.plan(&input, &mut model).expect("the benchmark problem is valid");
+        total += out.timing.selection_ns.expect("a clock was given");
+    }
+    Duration::from_nanos(total)
+}
+
+fn mppi(samples: usize, horizon: usize, dims: RolloutDims) -> Mppi<QuadraticCost> {
+    let config = MppiConfig {
+        samples,
+        horizon,
+        noise_std: NoiseStd::Uniform(1.0),
+        temperature: 1.0,
+        iterations: 1,
+        warm_start: WarmStart::AppendLast,
+        seed: 1,
+    };
+    Mppi::new(config, ZONES, cost(dims)).expect("valid configuration")
+}
+
+fn default_size(c: &mut Criterion) {
+    let (samples, horizon) = (1000, 20);
+    let setup = Setup::new(horizon);
+    let mut group = c.benchmark_group("selection K1000 H20 A10 S25");
+    group.sample_size(20).measurement_time(Duration::from_secs(5)).warm_up_time(Duration::from_secs(1));
+    let mut step = 0;
+    let mut planner = mppi(samples, horizon, setup.dims);
+    group.bench_function("mppi", |b| b.iter_custom(|iters| selection_time(&mut planner, &setup, &mut step, iters)));
+    let config = CemConfig { samples, horizon, elites: 100, iterations: 1, seed: 1, ..CemConfig::default() };
+    let mut planner = Cem::new(config, ZONES, cost(setup.dims)).expect("valid configuration");
+    group.bench_function("cem (per iteration)", |b| {
+        b.iter_custom(|iters| selection_time(&mut planner, &setup, &mut step, iters))
+    });
+    let config = RandomShootingConfig { samples, horizon, seed: 1 };
+    let mut planner = RandomShooting::new(config, ZONES, cost(setup.dims)).expect("valid configuration");
+    group.bench_function("random-shooting", |b| {
+        b.iter_custom(|iters| selection_time(&mut planner, &setup, &mut step, iters))
+    });
+    group.finish();
+}
+
+fn sweep(c: &mut Criterion) {
+    let mut group = c.benchmark_group("mppi selection sweep");
+    group.sample_size(10).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    for samples in [10, 100, 1000, 10_000] {
+        for horizon in [5, 10, 20, 40] {
+            let setup = Setup::new(horizon);
+            let mut planner = mppi(samples, horizon, setup.dims);
+            let mut step = 0;
+            group.bench_with_input(BenchmarkId::new(format!("K{samples}"), format!("H{horizon}")), &(), |b, _| {
+                b.iter_custom(|iters| selection_time(&mut planner, &setup, &mut step, iters))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, default_size, sweep);
+criterion_main!(benches);

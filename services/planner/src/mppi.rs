@@ -1,0 +1,252 @@
+//! Model Predictive Path Integral control (the paper's Algorithm 1).
+//!
+//! Per iteration: sample K perturbations ε^k ~ N(0, σ²) of the mean sequence, project every
+//! perturbed (heating, cooling) pair into the feasible set, roll the K sequences out, cost them
+//! (C_k = Σ_t −R(ŝ_{t+1}, occupancy_t)), and update a_t += Σ_k ω_k ε'^k_t with
+//! ω_k = exp(−(C_k − β)/λ) / η, β = min_k C_k, η = Σ_k exp(−(C_k − β)/λ).
+//!
+//! Two deliberate departures from the paper's listing:
+//! - its line 12 writes ω = exp(C_k − β)/η, dropping the −1/λ of line 11; that would give the
+//!   *most* costly samples the most weight. We use the correct exp(−(C_k − β)/λ).
+//! - ε'^k is the *projected* perturbation (projected sample − mean). Each projected sample is
+//!   feasible and the weights sum to 1, so the updated mean is a convex combination of feasible
+//!   sequences and stays feasible (the feasible set is convex); unprojected noise would pull the
+//!   mean out of bounds.
+//!
+//! After planning, the sequence is kept and shifted at the next step (Algorithm 1, lines 15–17),
+//! the entering step being the last action repeated or the rule-based action ([`WarmStart`]).
+
+use rand::Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+
+use mb2c_msgs::SetpointBounds;
+
+use crate::batch::{NoiseKey, Problem, SampleBatch, noise_seed};
+use crate::cost::Cost;
+use crate::noise::NoiseStd;
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, project_sequence};
+use crate::policy::{BasePolicy, CampusRule};
+use crate::rollout::RolloutModel;
+use crate::warm::{MeanSequence, WarmStart};
+
+/// Samples per partial sum of the update. Fixed (not per thread), so that the sum is taken in
+/// the same order whatever the thread count.
+const UPDATE_CHUNK: usize = 64;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct MppiConfig {
+    /// K.
+    pub samples: usize,
+    /// H (shortened to the forecast near the end of an episode).
+    pub horizon: usize,
+    /// σ per action dimension (°C).
+    pub noise_std: NoiseStd,
+    /// λ, in cost units: smaller concentrates the weights on the best samples.
+    pub temperature: f64,
+    /// Sample–weight–update rounds per step (each is one rollout call).
+    pub iterations: u32,
+    pub warm_start: WarmStart,
+    /// Seeds the noise, with the step: same seed and step → same samples.
+    pub seed: u64,
+}
+
+impl Default for MppiConfig {
+    /// The paper's K = 1000, H = 20, with the scenario defaults σ = 1 °C, λ = 1, one iteration.
+    fn default() -> Self {
+        Self {
+            samples: 1000,
+            horizon: 20,
+            noise_std: NoiseStd::Uniform(1.0),
+            temperature: 1.0,
+            iterations: 1,
+            warm_start: WarmStart::AppendLast,
+            seed: 0,
+        }
+    }
+}
+
+pub struct Mppi<C, P = CampusRule> {
+    config: MppiConfig,
+    zones: usize,
+    sigma: Vec<f64>,
+    cost: C,
+    policy: P,
+    batch: SampleBatch,
+    mean: MeanSequence,
+    weights: Vec<f64>,
+    /// One `horizon × action` partial sum per UPDATE_CHUNK samples.
+    partials: Vec<f64>,
+    output: PlanOutput,
+}
+
+impl<C: Cost> Mppi<C, CampusRule> {
+    pub fn new(config: MppiConfig, zones: usize, cost: C) -> Result<Self, PlanError> {
+        Self::with_policy(config, zones, cost, CampusRule::default())
+    }
+}
+
+impl<C: Cost, P: BasePolicy> Mppi<C, P> {
+    /// Allocates every buffer for `config.samples × config.horizon` once.
+    pub fn with_policy(config: MppiConfig, zones: usize, cost: C, policy: P) -> Result<Self, PlanError> {
+        if zones == 0 {
+            return Err(PlanError::config("zones", "at least one zone"));
+        }
+        if config.samples == 0 {
+            return Err(PlanError::config("mppi.samples", "at least one sample"));
+        }
+        if config.horizon == 0 {
+            return Err(PlanError::config("mppi.horizon", "at least one step"));
+        }
+        if !(config.temperature.is_finite() && config.temperature > 0.0) {
+            return Err(PlanError::config("mppi.temperature", format!("{} is not a positive number", config.temperature)));
+        }
+        if config.iterations == 0 {
+            return Err(PlanError::config("mppi.iterations", "at least one iteration"));
+        }
+        let sigma = config.noise_std.resolve(zones, "mppi.noise_std")?;
+        let action = 2 * zones;
+        let (k, h) = (config.samples, config.horizon);
+        Ok(Self {
+            sigma,
+            cost,
+            policy,
+            batch: SampleBatch::new(k, h, action),
+            mean: MeanSequence::new(h, action),
+            weights: vec![0.0; k],
+            partials: vec![0.0; k.div_ceil(UPDATE_CHUNK) * h * action],
+            output: PlanOutput { planner: "mppi", ..PlanOutput::default() },
+            zones,
+            config,
+        })
+    }
+
+    pub fn config(&self) -> &MppiConfig {
+        &self.config
+    }
+
+    /// The current mean sequence (`horizon × action`): the warm start of the next step.
+    pub fn mean_sequence(&self) -> &[f64] {
+        self.mean.values()
+    }
+
+    /// Normalised importance weights: ω_k = exp(−(C_k − β)/λ)/η; returns the effective sample size.
+    fn weigh(&mut self, samples: usize) -> f64 {
+        let costs = self.batch.costs();
+        let beta = costs.iter().copied().fold(f64::INFINITY, f64::min);
+        let lambda = self.config.temperature;
+        let mut eta = 0.0;
+        for (w, &c) in self.weights[..samples].iter_mut().zip(costs) {
+            // Non-finite costs were mapped to +∞ and get zero weight.
+            *w = (-(c - beta) / lambda).exp();
+            eta += *w;
+        }
+        // eta ≥ 1: the best sample has weight exp(0).
+        let mut squares = 0.0;
+        for w in &mut self.weights[..samples] {
+            *w /= eta;
+            squares += *w * *w;
+        }
+        1.0 / squares
+    }
+
+    /// mean_t += Σ_k ω_k (sample^k_t − mean_t), in fixed sample chunks reduced in order.
+    fn update(&mut self, samples: usize, horizon: usize, bounds: &SetpointBounds) {
+        let len = horizon * 2 * self.zones;
+        let chunks = samples.div_ceil(UPDATE_CHUNK);
+        let mean = &self.mean.values()[..len];
+        let (batch, weights) = (&self.batch, &self.weights[..samples]);
+        self.partials[..chunks * len].par_chunks_exact_mut(len).enumerate().for_each(|(c, partial)| {
+            partial.fill(0.0);
+            let end = ((c + 1) * UPDATE_CHUNK).min(samples);
+            for (k, &w) in weights.iter().enumerate().take(end).skip(c * UPDATE_CHUNK) {
+                if w == 0.0 {
+                    continue;
+                }
+                for ((p, &s), &m) in partial.iter_mut().zip(batch.sample(k)).zip(mean) {
+                    *p += w * (f64::from(s) - m);
+                }
+            }
+        });
+        let (partials, mean) = (&self.partials, &mut self.mean.values_mut()[..len]);
+        for partial in partials[..chunks * len].chunks_exact(len) {
+            for (m, &p) in mean.iter_mut().zip(partial) {
+                *m += p;
+            }
+        }
+        // Rounding could leave the convex combination a hair outside the bounds.
+        project_sequence(mean, bounds);
+    }
+}
+
+impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
+    fn name(&self) -> &'static str {
+        "mppi"
+    }
+
+    fn reset(&mut self) {
+        self.mean.reset();
+    }
+
+    fn plan(&mut self, input: &PlanInput<'_>, model: &mut dyn RolloutModel) -> Result<&PlanOutput, PlanError> {
+        let mut watch = Stopwatch::start(input.clock);
+        let dims = model.dims();
+        let horizon = check_input(input, dims, self.zones, self.config.horizon)?;
+        self.cost.check(dims, self.zones).map_err(PlanError::Cost)?;
+        let bounds = input.bounds;
+        let (zones, samples) = (self.zones, self.config.samples);
+        let action = 2 * zones;
+        self.mean.prepare(input.step, input.occupied, zones, &bounds, self.config.warm_start, &self.policy);
+
+        let seed = noise_seed(self.config.seed, input.step);
+        let key = NoiseKey::new(seed);
+        let problem = Problem {
+            state: input.state,
+            environment: &input.forecast_env[..horizon * dims.environment],
+            occupied: &input.occupied[..horizon * zones],
+            zones,
+            horizon,
+            samples,
+        };
+        let mut ess = 0.0;
+        let mut last = None;
+        for iteration in 0..self.config.iterations {
+            let (mean, sigma) = (&self.mean.values()[..horizon * action], &self.sigma);
+            let evaluation = self.batch.evaluate(
+                model,
+                &self.cost,
+                &problem,
+                iteration,
+                &mut watch,
+                |k, sequence| {
+                    let mut rng = key.rng(iteration, k);
+                    for ((out, m), s) in sequence.chunks_exact_mut(2).zip(mean.chunks_exact(2)).zip(sigma.chunks_exact(2).cycle()) {
+                        let heating = m[0] + s[0] * rng.sample::<f64, _>(StandardNormal);
+                        let cooling = m[1] + s[1] * rng.sample::<f64, _>(StandardNormal);
+                        let (heating, cooling) = bounds.project(heating, cooling);
+                        out[0] = heating as f32;
+                        out[1] = cooling as f32;
+                    }
+                },
+            )?;
+            ess = self.weigh(samples);
+            self.update(samples, horizon, &bounds);
+            last = Some(evaluation);
+        }
+        let evaluation = last.expect("iterations ≥ 1 is checked at construction");
+
+        let out = &mut self.output;
+        out.set_sequence(self.mean.values(), horizon, zones);
+        bounds.validate(&out.setpoints, zones)?;
+        out.step = input.step;
+        out.samples = samples;
+        out.iterations = self.config.iterations;
+        out.cost = Some(evaluation.cost);
+        out.effective_sample_size = ess;
+        out.invalid_samples = evaluation.invalid;
+        out.model_version = evaluation.stats.model_version;
+        out.noise_seed = seed;
+        out.timing = watch.finish();
+        Ok(&self.output)
+    }
+}

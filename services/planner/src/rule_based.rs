@@ -1,0 +1,103 @@
+//! The rule-based controller behind the [`Planner`] interface, so that every controller is
+//! driven, recorded and compared the same way.
+
+use crate::batch::{Problem, SampleBatch};
+use crate::cost::Cost;
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input};
+use crate::policy::{BasePolicy, CampusRule};
+use crate::rollout::RolloutModel;
+
+/// Applies the base policy to each forecast step. The model is called only if an evaluation
+/// cost was given (to report the predicted cost of the rule-based sequence on equal terms with
+/// the sampling planners); otherwise any model (e.g. [`crate::rollout::NoModel`]) will do.
+pub struct RuleBased<P = CampusRule> {
+    zones: usize,
+    horizon: usize,
+    policy: P,
+    evaluation: Option<(Box<dyn Cost + Send>, SampleBatch)>,
+    sequence: Vec<f64>,
+    output: PlanOutput,
+}
+
+impl RuleBased<CampusRule> {
+    pub fn new(zones: usize, horizon: usize) -> Result<Self, PlanError> {
+        Self::with_policy(zones, horizon, CampusRule::default())
+    }
+}
+
+impl<P: BasePolicy> RuleBased<P> {
+    pub fn with_policy(zones: usize, horizon: usize, policy: P) -> Result<Self, PlanError> {
+        if zones == 0 {
+            return Err(PlanError::config("zones", "at least one zone"));
+        }
+        if horizon == 0 {
+            return Err(PlanError::config("rule_based.horizon", "at least one step"));
+        }
+        Ok(Self {
+            zones,
+            horizon,
+            policy,
+            evaluation: None,
+            sequence: vec![0.0; horizon * 2 * zones],
+            output: PlanOutput { planner: "rule-based", ..PlanOutput::default() },
+        })
+    }
+
+    /// Also roll the rule-based sequence out through the model and report its cost.
+    pub fn evaluated_with(mut self, cost: impl Cost + Send + 'static) -> Self {
+        self.evaluation = Some((Box::new(cost), SampleBatch::new(1, self.horizon, 2 * self.zones)));
+        self
+    }
+}
+
+impl<P: BasePolicy> Planner for RuleBased<P> {
+    fn name(&self) -> &'static str {
+        "rule-based"
+    }
+
+    fn reset(&mut self) {}
+
+    fn plan(&mut self, input: &PlanInput<'_>, model: &mut dyn RolloutModel) -> Result<&PlanOutput, PlanError> {
+        let mut watch = Stopwatch::start(input.clock);
+        let dims = model.dims();
+        let horizon = check_input(input, dims, self.zones, self.horizon)?;
+        let (zones, bounds) = (self.zones, input.bounds);
+        let action = 2 * zones;
+        for (t, row) in self.sequence[..horizon * action].chunks_exact_mut(action).enumerate() {
+            self.policy.write_action(&input.occupied[t * zones..(t + 1) * zones], &bounds, row);
+        }
+        let out = &mut self.output;
+        out.cost = None;
+        out.samples = 0;
+        out.invalid_samples = 0;
+        out.model_version = 0;
+        if let Some((cost, batch)) = &mut self.evaluation {
+            cost.check(dims, zones).map_err(PlanError::Cost)?;
+            let problem = Problem {
+                state: input.state,
+                environment: &input.forecast_env[..horizon * dims.environment],
+                occupied: &input.occupied[..horizon * zones],
+                zones,
+                horizon,
+                samples: 1,
+            };
+            let sequence = &self.sequence[..horizon * action];
+            let evaluation = batch.evaluate(model, &**cost, &problem, 0, &mut watch, |_, out| {
+                for (o, &s) in out.iter_mut().zip(sequence) {
+                    *o = s as f32;
+                }
+            })?;
+            out.cost = Some(evaluation.cost);
+            out.samples = 1;
+            out.model_version = evaluation.stats.model_version;
+        }
+        out.set_sequence(&self.sequence, horizon, zones);
+        bounds.validate(&out.setpoints, zones)?;
+        out.step = input.step;
+        out.iterations = 0;
+        out.effective_sample_size = 0.0;
+        out.noise_seed = 0;
+        out.timing = watch.finish();
+        Ok(&self.output)
+    }
+}
