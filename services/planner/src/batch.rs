@@ -6,8 +6,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::cost::Cost;
-use crate::plan::{CostStats, PlanError, Stopwatch};
-use crate::rollout::{RolloutModel, RolloutStats, check_len};
+use crate::plan::{Clock, CostStats, PlanError, Stopwatch};
+use crate::rollout::{RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats, check_len};
 
 /// Samples per rayon task when costing (enough work per task to amortise the scheduling).
 const COST_MIN_LEN: usize = 8;
@@ -23,6 +23,8 @@ pub(crate) struct Problem<'a> {
     pub horizon: usize,
     /// Sequences per evaluation.
     pub samples: usize,
+    /// The control step being planned (for the model's request header).
+    pub step: u64,
 }
 
 /// Samples and their costs, for up to `max_samples` sequences of up to `max_horizon` steps.
@@ -67,8 +69,8 @@ impl SampleBatch {
         &self.costs[..self.shape.0]
     }
 
-    /// Fills `samples` sequences with `fill(k, sequence)` (each sequence must be feasible), writes
-    /// them into the model's request buffer, rolls them out and costs them.
+    /// Fills `samples` sequences with `fill(k, sequence)` (each sequence must be feasible) straight
+    /// into the model's request buffer, rolls them out and costs them from the model's response.
     pub fn evaluate<C: Cost + ?Sized>(
         &mut self,
         model: &mut dyn RolloutModel,
@@ -82,47 +84,41 @@ impl SampleBatch {
         debug_assert!(samples <= self.max_samples && horizon <= self.max_horizon);
         let rollout_err = |source| PlanError::Rollout { iteration, source };
         let seq_len = horizon * self.action;
-        let own = &mut self.samples[..samples * seq_len];
         self.shape = (samples, horizon);
-
-        let t = watch.now();
-        let request = model.actions_mut(samples, horizon).map_err(rollout_err)?;
-        watch.add_model(t);
-        check_len("action buffer from the model", own.len(), request.len()).map_err(rollout_err)?;
-        // Sample into our own buffer (read back later) and stream the same values into the
-        // request; one task per sample, so the values do not depend on the thread count.
-        request.par_chunks_exact_mut(seq_len).zip(own.par_chunks_exact_mut(seq_len)).enumerate().for_each(
-            |(k, (out, mine))| {
-                fill(k, mine);
-                out.copy_from_slice(mine);
-            },
-        );
-
-        let t = watch.now();
-        let output = model.run(problem.state, problem.environment).map_err(rollout_err)?;
-        watch.add_model(t);
-        watch.add_call(output.stats.bus_ns);
-        let state = problem.state.len();
-        check_len("predicted states from the model", samples * horizon * state, output.predicted.len())
-            .map_err(rollout_err)?;
-
-        let (predicted, own, occupied, zones, action) = (output.predicted, &*own, problem.occupied, problem.zones, self.action);
-        self.costs[..samples].par_iter_mut().with_min_len(COST_MIN_LEN).enumerate().for_each(|(k, c)| {
-            let trajectory = &predicted[k * horizon * state..(k + 1) * horizon * state];
-            let sequence = &own[k * seq_len..(k + 1) * seq_len];
-            // Fixed order within a sample: step 0 first.
-            let mut total = 0.0f64;
-            for t in 0..horizon {
-                total += cost.step_cost(
-                    t,
-                    &trajectory[t * state..(t + 1) * state],
-                    &sequence[t * action..(t + 1) * action],
-                    &occupied[t * zones..(t + 1) * zones],
-                );
-            }
-            *c = if total.is_finite() { total } else { f64::INFINITY };
-        });
-        let stats = output.stats;
+        let request = RolloutRequest {
+            initial_state: problem.state,
+            environment: problem.environment,
+            samples,
+            horizon,
+            step: problem.step,
+            iteration,
+        };
+        let mut io = BatchIo {
+            fill: &fill,
+            cost,
+            problem,
+            seq_len,
+            action: self.action,
+            own: &mut self.samples[..samples * seq_len],
+            costs: &mut self.costs[..samples],
+            clock: watch.clock(),
+            callback_ns: 0,
+            wrote: false,
+            read: false,
+            error: None,
+        };
+        let start = watch.now();
+        let stats = model.rollout(&request, &mut io).map_err(rollout_err)?;
+        let elapsed = watch.now().saturating_sub(start);
+        watch.add_model_ns(elapsed.saturating_sub(io.callback_ns));
+        watch.add_call(stats.bus_ns);
+        if let Some(error) = io.error {
+            return Err(rollout_err(error));
+        }
+        if !io.wrote || !io.read {
+            let missing = if io.wrote { "returned no predictions" } else { "never asked for the actions" };
+            return Err(rollout_err(RolloutError::Protocol(format!("the model {missing}"))));
+        }
 
         let (mut min, mut max, mut sum, mut valid) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize);
         for &c in &self.costs[..samples] {
@@ -137,6 +133,88 @@ impl SampleBatch {
             return Err(PlanError::AllSamplesInvalid { iteration, samples });
         }
         Ok(Evaluation { stats, cost: CostStats { min, mean: sum / valid as f64, max }, invalid: samples - valid })
+    }
+}
+
+/// The planner's side of one rollout call: samples into the lent request buffer, costs from the
+/// lent response.
+struct BatchIo<'a, F, C: ?Sized> {
+    fill: &'a F,
+    cost: &'a C,
+    problem: &'a Problem<'a>,
+    seq_len: usize,
+    action: usize,
+    /// The planner's own copy of what it sent (a sent request belongs to the server).
+    own: &'a mut [f32],
+    costs: &'a mut [f64],
+    clock: Option<Clock<'a>>,
+    /// Time spent in these callbacks (selection time, not model time).
+    callback_ns: u64,
+    wrote: bool,
+    read: bool,
+    error: Option<RolloutError>,
+}
+
+impl<F, C> BatchIo<'_, F, C>
+where
+    F: Fn(usize, &mut [f32]) + Sync,
+    C: Cost + ?Sized,
+{
+    fn now(&self) -> u64 {
+        self.clock.map_or(0, |c| c())
+    }
+}
+
+impl<F, C> RolloutIo for BatchIo<'_, F, C>
+where
+    F: Fn(usize, &mut [f32]) + Sync,
+    C: Cost + ?Sized,
+{
+    fn write_actions(&mut self, actions: &mut [f32]) {
+        let start = self.now();
+        if let Err(e) = check_len("action buffer from the model", self.own.len(), actions.len()) {
+            self.error = Some(e);
+            return;
+        }
+        let (fill, seq_len) = (self.fill, self.seq_len);
+        // Sample into our own buffer (read back later) and stream the same values into the
+        // request; one task per sample, so the values do not depend on the thread count.
+        actions.par_chunks_exact_mut(seq_len).zip(self.own.par_chunks_exact_mut(seq_len)).enumerate().for_each(
+            |(k, (out, mine))| {
+                fill(k, mine);
+                out.copy_from_slice(mine);
+            },
+        );
+        self.wrote = true;
+        self.callback_ns += self.now().saturating_sub(start);
+    }
+
+    fn read_predictions(&mut self, predicted: &[f32]) {
+        let start = self.now();
+        let p = self.problem;
+        let (horizon, zones, state, action, seq_len) = (p.horizon, p.zones, p.state.len(), self.action, self.seq_len);
+        if let Err(e) = check_len("predicted states from the model", p.samples * horizon * state, predicted.len()) {
+            self.error = Some(e);
+            return;
+        }
+        let (own, cost, occupied) = (&*self.own, self.cost, p.occupied);
+        self.costs.par_iter_mut().with_min_len(COST_MIN_LEN).enumerate().for_each(|(k, c)| {
+            let trajectory = &predicted[k * horizon * state..(k + 1) * horizon * state];
+            let sequence = &own[k * seq_len..(k + 1) * seq_len];
+            // Fixed order within a sample: step 0 first.
+            let mut total = 0.0f64;
+            for t in 0..horizon {
+                total += cost.step_cost(
+                    t,
+                    &trajectory[t * state..(t + 1) * state],
+                    &sequence[t * action..(t + 1) * action],
+                    &occupied[t * zones..(t + 1) * zones],
+                );
+            }
+            *c = if total.is_finite() { total } else { f64::INFINITY };
+        });
+        self.read = true;
+        self.callback_ns += self.now().saturating_sub(start);
     }
 }
 

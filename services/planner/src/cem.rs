@@ -184,6 +184,7 @@ impl<C: Cost, P: BasePolicy> Planner for Cem<C, P> {
             zones,
             horizon,
             samples,
+            step: input.step,
         };
         let mut last = None;
         for iteration in 0..self.config.iterations {

@@ -29,7 +29,8 @@ pub use plan::{
 };
 pub use policy::{BasePolicy, CampusRule};
 pub use rollout::{
-    BatchDynamics, DynamicsRollout, NoModel, RolloutDims, RolloutError, RolloutModel, RolloutOutput, RolloutStats, StepView,
+    BatchDynamics, DynamicsRollout, NoModel, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest,
+    RolloutStats, StepView,
 };
 pub use rule_based::RuleBased;
 pub use shooting::{RandomShooting, RandomShootingConfig};

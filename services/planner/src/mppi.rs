@@ -207,6 +207,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
             zones,
             horizon,
             samples,
+            step: input.step,
         };
         let mut ess = 0.0;
         let mut last = None;

@@ -351,8 +351,11 @@ impl<'a> Stopwatch<'a> {
     pub fn now(&self) -> u64 {
         self.clock.map_or(0, |c| c())
     }
-    pub fn add_model(&mut self, since: u64) {
-        self.model_ns += self.now().saturating_sub(since);
+    pub fn clock(&self) -> Option<Clock<'a>> {
+        self.clock
+    }
+    pub fn add_model_ns(&mut self, ns: u64) {
+        self.model_ns += ns;
     }
     pub fn add_call(&mut self, bus_ns: Option<u64>) {
         self.calls += 1;

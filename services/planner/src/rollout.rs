@@ -1,6 +1,6 @@
 //! The rollout interface every planner calls, and the in-process implementation of it.
 //!
-//! # Shape: two phases, no copy
+//! # Shape: one call, the buffers lent both ways, no copy
 //! A planner asks for `samples` action sequences of `horizon` steps to be rolled out from one
 //! initial state under one environment forecast, and reads back the predicted state after every
 //! step of every sequence. The same planner must run over
@@ -8,21 +8,22 @@
 //! - an ensemble (or any [`BatchDynamics`]) in the planner's own process,
 //! - cloned embedded-simulator states (the "ground-truth model").
 //!
-//! For the shared-memory case the planner must be able to write its samples straight into a
-//! loaned request payload and read the predictions straight out of the received response, so the
-//! call is split in two:
-//! 1. [`RolloutModel::actions_mut`]`(samples, horizon)` hands out the buffer the actions go into
-//!    (`samples × horizon × action`, sample-major). A shared-memory client loans the request here
-//!    (and may carve the actions out of a larger payload that also carries the state and the
-//!    forecast); the in-process implementation returns a slice of a `Vec` it owns.
-//! 2. [`RolloutModel::run`]`(initial_state, environment)` sends the request (or computes it) and
-//!    returns a [`RolloutOutput`] whose `predicted` slice (`samples × horizon × state`,
-//!    sample-major) borrows the response buffer: a shared-memory client keeps the received
-//!    response alive inside itself until the next `actions_mut`.
+//! For shared memory the actions must be written straight into a loaned request payload and the
+//! predictions read straight out of the received response. Those buffers live only inside the
+//! model's call (a bus loan borrows the client port; a received response is dropped to release
+//! the memory), so the model *lends them to the planner* for the time of one call:
 //!
-//! The borrow checker enforces the protocol: the action slice must be dropped before `run`, and
-//! the predicted view before the next request. After `run` the action buffer is gone (a sent
-//! request belongs to the server), so planners keep their own copy of what they sampled.
+//! [`RolloutModel::rollout`]`(request, io)` calls
+//! 1. `io.write_actions(actions)` once, with the buffer the actions go into (`samples × horizon ×
+//!    action`, sample-major): a shared-memory client passes the action part of its loaned request
+//!    (after writing the state and forecast into the rest); the in-process implementation passes a
+//!    `Vec` it owns;
+//! 2. then, on success, `io.read_predictions(predicted)` once, with `samples × horizon × state`
+//!    values, sample-major, read in place from the response (or the in-process `Vec`).
+//!
+//! Nothing is stored between calls and no buffer outlives its loan, so this works with borrowed
+//! loans (as `mb2c-bus`'s `RequestLoan<'_>` is) without self-referential types. The planner keeps
+//! its own copy of what it sampled, since the request buffer is gone once sent.
 //!
 //! `predicted[k][t]` is the state *after* applying action `t` of sequence `k`, i.e. ŝ_{t+1}.
 
@@ -48,6 +49,45 @@ impl RolloutDims {
     }
 }
 
+/// What to roll out (the actions themselves come through [`RolloutIo::write_actions`]).
+#[derive(Debug, Clone, Copy)]
+pub struct RolloutRequest<'a> {
+    /// `state` values.
+    pub initial_state: &'a [f32],
+    /// `horizon × environment` values, one row per step.
+    pub environment: &'a [f32],
+    pub samples: usize,
+    pub horizon: usize,
+    /// Control step and iteration within it, for request headers and logs.
+    pub step: u64,
+    pub iteration: u32,
+}
+
+impl RolloutRequest<'_> {
+    /// Checks the request against the model's dimensions.
+    pub fn check(&self, dims: RolloutDims) -> Result<(), RolloutError> {
+        if self.samples == 0 || self.horizon == 0 {
+            return Err(RolloutError::Empty { samples: self.samples, horizon: self.horizon });
+        }
+        check_len("initial state", dims.state, self.initial_state.len())?;
+        check_len("environment (horizon × environment)", self.horizon * dims.environment, self.environment.len())
+    }
+    pub fn action_len(&self, dims: RolloutDims) -> usize {
+        self.samples * self.horizon * dims.action
+    }
+    pub fn predicted_len(&self, dims: RolloutDims) -> usize {
+        self.samples * self.horizon * dims.state
+    }
+}
+
+/// The planner's side of a rollout call: fills the lent request buffer, reads the lent response.
+pub trait RolloutIo {
+    /// Writes every one of the `samples × horizon × action` values.
+    fn write_actions(&mut self, actions: &mut [f32]);
+    /// Reads the `samples × horizon × state` predictions (only valid during the call).
+    fn read_predictions(&mut self, predicted: &[f32]);
+}
+
 /// What a model reports about one rollout call besides the predictions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RolloutStats {
@@ -56,14 +96,6 @@ pub struct RolloutStats {
     /// Time on the bus inside this call (request sent → received by the server, response sent →
     /// received back), in nanoseconds, when the implementation measures it; `None` in-process.
     pub bus_ns: Option<u64>,
-}
-
-/// The predictions of one rollout call, borrowed from the model's response buffer.
-#[derive(Debug)]
-pub struct RolloutOutput<'a> {
-    /// `samples × horizon × state`, sample-major.
-    pub predicted: &'a [f32],
-    pub stats: RolloutStats,
 }
 
 /// Why a rollout could not be produced.
@@ -75,8 +107,9 @@ pub enum RolloutError {
     Empty { samples: usize, horizon: usize },
     #[error("rollout of {samples} samples × {horizon} steps exceeds the model's capacity of {max_samples} × {max_horizon}")]
     Capacity { samples: usize, horizon: usize, max_samples: usize, max_horizon: usize },
-    #[error("run() was called without a pending request: call actions_mut() first")]
-    NoPendingRequest,
+    /// The model broke the call protocol (did not write the actions or return the predictions).
+    #[error("rollout model broke the protocol: {0}")]
+    Protocol(String),
     /// The model itself failed (predictor unreachable, timed out, rejected the request, …).
     #[error("rollout model failed: {0}")]
     Model(String),
@@ -86,37 +119,52 @@ pub enum RolloutError {
 pub trait RolloutModel {
     fn dims(&self) -> RolloutDims;
 
-    /// Phase 1: the buffer for `samples × horizon × action` values, sample-major. Its contents
-    /// are unspecified; the caller overwrites every value. A second call replaces the pending
-    /// request.
-    fn actions_mut(&mut self, samples: usize, horizon: usize) -> Result<&mut [f32], RolloutError>;
+    /// Rolls out `request.samples` sequences: calls `io.write_actions` once with the action
+    /// buffer, then (unless it fails) `io.read_predictions` once with the predictions.
+    fn rollout(&mut self, request: &RolloutRequest<'_>, io: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError>;
 
-    /// Phase 2: rolls out the pending actions from `initial_state` (`state` values) under
-    /// `environment` (`horizon × environment` values, one row per step) and returns the predicted
-    /// states, `samples × horizon × state`, borrowed until the next call.
-    fn run(&mut self, initial_state: &[f32], environment: &[f32]) -> Result<RolloutOutput<'_>, RolloutError>;
-
-    /// One-shot convenience over the two phases for callers that hold their own buffers: copies
-    /// `actions` in and the predictions out. Planners use the two phases instead.
-    fn rollout(
+    /// Convenience for callers that hold their own buffers: copies `actions` in and the
+    /// predictions out. Planners lend buffers through [`rollout`](Self::rollout) instead.
+    fn rollout_copy(
         &mut self,
-        initial_state: &[f32],
-        environment: &[f32],
+        request: &RolloutRequest<'_>,
         actions: &[f32],
-        samples: usize,
-        horizon: usize,
         predicted: &mut [f32],
     ) -> Result<RolloutStats, RolloutError> {
         let dims = self.dims();
-        check_len("actions", samples * horizon * dims.action, actions.len())?;
-        check_len("predicted buffer", samples * horizon * dims.state, predicted.len())?;
-        let buffer = self.actions_mut(samples, horizon)?;
-        check_len("action buffer from the model", actions.len(), buffer.len())?;
-        buffer.copy_from_slice(actions);
-        let output = self.run(initial_state, environment)?;
-        check_len("predicted states from the model", predicted.len(), output.predicted.len())?;
-        predicted.copy_from_slice(output.predicted);
-        Ok(output.stats)
+        check_len("actions", request.action_len(dims), actions.len())?;
+        check_len("predicted buffer", request.predicted_len(dims), predicted.len())?;
+        let mut io = CopyIo { actions, predicted, wrote: false, read: None };
+        let stats = self.rollout(request, &mut io)?;
+        if !io.wrote {
+            return Err(RolloutError::Protocol("the actions were never requested".into()));
+        }
+        match io.read {
+            Some(got) => check_len("predicted states from the model", io.predicted.len(), got)?,
+            None => return Err(RolloutError::Protocol("no predictions were returned".into())),
+        }
+        Ok(stats)
+    }
+}
+
+struct CopyIo<'a> {
+    actions: &'a [f32],
+    predicted: &'a mut [f32],
+    wrote: bool,
+    read: Option<usize>,
+}
+
+impl RolloutIo for CopyIo<'_> {
+    fn write_actions(&mut self, actions: &mut [f32]) {
+        self.wrote = true;
+        let n = actions.len().min(self.actions.len());
+        actions[..n].copy_from_slice(&self.actions[..n]);
+    }
+    fn read_predictions(&mut self, predicted: &[f32]) {
+        self.read = Some(predicted.len());
+        if predicted.len() == self.predicted.len() {
+            self.predicted.copy_from_slice(predicted);
+        }
     }
 }
 
@@ -235,12 +283,11 @@ pub struct DynamicsRollout<D> {
     dynamics: D,
     actions: Vec<f32>,
     predicted: Vec<f32>,
-    pending: Option<(usize, usize)>,
 }
 
 impl<D: BatchDynamics> DynamicsRollout<D> {
     pub fn new(dynamics: D) -> Self {
-        Self { dynamics, actions: Vec::new(), predicted: Vec::new(), pending: None }
+        Self { dynamics, actions: Vec::new(), predicted: Vec::new() }
     }
     pub fn dynamics(&self) -> &D {
         &self.dynamics
@@ -258,48 +305,36 @@ impl<D: BatchDynamics> RolloutModel for DynamicsRollout<D> {
         self.dynamics.dims()
     }
 
-    fn actions_mut(&mut self, samples: usize, horizon: usize) -> Result<&mut [f32], RolloutError> {
-        if samples == 0 || horizon == 0 {
-            return Err(RolloutError::Empty { samples, horizon });
-        }
+    fn rollout(&mut self, request: &RolloutRequest<'_>, io: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError> {
         let dims = self.dynamics.dims();
-        let n_actions = samples * horizon * dims.action;
-        let n_states = samples * horizon * dims.state;
+        request.check(dims)?;
+        let (samples, horizon) = (request.samples, request.horizon);
+        let (n_actions, n_states) = (request.action_len(dims), request.predicted_len(dims));
         if self.actions.len() < n_actions {
             self.actions.resize(n_actions, 0.0);
         }
         if self.predicted.len() < n_states {
             self.predicted.resize(n_states, 0.0);
         }
-        self.pending = Some((samples, horizon));
-        Ok(&mut self.actions[..n_actions])
-    }
-
-    fn run(&mut self, initial_state: &[f32], environment: &[f32]) -> Result<RolloutOutput<'_>, RolloutError> {
-        let (samples, horizon) = self.pending.take().ok_or(RolloutError::NoPendingRequest)?;
-        let dims = self.dynamics.dims();
-        check_len("initial state", dims.state, initial_state.len())?;
-        check_len("environment (horizon × environment)", horizon * dims.environment, environment.len())?;
-        let actions = &self.actions[..samples * horizon * dims.action];
-        let trajectories = &mut self.predicted[..samples * horizon * dims.state];
+        io.write_actions(&mut self.actions[..n_actions]);
+        let actions = &self.actions[..n_actions];
+        let trajectories = &mut self.predicted[..n_states];
         self.dynamics.begin(samples, horizon)?;
-        for (step, env) in environment.chunks_exact(dims.environment).enumerate() {
+        for (step, env) in request.environment.chunks_exact(dims.environment).enumerate() {
             let mut view = StepView {
                 step,
                 samples,
                 horizon,
                 dims,
-                initial_state,
+                initial_state: request.initial_state,
                 actions,
                 environment: env,
                 trajectories: &mut *trajectories,
             };
             self.dynamics.step(&mut view)?;
         }
-        Ok(RolloutOutput {
-            predicted: &self.predicted[..samples * horizon * dims.state],
-            stats: RolloutStats { model_version: self.dynamics.version(), bus_ns: None },
-        })
+        io.read_predictions(trajectories);
+        Ok(RolloutStats { model_version: self.dynamics.version(), bus_ns: None })
     }
 }
 
@@ -319,10 +354,7 @@ impl RolloutModel for NoModel {
     fn dims(&self) -> RolloutDims {
         self.dims
     }
-    fn actions_mut(&mut self, _samples: usize, _horizon: usize) -> Result<&mut [f32], RolloutError> {
-        Err(RolloutError::Model("no dynamics model is configured for this controller".into()))
-    }
-    fn run(&mut self, _initial_state: &[f32], _environment: &[f32]) -> Result<RolloutOutput<'_>, RolloutError> {
+    fn rollout(&mut self, _request: &RolloutRequest<'_>, _io: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError> {
         Err(RolloutError::Model("no dynamics model is configured for this controller".into()))
     }
 }
@@ -349,18 +381,39 @@ mod tests {
         }
     }
 
+    fn request<'a>(state: &'a [f32], env: &'a [f32], samples: usize, horizon: usize) -> RolloutRequest<'a> {
+        RolloutRequest { initial_state: state, environment: env, samples, horizon, step: 0, iteration: 0 }
+    }
+
     #[test]
-    fn two_phase_rollout_writes_every_step_of_every_sample() {
+    fn rollout_writes_every_step_of_every_sample() {
         let mut model = DynamicsRollout::new(Accumulate);
-        let actions = model.actions_mut(2, 3).unwrap();
-        assert_eq!(actions.len(), 6);
-        actions.copy_from_slice(&[1.0, 2.0, 3.0, 10.0, 20.0, 30.0]);
-        let out = model.run(&[0.0, 5.0], &[0.5, 0.0, 0.0]).unwrap();
-        assert_eq!(out.stats.model_version, 7);
-        assert_eq!(
-            out.predicted,
-            &[1.5, 6.0, 3.5, 7.0, 6.5, 8.0, 10.5, 6.0, 30.5, 7.0, 60.5, 8.0]
-        );
+        let mut predicted = [0.0; 12];
+        let stats = model
+            .rollout_copy(&request(&[0.0, 5.0], &[0.5, 0.0, 0.0], 2, 3), &[1.0, 2.0, 3.0, 10.0, 20.0, 30.0], &mut predicted)
+            .unwrap();
+        assert_eq!(stats.model_version, 7);
+        assert_eq!(predicted, [1.5, 6.0, 3.5, 7.0, 6.5, 8.0, 10.5, 6.0, 30.5, 7.0, 60.5, 8.0]);
+    }
+
+    #[test]
+    fn buffers_are_lent_in_order_with_the_requested_sizes() {
+        struct Probe(Vec<&'static str>);
+        impl RolloutIo for Probe {
+            fn write_actions(&mut self, actions: &mut [f32]) {
+                assert_eq!(actions.len(), 4 * 3);
+                actions.fill(1.0);
+                self.0.push("write");
+            }
+            fn read_predictions(&mut self, predicted: &[f32]) {
+                assert_eq!(predicted.len(), 4 * 3 * 2);
+                assert_eq!(predicted[predicted.len() - 2], 3.0);
+                self.0.push("read");
+            }
+        }
+        let mut probe = Probe(Vec::new());
+        DynamicsRollout::new(Accumulate).rollout(&request(&[0.0, 0.0], &[0.0; 3], 4, 3), &mut probe).unwrap();
+        assert_eq!(probe.0, ["write", "read"]);
     }
 
     #[test]
@@ -382,29 +435,29 @@ mod tests {
         let env = [0.1, 0.2, 0.3];
         let mut a = vec![0.0; 100 * 3 * 2];
         let mut b = a.clone();
-        DynamicsRollout::new(Accumulate).rollout(&[1.0, 2.0], &env, &actions, 100, 3, &mut a).unwrap();
-        DynamicsRollout::new(Par).rollout(&[1.0, 2.0], &env, &actions, 100, 3, &mut b).unwrap();
+        DynamicsRollout::new(Accumulate).rollout_copy(&request(&[1.0, 2.0], &env, 100, 3), &actions, &mut a).unwrap();
+        DynamicsRollout::new(Par).rollout_copy(&request(&[1.0, 2.0], &env, 100, 3), &actions, &mut b).unwrap();
         assert_eq!(a, b);
     }
 
     #[test]
-    fn protocol_and_size_errors_are_named() {
+    fn size_errors_are_named() {
         let mut model = DynamicsRollout::new(Accumulate);
-        assert_eq!(model.run(&[0.0, 0.0], &[0.0]).unwrap_err(), RolloutError::NoPendingRequest);
-        assert_eq!(model.actions_mut(0, 3).unwrap_err(), RolloutError::Empty { samples: 0, horizon: 3 });
-        model.actions_mut(1, 2).unwrap();
+        let mut predicted = [0.0; 4];
         assert_eq!(
-            model.run(&[0.0], &[0.0, 0.0]).unwrap_err(),
+            model.rollout_copy(&request(&[0.0, 0.0], &[], 0, 0), &[], &mut []).unwrap_err(),
+            RolloutError::Empty { samples: 0, horizon: 0 }
+        );
+        assert_eq!(
+            model.rollout_copy(&request(&[0.0], &[0.0, 0.0], 1, 2), &[0.0, 0.0], &mut predicted).unwrap_err(),
             RolloutError::Length { what: "initial state", expected: 2, got: 1 }
         );
-        model.actions_mut(1, 2).unwrap();
         assert!(matches!(
-            model.run(&[0.0, 0.0], &[0.0]).unwrap_err(),
+            model.rollout_copy(&request(&[0.0, 0.0], &[0.0], 1, 2), &[0.0, 0.0], &mut predicted).unwrap_err(),
             RolloutError::Length { expected: 2, got: 1, .. }
         ));
-        let mut predicted = [0.0; 3];
         assert!(matches!(
-            model.rollout(&[0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0], 1, 2, &mut predicted).unwrap_err(),
+            model.rollout_copy(&request(&[0.0, 0.0], &[0.0, 0.0], 1, 2), &[0.0, 0.0], &mut predicted[..3]).unwrap_err(),
             RolloutError::Length { what: "predicted buffer", expected: 4, got: 3 }
         ));
     }

@@ -80,6 +80,7 @@ impl<P: BasePolicy> Planner for RuleBased<P> {
                 zones,
                 horizon,
                 samples: 1,
+                step: input.step,
             };
             let sequence = &self.sequence[..horizon * action];
             let evaluation = batch.evaluate(model, &**cost, &problem, 0, &mut watch, |_, out| {

@@ -94,6 +94,7 @@ impl<C: Cost> Planner for RandomShooting<C> {
             zones,
             horizon,
             samples,
+            step: input.step,
         };
         let evaluation = self.batch.evaluate(model, &self.cost, &problem, 0, &mut watch, |k, sequence| {
             let mut rng = key.rng(0, k);

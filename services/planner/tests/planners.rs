@@ -10,8 +10,8 @@ use common::{Linear, Problem, max_abs_diff, model};
 use mb2c_msgs::{SetpointBounds, Setpoints, Stamp};
 use mb2c_planner::{
     BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoModel, NoiseStd, PlanError, PlanOutput,
-    Planner, QuadraticCost, RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, RolloutModel,
-    RuleBased, StepView, WarmStart,
+    Planner, QuadraticCost, RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, RolloutIo, RolloutModel,
+    RolloutRequest, RolloutStats, RuleBased, StepView, WarmStart,
 };
 
 const Q: f64 = 1.0;
@@ -361,6 +361,19 @@ fn bad_inputs_and_configs_are_named() {
     let err = mppi.plan(&problem.input(0), &mut none).unwrap_err();
     assert!(matches!(err, PlanError::Rollout { iteration: 0, source: RolloutError::Model(_) }), "{err}");
 
+    // A model that answers without asking for the actions or returning predictions.
+    struct Silent(RolloutDims);
+    impl RolloutModel for Silent {
+        fn dims(&self) -> RolloutDims {
+            self.0
+        }
+        fn rollout(&mut self, _: &RolloutRequest<'_>, _: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError> {
+            Ok(RolloutStats::default())
+        }
+    }
+    let err = mppi.plan(&problem.input(0), &mut Silent(rollout.dims())).unwrap_err();
+    assert!(matches!(err, PlanError::Rollout { source: RolloutError::Protocol(_), .. }), "{err}");
+
     let field = |r: Result<Mppi<QuadraticCost>, PlanError>| match r {
         Err(PlanError::Config { field, .. }) => field,
         other => panic!("expected a config error, got {:?}", other.err()),
@@ -439,7 +452,9 @@ fn the_clock_splits_model_and_selection_time() {
     let t = out.timing;
     assert_eq!(t.rollout_calls, 3);
     let (model_ns, selection_ns, total) = (t.model_ns.unwrap(), t.selection_ns.unwrap(), t.total_ns.unwrap());
-    assert_eq!(model_ns, 3 * 2 * 5, "two timed model calls per iteration, one tick each");
+    // Per iteration the model call spans 6 readings (start, 2 in each callback, end): 25 ns, of
+    // which 10 are in the callbacks (selection), so 15 ns are the model's.
+    assert_eq!(model_ns, 3 * 15);
     assert_eq!(model_ns + selection_ns, total);
     let plan = out.to_plan(Stamp { run_id: "r".into(), step: 9, sim_time_s: 0 });
     assert_eq!(plan.planner, "mppi");
