@@ -1,1 +1,161 @@
-//! End-to-end tests live in `tests/tests/*.rs`; they start the real service binaries.
+//! Support for the end-to-end tests in `tests/tests/`: unique domains and scratch directories,
+//! services started as real processes with deadlines on every wait, and cleanup on drop.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// An iceoryx2 domain no other test (or test process) uses.
+pub fn unique_domain(tag: &str) -> String {
+    format!("e2e_{tag}_{}_{}_", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed))
+}
+
+/// A fresh scratch directory under the target directory's tmp (removed on drop).
+pub struct Scratch(pub PathBuf);
+
+impl Scratch {
+    pub fn new(tag: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("mb2c-e2e-{tag}-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed)));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch dir");
+        Self(dir)
+    }
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+    pub fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.path(name);
+        std::fs::write(&p, text).expect("write scratch file");
+        p
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs `mb2c <args>` to completion, killing it if it takes longer than `deadline`.
+pub fn run_mb2c(exe: &Path, args: &[&str], cwd: &Path, deadline: Duration) -> Output {
+    let mut child = Command::new(exe)
+        .args(args)
+        .current_dir(cwd)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn mb2c");
+    let stdout = child.stdout.take().unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let out_reader = std::thread::spawn(move || std::io::read_to_string(stdout).unwrap_or_default());
+    let err_reader = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap_or_default());
+    let status = wait_with_deadline(&mut child, deadline)
+        .unwrap_or_else(|| panic!("mb2c {args:?} did not finish within {deadline:?}"));
+    Output {
+        status,
+        stdout: out_reader.join().unwrap_or_default().into_bytes(),
+        stderr: err_reader.join().unwrap_or_default().into_bytes(),
+    }
+}
+
+/// Waits for `child` up to `deadline`; kills it and returns `None` if it is still running then.
+pub fn wait_with_deadline(child: &mut Child, deadline: Duration) -> Option<ExitStatus> {
+    let until = Instant::now() + deadline;
+    loop {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            return Some(status);
+        }
+        if Instant::now() >= until {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Sends a signal to a process.
+pub fn signal(pid: u32, sig: i32) {
+    // SAFETY: kill(2) on a pid we started.
+    unsafe { libc::kill(pid as libc::pid_t, sig) };
+}
+
+/// One service started with `mb2c service <name>`, killed on drop.
+pub struct Service {
+    pub name: String,
+    pub child: Child,
+    stderr_lines: Receiver<String>,
+}
+
+impl Service {
+    /// Starts the service and waits (up to `deadline`) for its ready line.
+    pub fn start(exe: &Path, name: &str, args: &[&str], deadline: Duration) -> Self {
+        let mut child = Command::new(exe)
+            .arg("service")
+            .arg(name)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn service");
+        let stdout = child.stdout.take().unwrap();
+        let stderr = child.stderr.take().unwrap();
+        let (ready_tx, ready_rx) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if line.starts_with(mb2c_scenario::READY_LINE) {
+                    let _ = ready_tx.send(());
+                }
+            }
+        });
+        let (err_tx, err_rx) = channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let _ = err_tx.send(line);
+            }
+        });
+        let service = Self { name: name.into(), child, stderr_lines: err_rx };
+        if ready_rx.recv_timeout(deadline).is_err() {
+            let logs = service.logs();
+            panic!("service {name} not ready within {deadline:?}; its log:\n{logs}");
+        }
+        service
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// What it wrote to stderr so far.
+    pub fn logs(&self) -> String {
+        self.stderr_lines.try_iter().collect::<Vec<_>>().join("\n")
+    }
+
+    /// Waits for it to exit by itself.
+    pub fn wait(&mut self, deadline: Duration) -> Option<ExitStatus> {
+        wait_with_deadline(&mut self.child, deadline)
+    }
+}
+
+impl Drop for Service {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            signal(self.child.id(), libc::SIGTERM);
+            if wait_with_deadline(&mut self.child, Duration::from_secs(5)).is_none() {
+                let _ = self.child.kill();
+            }
+        }
+    }
+}
+
+/// Removes what a test's domain left in shared memory.
+pub fn cleanup(domain: &str) {
+    let _ = mb2c_bus::cleanup_domain(domain);
+}

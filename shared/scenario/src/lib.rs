@@ -460,3 +460,39 @@ mod tests {
         }
     }
 }
+
+/// The arguments every service process takes: which domain, which run, which scenario.
+/// The launcher passes them; a person deploying a service alone passes them by hand.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServiceArgs {
+    /// iceoryx2 domain (shared-memory prefix) of the run; every process of a run uses the same one.
+    #[arg(long)]
+    pub domain: String,
+    /// Run id stamped on every message.
+    #[arg(long, default_value = "run")]
+    pub run_id: String,
+    /// Scenario file (TOML); the embedded default if absent.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+}
+
+impl ServiceArgs {
+    pub fn load_scenario(&self) -> Result<Scenario, ScenarioError> {
+        match &self.scenario {
+            Some(path) => Scenario::from_path(path),
+            None => Ok(Scenario::default()),
+        }
+    }
+}
+
+/// Printed on stdout by a service once all its ports exist, so a launcher can start the next one
+/// knowing nothing published from then on is lost (the sd_notify idea, on a pipe).
+pub const READY_LINE: &str = "mb2c-ready";
+
+/// Tells the launcher (if any) that this service is connected.
+pub fn announce_ready(service: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{READY_LINE} {service}");
+    let _ = out.flush();
+}

@@ -1,0 +1,221 @@
+//! The `mb2c` command line.
+
+use crate::launch::{self, RunRequest};
+use clap::{Parser, Subcommand};
+use mb2c_scenario::{ControllerKind, Scenario, ServiceArgs};
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(name = "mb2c", version, about = "Model-based multi-zone building control (MB2C): run, record, replay, retrain")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a scenario: start the services, control the building, print the KPIs, leave a recording.
+    Run(RunArgs),
+    /// Start one service on its own (the launcher uses this; so can a deployment).
+    Service {
+        #[arg(value_enum)]
+        name: ServiceName,
+        #[command(flatten)]
+        args: ServiceArgs,
+        /// Recorder only: the MCAP file to write.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Publish a recording's messages back onto the bus (open-loop replay).
+    Replay {
+        file: PathBuf,
+        /// Domain to publish into (the one the listening services use).
+        #[arg(long)]
+        domain: String,
+        /// Only these topics (comma-separated), e.g. `building,obs,forecast,episode` to let a new
+        /// planner act on recorded observations.
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        /// Pace relative to the recording (2 = twice as fast); as fast as possible if absent.
+        #[arg(long)]
+        speed: Option<f64>,
+    },
+    /// Inspect, repair and export recordings.
+    Recordings {
+        #[command(subcommand)]
+        command: RecordingsCommand,
+    },
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum ServiceName {
+    Simulator,
+    Planner,
+    Recorder,
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Scenario file (TOML). Without one: the embedded building, Chicago, January 1991, rule-based.
+    scenario: Option<PathBuf>,
+    /// Override the controller.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerArg>,
+    /// Override the weather (built-in `chicago` / `fresno`, or an EPW path).
+    #[arg(long)]
+    weather: Option<String>,
+    /// Override the first day (MM-DD).
+    #[arg(long)]
+    start: Option<String>,
+    /// Override the number of days.
+    #[arg(long)]
+    days: Option<u32>,
+    /// Override the seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Where to write the recording.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum ControllerArg {
+    RuleBased,
+    Exploration,
+    RandomShooting,
+    Cem,
+    Mppi,
+}
+
+impl From<ControllerArg> for ControllerKind {
+    fn from(c: ControllerArg) -> Self {
+        match c {
+            ControllerArg::RuleBased => ControllerKind::RuleBased,
+            ControllerArg::Exploration => ControllerKind::Exploration,
+            ControllerArg::RandomShooting => ControllerKind::RandomShooting,
+            ControllerArg::Cem => ControllerKind::Cem,
+            ControllerArg::Mppi => ControllerKind::Mppi,
+        }
+    }
+}
+
+#[derive(Debug, Subcommand)]
+enum RecordingsCommand {
+    /// Topics, message counts, period and metadata of a recording.
+    Info { file: PathBuf },
+    /// Read a possibly damaged or truncated recording, say what is intact, and write a repaired copy.
+    Check {
+        file: PathBuf,
+        /// Where to write the repaired file (default: `<file stem>.recovered.mcap` beside it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// One CSV file per topic, for pandas or a spreadsheet.
+    Export {
+        file: PathBuf,
+        #[arg(long)]
+        csv: PathBuf,
+    },
+}
+
+fn init_tracing() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_env("MB2C_LOG").unwrap_or_else(|_| EnvFilter::new("info,iceoryx2=warn"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+}
+
+/// Parses the command line, runs it, and returns the process exit code.
+pub fn main() -> i32 {
+    init_tracing();
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            1
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Service { name, args, out } => {
+            match name {
+                ServiceName::Simulator => mb2c_simulator::shell::run(&args)?,
+                ServiceName::Planner => mb2c_planner::shell::run(&args)?,
+                ServiceName::Recorder => {
+                    let out = out.ok_or_else(|| anyhow::anyhow!("the recorder needs --out FILE"))?;
+                    mb2c_recorder::run(&args, &out)?
+                }
+            }
+            Ok(0)
+        }
+        Command::Recordings { command } => recordings(command),
+        Command::Replay { file, domain, topics, speed } => {
+            let report = crate::replay::replay(&crate::replay::ReplayRequest { file: &file, domain: &domain, topics, speed })?;
+            print!("{report}");
+            Ok(0)
+        }
+    }
+}
+
+fn run(args: RunArgs) -> anyhow::Result<i32> {
+    let mut scenario = match &args.scenario {
+        Some(path) => Scenario::from_path(path)?,
+        None => Scenario::default(),
+    };
+    if let Some(c) = args.controller {
+        scenario.controller.kind = c.into();
+    }
+    if let Some(w) = args.weather {
+        scenario.simulator.weather = w;
+    }
+    if let Some(s) = args.start {
+        scenario.simulator.start = s;
+    }
+    if let Some(d) = args.days {
+        scenario.simulator.days = d;
+    }
+    if let Some(s) = args.seed {
+        scenario.seed = s;
+    }
+    // Overrides go through the same validation as the file.
+    let scenario = Scenario::from_toml(&scenario.to_toml(), "the command line")?;
+    let outcome = launch::run(&RunRequest { scenario, recording: args.out, quiet: args.quiet })?;
+    println!("{}", mb2c_control::kpi::format_table(&[(outcome.run_id.as_str(), &outcome.kpis)]));
+    println!("recording: {}", outcome.recording.display());
+    if let Some(why) = outcome.aborted {
+        eprintln!("the run was cut short: {why}");
+        return Ok(130);
+    }
+    Ok(0)
+}
+
+fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {
+    match command {
+        RecordingsCommand::Info { file } => {
+            println!("{}", mb2c_recording::info(&file)?);
+            Ok(0)
+        }
+        RecordingsCommand::Check { file, out } => {
+            let out = out.unwrap_or_else(|| {
+                let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                file.with_file_name(format!("{stem}.recovered.mcap"))
+            });
+            let report = mb2c_recording::check_and_recover(&file, &out)?;
+            println!("{report}");
+            Ok(if report.is_intact() { 0 } else { 2 })
+        }
+        RecordingsCommand::Export { file, csv } => {
+            let written = mb2c_recording::export_csv(&file, &csv)?;
+            for path in written {
+                println!("{}", path.display());
+            }
+            Ok(0)
+        }
+    }
+}

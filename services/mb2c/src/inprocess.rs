@@ -1,0 +1,42 @@
+//! The same cores as a multi-process run, in one process and one thread, without the bus:
+//! simulator core → planner core → simulator core. The end-to-end tests compare a recording with
+//! this; experiments use it to compare controllers quickly.
+
+use anyhow::Context;
+use mb2c_msgs::{Action, BuildingInfo, EpisodeKpis, Forecast, Observation};
+use mb2c_planner::controllers::ControlCore;
+use mb2c_scenario::Scenario;
+use mb2c_simulator::episode::EpisodeRunner;
+
+/// Everything the services would have published (minus timing), in order.
+#[derive(Debug, Clone)]
+pub struct InProcessRun {
+    pub building: BuildingInfo,
+    pub observations: Vec<Observation>,
+    pub forecasts: Vec<Forecast>,
+    pub actions: Vec<Action>,
+    pub kpis: EpisodeKpis,
+}
+
+/// Runs `scenario` to the end in this thread, with the run id the launcher would use.
+pub fn run(scenario: &Scenario, run_id: &str) -> anyhow::Result<InProcessRun> {
+    let backend = mb2c_simulator::factory::backend(scenario, run_id).context("cannot build the simulator backend")?;
+    let mut runner = EpisodeRunner::new(backend, scenario.simulator.forecast_steps);
+    let building = runner.backend().info().clone();
+    let mut core = ControlCore::new(scenario, &building, None)?;
+    let mut observations = Vec::new();
+    let mut forecasts = Vec::new();
+    let mut actions = Vec::new();
+    loop {
+        observations.push(runner.observation().clone());
+        if runner.is_done() {
+            break;
+        }
+        let forecast = runner.forecast().clone();
+        let (action, _) = core.decide(runner.observation(), &forecast, None)?;
+        runner.advance(Some(&action.setpoints))?;
+        forecasts.push(forecast);
+        actions.push(action);
+    }
+    Ok(InProcessRun { building, observations, forecasts, actions, kpis: runner.kpis() })
+}

@@ -1,0 +1,266 @@
+//! `mb2c run`: one scenario, its services as processes in a fresh iceoryx2 domain, a progress
+//! bar, the KPI table at the end, and a clean stop on Ctrl-C or on any service's failure.
+
+use crate::supervisor::{ChildEvent, Supervisor, describe_status};
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use mb2c_bus::{Bus, Wake};
+use mb2c_msgs::{EpisodeEvent, EpisodeEventKind, EpisodeKpis, Observation};
+use mb2c_scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// What `mb2c run` was asked to do.
+#[derive(Debug, Clone)]
+pub struct RunRequest {
+    pub scenario: Scenario,
+    /// Where to write the recording; default `<recording.dir>/<run id>_<UTC time>.mcap`.
+    pub recording: Option<PathBuf>,
+    /// No progress bar (logs only).
+    pub quiet: bool,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    pub run_id: String,
+    pub domain: String,
+    pub recording: PathBuf,
+    pub kpis: EpisodeKpis,
+    pub aborted: Option<String>,
+}
+
+/// A run id that depends only on the scenario, so that the same scenario and seed give
+/// byte-identical messages (the id is inside every stamp).
+pub fn run_id(scenario: &Scenario) -> String {
+    let weather = Path::new(&scenario.simulator.weather)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| scenario.simulator.weather.clone());
+    let (month, day) = scenario.start_month_day();
+    let raw = format!(
+        "{}-{}-{}{:02}{:02}-{}d-{}-s{}",
+        scenario.name,
+        weather,
+        scenario.simulator.year,
+        month,
+        day,
+        scenario.simulator.days,
+        scenario.controller.kind.name(),
+        scenario.seed
+    );
+    raw.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+}
+
+/// A domain no other run on this machine uses: pid plus a clock-derived suffix.
+pub fn fresh_domain() -> String {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    format!("mb2c_{}_{}_", std::process::id(), nanos % 1_000_000_000)
+}
+
+fn utc_stamp() -> String {
+    // Seconds since the epoch → YYYYmmddTHHMMSSZ, without a date crate.
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    let (y, m, d) = civil_from_days(days as i64);
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// Howard Hinnant's days → civil date.
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+/// The services a scenario needs, in start order (each is ready before the next starts; the
+/// simulator is last, so nothing it publishes is missed).
+pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
+    let _ = scenario;
+    vec!["recorder", "planner", "simulator"]
+}
+
+/// Runs a scenario end to end; see the module docs.
+pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
+    let scenario = &request.scenario;
+    let run_id = run_id(scenario);
+    let domain = fresh_domain();
+    let work_dir = std::env::temp_dir().join("mb2c").join(&domain);
+    std::fs::create_dir_all(&work_dir).with_context(|| format!("cannot create {}", work_dir.display()))?;
+    let scenario_path = work_dir.join("scenario.toml");
+    std::fs::write(&scenario_path, scenario.to_toml())
+        .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+    let recording = match &request.recording {
+        Some(p) => p.clone(),
+        None => scenario.recording.dir.join(format!("{run_id}_{}.mcap", utc_stamp())),
+    };
+    if let Some(dir) = recording.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let span = tracing::info_span!("run", run = %run_id, domain = %domain);
+    let _guard = span.enter();
+
+    // The launcher listens too: progress from `obs`, KPIs from `episode`.
+    let bus = Bus::new(&domain, "launcher")?;
+    let obs_sub = bus.subscriber::<Observation>()?;
+    let episode_sub = bus.subscriber::<EpisodeEvent>()?;
+
+    let common = vec![
+        "--domain".to_string(),
+        domain.clone(),
+        "--run-id".to_string(),
+        run_id.clone(),
+        "--scenario".to_string(),
+        scenario_path.display().to_string(),
+    ];
+    let mut supervisor = Supervisor::new()?;
+    let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
+    let steps = u64::from(scenario.simulator.days) * 96;
+    let progress = if request.quiet { ProgressBar::hidden() } else { ProgressBar::new(steps) };
+    progress.set_style(
+        ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_message(run_id.clone());
+
+    for service in services_for(scenario) {
+        let mut args = common.clone();
+        if service == "recorder" {
+            args.extend(["--out".to_string(), recording.display().to_string()]);
+        }
+        let pid = supervisor.spawn(service, &args).with_context(|| format!("cannot start service {service}"))?;
+        tracing::info!("started service {service} pid={pid}");
+        wait_ready(&mut supervisor, service, startup, &progress)?;
+    }
+
+    let mut kpis = None;
+    let mut aborted = None;
+    let mut episode_over = false;
+    let waiter = bus.waiter()?;
+    let mut set = waiter.attach(&[&obs_sub, &episode_sub])?;
+    let result: anyhow::Result<()> = loop {
+        while let Some(event) = supervisor.next_event(Duration::ZERO) {
+            if let Err(e) = handle_child_event(event, episode_over, &progress) {
+                break_with_shutdown(&mut supervisor, &progress);
+                return Err(e);
+            }
+        }
+        if episode_over && supervisor.running().is_empty() {
+            break Ok(());
+        }
+        match set.wait(Duration::from_millis(100))? {
+            Wake::Ready(_) => {
+                while let Some(obs) = obs_sub.try_receive()? {
+                    progress.set_position(obs.stamp.step);
+                }
+                while let Some(event) = episode_sub.try_receive()? {
+                    match event.kind {
+                        EpisodeEventKind::Start => {}
+                        EpisodeEventKind::End | EpisodeEventKind::Aborted => {
+                            if event.kind == EpisodeEventKind::Aborted {
+                                aborted = Some(event.reason.clone().unwrap_or_else(|| "aborted".into()));
+                            }
+                            kpis = event.kpis;
+                            episode_over = true;
+                        }
+                    }
+                }
+            }
+            Wake::Timeout => {}
+            Wake::TerminationRequested => {
+                progress.println("interrupted: stopping every service");
+                supervisor.shutdown(Duration::from_secs(10));
+                aborted = Some("interrupted (Ctrl-C)".into());
+                break Ok(());
+            }
+        }
+    };
+    result?;
+    // Everyone exits on their own after the episode end; give them a bounded time to flush.
+    for event in supervisor.wait_all(Duration::from_secs(30)) {
+        handle_child_event(event, true, &progress)?;
+    }
+    progress.finish_and_clear();
+    let kpis = kpis.context("the simulator ended without reporting KPIs")?;
+    let _ = std::fs::remove_dir_all(&work_dir);
+    Ok(RunOutcome { run_id, domain, recording, kpis, aborted })
+}
+
+fn break_with_shutdown(supervisor: &mut Supervisor, progress: &ProgressBar) {
+    for event in supervisor.shutdown(Duration::from_secs(10)) {
+        if let ChildEvent::Log { service, line } = event {
+            progress.println(format!("[{service}] {line}"));
+        }
+    }
+    progress.abandon();
+}
+
+/// Relays logs; turns an unexpected exit into an error naming the service and its status.
+fn handle_child_event(event: ChildEvent, episode_over: bool, progress: &ProgressBar) -> anyhow::Result<()> {
+    match event {
+        ChildEvent::Log { service, line } => progress.println(format!("[{service}] {line}")),
+        ChildEvent::Ready { .. } => {}
+        ChildEvent::Exited { service, status } => {
+            if !(status.success() && episode_over) {
+                bail!("service {service} stopped unexpectedly ({})", describe_status(&status));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn wait_ready(supervisor: &mut Supervisor, service: &str, timeout: Duration, progress: &ProgressBar) -> anyhow::Result<()> {
+    let until = Instant::now() + timeout;
+    loop {
+        let left = until.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            bail!("service {service} did not become ready within {} ms", timeout.as_millis());
+        }
+        match supervisor.next_event(left) {
+            Some(ChildEvent::Ready { service: s }) if s == service => return Ok(()),
+            Some(ChildEvent::Ready { .. }) => {}
+            Some(ChildEvent::Log { service, line }) => progress.println(format!("[{service}] {line}")),
+            Some(ChildEvent::Exited { service, status }) => {
+                bail!("service {service} stopped while starting ({})", describe_status(&status))
+            }
+            None => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_id_depends_only_on_the_scenario() {
+        let s = Scenario::default();
+        assert_eq!(run_id(&s), run_id(&s.clone()));
+        assert_eq!(run_id(&s), "default-chicago-19910101-31d-rule-based-s1");
+        let mut t = s.clone();
+        t.seed = 2;
+        assert_ne!(run_id(&s), run_id(&t));
+    }
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(20_454), (2026, 1, 1));
+        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+    }
+
+    #[test]
+    fn domains_are_fresh() {
+        assert_ne!(fresh_domain(), {
+            std::thread::sleep(Duration::from_millis(2));
+            fresh_domain()
+        });
+    }
+}

@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(mb2c::cli::main());
+}

@@ -1,0 +1,76 @@
+//! The planner service: the bus shell around a [`Planner`].
+//!
+//! Waits for the simulator's `building`, then for each step's `forecast` (always published right
+//! after that step's `obs`), plans, and publishes `action` and `plan`. Exits when the episode
+//! ends, or cleanly on SIGINT/SIGTERM.
+
+use crate::controllers::ControlCore;
+use anyhow::{Context, bail};
+use mb2c_bus::{Bus, Wake};
+use mb2c_msgs::{Action, BuildingInfo, EpisodeEvent, EpisodeEventKind, Forecast, Observation};
+use mb2c_scenario::ServiceArgs;
+use std::time::{Duration, Instant};
+
+pub const SERVICE: &str = "planner";
+
+pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
+    let scenario = args.load_scenario()?;
+    let span = tracing::info_span!("service", name = SERVICE, run = %args.run_id);
+    let _guard = span.enter();
+
+    let bus = Bus::new(&args.domain, SERVICE)?;
+    let building_sub = bus.subscriber::<BuildingInfo>()?;
+    let obs_sub = bus.subscriber::<Observation>()?;
+    let forecast_sub = bus.subscriber::<Forecast>()?;
+    let episode_sub = bus.subscriber::<EpisodeEvent>()?;
+    let mut action_pub = bus.publisher::<Action>()?;
+    let mut plan_pub = bus.publisher::<mb2c_msgs::Plan>()?;
+    mb2c_scenario::announce_ready(SERVICE);
+
+    let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
+    let info = match building_sub.receive_timeout(startup) {
+        Ok(Some(info)) => info,
+        Ok(None) => bail!("no `building` message from the simulator within {} ms", startup.as_millis()),
+        Err(e) if e.is_termination() => return Ok(()),
+        Err(e) => return Err(e.into()),
+    };
+    let mut core = ControlCore::new(&scenario, &info, None).context("cannot build the controller")?;
+    tracing::info!(controller = core.name(), zones = info.zones.len(), "planning");
+
+    let clock_origin = Instant::now();
+    let clock = move || clock_origin.elapsed().as_nanos() as u64;
+    let mut latest_obs: Option<Observation> = None;
+    let waiter = bus.waiter()?;
+    let mut set = waiter.attach(&[&forecast_sub, &episode_sub, &obs_sub])?;
+    loop {
+        match set.wait(Duration::from_secs(1))? {
+            Wake::TerminationRequested => return Ok(()),
+            Wake::Timeout => continue,
+            Wake::Ready(_) => {}
+        }
+        while let Some(obs) = obs_sub.try_receive()? {
+            latest_obs = Some(obs);
+        }
+        while let Some(forecast) = forecast_sub.try_receive()? {
+            // The forecast of step t follows the observation of step t on the same publisher.
+            while latest_obs.as_ref().is_none_or(|o| o.stamp.step < forecast.stamp.step) {
+                match obs_sub.receive_timeout(Duration::from_secs(5))? {
+                    Some(obs) => latest_obs = Some(obs),
+                    None => bail!("no observation for step {} after its forecast", forecast.stamp.step),
+                }
+            }
+            let obs = latest_obs.as_ref().expect("just received");
+            let step_span = tracing::debug_span!("step", step = forecast.stamp.step);
+            let _g = step_span.enter();
+            let (action, output) = core.decide(obs, &forecast, Some(&clock))?;
+            action_pub.publish(&action)?;
+            plan_pub.publish(&output.to_plan(forecast.stamp.clone()))?;
+        }
+        while let Some(event) = episode_sub.try_receive()? {
+            if matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted) {
+                tracing::info!(kind = ?event.kind, "episode over");
+                return Ok(());
+            }
+        }
+    }
+}

@@ -1,0 +1,83 @@
+//! The recorder service: subscribes to every topic of a run and writes each message, exactly as
+//! it was sent, to one MCAP file. It stops after the episode's end (having drained everything
+//! published before it) or on SIGINT/SIGTERM, and always finishes the file (summary and index);
+//! the writer flushes every few seconds, so even a killed recorder leaves a recoverable file.
+
+use anyhow::Context;
+use mb2c_bus::{Bus, RawSubscriber, RawTopic, Wake};
+use mb2c_msgs::{
+    Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Message, ModelUpdate, Observation,
+    Plan, Prediction,
+};
+use mb2c_recording::{RecordingWriter, RunMetadata};
+use mb2c_scenario::ServiceArgs;
+use std::path::Path;
+use std::time::Duration;
+
+pub const SERVICE: &str = "recorder";
+
+/// Every message topic of the system, in the order of `mb2c_msgs::MESSAGE_TOPICS`.
+pub fn all_topics() -> Vec<RawTopic> {
+    let topics = vec![
+        RawTopic::of::<BuildingInfo>(),
+        RawTopic::of::<Observation>(),
+        RawTopic::of::<Forecast>(),
+        RawTopic::of::<Action>(),
+        RawTopic::of::<EpisodeEvent>(),
+        RawTopic::of::<Plan>(),
+        RawTopic::of::<EnsembleWeights>(),
+        RawTopic::of::<Prediction>(),
+        RawTopic::of::<ModelUpdate>(),
+    ];
+    debug_assert!(topics.iter().map(|t| t.topic).eq(mb2c_msgs::MESSAGE_TOPICS.iter().copied()));
+    topics
+}
+
+/// Runs the recorder until the episode ends or a termination signal arrives.
+pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
+    let scenario = args.load_scenario()?;
+    let span = tracing::info_span!("service", name = SERVICE, run = %args.run_id);
+    let _guard = span.enter();
+
+    let bus = Bus::new(&args.domain, SERVICE)?;
+    let topics = all_topics();
+    let subscribers: Vec<RawSubscriber> =
+        topics.iter().map(|t| bus.raw_subscriber(*t)).collect::<Result<_, _>>()?;
+    let metadata = RunMetadata::new(&args.run_id, scenario.seed, &scenario.to_toml());
+    let mut writer =
+        RecordingWriter::create(out, &metadata).with_context(|| format!("cannot create recording {}", out.display()))?;
+    mb2c_scenario::announce_ready(SERVICE);
+    tracing::info!(file = %out.display(), topics = topics.len(), "recording");
+
+    let waiter = bus.waiter()?;
+    let sources: Vec<&dyn mb2c_bus::Waitable> = subscribers.iter().map(|s| s as &dyn mb2c_bus::Waitable).collect();
+    let mut set = waiter.attach(&sources)?;
+    let episode_index = topics.iter().position(|t| t.topic == EpisodeEvent::TOPIC).expect("episode is a topic");
+    let mut finished = false;
+    loop {
+        let wake = set.wait(Duration::from_secs(1))?;
+        // Drain everything that is there, whatever woke us.
+        for (index, (topic, sub)) in topics.iter().zip(&subscribers).enumerate() {
+            while let Some(sample) = sub.try_receive()? {
+                let header = sample.header();
+                writer.write_raw(topic, header.seq, header.publish_time_ns, mb2c_bus::now_ns(), sample.bytes())?;
+                if index == episode_index {
+                    let event: EpisodeEvent = mb2c_codec::decode(sample.bytes())?;
+                    finished |= matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted);
+                }
+            }
+        }
+        writer.maybe_flush()?;
+        if finished {
+            tracing::info!("episode over: finishing the recording");
+            break;
+        }
+        if wake == Wake::TerminationRequested {
+            tracing::warn!("termination requested: finishing the recording");
+            break;
+        }
+    }
+    let summary = writer.finish()?;
+    tracing::info!(messages = summary.messages, file = %out.display(), "recording finished");
+    Ok(())
+}
