@@ -17,6 +17,7 @@
 //! error is not finite (a NaN prediction) gets weight 0 and the others are weighted among
 //! themselves; all non-finite → uniform.
 
+use crate::ShapeError;
 use serde::{Deserialize, Serialize};
 
 /// How the members' predictions are combined.
@@ -113,10 +114,18 @@ impl EnsembleWeighter {
 
     /// Records one step: `member_predictions` (member-major, M × S) of the state that was then
     /// observed as `actual` (S), with `delta_std` (S) the model's Δstate standard deviations.
-    pub fn record_prediction(&mut self, member_predictions: &[f32], actual: &[f32], delta_std: &[f32]) {
+    pub fn record_prediction(&mut self, member_predictions: &[f32], actual: &[f32], delta_std: &[f32]) -> Result<(), ShapeError> {
         let s = actual.len();
-        assert_eq!(member_predictions.len(), self.members * s, "member predictions must be M × S");
-        assert_eq!(delta_std.len(), s, "one standard deviation per state variable");
+        if member_predictions.len() != self.members * s {
+            return Err(ShapeError::Length {
+                what: "member predictions (M × S)",
+                found: member_predictions.len(),
+                expected: self.members * s,
+            });
+        }
+        if delta_std.len() != s {
+            return Err(ShapeError::Length { what: "Δstate standard deviations", found: delta_std.len(), expected: s });
+        }
         let slot = self.next;
         for (i, prediction) in member_predictions.chunks_exact(s).enumerate() {
             let mut e = 0.0f64;
@@ -127,14 +136,18 @@ impl EnsembleWeighter {
             self.ring[slot * self.members + i] = e;
         }
         self.advance();
+        Ok(())
     }
 
     /// Records one step of already computed per-member errors.
-    pub fn record_errors(&mut self, errors: &[f64]) {
-        assert_eq!(errors.len(), self.members, "one error per member");
+    pub fn record_errors(&mut self, errors: &[f64]) -> Result<(), ShapeError> {
+        if errors.len() != self.members {
+            return Err(ShapeError::Length { what: "member errors", found: errors.len(), expected: self.members });
+        }
         let slot = self.next;
         self.ring[slot * self.members..(slot + 1) * self.members].copy_from_slice(errors);
         self.advance();
+        Ok(())
     }
 
     /// Forgets the history (e.g. when a new model replaces the members).
@@ -227,18 +240,18 @@ mod tests {
     fn discount_weights_the_most_recent_step_most() {
         let mut w = EnsembleWeighter::new(EnsembleMode::Weighted, 2, WeightingConfig::default());
         assert!(close(w.weights(), &[0.5, 0.5]), "no history: uniform");
-        w.record_errors(&[1.0, 0.0]);
+        w.record_errors(&[1.0, 0.0]).unwrap();
         assert!(close(w.discounted_errors(), &[1.0, 0.0]));
         assert!(close(w.weights(), &[0.0, 1.0]), "one step of history is used");
-        w.record_errors(&[0.0, 2.0]);
+        w.record_errors(&[0.0, 2.0]).unwrap();
         // Newest (age 0) [0, 2], then 0.9 × [1, 0].
         assert!(close(w.discounted_errors(), &[0.9, 2.0]));
         for _ in 0..2 {
-            w.record_errors(&[0.0, 0.0]);
+            w.record_errors(&[0.0, 0.0]).unwrap();
         }
         // Ages 0..3: [0,0], [0,0], 0.81·[0,2], 0.729·[1,0].
         assert!(close(w.discounted_errors(), &[0.729, 1.62]), "{:?}", w.discounted_errors());
-        w.record_errors(&[0.0, 0.0]);
+        w.record_errors(&[0.0, 0.0]).unwrap();
         // The oldest step ([1, 0]) has left the C = 4 window.
         assert!(close(w.discounted_errors(), &[0.0, 0.729 * 2.0]), "{:?}", w.discounted_errors());
         assert_eq!(w.history_len(), 4);
@@ -251,7 +264,8 @@ mod tests {
         let mut w = EnsembleWeighter::new(EnsembleMode::Weighted, 2, WeightingConfig::default());
         // State (temperature, energy) with Δ std (0.5 K, 2 kWh). Member 0 is off by 0.5 K
         // (1 σ); member 1 by 1 kWh (0.5 σ): member 1 is the better one despite the larger number.
-        w.record_prediction(&[21.5, 4.0, 21.0, 5.0], &[21.0, 4.0], &[0.5, 2.0]);
+        w.record_prediction(&[21.5, 4.0, 21.0, 5.0], &[21.0, 4.0], &[0.5, 2.0]).unwrap();
+        assert!(w.record_prediction(&[21.5, 4.0], &[21.0, 4.0], &[0.5, 2.0]).is_err());
         assert!(close(w.discounted_errors(), &[1.0, 0.25]));
         assert!(close(w.weights(), &[0.0, 1.0]));
     }
@@ -259,11 +273,12 @@ mod tests {
     #[test]
     fn uniform_and_single_modes_ignore_errors() {
         let mut u = EnsembleWeighter::new(EnsembleMode::Uniform, 4, WeightingConfig::default());
-        u.record_errors(&[1.0, 2.0, 3.0, 4.0]);
+        u.record_errors(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert!(u.record_errors(&[1.0]).is_err());
         assert!(close(u.weights(), &[0.25; 4]));
         assert!(close(u.discounted_errors(), &[1.0, 2.0, 3.0, 4.0]), "errors are still reported");
         let mut s = EnsembleWeighter::new(EnsembleMode::SingleNetwork, 1, WeightingConfig::default());
-        s.record_errors(&[7.0]);
+        s.record_errors(&[7.0]).unwrap();
         assert!(close(s.weights(), &[1.0]));
     }
 }

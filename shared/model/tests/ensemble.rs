@@ -198,7 +198,7 @@ fn weighter_drives_the_ensemble_weights() {
     let mut weighter = EnsembleWeighter::new(EnsembleMode::Weighted, 3, WeightingConfig::default());
     for row in 0..6 {
         let p = model.predict_members(data.state(row), data.action(row), data.environment(row)).unwrap();
-        weighter.record_prediction(&p, data.next_state(row), model.delta_std());
+        weighter.record_prediction(&p, data.next_state(row), model.delta_std()).unwrap();
     }
     let w = weighter.weights().to_vec();
     assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
