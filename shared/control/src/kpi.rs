@@ -233,8 +233,8 @@ impl KpiAccumulator {
         Ok(())
     }
 
-    /// KPIs of everything pushed so far.
-    pub fn episode(&self) -> EpisodeKpis {
+    /// KPIs of everything pushed so far (the episode's, once its last observation is in).
+    pub fn finish(&self) -> EpisodeKpis {
         self.episode.kpis()
     }
 
@@ -253,11 +253,16 @@ impl KpiAccumulator {
     }
 }
 
+/// [`format_table_named`] with the zones labelled `zone 0`, `zone 1`, ….
+pub fn format_table(runs: &[(&str, &EpisodeKpis)]) -> String {
+    format_table_named(runs, &[])
+}
+
 /// A plain-text table of labelled runs: per zone and in total, heating, cooling and total energy
 /// (kWh), PMV mean and population std over occupied zone-steps, violation rate (|PMV| > 0.7, %),
 /// PMV-hours, and (total rows) HVAC electricity and the cumulative reward. `zone_names` labels the
 /// zones (missing names become `zone <i>`).
-pub fn format_kpi_table(runs: &[(&str, &EpisodeKpis)], zone_names: &[String]) -> String {
+pub fn format_table_named(runs: &[(&str, &EpisodeKpis)], zone_names: &[String]) -> String {
     const HEADER: [&str; 11] = [
         "run",
         "zone",
@@ -369,7 +374,7 @@ mod tests {
         acc.push(&obs(1, vec![(20.0, -1.0, 1.0, 0.0), (22.0, 0.2, 0.0, 0.0)], vec![true, false], band)).unwrap();
         acc.push(&obs(2, vec![(22.0, 0.0, 0.5, 0.0), (25.0, 0.9, 0.0, 1.0)], vec![true, true], band)).unwrap();
         acc.push(&obs(3, vec![(23.0, 0.4, 0.0, 0.2), (23.0, 0.5, 0.0, 0.5)], vec![true, true], band)).unwrap();
-        let k = acc.episode();
+        let k = acc.finish();
         assert_eq!((k.steps, k.fallback_steps), (3, 1));
         assert!((k.hvac_electricity_kwh - 1.5).abs() < 1e-12);
 
@@ -420,7 +425,7 @@ mod tests {
     fn unoccupied_zones_report_zero_statistics() {
         let mut acc = accumulator(1);
         acc.push(&obs(1, vec![(18.0, -2.0, 1.0, 0.0)], vec![false], (18.3, 26.7))).unwrap();
-        let z = &acc.episode().zones[0];
+        let z = &acc.finish().zones[0];
         assert_eq!((z.occupied_steps, z.pmv_mean, z.pmv_std, z.violation_rate, z.pmv_hours), (0, 0.0, 0.0, 0.0, 0.0));
         assert_eq!(z.heating_kwh, 1.0);
     }
@@ -440,8 +445,8 @@ mod tests {
             vec![(0, 96), (1, 96), (2, 8)]
         );
         let total: f64 = days.iter().map(|d| d.kpis.building.heating_kwh).sum();
-        assert!((total - acc.episode().building.heating_kwh).abs() < 1e-9);
-        assert!((days.iter().map(|d| d.kpis.reward).sum::<f64>() - acc.episode().reward).abs() < 1e-9);
+        assert!((total - acc.finish().building.heating_kwh).abs() < 1e-9);
+        assert!((days.iter().map(|d| d.kpis.reward).sum::<f64>() - acc.finish().reward).abs() < 1e-9);
     }
 
     #[test]
@@ -458,10 +463,10 @@ mod tests {
             acc.push(&nan).unwrap_err().to_string(),
             "observation of step 1: zone 1 pmv is NaN, not a finite number"
         );
-        assert_eq!(acc.episode().steps, 0);
+        assert_eq!(acc.finish().steps, 0);
         acc.push(&good).unwrap();
         assert!(matches!(acc.push(&good), Err(ControlError::OutOfOrder { previous: 1, step: 1 })));
-        assert_eq!(acc.episode().steps, 1);
+        assert_eq!(acc.finish().steps, 1);
         assert!(KpiAccumulator::new(0, 900, RewardNormaliser::default(), RewardWeights::PAPER).is_err());
         assert!(KpiAccumulator::new(2, 0, RewardNormaliser::default(), RewardWeights::PAPER).is_err());
     }
@@ -470,9 +475,9 @@ mod tests {
     fn table_lists_every_zone_and_the_total() {
         let mut acc = accumulator(2);
         acc.push(&obs(1, vec![(20.0, -1.1, 1.0, 0.0), (22.0, 0.2, 0.0, 0.3)], vec![true, true], (21.0, 24.0))).unwrap();
-        let k = acc.episode();
+        let k = acc.finish();
         let names = vec!["SPACE1-1".to_string()];
-        let table = format_kpi_table(&[("rule-based", &k), ("mppi", &k)], &names);
+        let table = format_table_named(&[("rule-based", &k), ("mppi", &k)], &names);
         let lines: Vec<&str> = table.lines().collect();
         assert_eq!(lines.len(), 2 + 2 * 3, "{table}");
         assert!(lines[0].starts_with("run") && lines[0].contains("PMV std") && lines[0].ends_with("reward"));
@@ -484,5 +489,7 @@ mod tests {
         assert_eq!(total[9], "0.5");
         assert_eq!(total[10], format!("{:.2}", k.reward));
         assert!(lines.iter().all(|l| l.len() == l.trim_end().len()));
+        let unnamed = format_table(&[("rule-based", &k)]);
+        assert!(unnamed.lines().nth(2).unwrap().starts_with("rule-based  zone 0"), "{unnamed}");
     }
 }

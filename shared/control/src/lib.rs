@@ -13,7 +13,7 @@ pub mod reward;
 pub mod rule_based;
 
 pub use exploration::{Exploration, ExplorationConfig, Perturbation};
-pub use kpi::{DayKpis, KpiAccumulator, format_kpi_table};
+pub use kpi::{DayKpis, KpiAccumulator, format_table, format_table_named};
 pub use reward::{RewardF32, RewardNormaliser, RewardWeights, observation_reward, step_reward, step_reward_f32};
 pub use rule_based::RuleBased;
 
