@@ -1,1 +1,0 @@
-//! The embedded building model (pure Rust).
