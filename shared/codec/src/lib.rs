@@ -162,7 +162,7 @@ mod tests {
                     wind_speed_m_s: 4.1,
                     wind_direction_deg: 270.0,
                 },
-                occupied: (0..zones).map(|z| z % 2 == 0).collect(),
+                occupied: (0..zones).map(|z| z.is_multiple_of(2)).collect(),
             },
             occupants: vec![3.0; zones],
             hvac_electricity_kwh: 1.75,
