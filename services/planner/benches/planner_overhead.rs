@@ -9,10 +9,11 @@
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use mb2c_control::{RewardNormaliser, RewardWeights};
 use mb2c_msgs::{Layout, SetpointBounds};
 use mb2c_planner::{
-    BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, QuadraticCost,
-    RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, StepView, WarmStart,
+    BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RandomShooting,
+    RandomShootingConfig, RewardCost, RolloutDims, RolloutError, StepView, WarmStart,
 };
 
 const ZONES: usize = 5;
@@ -34,13 +35,9 @@ impl BatchDynamics for Cheap {
     }
 }
 
-fn cost(dims: RolloutDims) -> QuadraticCost {
-    QuadraticCost {
-        state_weights: vec![1.0; dims.state],
-        state_target: vec![0.5; dims.state],
-        action_weights: vec![0.1; dims.action],
-        action_target: vec![21.0; dims.action],
-    }
+/// The paper's cost, as the real planner uses it.
+fn cost(_dims: RolloutDims) -> RewardCost {
+    RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).expect("the default normaliser is valid")
 }
 
 struct Setup {
@@ -85,7 +82,7 @@ fn selection_time(planner: &mut dyn Planner, setup: &Setup, step: &mut u64, iter
     Duration::from_nanos(total)
 }
 
-fn mppi(samples: usize, horizon: usize, dims: RolloutDims) -> Mppi<QuadraticCost> {
+fn mppi(samples: usize, horizon: usize, dims: RolloutDims) -> Mppi<RewardCost> {
     let config = MppiConfig {
         samples,
         horizon,

@@ -8,7 +8,8 @@ use crate::batch::{NoiseKey, Problem, SampleBatch, noise_seed};
 use crate::cost::Cost;
 use crate::noise::NoiseStd;
 use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, project_sequence};
-use crate::policy::{BasePolicy, CampusRule};
+use crate::policy::BasePolicy;
+use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
 use crate::warm::{MeanSequence, WarmStart};
 

@@ -1,8 +1,12 @@
 //! The cost a planner minimises over a sampled trajectory: a sum of per-step costs.
 //!
-//! For the building this is the paper's reward with the sign flipped (`RewardCost`); any other
+//! For the building this is the paper's reward with the sign flipped ([`RewardCost`]); any other
 //! per-step cost (e.g. the quadratic cost of the tests and benchmarks) plugs in the same way.
 
+use mb2c_control::{RewardF32, RewardNormaliser, RewardWeights};
+use mb2c_msgs::ZONE_STATE_VARIABLES;
+
+use crate::plan::PlanError;
 use crate::rollout::RolloutDims;
 
 /// A per-step cost. The planners sum it over the horizon, one sample per task in parallel, in
@@ -14,6 +18,42 @@ pub trait Cost: Sync {
 
     /// Checks that the cost can read vectors of these sizes (called before every plan; cheap).
     fn check(&self, dims: RolloutDims, zones: usize) -> Result<(), String>;
+}
+
+/// The paper's cost: −R(ŝ_{t+1}, occupancy_t) = Σ_zones ρ·Norm(|PMV|) + Norm(E) per step
+/// (`mb2c_control`'s allocation-free f32 reward), so a trajectory costs Σ_t −R.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardCost {
+    reward: RewardF32,
+}
+
+impl RewardCost {
+    /// Errors if the normaliser's ranges are empty or not finite, or a weight is not finite.
+    pub fn new(norm: &RewardNormaliser, weights: &RewardWeights) -> Result<Self, PlanError> {
+        norm.validate().map_err(|e| PlanError::config("reward.normaliser", e.to_string()))?;
+        if !(weights.occupied.is_finite() && weights.unoccupied.is_finite()) {
+            return Err(PlanError::config("reward.weights", format!("{weights:?} must be finite")));
+        }
+        Ok(Self { reward: RewardF32::new(norm, weights) })
+    }
+}
+
+impl Cost for RewardCost {
+    fn step_cost(&self, _step: usize, next_state: &[f32], _action: &[f32], occupied: &[bool]) -> f64 {
+        -f64::from(self.reward.step(next_state, occupied))
+    }
+
+    fn check(&self, dims: RolloutDims, zones: usize) -> Result<(), String> {
+        let expected = zones * ZONE_STATE_VARIABLES.len();
+        if dims.state != expected {
+            return Err(format!(
+                "the reward reads {} values per zone ({expected} for {zones} zones) but the model's state has {}",
+                ZONE_STATE_VARIABLES.len(),
+                dims.state
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Σ_i w_i (x_i − x*_i)² over the state plus Σ_j r_j (a_j − a*_j)² over the action: a cost with a
@@ -61,5 +101,27 @@ impl Cost for QuadraticCost {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use mb2c_msgs::Layout;
+
+    use super::*;
+
+    #[test]
+    fn reward_cost_is_the_negated_reward_and_checks_the_state_size() {
+        let norm = RewardNormaliser { pmv_abs: (0.0, 2.0), energy_kwh: (0.0, 4.0) };
+        let cost = RewardCost::new(&norm, &RewardWeights::PAPER).unwrap();
+        // Zone 0 occupied: |PMV| 1 → 4 · 0.5, energy 1 + 1 → 0.5; zone 1 empty: 0.1 · 0.25 + 0.
+        let state = [22.0, 40.0, -1.0, 1.0, 1.0, 18.0, 40.0, 0.5, 0.0, 0.0];
+        let c = cost.step_cost(0, &state, &[0.0; 4], &[true, false]);
+        assert!((c - (2.0 + 0.5 + 0.025)).abs() < 1e-6, "{c}");
+        let dims = RolloutDims::for_layout(Layout::new(2));
+        assert!(cost.check(dims, 2).is_ok());
+        assert!(cost.check(RolloutDims { state: 9, ..dims }, 2).unwrap_err().contains("9"));
+        let empty = RewardNormaliser { pmv_abs: (1.0, 1.0), ..norm };
+        assert!(matches!(RewardCost::new(&empty, &RewardWeights::PAPER), Err(PlanError::Config { .. })));
     }
 }

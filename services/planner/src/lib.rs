@@ -21,13 +21,13 @@ pub mod warm;
 
 pub use batch::noise_seed;
 pub use cem::{Cem, CemConfig};
-pub use cost::{Cost, QuadraticCost};
+pub use cost::{Cost, QuadraticCost, RewardCost};
 pub use mppi::{Mppi, MppiConfig};
 pub use noise::NoiseStd;
 pub use plan::{
     Clock, CostStats, PlanError, PlanInput, PlanInputBuffers, PlanOutput, Planner, Timing, check_bounds,
 };
-pub use policy::{BasePolicy, CampusRule};
+pub use policy::BasePolicy;
 pub use rollout::{
     BatchDynamics, DynamicsRollout, NoModel, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest,
     RolloutStats, StepView,

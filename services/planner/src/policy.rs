@@ -10,24 +10,12 @@ pub trait BasePolicy: Send + Sync {
     fn write_action(&self, occupied: &[bool], bounds: &SetpointBounds, action: &mut [f64]);
 }
 
-/// The paper's campus policy: occupied → heating 21.1 °C / cooling 23.3 °C, otherwise the
-/// setback 18.3 / 26.7 °C; projected into the bounds in force.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CampusRule {
-    pub occupied_c: (f64, f64),
-    pub unoccupied_c: (f64, f64),
-}
-
-impl Default for CampusRule {
-    fn default() -> Self {
-        Self { occupied_c: (21.1, 23.3), unoccupied_c: (18.3, 26.7) }
-    }
-}
-
-impl BasePolicy for CampusRule {
+/// The paper's campus policy (`mb2c_control`), projected into the bounds in force (which may be
+/// tighter than the policy's own setpoints).
+impl BasePolicy for mb2c_control::RuleBased {
     fn write_action(&self, occupied: &[bool], bounds: &SetpointBounds, action: &mut [f64]) {
         for (pair, &occupied) in action.chunks_exact_mut(2).zip(occupied) {
-            let (h, c) = if occupied { self.occupied_c } else { self.unoccupied_c };
+            let (h, c) = self.setpoints(occupied);
             let (h, c) = bounds.project(h, c);
             pair[0] = h;
             pair[1] = c;

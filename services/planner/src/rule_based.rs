@@ -4,7 +4,8 @@
 use crate::batch::{Problem, SampleBatch};
 use crate::cost::Cost;
 use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input};
-use crate::policy::{BasePolicy, CampusRule};
+use crate::policy::BasePolicy;
+use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
 
 /// Applies the base policy to each forecast step. The model is called only if an evaluation

@@ -91,7 +91,7 @@ use WarmStart::{AppendLast, AppendRuleBased};
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::CampusRule;
+    use mb2c_control::RuleBased as CampusRule;
 
     #[test]
     fn shifts_and_appends_or_restarts() {

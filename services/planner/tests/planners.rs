@@ -8,8 +8,9 @@ use std::sync::atomic::Ordering;
 
 use common::{Linear, Problem, max_abs_diff, model};
 use mb2c_msgs::{SetpointBounds, Setpoints, Stamp};
+use mb2c_control::{RewardNormaliser, RewardWeights};
 use mb2c_planner::{
-    BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoModel, NoiseStd, PlanError, PlanOutput,
+    BatchDynamics, RewardCost, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoModel, NoiseStd, PlanError, PlanOutput,
     Planner, QuadraticCost, RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, RolloutIo, RolloutModel,
     RolloutRequest, RolloutStats, RuleBased, StepView, WarmStart,
 };
@@ -464,4 +465,72 @@ fn the_clock_splits_model_and_selection_time() {
     assert_eq!(plan.noise_seed, out.noise_seed);
     assert!((plan.latency.total_ms - total as f64 / 1e6).abs() < 1e-12);
     assert!(plan.cost_min <= plan.cost_mean && plan.cost_mean <= plan.cost_max);
+}
+
+/// Zones with an ideal thermostat: the free-running temperature drifts 20 % of the way to the
+/// outdoor temperature per step, the setpoints clamp it, the energy is what the clamping took,
+/// and PMV is (T − 22.5)/1.5 in occupied zones (0 in empty ones, as the simulator masks it).
+struct Thermostat {
+    zones: usize,
+}
+
+impl BatchDynamics for Thermostat {
+    fn dims(&self) -> RolloutDims {
+        RolloutDims::for_layout(mb2c_msgs::Layout::new(self.zones))
+    }
+    fn step(&mut self, view: &mut StepView<'_>) -> Result<(), RolloutError> {
+        view.par_for_each_sample(|_, state, action, env, next| {
+            for zone in 0..state.len() / 5 {
+                let t = state[zone * 5];
+                let free = t + 0.2 * (env[0] - t);
+                let (h, c) = (action[2 * zone], action[2 * zone + 1]);
+                let t_next = free.clamp(h, c);
+                let occupied = env[7 + zone] > 0.5;
+                next[zone * 5..zone * 5 + 5].copy_from_slice(&[
+                    t_next,
+                    40.0,
+                    if occupied { (t_next - 22.5) / 1.5 } else { 0.0 },
+                    (t_next - free).max(0.0),
+                    (free - t_next).max(0.0),
+                ]);
+            }
+        });
+        Ok(())
+    }
+}
+
+#[test]
+fn mppi_on_the_papers_reward_heats_occupied_zones_and_sets_back_empty_ones() {
+    let (zones, horizon) = (2, 4);
+    let mut rollout = DynamicsRollout::new(Thermostat { zones });
+    let cost = RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).unwrap();
+    let state = [20.0f32, 40.0, 0.0, 0.0, 0.0, 20.0, 40.0, 0.0, 0.0, 0.0];
+    // 10 °C outside; zone 0 occupied, zone 1 empty, at every step.
+    let mut env = Vec::new();
+    for _ in 0..horizon {
+        env.extend_from_slice(&[10.0f32, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    }
+    let occupied: Vec<bool> = (0..horizon).flat_map(|_| [true, false]).collect();
+    let input = mb2c_planner::PlanInput {
+        step: 0,
+        state: &state,
+        forecast_env: &env,
+        occupied: &occupied,
+        bounds: SetpointBounds::default(),
+        zones,
+        clock: None,
+    };
+    let mut mppi = Mppi::new(mppi_config(500, horizon, 1.0, 0.05, 10), zones, cost).unwrap();
+    let out = mppi.plan(&input, &mut rollout).unwrap();
+    // The rule-based start is 21.1 °C for the occupied zone; comfort (ρ = 4) pulls it up to the
+    // 22.2 °C limit, closest to PMV 0. The empty zone's heating only costs energy.
+    assert!(out.setpoints.heating_c[0] > 21.8, "{:?}", out.setpoints);
+    assert!(out.setpoints.heating_c[1] < 18.8, "{:?}", out.setpoints);
+    let rule_cost = {
+        let mut rule = RuleBased::new(zones, horizon)
+            .unwrap()
+            .evaluated_with(RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).unwrap());
+        rule.plan(&input, &mut rollout).unwrap().cost.unwrap().min
+    };
+    assert!(out.cost.unwrap().min < rule_cost, "MPPI {:?} vs rule-based {rule_cost}", out.cost);
 }

@@ -1,0 +1,81 @@
+//! Steady-state plans allocate nothing: every sample, noise and cost buffer is allocated when the
+//! planner is built (and the in-process model's buffers on its first call).
+//!
+//! Its own test binary, because it installs a counting global allocator.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use common::{Linear, Problem, model};
+use mb2c_msgs::SetpointBounds;
+use mb2c_planner::{
+    Cem, CemConfig, Mppi, MppiConfig, NoiseStd, Planner, RandomShooting, RandomShootingConfig, RuleBased, WarmStart,
+};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn steady_state_plans_do_not_allocate() {
+    let horizon = 10;
+    let system = Linear::two_zone();
+    let cost = system.cost(1.0, 0.5);
+    let mut rollout = model(system);
+    let problem = Problem::new(&[1.0, -0.8], horizon, 2, SetpointBounds::default());
+    let mppi_config = MppiConfig {
+        samples: 300,
+        horizon,
+        noise_std: NoiseStd::Uniform(0.5),
+        temperature: 0.1,
+        iterations: 2,
+        warm_start: WarmStart::AppendRuleBased,
+        seed: 1,
+    };
+    let mut planners: Vec<Box<dyn Planner + Send>> = vec![
+        Box::new(Mppi::new(mppi_config, 2, cost.clone()).unwrap()),
+        Box::new(Cem::new(CemConfig { samples: 300, horizon, elites: 30, iterations: 2, ..CemConfig::default() }, 2, cost.clone()).unwrap()),
+        Box::new(RandomShooting::new(RandomShootingConfig { samples: 300, horizon, seed: 1 }, 2, cost.clone()).unwrap()),
+        Box::new(RuleBased::new(2, horizon).unwrap().evaluated_with(cost)),
+    ];
+    // Run inside the pool, so that the parallel loops use the workers' own queues rather than
+    // the global injector (whose blocks are allocated as jobs are pushed from outside).
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    // The counter sees allocations at all.
+    let probe = ALLOCATIONS.load(Ordering::SeqCst);
+    std::hint::black_box(vec![0u8; 64]);
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) > probe);
+    pool.install(|| {
+        for planner in &mut planners {
+            // Warm-up: the model's buffers, the output's vectors, the workers' queues.
+            for step in 0..3 {
+                planner.plan(&problem.input(step), &mut rollout).unwrap();
+            }
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            for step in 3..13 {
+                planner.plan(&problem.input(step), &mut rollout).unwrap();
+            }
+            let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
+            assert_eq!(allocations, 0, "{} allocated {allocations} times in 10 plans", planner.name());
+        }
+    });
+}
