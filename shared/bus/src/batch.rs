@@ -24,15 +24,18 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
 use iceoryx2::request_mut::RequestMut;
+use iceoryx2::request_mut_uninit::RequestMutUninit;
 use iceoryx2::response::Response;
 use iceoryx2::response_mut::ResponseMut;
+use iceoryx2::response_mut_uninit::ResponseMutUninit;
+use std::mem::MaybeUninit;
 use iceoryx2::service::builder::request_response::{RequestResponseOpenError, RequestResponseOpenOrCreateError};
 use std::time::{Duration, Instant};
 
 /// `type` attribute of batch services.
 pub const ROLLOUT_TYPE_NAME: &str = "mb2c_bus::Rollout";
 /// Bumped whenever [`RolloutHeader`] or [`RolloutLayout`] changes.
-pub const ROLLOUT_SCHEMA_VERSION: u16 = 1;
+pub const ROLLOUT_SCHEMA_VERSION: u16 = 2;
 const F32_CODEC: &str = "f32le";
 
 /// Event id the server sends on `<name>/response` when it comes up (responses use the default 0).
@@ -61,9 +64,39 @@ pub struct RolloutHeader {
     pub state_dim: u32,
     pub action_dim: u32,
     pub env_dim: u32,
-    /// Response: 0 = ok, anything else = the server could not compute it (payload is empty).
+    /// Response: 0 = ok, anything else = the server could not compute it (payload is empty); see
+    /// [`rollout_status`].
     pub status: u32,
     pub flags: u32,
+    /// Response: the server's wall clock when it took the request (ns since the epoch; 0 = not
+    /// measured). With the two `send_time_ns` it splits the round trip into bus time and compute.
+    pub receive_time_ns: u64,
+}
+
+/// Values of [`RolloutHeader::status`], shared by the predictor (which sets them) and the planner
+/// (which reports them).
+pub mod rollout_status {
+    pub const OK: u32 = 0;
+    /// The dimensions in the header do not match the payload or the server's model.
+    pub const BAD_REQUEST: u32 = 1;
+    /// The batch exceeds what the server's buffers were sized for.
+    pub const CAPACITY: u32 = 2;
+    /// The server has no model loaded yet.
+    pub const NO_MODEL: u32 = 3;
+    /// The model failed while computing the rollout.
+    pub const FAILED: u32 = 4;
+
+    /// A short description of a status value, for error messages.
+    pub fn describe(status: u32) -> &'static str {
+        match status {
+            OK => "ok",
+            BAD_REQUEST => "the request's dimensions do not fit the payload or the model",
+            CAPACITY => "the batch exceeds the server's buffers",
+            NO_MODEL => "no model is loaded",
+            FAILED => "the model failed",
+            _ => "unknown status",
+        }
+    }
 }
 
 impl RolloutHeader {
@@ -263,6 +296,23 @@ impl BatchClient {
     /// [`RequestLoan::payload_mut`] and [`RequestLoan::send`] it. Fails if a request is still in
     /// flight (receive its response or [`cancel`](Self::cancel) it first).
     pub fn loan_request(&mut self, header: RolloutHeader, len: usize) -> Result<RequestLoan<'_>> {
+        self.check_can_loan(len)?;
+        let mut request = self.client.loan_slice(len).map_err(|e| io(&self.name, "loaning a request", e))?;
+        *request.user_header_mut() = header;
+        Ok(RequestLoan { request, client: self })
+    }
+
+    /// Like [`loan_request`](Self::loan_request) without zeroing the slice first (saves a memset
+    /// of the whole payload, ~80 µs per 2 MiB here): write every element, then
+    /// [`RequestLoanUninit::write_from_slice`] or `assume_init`.
+    pub fn loan_request_uninit(&mut self, header: RolloutHeader, len: usize) -> Result<RequestLoanUninit<'_>> {
+        self.check_can_loan(len)?;
+        let mut request = self.client.loan_slice_uninit(len).map_err(|e| io(&self.name, "loaning a request", e))?;
+        *request.user_header_mut() = header;
+        Ok(RequestLoanUninit { request, client: self })
+    }
+
+    fn check_can_loan(&self, len: usize) -> Result<()> {
         if self.pending.is_some() {
             return Err(BusError::Protocol {
                 topic: self.name.clone(),
@@ -272,9 +322,7 @@ impl BatchClient {
         if len > self.max_request_floats {
             return Err(BusError::TooLarge { topic: self.name.clone(), len: len * 4, max: self.max_request_floats * 4 });
         }
-        let mut request = self.client.loan_slice(len).map_err(|e| io(&self.name, "loaning a request", e))?;
-        *request.user_header_mut() = header;
-        Ok(RequestLoan { request, client: self })
+        Ok(())
     }
 
     /// Convenience: loan, let `fill` write the payload in place, send.
@@ -370,6 +418,36 @@ impl RequestLoan<'_> {
         client.pending = Some(pending);
         client.request_notifier.notify().map_err(|e| io(&client.name, "notifying the server", e))?;
         Ok(id)
+    }
+}
+
+/// A loaned request whose payload is not initialised yet.
+pub struct RequestLoanUninit<'c> {
+    request: RequestMutUninit<Ipc, [MaybeUninit<f32>], RolloutHeader, [f32], RolloutHeader>,
+    client: &'c mut BatchClient,
+}
+
+impl<'c> RequestLoanUninit<'c> {
+    pub fn payload_mut(&mut self) -> &mut [MaybeUninit<f32>] {
+        self.request.payload_mut()
+    }
+    pub fn header_mut(&mut self) -> &mut RolloutHeader {
+        self.request.user_header_mut()
+    }
+    /// Copies `values` (exactly the loaned length) into the payload.
+    pub fn write_from_slice(self, values: &[f32]) -> Result<RequestLoan<'c>> {
+        if values.len() != self.request.payload().len() {
+            return Err(BusError::Protocol {
+                topic: self.client.name.clone(),
+                reason: format!("{} values for a request of {}", values.len(), self.request.payload().len()),
+            });
+        }
+        Ok(RequestLoan { request: self.request.write_from_slice(values), client: self.client })
+    }
+    /// # Safety
+    /// Every element of [`payload_mut`](Self::payload_mut) must have been written.
+    pub unsafe fn assume_init(self) -> RequestLoan<'c> {
+        RequestLoan { request: unsafe { self.request.assume_init() }, client: self.client }
     }
 }
 
@@ -491,6 +569,17 @@ impl BatchRequest<'_> {
         Ok(ResponseLoan { response, server: self.server })
     }
 
+    /// Like [`loan_response`](Self::loan_response) without zeroing the slice first.
+    pub fn loan_response_uninit(&self, len: usize) -> Result<ResponseLoanUninit<'_>> {
+        let name = &self.server.name;
+        if len > self.server.max_response_floats {
+            return Err(BusError::TooLarge { topic: name.clone(), len: len * 4, max: self.server.max_response_floats * 4 });
+        }
+        let mut response = self.active.loan_slice_uninit(len).map_err(|e| io(name, "loaning a response", e))?;
+        *response.user_header_mut() = RolloutHeader { status: 0, ..*self.header() };
+        Ok(ResponseLoanUninit { response, server: self.server })
+    }
+
     /// Sends an empty response with a nonzero `status` (the request could not be served).
     pub fn respond_error(&self, status: u32) -> Result<()> {
         let mut loan = self.loan_response(0)?;
@@ -519,5 +608,35 @@ impl ResponseLoan<'_> {
         self.response.send().map_err(|e| io(name, "sending a response", e))?;
         self.server.response_notifier.notify().map_err(|e| io(name, "notifying the client", e))?;
         Ok(())
+    }
+}
+
+/// A loaned response whose payload is not initialised yet.
+pub struct ResponseLoanUninit<'s> {
+    response: ResponseMutUninit<Ipc, [MaybeUninit<f32>], RolloutHeader>,
+    server: &'s BatchServer,
+}
+
+impl<'s> ResponseLoanUninit<'s> {
+    pub fn payload_mut(&mut self) -> &mut [MaybeUninit<f32>] {
+        self.response.payload_mut()
+    }
+    pub fn header_mut(&mut self) -> &mut RolloutHeader {
+        self.response.user_header_mut()
+    }
+    /// Copies `values` (exactly the loaned length) into the payload.
+    pub fn write_from_slice(self, values: &[f32]) -> Result<ResponseLoan<'s>> {
+        if values.len() != self.response.payload().len() {
+            return Err(BusError::Protocol {
+                topic: self.server.name.clone(),
+                reason: format!("{} values for a response of {}", values.len(), self.response.payload().len()),
+            });
+        }
+        Ok(ResponseLoan { response: self.response.write_from_slice(values), server: self.server })
+    }
+    /// # Safety
+    /// Every element of [`payload_mut`](Self::payload_mut) must have been written.
+    pub unsafe fn assume_init(self) -> ResponseLoan<'s> {
+        ResponseLoan { response: unsafe { self.response.assume_init() }, server: self.server }
     }
 }

@@ -44,7 +44,7 @@ mod wait;
 
 pub use batch::{
     BatchClient, BatchConfig, BatchRequest, BatchResponse, BatchServer, ROLLOUT_SCHEMA_VERSION, ROLLOUT_TYPE_NAME,
-    RequestLoan, ResponseLoan, RolloutHeader, RolloutLayout,
+    RequestLoan, RequestLoanUninit, ResponseLoan, ResponseLoanUninit, RolloutHeader, RolloutLayout, rollout_status,
 };
 pub use pubsub::{MsgHeader, Publisher, RawPublisher, RawSample, RawSubscriber, RawTopic, Subscriber, now_ns};
 pub use signals::{request_termination, termination_requested};

@@ -79,6 +79,9 @@ pub const EVENT_MAX_LISTENERS: usize = 16;
 pub const EVENT_MAX_NOTIFIERS: usize = 16;
 pub const EVENT_MAX_NODES: usize = 36;
 
+/// Name of the planner↔predictor rollout service (one per domain).
+pub const ROLLOUT_SERVICE: &str = "rollout";
+
 /// Request-response settings of the batch (rollout) services.
 pub const BATCH_MAX_CLIENTS: usize = 2;
 pub const BATCH_MAX_SERVERS: usize = 2;

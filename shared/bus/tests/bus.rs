@@ -361,6 +361,32 @@ fn batch_server_can_be_waited_on_with_subscribers() {
     assert!(response.data().is_empty());
 }
 
+#[test]
+fn batch_uninit_loans_round_trip() {
+    let d = domain();
+    let config = BatchConfig { max_request_floats: 6, max_response_floats: 6 };
+    let bus = Bus::new(&d, "both").unwrap();
+    let server = bus.batch_server("rollout", config).unwrap();
+    let mut client = bus.batch_client("rollout", config).unwrap();
+    let loan = client.loan_request_uninit(RolloutHeader { step: 9, ..Default::default() }, 6).unwrap();
+    assert!(matches!(loan.write_from_slice(&[1.0; 5]), Err(BusError::Protocol { .. })), "length is checked");
+    let loan = client.loan_request_uninit(RolloutHeader { step: 9, ..Default::default() }, 6).unwrap();
+    loan.write_from_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap().send().unwrap();
+    let request = server.receive_timeout(SHORT).unwrap().unwrap();
+    assert_eq!(request.header().step, 9);
+    let mut response = request.loan_response_uninit(3).unwrap();
+    for (i, v) in response.payload_mut().iter_mut().enumerate() {
+        v.write(request.data()[i] * 10.0);
+    }
+    // SAFETY: all three elements were written above.
+    unsafe { response.assume_init() }.send().unwrap();
+    drop(request);
+    let response = client.receive_response_timeout(SHORT).unwrap().unwrap();
+    assert_eq!(response.data(), &[10.0, 20.0, 30.0]);
+    assert_eq!(response.header().step, 9);
+    assert!(!client.in_flight());
+}
+
 // ---- cross-process tests: the test binary re-runs itself as the child ----
 
 const CHILD_ENV: &str = "MB2C_BUS_TEST_CHILD";
