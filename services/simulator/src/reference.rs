@@ -13,8 +13,8 @@
 //!
 //! # Policy
 //! [`Policy::RuleBased`]: each zone, each step, occupied (that zone's `Zone People Occupant Count`
-//! > 0 *in the current step*) → heating 21.1 °C / cooling 23.3 °C, otherwise 18.3 / 26.7 °C. The
-//! same policy was applied during EnergyPlus's warm-up days. [`Policy::ConstantOccupied`]:
+//! is positive *in the current step*) → heating 21.1 °C / cooling 23.3 °C, otherwise 18.3 / 26.7 °C.
+//! The same policy was applied during EnergyPlus's warm-up days. [`Policy::ConstantOccupied`]:
 //! 21.1 / 23.3 °C at all hours.
 //!
 //! # Definitions
