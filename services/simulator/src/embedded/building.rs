@@ -243,6 +243,7 @@ pub struct Fan {
     pub max_flow_m3_s: f64,
     pub pressure_rise_pa: f64,
     pub total_efficiency: f64,
+    pub motor_efficiency: f64,
     pub motor_in_airstream_fraction: f64,
     /// Part-load power coefficients c1…c5 of the flow fraction.
     pub coefficients: [f64; 5],
@@ -1039,6 +1040,7 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
                     max_flow_m3_s: max_flow,
                     pressure_rise_pa: f.num("pressure_rise")?,
                     total_efficiency: f.num_or("fan_total_efficiency", 0.7)?,
+                    motor_efficiency: f.num_or("motor_efficiency", 0.9)?,
                     motor_in_airstream_fraction: f.num_or("motor_in_airstream_fraction", 1.0)?,
                     coefficients: [
                         f.num_or("fan_power_coefficient_1", 0.0)?,

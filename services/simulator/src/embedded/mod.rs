@@ -1,8 +1,974 @@
-//! The embedded building model (pure Rust).
+//! The embedded building model (pure Rust): the 5-zone office of the epJSON as a
+//! resistance–capacitance network with its VAV system, driven by EPW weather.
+//!
+//! - [`building`]: the epJSON read into a typed description (zones, surfaces, windows, shades,
+//!   constructions, gains, infiltration, schedules, the air loop with its hard-sized values).
+//! - [`constructions`]: layer resistances/capacities and glazing optics; [`geometry`]; [`schedules`].
+//! - [`zone`]: the RC network and its sub-step integration; [`hvac`]: terminals, thermostat and the
+//!   central system; [`moisture`]; [`solar_gains`]; [`occupancy`].
+//! - [`EmbeddedSimulator`]: one episode behind the [`Backend`] interface.
+//!
+//! # A control step (15 min) of [`EmbeddedSimulator`]
+//! 1. Weather at the step's midpoint (`Epw::sample`, EnergyPlus's interpolation), sun, solar gains,
+//!    internal gains from the schedules and the occupancy of the step, infiltration.
+//! 2. `substeps` sub-steps (default 15, 1 minute): faces and stars eliminated, the conditioned zones'
+//!    loads → supply-air setpoint → central system → each zone's terminal under its thermostat
+//!    (implicit air node) → plenum (return air) → explicit mass nodes → humidity.
+//! 3. The observation: step-mean air temperature and humidity (as EnergyPlus's zone means), PMV from
+//!    them with the mean radiant temperature, energies summed over the sub-steps.
+//!
+//! The simulator is `Clone` (the static model is shared behind an `Arc`, the state is a few
+//! vectors), and [`EmbeddedSimulator::snapshot`]/[`EmbeddedSimulator::restore`] save and restore the
+//! full dynamic state without allocating, for planners that roll the true dynamics forward.
 
+pub mod building;
+pub mod calendar;
 pub mod constructions;
 pub mod epjson;
 pub mod geometry;
-pub mod calendar;
+pub mod hvac;
+pub mod moisture;
+pub mod occupancy;
 pub mod schedules;
-pub mod building;
+pub mod solar_gains;
+pub mod zone;
+
+use std::sync::Arc;
+
+use mb2c_comfort::psychrometrics as psy;
+use mb2c_comfort::{PmvInputs, dynamic_clothing_ashrae55, pmv_ppd};
+use mb2c_control::rule_based::RuleBased;
+use mb2c_msgs::{
+    BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints, Stamp, ZoneInfo, ZoneState,
+};
+use mb2c_weather::{Epw, WeatherSample};
+
+use crate::backend::{Backend, Period, SimError};
+pub use building::{Building, BuildingSource};
+use building::{Clothing, ZoneKind};
+use calendar::{PeriodError, SimDay};
+use epjson::BuildingError;
+use hvac::{AirSystem, Central, CentralTotals, TerminalResult};
+pub use occupancy::LateStay;
+use solar_gains::{SolarModel, SolarScratch};
+use zone::{AirBalance, Network, Scratch, StepInputs, Thermal};
+
+/// Whether the air system runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HvacMode {
+    /// As the building file schedules it (always on in the 5-zone office).
+    #[default]
+    Normal,
+    /// Fan, coils and terminals off: the building floats (the setpoints are still validated).
+    Off,
+}
+
+/// How the building is brought to a realistic state before the episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WarmupMode {
+    /// Repeat the episode's first day, as EnergyPlus's warm-up does.
+    #[default]
+    RepeatFirstDay,
+    /// Simulate the calendar days before the episode.
+    PrecedingDays,
+}
+
+/// Everything that defines an episode of the embedded building.
+#[derive(Debug, Clone)]
+pub struct EmbeddedConfig {
+    pub building: BuildingSource,
+    pub weather: Epw,
+    pub period: Period,
+    /// Seeds the irregular occupancy (and nothing else: the physics is deterministic).
+    pub seed: u64,
+    pub run_id: String,
+    /// Seeded evenings of working late; `None` (default) for the schedule alone.
+    pub late_stay: Option<LateStay>,
+    pub bounds: SetpointBounds,
+    /// Warm-up days under the rule-based policy before step 0 (EnergyPlus ran 6 for this building).
+    pub warmup_days: u32,
+    pub warmup: WarmupMode,
+    pub warmup_policy: RuleBased,
+    pub hvac: HvacMode,
+    pub step_seconds: u32,
+    /// Sub-steps per control step.
+    pub substeps: u32,
+    /// Temperature of every node before the warm-up (°C).
+    pub initial_temperature_c: f64,
+}
+
+impl EmbeddedConfig {
+    /// The built-in building, the rule-based policy for warm-up, defaults everywhere else.
+    pub fn new(weather: Epw, period: Period) -> Self {
+        Self {
+            building: BuildingSource::Builtin,
+            weather,
+            period,
+            seed: 0,
+            run_id: "embedded".into(),
+            late_stay: None,
+            bounds: SetpointBounds::default(),
+            warmup_days: 6,
+            warmup: WarmupMode::RepeatFirstDay,
+            warmup_policy: RuleBased::default(),
+            hvac: HvacMode::Normal,
+            step_seconds: 900,
+            substeps: 15,
+            initial_temperature_c: 21.0,
+        }
+    }
+}
+
+/// Why an embedded simulator could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum EmbeddedError {
+    #[error(transparent)]
+    Building(#[from] BuildingError),
+    #[error("invalid period: {0}")]
+    Period(#[from] PeriodError),
+    #[error("invalid configuration: {0}")]
+    Config(String),
+}
+
+/// Where a control step's heat went (J), for checking that the energy balance closes. Inputs are
+/// positive into the building (zone air of every zone, plenum included, and all construction mass).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EnergyBalance {
+    /// Supply air enthalpy in minus return air out (sensible).
+    pub hvac_j: f64,
+    /// Sensible internal gains (people, lights, equipment).
+    pub internal_j: f64,
+    /// Solar absorbed (outer surfaces, glazing, inside surfaces).
+    pub solar_j: f64,
+    /// Infiltration (outdoor air replacing zone air).
+    pub infiltration_j: f64,
+    /// To the outdoor air through exterior films and windows (a loss when positive).
+    pub envelope_loss_j: f64,
+    pub ground_loss_j: f64,
+    /// Increase of stored sensible heat.
+    pub stored_j: f64,
+}
+
+impl EnergyBalance {
+    pub fn inputs(&self) -> f64 {
+        self.hvac_j + self.internal_j + self.solar_j + self.infiltration_j
+    }
+    pub fn residual(&self) -> f64 {
+        self.inputs() - self.envelope_loss_j - self.ground_loss_j - self.stored_j
+    }
+    /// Residual relative to the largest flow term.
+    pub fn relative_residual(&self) -> f64 {
+        let scale = [self.hvac_j, self.internal_j, self.solar_j, self.infiltration_j, self.envelope_loss_j, self.ground_loss_j, self.stored_j]
+            .iter()
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        if scale > 0.0 { self.residual().abs() / scale } else { 0.0 }
+    }
+}
+
+/// Per-zone comfort of the last step, unmasked.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ZoneComfort {
+    pub pmv: f64,
+    pub ppd: f64,
+    pub mean_radiant_c: f64,
+    pub clothing_clo: f64,
+}
+
+/// The static part of the model, shared by clones.
+#[derive(Debug)]
+struct Model {
+    building: Building,
+    net: Network,
+    air: AirSystem,
+    solar: SolarModel,
+    weather: Epw,
+    days: Vec<SimDay>,
+    warmup_days: Vec<SimDay>,
+    /// Late-stay window per (episode day, conditioned zone).
+    late: Vec<Option<(f64, f64)>>,
+    late_stay: Option<LateStay>,
+    info: BuildingInfo,
+    bounds: SetpointBounds,
+    hvac: HvacMode,
+    step_s: f64,
+    steps_per_day: usize,
+    substeps: usize,
+    /// Per zone (all zones): ρ·c_p·V (J/K) and dry-air mass (kg).
+    air_capacity: Vec<f64>,
+    air_mass: Vec<f64>,
+    /// Per zone: People, Lights, ElectricEquipment, infiltration object indices.
+    zone_people: Vec<Vec<usize>>,
+    zone_lights: Vec<Vec<usize>>,
+    zone_equipment: Vec<Vec<usize>>,
+    zone_infiltration: Vec<Vec<usize>>,
+    /// Per face: its share of its zone's long-wave radiant gains (A·ε / Σ A·ε).
+    long_wave_share: Vec<f64>,
+    /// Local wind factor at each zone's centroid height (infiltration) and each exterior (films).
+    zone_wind_factor: Vec<f64>,
+    exterior_wind_factor: Vec<f64>,
+    /// Per conditioned zone: whether a massless partition from another conditioned zone feeds it.
+    refresh_after_primary: Vec<bool>,
+    conditioned: Vec<usize>,
+    plenum: Option<usize>,
+}
+
+/// The dynamic state: everything `snapshot`/`restore` carry.
+#[derive(Debug, Clone, PartialEq)]
+struct State {
+    th: Thermal,
+    /// Humidity ratio per zone.
+    w: Vec<f64>,
+    /// Control steps taken in the episode.
+    step: u64,
+    /// Last sub-step's terminal flows (kg/s) per conditioned zone, total flow and outdoor fraction.
+    flows: Vec<f64>,
+    total_flow: f64,
+    outdoor_fraction: f64,
+    /// Clothing of the current day (clo) and which day it was computed for.
+    clothing: f64,
+    clothing_day: i64,
+}
+
+/// Per-step working buffers (reused; never reallocated after construction).
+#[derive(Debug, Clone, PartialEq)]
+struct Work {
+    sc: Scratch,
+    inp: StepInputs,
+    solar: SolarScratch,
+    flux: Vec<f64>,
+    balances: Vec<AirBalance>,
+    loads: Vec<f64>,
+    temps: Vec<f64>,
+    occupants: Vec<f64>,
+    occupied: Vec<bool>,
+    latent: Vec<f64>,
+    results: Vec<TerminalResult>,
+    heating_j: Vec<f64>,
+    cooling_j: Vec<f64>,
+    t_sum: Vec<f64>,
+    w_sum: Vec<f64>,
+    totals: CentralTotals,
+    balance: EnergyBalance,
+    comfort: Vec<ZoneComfort>,
+    setpoints: Setpoints,
+    env: EnvironmentStep,
+}
+
+/// The embedded building for one episode.
+#[derive(Debug, Clone)]
+pub struct EmbeddedSimulator {
+    model: Arc<Model>,
+    state: State,
+    work: Work,
+    obs: Observation,
+}
+
+/// A saved dynamic state ([`EmbeddedSimulator::snapshot`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    state: State,
+    obs: Observation,
+}
+
+impl EmbeddedSimulator {
+    pub fn new(config: EmbeddedConfig) -> Result<Self, EmbeddedError> {
+        let building = Building::load(&config.building)?;
+        Self::with_building(building, config)
+    }
+
+    /// As [`EmbeddedSimulator::new`] with an already-read building (`config.building` is ignored).
+    pub fn with_building(building: Building, config: EmbeddedConfig) -> Result<Self, EmbeddedError> {
+        let cfg_err = |m: String| EmbeddedError::Config(m);
+        if config.step_seconds == 0 || 86_400 % config.step_seconds != 0 {
+            return Err(cfg_err(format!("step_seconds {} must divide a day", config.step_seconds)));
+        }
+        if config.substeps == 0 {
+            return Err(cfg_err("substeps must be at least 1".into()));
+        }
+        if !config.initial_temperature_c.is_finite() {
+            return Err(cfg_err("initial_temperature_c must be finite".into()));
+        }
+        if let Some(l) = &config.late_stay {
+            l.validate().map_err(cfg_err)?;
+        }
+        config.warmup_policy.check(&config.bounds).map_err(|e| cfg_err(format!("the warm-up policy violates the bounds: {e}")))?;
+        let days = calendar::period_days(&config.period)?;
+        let step_s = f64::from(config.step_seconds);
+        let steps_per_day = (86_400 / config.step_seconds) as usize;
+        let warmup_days: Vec<SimDay> = match config.warmup {
+            WarmupMode::RepeatFirstDay => vec![days[0]; config.warmup_days as usize],
+            WarmupMode::PrecedingDays => {
+                let mut v = Vec::with_capacity(config.warmup_days as usize);
+                let mut d = days[0];
+                for _ in 0..config.warmup_days {
+                    d = d.previous(config.period.start_year);
+                    v.push(d);
+                }
+                v.reverse();
+                v
+            }
+        };
+
+        let net = Network::build(&building)?;
+        let elevation_m = config.weather.location().elevation_m;
+        let air = AirSystem::new(&building, elevation_m)?;
+        let solar = SolarModel::new(&building, &net, elevation_m);
+
+        // Sub-step length: within the stability limit of the mass nodes, for the windiest hour.
+        let max_wind = config.weather.hours().iter().map(|h| h.wind_speed_m_s).fold(0.0, f64::max);
+        let max_film = net
+            .exteriors
+            .iter()
+            .map(|e| e.roughness.simple_combined(building.terrain.wind_at(max_wind, e.height_m)))
+            .fold(0.0, f64::max);
+        let dt = step_s / f64::from(config.substeps);
+        let limit = net.max_stable_substep(max_film);
+        if dt > limit {
+            return Err(cfg_err(format!(
+                "a sub-step of {dt:.0} s exceeds the stability limit of the construction mass nodes ({limit:.0} s); use at least {} sub-steps",
+                (step_s / limit).ceil()
+            )));
+        }
+        let lag = net.partition_lag_gain();
+        if lag >= 0.9 {
+            return Err(cfg_err(format!("a massless partition couples its zones too strongly for the lagged scheme (gain {lag:.2})")));
+        }
+
+        let nz = net.zones.len();
+        let reference_w = 0.008;
+        let p_site = psy::standard_pressure_pa(elevation_m);
+        let rho = psy::density_kg_m3(p_site, 20.0, reference_w);
+        let air_capacity: Vec<f64> = net.zones.iter().map(|z| rho * z.volume_m3 * psy::specific_heat_j_kg_k(reference_w)).collect();
+        let air_mass: Vec<f64> = net.zones.iter().map(|z| rho * z.volume_m3 / (1.0 + reference_w)).collect();
+        let by_zone = |zones: Vec<usize>| {
+            let mut v = vec![Vec::new(); nz];
+            for (i, z) in zones.into_iter().enumerate() {
+                v[z].push(i);
+            }
+            v
+        };
+        let zone_people = by_zone(building.people.iter().map(|p| p.zone).collect());
+        let zone_lights = by_zone(building.lights.iter().map(|l| l.zone).collect());
+        let zone_equipment = by_zone(building.equipment.iter().map(|e| e.zone).collect());
+        let zone_infiltration = by_zone(building.infiltration.iter().map(|i| i.zone).collect());
+        let mut long_wave_share = vec![0.0; net.faces.len()];
+        for z in &net.zones {
+            let total: f64 = net.faces[z.faces.clone()].iter().map(|f| f.area * f.emissivity).sum();
+            for i in z.faces.clone() {
+                long_wave_share[i] = net.faces[i].area * net.faces[i].emissivity / total;
+            }
+        }
+        let zone_centroid_height: Vec<f64> = (0..nz)
+            .map(|z| {
+                let (lo, hi) = building.surfaces.iter().filter(|s| s.zone == z).flat_map(|s| &s.polygon).fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
+                if lo <= hi { 0.5 * (lo + hi) } else { 0.0 }
+            })
+            .collect();
+        let zone_wind_factor = zone_centroid_height.iter().map(|&h| building.terrain.wind_at(1.0, h)).collect();
+        let exterior_wind_factor = net.exteriors.iter().map(|e| if e.wind_exposed { building.terrain.wind_at(1.0, e.height_m) } else { 0.0 }).collect();
+        let conditioned = building.conditioned.clone();
+        let refresh_after_primary = conditioned
+            .iter()
+            .map(|&z| {
+                net.zones[z].faces.clone().any(|i| match net.faces[i].behind {
+                    zone::Behind::Secondary { other } => net.zones[net.faces[other].zone].kind == ZoneKind::Conditioned,
+                    _ => false,
+                })
+            })
+            .collect();
+        let plenum = building.air_loop.return_plenum;
+
+        let mut late = vec![None; days.len() * conditioned.len()];
+        if let Some(l) = &config.late_stay {
+            for (d, day) in days.iter().enumerate() {
+                for (ci, &z) in conditioned.iter().enumerate() {
+                    late[d * conditioned.len() + ci] = occupancy::late_window(&building, z, day, l, config.seed, step_s / 60.0);
+                }
+            }
+        }
+
+        let stem = building.file.trim_end_matches(".epJSON").trim_end_matches(".epjson").to_string();
+        let info = BuildingInfo {
+            stamp: Stamp { run_id: config.run_id.clone(), step: 0, sim_time_s: 0 },
+            backend: "embedded".into(),
+            building: stem,
+            weather: config.weather.location().city.clone(),
+            zones: conditioned
+                .iter()
+                .map(|&z| ZoneInfo {
+                    name: building.zones[z].name.clone(),
+                    floor_area_m2: building.zones[z].floor_area_m2,
+                    volume_m3: building.zones[z].volume_m3,
+                    design_occupants: building.design_occupants(z),
+                })
+                .collect(),
+            bounds: config.bounds,
+            step_seconds: config.step_seconds,
+            episode_steps: (days.len() * steps_per_day) as u64,
+            start_year: config.period.start_year,
+            start_month: config.period.start_month,
+            start_day: config.period.start_day,
+        };
+        let nc = conditioned.len();
+        let model = Model {
+            net,
+            air,
+            solar,
+            weather: config.weather,
+            days,
+            warmup_days,
+            late,
+            late_stay: config.late_stay,
+            info,
+            bounds: config.bounds,
+            hvac: config.hvac,
+            step_s,
+            steps_per_day,
+            substeps: config.substeps as usize,
+            air_capacity,
+            air_mass,
+            zone_people,
+            zone_lights,
+            zone_equipment,
+            zone_infiltration,
+            long_wave_share,
+            zone_wind_factor,
+            exterior_wind_factor,
+            refresh_after_primary,
+            conditioned,
+            plenum,
+            building,
+        };
+        let t0 = config.initial_temperature_c;
+        let first = model.weather.sample(hour_of_year(&model.days[0], 0.0));
+        let w0 = psy::humidity_ratio_from_dew_point(first.dew_point_c, first.pressure_pa).max(0.002);
+        let min_flows: f64 = model.air.terminals.iter().map(|t| t.min_flow_kg_s).sum();
+        let state = State {
+            th: model.net.new_thermal(t0),
+            w: vec![w0; nz],
+            step: 0,
+            flows: model.air.terminals.iter().map(|t| t.min_flow_kg_s).collect(),
+            total_flow: min_flows,
+            outdoor_fraction: 0.1,
+            clothing: 1.0,
+            clothing_day: i64::MIN,
+        };
+        let work = Work {
+            sc: model.net.new_scratch(),
+            inp: model.net.new_inputs(),
+            solar: model.solar.new_scratch(&model.net),
+            flux: Vec::with_capacity(model.net.node_capacity.len()),
+            balances: vec![AirBalance::default(); nc],
+            loads: vec![0.0; nc],
+            temps: vec![0.0; nc],
+            occupants: vec![0.0; nc],
+            occupied: vec![false; nc],
+            latent: vec![0.0; nz],
+            results: vec![TerminalResult::default(); nc],
+            heating_j: vec![0.0; nc],
+            cooling_j: vec![0.0; nc],
+            t_sum: vec![0.0; nz],
+            w_sum: vec![0.0; nz],
+            totals: CentralTotals::default(),
+            balance: EnergyBalance::default(),
+            comfort: vec![ZoneComfort::default(); nc],
+            setpoints: Setpoints::uniform(nc, 0.0, 0.0),
+            env: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
+        };
+        let obs = Observation {
+            stamp: Stamp { run_id: config.run_id, step: 0, sim_time_s: 0 },
+            zones: vec![ZoneState::default(); nc],
+            environment: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
+            occupants: vec![0.0; nc],
+            hvac_electricity_kwh: 0.0,
+            applied: Setpoints::uniform(nc, 0.0, 0.0),
+            fallback: false,
+        };
+        let mut sim = Self { model: Arc::new(model), state, work, obs };
+        sim.warm_up();
+        Ok(sim)
+    }
+
+    fn warm_up(&mut self) {
+        let model = Arc::clone(&self.model);
+        let policy = RuleBased::default();
+        for day in &model.warmup_days {
+            for k in 0..model.steps_per_day {
+                self.occupancy_into(day, None, k);
+                let occupied = std::mem::take(&mut self.work.occupied);
+                let mut sp = std::mem::take(&mut self.work.setpoints);
+                policy.decide(&occupied, &mut sp);
+                self.work.occupied = occupied;
+                self.advance(day, None, k, &sp.heating_c, &sp.cooling_c);
+                self.work.setpoints = sp;
+            }
+        }
+        // Step 0: the state after warm-up, the environment of the step about to start.
+        let day0 = model.days[0];
+        let mut env = std::mem::take(&mut self.work.env);
+        self.environment_of(0, &mut env);
+        self.obs.environment.environment = env.environment;
+        self.obs.environment.occupied.copy_from_slice(&env.occupied);
+        self.work.occupied.copy_from_slice(&env.occupied);
+        self.work.env = env;
+        self.write_observation_state(&day0, 0, true);
+        for z in &mut self.obs.zones {
+            z.heating_kwh = 0.0;
+            z.cooling_kwh = 0.0;
+        }
+        self.obs.hvac_electricity_kwh = 0.0;
+        self.obs.occupants.iter_mut().for_each(|o| *o = 0.0);
+        self.obs.applied.heating_c.copy_from_slice(&self.work.setpoints.heating_c);
+        self.obs.applied.cooling_c.copy_from_slice(&self.work.setpoints.cooling_c);
+        self.obs.stamp.step = 0;
+        self.obs.stamp.sim_time_s = self.sim_time_s(0);
+    }
+
+    /// The building description the model was built from.
+    pub fn building(&self) -> &Building {
+        &self.model.building
+    }
+
+    /// The RC network (for inspection and tests).
+    pub fn network(&self) -> &Network {
+        &self.model.net
+    }
+
+    /// Energy bookkeeping of the last step.
+    pub fn last_energy_balance(&self) -> EnergyBalance {
+        self.work.balance
+    }
+
+    /// Unmasked PMV, PPD and mean radiant temperature of each zone at the last step.
+    pub fn comfort(&self) -> &[ZoneComfort] {
+        &self.work.comfort
+    }
+
+    /// Solar transmitted through each zone's windows in the last step (W, beam + diffuse), in
+    /// conditioned-zone order.
+    pub fn transmitted_solar_w(&self) -> impl Iterator<Item = f64> + '_ {
+        self.model.conditioned.iter().map(|&z| self.work.solar.transmitted[z])
+    }
+
+    /// Air temperature of every zone of the network (plenum included), °C, at the end of the last step.
+    pub fn zone_air_temperatures(&self) -> &[f64] {
+        &self.state.th.air
+    }
+
+    /// Saves the full dynamic state.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot { state: self.state.clone(), obs: self.obs.clone() }
+    }
+
+    /// Restores a state saved by [`EmbeddedSimulator::snapshot`] of this simulator or a clone of it
+    /// (reusing this simulator's buffers).
+    pub fn restore(&mut self, s: &Snapshot) {
+        self.state.clone_from(&s.state);
+        self.obs.clone_from(&s.obs);
+    }
+
+    fn sim_time_s(&self, step: u64) -> u64 {
+        let m = &self.model;
+        let spd = m.steps_per_day as u64;
+        let (d, k) = ((step / spd) as usize, step % spd);
+        let day = if d < m.days.len() { m.days[d] } else { m.days[m.days.len() - 1].next(m.info.start_year) };
+        let day_offset = (day.days_since_year_start.max(0)) as u64;
+        day_offset * 86_400 + k * m.step_s as u64
+    }
+
+    /// Occupancy of step `k` of `day` into `work.occupants` / `work.occupied`.
+    fn occupancy_into(&mut self, day: &SimDay, day_index: Option<usize>, k: usize) {
+        let m = &self.model;
+        let minute = (k as f64 + 0.5) * m.step_s / 60.0;
+        let nc = m.conditioned.len();
+        for (ci, &z) in m.conditioned.iter().enumerate() {
+            let window = day_index.and_then(|d| m.late.get(d * nc + ci).copied().flatten());
+            let n = occupancy::occupants(&m.building, &m.zone_people[z], day, minute, window, m.late_stay.as_ref());
+            self.work.occupants[ci] = n;
+            self.work.occupied[ci] = n > 0.0;
+        }
+    }
+
+    /// Environment and occupancy of episode step `step` (allocation-free once `out` has its size).
+    fn environment_of(&self, step: u64, out: &mut EnvironmentStep) {
+        let m = &self.model;
+        let spd = m.steps_per_day as u64;
+        let (d, k) = ((step / spd) as usize, (step % spd) as usize);
+        let d = d.min(m.days.len() - 1);
+        let day = &m.days[d];
+        let sample = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        out.environment = environment(&sample);
+        let minute = (k as f64 + 0.5) * m.step_s / 60.0;
+        let nc = m.conditioned.len();
+        out.occupied.resize(nc, false);
+        for (ci, &z) in m.conditioned.iter().enumerate() {
+            let window = m.late.get(d * nc + ci).copied().flatten();
+            out.occupied[ci] = occupancy::occupants(&m.building, &m.zone_people[z], day, minute, window, m.late_stay.as_ref()) > 0.0;
+        }
+    }
+
+    /// One control step of `day` (step `k` of the day) with these setpoints.
+    fn advance(&mut self, day: &SimDay, day_index: Option<usize>, k: usize, heating: &[f64], cooling: &[f64]) {
+        let model = Arc::clone(&self.model);
+        let m = &*model;
+        let b = &m.building;
+        let net = &m.net;
+        let minute = (k as f64 + 0.5) * m.step_s / 60.0;
+        let w = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        let p = w.pressure_pa;
+        let t_o = w.dry_bulb_c;
+        let w_o = psy::humidity_ratio_from_dew_point(w.dew_point_c, p);
+        let cp_o = psy::specific_heat_j_kg_k(w_o);
+        let rho_o = psy::density_kg_m3(p, t_o, w_o);
+        self.occupancy_into(day, day_index, k);
+
+        let hvac_on = m.hvac == HvacMode::Normal && b.air_loop.fan.availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0);
+        let work = &mut self.work;
+        let st = &mut self.state;
+
+        // Inputs constant over the step.
+        let inp = &mut work.inp;
+        inp.outdoor_c = t_o;
+        inp.ground_c = b.ground_temperature_c[(day.month - 1) as usize];
+        for (ei, e) in net.exteriors.iter().enumerate() {
+            inp.film[ei] = e.area * e.roughness.simple_combined(w.wind_speed_m_s * m.exterior_wind_factor[ei]);
+        }
+        inp.face_source.iter_mut().for_each(|x| *x = 0.0);
+        inp.star_source.iter_mut().for_each(|x| *x = 0.0);
+        inp.convective.iter_mut().for_each(|x| *x = 0.0);
+        m.solar.apply(b, net, &b.schedules, &w, day, minute, inp, &mut work.solar);
+        let mut internal_w = 0.0;
+        let mut return_air_w = 0.0;
+        let ci_of = |z: usize| m.conditioned.iter().position(|&c| c == z);
+        for z in 0..net.zones.len() {
+            let mut radiant = 0.0;
+            let mut convective = 0.0;
+            let mut short_wave = 0.0;
+            let mut latent_w = 0.0;
+            let t_air = st.th.air[z];
+            for &i in &m.zone_people[z] {
+                let pe = &b.people[i];
+                let count = match ci_of(z) {
+                    Some(ci) => work.occupants[ci] * pe.design_count / m.zone_people[z].iter().map(|&j| b.people[j].design_count).sum::<f64>().max(1e-12),
+                    None => pe.design_count * b.schedules.value(pe.schedule, day, minute),
+                };
+                if count <= 0.0 {
+                    continue;
+                }
+                let activity = b.schedules.value(pe.activity, day, minute);
+                let sensible = match pe.sensible_fraction {
+                    Some(f) => f * activity,
+                    None => occupancy::sensible_per_person(activity, t_air),
+                } * count;
+                latent_w += (activity * count - sensible).max(0.0);
+                radiant += sensible * pe.fraction_radiant;
+                convective += sensible * (1.0 - pe.fraction_radiant);
+            }
+            for &i in &m.zone_lights[z] {
+                let l = &b.lights[i];
+                let power = l.design_w * b.schedules.value(l.schedule, day, minute);
+                radiant += power * l.fraction_radiant;
+                short_wave += power * l.fraction_visible;
+                let ret = power * l.fraction_return_air;
+                if hvac_on && m.plenum.is_some() && ci_of(z).is_some() {
+                    return_air_w += ret;
+                } else {
+                    convective += ret;
+                }
+                convective += power * (1.0 - l.fraction_radiant - l.fraction_visible - l.fraction_return_air);
+            }
+            for &i in &m.zone_equipment[z] {
+                let e = &b.equipment[i];
+                let power = e.design_w * b.schedules.value(e.schedule, day, minute);
+                radiant += power * e.fraction_radiant;
+                latent_w += power * e.fraction_latent;
+                convective += power * (1.0 - e.fraction_radiant - e.fraction_latent - e.fraction_lost);
+            }
+            for fi in net.zones[z].faces.clone() {
+                inp.face_source[fi] += radiant * m.long_wave_share[fi];
+            }
+            m.solar.distribute_short_wave(z, short_wave, inp);
+            inp.convective[z] += convective;
+            internal_w += radiant + convective + short_wave;
+            work.latent[z] = latent_w / moisture::vaporisation_enthalpy(t_air);
+            // Infiltration: design flow × schedule × (A + B|ΔT| + C·V + D·V²), local wind at the zone.
+            let mut flow = 0.0;
+            for &i in &m.zone_infiltration[z] {
+                let inf = &b.infiltration[i];
+                let v = w.wind_speed_m_s * m.zone_wind_factor[z];
+                let c = inf.coefficients;
+                flow += inf.design_flow_m3_s * b.schedules.value(inf.schedule, day, minute) * (c[0] + c[1] * (t_air - t_o).abs() + c[2] * v + c[3] * v * v).max(0.0);
+            }
+            inp.infiltration[z] = flow * rho_o * cp_o;
+        }
+        internal_w += return_air_w;
+        let solar_w = work.solar.absorbed_total;
+
+        // Schedules of the air system for this step.
+        let oa = b.air_loop.outdoor_air.as_ref();
+        let min_oa_schedule = oa.and_then(|o| o.min_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+        let dx_available = b.air_loop.cooling_coil.as_ref().is_some_and(|c| c.availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0));
+        let scheduled_supply = match b.air_loop.supply_setpoint {
+            building::SupplySetpoint::Scheduled(s) => b.schedules.value(s, day, minute),
+            building::SupplySetpoint::Warmest { max_c, .. } => max_c,
+        };
+
+        // Sub-steps.
+        let dt = m.step_s / m.substeps as f64;
+        let nc = m.conditioned.len();
+        for j in 0..nc {
+            work.heating_j[j] = 0.0;
+            work.cooling_j[j] = 0.0;
+        }
+        work.t_sum.iter_mut().for_each(|x| *x = 0.0);
+        work.w_sum.iter_mut().for_each(|x| *x = 0.0);
+        work.totals = CentralTotals::default();
+        let stored_before = net.stored_in_mass(&st.th) + st.th.air.iter().zip(&m.air_capacity).map(|(t, c)| t * c).sum::<f64>();
+        let mut bal = EnergyBalance { internal_j: internal_w * m.step_s, solar_j: solar_w * m.step_s, ..EnergyBalance::default() };
+        for _ in 0..m.substeps {
+            net.prepare_faces(&st.th, &work.inp, &mut work.sc);
+            let mut central = Central::default();
+            let mut total_flow = 0.0;
+            if hvac_on {
+                for (ci, &z) in m.conditioned.iter().enumerate() {
+                    let bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
+                    work.balances[ci] = bl;
+                    work.loads[ci] = hvac::zone_load(bl, heating[ci], cooling[ci]);
+                    work.temps[ci] = st.th.air[z];
+                }
+                let cp_mean = psy::specific_heat_j_kg_k(st.w[m.conditioned[0]]);
+                let setpoint = m.air.supply_setpoint(&work.loads, &work.temps, cp_mean, scheduled_supply);
+                let (ret_c, ret_w) = match m.plenum {
+                    Some(pz) => (st.th.air[pz], st.w[pz]),
+                    None => {
+                        let (mut tw, mut ww, mut f) = (0.0, 0.0, 0.0);
+                        for (ci, &z) in m.conditioned.iter().enumerate() {
+                            tw += st.flows[ci] * st.th.air[z];
+                            ww += st.flows[ci] * st.w[z];
+                            f += st.flows[ci];
+                        }
+                        if f > 0.0 { (tw / f, ww / f) } else { (st.th.air[m.conditioned[0]], st.w[m.conditioned[0]]) }
+                    }
+                };
+                central = m.air.central(setpoint, ret_c, ret_w, t_o, w_o, st.total_flow, min_oa_schedule, dx_available);
+                for (ci, &z) in m.conditioned.iter().enumerate() {
+                    let term = &m.air.terminals[ci];
+                    let oa_schedule = term.outdoor_air.as_ref().and_then(|s| s.schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+                    let min_flow = m.air.min_flow(ci, work.occupants[ci], oa_schedule, st.outdoor_fraction);
+                    let bl = if m.refresh_after_primary[ci] { net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]) } else { work.balances[ci] };
+                    let reheat = if b.air_loop.terminals[ci].availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0) { term.reheat_capacity_w } else { 0.0 };
+                    let cp = psy::specific_heat_j_kg_k(st.w[z]);
+                    let r = hvac::thermostat(bl, cp, central.supply_c, min_flow, term.max_flow_kg_s, reheat, heating[ci], cooling[ci]);
+                    net.finish_zone(z, r.air_c, &mut st.th, &mut work.sc);
+                    work.results[ci] = r;
+                    st.flows[ci] = r.flow_kg_s;
+                    total_flow += r.flow_kg_s;
+                    if r.sensible_w > 0.0 {
+                        work.heating_j[ci] += r.sensible_w * dt;
+                    } else {
+                        work.cooling_j[ci] -= r.sensible_w * dt;
+                    }
+                    work.totals.reheat_electric_j += r.reheat_w / term.reheat_efficiency * dt;
+                }
+            } else {
+                for (ci, &z) in m.conditioned.iter().enumerate() {
+                    let bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
+                    net.finish_zone(z, bl.r / bl.a, &mut st.th, &mut work.sc);
+                    work.results[ci] = TerminalResult { air_c: bl.r / bl.a, ..TerminalResult::default() };
+                    st.flows[ci] = 0.0;
+                }
+            }
+            // The plenum takes the return air (and the lights' return-air heat), then the rest float.
+            let mut hvac_w = 0.0;
+            for &z in &net.solve_order[nc..] {
+                let mut bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
+                if Some(z) == m.plenum && hvac_on {
+                    for (ci, &cz) in m.conditioned.iter().enumerate() {
+                        let mc = st.flows[ci] * psy::specific_heat_j_kg_k(st.w[cz]);
+                        bl.a += mc;
+                        bl.r += mc * st.th.air[cz];
+                    }
+                    bl.r += return_air_w;
+                }
+                let t = bl.r / bl.a;
+                net.finish_zone(z, t, &mut st.th, &mut work.sc);
+            }
+            if hvac_on {
+                let t_ret = m.plenum.map(|pz| st.th.air[pz]);
+                for (ci, &z) in m.conditioned.iter().enumerate() {
+                    let cp = psy::specific_heat_j_kg_k(st.w[z]);
+                    let r = &work.results[ci];
+                    // Supply enthalpy in, return out at the plenum (or zone) temperature.
+                    hvac_w += r.sensible_w + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
+                }
+            }
+            let (to_outdoors, to_ground) = net.step_mass(&mut st.th, &work.inp, &work.sc, dt, &mut work.flux);
+            // Infiltration heat for the balance (with the end-of-sub-step air temperatures, as solved).
+            let mut inf_w = 0.0;
+            for z in 0..net.zones.len() {
+                inf_w += work.inp.infiltration[z] * (t_o - st.th.air[z]);
+            }
+            bal.hvac_j += hvac_w * dt;
+            bal.infiltration_j += inf_w * dt;
+            bal.envelope_loss_j += to_outdoors * dt;
+            bal.ground_loss_j += to_ground * dt;
+
+            // Humidity.
+            let inf_kg = |z: usize| work.inp.infiltration[z] / cp_o;
+            for (ci, &z) in m.conditioned.iter().enumerate() {
+                let supply = if hvac_on { (st.flows[ci], central.supply_w) } else { (0.0, 0.0) };
+                st.w[z] = moisture::step(st.w[z], m.air_mass[z], dt, [supply, (inf_kg(z), w_o)], work.latent[z]);
+            }
+            for &z in &net.solve_order[nc..] {
+                let returns: f64 = if Some(z) == m.plenum && hvac_on { st.flows.iter().sum() } else { 0.0 };
+                let return_w = if returns > 0.0 {
+                    m.conditioned.iter().enumerate().map(|(ci, &cz)| st.flows[ci] * st.w[cz]).sum::<f64>() / returns
+                } else {
+                    0.0
+                };
+                st.w[z] = moisture::step(st.w[z], m.air_mass[z], dt, [(returns, return_w), (inf_kg(z), w_o)], work.latent[z]);
+            }
+            for z in 0..net.zones.len() {
+                work.t_sum[z] += st.th.air[z];
+                work.w_sum[z] += st.w[z];
+            }
+            if hvac_on {
+                m.air.account(&central, total_flow, dt, &mut work.totals);
+                st.total_flow = total_flow;
+                st.outdoor_fraction = central.outdoor_fraction;
+            }
+        }
+        let stored_after = net.stored_in_mass(&st.th) + st.th.air.iter().zip(&m.air_capacity).map(|(t, c)| t * c).sum::<f64>();
+        bal.stored_j = stored_after - stored_before;
+        work.balance = bal;
+
+        // Electricity of the step.
+        let basin_schedule = b.air_loop.cooling_coil.as_ref().and_then(|c| c.basin_heater_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+        let dx_j = if hvac_on { m.air.dx_electricity(&work.totals, m.step_s, t_o, w_o, p, basin_schedule) } else { 0.0 };
+        let electric_j = work.totals.fan_j + work.totals.heating_coil_j + work.totals.reheat_electric_j + dx_j;
+        self.obs.hvac_electricity_kwh = electric_j / 3.6e6;
+
+        // Clothing of the day: from the 06:00 outdoor temperature (ASHRAE 55 dynamic model).
+        if st.clothing_day != day.days_since_year_start {
+            st.clothing_day = day.days_since_year_start;
+            let six = m.weather.sample(hour_of_year(day, 6.0 * 3600.0));
+            st.clothing = dynamic_clothing_ashrae55(six.dry_bulb_c);
+        }
+    }
+
+    /// Writes the zone states (means of the step, PMV) into the observation.
+    fn write_observation_state(&mut self, day: &SimDay, k: usize, initial: bool) {
+        let model = Arc::clone(&self.model);
+        let m = &*model;
+        let b = &m.building;
+        let minute = (k as f64 + 0.5) * m.step_s / 60.0;
+        let sample = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        let p = sample.pressure_pa;
+        let n = m.substeps as f64;
+        for (ci, &z) in m.conditioned.iter().enumerate() {
+            let (t, w) = if initial { (self.state.th.air[z], self.state.w[z]) } else { (self.work.t_sum[z] / n, self.work.w_sum[z] / n) };
+            let rh = psy::relative_humidity_from_humidity_ratio(t, w, p).clamp(0.0, 100.0);
+            let mrt = m.net.mean_radiant(z, &self.state.th);
+            let (mut met, mut air_speed, mut work_met, mut clo) = (1.0, 0.1, 0.0, self.state.clothing);
+            if let Some(&pi) = m.zone_people[z].first() {
+                let pe = &b.people[pi];
+                // EnergyPlus's body surface area (1.8258 m²) turns W/person into W/m².
+                met = b.schedules.value(pe.activity, day, minute) / 1.8258 / 58.15;
+                air_speed = pe.air_velocity.map_or(0.1, |s| b.schedules.value(s, day, minute));
+                work_met = pe.work_efficiency.map_or(0.0, |s| b.schedules.value(s, day, minute)) * met;
+                if let Clothing::Schedule(s) = pe.clothing {
+                    clo = b.schedules.value(s, day, minute);
+                }
+            }
+            let result = pmv_ppd(&PmvInputs {
+                air_temperature_c: t,
+                mean_radiant_temperature_c: mrt,
+                air_speed_m_s: air_speed,
+                relative_humidity_pct: rh,
+                metabolic_rate_met: met,
+                clothing_clo: clo,
+                external_work_met: work_met,
+            });
+            let (pmv, ppd) = result.map_or((f64::NAN, f64::NAN), |r| (r.pmv, r.ppd));
+            self.work.comfort[ci] = ZoneComfort { pmv, ppd, mean_radiant_c: mrt, clothing_clo: clo };
+            let zs = &mut self.obs.zones[ci];
+            zs.air_temperature_c = t;
+            zs.relative_humidity_pct = rh;
+            zs.pmv = if self.work.occupied[ci] && pmv.is_finite() { pmv } else { 0.0 };
+            zs.heating_kwh = self.work.heating_j[ci] / 3.6e6;
+            zs.cooling_kwh = self.work.cooling_j[ci] / 3.6e6;
+            self.obs.occupants[ci] = self.work.occupants[ci];
+        }
+    }
+}
+
+/// Hours since 1 January 00:00 of the (365-day) weather year at `seconds` into `day`.
+fn hour_of_year(day: &SimDay, seconds: f64) -> f64 {
+    f64::from(day.day_of_year - 1) * 24.0 + seconds / 3600.0
+}
+
+fn environment(w: &WeatherSample) -> Environment {
+    Environment {
+        outdoor_temperature_c: w.dry_bulb_c,
+        outdoor_relative_humidity_pct: w.relative_humidity_pct,
+        diffuse_solar_w_m2: w.diffuse_horizontal_w_m2.max(0.0),
+        direct_solar_w_m2: w.direct_normal_w_m2.max(0.0),
+        solar_altitude_deg: w.sun.altitude_deg,
+        wind_speed_m_s: w.wind_speed_m_s,
+        wind_direction_deg: w.wind_direction_deg,
+    }
+}
+
+impl Backend for EmbeddedSimulator {
+    fn info(&self) -> &BuildingInfo {
+        &self.model.info
+    }
+
+    fn observation(&self) -> &Observation {
+        &self.obs
+    }
+
+    fn forecast_into(&self, horizon: usize, out: &mut Forecast) {
+        out.stamp.run_id.clone_from(&self.obs.stamp.run_id);
+        out.stamp.step = self.obs.stamp.step;
+        out.stamp.sim_time_s = self.obs.stamp.sim_time_s;
+        let total = self.model.info.episode_steps;
+        let n = horizon.min(total.saturating_sub(self.state.step) as usize);
+        out.steps.truncate(n);
+        while out.steps.len() < n {
+            out.steps.push(EnvironmentStep::default());
+        }
+        for (k, slot) in out.steps.iter_mut().enumerate() {
+            self.environment_of(self.state.step + k as u64, slot);
+        }
+    }
+
+    fn step(&mut self, setpoints: &Setpoints, fallback: bool) -> Result<&Observation, SimError> {
+        let total = self.model.info.episode_steps;
+        if self.state.step >= total {
+            return Err(SimError::EpisodeOver { steps: self.state.step });
+        }
+        let zones = self.model.conditioned.len();
+        self.model.bounds.validate(setpoints, zones).map_err(|source| SimError::Setpoints { step: self.state.step, source })?;
+        let spd = self.model.steps_per_day as u64;
+        let d = (self.state.step / spd) as usize;
+        let k = (self.state.step % spd) as usize;
+        let day = self.model.days[d];
+        self.advance(&day, Some(d), k, &setpoints.heating_c, &setpoints.cooling_c);
+        self.write_observation_state(&day, k, false);
+        let sample = self.model.weather.sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s));
+        self.obs.environment.environment = environment(&sample);
+        self.obs.environment.occupied.copy_from_slice(&self.work.occupied);
+        self.obs.applied.heating_c.copy_from_slice(&setpoints.heating_c);
+        self.obs.applied.cooling_c.copy_from_slice(&setpoints.cooling_c);
+        self.obs.fallback = fallback;
+        self.state.step += 1;
+        self.obs.stamp.step = self.state.step;
+        self.obs.stamp.sim_time_s = self.sim_time_s(self.state.step);
+        Ok(&self.obs)
+    }
+
+    fn steps_taken(&self) -> u64 {
+        self.state.step
+    }
+}

@@ -1,0 +1,330 @@
+//! Solar gains: irradiance on every exterior surface and window, shading by the building's shading
+//! surfaces (the south overhangs), transmission and absorption in the glazing, and the distribution
+//! of the transmitted light inside each zone.
+//!
+//! - Irradiance per surface: beam, Perez sky diffuse and ground-reflected diffuse (`mb2c-weather`).
+//! - Beam shading: each shade polygon is projected along the sun onto the receiving surface's plane
+//!   and clipped with it (Sutherland–Hodgman), as EnergyPlus's polygon clipping does; the shaded
+//!   area is reduced by the shade's transmittance. Overlaps between shadows of different shades on
+//!   the same receiver are not removed (the two overhangs here never overlap).
+//! - Diffuse shading: the isotropic-sky and horizon parts of the sky diffuse are reduced by view
+//!   ratios computed once by sampling the sky vault (EnergyPlus's `DifShdgRatioIsoSky` and
+//!   `DifShdgRatioHoriz`); the circumsolar part is shaded like the beam.
+//! - Windows: transmitted beam τ(θ) and diffuse τ_dif; absorbed heat flowing inwards
+//!   (Σ N_j·A_j) enters the zone half by convection and radiation (per the window's inside film).
+//! - Inside ("FullExterior" distribution as in the building file): transmitted beam lands on the
+//!   floor, which absorbs its share; the rest and the transmitted diffuse are spread over all faces
+//!   by area × short-wave absorptance (what reaches a window is absorbed there or lost outdoors).
+//! - Opaque exterior surfaces absorb α·I at their outer face.
+
+use super::building::Building;
+use super::constructions::Construction;
+use super::geometry::{self, PlaneFrame, Vec3};
+use super::schedules::{ScheduleId, ScheduleSet};
+use super::calendar::SimDay;
+use super::zone::{Network, StepInputs};
+use mb2c_weather::solar::{PerezSky, surface_irradiance_with_sky};
+use mb2c_weather::{SunPosition, WeatherSample};
+
+#[derive(Debug, Clone, PartialEq)]
+struct ShadePoly {
+    polygon: Vec<Vec3>,
+    transmittance: Option<ScheduleId>,
+}
+
+/// Shading data of one exterior element.
+#[derive(Debug, Clone, PartialEq)]
+struct Receiver {
+    frame: PlaneFrame,
+    /// Shades that can cast a shadow on it.
+    shades: Vec<usize>,
+    /// Exterior indices of windows inside this (opaque) surface: their shaded area is not the wall's.
+    holes: Vec<usize>,
+    iso_ratio: f64,
+    horizon_ratio: f64,
+}
+
+/// How a window face turns incident solar into gains.
+#[derive(Debug, Clone, PartialEq)]
+struct WindowOptics {
+    exterior: usize,
+    zone: usize,
+    glazing: usize,
+    /// Share of inward-absorbed heat entering by convection (the rest radiates to the star).
+    convective_share: f64,
+}
+
+/// Per zone: faces and their shares of beam (floors) and diffuse light.
+#[derive(Debug, Clone, PartialEq)]
+struct InteriorDistribution {
+    /// (face, share of the zone's beam, absorptance).
+    floors: Vec<(usize, f64, f64)>,
+    /// (face, share of the zone's diffuse pool absorbed by it).
+    diffuse: Vec<(usize, f64)>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolarModel {
+    shades: Vec<ShadePoly>,
+    receivers: Vec<Option<Receiver>>,
+    windows: Vec<WindowOptics>,
+    interior: Vec<InteriorDistribution>,
+    pub elevation_m: f64,
+}
+
+/// Buffers for the shading calculation (so that a step allocates nothing).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SolarScratch {
+    proj: Vec<[f64; 2]>,
+    clip_a: Vec<[f64; 2]>,
+    clip_b: Vec<[f64; 2]>,
+    outline: Vec<[f64; 2]>,
+    pub sunlit: Vec<f64>,
+    /// Transmitted solar per zone this step (W), beam + diffuse.
+    pub transmitted: Vec<f64>,
+    /// Everything the building absorbs from the sun this step (W).
+    pub absorbed_total: f64,
+}
+
+/// Solar results of one step that the observation reports.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolarSummary {
+    pub altitude_deg: f64,
+    pub direct_normal_w_m2: f64,
+    pub diffuse_horizontal_w_m2: f64,
+}
+
+impl SolarModel {
+    pub fn new(b: &Building, net: &Network, elevation_m: f64) -> Self {
+        let shades: Vec<ShadePoly> = b.shades.iter().map(|s| ShadePoly { polygon: s.polygon.clone(), transmittance: s.transmittance }).collect();
+        let mut receivers = Vec::with_capacity(net.exteriors.len());
+        for e in &net.exteriors {
+            let polygon = match (e.surface, e.window) {
+                (Some(s), _) => &b.surfaces[s].polygon,
+                (None, Some(w)) => &b.windows[w].polygon,
+                _ => unreachable!("an exterior is a surface or a window"),
+            };
+            let frame = PlaneFrame::new(polygon);
+            // A shade can only shadow this plane if some of it lies in front of it.
+            let candidates: Vec<usize> = shades
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.polygon.iter().any(|p| p.sub(frame.origin).dot(frame.normal) > 1e-6))
+                .map(|(i, _)| i)
+                .collect();
+            if candidates.is_empty() {
+                receivers.push(None);
+                continue;
+            }
+            let holes = match e.surface {
+                Some(s) => net.exteriors.iter().enumerate().filter(|(_, x)| x.window.is_some_and(|w| b.windows[w].parent == s)).map(|(i, _)| i).collect(),
+                None => Vec::new(),
+            };
+            let mut r = Receiver { frame, shades: candidates, holes, iso_ratio: 1.0, horizon_ratio: 1.0 };
+            (r.iso_ratio, r.horizon_ratio) = diffuse_view_ratios(&r, &shades);
+            receivers.push(Some(r));
+        }
+        let mut windows = Vec::new();
+        for f in &net.faces {
+            if let (Some(w), super::zone::Behind::Outdoor { exterior }) = (f.window, f.behind) {
+                // Vertical glass: EnergyPlus's "Simple" 3.076 W/m²K convection against its radiation.
+                let hc = 3.076 * f.area;
+                let hr = f.g_rad;
+                windows.push(WindowOptics { exterior, zone: f.zone, glazing: b.windows[w].construction, convective_share: hc / (hc + hr) });
+            }
+        }
+        let mut interior = Vec::with_capacity(net.zones.len());
+        for z in &net.zones {
+            let floor_area: f64 = net.faces[z.faces.clone()].iter().filter(|f| f.is_floor).map(|f| f.area).sum();
+            let floors = z.faces.clone().filter(|&i| net.faces[i].is_floor).map(|i| (i, net.faces[i].area / floor_area, net.faces[i].solar_absorptance)).collect();
+            let total: f64 = net.faces[z.faces.clone()].iter().map(|f| f.area * f.solar_absorptance).sum();
+            let diffuse = z
+                .faces
+                .clone()
+                .map(|i| {
+                    let f = &net.faces[i];
+                    let mut share = f.area * f.solar_absorptance / total;
+                    // A window keeps only what it absorbs; what it transmits leaves the building.
+                    if let Some(w) = f.window
+                        && let Construction::Glazing(g) = &b.constructions[b.windows[w].construction]
+                    {
+                        share *= g.diffuse_back_absorptance / (g.diffuse_back_absorptance + g.diffuse_transmittance);
+                    }
+                    (i, share)
+                })
+                .collect();
+            interior.push(InteriorDistribution { floors, diffuse });
+        }
+        Self { shades, receivers, windows, interior, elevation_m }
+    }
+
+    pub fn new_scratch(&self, net: &Network) -> SolarScratch {
+        SolarScratch { sunlit: vec![1.0; net.exteriors.len()], transmitted: vec![0.0; net.zones.len()], ..SolarScratch::default() }
+    }
+
+    /// Sunlit fraction of exterior `e` (beam), given the sun direction.
+    #[allow(clippy::too_many_arguments)]
+    fn sunlit(&self, net: &Network, e: usize, sun: Vec3, schedules: &ScheduleSet, day: &SimDay, minute: f64, sc: &mut SolarScratch) -> f64 {
+        let Some(r) = &self.receivers[e] else { return 1.0 };
+        let shaded = shaded_area(r, &self.shades, sun, |s| self.shade_transmittance(s, schedules, day, minute), sc);
+        let mut own = shaded;
+        for &h in &r.holes {
+            if let Some(hr) = &self.receivers[h] {
+                own -= shaded_area(hr, &self.shades, sun, |s| self.shade_transmittance(s, schedules, day, minute), sc);
+            }
+        }
+        let area = r.frame.area - r.holes.iter().map(|&h| net.exteriors[h].area).sum::<f64>();
+        (1.0 - own / area).clamp(0.0, 1.0)
+    }
+
+    fn shade_transmittance(&self, s: usize, schedules: &ScheduleSet, day: &SimDay, minute: f64) -> f64 {
+        self.shades[s].transmittance.map_or(0.0, |id| schedules.value(id, day, minute).clamp(0.0, 1.0))
+    }
+
+    /// Fills the solar terms of `inp` (outer absorbed solar per exterior, face and star sources,
+    /// convective gains) for one step. Adds to `face_source`, `star_source` and `convective`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply(&self, b: &Building, net: &Network, schedules: &ScheduleSet, w: &WeatherSample, day: &SimDay, minute: f64, inp: &mut StepInputs, sc: &mut SolarScratch) -> SolarSummary {
+        let sun: &SunPosition = &w.sun;
+        let dni = w.direct_normal_w_m2.max(0.0);
+        let dhi = w.diffuse_horizontal_w_m2.max(0.0);
+        let ghi = w.global_horizontal_w_m2.max(0.0);
+        let albedo = b.ground_reflectance[(day.month - 1) as usize];
+        let sky = PerezSky::new(sun, dni, dhi, self.elevation_m);
+        let sun_vec = Vec3::new(sun.direction[0], sun.direction[1], sun.direction[2]);
+        sc.transmitted.iter_mut().for_each(|t| *t = 0.0);
+        sc.absorbed_total = 0.0;
+        // Irradiance on every exterior element.
+        for (ei, e) in net.exteriors.iter().enumerate() {
+            inp.outer_solar[ei] = 0.0;
+            if !e.sun_exposed && e.window.is_none() {
+                sc.sunlit[ei] = 0.0;
+                continue;
+            }
+            let irr = surface_irradiance_with_sky(sun, &sky, dni, ghi, e.tilt_deg, e.azimuth_deg, albedo);
+            let lit = if irr.beam_w_m2 > 0.0 { self.sunlit(net, ei, sun_vec, schedules, day, minute, sc) } else { 1.0 };
+            sc.sunlit[ei] = lit;
+            let (iso_r, hor_r) = self.receivers[ei].as_ref().map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));
+            let sky_diffuse = if iso_r < 1.0 || hor_r < 1.0 {
+                let (sin_t, cos_t) = e.tilt_deg.to_radians().sin_cos();
+                let iso = dhi * (1.0 + cos_t) / 2.0 * (1.0 - sky.f1);
+                let horizon = dhi * sky.f2 * sin_t;
+                let circumsolar = irr.sky_diffuse_w_m2 - iso - horizon;
+                (iso * iso_r + circumsolar * lit + horizon * hor_r).max(0.0)
+            } else {
+                irr.sky_diffuse_w_m2
+            };
+            if e.window.is_none() {
+                let incident = irr.beam_w_m2 * lit + sky_diffuse + irr.ground_diffuse_w_m2;
+                inp.outer_solar[ei] = e.solar_absorptance * incident * e.area;
+                sc.absorbed_total += inp.outer_solar[ei];
+            } else {
+                self.window_gains(b, net, ei, irr.beam_w_m2 * lit, sky_diffuse + irr.ground_diffuse_w_m2, sun_vec, inp, sc);
+            }
+        }
+        SolarSummary { altitude_deg: sun.altitude_deg, direct_normal_w_m2: dni, diffuse_horizontal_w_m2: dhi }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn window_gains(&self, b: &Building, net: &Network, exterior: usize, beam: f64, diffuse: f64, sun: Vec3, inp: &mut StepInputs, sc: &mut SolarScratch) {
+        let Some(opt) = self.windows.iter().find(|w| w.exterior == exterior) else { return };
+        let Construction::Glazing(g) = &b.constructions[opt.glazing] else { return };
+        let e = &net.exteriors[exterior];
+        let w = e.window.map(|w| &b.windows[w]);
+        let cos_i = w.map_or(0.0, |w| w.normal.dot(sun));
+        let area = e.area;
+        let t_beam = area * beam * g.at(&g.transmittance, cos_i);
+        let t_diffuse = area * diffuse * g.diffuse_transmittance;
+        let inward = area * (beam * g.at(&g.inward_absorbed, cos_i) + diffuse * g.diffuse_inward_absorbed);
+        let z = opt.zone;
+        inp.convective[z] += inward * opt.convective_share;
+        inp.star_source[z] += inward * (1.0 - opt.convective_share);
+        sc.absorbed_total += inward;
+        sc.transmitted[z] += t_beam + t_diffuse;
+        // Inside distribution.
+        let dist = &self.interior[z];
+        let mut pool = t_diffuse;
+        if dist.floors.is_empty() {
+            pool += t_beam;
+        } else {
+            for &(f, share, absorptance) in &dist.floors {
+                let on_floor = t_beam * share;
+                inp.face_source[f] += on_floor * absorptance;
+                sc.absorbed_total += on_floor * absorptance;
+                pool += on_floor * (1.0 - absorptance);
+            }
+        }
+        for &(f, share) in &dist.diffuse {
+            inp.face_source[f] += pool * share;
+            sc.absorbed_total += pool * share;
+        }
+    }
+
+    /// Spreads short-wave internal gains (visible light, W) over zone `z`'s faces as diffuse light.
+    pub fn distribute_short_wave(&self, z: usize, watts: f64, inp: &mut StepInputs) -> f64 {
+        let mut absorbed = 0.0;
+        for &(f, share) in &self.interior[z].diffuse {
+            inp.face_source[f] += watts * share;
+            absorbed += watts * share;
+        }
+        absorbed
+    }
+}
+
+/// Area (m²) of receiver `r` shaded by the shades, for the sun direction `sun`.
+fn shaded_area(r: &Receiver, shades: &[ShadePoly], sun: Vec3, transmittance: impl Fn(usize) -> f64, sc: &mut SolarScratch) -> f64 {
+    if sun.dot(r.frame.normal) <= 0.0 {
+        return 0.0;
+    }
+    sc.outline.clear();
+    sc.outline.extend_from_slice(&r.frame.outline);
+    geometry::make_ccw(&mut sc.outline);
+    let mut shaded = 0.0;
+    for &s in &r.shades {
+        if !r.frame.project_along(&shades[s].polygon, sun, &mut sc.proj) {
+            continue;
+        }
+        geometry::make_ccw(&mut sc.proj);
+        geometry::clip_convex(&sc.proj, &sc.outline, &mut sc.clip_a, &mut sc.clip_b);
+        if sc.clip_b.len() >= 3 {
+            shaded += geometry::polygon_area_2d(&sc.clip_b).abs() * (1.0 - transmittance(s));
+        }
+    }
+    shaded.min(r.frame.area)
+}
+
+/// View ratios of the isotropic sky and of the horizon band, seen past the shades (opaque), by
+/// sampling directions over the half-space in front of the receiver, weighted by cos(incidence).
+fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
+    let mut sc = SolarScratch::default();
+    let opaque = |_: usize| 0.0;
+    let (mut iso_num, mut iso_den) = (0.0, 0.0);
+    for ia in 0..36 {
+        let az = (ia as f64 + 0.5) * 10.0;
+        for ih in 0..18 {
+            let alt = (ih as f64 + 0.5) * 5.0;
+            let d = Vec3::from_azimuth_altitude(az, alt);
+            let cos_i = d.dot(r.frame.normal);
+            if cos_i <= 0.0 {
+                continue;
+            }
+            // Solid-angle weight of the band (cos altitude) times the cosine on the surface.
+            let w = alt.to_radians().cos() * cos_i;
+            let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut sc) / r.frame.area;
+            iso_num += w * lit;
+            iso_den += w;
+        }
+    }
+    let (mut hor_num, mut hor_den) = (0.0, 0.0);
+    for ia in 0..72 {
+        let d = Vec3::from_azimuth_altitude((ia as f64 + 0.5) * 5.0, 3.0);
+        let cos_i = d.dot(r.frame.normal);
+        if cos_i <= 0.0 {
+            continue;
+        }
+        let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut sc) / r.frame.area;
+        hor_num += cos_i * lit;
+        hor_den += cos_i;
+    }
+    (if iso_den > 0.0 { iso_num / iso_den } else { 1.0 }, if hor_den > 0.0 { hor_num / hor_den } else { 1.0 })
+}
