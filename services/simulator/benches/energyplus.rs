@@ -32,6 +32,18 @@ fn cpu_seconds() -> (f64, f64) {
     ((f[11] + f[12]) * tick, (f[13] + f[14]) * tick)
 }
 
+/// Resident set size of this process (MB).
+fn rss_mb() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let kb = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    kb / 1024.0
+}
+
 struct Sample {
     wall_s: f64,
     cpu_s: f64,
@@ -126,11 +138,12 @@ fn main() {
         // The same per-run building the backend wrote, so that both run the same input.
         let input = dir.join(format!("spin-{}", spins[0])).join(RUN_INPUT_FILE);
         let c = cli_run(&engine, &weather, &input, &dir.join("cli"));
-        eprintln!("{line} command line {:.3} s", c.wall_s);
+        eprintln!("{line} command line {:.3} s; RSS {:.0} MB", c.wall_s, rss_mb());
         cli.push(c);
         let _ = std::fs::remove_dir_all(&dir);
     }
     let _ = std::fs::remove_dir_all(&scratch);
+    println!("resident memory after {} backend runs: {:.0} MB", rounds * spins.len(), rss_mb());
     // What a spin iteration costs here (one pause instruction and a load).
     let t = Instant::now();
     for _ in 0..1_000_000 {

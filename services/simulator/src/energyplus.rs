@@ -402,7 +402,11 @@ impl Backend for EnergyPlusBackend {
     }
 
     fn forecast_into(&self, horizon: usize, out: &mut Forecast) {
-        out.stamp.clone_from(&self.observation.stamp);
+        // Field by field: a derived `clone_from` would allocate a new run id every step.
+        let stamp = &self.observation.stamp;
+        out.stamp.run_id.clone_from(&stamp.run_id);
+        out.stamp.step = stamp.step;
+        out.stamp.sim_time_s = stamp.sim_time_s;
         self.forecast.write(self.steps, horizon, out);
     }
 

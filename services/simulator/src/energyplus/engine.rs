@@ -126,7 +126,8 @@ struct ZoneHandles {
     humidity: c_int,
     heating: c_int,
     cooling: c_int,
-    occupants: c_int,
+    /// `None` for a zone without People objects (EnergyPlus has no occupant count for it).
+    occupants: Option<c_int>,
     heating_setpoint_variable: c_int,
     cooling_setpoint_variable: c_int,
     heating_actuator: c_int,
@@ -288,13 +289,14 @@ impl Engine {
             Ok(h)
         };
         let mut zones = Vec::with_capacity(self.spec.zones.len());
-        for zone in &self.spec.zones {
+        for (index, zone) in self.spec.zones.iter().enumerate() {
+            let has_people = self.spec.people.iter().any(|p| p.zone == index);
             zones.push(ZoneHandles {
                 air_temperature: variable(ZONE_VARIABLES[0], zone)?,
                 humidity: variable(ZONE_VARIABLES[1], zone)?,
                 heating: variable(ZONE_VARIABLES[2], zone)?,
                 cooling: variable(ZONE_VARIABLES[3], zone)?,
-                occupants: variable(ZONE_VARIABLES[4], zone)?,
+                occupants: if has_people { Some(variable(ZONE_VARIABLES[4], zone)?) } else { None },
                 heating_setpoint_variable: variable(ZONE_VARIABLES[5], zone)?,
                 cooling_setpoint_variable: variable(ZONE_VARIABLES[6], zone)?,
                 heating_actuator: actuator("Heating Setpoint", zone)?,
@@ -554,7 +556,7 @@ impl Engine {
         let (api, state) = (self.api, self.state);
         for (zone, (zh, sum)) in h.zones.iter().zip(&self.sums).enumerate() {
             // SAFETY: handles from this state.
-            let occupants = unsafe { (api.get_variable_value)(state, zh.occupants) };
+            let occupants = zh.occupants.map_or(0.0, |h| unsafe { (api.get_variable_value)(state, h) });
             self.staging.occupants[zone] = occupants;
             self.staging.environment.occupied[zone] = occupants > 0.0;
             let z = &mut self.staging.zones[zone];
