@@ -189,8 +189,9 @@ pub struct EnergyPlusBackend {
     controller_seen: u64,
     /// The run's end, once the engine thread has reported it.
     end: Option<RunEnd>,
-    /// Declared last: released after the run has been stopped and joined.
-    _creator: CreatorGuard,
+    /// Declared last: released after the run has been stopped and joined, or as soon as
+    /// EnergyPlus needs nothing more from this thread (the last step taken, or the run ended).
+    creator: Option<CreatorGuard>,
 }
 
 impl EnergyPlusBackend {
@@ -299,7 +300,7 @@ impl EnergyPlusBackend {
             spin_iterations: config.spin_iterations,
             controller_seen,
             end: None,
-            _creator: creator,
+            creator: Some(creator),
         };
         backend.wait_for_observation(0).map_err(|e| match e {
             SimError::Backend(m) => EnergyPlusError::Run(m),
@@ -335,6 +336,7 @@ impl EnergyPlusBackend {
                 drop(slot);
                 self.end = Some(end.clone());
                 self.join();
+                self.creator = None;
                 return Err(SimError::Backend(match end {
                     RunEnd::Failed(m) => format!("EnergyPlus run failed: {m}"),
                     RunEnd::Completed | RunEnd::Stopped { .. } => {
@@ -433,6 +435,10 @@ impl Backend for EnergyPlusBackend {
         self.shared.to_engine.notify();
         self.wait_for_observation(self.steps + 1)?;
         self.steps += 1;
+        if self.steps == self.info.episode_steps {
+            // EnergyPlus only finishes its files now: this thread may start another episode.
+            self.creator = None;
+        }
         Ok(&self.observation)
     }
 

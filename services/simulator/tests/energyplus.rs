@@ -201,7 +201,13 @@ fn the_episode_ends_and_refuses_further_steps() {
     assert_eq!(backend.observation().stamp.sim_time_s, 365 * 86_400);
     assert!(backend.forecast(4).steps.is_empty());
     assert!(matches!(backend.step(&sp, false), Err(SimError::EpisodeOver { steps: 96 })));
+    // Its EnergyPlus needs nothing more from this thread: the next episode may start here
+    // while this backend is still held (it waits for the first run to write its files).
+    let next = EnergyPlusBackend::new(config(FRESNO, Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 }, "next"))
+        .unwrap();
+    assert_eq!(next.steps_taken(), 0);
     assert!(backend.finish().unwrap().completed);
+    assert!(!next.finish().unwrap().completed);
 }
 
 #[test]
