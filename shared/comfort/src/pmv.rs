@@ -125,8 +125,9 @@ pub fn pmv_ppd(inputs: &PmvInputs) -> Result<PmvResult, ComfortError> {
             return Err(ComfortError::NotConverged { iterations });
         }
         xf = (xf + xn) / 2.0;
-        // Natural-convection coefficient; the larger of the two applies.
-        let hcn = 2.38 * (100.0 * xf - taa).abs().powf(0.25);
+        // Natural-convection coefficient (x^0.25 as two square roots: same value, much cheaper);
+        // the larger of the two applies.
+        let hcn = 2.38 * (100.0 * xf - taa).abs().sqrt().sqrt();
         hc = hcf.max(hcn);
         xn = (p5 + p4 * hc - p2 * xf.powi(4)) / (100.0 + p3 * hc);
         iterations += 1;
