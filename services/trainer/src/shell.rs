@@ -1,0 +1,140 @@
+//! The trainer service: the bus shell around an [`InSituTrainer`].
+//!
+//! Subscribes to `building`, `obs` and `episode`; keeps draining them while a retraining runs in
+//! a background thread (so the simulator is never back-pressured by this process and no control
+//! step waits for it); publishes accepted models on `model`. Exits on the episode's end (a
+//! retraining still running then is abandoned) or on SIGINT/SIGTERM.
+
+use crate::dataset::variable_names;
+use crate::insitu::{Decision, InSituConfig, InSituTrainer, RetrainOutcome, run_job};
+use anyhow::Context;
+use mb2c_bus::{Bus, Wake};
+use mb2c_model::Ensemble;
+use mb2c_msgs::{BuildingInfo, EpisodeEvent, EpisodeEventKind, ModelUpdate, Observation};
+use mb2c_scenario::ServiceArgs;
+use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::time::Duration;
+
+pub const SERVICE: &str = "trainer";
+
+/// How often the loop looks at the background job when no message arrives.
+const POLL: Duration = Duration::from_millis(50);
+
+/// Runs the trainer service until the episode ends or a termination signal arrives.
+pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
+    let scenario = args.load_scenario()?;
+    let span = tracing::info_span!("service", name = SERVICE, run = %args.run_id);
+    let _guard = span.enter();
+
+    let bus = Bus::new(&args.domain, SERVICE)?;
+    let building_sub = bus.subscriber::<BuildingInfo>()?;
+    let obs_sub = bus.subscriber::<Observation>()?;
+    let episode_sub = bus.subscriber::<EpisodeEvent>()?;
+    let mut model_pub = bus.publisher::<ModelUpdate>()?;
+    mb2c_scenario::announce_ready(SERVICE);
+    tracing::info!(
+        every_days = scenario.trainer.retrain_every_days,
+        window_days = scenario.trainer.window_days,
+        "in-situ trainer waiting for the building"
+    );
+
+    let waiter = bus.waiter()?;
+    let mut set = waiter.attach(&[&building_sub, &obs_sub, &episode_sub])?;
+    let mut trainer: Option<InSituTrainer> = None;
+    // Observations that arrive before the building message (they should not, but the bus does
+    // not order topics) wait here.
+    let mut early: Vec<Observation> = Vec::new();
+    let mut job: Option<Receiver<RetrainOutcome>> = None;
+    loop {
+        let wake = set.wait(POLL)?;
+        while let Some(info) = building_sub.try_receive()? {
+            if trainer.is_none() {
+                let model = load_model_in_use(&scenario, &info)?;
+                let config = InSituConfig::from_scenario(&scenario, &info);
+                let mut t = InSituTrainer::new(config, info, model);
+                for obs in early.drain(..) {
+                    t.push_observation(obs);
+                }
+                trainer = Some(t);
+            }
+        }
+        while let Some(obs) = obs_sub.try_receive()? {
+            match trainer.as_mut() {
+                Some(t) => t.push_observation(obs),
+                None => early.push(obs),
+            }
+        }
+        let mut over = false;
+        while let Some(event) = episode_sub.try_receive()? {
+            over |= matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted);
+        }
+        if let (Some(t), Some(rx)) = (trainer.as_mut(), job.as_ref()) {
+            match rx.try_recv() {
+                Ok(outcome) => {
+                    job = None;
+                    publish_decision(t, outcome, &mut model_pub)?;
+                }
+                Err(TryRecvError::Empty) => {}
+                Err(TryRecvError::Disconnected) => anyhow::bail!("the retraining thread died without a result"),
+            }
+        }
+        if over {
+            if job.is_some() {
+                tracing::info!("episode over during a retraining: its result is discarded");
+            }
+            tracing::info!(published = trainer.as_ref().map_or(0, |t| t.published()), "episode over: trainer stops");
+            return Ok(());
+        }
+        if wake == Wake::TerminationRequested {
+            tracing::warn!("termination requested: trainer stops");
+            return Ok(());
+        }
+        if job.is_none()
+            && let Some(next) = trainer.as_mut().and_then(|t| t.start_next())
+        {
+            let (tx, rx) = channel();
+            tracing::info!(index = next.index, rows = next.training.len(), "retraining in the background");
+            std::thread::Builder::new()
+                .name(format!("retrain-{}", next.index))
+                .spawn(move || {
+                    let _ = tx.send(run_job(next));
+                })
+                .context("cannot start the retraining thread")?;
+            job = Some(rx);
+        }
+    }
+}
+
+fn publish_decision(
+    trainer: &mut InSituTrainer,
+    outcome: RetrainOutcome,
+    model_pub: &mut mb2c_bus::Publisher<ModelUpdate>,
+) -> anyhow::Result<()> {
+    let index = outcome.index;
+    let (candidate_error, in_use_error) = (outcome.candidate_error, outcome.in_use_error);
+    match trainer.finish(outcome) {
+        Decision::Publish(update) => {
+            tracing::info!(
+                index,
+                version = update.version,
+                parent = update.parent_version,
+                candidate_error,
+                ?in_use_error,
+                bytes = update.model_file.len(),
+                "publishing the retrained model"
+            );
+            model_pub.publish(&update).context("cannot publish the retrained model")?;
+        }
+        Decision::Reject { reason } => tracing::info!(index, %reason, "retrained model not published"),
+    }
+    Ok(())
+}
+
+/// The scenario's `model.path`, checked against the building's layout.
+fn load_model_in_use(scenario: &mb2c_scenario::Scenario, info: &BuildingInfo) -> anyhow::Result<Option<Ensemble>> {
+    let Some(path) = &scenario.model.path else { return Ok(None) };
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read model.path {}", path.display()))?;
+    let model = Ensemble::from_bytes_for(&bytes, &variable_names(info))
+        .with_context(|| format!("model.path {}", path.display()))?;
+    Ok(Some(model))
+}
