@@ -15,7 +15,7 @@
 
 use crate::pubsub::{attribute_verifier, describe_attributes, found_attributes, listener, notifier, now_ns, wait_listener, with_retries};
 use crate::qos;
-use crate::{Bus, BusError, Ipc, Result, service_name};
+use crate::{Bus, BusError, Deadline, Ipc, Result, service_name};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
@@ -30,7 +30,7 @@ use iceoryx2::response_mut::ResponseMut;
 use iceoryx2::response_mut_uninit::ResponseMutUninit;
 use std::mem::MaybeUninit;
 use iceoryx2::service::builder::request_response::{RequestResponseOpenError, RequestResponseOpenOrCreateError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// `type` attribute of batch services.
 pub const ROLLOUT_TYPE_NAME: &str = "mb2c_bus::Rollout";
@@ -279,16 +279,15 @@ impl BatchClient {
     /// Blocks until a server is attached (event-driven: the server announces itself), or the
     /// deadline passes. Returns whether one is attached.
     pub fn wait_for_server(&self, timeout: Duration) -> Result<bool> {
-        let deadline = Instant::now() + timeout;
+        let deadline = Deadline::after(timeout);
         loop {
             if self.servers() > 0 {
                 return Ok(true);
             }
-            let now = Instant::now();
-            if now >= deadline {
+            let Some(left) = deadline.remaining() else {
                 return Ok(false);
-            }
-            wait_listener(&self.response_listener, &self.name, deadline - now)?;
+            };
+            wait_listener(&self.response_listener, &self.name, left)?;
         }
     }
 
@@ -371,16 +370,15 @@ impl BatchClient {
     /// Waits (event-driven) for the response to the in-flight request for at most `timeout`.
     /// `Ok(None)` on timeout (the request stays in flight); `Err(NoServer)` if no server holds it.
     pub fn receive_response_timeout(&mut self, timeout: Duration) -> Result<Option<BatchResponse>> {
-        let deadline = Instant::now() + timeout;
+        let deadline = Deadline::after(timeout);
         loop {
             if let Some(response) = self.try_receive_response()? {
                 return Ok(Some(response));
             }
-            let now = Instant::now();
-            if now >= deadline {
+            let Some(left) = deadline.remaining() else {
                 return Ok(None);
-            }
-            wait_listener(&self.response_listener, &self.name, deadline - now)?;
+            };
+            wait_listener(&self.response_listener, &self.name, left)?;
         }
     }
 
@@ -520,16 +518,15 @@ impl BatchServer {
 
     /// Waits (event-driven) for a request for at most `timeout`.
     pub fn receive_timeout(&self, timeout: Duration) -> Result<Option<BatchRequest<'_>>> {
-        let deadline = Instant::now() + timeout;
+        let deadline = Deadline::after(timeout);
         loop {
             if let Some(request) = self.try_receive()? {
                 return Ok(Some(request));
             }
-            let now = Instant::now();
-            if now >= deadline {
+            let Some(left) = deadline.remaining() else {
                 return Ok(None);
-            }
-            wait_listener(&self.request_listener, &self.name, deadline - now)?;
+            };
+            wait_listener(&self.request_listener, &self.name, left)?;
         }
     }
 

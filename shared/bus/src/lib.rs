@@ -28,6 +28,17 @@
 //! names the topic and both sides' values. The batch service carries `type` =
 //! [`ROLLOUT_TYPE_NAME`], `codec` = `f32le` and `schema_version` = [`ROLLOUT_SCHEMA_VERSION`].
 //!
+//! # Connections (an iceoryx2 property to know)
+//! A subscriber attaches to a publisher that appeared after it only when it next receives, checks
+//! for samples or waits in a [`Waiter`] (iceoryx2 connects receivers lazily). Until then the
+//! publisher can fill the subscriber's buffer ([`qos::TopicQos::subscriber_buffer`]), and iceoryx2
+//! *drops* further messages to it ("no connected receiver") instead of back-pressuring. Once
+//! attached, a full buffer back-pressures the publisher (lossless). Services that loop on
+//! `receive_timeout` / `Waiter::wait` attach at the first notification, long before a buffer of
+//! 128–256 fills; a subscriber that sits idle should call `update_connections()` now and then.
+//! Late subscribers get a topic's history when the publisher next sends (or calls
+//! `update_connections()`).
+//!
 //! # Termination
 //! With signal handling on (the default), SIGINT/SIGTERM set a process-wide latch
 //! ([`termination_requested`]). Blocking calls return promptly after a signal:
@@ -343,6 +354,24 @@ pub fn cleanup_domain(domain: &str) -> Result<CleanupReport> {
             unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) }.unwrap_or(false);
     }
     Ok(report)
+}
+
+/// A point in time after which a wait gives up; `Duration::MAX` (or anything that overflows the
+/// clock) means never.
+pub(crate) struct Deadline(Option<std::time::Instant>);
+
+impl Deadline {
+    pub(crate) fn after(timeout: Duration) -> Self {
+        Self(std::time::Instant::now().checked_add(timeout))
+    }
+
+    /// Time left, or `None` once the deadline has passed.
+    pub(crate) fn remaining(&self) -> Option<Duration> {
+        match self.0 {
+            None => Some(Duration::MAX),
+            Some(at) => at.checked_duration_since(std::time::Instant::now()).filter(|d| !d.is_zero()),
+        }
+    }
 }
 
 /// Returns at most `d`, so that blocking waits look at the signal latch regularly even when a

@@ -1,7 +1,7 @@
 //! Typed and raw publish-subscribe over `[u8]` with a [`MsgHeader`], paired with an event service.
 
 use crate::qos::{self, TopicQos};
-use crate::{Bus, BusError, Ipc, Result, service_name, signal_slice, termination_requested};
+use crate::{Bus, BusError, Deadline, Ipc, Result, service_name, signal_slice, termination_requested};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
@@ -10,7 +10,7 @@ use iceoryx2::sample::Sample;
 use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use mb2c_msgs::Message;
 use std::marker::PhantomData;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// The fixed-size header beside every bincode payload.
 #[repr(C)]
@@ -422,17 +422,27 @@ impl RawSubscriber {
     /// The next sample, waiting on the paired event for at most `timeout`. `Ok(None)` when the
     /// deadline passes; `Err(TerminationRequested)` after SIGINT/SIGTERM.
     pub fn receive_timeout(&self, timeout: Duration) -> Result<Option<RawSample>> {
-        let deadline = Instant::now() + timeout;
+        let deadline = Deadline::after(timeout);
         loop {
             if let Some(sample) = self.try_receive()? {
                 return Ok(Some(sample));
             }
-            let now = Instant::now();
-            if now >= deadline {
+            let Some(left) = deadline.remaining() else {
                 return Ok(None);
-            }
-            wait_listener(&self.listener, self.topic.topic, deadline - now)?;
+            };
+            wait_listener(&self.listener, self.topic.topic, left)?;
         }
+    }
+
+    /// Attaches this subscriber to publishers that appeared since its last receive. Receiving,
+    /// `has_samples` and [`crate::Waiter`] do this too; see the crate docs ("Connections").
+    pub fn update_connections(&self) -> Result<()> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.subscriber.update_connections().map_err(|e| BusError::Io {
+            topic: self.topic.topic.into(),
+            operation: "updating connections",
+            reason: format!("{e:?}"),
+        })
     }
 
     /// True if a sample is buffered.
@@ -496,6 +506,11 @@ impl<M: Message> Subscriber<M> {
 
     pub fn has_samples(&self) -> Result<bool> {
         self.raw.has_samples()
+    }
+
+    /// See [`RawSubscriber::update_connections`].
+    pub fn update_connections(&self) -> Result<()> {
+        self.raw.update_connections()
     }
 
     pub fn raw(&self) -> &RawSubscriber {

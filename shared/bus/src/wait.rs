@@ -2,12 +2,12 @@
 //! event listeners).
 
 use crate::pubsub::{RawSubscriber, Subscriber, drain};
-use crate::{BatchClient, BatchServer, BusError, Ipc, Result, signal_slice, termination_requested};
+use crate::{BatchClient, BatchServer, BusError, Deadline, Ipc, Result, signal_slice, termination_requested};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use mb2c_msgs::Message;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod sealed {
     pub trait Sealed {}
@@ -173,7 +173,7 @@ impl WaiterSet<'_, '_> {
     /// arrives. Returns at once if data is already buffered (even if its notification was consumed
     /// earlier). Pending notifications are drained, so the WaitSet never spins.
     pub fn wait(&mut self, timeout: Duration) -> Result<Wake> {
-        let deadline = Instant::now() + timeout;
+        let deadline = Deadline::after(timeout);
         loop {
             let mut ready = 0u64;
             for (i, source) in self.sources.iter().enumerate() {
@@ -189,14 +189,13 @@ impl WaiterSet<'_, '_> {
             if termination_requested() {
                 return Ok(Wake::TerminationRequested);
             }
-            let now = Instant::now();
-            if now >= deadline {
+            let Some(left) = deadline.remaining() else {
                 return Ok(Wake::Timeout);
-            }
+            };
             let result = self
                 .waiter
                 .waitset
-                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, signal_slice(deadline - now))
+                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, signal_slice(left))
                 .map_err(|e| BusError::Wait { reason: format!("WaitSet failed: {e:?}") })?;
             match result {
                 WaitSetRunResult::Interrupt

@@ -387,6 +387,82 @@ fn batch_uninit_loans_round_trip() {
     assert!(!client.in_flight());
 }
 
+#[test]
+fn full_subscriber_buffer_back_pressures_instead_of_dropping() {
+    let d = domain();
+    let b = Bus::new(&d, "slow-recorder").unwrap();
+    let sub = b.subscriber::<Action>().unwrap();
+    let d2 = d.to_string();
+    // More messages than the subscriber buffer holds (256): the publisher must wait, not drop.
+    let total = qos::for_topic("action").subscriber_buffer as u64 + 100;
+    static SENT: AtomicUsize = AtomicUsize::new(0);
+    let sender = std::thread::spawn(move || {
+        let a = Bus::new(&d2, "fast-planner").unwrap();
+        let mut p = a.publisher::<Action>().unwrap();
+        let start = Instant::now();
+        for step in 0..total {
+            SENT.store(step as usize, Ordering::SeqCst);
+            p.publish(&Action { stamp: stamp(step), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() })
+                .unwrap();
+        }
+        let blocked = start.elapsed();
+        std::thread::sleep(Duration::from_millis(200));
+        blocked
+    });
+    // The first receive also attaches this subscriber to the new publisher's connection (iceoryx2
+    // connects a receiver lazily; see the crate docs). Then let the publisher fill the buffer and
+    // block, and read everything.
+    assert_eq!(sub.receive_timeout(SHORT).unwrap().unwrap().stamp.step, 0);
+    std::thread::sleep(Duration::from_millis(300));
+    for step in 1..total {
+        let action = sub
+            .receive_timeout(SHORT)
+            .unwrap()
+            .unwrap_or_else(|| panic!("lost step {step}, sender at {}", SENT.load(Ordering::SeqCst)));
+        assert_eq!(action.stamp.step, step);
+    }
+    let blocked = sender.join().unwrap();
+    assert!(blocked >= Duration::from_millis(250), "publisher should have waited for the reader, took {blocked:?}");
+}
+
+#[test]
+fn client_waiting_for_a_server_wakes_when_it_appears() {
+    let d = domain();
+    let bus = Bus::new(&d, "planner").unwrap();
+    let config = BatchConfig { max_request_floats: 4, max_response_floats: 4 };
+    let client = bus.batch_client("rollout", config).unwrap();
+    let d2 = d.to_string();
+    let server_thread = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(100));
+        let b = Bus::new(&d2, "predictor").unwrap();
+        let _server = b.batch_server("rollout", config).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    });
+    let start = Instant::now();
+    assert!(client.wait_for_server(SHORT).unwrap());
+    assert!(start.elapsed() < Duration::from_millis(450), "woken by the server's announcement: {:?}", start.elapsed());
+    assert_eq!(client.servers(), 1);
+    server_thread.join().unwrap();
+}
+
+#[test]
+fn unbounded_timeouts_do_not_overflow() {
+    let d = domain();
+    let a = Bus::new(&d, "a").unwrap();
+    let sub = a.subscriber::<Observation>().unwrap();
+    let mut p = a.publisher::<Observation>().unwrap();
+    p.publish(&observation(1)).unwrap();
+    assert!(sub.receive_timeout(Duration::MAX).unwrap().is_some());
+}
+
+#[test]
+fn invalid_names_are_errors() {
+    assert!(matches!(Bus::new("", "x"), Err(BusError::InvalidDomain { .. })));
+    assert!(matches!(Bus::new("bad/domain", "x"), Err(BusError::InvalidDomain { .. })));
+    let d = domain();
+    assert!(matches!(Bus::new(&d, &"n".repeat(200)), Err(BusError::InvalidName { .. })));
+}
+
 // ---- cross-process tests: the test binary re-runs itself as the child ----
 
 const CHILD_ENV: &str = "MB2C_BUS_TEST_CHILD";
