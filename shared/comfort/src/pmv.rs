@@ -1,21 +1,21 @@
 //! Fanger's Predicted Mean Vote and Predicted Percentage of Dissatisfied, ISO 7730:2005 Annex D.
 
-/// Conditions of one occupant (ISO 7730 symbols in brackets).
+/// Conditions of one occupant (ISO 7730 symbols in parentheses).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PmvInputs {
-    /// Air temperature [t_a] (°C).
+    /// Air temperature (t_a; °C).
     pub air_temperature_c: f64,
-    /// Mean radiant temperature [t̄_r] (°C).
+    /// Mean radiant temperature (t̄_r; °C).
     pub mean_radiant_temperature_c: f64,
-    /// Relative air velocity [v_ar] (m/s).
+    /// Relative air velocity (v_ar; m/s).
     pub air_speed_m_s: f64,
     /// Relative humidity (%, 0–100); the water vapour pressure is derived from it as Annex D does.
     pub relative_humidity_pct: f64,
-    /// Metabolic rate [M] (met; 1 met = 58.15 W/m²).
+    /// Metabolic rate (M; met; 1 met = 58.15 W/m²).
     pub metabolic_rate_met: f64,
-    /// Clothing insulation [I_cl] (clo; 1 clo = 0.155 m²K/W).
+    /// Clothing insulation (I_cl; clo; 1 clo = 0.155 m²K/W).
     pub clothing_clo: f64,
-    /// Effective mechanical power [W] (met), usually 0.
+    /// Effective mechanical power (W; met), usually 0.
     pub external_work_met: f64,
 }
 
