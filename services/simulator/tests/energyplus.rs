@@ -218,7 +218,7 @@ fn a_building_energyplus_rejects_is_reported_with_its_severe_errors() {
     let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(repo(BUILDING)).unwrap()).unwrap();
     // A construction made of a material that does not exist: only EnergyPlus notices.
     doc["Construction"]["WALL-1"]["outside_layer"] = serde_json::json!("NO-SUCH-MATERIAL");
-    let dir = output_dir("invalid-input");
+    let dir = output_dir("invalid-input-building");
     std::fs::create_dir_all(&dir).unwrap();
     let building = dir.with_extension("epJSON");
     std::fs::write(&building, serde_json::to_string(&doc).unwrap()).unwrap();

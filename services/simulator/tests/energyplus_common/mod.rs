@@ -7,7 +7,6 @@
 #![allow(dead_code)] // each test binary uses a different part
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mb2c_control::kpi::KpiAccumulator;
 use mb2c_control::reward::{RewardNormaliser, RewardWeights};
@@ -38,12 +37,13 @@ pub fn energyplus_available() -> bool {
     true
 }
 
-/// A fresh output directory for one run of this test process.
+/// A fresh output directory for one run. Every run of the tests uses its own name, so the previous
+/// test run's directory of that name is simply replaced: the target directory does not fill up
+/// with EnergyPlus output.
 pub fn output_dir(name: &str) -> PathBuf {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("energyplus-{name}-{}-{n}", std::process::id()));
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("energyplus-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(dir.with_extension("epJSON"));
     dir
 }
 
