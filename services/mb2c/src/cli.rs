@@ -40,6 +40,8 @@ enum Command {
         #[arg(long)]
         speed: Option<f64>,
     },
+    /// Train the ensemble dynamics model offline from recordings.
+    Train(crate::train::TrainArgs),
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -52,6 +54,8 @@ enum ServiceName {
     Simulator,
     Planner,
     Recorder,
+    /// The in-situ trainer: retrains on the live stream and publishes accepted models.
+    Trainer,
 }
 
 #[derive(Debug, clap::Args)]
@@ -147,6 +151,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             match name {
                 ServiceName::Simulator => mb2c_simulator::shell::run(&args)?,
                 ServiceName::Planner => mb2c_planner::shell::run(&args)?,
+                ServiceName::Trainer => mb2c_trainer::shell::run(&args)?,
                 ServiceName::Recorder => {
                     let out = out.ok_or_else(|| anyhow::anyhow!("the recorder needs --out FILE"))?;
                     mb2c_recorder::run(&args, &out)?
@@ -154,6 +159,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             }
             Ok(0)
         }
+        Command::Train(args) => crate::train::run(args),
         Command::Recordings { command } => recordings(command),
         Command::Replay { file, domain, topics, speed } => {
             let report = crate::replay::replay(&crate::replay::ReplayRequest { file: &file, domain: &domain, topics, speed })?;

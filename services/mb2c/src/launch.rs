@@ -82,8 +82,13 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 /// The services a scenario needs, in start order (each is ready before the next starts; the
 /// simulator is last, so nothing it publishes is missed).
 pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
-    let _ = scenario;
-    vec!["recorder", "planner", "simulator"]
+    let mut services = vec!["recorder"];
+    // The in-situ trainer only matters to a controller that uses the model it publishes.
+    if scenario.trainer.retrain_every_days > 0 && scenario.controller.kind.needs_model() {
+        services.push("trainer");
+    }
+    services.extend(["planner", "simulator"]);
+    services
 }
 
 /// Runs a scenario end to end; see the module docs.
@@ -247,6 +252,19 @@ mod tests {
         let mut t = s.clone();
         t.seed = 2;
         assert_ne!(run_id(&s), run_id(&t));
+    }
+
+    #[test]
+    fn the_trainer_runs_only_for_model_based_controllers_that_retrain() {
+        let has_trainer = |s: &Scenario| services_for(s).contains(&"trainer");
+        let mut s = Scenario::default();
+        assert!(!has_trainer(&s), "rule-based control uses no model");
+        s.controller.kind = mb2c_scenario::ControllerKind::Mppi;
+        let services = services_for(&s);
+        let at = |name: &str| services.iter().position(|x| *x == name);
+        assert!(at("recorder") < at("trainer") && at("trainer") < at("planner"), "{services:?}");
+        s.trainer.retrain_every_days = 0;
+        assert!(!has_trainer(&s));
     }
 
     #[test]

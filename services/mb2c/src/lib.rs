@@ -4,8 +4,10 @@
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`replay`]: a recording back onto the bus.
 //! - [`supervisor`]: child processes, their logs and their exits.
+//! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
 pub mod inprocess;
 pub mod launch;
 pub mod replay;
 pub mod supervisor;
+pub mod train;
