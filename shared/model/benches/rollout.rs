@@ -4,7 +4,7 @@
 //!
 //! `cargo bench -p mb2c-model --bench rollout`
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group};
 use mb2c_model::{Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -56,5 +56,79 @@ fn decision(c: &mut Criterion) {
     group.finish();
 }
 
+/// CPU time (user + system) this process has used, in seconds, from `/proc/self/stat` (Linux;
+/// clock ticks of 10 ms, so only sums over many decisions are meaningful). On a loaded machine
+/// wall time says how long we waited for a core; CPU time says what the work itself costs.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which is in parentheses and may contain spaces).
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let (utime, stime): (f64, f64) = (fields.get(11)?.parse().ok()?, fields.get(12)?.parse().ok()?);
+    Some((utime + stime) / 100.0)
+}
+
+/// Decisions timed in interleaved rounds on a one-thread and a two-thread pool, for a shared,
+/// noisy machine: the best round is the one closest to idle cores, and the two pools see the same
+/// load, so their ratio is the speed-up of splitting the samples.
+fn rounds(rounds: usize) {
+    let model = ensemble();
+    let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let state: Vec<f32> = (0..s).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..HORIZON * e).map(|_| rng.random_range(0.0..30.0)).collect();
+    let actions: Vec<f32> = (0..SAMPLES * HORIZON * a).map(|_| rng.random_range(18.0..27.0)).collect();
+    let flops = 2.0 * (MEMBERS * SAMPLES * HORIZON * model.shape().multiply_adds()) as f64;
+    let pools: Vec<(usize, rayon::ThreadPool, Ensemble, Vec<f32>)> = [1, 2]
+        .into_iter()
+        .map(|threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut m = model.clone();
+            pool.install(|| m.prepare_rollouts(SAMPLES));
+            (threads, pool, m, vec![0.0f32; SAMPLES * HORIZON * s])
+        })
+        .collect();
+    let mut pools = pools;
+    let mut times = vec![Vec::new(); pools.len()];
+    let mut cpu = vec![0.0f64; pools.len()];
+    for round in 0..rounds {
+        for i in 0..pools.len() {
+            let i = (i + round) % pools.len();
+            let (_, pool, m, out) = &mut pools[i];
+            let cpu_start = process_cpu_seconds();
+            let start = std::time::Instant::now();
+            pool.install(|| m.rollout_into(&state, &env, black_box(&actions), SAMPLES, HORIZON, out).unwrap());
+            times[i].push(start.elapsed().as_secs_f64());
+            if let (Some(a), Some(b)) = (cpu_start, process_cpu_seconds()) {
+                cpu[i] += b - a;
+            }
+            black_box(&out);
+        }
+    }
+    println!("rollout rounds: {rounds} interleaved decisions per pool (M {MEMBERS}, K {SAMPLES}, H {HORIZON})");
+    for (((threads, ..), t), cpu) in pools.iter().zip(&mut times).zip(&cpu) {
+        t.sort_by(f64::total_cmp);
+        let (best, median) = (t[0], t[t.len() / 2]);
+        println!(
+            "  {threads} thread(s): best {:6.1} ms ({:5.1} GFLOP/s), median {:6.1} ms ({:5.1} GFLOP/s), worst {:6.1} ms",
+            best * 1e3,
+            flops / best / 1e9,
+            median * 1e3,
+            flops / median / 1e9,
+            t[t.len() - 1] * 1e3
+        );
+        let cpu_ms = cpu / rounds as f64 * 1e3;
+        println!(
+            "      CPU time {cpu_ms:6.1} ms per decision over all threads → {:6.1} ms on {threads} idle core(s) ({:5.1} GFLOP/s)",
+            cpu_ms / *threads as f64,
+            flops / (cpu / rounds as f64 / *threads as f64) / 1e9
+        );
+    }
+}
+
 criterion_group!(benches, decision);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    rounds(40);
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -5,9 +5,9 @@
 //! statistics of the training data. In a rollout every member steps from the same, combined
 //! state, as in the paper.
 
-use crate::dataset::{DataRange, Normalisation, VariableNames};
+use crate::dataset::{DataRange, Dataset, LayoutMismatch, Normalisation, VariableNames};
 use crate::mlp::{Mlp, MlpShape, Workspace};
-use crate::train::{TrainConfig, ValidationMetrics};
+use crate::train::{TrainConfig, ValidationMetrics, VariableErrors};
 use crate::weighting::EnsembleMode;
 use serde::{Deserialize, Serialize};
 
@@ -301,6 +301,29 @@ impl Ensemble {
         let mut out = vec![0.0; self.members.len() * self.state_dim()];
         self.predict_members_into(state, action, environment, &mut out)?;
         Ok(out)
+    }
+
+    /// One-step errors of the combined prediction (current weights) on every row of `data`,
+    /// e.g. held-out recent data to decide whether a new model is at least as accurate.
+    pub fn evaluate(&mut self, data: &Dataset) -> Result<VariableErrors, LayoutMismatch> {
+        data.names().check_matches(&self.names)?;
+        let s = self.state_dim();
+        let mut next = vec![0.0f32; s];
+        let mut sums = vec![0.0f64; s];
+        for row in 0..data.len() {
+            // Each row has its own environment, so rows are predicted one at a time.
+            self.predict_into(data.state(row), data.action(row), data.environment(row), &mut next)
+                .expect("the dataset's widths were checked against the model's layout");
+            for ((sum, &p), &y) in sums.iter_mut().zip(&next).zip(data.next_state(row)) {
+                let e = (p - y) as f64;
+                *sum += e * e;
+            }
+        }
+        let rows = data.len().max(1) as f64;
+        let mse: Vec<f64> = sums.iter().map(|v| v / rows).collect();
+        let normalised_mse =
+            mse.iter().zip(&self.normalisation.delta_std).map(|(m, &sd)| m / (sd as f64 * sd as f64)).collect();
+        Ok(VariableErrors { normalised_mse, mse })
     }
 
     fn run(&mut self, start: Start<'_>, environment: &[f32], actions: &[f32], samples: usize, horizon: usize, out: &mut [f32]) {

@@ -85,7 +85,7 @@ fn small_config(members: usize, epochs: usize) -> TrainConfig {
 fn training_lowers_validation_error_on_a_nonlinear_system() {
     let data = synthetic(3000, 1);
     let reports = Mutex::new(Vec::new());
-    let model = train(&data, &small_config(2, 30), &|p| reports.lock().unwrap().push(*p)).unwrap();
+    let mut model = train(&data, &small_config(2, 30), &|p| reports.lock().unwrap().push(*p)).unwrap();
     let reports = reports.into_inner().unwrap();
     assert_eq!(reports.len(), 2 * 30, "one report per member and epoch");
     for member in 0..2 {
@@ -94,7 +94,7 @@ fn training_lowers_validation_error_on_a_nonlinear_system() {
         let (first, last) = (curve[0], curve[29]);
         assert!(last < 0.2 * first, "member {member}: validation loss {first} → {last}");
     }
-    let metrics = model.info().metrics.as_ref().unwrap();
+    let metrics = model.info().metrics.clone().unwrap();
     assert_eq!(metrics.rows, 600);
     assert_eq!((model.info().train_rows, model.info().validation_rows), (2400, 600));
     // Predicting the mean Δ scores a normalised MSE of 1 per variable (loss ½ × 10 = 5); the
@@ -108,6 +108,11 @@ fn training_lowers_validation_error_on_a_nonlinear_system() {
     assert!(temperature_rmse < 0.3, "temperature RMSE {temperature_rmse} K");
     assert!(metrics.ensemble_loss <= metrics.members.iter().map(|m| m.validation_loss).fold(f64::MAX, f64::min) * 1.5);
     assert!(metrics.summary().iter().any(|(k, _)| k == "Z1/air_temperature_c/val_mse"));
+    // Held-out data from the same system: one-step errors comparable to the validation split's
+    // (the uniform weights of a fresh ensemble are the validation metrics' average).
+    let fresh = model.evaluate(&synthetic(500, 99)).unwrap();
+    let loss = 0.5 * fresh.normalised_mse.iter().sum::<f64>();
+    assert!(loss < 2.0 * metrics.ensemble_loss + 0.05, "held-out loss {loss} vs validation {}", metrics.ensemble_loss);
 }
 
 #[test]
