@@ -104,7 +104,33 @@ fn rounds(rounds: usize) {
             black_box(&out);
         }
     }
+    // The same decision's forward passes alone (one thread, 1000 rows): what the matrix products
+    // and the fused bias + ReLU cost without the input normalisation and state updates.
+    let mut ws = mb2c_model::Workspace::for_inference(model.shape(), SAMPLES);
+    let x: Vec<f32> = (0..SAMPLES * model.shape().input).map(|i| (i % 7) as f32 - 3.0).collect();
+    let mut forward_cpu = 0.0;
+    let mut forward_wall = Vec::new();
+    for _ in 0..rounds {
+        let cpu_start = process_cpu_seconds();
+        let start = std::time::Instant::now();
+        for _ in 0..HORIZON {
+            for member in model.members() {
+                black_box(member.forward(black_box(&x), SAMPLES, &mut ws));
+            }
+        }
+        forward_wall.push(start.elapsed().as_secs_f64());
+        if let (Some(a), Some(b)) = (cpu_start, process_cpu_seconds()) {
+            forward_cpu += b - a;
+        }
+    }
+    forward_wall.sort_by(f64::total_cmp);
     println!("rollout rounds: {rounds} interleaved decisions per pool (M {MEMBERS}, K {SAMPLES}, H {HORIZON})");
+    println!(
+        "  forward passes only, 1 thread: best {:6.1} ms, median {:6.1} ms, CPU {:6.1} ms per decision",
+        forward_wall[0] * 1e3,
+        forward_wall[forward_wall.len() / 2] * 1e3,
+        forward_cpu / rounds as f64 * 1e3
+    );
     for (((threads, ..), t), cpu) in pools.iter().zip(&mut times).zip(&cpu) {
         t.sort_by(f64::total_cmp);
         let (best, median) = (t[0], t[t.len() / 2]);

@@ -23,6 +23,9 @@ pub const MAGIC: [u8; 8] = *b"MB2C-ENN";
 /// Bumped on any change of [`ModelPayload`] (bincode is positional).
 pub const FORMAT_VERSION: u32 = 1;
 const HEADER_LEN: usize = 28;
+/// Sanity limits on a loaded network (far above any real model).
+const MAX_HIDDEN_LAYERS: usize = 64;
+const MAX_WIDTH: usize = 1 << 16;
 
 /// Why a model file could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -133,6 +136,19 @@ impl Ensemble {
     }
 
     fn from_payload(p: ModelPayload) -> Result<Self, ModelFileError> {
+        // Shapes first, so that no count below can overflow on a crafted file.
+        let fits = p.shape.input == p.names.input_dim() && p.shape.output == p.names.state_dim();
+        if !fits || p.shape.hidden.len() > MAX_HIDDEN_LAYERS || p.shape.hidden.iter().any(|&w| w > MAX_WIDTH) {
+            return Err(ModelFileError::Inconsistent(format!(
+                "network {}→{:?}→{} does not fit {} inputs and {} state variables (or exceeds {MAX_HIDDEN_LAYERS} \
+                 hidden layers of at most {MAX_WIDTH})",
+                p.shape.input,
+                p.shape.hidden,
+                p.shape.output,
+                p.names.input_dim(),
+                p.names.state_dim()
+            )));
+        }
         let count = p.shape.parameter_count();
         let mut members = Vec::with_capacity(p.members.len());
         for (i, params) in p.members.into_iter().enumerate() {

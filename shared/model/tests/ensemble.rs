@@ -264,6 +264,15 @@ fn model_files_round_trip_and_refuse_damage() {
     lying.extend_from_slice(&body);
     let err = E::from_bytes(&lying).unwrap_err();
     assert!(err.to_string().contains("member 1 has"), "{err}");
+    let mut payload: mb2c_model::ModelPayload = mb2c_codec::decode(&bytes[28..]).unwrap();
+    payload.shape.hidden = vec![usize::MAX / 2, 3];
+    let body = mb2c_codec::encode(&payload).unwrap();
+    let mut huge = bytes[..28].to_vec();
+    huge[12..20].copy_from_slice(&(body.len() as u64).to_le_bytes());
+    let checksum = body.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+    huge[20..28].copy_from_slice(&checksum.to_le_bytes());
+    huge.extend_from_slice(&body);
+    assert!(matches!(E::from_bytes(&huge), Err(ModelFileError::Inconsistent(_))));
     // Garbage after a valid header: decode error, not a panic.
     let mut garbage = bytes[..28].to_vec();
     let junk = vec![0xffu8; 64];
