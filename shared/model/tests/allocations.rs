@@ -68,7 +68,11 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     let actions = vec![22.0f32; k * h * a];
     let mut out = vec![0.0f32; k * h * s];
     model.prepare_rollouts(k);
-    model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
+    // Warm-up: gemm's thread-local packing slab is made on a thread's first product, and one
+    // warm-up call may leave a pool thread idle (the other ran both halves).
+    for _ in 0..5 {
+        model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
+    }
     let rollout = allocations_during(|| model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap());
     // What the members' forward passes alone allocate (inside gemm) on one share of the samples.
     let parts = rayon::current_num_threads().clamp(1, k / 32);
@@ -79,7 +83,9 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     let forward = allocations_during(|| {
         model.members()[0].forward(&x, rows, &mut ws);
     });
-    let bound = parts * h * members * forward;
+    // Slack of one per pool thread for that one-time thread-local set-up (gemm's slab, rayon's
+    // injector blocks), should a thread still run its first product here.
+    let bound = parts * h * members * forward + rayon::current_num_threads();
     assert!(rollout <= bound, "a rollout allocated {rollout} times; its forward passes account for {bound}");
 
     let mut one = vec![0.0f32; members * s];
