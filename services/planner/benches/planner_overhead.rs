@@ -4,16 +4,23 @@
 //! Each measurement is the selection time only (the plan's `Timing::selection_ns`, from the
 //! caller's clock), summed over the iterations criterion asks for. 5 zones: A = 10, S = 25, E = 12.
 //!
+//! The `mppi + ensemble` group adds the in-process ensemble of the paper's size (5 members,
+//! 47 → 200 → 200 → 25, untrained Xavier weights: the arithmetic is the same as a trained one's)
+//! and reports the whole decision and its selection share.
+//!
 //! `cargo bench -p mb2c-planner --bench planner_overhead`
 
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use mb2c_control::{RewardNormaliser, RewardWeights};
+use mb2c_model::{Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
 use mb2c_msgs::{Layout, SetpointBounds};
 use mb2c_planner::{
-    BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RandomShooting,
-    RandomShootingConfig, RewardCost, RolloutDims, RolloutError, StepView, WarmStart,
+    BatchDynamics, Cem, CemConfig, DynamicsRollout, EnsembleRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RandomShooting,
+    RandomShootingConfig, RewardCost, RolloutDims, RolloutError, RolloutModel, StepView, WarmStart,
 };
 
 const ZONES: usize = 5;
@@ -62,6 +69,23 @@ impl Setup {
 /// Total selection time of `iters` plans at consecutive steps.
 fn selection_time(planner: &mut dyn Planner, setup: &Setup, step: &mut u64, iters: u64) -> Duration {
     let mut model = DynamicsRollout::new(Cheap(setup.dims));
+    timed(planner, &mut model, setup, step, iters, Part::Selection)
+}
+
+#[derive(Clone, Copy)]
+enum Part {
+    Selection,
+    Total,
+}
+
+fn timed(
+    planner: &mut dyn Planner,
+    model: &mut dyn RolloutModel,
+    setup: &Setup,
+    step: &mut u64,
+    iters: u64,
+    part: Part,
+) -> Duration {
     let origin = Instant::now();
     let clock = move || origin.elapsed().as_nanos() as u64;
     let mut total = 0u64;
@@ -76,8 +100,12 @@ fn selection_time(planner: &mut dyn Planner, setup: &Setup, step: &mut u64, iter
             clock: Some(&clock),
         };
         *step += 1;
-        let out = planner.plan(&input, &mut model).expect("the benchmark problem is valid");
-        total += out.timing.selection_ns.expect("a clock was given");
+        let out = planner.plan(&input, model).expect("the benchmark problem is valid");
+        total += match part {
+            Part::Selection => out.timing.selection_ns,
+            Part::Total => out.timing.total_ns,
+        }
+        .expect("a clock was given");
     }
     Duration::from_nanos(total)
 }
@@ -132,5 +160,41 @@ fn sweep(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, default_size, sweep);
+/// The paper's ensemble size with untrained weights; inputs and deltas scaled so that 20-step
+/// rollouts stay in a plausible range.
+fn paper_ensemble() -> Ensemble {
+    let zone_names: Vec<String> = (1..=ZONES).map(|z| format!("SPACE{z}-1")).collect();
+    let names = VariableNames::for_zones(&zone_names);
+    let (inputs, states) = (names.input_dim(), names.state_dim());
+    let shape = MlpShape::new(inputs, vec![200, 200], states);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let members = (0..5).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
+    let normalisation = Normalisation {
+        input_mean: vec![10.0; inputs],
+        input_std: vec![20.0; inputs],
+        delta_mean: vec![0.0; states],
+        delta_std: vec![0.05; states],
+    };
+    let info = TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+    Ensemble::new(names, shape, normalisation, members, EnsembleMode::Weighted, info).expect("a valid ensemble")
+}
+
+fn with_ensemble(c: &mut Criterion) {
+    let (samples, horizon) = (1000, 20);
+    let setup = Setup::new(horizon);
+    let mut model = EnsembleRollout::new(paper_ensemble(), 1, samples, horizon);
+    let mut planner = mppi(samples, horizon, setup.dims);
+    let mut step = 0;
+    let mut group = c.benchmark_group("mppi + ensemble K1000 H20 M5");
+    group.sample_size(10).measurement_time(Duration::from_secs(10)).warm_up_time(Duration::from_secs(2));
+    group.bench_function("decision", |b| {
+        b.iter_custom(|iters| timed(&mut planner, &mut model, &setup, &mut step, iters, Part::Total))
+    });
+    group.bench_function("selection share", |b| {
+        b.iter_custom(|iters| timed(&mut planner, &mut model, &setup, &mut step, iters, Part::Selection))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, default_size, sweep, with_ensemble);
 criterion_main!(benches);
