@@ -33,9 +33,12 @@
 //! for samples or waits in a [`Waiter`] (iceoryx2 connects receivers lazily). Until then the
 //! publisher can fill the subscriber's buffer ([`qos::TopicQos::subscriber_buffer`]), and iceoryx2
 //! *drops* further messages to it ("no connected receiver") instead of back-pressuring. Once
-//! attached, a full buffer back-pressures the publisher (lossless). Services that loop on
-//! `receive_timeout` / `Waiter::wait` attach at the first notification, long before a buffer of
-//! 128–256 fills; a subscriber that sits idle should call `update_connections()` now and then.
+//! attached, a full buffer back-pressures the publisher (lossless). To keep that window short, a
+//! new publisher announces itself on the topic's event service, so subscribers blocked in
+//! `receive_timeout` / `Waiter::wait` wake and attach at once (and such waits re-check at least
+//! every 200 ms anyway). A subscriber that sits idle without waiting should call
+//! `update_connections()`. `Publisher::raw_undelivered()` counts messages that reached fewer
+//! subscribers than were registered (logged as a warning).
 //! Late subscribers get a topic's history when the publisher next sends (or calls
 //! `update_connections()`).
 //!

@@ -216,9 +216,15 @@ pub(crate) fn wait_listener(listener: &Listener<Ipc>, topic: &str, timeout: Dura
 pub struct RawPublisher {
     publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], MsgHeader>,
     notifier: Notifier<Ipc>,
+    service: PubSubService,
     topic: RawTopic,
     max_bytes: usize,
+    undelivered: u64,
 }
+
+/// Event id a new publisher sends on its topic's event service, so that subscribers blocked in a
+/// wait attach to it right away (samples use the default id 0).
+pub(crate) const NEW_PUBLISHER_EVENT: usize = 1;
 
 impl std::fmt::Debug for RawPublisher {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -252,11 +258,21 @@ impl RawPublisher {
             .create()
             .map_err(|e| BusError::Port { topic: name.into(), port: "publisher", reason: format!("{e:?}") })?;
         let notifier = notifier(bus, name)?;
-        Ok(Self { publisher, notifier, topic, max_bytes: q.max_bytes })
+        // Waiting subscribers wake, attach to this publisher and so get back-pressure semantics
+        // before the first burst (see "Connections" in the crate docs).
+        notifier
+            .notify_with_custom_event_id(EventId::new(NEW_PUBLISHER_EVENT))
+            .map_err(|e| BusError::Io { topic: name.into(), operation: "announcing the publisher", reason: format!("{e:?}") })?;
+        Ok(Self { publisher, notifier, service, topic, max_bytes: q.max_bytes, undelivered: 0 })
     }
 
     pub fn topic(&self) -> RawTopic {
         self.topic
+    }
+
+    /// Messages that reached fewer subscribers than were registered when they were sent.
+    pub fn undelivered(&self) -> u64 {
+        self.undelivered
     }
 
     /// Connects subscribers that appeared since the last send and hands them the history
@@ -306,11 +322,20 @@ impl RawPublisher {
         *sample.user_header_mut() = header;
         // SAFETY: `fill` initialised all `len` bytes (checked just above).
         let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(|e| BusError::Io {
+        let delivered = sample.send().map_err(|e| BusError::Io {
             topic: topic.into(),
             operation: "sending",
             reason: format!("{e:?} (a subscriber did not read for {:?})", qos::DELIVERY_TIMEOUT),
         })?;
+        let subscribers = self.service.dynamic_config().number_of_subscribers();
+        if delivered < subscribers {
+            // Usually a subscriber that joined a moment ago; otherwise one that never attached
+            // and whose buffer is full (iceoryx2 then drops instead of back-pressuring).
+            self.undelivered += 1;
+            if self.undelivered.is_power_of_two() {
+                tracing::warn!(topic, seq = header.seq, delivered, subscribers, total = self.undelivered, "message not delivered to every subscriber");
+            }
+        }
         self.notifier
             .notify()
             .map_err(|e| BusError::Io { topic: topic.into(), operation: "notifying", reason: format!("{e:?}") })?;
@@ -349,6 +374,11 @@ impl<M: Message> Publisher<M> {
     /// See [`RawPublisher::update_connections`].
     pub fn update_connections(&self) -> Result<()> {
         self.raw.update_connections()
+    }
+
+    /// See [`RawPublisher::undelivered`].
+    pub fn raw_undelivered(&self) -> u64 {
+        self.raw.undelivered()
     }
 
     /// Sequence number the next message will carry.

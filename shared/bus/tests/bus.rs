@@ -395,34 +395,60 @@ fn full_subscriber_buffer_back_pressures_instead_of_dropping() {
     let d2 = d.to_string();
     // More messages than the subscriber buffer holds (256): the publisher must wait, not drop.
     let total = qos::for_topic("action").subscriber_buffer as u64 + 100;
-    static SENT: AtomicUsize = AtomicUsize::new(0);
+    let (attached_tx, attached_rx) = std::sync::mpsc::channel::<()>();
+    let action = |step| Action { stamp: stamp(step), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() };
     let sender = std::thread::spawn(move || {
         let a = Bus::new(&d2, "fast-planner").unwrap();
         let mut p = a.publisher::<Action>().unwrap();
+        p.publish(&action(0)).unwrap();
+        // Burst only once the reader is attached (see "Connections" in the crate docs).
+        attached_rx.recv_timeout(SHORT).unwrap();
         let start = Instant::now();
-        for step in 0..total {
-            SENT.store(step as usize, Ordering::SeqCst);
-            p.publish(&Action { stamp: stamp(step), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() })
-                .unwrap();
+        for step in 1..total {
+            p.publish(&action(step)).unwrap();
         }
         let blocked = start.elapsed();
         std::thread::sleep(Duration::from_millis(200));
-        blocked
+        (blocked, p.raw_undelivered())
     });
-    // The first receive also attaches this subscriber to the new publisher's connection (iceoryx2
-    // connects a receiver lazily; see the crate docs). Then let the publisher fill the buffer and
-    // block, and read everything.
     assert_eq!(sub.receive_timeout(SHORT).unwrap().unwrap().stamp.step, 0);
+    attached_tx.send(()).unwrap();
+    // Let the publisher fill the buffer and block, then read everything.
     std::thread::sleep(Duration::from_millis(300));
     for step in 1..total {
-        let action = sub
-            .receive_timeout(SHORT)
-            .unwrap()
-            .unwrap_or_else(|| panic!("lost step {step}, sender at {}", SENT.load(Ordering::SeqCst)));
+        let action = sub.receive_timeout(SHORT).unwrap().unwrap_or_else(|| panic!("lost step {step}"));
         assert_eq!(action.stamp.step, step);
     }
-    let blocked = sender.join().unwrap();
+    let (blocked, undelivered) = sender.join().unwrap();
     assert!(blocked >= Duration::from_millis(250), "publisher should have waited for the reader, took {blocked:?}");
+    assert_eq!(undelivered, 0);
+}
+
+#[test]
+fn a_waiting_subscriber_attaches_when_a_publisher_appears() {
+    let d = domain();
+    let b = Bus::new(&d, "recorder").unwrap();
+    let sub = b.subscriber::<Action>().unwrap();
+    let d2 = d.to_string();
+    let sender = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(20));
+        let a = Bus::new(&d2, "planner").unwrap();
+        let mut p = a.publisher::<Action>().unwrap();
+        // The subscriber is blocked in a wait; it attaches on the publisher's announcement (or,
+        // on an idle machine, on the first sample's notification). A burst larger than its buffer
+        // is then lossless. (The burst starts well before the wait's 200 ms signal-check slice.)
+        std::thread::sleep(Duration::from_millis(100));
+        for step in 0..300 {
+            p.publish(&Action { stamp: stamp(step), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() })
+                .unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(300));
+        p.raw_undelivered()
+    });
+    for step in 0..300 {
+        assert_eq!(sub.receive_timeout(SHORT).unwrap().expect("no loss").stamp.step, step);
+    }
+    assert_eq!(sender.join().unwrap(), 0);
 }
 
 #[test]
