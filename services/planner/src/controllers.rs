@@ -1,9 +1,15 @@
 //! Builds the controller a scenario asks for, and [`ControlCore`]: one decision from an
 //! observation and a forecast, shared by the planner service and in-process runs.
 
+use crate::cem::{Cem, CemConfig};
+use crate::cost::RewardCost;
+use crate::mppi::{Mppi, MppiConfig};
+use crate::noise::NoiseStd;
 use crate::plan::{Clock, PlanInputBuffers, PlanOutput, Planner};
 use crate::rollout::{NoModel, RolloutModel};
 use crate::rule_based::RuleBased;
+use crate::shooting::{RandomShooting, RandomShootingConfig};
+use mb2c_control::{RewardNormaliser, RewardWeights};
 use mb2c_msgs::{Action, BuildingInfo, Forecast, Layout, Observation, SetpointBounds};
 use mb2c_scenario::{ControllerKind, Scenario};
 
@@ -13,14 +19,57 @@ pub fn build(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<Box<dyn
     let horizon = scenario.controller.horizon;
     Ok(match scenario.controller.kind {
         ControllerKind::RuleBased => Box::new(RuleBased::new(zones, horizon)?),
+        ControllerKind::Mppi => Box::new(Mppi::new(mppi_config(scenario), zones, reward_cost()?)?),
+        ControllerKind::RandomShooting => Box::new(RandomShooting::new(
+            RandomShootingConfig { samples: scenario.controller.samples, horizon, seed: scenario.seed },
+            zones,
+            reward_cost()?,
+        )?),
+        ControllerKind::Cem => Box::new(Cem::new(cem_config(scenario), zones, reward_cost()?)?),
         other => anyhow::bail!("controller `{}` is not available in the planner service yet", other.name()),
     })
+}
+
+/// The paper's reward as the cost, with the default normaliser: the planner sees no training
+/// data, and the default ranges keep costs comparable across runs (see `RewardNormaliser`).
+fn reward_cost() -> anyhow::Result<RewardCost> {
+    Ok(RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER)?)
+}
+
+/// `controller.samples`, `horizon`, `mppi.sigma_c`, `mppi.lambda`, `mppi.iterations`; the noise
+/// is seeded from the scenario's seed.
+pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
+    let c = &scenario.controller;
+    MppiConfig {
+        samples: c.samples,
+        horizon: c.horizon,
+        noise_std: NoiseStd::Uniform(c.mppi.sigma_c),
+        temperature: c.mppi.lambda,
+        iterations: c.mppi.iterations,
+        seed: scenario.seed,
+        ..MppiConfig::default()
+    }
+}
+
+/// `controller.samples`, `horizon`, `cem.iterations`, `cem.elites`; σ₀ = `mppi.sigma_c`.
+pub fn cem_config(scenario: &Scenario) -> CemConfig {
+    let c = &scenario.controller;
+    CemConfig {
+        samples: c.samples,
+        horizon: c.horizon,
+        elites: c.cem.elites,
+        iterations: c.cem.iterations,
+        initial_std: NoiseStd::Uniform(c.mppi.sigma_c),
+        seed: scenario.seed,
+        ..CemConfig::default()
+    }
 }
 
 /// A planner, its rollout model and its input buffers: observation + forecast in, action out.
 pub struct ControlCore {
     planner: Box<dyn Planner + Send>,
-    model: Box<dyn RolloutModel + Send>,
+    /// Not `Send`: the bus client of the predictor's rollouts is single-threaded (iceoryx2 ports).
+    model: Box<dyn RolloutModel>,
     buffers: PlanInputBuffers,
     layout: Layout,
     bounds: SetpointBounds,
@@ -29,7 +78,7 @@ pub struct ControlCore {
 
 impl ControlCore {
     /// The scenario's controller; model-based ones get `model`, the others [`NoModel`].
-    pub fn new(scenario: &Scenario, info: &BuildingInfo, model: Option<Box<dyn RolloutModel + Send>>) -> anyhow::Result<Self> {
+    pub fn new(scenario: &Scenario, info: &BuildingInfo, model: Option<Box<dyn RolloutModel>>) -> anyhow::Result<Self> {
         let layout = Layout::new(info.zones.len());
         Ok(Self {
             planner: build(scenario, info)?,
@@ -57,12 +106,10 @@ impl ControlCore {
         self.buffers.fill(self.layout, obs, forecast, self.horizon)?;
         let mut input = self.buffers.input(forecast.stamp.step, self.bounds, self.layout.zones);
         input.clock = clock;
+        // The name first: the output borrows the planner.
+        let controller = self.planner.name().to_string();
         let output = self.planner.plan(&input, self.model.as_mut())?;
-        let action = Action {
-            stamp: forecast.stamp.clone(),
-            setpoints: output.setpoints.clone(),
-            controller: self.planner.name().to_string(),
-        };
+        let action = Action { stamp: forecast.stamp.clone(), setpoints: output.setpoints.clone(), controller };
         Ok((action, output))
     }
 }

@@ -22,14 +22,20 @@
 
 mod batch;
 pub mod cem;
+/// The scenario's controller and the decision core shared by the service and in-process runs.
+pub mod controllers;
 pub mod cost;
 pub mod ensemble;
 pub mod mppi;
 pub mod noise;
 pub mod plan;
 pub mod policy;
+/// Rollouts served by the predictor process over the bus.
+pub mod remote;
 pub mod rollout;
 pub mod rule_based;
+/// The planner service (bus shell).
+pub mod shell;
 pub mod shooting;
 pub mod warm;
 

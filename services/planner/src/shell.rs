@@ -5,10 +5,12 @@
 //! ends, or cleanly on SIGINT/SIGTERM.
 
 use crate::controllers::ControlCore;
+use crate::remote::RemoteRollouts;
+use crate::rollout::{RolloutDims, RolloutModel};
 use anyhow::{Context, bail};
 use mb2c_bus::{Bus, Wake};
-use mb2c_msgs::{Action, BuildingInfo, EpisodeEvent, EpisodeEventKind, Forecast, Observation};
-use mb2c_scenario::ServiceArgs;
+use mb2c_msgs::{Action, BuildingInfo, EpisodeEvent, EpisodeEventKind, Forecast, Layout, Observation};
+use mb2c_scenario::{RolloutSource, Scenario, ServiceArgs};
 use std::time::{Duration, Instant};
 
 pub const SERVICE: &str = "planner";
@@ -34,7 +36,8 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         Err(e) if e.is_termination() => return Ok(()),
         Err(e) => return Err(e.into()),
     };
-    let mut core = ControlCore::new(&scenario, &info, None).context("cannot build the controller")?;
+    let model = rollout_model(&scenario, &bus, &info, startup)?;
+    let mut core = ControlCore::new(&scenario, &info, model).context("cannot build the controller")?;
     tracing::info!(controller = core.name(), zones = info.zones.len(), "planning");
 
     let clock_origin = Instant::now();
@@ -71,6 +74,30 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 tracing::info!(kind = ?event.kind, "episode over");
                 return Ok(());
             }
+        }
+    }
+}
+
+/// The rollouts a model-based controller plans over: the predictor's, through the bus (it must be
+/// serving within `startup`); `None` for controllers that need no model.
+fn rollout_model(scenario: &Scenario, bus: &Bus, info: &BuildingInfo, startup: Duration) -> anyhow::Result<Option<Box<dyn RolloutModel>>> {
+    if !scenario.controller.kind.needs_model() {
+        return Ok(None);
+    }
+    match scenario.controller.rollouts {
+        RolloutSource::Learned => {
+            let dims = RolloutDims::for_layout(Layout::new(info.zones.len()));
+            // A rollout answered after the simulator's action deadline is of no use.
+            let timeout = Duration::from_millis(scenario.simulator.action_deadline_ms);
+            let c = &scenario.controller;
+            let remote = RemoteRollouts::connect(bus, dims, c.samples, c.horizon, timeout)?;
+            if !remote.wait_for_server(startup)? {
+                bail!("no predictor serves rollouts within {} ms (start `mb2c service predictor` first)", startup.as_millis());
+            }
+            Ok(Some(Box::new(remote)))
+        }
+        RolloutSource::GroundTruth => {
+            bail!("controller.rollouts = \"ground-truth\" is not available in the planner service yet")
         }
     }
 }

@@ -1,0 +1,241 @@
+//! Decision latency across the planner and predictor processes: MPPI (one iteration) in this
+//! process over `RemoteRollouts`, the ensemble (M = 5, 47 → 200 → 200 → 25, 5 zones) served by
+//! `PredictorCore` in a child process (this same binary re-executed with `--serve`), over the
+//! iceoryx2 shared-memory batch service.
+//!
+//! `cargo bench -p mb2c-predictor --bench decision_latency [-- --decisions N] [-- --only-default]`
+//!
+//! Prints, per configuration (K, H): p50, p99, min and max of the decision time, the median
+//! model/selection/bus split, the bus's share of the decision, and GFLOP/s at the p50
+//! (2 · M · K · H · multiply-adds of one network pass). The paper's configuration is K = 1000,
+//! H = 20 (10.9 GFLOP); then the sweeps K ∈ {10, 100, 1000, 10000} × H = 20 and
+//! H ∈ {5, 10, 20, 40} × K = 1000.
+
+use mb2c_bus::{Bus, BusError, qos};
+use mb2c_model::{Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
+use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds, Stamp, ZoneInfo};
+use mb2c_planner::remote::{RemoteRollouts, batch_config};
+use mb2c_planner::{Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
+use mb2c_predictor::{PredictorCore, PredictorSettings};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::io::{BufRead, BufReader, Write};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const ZONES: usize = 5;
+const MEMBERS: usize = 5;
+const HIDDEN: [usize; 2] = [200, 200];
+const MAX_SAMPLES: usize = 10_000;
+const MAX_HORIZON: usize = 40;
+const READY: &str = "decision-latency-server-ready";
+
+fn zone_names() -> Vec<String> {
+    (1..=ZONES).map(|i| format!("SPACE{i}-1")).collect()
+}
+
+fn building() -> BuildingInfo {
+    BuildingInfo {
+        stamp: Stamp::default(),
+        backend: "bench".into(),
+        building: "5ZoneAutoDXVAV".into(),
+        weather: "bench".into(),
+        zones: zone_names()
+            .into_iter()
+            .map(|name| ZoneInfo { name, floor_area_m2: 100.0, volume_m3: 250.0, design_occupants: 10.0 })
+            .collect(),
+        bounds: SetpointBounds::default(),
+        step_seconds: 900,
+        episode_steps: 96,
+        start_year: 1991,
+        start_month: 1,
+        start_day: 1,
+    }
+}
+
+/// Xavier-initialised members with statistics of plausible rows: a rollout's cost does not
+/// depend on the parameter values.
+fn ensemble() -> Ensemble {
+    let names = VariableNames::for_zones(&zone_names());
+    let (s, a, e) = (names.state_dim(), names.action_dim(), names.environment_dim());
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut data = Dataset::new(names.clone());
+    for i in 0..256u64 {
+        let mut row = |n: usize, lo: f32, hi: f32| (0..n).map(|_| rng.random_range(lo..hi)).collect::<Vec<f32>>();
+        let (st, ac, en) = (row(s, 0.0, 30.0), row(a, 18.0, 27.0), row(e, 0.0, 30.0));
+        let nx: Vec<f32> = st.iter().zip(row(s, -0.5, 0.5)).map(|(v, d)| v + d).collect();
+        data.push(i, i * 900, &st, &ac, &en, &nx).unwrap();
+    }
+    let rows: Vec<usize> = (0..256).collect();
+    let norm = Normalisation::from_rows(&data, &rows);
+    let shape = MlpShape::new(s + a + e, HIDDEN.to_vec(), s);
+    let members = (0..MEMBERS).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
+    let info = TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+    Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
+}
+
+fn dims() -> RolloutDims {
+    RolloutDims::for_layout(Layout::new(ZONES))
+}
+
+/// The child: serve rollouts until stdin closes (the parent exiting or dropping the pipe).
+fn serve(domain: &str, model_path: &str) -> anyhow::Result<()> {
+    let model = Ensemble::load(std::path::Path::new(model_path))?;
+    let bus = Bus::new(domain, "predictor")?;
+    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(dims(), MAX_SAMPLES, MAX_HORIZON))?;
+    let mut core = PredictorCore::new(&building(), PredictorSettings::default(), model, 1, MAX_SAMPLES)?;
+    std::thread::spawn(|| {
+        let mut sink = String::new();
+        while std::io::stdin().read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {}
+        mb2c_bus::request_termination();
+    });
+    println!("{READY}");
+    std::io::stdout().flush()?;
+    loop {
+        match server.receive_timeout(Duration::from_secs(1)) {
+            Ok(Some(request)) => mb2c_predictor::shell::serve_one(&mut core, &server, &request)?,
+            Ok(None) => {}
+            Err(BusError::TerminationRequested) => return Ok(()),
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+struct Stats {
+    p50: f64,
+    p99: f64,
+    min: f64,
+    max: f64,
+}
+
+fn stats(mut v: Vec<f64>) -> Stats {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+    Stats { p50: at(0.5), p99: at(0.99), min: v[0], max: v[v.len() - 1] }
+}
+
+fn median(v: &[f64]) -> f64 {
+    stats(v.to_vec()).p50
+}
+
+/// Runs `decisions` MPPI decisions of K × H (after 3 warm-up ones) and prints one table row.
+fn measure(remote: &mut RemoteRollouts, samples: usize, horizon: usize, decisions: usize, multiply_adds: usize) -> anyhow::Result<()> {
+    let config = MppiConfig {
+        samples,
+        horizon,
+        noise_std: NoiseStd::Uniform(1.0),
+        temperature: 1.0,
+        iterations: 1,
+        seed: 7,
+        ..MppiConfig::default()
+    };
+    let cost = RewardCost::new(&Default::default(), &mb2c_control::RewardWeights::PAPER)?;
+    let mut mppi = Mppi::new(config, ZONES, cost)?;
+    let d = dims();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let state: Vec<f32> = (0..d.state).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..horizon * d.environment).map(|_| rng.random_range(0.0..30.0)).collect();
+    let occupied: Vec<bool> = (0..horizon * ZONES).map(|i| i % 3 != 0).collect();
+    let origin = Instant::now();
+    let clock = move || origin.elapsed().as_nanos() as u64;
+    let (mut total, mut model, mut selection, mut bus, mut share) = (vec![], vec![], vec![], vec![], vec![]);
+    for step in 0..(decisions + 3) as u64 {
+        let input = PlanInput {
+            step,
+            state: &state,
+            forecast_env: &env,
+            occupied: &occupied,
+            bounds: SetpointBounds::default(),
+            zones: ZONES,
+            clock: Some(&clock),
+        };
+        let out = mppi.plan(&input, remote)?;
+        if step < 3 {
+            continue;
+        }
+        let ms = |ns: Option<u64>| ns.unwrap_or(0) as f64 / 1e6;
+        let t = &out.timing;
+        total.push(ms(t.total_ns));
+        model.push(ms(t.model_ns));
+        selection.push(ms(t.selection_ns));
+        bus.push(ms(t.bus_ns));
+        share.push(ms(t.bus_ns) / ms(t.total_ns));
+    }
+    let s = stats(total);
+    let gflop = 2.0 * (MEMBERS * samples * horizon * multiply_adds) as f64 / 1e9;
+    println!(
+        "| {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
+        s.p50,
+        s.p99,
+        s.min,
+        s.max,
+        median(&model),
+        median(&selection),
+        median(&bus),
+        100.0 * median(&share),
+        gflop,
+        gflop / (s.p50 / 1e3),
+    );
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--serve") {
+        return serve(&args[i + 1], &args[i + 2]);
+    }
+    let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).and_then(|v| v.parse::<usize>().ok());
+    let decisions = value("--decisions").unwrap_or(40);
+    let only_default = args.iter().any(|a| a == "--only-default");
+
+    let model = ensemble();
+    let multiply_adds = model.shape().multiply_adds();
+    let dir = std::env::temp_dir().join(format!("mb2c-decision-latency-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let model_path = dir.join("bench.enn");
+    model.save(&model_path)?;
+    let domain = format!("bench_dl_{}_", std::process::id());
+
+    let mut child = Command::new(std::env::current_exe()?)
+        .args(["--serve", &domain, model_path.to_str().expect("a UTF-8 temp path")])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()?;
+    let mut lines = BufReader::new(child.stdout.take().expect("piped")).lines();
+    match lines.next() {
+        Some(Ok(line)) if line == READY => {}
+        other => anyhow::bail!("the predictor child did not start: {other:?}"),
+    }
+    let result = (|| -> anyhow::Result<()> {
+        let bus = Bus::new(&domain, "planner")?;
+        let mut remote = RemoteRollouts::connect(&bus, dims(), MAX_SAMPLES, MAX_HORIZON, Duration::from_secs(30))?;
+        anyhow::ensure!(remote.wait_for_server(Duration::from_secs(10))?, "no predictor server");
+        println!(
+            "decision latency, planner (MPPI, 1 iteration) ↔ predictor child process, M = {MEMBERS}, {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
+            dims().state + dims().action + dims().environment,
+            HIDDEN,
+            dims().state,
+            rayon::current_num_threads()
+        );
+        println!("|     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |");
+        println!("|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|");
+        measure(&mut remote, 1000, 20, decisions, multiply_adds)?;
+        if only_default {
+            return Ok(());
+        }
+        for k in [10, 100, 1000, 10_000] {
+            let n = if k >= 10_000 { decisions.div_ceil(4) } else { decisions };
+            measure(&mut remote, k, 20, n, multiply_adds)?;
+        }
+        for h in [5, 10, 20, 40] {
+            measure(&mut remote, 1000, h, decisions, multiply_adds)?;
+        }
+        Ok(())
+    })();
+    drop(child.stdin.take());
+    let _ = child.wait();
+    let _ = mb2c_bus::cleanup_domain(&domain);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}

@@ -1,0 +1,419 @@
+//! The predictor service: the learned ensemble behind the planner's rollouts.
+//!
+//! - [`PredictorCore`] (pure: no IPC, no clock) holds the [`Ensemble`] and its
+//!   [`EnsembleWeighter`]. After every real step it compares each member's one-step prediction
+//!   of the state just observed with the observation and updates the weights (the paper's
+//!   weighting, `weighted` or `uniform`); it answers rollout requests by running
+//!   [`Ensemble::rollout_into`] straight into the caller's (shared-memory) output slice; and it
+//!   swaps in a new model at a step boundary, restarting the weighting history.
+//! - [`shell`] is the bus around it: `obs`/`forecast`/`action`/`model` in, `weights` and
+//!   `prediction` out, and the `rollout` batch service.
+//!
+//! # Which prediction is scored
+//! The error of step t → t+1 is that of the prediction from s_t with the action actually applied
+//! during step t (`Observation::applied` of step t+1, which differs from the planner's action
+//! when the simulator fell back) under the environment of step t (`Observation::environment` of
+//! step t+1, equal to `Forecast::steps[0]` of step t). The members are deterministic, so this is
+//! exactly the prediction published at step t whenever the planner's action was applied.
+
+pub mod shell;
+
+use mb2c_bus::{RolloutHeader, RolloutLayout, rollout_status};
+use mb2c_model::{Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames, WeightingConfig};
+use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction};
+use mb2c_scenario::{Scenario, Weighting};
+
+/// How the members are weighted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PredictorSettings {
+    /// `Weighted` (the paper) or `Uniform`; a single-network model is always `SingleNetwork`.
+    pub mode: EnsembleMode,
+    /// History C and discount φ.
+    pub weighting: WeightingConfig,
+}
+
+impl PredictorSettings {
+    /// `model.weighting`, `model.weight_history` and `model.weight_discount` of the scenario.
+    pub fn from_scenario(scenario: &Scenario) -> Self {
+        let mode = match scenario.model.weighting {
+            Weighting::Weighted => EnsembleMode::Weighted,
+            Weighting::Uniform => EnsembleMode::Uniform,
+        };
+        Self {
+            mode,
+            weighting: WeightingConfig {
+                history: scenario.model.weight_history,
+                discount: scenario.model.weight_discount,
+            },
+        }
+    }
+}
+
+impl Default for PredictorSettings {
+    fn default() -> Self {
+        Self { mode: EnsembleMode::Weighted, weighting: WeightingConfig::default() }
+    }
+}
+
+/// Why the predictor refused a model or a message.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictorError {
+    #[error("model {origin}: {source}")]
+    ModelFile {
+        origin: String,
+        #[source]
+        source: ModelFileError,
+    },
+    #[error("model {origin} (version {version}) does not fit building `{building}`: {source}")]
+    Layout {
+        origin: String,
+        version: u64,
+        building: String,
+        #[source]
+        source: LayoutMismatch,
+    },
+    #[error("{message}: {field}")]
+    Message { message: String, field: &'static str },
+}
+
+/// A rollout request that cannot be served, with the status answered to the client.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message} (status {status})")]
+pub struct ServeError {
+    pub status: u32,
+    pub message: String,
+}
+
+impl ServeError {
+    fn new(status: u32, message: String) -> Self {
+        Self { status, message }
+    }
+}
+
+/// Reads a model file's bytes and checks that it fits `info`'s building.
+pub fn load_model(bytes: &[u8], origin: &str, version: u64, info: &BuildingInfo) -> Result<Ensemble, PredictorError> {
+    let model = Ensemble::from_bytes(bytes).map_err(|source| PredictorError::ModelFile { origin: origin.into(), source })?;
+    check_model(&model, origin, version, info)?;
+    Ok(model)
+}
+
+/// Errors if `model` was trained for other variables than `info`'s building has.
+pub fn check_model(model: &Ensemble, origin: &str, version: u64, info: &BuildingInfo) -> Result<(), PredictorError> {
+    let expected = expected_names(info);
+    model.names().check_matches(&expected).map_err(|source| PredictorError::Layout {
+        origin: origin.into(),
+        version,
+        building: info.building.clone(),
+        source,
+    })
+}
+
+fn expected_names(info: &BuildingInfo) -> VariableNames {
+    let zones: Vec<String> = info.zones.iter().map(|z| z.name.clone()).collect();
+    VariableNames::for_zones(&zones)
+}
+
+/// The state s_t of the last observation, kept for the next step's errors and the prediction.
+#[derive(Debug, Clone)]
+struct Observed {
+    step: u64,
+    state: Vec<f32>,
+}
+
+/// The ensemble, its weights and the one-step bookkeeping (see the crate docs).
+pub struct PredictorCore {
+    layout: Layout,
+    info: BuildingInfo,
+    settings: PredictorSettings,
+    model: Ensemble,
+    version: u64,
+    weighter: EnsembleWeighter,
+    /// A validated model waiting for the next step boundary.
+    staged: Option<(Ensemble, u64)>,
+    /// Largest rollout (samples) the buffers are prepared for.
+    max_samples: usize,
+    observed: Option<Observed>,
+    // Scratch of the per-step computations, sized once per model.
+    next_state: Vec<f32>,
+    action: Vec<f32>,
+    environment: Vec<f32>,
+    member_predictions: Vec<f32>,
+    combined: Vec<f32>,
+}
+
+impl std::fmt::Debug for PredictorCore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PredictorCore")
+            .field("zones", &self.layout.zones)
+            .field("version", &self.version)
+            .field("members", &self.model.member_count())
+            .field("staged", &self.staged.as_ref().map(|s| s.1))
+            .finish()
+    }
+}
+
+impl PredictorCore {
+    /// A predictor for `info`'s building serving `model` (version `version`), with rollout
+    /// buffers for up to `max_samples` samples per request prepared up front.
+    pub fn new(
+        info: &BuildingInfo,
+        settings: PredictorSettings,
+        mut model: Ensemble,
+        version: u64,
+        max_samples: usize,
+    ) -> Result<Self, PredictorError> {
+        check_model(&model, "in use", version, info)?;
+        let layout = Layout::new(info.zones.len());
+        model.prepare_rollouts(max_samples.max(1));
+        let weighter = weighter_for(&model, &settings);
+        let mut core = Self {
+            layout,
+            info: info.clone(),
+            settings,
+            model,
+            version,
+            weighter,
+            staged: None,
+            max_samples: max_samples.max(1),
+            observed: None,
+            next_state: vec![0.0; layout.state_dim()],
+            action: vec![0.0; layout.action_dim()],
+            environment: vec![0.0; layout.environment_dim()],
+            member_predictions: Vec::new(),
+            combined: vec![0.0; layout.state_dim()],
+        };
+        core.apply_weights();
+        Ok(core)
+    }
+
+    pub fn model(&self) -> &Ensemble {
+        &self.model
+    }
+    pub fn model_version(&self) -> u64 {
+        self.version
+    }
+    pub fn member_count(&self) -> usize {
+        self.model.member_count()
+    }
+    /// The weights in use (sum 1).
+    pub fn weights(&self) -> &[f64] {
+        self.weighter.weights()
+    }
+    /// Version of a model staged for the next step boundary, if any.
+    pub fn staged_version(&self) -> Option<u64> {
+        self.staged.as_ref().map(|s| s.1)
+    }
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// Queues `model` to replace the current one at the next observation (a step boundary), so
+    /// that every rollout of one step uses the same model. A model that does not fit the
+    /// building is refused and the current one stays. A later stage replaces an earlier one.
+    pub fn stage(&mut self, mut model: Ensemble, version: u64, origin: &str) -> Result<(), PredictorError> {
+        check_model(&model, origin, version, &self.info)?;
+        // Prepared here (on whichever thread stages it), not at the swap.
+        model.prepare_rollouts(self.max_samples);
+        self.staged = Some((model, version));
+        Ok(())
+    }
+
+    /// Takes in the observation of step t+1: swaps a staged model in, scores every member's
+    /// prediction of this state from the previous observation, updates the weights, and
+    /// returns the `weights` message. The first observation (or one after a gap) only records
+    /// the state: the weights are then those of an empty history.
+    pub fn observe(&mut self, obs: &Observation) -> Result<EnsembleWeights, PredictorError> {
+        let step = obs.stamp.step;
+        if obs.zones.len() != self.layout.zones {
+            return Err(PredictorError::Message {
+                message: format!("observation of step {step} has {} zones, the building has {}", obs.zones.len(), self.layout.zones),
+                field: "obs.zones",
+            });
+        }
+        if let Some((model, version)) = self.staged.take() {
+            tracing::info!(from = self.version, to = version, step, "new model in use");
+            self.model = model;
+            self.version = version;
+            self.weighter = weighter_for(&self.model, &self.settings);
+        }
+        write_state(&obs.zones, &mut self.next_state);
+        let s = self.layout.state_dim();
+        let scored = match &self.observed {
+            Some(prev) if prev.step + 1 == step && step > 0 => {
+                if obs.applied.zones() != self.layout.zones || obs.environment.occupied.len() != self.layout.zones {
+                    return Err(PredictorError::Message {
+                        message: format!("observation of step {step} has setpoints or occupancy for the wrong number of zones"),
+                        field: "obs.applied / obs.environment.occupied",
+                    });
+                }
+                write_action(&obs.applied, &mut self.action);
+                write_environment(&obs.environment, &mut self.environment);
+                self.member_predictions.resize(self.model.member_count() * s, 0.0);
+                self.model
+                    .predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions)
+                    .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "model" })?;
+                self.weighter
+                    .record_prediction(&self.member_predictions, &self.next_state, self.model.delta_std())
+                    .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "weights" })?;
+                true
+            }
+            _ => false,
+        };
+        if scored {
+            self.apply_weights();
+        }
+        match &mut self.observed {
+            Some(o) => {
+                o.step = step;
+                o.state.copy_from_slice(&self.next_state);
+            }
+            None => self.observed = Some(Observed { step, state: self.next_state.clone() }),
+        }
+        Ok(EnsembleWeights {
+            stamp: obs.stamp.clone(),
+            model_version: self.version,
+            weights: self.weighter.weights().to_vec(),
+            member_errors: self.weighter.discounted_errors().to_vec(),
+        })
+    }
+
+    /// The one-step prediction of s_{t+1} from the last observation s_t, the planner's action for
+    /// step t and the environment of step t (`forecast.steps[0]`). `None` if the last
+    /// observation is not of step t (the action came too late).
+    pub fn predict(&mut self, forecast: &Forecast, action: &Action) -> Result<Option<Prediction>, PredictorError> {
+        let step = action.stamp.step;
+        let Some(prev) = self.observed.as_ref().filter(|o| o.step == step) else {
+            return Ok(None);
+        };
+        if forecast.stamp.step != step {
+            return Err(PredictorError::Message {
+                message: format!("forecast of step {} paired with the action of step {step}", forecast.stamp.step),
+                field: "forecast.stamp.step",
+            });
+        }
+        let Some(env) = forecast.steps.first() else {
+            return Err(PredictorError::Message { message: format!("forecast of step {step} is empty"), field: "forecast.steps" });
+        };
+        if action.setpoints.zones() != self.layout.zones || env.occupied.len() != self.layout.zones {
+            return Err(PredictorError::Message {
+                message: format!("step {step}: setpoints or occupancy for the wrong number of zones"),
+                field: "action.setpoints / forecast.steps[0].occupied",
+            });
+        }
+        write_action(&action.setpoints, &mut self.action);
+        write_environment(env, &mut self.environment);
+        let s = self.layout.state_dim();
+        self.member_predictions.resize(self.model.member_count() * s, 0.0);
+        let model_err = |e: mb2c_model::ShapeError| PredictorError::Message { message: format!("step {step}: {e}"), field: "model" };
+        self.model.predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions).map_err(model_err)?;
+        self.model.predict_into(&prev.state, &self.action, &self.environment, &mut self.combined).map_err(model_err)?;
+        Ok(Some(Prediction {
+            stamp: forecast.stamp.clone(),
+            model_version: self.version,
+            predicted_state: self.combined.iter().map(|&v| f64::from(v)).collect(),
+            member_predictions: self.member_predictions.iter().map(|&v| f64::from(v)).collect(),
+        }))
+    }
+
+    /// Checks a rollout request's header against its payload length, the model and the
+    /// capacity; returns its layout.
+    pub fn check_request(&self, header: &RolloutHeader, payload_len: usize) -> Result<RolloutLayout, ServeError> {
+        let layout = header.layout();
+        let (s, a, e) = (self.model.state_dim(), self.model.action_dim(), self.model.environment_dim());
+        if (layout.state_dim, layout.action_dim, layout.env_dim) != (s, a, e) {
+            return Err(ServeError::new(
+                rollout_status::BAD_REQUEST,
+                format!(
+                    "request {} dimensions (state {}, action {}, environment {}) do not match the model's ({s}, {a}, {e})",
+                    header.request_id, layout.state_dim, layout.action_dim, layout.env_dim
+                ),
+            ));
+        }
+        if layout.samples == 0 || layout.horizon == 0 {
+            return Err(ServeError::new(
+                rollout_status::BAD_REQUEST,
+                format!("request {}: {} samples × {} steps is empty", header.request_id, layout.samples, layout.horizon),
+            ));
+        }
+        if payload_len != layout.request_len() {
+            return Err(ServeError::new(
+                rollout_status::BAD_REQUEST,
+                format!(
+                    "request {}: payload has {payload_len} values, {} samples × {} steps need {}",
+                    header.request_id,
+                    layout.samples,
+                    layout.horizon,
+                    layout.request_len()
+                ),
+            ));
+        }
+        if header.model_version != 0 && header.model_version != self.version {
+            tracing::debug!(wanted = header.model_version, serving = self.version, "request for another model version");
+        }
+        Ok(layout)
+    }
+
+    /// Serves one request: runs the rollout straight into `out` (the loaned response payload,
+    /// `samples × horizon × S`). No allocation once the buffers fit the batch.
+    pub fn serve(&mut self, header: &RolloutHeader, request: &[f32], out: &mut [f32]) -> Result<(), ServeError> {
+        let layout = self.check_request(header, request.len())?;
+        if out.len() != layout.response_len() {
+            return Err(ServeError::new(
+                rollout_status::CAPACITY,
+                format!("request {}: response buffer has {} values, needs {}", header.request_id, out.len(), layout.response_len()),
+            ));
+        }
+        let (state, env, actions) = layout
+            .split_request(request)
+            .ok_or_else(|| ServeError::new(rollout_status::BAD_REQUEST, "payload does not split".into()))?;
+        if layout.samples > self.max_samples {
+            // Still served (the engine grows its buffers), but the sizing was wrong: say so once.
+            tracing::warn!(samples = layout.samples, prepared = self.max_samples, "rollout larger than prepared for");
+            self.max_samples = layout.samples;
+        }
+        self.model
+            .rollout_into(state, env, actions, layout.samples, layout.horizon, out)
+            .map_err(|e| ServeError::new(rollout_status::FAILED, format!("request {}: {e}", header.request_id)))
+    }
+
+    fn apply_weights(&mut self) {
+        // The weighter's weights are finite, ≥ 0 and sum to 1 by construction.
+        if let Err(e) = self.model.set_member_weights(self.weighter.weights()) {
+            tracing::error!(error = %e, "ensemble weights refused; keeping the previous ones");
+        }
+    }
+}
+
+fn weighter_for(model: &Ensemble, settings: &PredictorSettings) -> EnsembleWeighter {
+    let mode = if model.mode() == EnsembleMode::SingleNetwork { EnsembleMode::SingleNetwork } else { settings.mode };
+    EnsembleWeighter::new(mode, model.member_count(), settings.weighting)
+}
+
+fn write_state(zones: &[mb2c_msgs::ZoneState], out: &mut [f32]) {
+    for (zone, chunk) in zones.iter().zip(out.chunks_exact_mut(mb2c_msgs::ZONE_STATE_VARIABLES.len())) {
+        for (o, v) in chunk.iter_mut().zip(mb2c_msgs::layout::zone_state_values(zone)) {
+            *o = v as f32;
+        }
+    }
+}
+
+fn write_action(setpoints: &mb2c_msgs::Setpoints, out: &mut [f32]) {
+    for ((pair, &h), &c) in out.chunks_exact_mut(2).zip(&setpoints.heating_c).zip(&setpoints.cooling_c) {
+        pair[0] = h as f32;
+        pair[1] = c as f32;
+    }
+}
+
+fn write_environment(step: &mb2c_msgs::EnvironmentStep, out: &mut [f32]) {
+    let weather = mb2c_msgs::layout::environment_values(&step.environment);
+    let (w, occupancy) = out.split_at_mut(weather.len());
+    for (o, v) in w.iter_mut().zip(weather) {
+        *o = v as f32;
+    }
+    for (o, &occupied) in occupancy.iter_mut().zip(&step.occupied) {
+        *o = if occupied { 1.0 } else { 0.0 };
+    }
+}
+
+#[cfg(test)]
+mod tests;

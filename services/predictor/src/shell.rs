@@ -1,0 +1,214 @@
+//! The predictor service: the bus shell around a [`PredictorCore`].
+//!
+//! Loads the model from the scenario's `model.path` (or waits for one on `model`), creates the
+//! `rollout` batch server sized for the scenario's K × H, announces itself ready, waits for
+//! `building` and then, until the episode ends:
+//! - `obs` → weights updated, `weights` published (a staged model is swapped in first: a step
+//!   boundary);
+//! - `forecast` + `action` of the same step → `prediction` published;
+//! - `model` → decoded and checked on a loader thread (never on the serving path), staged for the
+//!   next step boundary;
+//! - rollout requests → served in place into the loaned response (no copy, no allocation).
+//!
+//! Subscriptions are drained before requests are served, so a request for step t always sees
+//! the observation of step t (published before the planner could ask).
+
+use crate::{PredictorCore, PredictorSettings, load_model};
+use anyhow::{Context, bail};
+use mb2c_bus::{BatchConfig, BatchRequest, BatchServer, Bus, RolloutLayout, Wake, now_ns, qos, rollout_status};
+use mb2c_model::Ensemble;
+use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Layout, ModelUpdate, Observation, Prediction};
+use mb2c_scenario::{Scenario, ServiceArgs};
+use std::sync::mpsc;
+use std::time::Duration;
+
+pub const SERVICE: &str = "predictor";
+
+/// The batch server's capacity for a scenario: K × H of the controller for `layout`'s building.
+pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
+    BatchConfig::for_layout(&RolloutLayout {
+        samples: scenario.controller.samples,
+        horizon: scenario.controller.horizon,
+        state_dim: layout.state_dim(),
+        action_dim: layout.action_dim(),
+        env_dim: layout.environment_dim(),
+    })
+}
+
+/// A decoded model from the loader thread.
+type Loaded = (u64, Result<Ensemble, String>);
+
+pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
+    let scenario = args.load_scenario()?;
+    let span = tracing::info_span!("service", name = SERVICE, run = %args.run_id);
+    let _guard = span.enter();
+
+    let bus = Bus::new(&args.domain, SERVICE)?;
+    let building_sub = bus.subscriber::<BuildingInfo>()?;
+    let obs_sub = bus.subscriber::<Observation>()?;
+    let forecast_sub = bus.subscriber::<Forecast>()?;
+    let action_sub = bus.subscriber::<Action>()?;
+    let model_sub = bus.subscriber::<ModelUpdate>()?;
+    let episode_sub = bus.subscriber::<EpisodeEvent>()?;
+    let mut weights_pub = bus.publisher::<EnsembleWeights>()?;
+    let mut prediction_pub = bus.publisher::<Prediction>()?;
+    let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
+
+    // The first model: the file, or the first `model` message. Its variables give the zone
+    // count the server is sized for (checked against `building` below).
+    let (bytes, origin, version) = match &scenario.model.path {
+        Some(path) => {
+            let bytes = std::fs::read(path).with_context(|| format!("cannot read the model file {}", path.display()))?;
+            (bytes, path.display().to_string(), 1)
+        }
+        None => match model_sub.receive_timeout(startup) {
+            Ok(Some(update)) => (update.model_file, format!("`model` message version {}", update.version), update.version),
+            Ok(None) => bail!("no model.path in the scenario and no `model` message within {} ms", startup.as_millis()),
+            Err(e) if e.is_termination() => return Ok(()),
+            Err(e) => return Err(e.into()),
+        },
+    };
+    let first = Ensemble::from_bytes(&bytes).with_context(|| format!("cannot load the model {origin}"))?;
+    let zones = first.action_dim() / 2;
+    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(&scenario, Layout::new(zones)))?;
+    mb2c_scenario::announce_ready(SERVICE);
+
+    let info = match building_sub.receive_timeout(startup) {
+        Ok(Some(info)) => info,
+        Ok(None) => bail!("no `building` message from the simulator within {} ms", startup.as_millis()),
+        Err(e) if e.is_termination() => return Ok(()),
+        Err(e) => return Err(e.into()),
+    };
+    crate::check_model(&first, &origin, version, &info)?;
+    let settings = PredictorSettings::from_scenario(&scenario);
+    let mut core = PredictorCore::new(&info, settings, first, version, scenario.controller.samples)?;
+    tracing::info!(members = core.member_count(), version, zones = info.zones.len(), "serving rollouts");
+
+    // Model updates are decoded off the serving thread: a large file must not delay a decision.
+    let (to_loader, loader_in) = mpsc::channel::<ModelUpdate>();
+    let (loader_out, from_loader) = mpsc::channel::<Loaded>();
+    let loader_info = info.clone();
+    let loader = std::thread::Builder::new()
+        .name("model-loader".into())
+        .spawn(move || {
+            for update in loader_in {
+                let origin = format!("`model` message version {}", update.version);
+                let result = load_model(&update.model_file, &origin, update.version, &loader_info).map_err(|e| e.to_string());
+                if loader_out.send((update.version, result)).is_err() {
+                    return;
+                }
+            }
+        })
+        .context("cannot start the model loader thread")?;
+    let mut loads_pending = 0usize;
+
+    let mut latest_forecast: Option<Forecast> = None;
+    let waiter = bus.waiter()?;
+    let mut set = waiter.attach(&[&obs_sub, &forecast_sub, &action_sub, &model_sub, &episode_sub, &server])?;
+    let result = loop {
+        // Poll the loader often while it works (its answers do not wake the waiter).
+        let timeout = if loads_pending > 0 { Duration::from_millis(20) } else { Duration::from_secs(1) };
+        match set.wait(timeout)? {
+            Wake::TerminationRequested => break Ok(()),
+            Wake::Timeout | Wake::Ready(_) => {}
+        }
+        while let Some(update) = model_sub.try_receive()? {
+            if update.version == core.model_version() || core.staged_version() == Some(update.version) {
+                continue;
+            }
+            tracing::info!(version = update.version, bytes = update.model_file.len(), "model update received");
+            to_loader.send(update).context("the model loader thread stopped")?;
+            loads_pending += 1;
+        }
+        while let Ok((version, loaded)) = from_loader.try_recv() {
+            loads_pending -= 1;
+            match loaded {
+                Ok(model) => match core.stage(model, version, "`model` message") {
+                    Ok(()) => tracing::info!(version, "model staged for the next step"),
+                    Err(e) => tracing::error!(error = %e, "model update refused; keeping the current model"),
+                },
+                Err(e) => tracing::error!(version, error = %e, "model update refused; keeping the current model"),
+            }
+        }
+        while let Some(obs) = obs_sub.try_receive()? {
+            match core.observe(&obs) {
+                Ok(weights) => {
+                    weights_pub.publish(&weights)?;
+                }
+                Err(e) => tracing::error!(error = %e, "observation not used"),
+            }
+        }
+        while let Some(forecast) = forecast_sub.try_receive()? {
+            latest_forecast = Some(forecast);
+        }
+        while let Some(action) = action_sub.try_receive()? {
+            let Some(forecast) = latest_forecast.as_ref().filter(|f| f.stamp.step == action.stamp.step) else {
+                tracing::debug!(step = action.stamp.step, "no forecast for this action's step: no prediction");
+                continue;
+            };
+            match core.predict(forecast, &action) {
+                Ok(Some(prediction)) => {
+                    prediction_pub.publish(&prediction)?;
+                }
+                Ok(None) => tracing::debug!(step = action.stamp.step, "action for a past step: no prediction"),
+                Err(e) => tracing::error!(error = %e, "no prediction"),
+            }
+        }
+        while let Some(request) = server.try_receive()? {
+            serve_one(&mut core, &server, &request)?;
+        }
+        let mut over = false;
+        while let Some(event) = episode_sub.try_receive()? {
+            if matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted) {
+                tracing::info!(kind = ?event.kind, "episode over");
+                over = true;
+            }
+        }
+        if over {
+            break Ok(());
+        }
+    };
+    drop(to_loader);
+    let _ = loader.join();
+    result
+}
+
+/// Answers one request: the rollout written straight into the loaned response, or an error
+/// status. Only a failing bus is an error of the service; a bad request is the client's.
+pub fn serve_one(core: &mut PredictorCore, server: &BatchServer, request: &BatchRequest<'_>) -> anyhow::Result<()> {
+    let received_ns = now_ns();
+    let header = *request.header();
+    let layout = match core.check_request(&header, request.data().len()) {
+        Ok(layout) => layout,
+        Err(e) => {
+            tracing::warn!(error = %e, "rollout request refused");
+            request.respond_error(e.status)?;
+            return Ok(());
+        }
+    };
+    let len = layout.response_len();
+    let mut loan = match request.loan_response(len) {
+        Ok(loan) => loan,
+        Err(mb2c_bus::BusError::TooLarge { .. }) => {
+            tracing::warn!(samples = layout.samples, horizon = layout.horizon, server = server.name(), "rollout exceeds the response buffer");
+            request.respond_error(rollout_status::CAPACITY)?;
+            return Ok(());
+        }
+        Err(e) => return Err(e.into()),
+    };
+    match core.serve(&header, request.data(), loan.payload_mut()) {
+        Ok(()) => {
+            let h = loan.header_mut();
+            h.receive_time_ns = received_ns;
+            h.model_version = core.model_version();
+            h.status = rollout_status::OK;
+            loan.send()?;
+        }
+        Err(e) => {
+            tracing::warn!(error = %e, "rollout failed");
+            drop(loan);
+            request.respond_error(e.status)?;
+        }
+    }
+    Ok(())
+}
