@@ -13,7 +13,10 @@
 //! the response arrives. Both move the same bytes through shared memory; measured round trips are
 //! in the crate README.
 
-use crate::pubsub::{attribute_verifier, describe_attributes, found_attributes, listener, notifier, now_ns, wait_listener, with_retries};
+use crate::pubsub::{
+    attribute_verifier, describe_attributes, found_attributes, listener, notifier, now_ns,
+    wait_listener, with_retries,
+};
 use crate::qos;
 use crate::{Bus, BusError, Deadline, Ipc, Result, service_name};
 use iceoryx2::active_request::ActiveRequest;
@@ -28,8 +31,10 @@ use iceoryx2::request_mut_uninit::RequestMutUninit;
 use iceoryx2::response::Response;
 use iceoryx2::response_mut::ResponseMut;
 use iceoryx2::response_mut_uninit::ResponseMutUninit;
+use iceoryx2::service::builder::request_response::{
+    RequestResponseOpenError, RequestResponseOpenOrCreateError,
+};
 use std::mem::MaybeUninit;
-use iceoryx2::service::builder::request_response::{RequestResponseOpenError, RequestResponseOpenOrCreateError};
 use std::time::Duration;
 
 /// `type` attribute of batch services.
@@ -132,7 +137,10 @@ impl RolloutLayout {
         self.samples * self.horizon * self.state_dim
     }
     /// (initial state, environment, actions) of a request payload.
-    pub fn split_request<'a>(&self, payload: &'a [f32]) -> Option<(&'a [f32], &'a [f32], &'a [f32])> {
+    pub fn split_request<'a>(
+        &self,
+        payload: &'a [f32],
+    ) -> Option<(&'a [f32], &'a [f32], &'a [f32])> {
         if payload.len() != self.request_len() {
             return None;
         }
@@ -140,7 +148,10 @@ impl RolloutLayout {
         let (env, actions) = rest.split_at(self.horizon * self.env_dim);
         Some((state, env, actions))
     }
-    pub fn split_request_mut<'a>(&self, payload: &'a mut [f32]) -> Option<(&'a mut [f32], &'a mut [f32], &'a mut [f32])> {
+    pub fn split_request_mut<'a>(
+        &self,
+        payload: &'a mut [f32],
+    ) -> Option<(&'a mut [f32], &'a mut [f32], &'a mut [f32])> {
         if payload.len() != self.request_len() {
             return None;
         }
@@ -160,19 +171,31 @@ pub struct BatchConfig {
 
 impl Default for BatchConfig {
     fn default() -> Self {
-        Self { max_request_floats: qos::BATCH_DEFAULT_MAX_FLOATS, max_response_floats: qos::BATCH_DEFAULT_MAX_FLOATS }
+        Self {
+            max_request_floats: qos::BATCH_DEFAULT_MAX_FLOATS,
+            max_response_floats: qos::BATCH_DEFAULT_MAX_FLOATS,
+        }
     }
 }
 
 impl BatchConfig {
     /// Exactly enough for `layout`.
     pub fn for_layout(layout: &RolloutLayout) -> Self {
-        Self { max_request_floats: layout.request_len().max(1), max_response_floats: layout.response_len().max(1) }
+        Self {
+            max_request_floats: layout.request_len().max(1),
+            max_response_floats: layout.response_len().max(1),
+        }
     }
 }
 
 type Pending = PendingResponse<Ipc, [f32], RolloutHeader, [f32], RolloutHeader>;
-type RrService = iceoryx2::service::port_factory::request_response::PortFactory<Ipc, [f32], RolloutHeader, [f32], RolloutHeader>;
+type RrService = iceoryx2::service::port_factory::request_response::PortFactory<
+    Ipc,
+    [f32],
+    RolloutHeader,
+    [f32],
+    RolloutHeader,
+>;
 
 fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
     let service = service_name(name)?;
@@ -201,19 +224,20 @@ fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
                 e,
                 RequestResponseOpenOrCreateError::SystemInFlux
                     | RequestResponseOpenOrCreateError::RequestResponseOpenError(
-                        RequestResponseOpenError::IsMarkedForDestruction | RequestResponseOpenError::HangsInCreation
+                        RequestResponseOpenError::IsMarkedForDestruction
+                            | RequestResponseOpenError::HangsInCreation
                     )
             )
         },
     )
     .map_err(|e| match e {
-        RequestResponseOpenOrCreateError::RequestResponseOpenError(RequestResponseOpenError::IncompatibleAttributes) => {
-            BusError::AttributeMismatch {
-                topic: name.into(),
-                expected,
-                found: found_attributes(bus, name, MessagingPattern::RequestResponse),
-            }
-        }
+        RequestResponseOpenOrCreateError::RequestResponseOpenError(
+            RequestResponseOpenError::IncompatibleAttributes,
+        ) => BusError::AttributeMismatch {
+            topic: name.into(),
+            expected,
+            found: found_attributes(bus, name, MessagingPattern::RequestResponse),
+        },
         other => BusError::Service {
             topic: name.into(),
             pattern: "request-response",
@@ -223,7 +247,11 @@ fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
 }
 
 fn io(name: &str, operation: &'static str, e: impl std::fmt::Debug) -> BusError {
-    BusError::Io { topic: name.into(), operation, reason: format!("{e:?}") }
+    BusError::Io {
+        topic: name.into(),
+        operation,
+        reason: format!("{e:?}"),
+    }
 }
 
 /// The planner's side: one request in flight at a time.
@@ -240,7 +268,10 @@ pub struct BatchClient {
 
 impl std::fmt::Debug for BatchClient {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BatchClient").field("name", &self.name).field("in_flight", &self.pending.is_some()).finish()
+        f.debug_struct("BatchClient")
+            .field("name", &self.name)
+            .field("in_flight", &self.pending.is_some())
+            .finish()
     }
 }
 
@@ -254,7 +285,11 @@ impl BatchClient {
             .initial_max_slice_len(config.max_request_floats.max(1))
             .allocation_strategy(AllocationStrategy::Static)
             .create()
-            .map_err(|e| BusError::Port { topic: name.into(), port: "client", reason: format!("{e:?}") })?;
+            .map_err(|e| BusError::Port {
+                topic: name.into(),
+                port: "client",
+                reason: format!("{e:?}"),
+            })?;
         Ok(Self {
             service,
             client,
@@ -296,36 +331,62 @@ impl BatchClient {
     /// flight (receive its response or [`cancel`](Self::cancel) it first).
     pub fn loan_request(&mut self, header: RolloutHeader, len: usize) -> Result<RequestLoan<'_>> {
         self.check_can_loan(len)?;
-        let mut request = self.client.loan_slice(len).map_err(|e| io(&self.name, "loaning a request", e))?;
+        let mut request = self
+            .client
+            .loan_slice(len)
+            .map_err(|e| io(&self.name, "loaning a request", e))?;
         *request.user_header_mut() = header;
-        Ok(RequestLoan { request, client: self })
+        Ok(RequestLoan {
+            request,
+            client: self,
+        })
     }
 
     /// Like [`loan_request`](Self::loan_request) without zeroing the slice first (saves a memset
     /// of the whole payload, ~80 µs per 2 MiB here): write every element, then
     /// [`RequestLoanUninit::write_from_slice`] or `assume_init`.
-    pub fn loan_request_uninit(&mut self, header: RolloutHeader, len: usize) -> Result<RequestLoanUninit<'_>> {
+    pub fn loan_request_uninit(
+        &mut self,
+        header: RolloutHeader,
+        len: usize,
+    ) -> Result<RequestLoanUninit<'_>> {
         self.check_can_loan(len)?;
-        let mut request = self.client.loan_slice_uninit(len).map_err(|e| io(&self.name, "loaning a request", e))?;
+        let mut request = self
+            .client
+            .loan_slice_uninit(len)
+            .map_err(|e| io(&self.name, "loaning a request", e))?;
         *request.user_header_mut() = header;
-        Ok(RequestLoanUninit { request, client: self })
+        Ok(RequestLoanUninit {
+            request,
+            client: self,
+        })
     }
 
     fn check_can_loan(&self, len: usize) -> Result<()> {
         if self.pending.is_some() {
             return Err(BusError::Protocol {
                 topic: self.name.clone(),
-                reason: "a request is still in flight; receive its response or cancel it first".into(),
+                reason: "a request is still in flight; receive its response or cancel it first"
+                    .into(),
             });
         }
         if len > self.max_request_floats {
-            return Err(BusError::TooLarge { topic: self.name.clone(), len: len * 4, max: self.max_request_floats * 4 });
+            return Err(BusError::TooLarge {
+                topic: self.name.clone(),
+                len: len * 4,
+                max: self.max_request_floats * 4,
+            });
         }
         Ok(())
     }
 
     /// Convenience: loan, let `fill` write the payload in place, send.
-    pub fn send_request_with(&mut self, header: RolloutHeader, len: usize, fill: impl FnOnce(&mut [f32])) -> Result<u64> {
+    pub fn send_request_with(
+        &mut self,
+        header: RolloutHeader,
+        len: usize,
+        fill: impl FnOnce(&mut [f32]),
+    ) -> Result<u64> {
         let mut loan = self.loan_request(header, len)?;
         fill(loan.payload_mut());
         loan.send()
@@ -349,19 +410,29 @@ impl BatchClient {
     /// The response to the in-flight request if it has arrived; never blocks.
     pub fn try_receive_response(&mut self) -> Result<Option<BatchResponse>> {
         let Some(pending) = self.pending.as_ref() else {
-            return Err(BusError::Protocol { topic: self.name.clone(), reason: "no request in flight".into() });
+            return Err(BusError::Protocol {
+                topic: self.name.clone(),
+                reason: "no request in flight".into(),
+            });
         };
-        if let Some(response) = pending.receive().map_err(|e| io(&self.name, "receiving a response", e))? {
+        if let Some(response) = pending
+            .receive()
+            .map_err(|e| io(&self.name, "receiving a response", e))?
+        {
             self.pending = None;
             return Ok(Some(BatchResponse { response }));
         }
         if !pending.is_connected() {
             // The server may have responded and closed the stream in between: look once more.
-            let last = pending.receive().map_err(|e| io(&self.name, "receiving a response", e))?;
+            let last = pending
+                .receive()
+                .map_err(|e| io(&self.name, "receiving a response", e))?;
             self.pending = None;
             return match last {
                 Some(response) => Ok(Some(BatchResponse { response })),
-                None => Err(BusError::NoServer { topic: self.name.clone() }),
+                None => Err(BusError::NoServer {
+                    topic: self.name.clone(),
+                }),
             };
         }
         Ok(None)
@@ -408,13 +479,21 @@ impl RequestLoan<'_> {
         let header = self.request.user_header_mut();
         header.request_id = id;
         header.send_time_ns = now_ns();
-        let pending = self.request.send().map_err(|e| io(&client.name, "sending a request", e))?;
+        let pending = self
+            .request
+            .send()
+            .map_err(|e| io(&client.name, "sending a request", e))?;
         if pending.number_of_server_connections() == 0 {
-            return Err(BusError::NoServer { topic: client.name.clone() });
+            return Err(BusError::NoServer {
+                topic: client.name.clone(),
+            });
         }
         client.next_request_id += 1;
         client.pending = Some(pending);
-        client.request_notifier.notify().map_err(|e| io(&client.name, "notifying the server", e))?;
+        client
+            .request_notifier
+            .notify()
+            .map_err(|e| io(&client.name, "notifying the server", e))?;
         Ok(id)
     }
 }
@@ -437,15 +516,25 @@ impl<'c> RequestLoanUninit<'c> {
         if values.len() != self.request.payload().len() {
             return Err(BusError::Protocol {
                 topic: self.client.name.clone(),
-                reason: format!("{} values for a request of {}", values.len(), self.request.payload().len()),
+                reason: format!(
+                    "{} values for a request of {}",
+                    values.len(),
+                    self.request.payload().len()
+                ),
             });
         }
-        Ok(RequestLoan { request: self.request.write_from_slice(values), client: self.client })
+        Ok(RequestLoan {
+            request: self.request.write_from_slice(values),
+            client: self.client,
+        })
     }
     /// # Safety
     /// Every element of [`payload_mut`](Self::payload_mut) must have been written.
     pub unsafe fn assume_init(self) -> RequestLoan<'c> {
-        RequestLoan { request: unsafe { self.request.assume_init() }, client: self.client }
+        RequestLoan {
+            request: unsafe { self.request.assume_init() },
+            client: self.client,
+        }
     }
 }
 
@@ -465,7 +554,10 @@ impl BatchResponse {
 
 impl std::fmt::Debug for BatchResponse {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BatchResponse").field("header", self.header()).field("len", &self.data().len()).finish()
+        f.debug_struct("BatchResponse")
+            .field("header", self.header())
+            .field("len", &self.data().len())
+            .finish()
     }
 }
 
@@ -480,7 +572,9 @@ pub struct BatchServer {
 
 impl std::fmt::Debug for BatchServer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BatchServer").field("name", &self.name).finish()
+        f.debug_struct("BatchServer")
+            .field("name", &self.name)
+            .finish()
     }
 }
 
@@ -494,12 +588,22 @@ impl BatchServer {
             .initial_max_slice_len(config.max_response_floats.max(1))
             .allocation_strategy(AllocationStrategy::Static)
             .create()
-            .map_err(|e| BusError::Port { topic: name.into(), port: "server", reason: format!("{e:?}") })?;
+            .map_err(|e| BusError::Port {
+                topic: name.into(),
+                port: "server",
+                reason: format!("{e:?}"),
+            })?;
         // Wake clients blocked in wait_for_server.
         response_notifier
             .notify_with_custom_event_id(EventId::new(SERVER_READY_EVENT))
             .map_err(|e| io(name, "announcing the server", e))?;
-        Ok(Self { server, request_listener, response_notifier, name: name.into(), max_response_floats: config.max_response_floats })
+        Ok(Self {
+            server,
+            request_listener,
+            response_notifier,
+            name: name.into(),
+            max_response_floats: config.max_response_floats,
+        })
     }
 
     pub fn name(&self) -> &str {
@@ -507,13 +611,21 @@ impl BatchServer {
     }
 
     pub fn has_requests(&self) -> Result<bool> {
-        self.server.has_requests().map_err(|e| io(&self.name, "checking for requests", e))
+        self.server
+            .has_requests()
+            .map_err(|e| io(&self.name, "checking for requests", e))
     }
 
     /// The next request if one is waiting; never blocks.
     pub fn try_receive(&self) -> Result<Option<BatchRequest<'_>>> {
-        let request = self.server.receive().map_err(|e| io(&self.name, "receiving a request", e))?;
-        Ok(request.map(|active| BatchRequest { active, server: self }))
+        let request = self
+            .server
+            .receive()
+            .map_err(|e| io(&self.name, "receiving a request", e))?;
+        Ok(request.map(|active| BatchRequest {
+            active,
+            server: self,
+        }))
     }
 
     /// Waits (event-driven) for a request for at most `timeout`.
@@ -559,22 +671,48 @@ impl BatchRequest<'_> {
     pub fn loan_response(&self, len: usize) -> Result<ResponseLoan<'_>> {
         let name = &self.server.name;
         if len > self.server.max_response_floats {
-            return Err(BusError::TooLarge { topic: name.clone(), len: len * 4, max: self.server.max_response_floats * 4 });
+            return Err(BusError::TooLarge {
+                topic: name.clone(),
+                len: len * 4,
+                max: self.server.max_response_floats * 4,
+            });
         }
-        let mut response = self.active.loan_slice(len).map_err(|e| io(name, "loaning a response", e))?;
-        *response.user_header_mut() = RolloutHeader { status: 0, ..*self.header() };
-        Ok(ResponseLoan { response, server: self.server })
+        let mut response = self
+            .active
+            .loan_slice(len)
+            .map_err(|e| io(name, "loaning a response", e))?;
+        *response.user_header_mut() = RolloutHeader {
+            status: 0,
+            ..*self.header()
+        };
+        Ok(ResponseLoan {
+            response,
+            server: self.server,
+        })
     }
 
     /// Like [`loan_response`](Self::loan_response) without zeroing the slice first.
     pub fn loan_response_uninit(&self, len: usize) -> Result<ResponseLoanUninit<'_>> {
         let name = &self.server.name;
         if len > self.server.max_response_floats {
-            return Err(BusError::TooLarge { topic: name.clone(), len: len * 4, max: self.server.max_response_floats * 4 });
+            return Err(BusError::TooLarge {
+                topic: name.clone(),
+                len: len * 4,
+                max: self.server.max_response_floats * 4,
+            });
         }
-        let mut response = self.active.loan_slice_uninit(len).map_err(|e| io(name, "loaning a response", e))?;
-        *response.user_header_mut() = RolloutHeader { status: 0, ..*self.header() };
-        Ok(ResponseLoanUninit { response, server: self.server })
+        let mut response = self
+            .active
+            .loan_slice_uninit(len)
+            .map_err(|e| io(name, "loaning a response", e))?;
+        *response.user_header_mut() = RolloutHeader {
+            status: 0,
+            ..*self.header()
+        };
+        Ok(ResponseLoanUninit {
+            response,
+            server: self.server,
+        })
     }
 
     /// Sends an empty response with a nonzero `status` (the request could not be served).
@@ -602,8 +740,13 @@ impl ResponseLoan<'_> {
     pub fn send(mut self) -> Result<()> {
         let name = &self.server.name;
         self.response.user_header_mut().send_time_ns = now_ns();
-        self.response.send().map_err(|e| io(name, "sending a response", e))?;
-        self.server.response_notifier.notify().map_err(|e| io(name, "notifying the client", e))?;
+        self.response
+            .send()
+            .map_err(|e| io(name, "sending a response", e))?;
+        self.server
+            .response_notifier
+            .notify()
+            .map_err(|e| io(name, "notifying the client", e))?;
         Ok(())
     }
 }
@@ -626,14 +769,24 @@ impl<'s> ResponseLoanUninit<'s> {
         if values.len() != self.response.payload().len() {
             return Err(BusError::Protocol {
                 topic: self.server.name.clone(),
-                reason: format!("{} values for a response of {}", values.len(), self.response.payload().len()),
+                reason: format!(
+                    "{} values for a response of {}",
+                    values.len(),
+                    self.response.payload().len()
+                ),
             });
         }
-        Ok(ResponseLoan { response: self.response.write_from_slice(values), server: self.server })
+        Ok(ResponseLoan {
+            response: self.response.write_from_slice(values),
+            server: self.server,
+        })
     }
     /// # Safety
     /// Every element of [`payload_mut`](Self::payload_mut) must have been written.
     pub unsafe fn assume_init(self) -> ResponseLoan<'s> {
-        ResponseLoan { response: unsafe { self.response.assume_init() }, server: self.server }
+        ResponseLoan {
+            response: unsafe { self.response.assume_init() },
+            server: self.server,
+        }
     }
 }

@@ -61,7 +61,10 @@ fn csv_cell(s: &str) -> std::borrow::Cow<'_, str> {
 /// Columns: `log_time_ns`, `publish_time_ns`, `sequence`, then the flattened message in the order
 /// fields first appear (later-appearing columns, e.g. an `Option` that becomes `Some`, are
 /// appended; rows lacking a column leave it empty). Returns the files with their row counts.
-pub fn export_csv(path: impl AsRef<Path>, dir: impl AsRef<Path>) -> Result<Vec<(String, PathBuf, u64)>> {
+pub fn export_csv(
+    path: impl AsRef<Path>,
+    dir: impl AsRef<Path>,
+) -> Result<Vec<(String, PathBuf, u64)>> {
     let recording = Recording::open(path.as_ref())?;
     let dir = dir.as_ref();
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
@@ -103,7 +106,12 @@ pub fn export_csv(path: impl AsRef<Path>, dir: impl AsRef<Path>) -> Result<Vec<(
             for (column, value) in cells.drain(..) {
                 row[index[&column]] = value;
             }
-            write!(out, "{},{},{}", message.log_time, message.publish_time, message.sequence).map_err(io_err(&file_path))?;
+            write!(
+                out,
+                "{},{},{}",
+                message.log_time, message.publish_time, message.sequence
+            )
+            .map_err(io_err(&file_path))?;
             for cell in &row {
                 write!(out, ",{}", csv_cell(cell)).map_err(io_err(&file_path))?;
             }
@@ -116,7 +124,11 @@ pub fn export_csv(path: impl AsRef<Path>, dir: impl AsRef<Path>) -> Result<Vec<(
     Ok(written)
 }
 
-fn flatten_message(recording: &Recording, message: &crate::RawMessage, cells: &mut Vec<(String, String)>) -> Result<()> {
+fn flatten_message(
+    recording: &Recording,
+    message: &crate::RawMessage,
+    cells: &mut Vec<(String, String)>,
+) -> Result<()> {
     let value = match decode_json(message.type_name(), &message.data) {
         Some(Ok(value)) => value,
         Some(Err(source)) => {
@@ -130,7 +142,11 @@ fn flatten_message(recording: &Recording, message: &crate::RawMessage, cells: &m
         None => {
             return Err(RecordingError::Invalid {
                 path: recording.path().to_path_buf(),
-                reason: format!("topic {:?}: unknown message type {:?}", message.topic(), message.type_name()),
+                reason: format!(
+                    "topic {:?}: unknown message type {:?}",
+                    message.topic(),
+                    message.type_name()
+                ),
             });
         }
     };

@@ -42,10 +42,11 @@ impl Info {
     /// observation was recorded).
     pub fn period(&self) -> Option<(u64, u64, u64, u64)> {
         let pick = |t: &&TopicInfo| t.first_step.is_some();
-        let topics: Vec<&TopicInfo> = match self.topics.iter().find(|t| t.topic == "obs").filter(pick) {
-            Some(obs) => vec![obs],
-            None => self.topics.iter().filter(pick).collect(),
-        };
+        let topics: Vec<&TopicInfo> =
+            match self.topics.iter().find(|t| t.topic == "obs").filter(pick) {
+                Some(obs) => vec![obs],
+                None => self.topics.iter().filter(pick).collect(),
+            };
         Some((
             topics.iter().filter_map(|t| t.first_step).min()?,
             topics.iter().filter_map(|t| t.last_step).max()?,
@@ -107,16 +108,30 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info> {
         start_log_time_ns: summary.start_log_time,
         end_log_time_ns: summary.end_log_time,
         topics,
-        metadata: recording.metadata().iter().map(|m| (m.name.clone(), m.metadata.clone())).collect(),
+        metadata: recording
+            .metadata()
+            .iter()
+            .map(|m| (m.name.clone(), m.metadata.clone()))
+            .collect(),
     })
 }
 
 impl fmt::Display for Info {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "recording  {}", self.path.display())?;
-        writeln!(f, "size       {:.2} MB, {} chunks, {} attachments", self.file_bytes as f64 / 1e6, self.chunks, self.attachments)?;
+        writeln!(
+            f,
+            "size       {:.2} MB, {} chunks, {} attachments",
+            self.file_bytes as f64 / 1e6,
+            self.chunks,
+            self.attachments
+        )?;
         let span = self.end_log_time_ns.saturating_sub(self.start_log_time_ns) as f64 / 1e9;
-        writeln!(f, "messages   {} over {span:.3} s of wall-clock time", self.messages)?;
+        writeln!(
+            f,
+            "messages   {} over {span:.3} s of wall-clock time",
+            self.messages
+        )?;
         if let Some((first, last, t0, t1)) = self.period() {
             writeln!(
                 f,
@@ -126,21 +141,41 @@ impl fmt::Display for Info {
             )?;
         }
         writeln!(f, "topics")?;
-        writeln!(f, "  {:<12} {:>9}  {:<28} {:<11} {:>7}  steps", "topic", "messages", "schema", "encoding", "version")?;
+        writeln!(
+            f,
+            "  {:<12} {:>9}  {:<28} {:<11} {:>7}  steps",
+            "topic", "messages", "schema", "encoding", "version"
+        )?;
         for t in &self.topics {
             let steps = match (t.first_step, t.last_step) {
                 (Some(a), Some(b)) => format!("{a}..={b}"),
                 _ => "-".into(),
             };
-            let version = t.schema_version.map(|v| v.to_string()).unwrap_or_else(|| "-".into());
-            writeln!(f, "  {:<12} {:>9}  {:<28} {:<11} {:>7}  {steps}", t.topic, t.messages, t.schema_name, t.message_encoding, version)?;
+            let version = t
+                .schema_version
+                .map(|v| v.to_string())
+                .unwrap_or_else(|| "-".into());
+            writeln!(
+                f,
+                "  {:<12} {:>9}  {:<28} {:<11} {:>7}  {steps}",
+                t.topic, t.messages, t.schema_name, t.message_encoding, version
+            )?;
         }
         for (name, map) in &self.metadata {
             writeln!(f, "metadata   {name}")?;
             for (k, v) in map {
                 // Long values (the scenario TOML) are shown by their first line and size.
                 let shown = if v.contains('\n') || v.len() > 80 {
-                    format!("{} … ({} bytes)", v.lines().next().unwrap_or("").chars().take(60).collect::<String>(), v.len())
+                    format!(
+                        "{} … ({} bytes)",
+                        v.lines()
+                            .next()
+                            .unwrap_or("")
+                            .chars()
+                            .take(60)
+                            .collect::<String>(),
+                        v.len()
+                    )
                 } else {
                     v.clone()
                 };

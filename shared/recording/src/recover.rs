@@ -41,9 +41,23 @@ pub struct RecoveryReport {
 
 impl std::fmt::Display for RecoveryReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "input:  {} ({} bytes, {})", self.input.display(), self.input_bytes, if self.input_complete { "complete" } else { "incomplete" })?;
+        writeln!(
+            f,
+            "input:  {} ({} bytes, {})",
+            self.input.display(),
+            self.input_bytes,
+            if self.input_complete {
+                "complete"
+            } else {
+                "incomplete"
+            }
+        )?;
         if let Some(reason) = &self.stopped_early {
-            writeln!(f, "        stopped after reading {} bytes: {reason}", self.bytes_read)?;
+            writeln!(
+                f,
+                "        stopped after reading {} bytes: {reason}",
+                self.bytes_read
+            )?;
         }
         writeln!(f, "output: {}", self.output.display())?;
         writeln!(
@@ -52,7 +66,11 @@ impl std::fmt::Display for RecoveryReport {
             self.messages, self.metadata_records, self.attachments, self.intact_until_log_time
         )?;
         for (topic, t) in &self.per_topic {
-            writeln!(f, "  {topic:<12} {:>9} messages, log time {} .. {}", t.messages, t.first_log_time, t.last_log_time)?;
+            writeln!(
+                f,
+                "  {topic:<12} {:>9} messages, log time {} .. {}",
+                t.messages, t.first_log_time, t.last_log_time
+            )?;
         }
         Ok(())
     }
@@ -62,11 +80,17 @@ impl std::fmt::Display for RecoveryReport {
 /// a chunk counts only if it is complete and its CRC matches — and writes everything readable to
 /// `output` as a valid, finished recording (fresh indexes and statistics). Works on finished files
 /// too (then it is a verified copy).
-pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> Result<RecoveryReport> {
+pub fn check_and_recover(
+    input: impl AsRef<Path>,
+    output: impl AsRef<Path>,
+) -> Result<RecoveryReport> {
     let input = input.as_ref();
     let output = output.as_ref();
     if input == output {
-        return Err(RecordingError::Invalid { path: output.into(), reason: "output must differ from the input".into() });
+        return Err(RecordingError::Invalid {
+            path: output.into(),
+            reason: "output must differ from the input".into(),
+        });
     }
     let mut file = File::open(input).map_err(io_err(input))?;
     let input_bytes = file.metadata().map_err(io_err(input))?.len();
@@ -78,7 +102,12 @@ pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> R
         .create(BufWriter::new(out_file))
         .map_err(mcap_err(output))?;
 
-    let mut report = RecoveryReport { input: input.into(), output: output.into(), input_bytes, ..Default::default() };
+    let mut report = RecoveryReport {
+        input: input.into(),
+        output: output.into(),
+        input_bytes,
+        ..Default::default()
+    };
     // A partial chunk must not yield anything: validate each chunk before reading from it.
     let options = LinearReaderOptions::default()
         .with_skip_end_magic(true)
@@ -114,7 +143,9 @@ pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> R
                 let record = match mcap::parse_record(opcode, data) {
                     Ok(record) => record,
                     Err(e) => {
-                        report.stopped_early = Some(format!("record with opcode {opcode:#04x} does not parse: {e}"));
+                        report.stopped_early = Some(format!(
+                            "record with opcode {opcode:#04x} does not parse: {e}"
+                        ));
                         break;
                     }
                 };
@@ -126,15 +157,33 @@ pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> R
                         }
                         Record::Channel(channel) => {
                             // Schema 0 = no schema; an unknown schema id means the schema record was lost.
-                            let schema_id = if channel.schema_id == 0 { Some(0) } else { schemas.get(&channel.schema_id).copied() };
+                            let schema_id = if channel.schema_id == 0 {
+                                Some(0)
+                            } else {
+                                schemas.get(&channel.schema_id).copied()
+                            };
                             if let Some(schema_id) = schema_id {
-                                let id = writer.add_channel(schema_id, &channel.topic, &channel.message_encoding, &channel.metadata)?;
-                                channels.insert(channel.id, (id, channel.topic.trim_start_matches('/').to_string()));
+                                let id = writer.add_channel(
+                                    schema_id,
+                                    &channel.topic,
+                                    &channel.message_encoding,
+                                    &channel.metadata,
+                                )?;
+                                channels.insert(
+                                    channel.id,
+                                    (id, channel.topic.trim_start_matches('/').to_string()),
+                                );
                             }
                         }
                         Record::Message { header, data } => {
                             if let Some((id, topic)) = channels.get(&header.channel_id) {
-                                writer.write_to_known_channel(&mcap::records::MessageHeader { channel_id: *id, ..header }, &data)?;
+                                writer.write_to_known_channel(
+                                    &mcap::records::MessageHeader {
+                                        channel_id: *id,
+                                        ..header
+                                    },
+                                    &data,
+                                )?;
                                 report.messages += 1;
                                 let t = report.per_topic.entry(topic.clone()).or_default();
                                 if t.messages == 0 {
@@ -143,7 +192,8 @@ pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> R
                                 t.messages += 1;
                                 t.first_log_time = t.first_log_time.min(header.log_time);
                                 t.last_log_time = t.last_log_time.max(header.log_time);
-                                report.intact_until_log_time = report.intact_until_log_time.max(header.log_time);
+                                report.intact_until_log_time =
+                                    report.intact_until_log_time.max(header.log_time);
                             }
                         }
                         Record::Metadata(metadata) => {
@@ -172,7 +222,8 @@ pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> R
     }
     report.bytes_read = consumed;
     if !report.input_complete && report.stopped_early.is_none() {
-        report.stopped_early = Some("the file ends without a footer (its writer did not finish)".into());
+        report.stopped_early =
+            Some("the file ends without a footer (its writer did not finish)".into());
     }
     writer.finish().map_err(mcap_err(output))?;
     drop(writer);
