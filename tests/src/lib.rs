@@ -159,3 +159,11 @@ impl Drop for Service {
 pub fn cleanup(domain: &str) {
     let _ = mb2c_bus::cleanup_domain(domain);
 }
+
+/// Every message of `M`'s topic in a recording, decoded, in order.
+pub fn read_all<M: mb2c_msgs::Message>(rec: &mb2c_recording::Recording) -> Vec<M> {
+    rec.messages::<M>()
+        .unwrap_or_else(|e| panic!("{}: {e}", rec.path().display()))
+        .map(|m| m.unwrap_or_else(|e| panic!("{e}")).1)
+        .collect()
+}

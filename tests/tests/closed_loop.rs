@@ -32,11 +32,11 @@ fn run_and_check(scratch: &Scratch, scenario: &Scenario, file: &str) {
     assert!(stdout.contains("recording:"), "no recording line in:\n{stdout}");
 
     let rec = Recording::open(&recording).unwrap();
-    let observations: Vec<Observation> = rec.messages::<Observation>().unwrap();
-    let actions: Vec<Action> = rec.messages::<Action>().unwrap();
-    let forecasts: Vec<Forecast> = rec.messages::<Forecast>().unwrap();
-    let buildings: Vec<BuildingInfo> = rec.messages::<BuildingInfo>().unwrap();
-    let episodes: Vec<EpisodeEvent> = rec.messages::<EpisodeEvent>().unwrap();
+    let observations: Vec<Observation> = mb2c_e2e::read_all::<Observation>(&rec);
+    let actions: Vec<Action> = mb2c_e2e::read_all::<Action>(&rec);
+    let forecasts: Vec<Forecast> = mb2c_e2e::read_all::<Forecast>(&rec);
+    let buildings: Vec<BuildingInfo> = mb2c_e2e::read_all::<BuildingInfo>(&rec);
+    let episodes: Vec<EpisodeEvent> = mb2c_e2e::read_all::<EpisodeEvent>(&rec);
 
     let steps = 2 * 96;
     assert_eq!(buildings.len(), 1);

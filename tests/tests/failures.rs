@@ -68,12 +68,12 @@ fn a_killed_planner_leaves_the_simulator_on_the_fallback() {
     assert!(recorder.wait(Duration::from_secs(30)).expect("the recorder stops after the episode").success());
 
     let rec = Recording::open(&recording).unwrap();
-    let observations = rec.messages::<Observation>().unwrap();
+    let observations = mb2c_e2e::read_all::<Observation>(&rec);
     assert_eq!(observations.len(), 2 * 96 + 1);
     let first_fallback = observations.iter().position(|o| o.fallback).expect("fallback steps after the kill");
     assert!(first_fallback > 40, "fallbacks only after the kill, first at {first_fallback}");
     assert!(observations[first_fallback..].iter().all(|o| o.fallback), "every step after the kill used the fallback");
-    let end = rec.messages::<EpisodeEvent>().unwrap().pop().unwrap();
+    let end = mb2c_e2e::read_all::<EpisodeEvent>(&rec).pop().unwrap();
     assert_eq!(end.kind, EpisodeEventKind::End);
     assert_eq!(end.kpis.unwrap().fallback_steps as usize, observations.len() - first_fallback);
     cleanup(&domain);
@@ -154,7 +154,7 @@ fn a_killed_recorder_leaves_a_recoverable_file() {
     let report = String::from_utf8_lossy(&out.stdout);
     assert!(repaired.exists(), "no repaired file; check said:\n{report}\n{}", String::from_utf8_lossy(&out.stderr));
     let rec = Recording::open(&repaired).unwrap();
-    let observations = rec.messages::<Observation>().unwrap();
+    let observations = mb2c_e2e::read_all::<Observation>(&rec);
     assert!(observations.len() >= 100, "only {} observations recovered:\n{report}", observations.len());
     for (i, o) in observations.iter().enumerate() {
         assert_eq!(o.stamp.step, i as u64, "recovered observations are a prefix, in order");

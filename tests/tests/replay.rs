@@ -11,11 +11,11 @@ const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
 /// (topic, sequence, bytes) of every message, in log-time order.
 fn content(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
     let rec = Recording::open(path).unwrap();
-    rec.raw_messages()
+    rec.raw_messages(&[])
         .unwrap()
         .map(|m| {
             let m: RawMessage = m.unwrap();
-            (m.topic, m.sequence, m.data)
+            (m.topic().to_string(), u64::from(m.sequence), m.data)
         })
         .collect()
 }

@@ -53,6 +53,8 @@ enum Command {
 enum ServiceName {
     Simulator,
     Planner,
+    /// The ensemble predictor: serves the planner's rollouts and weights the members.
+    Predictor,
     Recorder,
     /// The in-situ trainer: retrains on the live stream and publishes accepted models.
     Trainer,
@@ -151,6 +153,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             match name {
                 ServiceName::Simulator => mb2c_simulator::shell::run(&args)?,
                 ServiceName::Planner => mb2c_planner::shell::run(&args)?,
+                ServiceName::Predictor => mb2c_predictor::shell::run(&args)?,
                 ServiceName::Trainer => mb2c_trainer::shell::run(&args)?,
                 ServiceName::Recorder => {
                     let out = out.ok_or_else(|| anyhow::anyhow!("the recorder needs --out FILE"))?;
@@ -214,12 +217,13 @@ fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {
             });
             let report = mb2c_recording::check_and_recover(&file, &out)?;
             println!("{report}");
-            Ok(if report.is_intact() { 0 } else { 2 })
+            // Exit 2 when the input was damaged (the repaired copy is written either way).
+            Ok(if report.input_complete { 0 } else { 2 })
         }
         RecordingsCommand::Export { file, csv } => {
             let written = mb2c_recording::export_csv(&file, &csv)?;
-            for path in written {
-                println!("{}", path.display());
+            for (topic, path, rows) in written {
+                println!("{topic:<12} {rows:>9} rows  {}", path.display());
             }
             Ok(0)
         }

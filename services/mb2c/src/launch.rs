@@ -87,13 +87,31 @@ pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
     if scenario.trainer.retrain_every_days > 0 && scenario.controller.kind.needs_model() {
         services.push("trainer");
     }
+    // The learned model's rollouts come from the predictor, which must serve before the planner asks.
+    if scenario.controller.kind.needs_model() && scenario.controller.rollouts == mb2c_scenario::RolloutSource::Learned {
+        services.push("predictor");
+    }
     services.extend(["planner", "simulator"]);
     services
+}
+
+/// Errors (before anything is started) if the scenario's controller needs a learned model that
+/// the run cannot provide yet.
+pub fn check_model_source(scenario: &Scenario) -> anyhow::Result<()> {
+    let c = &scenario.controller;
+    if c.kind.needs_model() && c.rollouts == mb2c_scenario::RolloutSource::Learned && scenario.model.path.is_none() {
+        bail!(
+            "controller `{}`: model-based controllers need model.path (train one with mb2c train)",
+            c.kind.name()
+        );
+    }
+    Ok(())
 }
 
 /// Runs a scenario end to end; see the module docs.
 pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let scenario = &request.scenario;
+    check_model_source(scenario)?;
     let run_id = run_id(scenario);
     let domain = fresh_domain();
     let work_dir = std::env::temp_dir().join("mb2c").join(&domain);
@@ -265,6 +283,25 @@ mod tests {
         assert!(at("recorder") < at("trainer") && at("trainer") < at("planner"), "{services:?}");
         s.trainer.retrain_every_days = 0;
         assert!(!has_trainer(&s));
+    }
+
+    #[test]
+    fn learned_model_controllers_start_the_predictor_and_need_a_model_file() {
+        let mut s = Scenario::default();
+        assert!(!services_for(&s).contains(&"predictor"));
+        assert!(check_model_source(&s).is_ok(), "rule-based control needs no model");
+        for kind in [mb2c_scenario::ControllerKind::Mppi, mb2c_scenario::ControllerKind::Cem, mb2c_scenario::ControllerKind::RandomShooting] {
+            s.controller.kind = kind;
+            let services = services_for(&s);
+            let at = |name: &str| services.iter().position(|x| *x == name);
+            assert!(at("predictor").is_some() && at("predictor") < at("planner"), "{services:?}");
+            let err = check_model_source(&s).unwrap_err().to_string();
+            assert!(err.contains("model-based controllers need model.path (train one with mb2c train)"), "{err}");
+        }
+        s.model.path = Some("models/a.enn".into());
+        assert!(check_model_source(&s).is_ok());
+        s.controller.rollouts = mb2c_scenario::RolloutSource::GroundTruth;
+        assert!(!services_for(&s).contains(&"predictor"), "ground-truth rollouts need no predictor");
     }
 
     #[test]

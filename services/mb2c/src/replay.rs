@@ -62,9 +62,9 @@ pub fn replay(request: &ReplayRequest<'_>) -> anyhow::Result<ReplayReport> {
     let mut report = ReplayReport::default();
     let start = Instant::now();
     let mut first_log_time = None;
-    for message in recording.raw_messages()? {
+    for message in recording.raw_messages(&[])? {
         let message = message?;
-        let Some(publisher) = publishers.get_mut(message.topic.as_str()) else { continue };
+        let Some(publisher) = publishers.get_mut(message.topic()) else { continue };
         if let Some(speed) = request.speed {
             let t0 = *first_log_time.get_or_insert(message.log_time);
             let due = Duration::from_nanos(((message.log_time.saturating_sub(t0)) as f64 / speed) as u64);
@@ -76,8 +76,8 @@ pub fn replay(request: &ReplayRequest<'_>) -> anyhow::Result<ReplayReport> {
         if bus.termination_requested() {
             bail!("interrupted");
         }
-        publisher.publish_bytes(&message.data, MsgHeader { seq: message.sequence, publish_time_ns: message.publish_time })?;
-        *report.published.entry(message.topic.clone()).or_default() += 1;
+        publisher.publish_bytes(&message.data, MsgHeader { seq: u64::from(message.sequence), publish_time_ns: message.publish_time })?;
+        *report.published.entry(message.topic().to_string()).or_default() += 1;
     }
     report.elapsed = start.elapsed();
     Ok(report)

@@ -9,7 +9,7 @@ use mb2c_msgs::{
     Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Message, ModelUpdate, Observation,
     Plan, Prediction,
 };
-use mb2c_recording::{RecordingWriter, RunMetadata};
+use mb2c_recording::{BackgroundWriter, RecordingWriter, RunMetadata};
 use mb2c_scenario::ServiceArgs;
 use std::path::Path;
 use std::time::Duration;
@@ -43,9 +43,19 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
     let topics = all_topics();
     let subscribers: Vec<RawSubscriber> =
         topics.iter().map(|t| bus.raw_subscriber(*t)).collect::<Result<_, _>>()?;
-    let metadata = RunMetadata::new(&args.run_id, scenario.seed, &scenario.to_toml());
-    let mut writer =
+    let metadata = RunMetadata {
+        run_id: args.run_id.clone(),
+        seed: scenario.seed,
+        scenario_toml: scenario.to_toml(),
+        git_revision: env!("MB2C_GIT_REVISION").to_string(),
+        start_time_ns: mb2c_bus::now_ns(),
+        crate_versions: crate_versions(),
+        extra: Default::default(),
+    };
+    let writer =
         RecordingWriter::create(out, &metadata).with_context(|| format!("cannot create recording {}", out.display()))?;
+    // Disk stalls must never stall the bus: the file is written on its own thread.
+    let mut writer = BackgroundWriter::spawn(writer, 4096)?;
     mb2c_scenario::announce_ready(SERVICE);
     tracing::info!(file = %out.display(), topics = topics.len(), "recording");
 
@@ -60,14 +70,13 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
         for (index, (topic, sub)) in topics.iter().zip(&subscribers).enumerate() {
             while let Some(sample) = sub.try_receive()? {
                 let header = sample.header();
-                writer.write_raw(topic, header.seq, header.publish_time_ns, mb2c_bus::now_ns(), sample.bytes())?;
+                writer.write_raw(topic.topic, header.seq, header.publish_time_ns, mb2c_bus::now_ns(), sample.bytes())?;
                 if index == episode_index {
                     let event: EpisodeEvent = mb2c_codec::decode(sample.bytes())?;
                     finished |= matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted);
                 }
             }
         }
-        writer.maybe_flush()?;
         if finished {
             tracing::info!("episode over: finishing the recording");
             break;
@@ -77,7 +86,21 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
             break;
         }
     }
-    let summary = writer.finish()?;
-    tracing::info!(messages = summary.messages, file = %out.display(), "recording finished");
+    let stats = writer.finish()?;
+    tracing::info!(stats = ?stats, file = %out.display(), "recording finished");
     Ok(())
+}
+
+/// Versions of what produced the recording (the wire-relevant dependencies are pinned).
+fn crate_versions() -> std::collections::BTreeMap<String, String> {
+    [
+        ("mb2c", env!("CARGO_PKG_VERSION")),
+        ("iceoryx2", "0.10.0"),
+        ("bincode", "2.0.1"),
+        ("mcap", "0.26"),
+        ("codec", mb2c_codec::CODEC_ID),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v.to_string()))
+    .collect()
 }

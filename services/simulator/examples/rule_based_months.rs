@@ -1,7 +1,7 @@
 //! The rule-based policy on the embedded building for Chicago and Fresno, January and July, beside
 //! the same policy on EnergyPlus 25.2 (`mb2c_simulator::reference`).
 //!
-//! `cargo run --release -p mb2c-simulator --example rule_based_months`
+//! `cargo run --release -p mb2c-simulator --example rule_based_months [-- --substeps N]`
 
 use std::time::Instant;
 
@@ -15,9 +15,12 @@ use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator};
 use mb2c_simulator::reference::{self, Policy, ReferenceRun};
 use mb2c_weather::Epw;
 
-fn run(city: &str, month: u32, policy: Policy) -> Result<(EpisodeKpis, f64), Box<dyn std::error::Error>> {
+fn run(city: &str, month: u32, policy: Policy, substeps: Option<u32>) -> Result<(EpisodeKpis, f64), Box<dyn std::error::Error>> {
     let weather = Epw::builtin(city)?;
-    let config = EmbeddedConfig::new(weather, Period::month(reference::YEAR, month));
+    let mut config = EmbeddedConfig::new(weather, Period::month(reference::YEAR, month));
+    if let Some(n) = substeps {
+        config.substeps = n;
+    }
     let started = Instant::now();
     let mut sim = EmbeddedSimulator::new(config)?;
     let zones = sim.info().zones.len();
@@ -85,9 +88,14 @@ fn report(r: &ReferenceRun, k: &EpisodeKpis, wall_s: f64) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let substeps = match args.iter().position(|a| a == "--substeps") {
+        Some(i) => Some(args.get(i + 1).ok_or("--substeps needs a number")?.parse::<u32>()?),
+        None => None,
+    };
     for r in &reference::ENERGYPLUS_RULE_BASED {
         let city = if r.weather_file == reference::CHICAGO_WEATHER { "chicago" } else { "fresno" };
-        let (k, wall) = run(city, r.month, r.policy)?;
+        let (k, wall) = run(city, r.month, r.policy, substeps)?;
         report(r, &k, wall);
     }
     Ok(())

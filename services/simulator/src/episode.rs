@@ -8,6 +8,7 @@
 
 use crate::{Backend, SimError};
 use mb2c_control::kpi::KpiAccumulator;
+use mb2c_control::reward::{RewardNormaliser, RewardWeights};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Observation, Setpoints};
 
@@ -30,20 +31,23 @@ pub struct EpisodeRunner {
 }
 
 impl EpisodeRunner {
-    pub fn new(backend: Box<dyn Backend>, forecast_steps: usize) -> Self {
+    /// KPIs use the paper's reward with the default normaliser (the same for every controller, so
+    /// that runs compare on equal terms).
+    pub fn new(backend: Box<dyn Backend>, forecast_steps: usize) -> Result<Self, SimError> {
         let info = backend.info();
         let zones = info.zones.len();
-        let step_hours = info.step_seconds as f64 / 3600.0;
+        let kpis = KpiAccumulator::new(zones, info.step_seconds, RewardNormaliser::default(), RewardWeights::default())
+            .map_err(|e| SimError::Backend(format!("KPIs: {e}")))?;
         let mut forecast = Forecast { stamp: backend.observation().stamp.clone(), steps: Vec::new() };
-        backend.forecast_into(forecast_steps, &mut forecast);
-        Self {
-            kpis: KpiAccumulator::new(zones, step_hours),
+        backend.forecast_into(forecast_steps.max(1), &mut forecast);
+        Ok(Self {
+            kpis,
             backend,
             forecast,
-            forecast_steps,
+            forecast_steps: forecast_steps.max(1),
             fallback_policy: RuleBased::default(),
             fallback_setpoints: Setpoints::uniform(zones, 0.0, 0.0),
-        }
+        })
     }
 
     pub fn backend(&self) -> &dyn Backend {
@@ -65,7 +69,11 @@ impl EpisodeRunner {
 
     /// The setpoints the rule-based fallback would apply now (from the coming step's occupancy).
     pub fn fallback_setpoints(&mut self) -> &Setpoints {
-        let occupied = &self.forecast.steps[0].occupied;
+        // The forecast is empty only once the episode is over; the last occupancy is as good then.
+        let occupied = match self.forecast.steps.first() {
+            Some(step) => &step.occupied,
+            None => &self.backend.observation().environment.occupied,
+        };
         self.fallback_policy.decide(occupied, &mut self.fallback_setpoints);
         &self.fallback_setpoints
     }
@@ -89,7 +97,7 @@ impl EpisodeRunner {
                 self.backend.step(&sp, true)?;
             }
         }
-        self.kpis.push(self.backend.observation());
+        self.kpis.push(self.backend.observation()).map_err(|e| SimError::Backend(format!("KPIs: {e}")))?;
         let mut forecast = std::mem::replace(&mut self.forecast, Forecast { stamp: Default::default(), steps: Vec::new() });
         forecast.stamp = self.backend.observation().stamp.clone();
         self.backend.forecast_into(self.forecast_steps, &mut forecast);

@@ -7,5 +7,8 @@
 pub mod backend;
 pub mod embedded;
 pub mod energyplus;
+pub mod episode;
+pub mod factory;
 pub mod reference;
+pub mod shell;
 pub use backend::{Backend, Period, SimError};

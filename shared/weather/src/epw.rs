@@ -954,6 +954,12 @@ impl Epw {
         Self::parse(found.text, found.file_name)
     }
 
+    /// File name and text of a built-in weather file (for engines that read files, such as
+    /// EnergyPlus), or `None` if `name` is not built in.
+    pub fn builtin_file(name: &str) -> Option<(&'static str, &'static str)> {
+        BUILTIN.iter().find(|b| b.name.eq_ignore_ascii_case(name.trim())).map(|b| (b.file_name, b.text))
+    }
+
     /// A built-in name (case-insensitive) or else the path of an EPW file.
     pub fn load(name_or_path: &str) -> Result<Self, EpwError> {
         if BUILTIN.iter().any(|b| b.name.eq_ignore_ascii_case(name_or_path.trim())) {

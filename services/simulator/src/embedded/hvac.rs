@@ -391,17 +391,30 @@ fn w_from_wet_bulb(t: f64, wb: f64, p: f64) -> f64 {
     ((2501.0 - 2.326 * wb) * ws - 1.006 * (t - wb)) / (2501.0 + 1.86 * t - 4.186 * wb)
 }
 
-/// Thermodynamic wet bulb (°C) by bisection between the dew point bound and the dry bulb.
+/// Thermodynamic wet bulb (°C): secant iterations on the psychrometric equation, started from the
+/// one-third rule between the dry bulb and a Magnus-formula dew point (a handful of saturation
+/// pressure evaluations instead of a bisection's twenty-odd).
 pub fn wet_bulb(t: f64, w: f64, p: f64) -> f64 {
-    let (mut lo, mut hi) = (t - 40.0, t);
-    if w_from_wet_bulb(t, lo, p) > w {
-        return lo;
+    let w = w.max(1e-6);
+    let vapour_hpa = p * w / (psy::MOLAR_MASS_RATIO + w) / 100.0;
+    let gamma = (vapour_hpa / 6.112).ln();
+    let dew = (243.12 * gamma / (17.62 - gamma)).min(t);
+    let f = |wb: f64| w_from_wet_bulb(t, wb, p) - w;
+    let (mut x0, mut x1) = (t - (t - dew) / 3.0, t - (t - dew) / 2.0);
+    let (mut f0, mut f1) = (f(x0), f(x1));
+    for _ in 0..6 {
+        if (f1 - f0).abs() < 1e-12 {
+            break;
+        }
+        let x2 = x1 - f1 * (x1 - x0) / (f1 - f0);
+        (x0, f0) = (x1, f1);
+        x1 = x2.clamp(t - 60.0, t);
+        f1 = f(x1);
+        if f1.abs() < 1e-7 {
+            break;
+        }
     }
-    for _ in 0..24 {
-        let mid = 0.5 * (lo + hi);
-        if w_from_wet_bulb(t, mid, p) > w { hi = mid } else { lo = mid }
-    }
-    0.5 * (lo + hi)
+    x1
 }
 
 #[cfg(test)]
@@ -438,6 +451,11 @@ mod tests {
         let w = w_from_wet_bulb(26.6667, 19.4444, p);
         assert!((w - 0.01107).abs() < 2e-4, "{w}");
         assert!((wet_bulb(26.6667, w, p) - 19.4444).abs() < 1e-3);
+        for (t, rh) in [(-10.0, 80.0), (0.0, 30.0), (35.0, 20.0), (30.0, 90.0), (20.0, 100.0)] {
+            let w = psy::humidity_ratio_from_relative_humidity(t, rh, p);
+            let wb = wet_bulb(t, w, p);
+            assert!((w_from_wet_bulb(t, wb, p) - w).abs() < 2e-6 && wb <= t + 1e-9, "{t} {rh}: {wb}");
+        }
     }
 
     #[test]

@@ -113,7 +113,7 @@ impl EmbeddedConfig {
             warmup_policy: RuleBased::default(),
             hvac: HvacMode::Normal,
             step_seconds: 900,
-            substeps: 15,
+            substeps: 5,
             initial_temperature_c: 21.0,
         }
     }
@@ -165,7 +165,7 @@ impl EnergyBalance {
     }
 }
 
-/// Per-zone comfort of the last step, unmasked.
+/// Per-zone comfort of the last step, unmasked (see [`EmbeddedSimulator::comfort`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ZoneComfort {
     pub pmv: f64,
@@ -243,13 +243,23 @@ struct Work {
     occupied: Vec<bool>,
     latent: Vec<f64>,
     results: Vec<TerminalResult>,
+    /// Per terminal this step: outdoor-air requirement schedule value and reheat capacity available.
+    oa_schedule: Vec<f64>,
+    reheat_capacity: Vec<f64>,
     heating_j: Vec<f64>,
     cooling_j: Vec<f64>,
     t_sum: Vec<f64>,
     w_sum: Vec<f64>,
     totals: CentralTotals,
     balance: EnergyBalance,
-    comfort: Vec<ZoneComfort>,
+    /// Heat conducted from each face into what lies behind it over the last step (J).
+    face_flux_j: Vec<f64>,
+    /// PMV inputs of each zone at the last step (PMV itself is only computed for occupied zones
+    /// there; [`EmbeddedSimulator::comfort`] computes the rest on demand).
+    pmv_inputs: Vec<PmvInputs>,
+    mean_radiant: Vec<f64>,
+    /// The weather of the last step (its midpoint).
+    sample: Option<WeatherSample>,
     setpoints: Setpoints,
     env: EnvironmentStep,
 }
@@ -465,13 +475,29 @@ impl EmbeddedSimulator {
             occupied: vec![false; nc],
             latent: vec![0.0; nz],
             results: vec![TerminalResult::default(); nc],
+            oa_schedule: vec![1.0; nc],
+            reheat_capacity: vec![0.0; nc],
             heating_j: vec![0.0; nc],
             cooling_j: vec![0.0; nc],
             t_sum: vec![0.0; nz],
             w_sum: vec![0.0; nz],
             totals: CentralTotals::default(),
             balance: EnergyBalance::default(),
-            comfort: vec![ZoneComfort::default(); nc],
+            face_flux_j: vec![0.0; model.net.faces.len()],
+            pmv_inputs: vec![
+                PmvInputs {
+                    air_temperature_c: t0,
+                    mean_radiant_temperature_c: t0,
+                    air_speed_m_s: 0.1,
+                    relative_humidity_pct: 50.0,
+                    metabolic_rate_met: 1.0,
+                    clothing_clo: 1.0,
+                    external_work_met: 0.0
+                };
+                nc
+            ],
+            mean_radiant: vec![t0; nc],
+            sample: None,
             setpoints: Setpoints::uniform(nc, 0.0, 0.0),
             env: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
         };
@@ -539,15 +565,31 @@ impl EmbeddedSimulator {
         self.work.balance
     }
 
-    /// Unmasked PMV, PPD and mean radiant temperature of each zone at the last step.
-    pub fn comfort(&self) -> &[ZoneComfort] {
-        &self.work.comfort
+    /// Unmasked PMV, PPD, mean radiant temperature and clothing of each zone at the last step
+    /// (computed here from the step's conditions; PMV is NaN where they fall outside what the
+    /// comfort model accepts).
+    pub fn comfort(&self) -> Vec<ZoneComfort> {
+        self.work
+            .pmv_inputs
+            .iter()
+            .zip(&self.work.mean_radiant)
+            .map(|(inputs, &mrt)| {
+                let (pmv, ppd) = pmv_ppd(inputs).map_or((f64::NAN, f64::NAN), |r| (r.pmv, r.ppd));
+                ZoneComfort { pmv, ppd, mean_radiant_c: mrt, clothing_clo: inputs.clothing_clo }
+            })
+            .collect()
     }
 
     /// Solar transmitted through each zone's windows in the last step (W, beam + diffuse), in
     /// conditioned-zone order.
     pub fn transmitted_solar_w(&self) -> impl Iterator<Item = f64> + '_ {
         self.model.conditioned.iter().map(|&z| self.work.solar.transmitted[z])
+    }
+
+    /// Heat conducted from each inside face (in [`Network::faces`] order) into the construction
+    /// behind it over the last step (J; negative: into the zone).
+    pub fn face_heat_flows_j(&self) -> &[f64] {
+        &self.work.face_flux_j
     }
 
     /// Air temperature of every zone of the network (plenum included), °C, at the end of the last step.
@@ -615,6 +657,7 @@ impl EmbeddedSimulator {
         let net = &m.net;
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
         let w = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        self.work.sample = Some(w);
         let p = w.pressure_pa;
         let t_o = w.dry_bulb_c;
         let w_o = psy::humidity_ratio_from_dew_point(w.dew_point_c, p);
@@ -707,6 +750,11 @@ impl EmbeddedSimulator {
         // Schedules of the air system for this step.
         let oa = b.air_loop.outdoor_air.as_ref();
         let min_oa_schedule = oa.and_then(|o| o.min_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+        for (ci, term) in m.air.terminals.iter().enumerate() {
+            work.oa_schedule[ci] = term.outdoor_air.as_ref().and_then(|s| s.schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+            let available = b.air_loop.terminals[ci].availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0);
+            work.reheat_capacity[ci] = if available { term.reheat_capacity_w } else { 0.0 };
+        }
         let dx_available = b.air_loop.cooling_coil.as_ref().is_some_and(|c| c.availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0));
         let scheduled_supply = match b.air_loop.supply_setpoint {
             building::SupplySetpoint::Scheduled(s) => b.schedules.value(s, day, minute),
@@ -723,6 +771,7 @@ impl EmbeddedSimulator {
         work.t_sum.iter_mut().for_each(|x| *x = 0.0);
         work.w_sum.iter_mut().for_each(|x| *x = 0.0);
         work.totals = CentralTotals::default();
+        work.face_flux_j.iter_mut().for_each(|x| *x = 0.0);
         let stored_before = net.stored_in_mass(&st.th) + st.th.air.iter().zip(&m.air_capacity).map(|(t, c)| t * c).sum::<f64>();
         let mut bal = EnergyBalance { internal_j: internal_w * m.step_s, solar_j: solar_w * m.step_s, ..EnergyBalance::default() };
         for _ in 0..m.substeps {
@@ -753,10 +802,9 @@ impl EmbeddedSimulator {
                 central = m.air.central(setpoint, ret_c, ret_w, t_o, w_o, st.total_flow, min_oa_schedule, dx_available);
                 for (ci, &z) in m.conditioned.iter().enumerate() {
                     let term = &m.air.terminals[ci];
-                    let oa_schedule = term.outdoor_air.as_ref().and_then(|s| s.schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
-                    let min_flow = m.air.min_flow(ci, work.occupants[ci], oa_schedule, st.outdoor_fraction);
+                    let min_flow = m.air.min_flow(ci, work.occupants[ci], work.oa_schedule[ci], st.outdoor_fraction);
                     let bl = if m.refresh_after_primary[ci] { net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]) } else { work.balances[ci] };
-                    let reheat = if b.air_loop.terminals[ci].availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0) { term.reheat_capacity_w } else { 0.0 };
+                    let reheat = work.reheat_capacity[ci];
                     let cp = psy::specific_heat_j_kg_k(st.w[z]);
                     let r = hvac::thermostat(bl, cp, central.supply_c, min_flow, term.max_flow_kg_s, reheat, heating[ci], cooling[ci]);
                     net.finish_zone(z, r.air_c, &mut st.th, &mut work.sc);
@@ -803,6 +851,9 @@ impl EmbeddedSimulator {
                 }
             }
             let (to_outdoors, to_ground) = net.step_mass(&mut st.th, &work.inp, &work.sc, dt, &mut work.flux);
+            for (acc, q) in work.face_flux_j.iter_mut().zip(&work.sc.q_behind) {
+                *acc += q * dt;
+            }
             // Infiltration heat for the balance (with the end-of-sub-step air temperatures, as solved).
             let mut inf_w = 0.0;
             for z in 0..net.zones.len() {
@@ -862,8 +913,10 @@ impl EmbeddedSimulator {
         let m = &*model;
         let b = &m.building;
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
-        let sample = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
-        let p = sample.pressure_pa;
+        let p = match (initial, self.work.sample) {
+            (false, Some(s)) => s.pressure_pa,
+            _ => m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s)).pressure_pa,
+        };
         let n = m.substeps as f64;
         for (ci, &z) in m.conditioned.iter().enumerate() {
             let (t, w) = if initial { (self.state.th.air[z], self.state.w[z]) } else { (self.work.t_sum[z] / n, self.work.w_sum[z] / n) };
@@ -872,15 +925,15 @@ impl EmbeddedSimulator {
             let (mut met, mut air_speed, mut work_met, mut clo) = (1.0, 0.1, 0.0, self.state.clothing);
             if let Some(&pi) = m.zone_people[z].first() {
                 let pe = &b.people[pi];
-                // EnergyPlus's body surface area (1.8258 m²) turns W/person into W/m².
-                met = b.schedules.value(pe.activity, day, minute) / 1.8258 / 58.15;
+                // EnergyPlus's Fanger model takes W/person over a DuBois body surface area of 1.8 m².
+                met = b.schedules.value(pe.activity, day, minute) / BODY_SURFACE_AREA_M2 / 58.15;
                 air_speed = pe.air_velocity.map_or(0.1, |s| b.schedules.value(s, day, minute));
                 work_met = pe.work_efficiency.map_or(0.0, |s| b.schedules.value(s, day, minute)) * met;
                 if let Clothing::Schedule(s) = pe.clothing {
                     clo = b.schedules.value(s, day, minute);
                 }
             }
-            let result = pmv_ppd(&PmvInputs {
+            let inputs = PmvInputs {
                 air_temperature_c: t,
                 mean_radiant_temperature_c: mrt,
                 air_speed_m_s: air_speed,
@@ -888,19 +941,24 @@ impl EmbeddedSimulator {
                 metabolic_rate_met: met,
                 clothing_clo: clo,
                 external_work_met: work_met,
-            });
-            let (pmv, ppd) = result.map_or((f64::NAN, f64::NAN), |r| (r.pmv, r.ppd));
-            self.work.comfort[ci] = ZoneComfort { pmv, ppd, mean_radiant_c: mrt, clothing_clo: clo };
+            };
+            self.work.pmv_inputs[ci] = inputs;
+            self.work.mean_radiant[ci] = mrt;
+            // The observation masks PMV in empty zones, so it is only needed where people are.
+            let pmv = if self.work.occupied[ci] { pmv_ppd(&inputs).map_or(0.0, |r| r.pmv) } else { 0.0 };
             let zs = &mut self.obs.zones[ci];
             zs.air_temperature_c = t;
             zs.relative_humidity_pct = rh;
-            zs.pmv = if self.work.occupied[ci] && pmv.is_finite() { pmv } else { 0.0 };
+            zs.pmv = pmv;
             zs.heating_kwh = self.work.heating_j[ci] / 3.6e6;
             zs.cooling_kwh = self.work.cooling_j[ci] / 3.6e6;
             self.obs.occupants[ci] = self.work.occupants[ci];
         }
     }
 }
+
+/// Body surface area EnergyPlus's Fanger routine divides the People activity level by (m², DuBois).
+const BODY_SURFACE_AREA_M2: f64 = 1.8;
 
 /// Hours since 1 January 00:00 of the (365-day) weather year at `seconds` into `day`.
 fn hour_of_year(day: &SimDay, seconds: f64) -> f64 {
@@ -956,7 +1014,10 @@ impl Backend for EmbeddedSimulator {
         let day = self.model.days[d];
         self.advance(&day, Some(d), k, &setpoints.heating_c, &setpoints.cooling_c);
         self.write_observation_state(&day, k, false);
-        let sample = self.model.weather.sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s));
+        let sample = match self.work.sample {
+            Some(s) => s,
+            None => self.model.weather.sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s)),
+        };
         self.obs.environment.environment = environment(&sample);
         self.obs.environment.occupied.copy_from_slice(&self.work.occupied);
         self.obs.applied.heating_c.copy_from_slice(&setpoints.heating_c);

@@ -23,8 +23,8 @@ use super::geometry::{self, PlaneFrame, Vec3};
 use super::schedules::{ScheduleId, ScheduleSet};
 use super::calendar::SimDay;
 use super::zone::{Network, StepInputs};
-use mb2c_weather::solar::{PerezSky, surface_irradiance_with_sky};
-use mb2c_weather::{SunPosition, WeatherSample};
+use mb2c_weather::solar::PerezSky;
+use mb2c_weather::{SunPosition, SurfaceIrradiance, WeatherSample};
 
 #[derive(Debug, Clone, PartialEq)]
 struct ShadePoly {
@@ -69,6 +69,9 @@ pub struct SolarModel {
     receivers: Vec<Option<Receiver>>,
     windows: Vec<WindowOptics>,
     interior: Vec<InteriorDistribution>,
+    /// Per exterior: outward unit normal and view factor to the ground, (1 − cos tilt)/2.
+    normals: Vec<Vec3>,
+    ground_view: Vec<f64>,
     pub elevation_m: f64,
 }
 
@@ -155,7 +158,24 @@ impl SolarModel {
                 .collect();
             interior.push(InteriorDistribution { floors, diffuse });
         }
-        Self { shades, receivers, windows, interior, elevation_m }
+        let normals = net
+            .exteriors
+            .iter()
+            .map(|e| match (e.surface, e.window) {
+                (Some(s), _) => b.surfaces[s].normal,
+                (None, Some(w)) => b.windows[w].normal,
+                _ => Vec3::default(),
+            })
+            .collect();
+        let ground_view = net
+            .exteriors
+            .iter()
+            .map(|e| match e.window {
+                Some(w) => b.windows[w].view_factor_to_ground,
+                None => (1.0 - e.tilt_deg.to_radians().cos()) / 2.0,
+            })
+            .collect();
+        Self { shades, receivers, windows, interior, normals, ground_view, elevation_m }
     }
 
     pub fn new_scratch(&self, net: &Network) -> SolarScratch {
@@ -201,7 +221,15 @@ impl SolarModel {
                 sc.sunlit[ei] = 0.0;
                 continue;
             }
-            let irr = surface_irradiance_with_sky(sun, &sky, dni, ghi, e.tilt_deg, e.azimuth_deg, albedo);
+            // Beam and ground terms from the precomputed orientation; the Perez sky from mb2c-weather.
+            let cos_i = self.normals[ei].dot(sun_vec);
+            let beam = if sun.is_up() { dni * cos_i.max(0.0) } else { 0.0 };
+            let irr = SurfaceIrradiance {
+                beam_w_m2: beam,
+                sky_diffuse_w_m2: sky.sky_diffuse(cos_i, e.tilt_deg),
+                ground_diffuse_w_m2: ghi * albedo * self.ground_view[ei],
+                total: 0.0,
+            };
             let lit = if irr.beam_w_m2 > 0.0 { self.sunlit(net, ei, sun_vec, schedules, day, minute, sc) } else { 1.0 };
             sc.sunlit[ei] = lit;
             let (iso_r, hor_r) = self.receivers[ei].as_ref().map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));

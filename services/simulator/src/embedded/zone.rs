@@ -3,8 +3,9 @@
 //!
 //! # Topology
 //! - Each zone has an **air node** (capacity ρ·c_p·V) and a massless **radiant star node** that
-//!   exchanges long-wave radiation with every inside face of the zone (conductance A·ε·h_r,
-//!   h_r = 4σT³ linearised at 20 °C). The star replaces EnergyPlus's surface-to-surface exchange.
+//!   exchanges long-wave radiation with every inside face of the zone (Walton's mean-radiant-
+//!   temperature network, h_r = 4σT³ linearised at 20 °C; see [`Network::build`]). The star
+//!   replaces EnergyPlus's surface-to-surface exchange (ScriptF with approximate view factors).
 //! - Each inside surface (walls, floors, ceilings, windows) is a massless **face** node, coupled to
 //!   the air by convection (EnergyPlus's "Simple" interior coefficients, whose value depends on
 //!   orientation and on the sign of the surface–air difference), to the star, and to what lies
@@ -59,12 +60,14 @@ impl ConvClass {
     }
 
     /// h_c (W/m²K) for surface minus air temperature `dt`, as EnergyPlus's
-    /// `CalcASHRAESimpleIntConvCoeff` (the sign convention is EnergyPlus's own).
+    /// `CalcASHRAESimpleIntConvCoeff`: enhanced when heat flows upwards (a floor warmer than the
+    /// air, a ceiling colder), reduced when it flows downwards. `cos_tilt` is of the outward normal,
+    /// so the room-side normal is its opposite.
     pub fn coefficient(self, dt: f64) -> f64 {
         match self {
             Self::Vertical => 3.076,
             Self::Inclined { cos_tilt, horizontal } => {
-                let p = dt * cos_tilt;
+                let p = -dt * cos_tilt;
                 match (horizontal, p < 0.0, p > 0.0) {
                     (true, true, _) => 0.948,
                     (true, _, true) => 4.040,
@@ -99,8 +102,10 @@ pub struct Face {
     pub zone: usize,
     pub area: f64,
     pub emissivity: f64,
-    /// A·ε·h_r (W/K).
+    /// Long-wave conductance to the zone's star node (W/K), see [`Network::build`].
     pub g_rad: f64,
+    /// Outward normal of the surface (world frame), for grouping coplanar faces.
+    pub normal: super::geometry::Vec3,
     pub conv: ConvClass,
     pub behind: Behind,
     /// Conductance to what lies behind, films excluded (W/K).
@@ -171,6 +176,13 @@ pub struct Network {
     /// Zones in the order they are solved in a sub-step: conditioned (in `Building::conditioned`
     /// order), then the return plenum, then any others.
     pub solve_order: Vec<usize>,
+    /// Hot-path copies: each face's A·ε·h_r, the primary face feeding it (`usize::MAX` if none),
+    /// and the massless faces open to the outdoors (with their exterior) or the ground.
+    face_g: Vec<f64>,
+    face_fed_by: Vec<usize>,
+    outdoor_faces: Vec<(usize, usize)>,
+    ground_faces: Vec<usize>,
+    inv_capacity: Vec<f64>,
 }
 
 /// Per-face and per-zone scratch of one sub-step (allocated once).
@@ -250,7 +262,8 @@ impl Network {
                     zone: zi,
                     area: s.net_area_m2,
                     emissivity: c.inside.thermal_absorptance,
-                    g_rad: s.net_area_m2 * c.inside.thermal_absorptance * H_RADIATIVE,
+                    g_rad: 0.0,
+                    normal: s.normal,
                     conv: ConvClass::of(s.normal.z),
                     behind: Behind::Adiabatic,
                     k: 0.0,
@@ -280,7 +293,8 @@ impl Network {
                     zone: zi,
                     area: w.area_m2,
                     emissivity: g.inside_emissivity,
-                    g_rad: w.area_m2 * g.inside_emissivity * H_RADIATIVE,
+                    g_rad: 0.0,
+                    normal: w.normal,
                     conv: ConvClass::of(w.normal.z),
                     behind: Behind::Outdoor { exterior: exteriors.len() - 1 },
                     k: w.area_m2 / g.resistance,
@@ -289,6 +303,17 @@ impl Network {
                     window: Some(wi),
                     is_floor: false,
                 });
+            }
+            // Star conductances that reproduce the grey-body exchange of the zone (Walton's MRT
+            // network): the surface resistance (1 − ε)/(A·ε) in series with a space resistance
+            // that lets each face see the rest of the enclosure in proportion to area — except the
+            // faces coplanar with it, which it cannot see (as EnergyPlus's approximate view factors).
+            let total_area: f64 = faces[start..].iter().map(|f| f.area).sum();
+            for i in start..faces.len() {
+                let coplanar: f64 = faces[start..].iter().filter(|f| f.normal.dot(faces[i].normal) > 0.985).map(|f| f.area).sum();
+                let (a, e) = (faces[i].area, faces[i].emissivity.clamp(0.01, 1.0));
+                let space = (1.0 - coplanar / total_area).max(0.05);
+                faces[i].g_rad = a * H_RADIATIVE / ((1.0 - e) / e + space);
             }
             zones.push(ZoneAir { name: z.name.clone(), kind: z.kind, volume_m3: z.volume_m3, floor_area_m2: z.floor_area_m2, faces: start..faces.len() });
         }
@@ -380,7 +405,12 @@ impl Network {
             faces[fi].k = g_inner;
             chains.push(Chain { first, len, g_offset, inner_face: fi, g_inner, outer });
         }
-        Ok(Self { zones, faces, exteriors, chains, node_capacity, g_internal, solve_order })
+        let face_g = faces.iter().map(|f| f.g_rad).collect();
+        let face_fed_by = faces.iter().map(|f| if let Behind::Secondary { other } = f.behind { other } else { usize::MAX }).collect();
+        let outdoor_faces = faces.iter().enumerate().filter_map(|(i, f)| if let Behind::Outdoor { exterior } = f.behind { Some((i, exterior)) } else { None }).collect();
+        let ground_faces = faces.iter().enumerate().filter(|(_, f)| f.behind == Behind::Ground).map(|(i, _)| i).collect();
+        let inv_capacity = node_capacity.iter().map(|c| 1.0 / c).collect();
+        Ok(Self { zones, faces, exteriors, chains, node_capacity, g_internal, solve_order, face_g, face_fed_by, outdoor_faces, ground_faces, inv_capacity })
     }
 
     /// The longest sub-step (s) that keeps every explicit mass node non-oscillating, for exterior
@@ -486,30 +516,42 @@ impl Network {
     /// Sub-step part 2: eliminates the faces and the star of zone `z`; returns its air balance
     /// without infiltration and HVAC: `a·T_air = r` (+ the caller's terms).
     pub fn aggregate(&self, z: usize, th: &Thermal, inp: &StepInputs, sc: &mut Scratch, dt: f64, air_capacity: f64) -> AirBalance {
-        let zone = &self.zones[z];
+        let range = self.zones[z].faces.clone();
+        let n = range.len();
+        // Zone-local slices of equal length: the loop runs without bounds checks.
+        let source = &inp.face_source[range.clone()];
+        let fed_by = &self.face_fed_by[range.clone()];
+        let behind_k = &sc.behind_k[range.clone()];
+        let behind_t = &sc.behind_t[range.clone()];
+        let hc = &sc.hc[range.clone()];
+        let g = &self.face_g[range.clone()];
+        let e_out = &mut sc.e[range.clone()];
+        let alpha_out = &mut sc.alpha[range.clone()];
+        let beta_out = &mut sc.beta[range];
+        let (source, fed_by, behind_k, behind_t, hc, g) = (&source[..n], &fed_by[..n], &behind_k[..n], &behind_t[..n], &hc[..n], &g[..n]);
+        let (e_out, alpha_out, beta_out) = (&mut e_out[..n], &mut alpha_out[..n], &mut beta_out[..n]);
         let (mut sum_g, mut sgb, mut sge, mut sga) = (0.0, 0.0, 0.0, 0.0);
         let (mut sum_hc, mut she, mut sha, mut shb) = (0.0, 0.0, 0.0, 0.0);
-        for i in zone.faces.clone() {
-            let f = &self.faces[i];
-            let mut q = inp.face_source[i];
-            if let Behind::Secondary { other } = f.behind {
-                q += sc.q_behind[other];
+        for j in 0..n {
+            let mut q = source[j];
+            if fed_by[j] != usize::MAX {
+                q += sc.q_behind[fed_by[j]];
             }
-            let (k, hc, g) = (sc.behind_k[i], sc.hc[i], f.g_rad);
-            let d = k + hc + g;
-            let e = (k * sc.behind_t[i] + q) / d;
-            let (alpha, beta) = (hc / d, g / d);
-            sc.e[i] = e;
-            sc.alpha[i] = alpha;
-            sc.beta[i] = beta;
-            sum_g += g;
-            sgb += g * beta;
-            sge += g * e;
-            sga += g * alpha;
-            sum_hc += hc;
-            she += hc * e;
-            sha += hc * alpha;
-            shb += hc * beta;
+            let (k, h, gg) = (behind_k[j], hc[j], g[j]);
+            let inv = 1.0 / (k + h + gg);
+            let e = (k * behind_t[j] + q) * inv;
+            let (alpha, beta) = (h * inv, gg * inv);
+            e_out[j] = e;
+            alpha_out[j] = alpha;
+            beta_out[j] = beta;
+            sum_g += gg;
+            sgb += gg * beta;
+            sge += gg * e;
+            sga += gg * alpha;
+            sum_hc += h;
+            she += h * e;
+            sha += h * alpha;
+            shb += h * beta;
         }
         let denom = sum_g - sgb;
         let (s0, s1) = if denom > 1e-12 { ((sge + inp.star_source[z]) / denom, sga / denom) } else { (0.0, 1.0) };
@@ -528,10 +570,16 @@ impl Network {
         th.air[z] = t_air;
         let star = sc.s0[z] + sc.s1[z] * t_air;
         th.star[z] = star;
-        for i in self.zones[z].faces.clone() {
-            let t = sc.e[i] + sc.alpha[i] * t_air + sc.beta[i] * star;
-            th.face[i] = t;
-            sc.q_behind[i] = sc.behind_k[i] * (t - sc.behind_t[i]);
+        let range = self.zones[z].faces.clone();
+        let n = range.len();
+        let face = &mut th.face[range.clone()][..n];
+        let q = &mut sc.q_behind[range.clone()][..n];
+        let (e, alpha, beta) = (&sc.e[range.clone()][..n], &sc.alpha[range.clone()][..n], &sc.beta[range.clone()][..n]);
+        let (k, b) = (&sc.behind_k[range.clone()][..n], &sc.behind_t[range][..n]);
+        for j in 0..n {
+            let t = e[j] + alpha[j] * t_air + beta[j] * star;
+            face[j] = t;
+            q[j] = k[j] * (t - b[j]);
         }
     }
 
@@ -539,45 +587,47 @@ impl Network {
     /// Returns the heat leaving through exterior films to the outdoor air (W; absorbed outer solar
     /// counts as an input) and to the ground (W), for the energy balance. `flux` is a buffer.
     pub fn step_mass(&self, th: &mut Thermal, inp: &StepInputs, sc: &Scratch, dt: f64, flux: &mut Vec<f64>) -> (f64, f64) {
-        flux.clear();
         flux.resize(self.node_capacity.len(), 0.0);
+        flux.fill(0.0);
         let (mut to_outdoors, mut to_ground) = (0.0, 0.0);
         for ch in &self.chains {
-            let (first, last) = (ch.first, ch.first + ch.len - 1);
-            for k in 0..ch.len - 1 {
-                let g = self.g_internal[ch.g_offset + k];
-                let q = g * (th.node[first + k] - th.node[first + k + 1]);
-                flux[first + k] -= q;
-                flux[first + k + 1] += q;
+            let nodes = &th.node[ch.first..ch.first + ch.len];
+            let f = &mut flux[ch.first..ch.first + ch.len];
+            let g = &self.g_internal[ch.g_offset..ch.g_offset + ch.len - 1];
+            for (k, &gk) in g.iter().enumerate() {
+                let q = gk * (nodes[k] - nodes[k + 1]);
+                f[k] -= q;
+                f[k + 1] += q;
             }
-            flux[last] += sc.q_behind[ch.inner_face];
+            f[ch.len - 1] += sc.q_behind[ch.inner_face];
             match ch.outer {
                 Outer::Exterior { exterior, g } => {
                     let film = inp.film[exterior];
-                    let t_surface = (film * inp.outdoor_c + inp.outer_solar[exterior] + g * th.node[first]) / (film + g);
-                    flux[first] += g * (t_surface - th.node[first]);
+                    let t_surface = (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[0]) / (film + g);
+                    f[0] += g * (t_surface - nodes[0]);
                     to_outdoors += film * (t_surface - inp.outdoor_c);
                 }
                 Outer::Ground { g } => {
-                    let q = g * (inp.ground_c - th.node[first]);
-                    flux[first] += q;
+                    let q = g * (inp.ground_c - nodes[0]);
+                    f[0] += q;
                     to_ground -= q;
                 }
-                Outer::Face { face, .. } => flux[first] += sc.q_behind[face],
+                Outer::Face { face, .. } => f[0] += sc.q_behind[face],
                 Outer::Adiabatic => {}
             }
         }
-        for (n, t) in th.node.iter_mut().enumerate() {
-            *t += dt * flux[n] / self.node_capacity[n];
+        let n = self.node_capacity.len();
+        let (t, f, c) = (&mut th.node[..n], &flux[..n], &self.inv_capacity[..n]);
+        for i in 0..n {
+            t[i] += dt * f[i] * c[i];
         }
-        // Massless faces that open directly to the outdoors or the ground.
-        for (i, f) in self.faces.iter().enumerate() {
-            match f.behind {
-                // Through the outer surface leave the conducted flux and the solar absorbed there.
-                Behind::Outdoor { exterior } => to_outdoors += sc.q_behind[i] + inp.outer_solar[exterior],
-                Behind::Ground => to_ground += sc.q_behind[i],
-                _ => {}
-            }
+        // Massless faces that open directly to the outdoors (through the outer surface leave the
+        // conducted flux and the solar absorbed there) or the ground.
+        for &(i, exterior) in &self.outdoor_faces {
+            to_outdoors += sc.q_behind[i] + inp.outer_solar[exterior];
+        }
+        for &i in &self.ground_faces {
+            to_ground += sc.q_behind[i];
         }
         (to_outdoors, to_ground)
     }
