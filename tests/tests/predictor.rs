@@ -1,0 +1,109 @@
+//! MB2C through the real processes: simulator + predictor + MPPI planner (+ recorder), with a
+//! small ensemble trained here on a day of in-process simulator data. Small K and H keep it fast;
+//! what is checked is the plumbing: every action valid and on time (no fallback), the weights
+//! and one-step predictions published every step, the plans made over the predictor's model.
+
+use mb2c_e2e::{Scratch, run_mb2c};
+use mb2c_model::{Dataset, TrainConfig, VariableNames};
+use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, Observation, Plan, Prediction};
+use mb2c_recording::Recording;
+use mb2c_scenario::Scenario;
+use std::path::Path;
+use std::time::Duration;
+
+const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
+
+/// Transitions (s_t, applied a_t, e_t, s_{t+1}) of consecutive observations.
+fn dataset(building: &BuildingInfo, observations: &[Observation]) -> Dataset {
+    let zones: Vec<String> = building.zones.iter().map(|z| z.name.clone()).collect();
+    let layout = mb2c_msgs::Layout::new(zones.len());
+    let mut data = Dataset::new(VariableNames::for_zones(&zones));
+    let f32s = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
+    let mut state = vec![0.0; layout.state_dim()];
+    let mut next = vec![0.0; layout.state_dim()];
+    let mut action = vec![0.0; layout.action_dim()];
+    let mut env = vec![0.0; layout.environment_dim()];
+    for pair in observations.windows(2) {
+        let (now, then) = (&pair[0], &pair[1]);
+        layout.write_state_f64(&now.zones, &mut state);
+        layout.write_state_f64(&then.zones, &mut next);
+        layout.write_action_f64(&then.applied, &mut action);
+        layout.write_environment_f64(&then.environment, &mut env);
+        data.push(now.stamp.step, now.stamp.sim_time_s, &f32s(state.clone()), &f32s(action.clone()), &f32s(env.clone()), &f32s(next.clone()))
+            .unwrap();
+    }
+    data
+}
+
+#[test]
+fn mppi_over_the_predictor_controls_a_day_without_fallback() {
+    let scratch = Scratch::new("predictor");
+    // A day of rule-based data from the in-process simulator, and a small two-member ensemble.
+    let collect = Scenario::from_toml("name = \"collect\"\nseed = 5\n[simulator]\nstart = \"01-08\"\ndays = 1\n", "<test>").unwrap();
+    let data_run = mb2c::inprocess::run(&collect, "collect").unwrap();
+    let data = dataset(&data_run.building, &data_run.observations);
+    let config = TrainConfig { members: 2, hidden: vec![32, 32], epochs: 4, batch_size: 32, seed: 3, ..TrainConfig::default() };
+    let model = mb2c_model::train(&data, &config, &|_| {}).unwrap();
+    let model_path = scratch.path("model.enn");
+    model.save(&model_path).unwrap();
+
+    let text = format!(
+        "name = \"mb2c\"\nseed = 9\n\
+         [simulator]\nstart = \"01-09\"\ndays = 1\naction_deadline_ms = 10000\n\
+         [controller]\nkind = \"mppi\"\nsamples = 64\nhorizon = 4\n\
+         [controller.cem]\nelites = 8\n\
+         [model]\npath = \"{}\"\n\
+         [trainer]\nretrain_every_days = 0\n",
+        model_path.display()
+    );
+    let scenario_path = scratch.write("mppi.toml", &text);
+    let recording = scratch.path("mppi.mcap");
+    let out = run_mb2c(
+        Path::new(EXE),
+        &["run", scenario_path.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"],
+        &scratch.0,
+        Duration::from_secs(300),
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+
+    let rec = Recording::open(&recording).unwrap();
+    let building = mb2c_e2e::read_all::<BuildingInfo>(&rec).pop().unwrap();
+    let observations = mb2c_e2e::read_all::<Observation>(&rec);
+    let actions = mb2c_e2e::read_all::<Action>(&rec);
+    let plans = mb2c_e2e::read_all::<Plan>(&rec);
+    let weights = mb2c_e2e::read_all::<EnsembleWeights>(&rec);
+    let predictions = mb2c_e2e::read_all::<Prediction>(&rec);
+    let steps = 96;
+    assert_eq!(observations.len(), steps + 1);
+    assert!(observations.iter().all(|o| !o.fallback), "a step fell back to the rule-based controller");
+    assert_eq!(actions.len(), steps);
+    for a in &actions {
+        assert_eq!(a.controller, "mppi");
+        building.bounds.validate(&a.setpoints, building.zones.len()).unwrap_or_else(|e| panic!("step {}: {e}", a.stamp.step));
+    }
+    assert_eq!(plans.len(), steps);
+    assert!(plans.iter().all(|p| p.model_version == 1 && p.samples == 64 && p.latency.bus_ms > 0.0), "{:?}", plans[0]);
+
+    // One weights message per observation, one prediction per action. The recorder stops at the
+    // episode's end, which can overtake the last step's weights and the last prediction; every
+    // earlier one was published before the next decision could be made.
+    assert!(weights.len() >= steps, "{} weights messages", weights.len());
+    for (i, w) in weights.iter().enumerate() {
+        assert_eq!(w.stamp.step, i as u64);
+        assert_eq!(w.weights.len(), 2);
+        assert!((w.weights.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{w:?}");
+    }
+    assert!(weights.last().unwrap().member_errors.iter().all(|&e| e > 0.0 && e.is_finite()));
+    assert!(predictions.len() >= steps - 1, "{} predictions", predictions.len());
+    for (i, p) in predictions.iter().enumerate() {
+        assert_eq!(p.stamp.step, i as u64);
+    }
+    let state_dim = mb2c_msgs::Layout::new(building.zones.len()).state_dim();
+    for p in &predictions {
+        assert_eq!(p.predicted_state.len(), state_dim);
+        assert_eq!(p.member_predictions.len(), 2 * state_dim);
+        assert!(p.predicted_state.iter().all(|v| v.is_finite()));
+    }
+}
