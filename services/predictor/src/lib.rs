@@ -69,8 +69,9 @@ pub enum PredictorError {
         origin: String,
         version: u64,
         building: String,
+        /// Boxed: keeps the error small on the `Result`s of the hot swap path.
         #[source]
-        source: LayoutMismatch,
+        source: Box<LayoutMismatch>,
     },
     #[error("{message}: {field}")]
     Message { message: String, field: &'static str },
@@ -104,7 +105,7 @@ pub fn check_model(model: &Ensemble, origin: &str, version: u64, info: &Building
         origin: origin.into(),
         version,
         building: info.building.clone(),
-        source,
+        source: Box::new(source),
     })
 }
 
