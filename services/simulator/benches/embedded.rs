@@ -35,7 +35,7 @@ fn benches(c: &mut Criterion) {
     group.bench_function("step", |b| {
         b.iter(|| {
             if sim.is_done() {
-                sim.restore(&start);
+                sim.restore(&start).expect("same simulator");
             }
             rule_step(&mut sim, &rule, &mut forecast, &mut setpoints);
             black_box(sim.observation().zones[0].air_temperature_c)

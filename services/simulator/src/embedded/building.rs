@@ -21,20 +21,15 @@ pub const BUILTIN_SIZING: &str = include_str!("../../../../data/energyplus/5Zone
 pub const BUILTIN_SIZING_NAME: &str = "5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON";
 
 /// Where the building comes from.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub enum BuildingSource {
     /// The built-in 5-zone office with its built-in sizing file.
+    #[default]
     Builtin,
     /// A building file on disk and, optionally, a hard-sized companion for its autosized fields.
     Files { building: std::path::PathBuf, sizing: Option<std::path::PathBuf> },
     /// Building (and sizing) text in memory, with names for error messages.
     Text { name: String, text: String, sizing: Option<(String, String)> },
-}
-
-impl Default for BuildingSource {
-    fn default() -> Self {
-        Self::Builtin
-    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -495,7 +490,7 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         return Err(doc.model_error("no Zone objects"));
     }
     let to_world = |zone: usize, p: Vec3| -> Vec3 {
-        let local = if relative { p.rotate_north_axis(-frames[zone].rotation_deg).add(frames[zone].origin) } else { p };
+        let local = if relative { p.rotate_north_axis(-frames[zone].rotation_deg).plus(frames[zone].origin) } else { p };
         local.rotate_north_axis(north_axis_deg)
     };
 
@@ -944,8 +939,12 @@ fn read_electric_coil(c: &Obj) -> Result<ElectricCoil, BuildingError> {
 fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoil, BuildingError> {
     let evaporative = c.str_opt("condenser_type")?.is_some_and(|t| t.eq_ignore_ascii_case("EvaporativelyCooled"));
     let pump = |field: &str, capacity: f64| -> Result<f64, BuildingError> {
-        // Blank or autosized: EnergyPlus sizes the pump at 0.004266 W per W of rated capacity.
-        Ok(if evaporative { c.sized_opt(field)?.unwrap_or(0.004266 * capacity) } else { 0.0 })
+        // Blank: no pump power (EnergyPlus's default 0); `Autosize`: 0.004266 W per W of capacity.
+        Ok(match c.raw(field) {
+            _ if !evaporative => 0.0,
+            None => 0.0,
+            Some(_) => c.sized_opt(field)?.unwrap_or(0.004266 * capacity),
+        })
     };
     let (high, low) = if c.object_type == "Coil:Cooling:DX:TwoSpeed" {
         let cap = c.sized("high_speed_gross_rated_total_cooling_capacity")?;

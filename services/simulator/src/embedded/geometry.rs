@@ -17,10 +17,10 @@ impl Vec3 {
     pub const fn new(x: f64, y: f64, z: f64) -> Self {
         Self { x, y, z }
     }
-    pub fn add(self, o: Self) -> Self {
+    pub fn plus(self, o: Self) -> Self {
         Self::new(self.x + o.x, self.y + o.y, self.z + o.z)
     }
-    pub fn sub(self, o: Self) -> Self {
+    pub fn minus(self, o: Self) -> Self {
         Self::new(self.x - o.x, self.y - o.y, self.z - o.z)
     }
     pub fn scale(self, s: f64) -> Self {
@@ -73,7 +73,7 @@ pub fn area(poly: &[Vec3]) -> f64 {
 pub fn centroid(poly: &[Vec3]) -> Vec3 {
     // Vertex average: exact for the rectangles and convex quadrilaterals of building models, and
     // only used for heights (wind profile) and projection origins.
-    let sum = poly.iter().fold(Vec3::default(), |acc, p| acc.add(*p));
+    let sum = poly.iter().fold(Vec3::default(), |acc, p| acc.plus(*p));
     sum.scale(1.0 / poly.len() as f64)
 }
 
@@ -102,10 +102,10 @@ impl PlaneFrame {
     pub fn new(poly: &[Vec3]) -> Self {
         let normal = area_vector(poly).normalized();
         let origin = poly[0];
-        let u = poly[1].sub(poly[0]).normalized();
+        let u = poly[1].minus(poly[0]).normalized();
         let v = normal.cross(u);
         let outline: Vec<[f64; 2]> = poly.iter().map(|p| {
-            let d = p.sub(origin);
+            let d = p.minus(origin);
             [d.dot(u), d.dot(v)]
         }).collect();
         let area = polygon_area_2d(&outline).abs();
@@ -122,14 +122,14 @@ impl PlaneFrame {
             return false;
         }
         for p in points {
-            let d = p.sub(self.origin);
+            let d = p.minus(self.origin);
             // Move the point along -sun until it reaches the plane.
             let t = d.dot(self.normal) / denom;
             // Points on the plane (an overhang's attached edge) project onto themselves.
             if t < -1e-9 {
                 return false;
             }
-            let q = d.sub(sun.scale(t));
+            let q = d.minus(sun.scale(t));
             out.push([q.dot(self.u), q.dot(self.v)]);
         }
         true

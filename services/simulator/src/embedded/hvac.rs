@@ -11,6 +11,7 @@
 //! - heating (it would fall below the heating setpoint): minimum airflow, reheated as much as needed
 //!   up to the coil's capacity (EnergyPlus does not open the damper for electric reheat unless a
 //!   maximum reheat temperature is given; none is here).
+//!
 //! The minimum airflow is the larger of the constant fraction and what delivers the zone's
 //! `DesignSpecification:OutdoorAir` requirement at the system's current outdoor-air fraction
 //! (EnergyPlus raises VAV minimum flows this way; at night, with the outdoor-air damper nearly shut,
@@ -27,15 +28,17 @@
 //!   the fixed-dry-bulb economiser to reach the mixed-air setpoint (supply setpoint minus the fan's
 //!   temperature rise) when the outdoor air is within its limits.
 //! - Coils: the electric heating coil heats the mixed air to the mixed-air setpoint; the DX coil
-//!   cools it there, dehumidifying with EnergyPlus's apparatus-dew-point / bypass-factor model (the
-//!   bypass factor from the rated conditions, scaled with airflow as exp(−A₀/ṁ)).
+//!   cools it there, its full-load outlet from EnergyPlus's apparatus-dew-point / bypass-factor
+//!   model (the bypass factor from the rated conditions, scaled with airflow as exp(−A₀/ṁ)).
 //! - Fan: part-load power curve of the flow fraction; all its power heats the air (motor in the
 //!   airstream).
 //! - Electricity: fan + reheat and central heating (their efficiency) + DX compressor from the
 //!   coil's capacity and EIR curves (of inlet wet bulb and condenser inlet temperature; the
 //!   evaporative condenser sees the outdoor wet bulb raised by (1 − effectiveness) of the
 //!   depression), two-speed interpolation and cycling losses, evaporative pump and basin heater.
-//!   The compressor is evaluated once per control step from the step's mean coil load.
+//!   Capacities and full-load powers are evaluated once per control step; each sub-step the coil
+//!   cycles at low speed or runs between its speeds (EnergyPlus's part-load / speed-ratio control),
+//!   which also sets how much it dehumidifies: full-load outlet air mixed with bypassed air.
 
 use super::building::{AirLoop, Building, DxCoil, DxSpeed, OutdoorAirSpec, SupplySetpoint};
 use super::epjson::BuildingError;
@@ -71,6 +74,7 @@ pub struct TerminalResult {
 }
 
 /// Solves one zone's air balance `a·T = r + ṁ·c_p·(T_s − T) + Q_reheat` under the thermostat.
+#[allow(clippy::too_many_arguments)]
 pub fn thermostat(bal: AirBalance, cp: f64, supply_c: f64, min_flow: f64, max_flow: f64, reheat_capacity: f64, heating_c: f64, cooling_c: f64) -> TerminalResult {
     let solve = |m: f64, q: f64| (bal.r + m * cp * supply_c + q) / (bal.a + m * cp);
     let mut m = min_flow;
@@ -131,19 +135,38 @@ pub struct Central {
     pub coil_c: f64,
     pub coil_w: f64,
     pub fan_rise_k: f64,
+    /// DX compressor + condenser pump + basin heater power this sub-step (W).
+    pub dx_electric_w: f64,
 }
 
-/// Per-control-step sums of the central system (J and kg·K … see fields), reset each step.
+/// A DX speed's full-load performance at the step's conditions.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SpeedPerformance {
+    pub capacity_w: f64,
+    /// Compressor (and condenser fan) power at full load (W).
+    pub power_w: f64,
+    pub pump_w: f64,
+    bypass_a0: f64,
+}
+
+/// The DX coil's performance for one control step (from the step's inlet, outdoor and flow).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DxConditions {
+    pub high: SpeedPerformance,
+    pub low: Option<SpeedPerformance>,
+    /// Basin heater power while the compressor is off (W).
+    pub basin_w: f64,
+}
+
+/// Per-control-step electricity of the air system (J), reset each step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CentralTotals {
     pub fan_j: f64,
     pub heating_coil_j: f64,
-    /// DX total (sensible + latent) heat removed (J), and flow-weighted inlet conditions.
-    pub dx_total_j: f64,
-    pub dx_inlet_c_kg: f64,
-    pub dx_inlet_w_kg: f64,
-    pub dx_flow_kg: f64,
+    pub dx_j: f64,
     pub reheat_electric_j: f64,
+    /// Heat the DX coil removed (sensible + latent, J): a diagnostic, not electricity.
+    pub dx_load_j: f64,
 }
 
 impl AirSystem {
@@ -227,10 +250,33 @@ impl AirSystem {
         part * f.max_flow_m3_s * f.pressure_rise_pa / f.total_efficiency
     }
 
-    /// The central system for a sub-step: supply air from return air (`return_c`, `return_w`) and
-    /// outdoor air, at total flow `flow_kg_s` and supply setpoint `setpoint_c`.
+    /// DX performance for a control step: full-load capacity and power of each speed at the inlet
+    /// (`inlet_c`, `inlet_w`), outdoor conditions and total flow, and the basin heater's power.
     #[allow(clippy::too_many_arguments)]
-    pub fn central(&self, setpoint_c: f64, return_c: f64, return_w: f64, outdoor_c: f64, outdoor_w: f64, flow_kg_s: f64, min_oa_schedule: f64, dx_available: bool) -> Central {
+    pub fn dx_conditions(&self, inlet_c: f64, inlet_w: f64, outdoor_c: f64, outdoor_w: f64, pressure_pa: f64, flow_kg_s: f64, basin_schedule: f64) -> Option<DxConditions> {
+        let (coil, high, low) = self.dx.as_ref()?;
+        let inlet_wb = wet_bulb(inlet_c, inlet_w, pressure_pa);
+        let outdoor_wb = if coil.evaporative_condenser { wet_bulb(outdoor_c, outdoor_w, pressure_pa) } else { outdoor_c };
+        let perf = |s: &DxSpeedModel| {
+            let condenser = if coil.evaporative_condenser { outdoor_wb + (1.0 - s.rated.evaporative_effectiveness) * (outdoor_c - outdoor_wb) } else { outdoor_c };
+            let ff = if flow_kg_s > 0.0 { flow_kg_s / s.rated_flow_kg_s } else { 1.0 };
+            let capacity_w = (s.rated.capacity_w * s.rated.capacity_ft.eval(inlet_wb, condenser) * coil.capacity_fff.eval(ff, 0.0)).max(1.0);
+            let eir = s.rated.eir_ft.eval(inlet_wb, condenser) * coil.eir_fff.eval(ff, 0.0) / s.rated.cop;
+            SpeedPerformance { capacity_w, power_w: capacity_w * eir.max(0.0), pump_w: s.rated.pump_w, bypass_a0: s.bypass_a0 }
+        };
+        let basin_w = if coil.evaporative_condenser && basin_schedule > 0.0 && outdoor_c < coil.basin_heater_setpoint_c {
+            coil.basin_heater_w_per_k * (coil.basin_heater_setpoint_c - outdoor_c)
+        } else {
+            0.0
+        };
+        Some(DxConditions { high: perf(high), low: low.as_ref().map(perf), basin_w })
+    }
+
+    /// The central system for a sub-step: supply air from return air (`return_c`, `return_w`) and
+    /// outdoor air, at total flow `flow_kg_s` and supply setpoint `setpoint_c`. `dx` is `None` when
+    /// the cooling coil is unavailable.
+    #[allow(clippy::too_many_arguments)]
+    pub fn central(&self, setpoint_c: f64, return_c: f64, return_w: f64, outdoor_c: f64, outdoor_w: f64, flow_kg_s: f64, min_oa_schedule: f64, dx: Option<&DxConditions>) -> Central {
         let cp = psy::specific_heat_j_kg_k(return_w);
         let fan = &self.desc.fan;
         // Shaft power always ends up in the air; motor losses only for the share in the airstream.
@@ -259,6 +305,7 @@ impl AirSystem {
         let mixed_c = return_c + outdoor_fraction * (outdoor_c - return_c);
         let mixed_w = return_w + outdoor_fraction * (outdoor_w - return_w);
         let (mut coil_c, mut coil_w) = (mixed_c, mixed_w);
+        let mut dx_electric_w = dx.map_or(0.0, |d| d.basin_w);
         if mixed_c < mixed_setpoint {
             if let Some(h) = &self.desc.heating_coil {
                 let need = flow_kg_s * cp * (mixed_setpoint - mixed_c);
@@ -266,83 +313,95 @@ impl AirSystem {
                 coil_c = if flow_kg_s > 0.0 { mixed_c + q / (flow_kg_s * cp) } else { mixed_setpoint };
             }
         } else if mixed_c > mixed_setpoint
-            && dx_available
-            && let Some((_, high, _)) = &self.dx
+            && flow_kg_s > 0.0
+            && let Some(d) = dx
         {
-            coil_c = mixed_setpoint;
-            coil_w = dx_outlet_w(high, flow_kg_s, mixed_c, mixed_w, coil_c);
+            (coil_c, coil_w, dx_electric_w) = dx_cycle(self.dx.as_ref().map(|x| &x.0), d, flow_kg_s, mixed_c, mixed_w, mixed_setpoint);
         }
-        Central { setpoint_c, supply_c: coil_c + fan_rise_k, supply_w: coil_w, outdoor_fraction, mixed_c, mixed_w, coil_c, coil_w, fan_rise_k }
+        Central { setpoint_c, supply_c: coil_c + fan_rise_k, supply_w: coil_w, outdoor_fraction, mixed_c, mixed_w, coil_c, coil_w, fan_rise_k, dx_electric_w }
     }
 
-    /// Adds a sub-step's energy to `totals`, at the actual total flow.
+    /// Adds a sub-step's electricity to `totals`, at the actual total flow.
     pub fn account(&self, c: &Central, flow_kg_s: f64, dt: f64, totals: &mut CentralTotals) {
+        totals.dx_j += c.dx_electric_w * dt;
         if flow_kg_s <= 0.0 {
             return;
         }
         totals.fan_j += self.fan_power(flow_kg_s) * dt;
-        let cp = psy::specific_heat_j_kg_k(c.mixed_w);
         if c.coil_c > c.mixed_c {
+            let cp = psy::specific_heat_j_kg_k(c.mixed_w);
             let eff = self.desc.heating_coil.as_ref().map_or(1.0, |h| h.efficiency);
             totals.heating_coil_j += flow_kg_s * cp * (c.coil_c - c.mixed_c) * dt / eff;
         } else if c.coil_c < c.mixed_c {
-            let q = flow_kg_s * (psy::enthalpy_j_kg(c.mixed_c, c.mixed_w) - psy::enthalpy_j_kg(c.coil_c, c.coil_w));
-            totals.dx_total_j += q.max(0.0) * dt;
-            totals.dx_inlet_c_kg += c.mixed_c * flow_kg_s * dt;
-            totals.dx_inlet_w_kg += c.mixed_w * flow_kg_s * dt;
-            totals.dx_flow_kg += flow_kg_s * dt;
+            totals.dx_load_j += flow_kg_s * (psy::enthalpy_j_kg(c.mixed_c, c.mixed_w) - psy::enthalpy_j_kg(c.coil_c, c.coil_w)) * dt;
         }
     }
+}
 
-    /// DX compressor, condenser pump and basin heater electricity (J) over a control step of
-    /// `step_s` seconds with the step's totals, outdoor conditions and basin heater schedule value.
-    pub fn dx_electricity(&self, totals: &CentralTotals, step_s: f64, outdoor_c: f64, outdoor_w: f64, pressure_pa: f64, basin_schedule: f64) -> f64 {
-        let Some((coil, high, low)) = &self.dx else { return 0.0 };
-        let basin = |run_fraction: f64| {
-            if coil.evaporative_condenser && basin_schedule > 0.0 && outdoor_c < coil.basin_heater_setpoint_c {
-                coil.basin_heater_w_per_k * (coil.basin_heater_setpoint_c - outdoor_c) * (1.0 - run_fraction) * step_s
-            } else {
-                0.0
-            }
-        };
-        if totals.dx_total_j <= 0.0 || totals.dx_flow_kg <= 0.0 {
-            return basin(0.0);
+/// Full-load outlet of a DX speed (EnergyPlus's apparatus dew point / bypass factor model): the
+/// outlet enthalpy from the capacity, the outlet on the line from the inlet to the apparatus dew
+/// point at bypass factor exp(−A₀/ṁ); a dry coil (dew point below the ADP) keeps the inlet humidity.
+fn full_load_outlet(s: &SpeedPerformance, flow: f64, t_in: f64, w_in: f64) -> (f64, f64) {
+    let h_in = psy::enthalpy_j_kg(t_in, w_in);
+    let h_out = h_in - s.capacity_w / flow;
+    let bf = (-s.bypass_a0 / flow).exp().min(0.999);
+    let h_adp = (h_out - bf * h_in) / (1.0 - bf);
+    let t_adp = saturation_temperature(h_adp);
+    let w_adp = psy::humidity_ratio_from_dew_point(t_adp, psy::STANDARD_PRESSURE_PA);
+    let w_out = if w_adp < w_in { bf * w_in + (1.0 - bf) * w_adp } else { w_in };
+    ((h_out - 2.50094e6 * w_out) / (1.00484e3 + 1.85895e3 * w_out), w_out)
+}
+
+/// Outlet of a DX coil holding `target_c` (EnergyPlus's cycling and speed-ratio control): the coil
+/// runs at full load part of the time (low speed), or between low and high speed, and the outlet is
+/// the time average. Returns (outlet T, outlet W, electric power W).
+fn dx_cycle(coil: Option<&DxCoil>, d: &DxConditions, flow: f64, t_in: f64, w_in: f64, target_c: f64) -> (f64, f64, f64) {
+    let plf = |plr: f64| coil.map_or(1.0, |c| c.part_load.eval(plr, 0.0)).max(0.7);
+    let cycling = |s: &SpeedPerformance| {
+        let (t_full, w_full) = full_load_outlet(s, flow, t_in, w_in);
+        if t_full >= target_c {
+            return None;
         }
-        let load = totals.dx_total_j / step_s;
-        let flow = totals.dx_flow_kg / step_s;
-        let inlet_c = totals.dx_inlet_c_kg / totals.dx_flow_kg;
-        let inlet_w = totals.dx_inlet_w_kg / totals.dx_flow_kg;
-        let inlet_wb = wet_bulb(inlet_c, inlet_w, pressure_pa);
-        let outdoor_wb = wet_bulb(outdoor_c, outdoor_w, pressure_pa);
-        let condenser = |s: &DxSpeed| if coil.evaporative_condenser { outdoor_wb + (1.0 - s.evaporative_effectiveness) * (outdoor_c - outdoor_wb) } else { outdoor_c };
-        let perf = |s: &DxSpeedModel| {
-            let ff = flow / s.rated_flow_kg_s;
-            let tc = condenser(&s.rated);
-            let cap = s.rated.capacity_w * s.rated.capacity_ft.eval(inlet_wb, tc) * coil.capacity_fff.eval(ff, 0.0);
-            let eir = s.rated.eir_ft.eval(inlet_wb, tc) * coil.eir_fff.eval(ff, 0.0) / s.rated.cop;
-            (cap.max(1.0), cap.max(1.0) * eir)
-        };
-        let (cap_high, power_high) = perf(high);
-        let (power, run_fraction, pump) = match low {
-            Some(low) => {
-                let (cap_low, power_low) = perf(low);
-                if load <= cap_low {
-                    let plr = load / cap_low;
-                    let rtf = (plr / coil.part_load.eval(plr, 0.0).max(0.7)).min(1.0);
-                    (power_low * rtf, rtf, low.rated.pump_w * rtf)
-                } else {
-                    let ratio = ((load - cap_low) / (cap_high - cap_low).max(1.0)).min(1.0);
-                    (ratio * power_high + (1.0 - ratio) * power_low, 1.0, ratio * high.rated.pump_w + (1.0 - ratio) * low.rated.pump_w)
-                }
-            }
-            None => {
-                let plr = (load / cap_high).min(1.0);
-                let rtf = (plr / coil.part_load.eval(plr, 0.0).max(0.7)).min(1.0);
-                (power_high * rtf, rtf, high.rated.pump_w * rtf)
-            }
-        };
-        (power + pump) * step_s + basin(run_fraction)
+        let plr = ((t_in - target_c) / (t_in - t_full)).clamp(0.0, 1.0);
+        let rtf = (plr / plf(plr)).min(1.0);
+        Some((target_c, plr * w_full + (1.0 - plr) * w_in, rtf * (s.power_w + s.pump_w) + (1.0 - rtf) * d.basin_w))
+    };
+    let first = d.low.as_ref().unwrap_or(&d.high);
+    if let Some(r) = cycling(first) {
+        return r;
     }
+    let (t_high, w_high) = full_load_outlet(&d.high, flow, t_in, w_in);
+    let high_power = d.high.power_w + d.high.pump_w;
+    match &d.low {
+        Some(low) if t_high < target_c => {
+            let (t_low, w_low) = full_load_outlet(low, flow, t_in, w_in);
+            let ratio = ((t_low - target_c) / (t_low - t_high)).clamp(0.0, 1.0);
+            (target_c, ratio * w_high + (1.0 - ratio) * w_low, ratio * high_power + (1.0 - ratio) * (low.power_w + low.pump_w))
+        }
+        // Not enough capacity: full load.
+        _ => (t_high, w_high, high_power),
+    }
+}
+
+/// Temperature (°C) of saturated air with enthalpy `h` (J/kg): secant iterations.
+fn saturation_temperature(h: f64) -> f64 {
+    let p = psy::STANDARD_PRESSURE_PA;
+    let f = |t: f64| psy::enthalpy_j_kg(t, psy::humidity_ratio_from_dew_point(t, p)) - h;
+    let (mut x0, mut x1) = (0.0, 20.0);
+    let (mut f0, mut f1) = (f(x0), f(x1));
+    for _ in 0..20 {
+        if (f1 - f0).abs() < 1e-9 {
+            break;
+        }
+        let x2 = (x1 - f1 * (x1 - x0) / (f1 - f0)).clamp(-60.0, 80.0);
+        (x0, f0) = (x1, f1);
+        x1 = x2;
+        f1 = f(x1);
+        if f1.abs() < 1e-3 {
+            break;
+        }
+    }
+    x1
 }
 
 /// Rated bypass factor constant A₀ = −ln(BF)·ṁ of a DX speed (EnergyPlus `CalcBypassFactor`), from
@@ -371,18 +430,6 @@ fn dx_speed(s: &DxSpeed, std_density: f64) -> Result<DxSpeedModel, String> {
     let h_adp = psy::enthalpy_j_kg(t_adp, psy::humidity_ratio_from_dew_point(t_adp, p));
     let bf = ((h_out - h_adp) / (h_in - h_adp)).clamp(1e-3, 0.999);
     Ok(DxSpeedModel { rated: s.clone(), rated_flow_kg_s: m, bypass_a0: -bf.ln() * m })
-}
-
-/// Outlet humidity ratio of a DX coil cooling `flow` from (`t_in`, `w_in`) to `t_out`: the outlet
-/// lies on the line from the inlet to the apparatus dew point, at bypass factor exp(−A₀/ṁ).
-fn dx_outlet_w(s: &DxSpeedModel, flow: f64, t_in: f64, w_in: f64, t_out: f64) -> f64 {
-    if flow <= 0.0 {
-        return w_in;
-    }
-    let bf = (-s.bypass_a0 / flow).exp().min(0.999);
-    let t_adp = (t_out - bf * t_in) / (1.0 - bf);
-    let w_adp = psy::humidity_ratio_from_dew_point(t_adp, psy::STANDARD_PRESSURE_PA);
-    if w_adp < w_in { bf * w_in + (1.0 - bf) * w_adp } else { w_in }
 }
 
 /// Humidity ratio from dry bulb and thermodynamic wet bulb (ASHRAE Fundamentals 2009 ch. 1 eq. 35).
@@ -467,11 +514,18 @@ mod tests {
         let (_, high, _) = sys.dx.as_ref().unwrap();
         let bf = (-high.bypass_a0 / high.rated_flow_kg_s).exp();
         assert!(bf > 0.02 && bf < 0.3, "rated bypass factor {bf}");
-        let w_in = 0.012;
-        let w_out = dx_outlet_w(high, 1.0, 26.0, w_in, 13.0);
-        assert!(w_out < w_in && w_out > 0.007, "{w_out}");
-        // Dry coil: air already dry leaves with its humidity.
-        assert_eq!(dx_outlet_w(high, 1.0, 26.0, 0.004, 13.0), 0.004);
+        // At a summer inlet the coil dehumidifies while holding the supply temperature; electricity
+        // follows the load.
+        let p = psy::STANDARD_PRESSURE_PA;
+        let d = sys.dx_conditions(26.0, 0.012, 32.0, 0.012, p, 1.0, 1.0).unwrap();
+        let (t, w, power) = dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.012, 13.0);
+        assert!((t - 13.0).abs() < 1e-9 && w < 0.012 && w > 0.006, "{t} {w}");
+        let (_, _, half) = dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.012, 20.0);
+        assert!(half > 0.0 && half < power, "{half} {power}");
+        // Dry inlet air leaves with its humidity.
+        let d = sys.dx_conditions(26.0, 0.003, 32.0, 0.003, p, 1.0, 1.0).unwrap();
+        assert_eq!(dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.003, 20.0).1, 0.003);
+        let _ = high;
         // Full flow: 2.957 m³/s × 600 Pa / 0.7 × part-load curve at 1.
         let full = sys.fan_power(sys.fan_max_flow_kg_s);
         let c = b.air_loop.fan.coefficients;

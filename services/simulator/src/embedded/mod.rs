@@ -48,7 +48,8 @@ pub use building::{Building, BuildingSource};
 use building::{Clothing, ZoneKind};
 use calendar::{PeriodError, SimDay};
 use epjson::BuildingError;
-use hvac::{AirSystem, Central, CentralTotals, TerminalResult};
+use hvac::{AirSystem, Central, TerminalResult};
+pub use hvac::CentralTotals;
 pub use occupancy::LateStay;
 use solar_gains::{SolarModel, SolarScratch};
 use zone::{AirBalance, Network, Scratch, StepInputs, Thermal};
@@ -224,6 +225,9 @@ struct State {
     flows: Vec<f64>,
     total_flow: f64,
     outdoor_fraction: f64,
+    /// Last sub-step's mixed air (°C, kg/kg): the DX coil's inlet for the next step's capacities.
+    mixed_c: f64,
+    mixed_w: f64,
     /// Clothing of the current day (clo) and which day it was computed for.
     clothing: f64,
     clothing_day: i64,
@@ -460,6 +464,8 @@ impl EmbeddedSimulator {
             flows: model.air.terminals.iter().map(|t| t.min_flow_kg_s).collect(),
             total_flow: min_flows,
             outdoor_fraction: 0.1,
+            mixed_c: t0,
+            mixed_w: w0,
             clothing: 1.0,
             clothing_day: i64::MIN,
         };
@@ -560,6 +566,11 @@ impl EmbeddedSimulator {
         &self.model.net
     }
 
+    /// Electricity of the air system over the last step by component (J), and the DX coil's load.
+    pub fn hvac_breakdown(&self) -> CentralTotals {
+        self.work.totals
+    }
+
     /// Energy bookkeeping of the last step.
     pub fn last_energy_balance(&self) -> EnergyBalance {
         self.work.balance
@@ -603,10 +614,43 @@ impl EmbeddedSimulator {
     }
 
     /// Restores a state saved by [`EmbeddedSimulator::snapshot`] of this simulator or a clone of it
-    /// (reusing this simulator's buffers).
-    pub fn restore(&mut self, s: &Snapshot) {
-        self.state.clone_from(&s.state);
-        self.obs.clone_from(&s.obs);
+    /// (reusing this simulator's buffers: no allocation). A snapshot of another building is refused.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<(), SimError> {
+        let same_shape = s.state.th.node.len() == self.state.th.node.len()
+            && s.state.th.face.len() == self.state.th.face.len()
+            && s.state.th.air.len() == self.state.th.air.len()
+            && s.obs.zones.len() == self.obs.zones.len();
+        if !same_shape {
+            return Err(SimError::Backend("the snapshot was taken from a simulator of another building".into()));
+        }
+        // Field by field: derived `clone_from` would reallocate every vector.
+        let (to, from) = (&mut self.state, &s.state);
+        to.th.air.clone_from_slice(&from.th.air);
+        to.th.star.clone_from_slice(&from.th.star);
+        to.th.face.clone_from_slice(&from.th.face);
+        to.th.node.clone_from_slice(&from.th.node);
+        to.w.clone_from_slice(&from.w);
+        to.flows.clone_from_slice(&from.flows);
+        to.step = from.step;
+        to.total_flow = from.total_flow;
+        to.outdoor_fraction = from.outdoor_fraction;
+        to.mixed_c = from.mixed_c;
+        to.mixed_w = from.mixed_w;
+        to.clothing = from.clothing;
+        to.clothing_day = from.clothing_day;
+        let (to, from) = (&mut self.obs, &s.obs);
+        to.stamp.run_id.clone_from(&from.stamp.run_id);
+        to.stamp.step = from.stamp.step;
+        to.stamp.sim_time_s = from.stamp.sim_time_s;
+        to.zones.clone_from_slice(&from.zones);
+        to.environment.environment = from.environment.environment;
+        to.environment.occupied.clone_from_slice(&from.environment.occupied);
+        to.occupants.clone_from_slice(&from.occupants);
+        to.hvac_electricity_kwh = from.hvac_electricity_kwh;
+        to.applied.heating_c.clone_from_slice(&from.applied.heating_c);
+        to.applied.cooling_c.clone_from_slice(&from.applied.cooling_c);
+        to.fallback = from.fallback;
+        Ok(())
     }
 
     fn sim_time_s(&self, step: u64) -> u64 {
@@ -730,9 +774,10 @@ impl EmbeddedSimulator {
             for fi in net.zones[z].faces.clone() {
                 inp.face_source[fi] += radiant * m.long_wave_share[fi];
             }
-            m.solar.distribute_short_wave(z, short_wave, inp);
+            // Visible light reaching a window partly leaves through it: count what stays.
+            let short_wave_absorbed = m.solar.distribute_short_wave(z, short_wave, inp);
             inp.convective[z] += convective;
-            internal_w += radiant + convective + short_wave;
+            internal_w += radiant + convective + short_wave_absorbed;
             work.latent[z] = latent_w / moisture::vaporisation_enthalpy(t_air);
             // Infiltration: design flow × schedule × (A + B|ΔT| + C·V + D·V²), local wind at the zone.
             let mut flow = 0.0;
@@ -756,6 +801,13 @@ impl EmbeddedSimulator {
             work.reheat_capacity[ci] = if available { term.reheat_capacity_w } else { 0.0 };
         }
         let dx_available = b.air_loop.cooling_coil.as_ref().is_some_and(|c| c.availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0));
+        let basin_schedule = b.air_loop.cooling_coil.as_ref().and_then(|c| c.basin_heater_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+        // DX capacities for the step, at the last sub-step's mixed air.
+        let dx = if hvac_on && dx_available {
+            m.air.dx_conditions(st.mixed_c, st.mixed_w, t_o, w_o, p, st.total_flow, basin_schedule)
+        } else {
+            None
+        };
         let scheduled_supply = match b.air_loop.supply_setpoint {
             building::SupplySetpoint::Scheduled(s) => b.schedules.value(s, day, minute),
             building::SupplySetpoint::Warmest { max_c, .. } => max_c,
@@ -799,7 +851,7 @@ impl EmbeddedSimulator {
                         if f > 0.0 { (tw / f, ww / f) } else { (st.th.air[m.conditioned[0]], st.w[m.conditioned[0]]) }
                     }
                 };
-                central = m.air.central(setpoint, ret_c, ret_w, t_o, w_o, st.total_flow, min_oa_schedule, dx_available);
+                central = m.air.central(setpoint, ret_c, ret_w, t_o, w_o, st.total_flow, min_oa_schedule, dx.as_ref());
                 for (ci, &z) in m.conditioned.iter().enumerate() {
                     let term = &m.air.terminals[ci];
                     let min_flow = m.air.min_flow(ci, work.occupants[ci], work.oa_schedule[ci], st.outdoor_fraction);
@@ -887,6 +939,8 @@ impl EmbeddedSimulator {
                 m.air.account(&central, total_flow, dt, &mut work.totals);
                 st.total_flow = total_flow;
                 st.outdoor_fraction = central.outdoor_fraction;
+                st.mixed_c = central.mixed_c;
+                st.mixed_w = central.mixed_w;
             }
         }
         let stored_after = net.stored_in_mass(&st.th) + st.th.air.iter().zip(&m.air_capacity).map(|(t, c)| t * c).sum::<f64>();
@@ -894,9 +948,7 @@ impl EmbeddedSimulator {
         work.balance = bal;
 
         // Electricity of the step.
-        let basin_schedule = b.air_loop.cooling_coil.as_ref().and_then(|c| c.basin_heater_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
-        let dx_j = if hvac_on { m.air.dx_electricity(&work.totals, m.step_s, t_o, w_o, p, basin_schedule) } else { 0.0 };
-        let electric_j = work.totals.fan_j + work.totals.heating_coil_j + work.totals.reheat_electric_j + dx_j;
+        let electric_j = work.totals.fan_j + work.totals.heating_coil_j + work.totals.reheat_electric_j + work.totals.dx_j;
         self.obs.hvac_electricity_kwh = electric_j / 3.6e6;
 
         // Clothing of the day: from the 06:00 outdoor temperature (ASHRAE 55 dynamic model).

@@ -112,7 +112,7 @@ impl SolarModel {
             let candidates: Vec<usize> = shades
                 .iter()
                 .enumerate()
-                .filter(|(_, s)| s.polygon.iter().any(|p| p.sub(frame.origin).dot(frame.normal) > 1e-6))
+                .filter(|(_, s)| s.polygon.iter().any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6))
                 .map(|(i, _)| i)
                 .collect();
             if candidates.is_empty() {

@@ -1,0 +1,60 @@
+//! Once built, a step of the embedded model allocates nothing: every buffer (network scratch,
+//! solar clipping, observation, forecast) is sized at construction and reused, including the
+//! forecast the rule-based policy reads and snapshot restores into an existing simulator.
+//!
+//! Its own test binary, because it installs a counting global allocator.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use mb2c_control::rule_based::RuleBased;
+use mb2c_msgs::{Forecast, Setpoints, Stamp};
+use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator, LateStay};
+use mb2c_simulator::{Backend, Period};
+use mb2c_weather::Epw;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn stepping_allocates_nothing() {
+    for (city, month) in [("chicago", 1), ("fresno", 7)] {
+        let mut config = EmbeddedConfig::new(Epw::builtin(city).unwrap(), Period { start_year: 1991, start_month: month, start_day: 1, days: 3 });
+        config.late_stay = Some(LateStay::default());
+        let mut sim = EmbeddedSimulator::new(config).unwrap();
+        let rule = RuleBased::default();
+        let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
+        let mut setpoints = Setpoints::uniform(5, 21.1, 23.3);
+        // Size the caller's buffers and take a snapshot (those allocate, once).
+        sim.forecast_into(20, &mut forecast);
+        let snapshot = sim.snapshot();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        while !sim.is_done() {
+            sim.forecast_into(20, &mut forecast);
+            rule.decide_from_forecast(&forecast, &mut setpoints).unwrap();
+            sim.step(&setpoints, false).unwrap();
+        }
+        sim.restore(&snapshot).unwrap();
+        sim.step(&setpoints, false).unwrap();
+        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        assert_eq!(allocated, 0, "{city}: {allocated} allocations in {} steps", 3 * 96 + 1);
+    }
+}
