@@ -195,7 +195,12 @@ fn run(args: RunArgs) -> anyhow::Result<i32> {
     // Overrides go through the same validation as the file.
     let scenario = Scenario::from_toml(&scenario.to_toml(), "the command line")?;
     let outcome = launch::run(&RunRequest { scenario, recording: args.out, quiet: args.quiet })?;
-    println!("{}", mb2c_control::kpi::format_table(&[(outcome.run_id.as_str(), &outcome.kpis)]));
+    let table = if outcome.zone_names.len() == outcome.kpis.zones.len() {
+        mb2c_control::kpi::format_table_named(&[(outcome.run_id.as_str(), &outcome.kpis)], &outcome.zone_names)
+    } else {
+        mb2c_control::kpi::format_table(&[(outcome.run_id.as_str(), &outcome.kpis)])
+    };
+    println!("{table}");
     println!("recording: {}", outcome.recording.display());
     if let Some(why) = outcome.aborted {
         eprintln!("the run was cut short: {why}");

@@ -5,7 +5,7 @@ use crate::supervisor::{ChildEvent, Supervisor, describe_status};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use mb2c_bus::{Bus, Wake};
-use mb2c_msgs::{EpisodeEvent, EpisodeEventKind, EpisodeKpis, Observation};
+use mb2c_msgs::{BuildingInfo, EpisodeEvent, EpisodeEventKind, EpisodeKpis, Observation};
 use mb2c_scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -27,6 +27,8 @@ pub struct RunOutcome {
     pub domain: String,
     pub recording: PathBuf,
     pub kpis: EpisodeKpis,
+    /// Zone names from the simulator's `building` message (for the KPI table).
+    pub zone_names: Vec<String>,
     pub aborted: Option<String>,
 }
 
@@ -133,6 +135,8 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let bus = Bus::new(&domain, "launcher")?;
     let obs_sub = bus.subscriber::<Observation>()?;
     let episode_sub = bus.subscriber::<EpisodeEvent>()?;
+    let building_sub = bus.subscriber::<BuildingInfo>()?;
+    let mut zone_names = Vec::new();
 
     let common = vec![
         "--domain".to_string(),
@@ -167,7 +171,7 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let mut aborted = None;
     let mut episode_over = false;
     let waiter = bus.waiter()?;
-    let mut set = waiter.attach(&[&obs_sub, &episode_sub])?;
+    let mut set = waiter.attach(&[&obs_sub, &episode_sub, &building_sub])?;
     let result: anyhow::Result<()> = loop {
         while let Some(event) = supervisor.next_event(Duration::ZERO) {
             if let Err(e) = handle_child_event(event, episode_over, &progress) {
@@ -182,6 +186,9 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
             Wake::Ready(_) => {
                 while let Some(obs) = obs_sub.try_receive()? {
                     progress.set_position(obs.stamp.step);
+                }
+                while let Some(info) = building_sub.try_receive()? {
+                    zone_names = info.zones.iter().map(|z| z.name.clone()).collect();
                 }
                 while let Some(event) = episode_sub.try_receive()? {
                     match event.kind {
@@ -213,7 +220,7 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     progress.finish_and_clear();
     let kpis = kpis.context("the simulator ended without reporting KPIs")?;
     let _ = std::fs::remove_dir_all(&work_dir);
-    Ok(RunOutcome { run_id, domain, recording, kpis, aborted })
+    Ok(RunOutcome { run_id, domain, recording, kpis, zone_names, aborted })
 }
 
 fn break_with_shutdown(supervisor: &mut Supervisor, progress: &ProgressBar) {

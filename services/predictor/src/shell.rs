@@ -38,6 +38,24 @@ pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
 /// A decoded model from the loader thread.
 type Loaded = (u64, Result<Ensemble, String>);
 
+/// Feeds one observation to the core and publishes the weights it gives.
+fn observe(
+    core: &mut PredictorCore,
+    obs: &Observation,
+    weights_pub: &mut mb2c_bus::Publisher<EnsembleWeights>,
+) -> anyhow::Result<()> {
+    match core.observe(obs) {
+        Ok(weights) => {
+            weights_pub.publish(&weights)?;
+        }
+        Err(e) => tracing::error!(error = %e, "observation not used"),
+    }
+    Ok(())
+}
+
+/// Forecasts kept for matching late actions to their step.
+const RECENT_FORECASTS: usize = 8;
+
 pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let scenario = args.load_scenario()?;
     let span = tracing::info_span!("service", name = SERVICE, run = %args.run_id);
@@ -102,7 +120,10 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         .context("cannot start the model loader thread")?;
     let mut loads_pending = 0usize;
 
-    let mut latest_forecast: Option<Forecast> = None;
+    // The last few forecasts by step: under load the forecast of step t+1 can arrive before the
+    // action of step t has been read, and that action still needs its own forecast.
+    let mut pending_obs: std::collections::VecDeque<Observation> = std::collections::VecDeque::new();
+    let mut recent_forecasts: std::collections::VecDeque<Forecast> = std::collections::VecDeque::with_capacity(RECENT_FORECASTS);
     let waiter = bus.waiter()?;
     let mut set = waiter.attach(&[&obs_sub, &forecast_sub, &action_sub, &model_sub, &episode_sub, &server])?;
     let result = loop {
@@ -130,19 +151,24 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 Err(e) => tracing::error!(version, error = %e, "model update refused; keeping the current model"),
             }
         }
+        // Observations and actions are handled in step order (obs t, action t, obs t+1, …): under
+        // load several of each can be waiting at once, and a prediction for action t needs the
+        // core to be at observation t, not past it.
         while let Some(obs) = obs_sub.try_receive()? {
-            match core.observe(&obs) {
-                Ok(weights) => {
-                    weights_pub.publish(&weights)?;
-                }
-                Err(e) => tracing::error!(error = %e, "observation not used"),
-            }
+            pending_obs.push_back(obs);
         }
         while let Some(forecast) = forecast_sub.try_receive()? {
-            latest_forecast = Some(forecast);
+            if recent_forecasts.len() == RECENT_FORECASTS {
+                recent_forecasts.pop_front();
+            }
+            recent_forecasts.push_back(forecast);
         }
         while let Some(action) = action_sub.try_receive()? {
-            let Some(forecast) = latest_forecast.as_ref().filter(|f| f.stamp.step == action.stamp.step) else {
+            while pending_obs.front().is_some_and(|o| o.stamp.step <= action.stamp.step) {
+                let obs = pending_obs.pop_front().expect("checked");
+                observe(&mut core, &obs, &mut weights_pub)?;
+            }
+            let Some(forecast) = recent_forecasts.iter().rev().find(|f| f.stamp.step == action.stamp.step) else {
                 tracing::debug!(step = action.stamp.step, "no forecast for this action's step: no prediction");
                 continue;
             };
@@ -153,6 +179,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 Ok(None) => tracing::debug!(step = action.stamp.step, "action for a past step: no prediction"),
                 Err(e) => tracing::error!(error = %e, "no prediction"),
             }
+        }
+        while let Some(obs) = pending_obs.pop_front() {
+            observe(&mut core, &obs, &mut weights_pub)?;
         }
         while let Some(request) = server.try_receive()? {
             serve_one(&mut core, &server, &request)?;

@@ -12,7 +12,7 @@ use mb2c_msgs::{
 use mb2c_recording::{BackgroundWriter, RecordingWriter, RunMetadata};
 use mb2c_scenario::ServiceArgs;
 use std::path::Path;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 pub const SERVICE: &str = "recorder";
 
@@ -67,17 +67,20 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
     loop {
         let wake = set.wait(Duration::from_secs(1))?;
         // Drain everything that is there, whatever woke us.
-        for (index, (topic, sub)) in topics.iter().zip(&subscribers).enumerate() {
-            while let Some(sample) = sub.try_receive()? {
-                let header = sample.header();
-                writer.write_raw(topic.topic, header.seq, header.publish_time_ns, mb2c_bus::now_ns(), sample.bytes())?;
-                if index == episode_index {
-                    let event: EpisodeEvent = mb2c_codec::decode(sample.bytes())?;
-                    finished |= matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted);
+        finished |= drain(&topics, &subscribers, episode_index, &mut writer)?.episode_over;
+        if finished {
+            // Other services may still publish what they decided before they saw the end (the
+            // planner's last plan, the predictor's last prediction): keep draining until the bus
+            // has been quiet for END_QUIET, within END_DRAIN_LIMIT.
+            let until = Instant::now() + END_DRAIN_LIMIT;
+            while Instant::now() < until {
+                match set.wait(END_QUIET)? {
+                    Wake::Ready(_) => {
+                        drain(&topics, &subscribers, episode_index, &mut writer)?;
+                    }
+                    Wake::Timeout | Wake::TerminationRequested => break,
                 }
             }
-        }
-        if finished {
             tracing::info!("episode over: finishing the recording");
             break;
         }
@@ -89,6 +92,36 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
     let stats = writer.finish()?;
     tracing::info!(stats = ?stats, file = %out.display(), "recording finished");
     Ok(())
+}
+
+/// How long the bus must be quiet after the episode's end before the file is finished.
+const END_QUIET: Duration = Duration::from_millis(300);
+/// The longest the recorder keeps draining after the episode's end.
+const END_DRAIN_LIMIT: Duration = Duration::from_secs(5);
+
+struct Drained {
+    episode_over: bool,
+}
+
+/// Writes every sample waiting on any topic; notes an episode end or abort.
+fn drain(
+    topics: &[RawTopic],
+    subscribers: &[RawSubscriber],
+    episode_index: usize,
+    writer: &mut BackgroundWriter,
+) -> anyhow::Result<Drained> {
+    let mut episode_over = false;
+    for (index, (topic, sub)) in topics.iter().zip(subscribers).enumerate() {
+        while let Some(sample) = sub.try_receive()? {
+            let header = sample.header();
+            writer.write_raw(topic.topic, header.seq, header.publish_time_ns, mb2c_bus::now_ns(), sample.bytes())?;
+            if index == episode_index {
+                let event: EpisodeEvent = mb2c_codec::decode(sample.bytes())?;
+                episode_over |= matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted);
+            }
+        }
+    }
+    Ok(Drained { episode_over })
 }
 
 /// Versions of what produced the recording (the wire-relevant dependencies are pinned).
