@@ -83,6 +83,8 @@ pub struct SolarScratch {
     clip_b: Vec<[f64; 2]>,
     outline: Vec<[f64; 2]>,
     pub sunlit: Vec<f64>,
+    /// Shaded area of each receiver's whole polygon this step (m²).
+    shaded: Vec<f64>,
     /// Transmitted solar per zone this step (W), beam + diffuse.
     pub transmitted: Vec<f64>,
     /// Everything the building absorbs from the sun this step (W).
@@ -179,20 +181,19 @@ impl SolarModel {
     }
 
     pub fn new_scratch(&self, net: &Network) -> SolarScratch {
-        SolarScratch { sunlit: vec![1.0; net.exteriors.len()], transmitted: vec![0.0; net.zones.len()], ..SolarScratch::default() }
+        SolarScratch {
+            sunlit: vec![1.0; net.exteriors.len()],
+            shaded: vec![0.0; net.exteriors.len()],
+            transmitted: vec![0.0; net.zones.len()],
+            ..SolarScratch::default()
+        }
     }
 
-    /// Sunlit fraction of exterior `e` (beam), given the sun direction.
-    #[allow(clippy::too_many_arguments)]
-    fn sunlit(&self, net: &Network, e: usize, sun: Vec3, schedules: &ScheduleSet, day: &SimDay, minute: f64, sc: &mut SolarScratch) -> f64 {
+    /// Sunlit fraction of exterior `e` (beam), from the shaded areas of this step.
+    fn sunlit(&self, net: &Network, e: usize, sc: &SolarScratch) -> f64 {
         let Some(r) = &self.receivers[e] else { return 1.0 };
-        let shaded = shaded_area(r, &self.shades, sun, |s| self.shade_transmittance(s, schedules, day, minute), sc);
-        let mut own = shaded;
-        for &h in &r.holes {
-            if let Some(hr) = &self.receivers[h] {
-                own -= shaded_area(hr, &self.shades, sun, |s| self.shade_transmittance(s, schedules, day, minute), sc);
-            }
-        }
+        // An opaque surface's own shadow excludes the shadow on its windows.
+        let own = sc.shaded[e] - r.holes.iter().map(|&h| sc.shaded[h]).sum::<f64>();
         let area = r.frame.area - r.holes.iter().map(|&h| net.exteriors[h].area).sum::<f64>();
         (1.0 - own / area).clamp(0.0, 1.0)
     }
@@ -214,6 +215,19 @@ impl SolarModel {
         let sun_vec = Vec3::new(sun.direction[0], sun.direction[1], sun.direction[2]);
         sc.transmitted.iter_mut().for_each(|t| *t = 0.0);
         sc.absorbed_total = 0.0;
+        // Each receiver's shadow once per step (walls and the windows in them share shades).
+        for e in 0..net.exteriors.len() {
+            sc.shaded[e] = 0.0;
+            if let Some(r) = &self.receivers[e]
+                && sun.is_up()
+                && dni > 0.0
+            {
+                let (mut proj, mut a, mut bb, mut outline) =
+                    (std::mem::take(&mut sc.proj), std::mem::take(&mut sc.clip_a), std::mem::take(&mut sc.clip_b), std::mem::take(&mut sc.outline));
+                sc.shaded[e] = shaded_area(r, &self.shades, sun_vec, |s| self.shade_transmittance(s, schedules, day, minute), &mut proj, &mut a, &mut bb, &mut outline);
+                (sc.proj, sc.clip_a, sc.clip_b, sc.outline) = (proj, a, bb, outline);
+            }
+        }
         // Irradiance on every exterior element.
         for (ei, e) in net.exteriors.iter().enumerate() {
             inp.outer_solar[ei] = 0.0;
@@ -230,7 +244,7 @@ impl SolarModel {
                 ground_diffuse_w_m2: ghi * albedo * self.ground_view[ei],
                 total: 0.0,
             };
-            let lit = if irr.beam_w_m2 > 0.0 { self.sunlit(net, ei, sun_vec, schedules, day, minute, sc) } else { 1.0 };
+            let lit = if irr.beam_w_m2 > 0.0 { self.sunlit(net, ei, sc) } else { 1.0 };
             sc.sunlit[ei] = lit;
             let (iso_r, hor_r) = self.receivers[ei].as_ref().map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));
             let sky_diffuse = if iso_r < 1.0 || hor_r < 1.0 {
@@ -299,23 +313,34 @@ impl SolarModel {
     }
 }
 
-/// Area (m²) of receiver `r` shaded by the shades, for the sun direction `sun`.
-fn shaded_area(r: &Receiver, shades: &[ShadePoly], sun: Vec3, transmittance: impl Fn(usize) -> f64, sc: &mut SolarScratch) -> f64 {
+/// Area (m²) of receiver `r` shaded by the shades, for the sun direction `sun` (buffers passed in so
+/// that nothing is allocated per step).
+#[allow(clippy::too_many_arguments)]
+fn shaded_area(
+    r: &Receiver,
+    shades: &[ShadePoly],
+    sun: Vec3,
+    transmittance: impl Fn(usize) -> f64,
+    proj: &mut Vec<[f64; 2]>,
+    clip_a: &mut Vec<[f64; 2]>,
+    clip_b: &mut Vec<[f64; 2]>,
+    outline: &mut Vec<[f64; 2]>,
+) -> f64 {
     if sun.dot(r.frame.normal) <= 0.0 {
         return 0.0;
     }
-    sc.outline.clear();
-    sc.outline.extend_from_slice(&r.frame.outline);
-    geometry::make_ccw(&mut sc.outline);
+    outline.clear();
+    outline.extend_from_slice(&r.frame.outline);
+    geometry::make_ccw(outline);
     let mut shaded = 0.0;
     for &s in &r.shades {
-        if !r.frame.project_along(&shades[s].polygon, sun, &mut sc.proj) {
+        if !r.frame.project_along(&shades[s].polygon, sun, proj) {
             continue;
         }
-        geometry::make_ccw(&mut sc.proj);
-        geometry::clip_convex(&sc.proj, &sc.outline, &mut sc.clip_a, &mut sc.clip_b);
-        if sc.clip_b.len() >= 3 {
-            shaded += geometry::polygon_area_2d(&sc.clip_b).abs() * (1.0 - transmittance(s));
+        geometry::make_ccw(proj);
+        geometry::clip_convex(proj, outline, clip_a, clip_b);
+        if clip_b.len() >= 3 {
+            shaded += geometry::polygon_area_2d(clip_b).abs() * (1.0 - transmittance(s));
         }
     }
     shaded.min(r.frame.area)
@@ -324,7 +349,7 @@ fn shaded_area(r: &Receiver, shades: &[ShadePoly], sun: Vec3, transmittance: imp
 /// View ratios of the isotropic sky and of the horizon band, seen past the shades (opaque), by
 /// sampling directions over the half-space in front of the receiver, weighted by cos(incidence).
 fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
-    let mut sc = SolarScratch::default();
+    let (mut proj, mut a, mut b, mut outline) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let opaque = |_: usize| 0.0;
     let (mut iso_num, mut iso_den) = (0.0, 0.0);
     for ia in 0..36 {
@@ -338,7 +363,7 @@ fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
             }
             // Solid-angle weight of the band (cos altitude) times the cosine on the surface.
             let w = alt.to_radians().cos() * cos_i;
-            let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut sc) / r.frame.area;
+            let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut proj, &mut a, &mut b, &mut outline) / r.frame.area;
             iso_num += w * lit;
             iso_den += w;
         }
@@ -350,7 +375,7 @@ fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
         if cos_i <= 0.0 {
             continue;
         }
-        let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut sc) / r.frame.area;
+        let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut proj, &mut a, &mut b, &mut outline) / r.frame.area;
         hor_num += cos_i * lit;
         hor_den += cos_i;
     }

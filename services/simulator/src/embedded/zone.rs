@@ -18,7 +18,7 @@
 //! - Surfaces of one zone with the same construction and boundary are kept separate: they differ in
 //!   orientation (solar), and the cost is small.
 //!
-//! # Integration (per sub-step, default 1 minute)
+//! # Integration (per sub-step; 4 per 15-minute step by default)
 //! 1. Faces and the star are algebraic: given the mass-node temperatures at the start of the
 //!    sub-step, each face temperature is an affine function of the zone air and star temperatures;
 //!    the star is eliminated too, leaving each zone's air balance as one linear equation
@@ -183,6 +183,14 @@ pub struct Network {
     outdoor_faces: Vec<(usize, usize)>,
     ground_faces: Vec<usize>,
     inv_capacity: Vec<f64>,
+    /// The chains flattened for the mass step: internal links (node, node, conductance), and the
+    /// ends — inner (node, face), exterior (node, exterior, conductance), ground (node,
+    /// conductance), partition outer side (node, face).
+    links: Vec<(usize, usize, f64)>,
+    inner_ends: Vec<(usize, usize)>,
+    exterior_ends: Vec<(usize, usize, f64)>,
+    ground_ends: Vec<(usize, f64)>,
+    face_ends: Vec<(usize, usize)>,
 }
 
 /// Per-face and per-zone scratch of one sub-step (allocated once).
@@ -410,7 +418,39 @@ impl Network {
         let outdoor_faces = faces.iter().enumerate().filter_map(|(i, f)| if let Behind::Outdoor { exterior } = f.behind { Some((i, exterior)) } else { None }).collect();
         let ground_faces = faces.iter().enumerate().filter(|(_, f)| f.behind == Behind::Ground).map(|(i, _)| i).collect();
         let inv_capacity = node_capacity.iter().map(|c| 1.0 / c).collect();
-        Ok(Self { zones, faces, exteriors, chains, node_capacity, g_internal, solve_order, face_g, face_fed_by, outdoor_faces, ground_faces, inv_capacity })
+        let mut links = Vec::new();
+        let (mut inner_ends, mut exterior_ends, mut ground_ends, mut face_ends) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for ch in &chains {
+            for k in 0..ch.len - 1 {
+                links.push((ch.first + k, ch.first + k + 1, g_internal[ch.g_offset + k]));
+            }
+            inner_ends.push((ch.first + ch.len - 1, ch.inner_face));
+            match ch.outer {
+                Outer::Exterior { exterior, g } => exterior_ends.push((ch.first, exterior, g)),
+                Outer::Ground { g } => ground_ends.push((ch.first, g)),
+                Outer::Face { face, .. } => face_ends.push((ch.first, face)),
+                Outer::Adiabatic => {}
+            }
+        }
+        Ok(Self {
+            zones,
+            faces,
+            exteriors,
+            chains,
+            node_capacity,
+            g_internal,
+            solve_order,
+            face_g,
+            face_fed_by,
+            outdoor_faces,
+            ground_faces,
+            inv_capacity,
+            links,
+            inner_ends,
+            exterior_ends,
+            ground_ends,
+            face_ends,
+        })
     }
 
     /// The longest sub-step (s) that keeps every explicit mass node non-oscillating, for exterior
@@ -587,37 +627,37 @@ impl Network {
     /// Returns the heat leaving through exterior films to the outdoor air (W; absorbed outer solar
     /// counts as an input) and to the ground (W), for the energy balance. `flux` is a buffer.
     pub fn step_mass(&self, th: &mut Thermal, inp: &StepInputs, sc: &Scratch, dt: f64, flux: &mut Vec<f64>) -> (f64, f64) {
-        flux.resize(self.node_capacity.len(), 0.0);
-        flux.fill(0.0);
-        let (mut to_outdoors, mut to_ground) = (0.0, 0.0);
-        for ch in &self.chains {
-            let nodes = &th.node[ch.first..ch.first + ch.len];
-            let f = &mut flux[ch.first..ch.first + ch.len];
-            let g = &self.g_internal[ch.g_offset..ch.g_offset + ch.len - 1];
-            for (k, &gk) in g.iter().enumerate() {
-                let q = gk * (nodes[k] - nodes[k + 1]);
-                f[k] -= q;
-                f[k + 1] += q;
-            }
-            f[ch.len - 1] += sc.q_behind[ch.inner_face];
-            match ch.outer {
-                Outer::Exterior { exterior, g } => {
-                    let film = inp.film[exterior];
-                    let t_surface = (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[0]) / (film + g);
-                    f[0] += g * (t_surface - nodes[0]);
-                    to_outdoors += film * (t_surface - inp.outdoor_c);
-                }
-                Outer::Ground { g } => {
-                    let q = g * (inp.ground_c - nodes[0]);
-                    f[0] += q;
-                    to_ground -= q;
-                }
-                Outer::Face { face, .. } => f[0] += sc.q_behind[face],
-                Outer::Adiabatic => {}
-            }
-        }
         let n = self.node_capacity.len();
-        let (t, f, c) = (&mut th.node[..n], &flux[..n], &self.inv_capacity[..n]);
+        flux.resize(n, 0.0);
+        flux.fill(0.0);
+        let nodes = &th.node[..n];
+        let f = &mut flux[..n];
+        // Conduction between consecutive nodes of every chain (a flat list: one pass, no branching).
+        for &(a, b, g) in &self.links {
+            let q = g * (nodes[a] - nodes[b]);
+            f[a] -= q;
+            f[b] += q;
+        }
+        // What enters at the chains' ends.
+        for &(node, face) in &self.inner_ends {
+            f[node] += sc.q_behind[face];
+        }
+        let (mut to_outdoors, mut to_ground) = (0.0, 0.0);
+        for &(node, exterior, g) in &self.exterior_ends {
+            let film = inp.film[exterior];
+            let t_surface = (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[node]) / (film + g);
+            f[node] += g * (t_surface - nodes[node]);
+            to_outdoors += film * (t_surface - inp.outdoor_c);
+        }
+        for &(node, g) in &self.ground_ends {
+            let q = g * (inp.ground_c - nodes[node]);
+            f[node] += q;
+            to_ground -= q;
+        }
+        for &(node, face) in &self.face_ends {
+            f[node] += sc.q_behind[face];
+        }
+        let (t, c) = (&mut th.node[..n], &self.inv_capacity[..n]);
         for i in 0..n {
             t[i] += dt * f[i] * c[i];
         }
