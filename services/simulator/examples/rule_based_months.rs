@@ -15,7 +15,12 @@ use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator};
 use mb2c_simulator::reference::{self, Policy, ReferenceRun};
 use mb2c_weather::Epw;
 
-fn run(city: &str, month: u32, policy: Policy, substeps: Option<u32>) -> Result<(EpisodeKpis, f64), Box<dyn std::error::Error>> {
+fn run(
+    city: &str,
+    month: u32,
+    policy: Policy,
+    substeps: Option<u32>,
+) -> Result<(EpisodeKpis, f64), Box<dyn std::error::Error>> {
     let weather = Epw::builtin(city)?;
     let mut config = EmbeddedConfig::new(weather, Period::month(reference::YEAR, month));
     if let Some(n) = substeps {
@@ -24,10 +29,18 @@ fn run(city: &str, month: u32, policy: Policy, substeps: Option<u32>) -> Result<
     let started = Instant::now();
     let mut sim = EmbeddedSimulator::new(config)?;
     let zones = sim.info().zones.len();
-    let mut kpis = KpiAccumulator::new(zones, sim.info().step_seconds, RewardNormaliser::default(), RewardWeights::default())?;
+    let mut kpis = KpiAccumulator::new(
+        zones,
+        sim.info().step_seconds,
+        RewardNormaliser::default(),
+        RewardWeights::default(),
+    )?;
     kpis.push(sim.observation())?;
     let rule = RuleBased::default();
-    let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
+    let mut forecast = Forecast {
+        stamp: Stamp::default(),
+        steps: Vec::new(),
+    };
     let mut setpoints = Setpoints::uniform(zones, 21.1, 23.3);
     while !sim.is_done() {
         match policy {
@@ -44,19 +57,35 @@ fn run(city: &str, month: u32, policy: Policy, substeps: Option<u32>) -> Result<
 }
 
 fn pct(model: f64, reference: f64) -> String {
-    if reference.abs() < 1.0 { format!("{:+.1} kWh", model - reference) } else { format!("{:+.1} %", 100.0 * (model - reference) / reference) }
+    if reference.abs() < 1.0 {
+        format!("{:+.1} kWh", model - reference)
+    } else {
+        format!("{:+.1} %", 100.0 * (model - reference) / reference)
+    }
 }
 
 fn report(r: &ReferenceRun, k: &EpisodeKpis, wall_s: f64) {
     println!("\n## {} ({:.2} s wall)", r.name, wall_s);
-    println!("| zone | heating kWh (E+) | cooling kWh (E+) | mean occ. T °C | PMV mean | PMV std | violations |");
+    println!(
+        "| zone | heating kWh (E+) | cooling kWh (E+) | mean occ. T °C | PMV mean | PMV std | violations |"
+    );
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for (i, z) in k.zones.iter().enumerate() {
-        let h = r.heating_kwh_per_zone.map_or(String::from("–"), |v| format!("{:.1}", v[i]));
-        let c = r.cooling_kwh_per_zone.map_or(String::from("–"), |v| format!("{:.1}", v[i]));
+        let h = r
+            .heating_kwh_per_zone
+            .map_or(String::from("–"), |v| format!("{:.1}", v[i]));
+        let c = r
+            .cooling_kwh_per_zone
+            .map_or(String::from("–"), |v| format!("{:.1}", v[i]));
         println!(
             "| {} | {:.1} ({h}) | {:.1} ({c}) | {:.2} | {:+.3} | {:.3} | {:.1} % |",
-            reference::ZONES[i], z.heating_kwh, z.cooling_kwh, z.mean_occupied_temperature_c, z.pmv_mean, z.pmv_std, 100.0 * z.violation_rate
+            reference::ZONES[i],
+            z.heating_kwh,
+            z.cooling_kwh,
+            z.mean_occupied_temperature_c,
+            z.pmv_mean,
+            z.pmv_std,
+            100.0 * z.violation_rate
         );
     }
     let b = &k.building;
@@ -90,11 +119,19 @@ fn report(r: &ReferenceRun, k: &EpisodeKpis, wall_s: f64) {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let substeps = match args.iter().position(|a| a == "--substeps") {
-        Some(i) => Some(args.get(i + 1).ok_or("--substeps needs a number")?.parse::<u32>()?),
+        Some(i) => Some(
+            args.get(i + 1)
+                .ok_or("--substeps needs a number")?
+                .parse::<u32>()?,
+        ),
         None => None,
     };
     for r in &reference::ENERGYPLUS_RULE_BASED {
-        let city = if r.weather_file == reference::CHICAGO_WEATHER { "chicago" } else { "fresno" };
+        let city = if r.weather_file == reference::CHICAGO_WEATHER {
+            "chicago"
+        } else {
+            "fresno"
+        };
         let (k, wall) = run(city, r.month, r.policy, substeps)?;
         report(r, &k, wall);
     }

@@ -37,11 +37,22 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn stepping_allocates_nothing() {
     for (city, month) in [("chicago", 1), ("fresno", 7)] {
-        let mut config = EmbeddedConfig::new(Epw::builtin(city).unwrap(), Period { start_year: 1991, start_month: month, start_day: 1, days: 3 });
+        let mut config = EmbeddedConfig::new(
+            Epw::builtin(city).unwrap(),
+            Period {
+                start_year: 1991,
+                start_month: month,
+                start_day: 1,
+                days: 3,
+            },
+        );
         config.late_stay = Some(LateStay::default());
         let mut sim = EmbeddedSimulator::new(config).unwrap();
         let rule = RuleBased::default();
-        let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
+        let mut forecast = Forecast {
+            stamp: Stamp::default(),
+            steps: Vec::new(),
+        };
         let mut setpoints = Setpoints::uniform(5, 21.1, 23.3);
         // Size the caller's buffers and take a snapshot (those allocate, once).
         sim.forecast_into(20, &mut forecast);
@@ -49,12 +60,18 @@ fn stepping_allocates_nothing() {
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         while !sim.is_done() {
             sim.forecast_into(20, &mut forecast);
-            rule.decide_from_forecast(&forecast, &mut setpoints).unwrap();
+            rule.decide_from_forecast(&forecast, &mut setpoints)
+                .unwrap();
             sim.step(&setpoints, false).unwrap();
         }
         sim.restore(&snapshot).unwrap();
         sim.step(&setpoints, false).unwrap();
         let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
-        assert_eq!(allocated, 0, "{city}: {allocated} allocations in {} steps", 3 * 96 + 1);
+        assert_eq!(
+            allocated,
+            0,
+            "{city}: {allocated} allocations in {} steps",
+            3 * 96 + 1
+        );
     }
 }

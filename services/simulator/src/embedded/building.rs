@@ -14,10 +14,12 @@ use super::schedules::{ScheduleId, ScheduleSet};
 use std::path::Path;
 
 /// The built-in building file (the reference building of the project).
-pub const BUILTIN_BUILDING: &str = include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
+pub const BUILTIN_BUILDING: &str =
+    include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
 pub const BUILTIN_BUILDING_NAME: &str = "5ZoneAutoDXVAV_25.2.epJSON";
 /// Its hard-sized companion (sizing values of the autosized fields).
-pub const BUILTIN_SIZING: &str = include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON");
+pub const BUILTIN_SIZING: &str =
+    include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON");
 pub const BUILTIN_SIZING_NAME: &str = "5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON";
 
 /// Where the building comes from.
@@ -27,9 +29,16 @@ pub enum BuildingSource {
     #[default]
     Builtin,
     /// A building file on disk and, optionally, a hard-sized companion for its autosized fields.
-    Files { building: std::path::PathBuf, sizing: Option<std::path::PathBuf> },
+    Files {
+        building: std::path::PathBuf,
+        sizing: Option<std::path::PathBuf>,
+    },
     /// Building (and sizing) text in memory, with names for error messages.
-    Text { name: String, text: String, sizing: Option<(String, String)> },
+    Text {
+        name: String,
+        text: String,
+        sizing: Option<(String, String)>,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -170,9 +179,19 @@ pub struct Infiltration {
 /// A performance curve; inputs are clamped to the curve's limits, as in EnergyPlus.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Curve {
-    Quadratic { c: [f64; 3], x: (f64, f64) },
-    Cubic { c: [f64; 4], x: (f64, f64) },
-    Biquadratic { c: [f64; 6], x: (f64, f64), y: (f64, f64) },
+    Quadratic {
+        c: [f64; 3],
+        x: (f64, f64),
+    },
+    Cubic {
+        c: [f64; 4],
+        x: (f64, f64),
+    },
+    Biquadratic {
+        c: [f64; 6],
+        x: (f64, f64),
+        y: (f64, f64),
+    },
 }
 
 impl Curve {
@@ -186,7 +205,11 @@ impl Curve {
                 let x = x.clamp(*lo, *hi);
                 c[0] + x * (c[1] + x * (c[2] + x * c[3]))
             }
-            Self::Biquadratic { c, x: (xl, xh), y: (yl, yh) } => {
+            Self::Biquadratic {
+                c,
+                x: (xl, xh),
+                y: (yl, yh),
+            } => {
                 let x = x.clamp(*xl, *xh);
                 let y = y.clamp(*yl, *yh);
                 c[0] + c[1] * x + c[2] * x * x + c[3] * y + c[4] * y * y + c[5] * x * y
@@ -261,7 +284,10 @@ pub struct OutdoorAir {
 #[derive(Debug, Clone, PartialEq)]
 pub enum SupplySetpoint {
     /// `SetpointManager:Warmest` (maximum-temperature strategy) between these limits.
-    Warmest { min_c: f64, max_c: f64 },
+    Warmest {
+        min_c: f64,
+        max_c: f64,
+    },
     Scheduled(ScheduleId),
 }
 
@@ -318,7 +344,9 @@ impl Terrain {
         if height_m <= 0.0 {
             return 0.0;
         }
-        station_m_s * (STATION_BOUNDARY_LAYER / STATION_HEIGHT).powf(STATION_EXPONENT) * (height_m / self.boundary_layer_m).powf(self.exponent)
+        station_m_s
+            * (STATION_BOUNDARY_LAYER / STATION_HEIGHT).powf(STATION_EXPONENT)
+            * (height_m / self.boundary_layer_m).powf(self.exponent)
     }
 }
 
@@ -349,28 +377,96 @@ pub struct Building {
 /// Object types this model reads, or knowingly ignores (reporting, sizing, simulation control and
 /// the node/branch plumbing whose meaning is captured by the air loop description).
 const KNOWN_TYPES: &[&str] = &[
-    "AirLoopHVAC", "AirLoopHVAC:ControllerList", "AirLoopHVAC:OutdoorAirSystem", "AirLoopHVAC:OutdoorAirSystem:EquipmentList",
-    "AirLoopHVAC:ReturnPath", "AirLoopHVAC:ReturnPlenum", "AirLoopHVAC:SupplyPath", "AirLoopHVAC:ZoneSplitter",
-    "AirTerminal:SingleDuct:VAV:Reheat", "AvailabilityManager:Scheduled", "AvailabilityManagerAssignmentList", "Branch",
-    "BranchList", "Building", "BuildingSurface:Detailed", "Coil:Cooling:DX:TwoSpeed", "Coil:Cooling:DX:SingleSpeed",
-    "Coil:Heating:Electric", "CoilSystem:Cooling:DX", "Construction", "Controller:OutdoorAir", "Curve:Biquadratic", "Curve:Cubic",
-    "Curve:Quadratic", "DesignSpecification:OutdoorAir", "ElectricEquipment", "Fan:VariableVolume", "FenestrationSurface:Detailed",
-    "GlobalGeometryRules", "HeatBalanceAlgorithm", "Lights", "Material", "Material:AirGap", "Material:NoMass", "NodeList",
-    "OutdoorAir:Mixer", "OutdoorAir:Node", "OutdoorAir:NodeList", "Output:Surfaces:Drawing", "Output:Table:SummaryReports",
-    "Output:VariableDictionary", "Output:Variable", "Output:Meter", "Output:SQLite", "OutputControl:Table:Style", "People", "RunPeriod",
-    "Schedule:Compact", "Schedule:Constant", "ScheduleTypeLimits", "SetpointManager:MixedAir", "SetpointManager:Warmest",
-    "SetpointManager:Scheduled", "Shading:Zone:Detailed", "Shading:Building:Detailed", "Shading:Site:Detailed", "SimulationControl",
-    "Site:GroundTemperature:BuildingSurface", "Site:GroundReflectance", "Site:Location", "Sizing:Parameters", "Sizing:System",
-    "Sizing:Zone", "SizingPeriod:DesignDay", "SurfaceConvectionAlgorithm:Inside", "SurfaceConvectionAlgorithm:Outside",
-    "ThermostatSetpoint:DualSetpoint", "ThermostatSetpoint:SingleCooling", "ThermostatSetpoint:SingleHeating", "Timestep", "Version",
-    "WindowMaterial:Gas", "WindowMaterial:Glazing", "WindowMaterial:SimpleGlazingSystem", "Zone", "ZoneControl:Thermostat",
-    "ZoneHVAC:AirDistributionUnit", "ZoneHVAC:EquipmentConnections", "ZoneHVAC:EquipmentList", "ZoneInfiltration:DesignFlowRate",
+    "AirLoopHVAC",
+    "AirLoopHVAC:ControllerList",
+    "AirLoopHVAC:OutdoorAirSystem",
+    "AirLoopHVAC:OutdoorAirSystem:EquipmentList",
+    "AirLoopHVAC:ReturnPath",
+    "AirLoopHVAC:ReturnPlenum",
+    "AirLoopHVAC:SupplyPath",
+    "AirLoopHVAC:ZoneSplitter",
+    "AirTerminal:SingleDuct:VAV:Reheat",
+    "AvailabilityManager:Scheduled",
+    "AvailabilityManagerAssignmentList",
+    "Branch",
+    "BranchList",
+    "Building",
+    "BuildingSurface:Detailed",
+    "Coil:Cooling:DX:TwoSpeed",
+    "Coil:Cooling:DX:SingleSpeed",
+    "Coil:Heating:Electric",
+    "CoilSystem:Cooling:DX",
+    "Construction",
+    "Controller:OutdoorAir",
+    "Curve:Biquadratic",
+    "Curve:Cubic",
+    "Curve:Quadratic",
+    "DesignSpecification:OutdoorAir",
+    "ElectricEquipment",
+    "Fan:VariableVolume",
+    "FenestrationSurface:Detailed",
+    "GlobalGeometryRules",
+    "HeatBalanceAlgorithm",
+    "Lights",
+    "Material",
+    "Material:AirGap",
+    "Material:NoMass",
+    "NodeList",
+    "OutdoorAir:Mixer",
+    "OutdoorAir:Node",
+    "OutdoorAir:NodeList",
+    "Output:Surfaces:Drawing",
+    "Output:Table:SummaryReports",
+    "Output:VariableDictionary",
+    "Output:Variable",
+    "Output:Meter",
+    "Output:SQLite",
+    "OutputControl:Table:Style",
+    "People",
+    "RunPeriod",
+    "Schedule:Compact",
+    "Schedule:Constant",
+    "ScheduleTypeLimits",
+    "SetpointManager:MixedAir",
+    "SetpointManager:Warmest",
+    "SetpointManager:Scheduled",
+    "Shading:Zone:Detailed",
+    "Shading:Building:Detailed",
+    "Shading:Site:Detailed",
+    "SimulationControl",
+    "Site:GroundTemperature:BuildingSurface",
+    "Site:GroundReflectance",
+    "Site:Location",
+    "Sizing:Parameters",
+    "Sizing:System",
+    "Sizing:Zone",
+    "SizingPeriod:DesignDay",
+    "SurfaceConvectionAlgorithm:Inside",
+    "SurfaceConvectionAlgorithm:Outside",
+    "ThermostatSetpoint:DualSetpoint",
+    "ThermostatSetpoint:SingleCooling",
+    "ThermostatSetpoint:SingleHeating",
+    "Timestep",
+    "Version",
+    "WindowMaterial:Gas",
+    "WindowMaterial:Glazing",
+    "WindowMaterial:SimpleGlazingSystem",
+    "Zone",
+    "ZoneControl:Thermostat",
+    "ZoneHVAC:AirDistributionUnit",
+    "ZoneHVAC:EquipmentConnections",
+    "ZoneHVAC:EquipmentList",
+    "ZoneInfiltration:DesignFlowRate",
 ];
 
 impl Building {
     /// The built-in 5-zone office.
     pub fn builtin() -> Result<Self, BuildingError> {
-        Self::from_text(BUILTIN_BUILDING_NAME, BUILTIN_BUILDING, Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)))
+        Self::from_text(
+            BUILTIN_BUILDING_NAME,
+            BUILTIN_BUILDING,
+            Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)),
+        )
     }
 
     pub fn load(source: &BuildingSource) -> Result<Self, BuildingError> {
@@ -378,67 +474,123 @@ impl Building {
             BuildingSource::Builtin => Self::builtin(),
             BuildingSource::Files { building, sizing } => {
                 let read = |p: &Path| {
-                    std::fs::read_to_string(p).map_err(|e| BuildingError::Io { file: p.display().to_string(), message: e.to_string() })
+                    std::fs::read_to_string(p).map_err(|e| BuildingError::Io {
+                        file: p.display().to_string(),
+                        message: e.to_string(),
+                    })
                 };
                 let text = read(building)?;
                 let sizing_text = match sizing {
                     Some(p) => Some((p.display().to_string(), read(p)?)),
                     None => None,
                 };
-                let name = building.file_name().map_or_else(|| building.display().to_string(), |n| n.to_string_lossy().into_owned());
-                Self::from_text(&name, &text, sizing_text.as_ref().map(|(n, t)| (n.as_str(), t.as_str())))
+                let name = building.file_name().map_or_else(
+                    || building.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                Self::from_text(
+                    &name,
+                    &text,
+                    sizing_text.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
+                )
             }
-            BuildingSource::Text { name, text, sizing } => {
-                Self::from_text(name, text, sizing.as_ref().map(|(n, t)| (n.as_str(), t.as_str())))
-            }
+            BuildingSource::Text { name, text, sizing } => Self::from_text(
+                name,
+                text,
+                sizing.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
+            ),
         }
     }
 
-    pub fn from_text(file: &str, text: &str, sizing: Option<(&str, &str)>) -> Result<Self, BuildingError> {
+    pub fn from_text(
+        file: &str,
+        text: &str,
+        sizing: Option<(&str, &str)>,
+    ) -> Result<Self, BuildingError> {
         let doc = Document::parse(file, text, sizing)?;
         read(&doc)
     }
 
     pub fn conditioned_names(&self) -> Vec<String> {
-        self.conditioned.iter().map(|&z| self.zones[z].name.clone()).collect()
+        self.conditioned
+            .iter()
+            .map(|&z| self.zones[z].name.clone())
+            .collect()
     }
 
     pub fn zone_index(&self, name: &str) -> Option<usize> {
-        self.zones.iter().position(|z| z.name.eq_ignore_ascii_case(name))
+        self.zones
+            .iter()
+            .position(|z| z.name.eq_ignore_ascii_case(name))
     }
 
     /// Design occupants of a zone (sum of its People objects).
     pub fn design_occupants(&self, zone: usize) -> f64 {
-        self.people.iter().filter(|p| p.zone == zone).map(|p| p.design_count).sum()
+        self.people
+            .iter()
+            .filter(|p| p.zone == zone)
+            .map(|p| p.design_count)
+            .sum()
     }
 }
 
 fn read(doc: &Document) -> Result<Building, BuildingError> {
     check_object_types(doc)?;
     let building_obj = doc.single("Building");
-    let north_axis_deg = building_obj.as_ref().map_or(Ok(0.0), |b| b.num_or("north_axis", 0.0))?;
-    let terrain = match building_obj.as_ref().map_or(Ok(None), |b| b.str_opt("terrain"))? {
-        None => Terrain { exponent: 0.22, boundary_layer_m: 370.0 },
+    let north_axis_deg = building_obj
+        .as_ref()
+        .map_or(Ok(0.0), |b| b.num_or("north_axis", 0.0))?;
+    let terrain = match building_obj
+        .as_ref()
+        .map_or(Ok(None), |b| b.str_opt("terrain"))?
+    {
+        None => Terrain {
+            exponent: 0.22,
+            boundary_layer_m: 370.0,
+        },
         Some(t) => match t.to_ascii_lowercase().as_str() {
-            "country" => Terrain { exponent: 0.14, boundary_layer_m: 270.0 },
-            "suburbs" => Terrain { exponent: 0.22, boundary_layer_m: 370.0 },
-            "city" => Terrain { exponent: 0.33, boundary_layer_m: 460.0 },
-            "ocean" => Terrain { exponent: 0.10, boundary_layer_m: 210.0 },
-            "urban" => Terrain { exponent: 0.22, boundary_layer_m: 370.0 },
+            "country" => Terrain {
+                exponent: 0.14,
+                boundary_layer_m: 270.0,
+            },
+            "suburbs" => Terrain {
+                exponent: 0.22,
+                boundary_layer_m: 370.0,
+            },
+            "city" => Terrain {
+                exponent: 0.33,
+                boundary_layer_m: 460.0,
+            },
+            "ocean" => Terrain {
+                exponent: 0.10,
+                boundary_layer_m: 210.0,
+            },
+            "urban" => Terrain {
+                exponent: 0.22,
+                boundary_layer_m: 370.0,
+            },
             other => {
-                let b = building_obj.as_ref().map(|b| b.field_error("terrain", format!("unknown terrain \"{other}\"")));
+                let b = building_obj
+                    .as_ref()
+                    .map(|b| b.field_error("terrain", format!("unknown terrain \"{other}\"")));
                 return Err(b.unwrap_or_else(|| doc.model_error("unknown terrain")));
             }
         },
     };
     if let Some(g) = doc.single("GlobalGeometryRules") {
-        for (field, expected) in [("starting_vertex_position", "UpperLeftCorner"), ("vertex_entry_direction", "Counterclockwise")] {
+        for (field, expected) in [
+            ("starting_vertex_position", "UpperLeftCorner"),
+            ("vertex_entry_direction", "Counterclockwise"),
+        ] {
             if let Some(v) = g.str_opt(field)?
                 && !v.eq_ignore_ascii_case(expected)
             {
                 // The vertex order only matters for the outward normal, which must be counter-clockwise.
                 if field == "vertex_entry_direction" {
-                    return Err(g.field_error(field, format!("only {expected} is supported, found \"{v}\"")));
+                    return Err(g.field_error(
+                        field,
+                        format!("only {expected} is supported, found \"{v}\""),
+                    ));
                 }
             }
         }
@@ -451,8 +603,10 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     let mut schedules = ScheduleSet::default();
 
     // Zones and which of them are conditioned or the return plenum.
-    let thermostat_zones: Vec<String> =
-        doc.objects("ZoneControl:Thermostat").map(|t| t.str("zone_or_zonelist_name").map(str::to_string)).collect::<Result<_, _>>()?;
+    let thermostat_zones: Vec<String> = doc
+        .objects("ZoneControl:Thermostat")
+        .map(|t| t.str("zone_or_zonelist_name").map(str::to_string))
+        .collect::<Result<_, _>>()?;
     let plenum_zone = match doc.single("AirLoopHVAC:ReturnPlenum") {
         Some(p) => Some(p.str("zone_name")?.to_string()),
         None => None,
@@ -467,15 +621,25 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     let mut zones = Vec::new();
     let mut frames = Vec::new();
     for z in doc.objects("Zone") {
-        let kind = if thermostat_zones.iter().any(|t| t.eq_ignore_ascii_case(z.name)) {
+        let kind = if thermostat_zones
+            .iter()
+            .any(|t| t.eq_ignore_ascii_case(z.name))
+        {
             ZoneKind::Conditioned
-        } else if plenum_zone.as_deref().is_some_and(|p| p.eq_ignore_ascii_case(z.name)) {
+        } else if plenum_zone
+            .as_deref()
+            .is_some_and(|p| p.eq_ignore_ascii_case(z.name))
+        {
             ZoneKind::ReturnPlenum
         } else {
             ZoneKind::Unconditioned
         };
         frames.push(ZoneFrame {
-            origin: Vec3::new(z.num_or("x_origin", 0.0)?, z.num_or("y_origin", 0.0)?, z.num_or("z_origin", 0.0)?),
+            origin: Vec3::new(
+                z.num_or("x_origin", 0.0)?,
+                z.num_or("y_origin", 0.0)?,
+                z.num_or("z_origin", 0.0)?,
+            ),
             rotation_deg: z.num_or("direction_of_relative_north", 0.0)?,
         });
         zones.push(Zone {
@@ -490,7 +654,12 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         return Err(doc.model_error("no Zone objects"));
     }
     let to_world = |zone: usize, p: Vec3| -> Vec3 {
-        let local = if relative { p.rotate_north_axis(-frames[zone].rotation_deg).plus(frames[zone].origin) } else { p };
+        let local = if relative {
+            p.rotate_north_axis(-frames[zone].rotation_deg)
+                .plus(frames[zone].origin)
+        } else {
+            p
+        };
         local.rotate_north_axis(north_axis_deg)
     };
 
@@ -509,20 +678,33 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             "floor" => SurfaceType::Floor,
             "ceiling" => SurfaceType::Ceiling,
             "roof" => SurfaceType::Roof,
-            other => return Err(s.field_error("surface_type", format!("unknown surface type \"{other}\""))),
+            other => {
+                return Err(
+                    s.field_error("surface_type", format!("unknown surface type \"{other}\""))
+                );
+            }
         };
         let construction = construction_of(doc, &s, &mut constructions, &mut construction_names)?;
         if !matches!(constructions[construction], Construction::Opaque(_)) {
-            return Err(s.field_error("construction_name", "an opaque surface needs an opaque construction"));
+            return Err(s.field_error(
+                "construction_name",
+                "an opaque surface needs an opaque construction",
+            ));
         }
         let bc = s.str("outside_boundary_condition")?;
         let (boundary, other) = match bc.to_ascii_lowercase().as_str() {
             "outdoors" => (Boundary::Outdoors, None),
             "ground" => (Boundary::Ground, None),
             "adiabatic" => (Boundary::Adiabatic, None),
-            "surface" => (Boundary::Adiabatic, Some(s.str("outside_boundary_condition_object")?.to_string())),
+            "surface" => (
+                Boundary::Adiabatic,
+                Some(s.str("outside_boundary_condition_object")?.to_string()),
+            ),
             other => {
-                return Err(s.field_error("outside_boundary_condition", format!("boundary condition \"{other}\" is not supported")));
+                return Err(s.field_error(
+                    "outside_boundary_condition",
+                    format!("boundary condition \"{other}\" is not supported"),
+                ));
             }
         };
         let n = s.array("vertices")?.len();
@@ -545,8 +727,12 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         }
         let normal = area_vec.normalized();
         let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
-        let sun_exposed = s.str_opt("sun_exposure")?.is_some_and(|v| v.eq_ignore_ascii_case("SunExposed"));
-        let wind_exposed = s.str_opt("wind_exposure")?.is_some_and(|v| v.eq_ignore_ascii_case("WindExposed"));
+        let sun_exposed = s
+            .str_opt("sun_exposure")?
+            .is_some_and(|v| v.eq_ignore_ascii_case("SunExposed"));
+        let wind_exposed = s
+            .str_opt("wind_exposure")?
+            .is_some_and(|v| v.eq_ignore_ascii_case("WindExposed"));
         surfaces.push(Surface {
             name: s.name.to_string(),
             zone,
@@ -569,14 +755,28 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     for (i, other) in other_side_names.iter().enumerate() {
         if let Some(name) = other {
             let s = surface_objs[i];
-            let j = surfaces.iter().position(|t| t.name.eq_ignore_ascii_case(name)).ok_or_else(|| {
-                s.field_error("outside_boundary_condition_object", format!("surface \"{name}\" does not exist"))
-            })?;
+            let j = surfaces
+                .iter()
+                .position(|t| t.name.eq_ignore_ascii_case(name))
+                .ok_or_else(|| {
+                    s.field_error(
+                        "outside_boundary_condition_object",
+                        format!("surface \"{name}\" does not exist"),
+                    )
+                })?;
             if j == i || surfaces[j].zone == surfaces[i].zone {
-                return Err(s.field_error("outside_boundary_condition_object", "must be a surface of another zone"));
+                return Err(s.field_error(
+                    "outside_boundary_condition_object",
+                    "must be a surface of another zone",
+                ));
             }
-            if (surfaces[j].gross_area_m2 - surfaces[i].gross_area_m2).abs() > 0.01 * surfaces[i].gross_area_m2 {
-                return Err(s.field_error("outside_boundary_condition_object", format!("its area differs from that of \"{name}\"")));
+            if (surfaces[j].gross_area_m2 - surfaces[i].gross_area_m2).abs()
+                > 0.01 * surfaces[i].gross_area_m2
+            {
+                return Err(s.field_error(
+                    "outside_boundary_condition_object",
+                    format!("its area differs from that of \"{name}\""),
+                ));
             }
             surfaces[i].boundary = Boundary::Surface(j);
         }
@@ -585,7 +785,13 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         if let Boundary::Surface(j) = s.boundary
             && surfaces[j].boundary != Boundary::Surface(i)
         {
-            return Err(surface_objs[i].field_error("outside_boundary_condition_object", format!("\"{}\" does not point back to this surface", surfaces[j].name)));
+            return Err(surface_objs[i].field_error(
+                "outside_boundary_condition_object",
+                format!(
+                    "\"{}\" does not point back to this surface",
+                    surfaces[j].name
+                ),
+            ));
         }
     }
 
@@ -594,15 +800,26 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     for w in doc.objects("FenestrationSurface:Detailed") {
         let st = w.str("surface_type")?;
         if !st.eq_ignore_ascii_case("Window") && !st.eq_ignore_ascii_case("GlassDoor") {
-            return Err(w.field_error("surface_type", format!("only Window and GlassDoor are supported, found \"{st}\"")));
+            return Err(w.field_error(
+                "surface_type",
+                format!("only Window and GlassDoor are supported, found \"{st}\""),
+            ));
         }
         let parent_name = w.str("building_surface_name")?;
         let parent = surfaces
             .iter()
             .position(|s| s.name.eq_ignore_ascii_case(parent_name))
-            .ok_or_else(|| w.field_error("building_surface_name", format!("surface \"{parent_name}\" does not exist")))?;
+            .ok_or_else(|| {
+                w.field_error(
+                    "building_surface_name",
+                    format!("surface \"{parent_name}\" does not exist"),
+                )
+            })?;
         if surfaces[parent].boundary != Boundary::Outdoors {
-            return Err(w.field_error("building_surface_name", "only windows in outdoor surfaces are supported"));
+            return Err(w.field_error(
+                "building_surface_name",
+                "only windows in outdoor surfaces are supported",
+            ));
         }
         let construction = construction_of(doc, &w, &mut constructions, &mut construction_names)?;
         if !matches!(constructions[construction], Construction::Glazing(_)) {
@@ -631,7 +848,9 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         let area_m2 = area_vec.norm() * multiplier;
         surfaces[parent].net_area_m2 -= area_m2;
         if surfaces[parent].net_area_m2 <= 0.0 {
-            return Err(w.error(format!("the windows of \"{parent_name}\" are larger than the surface")));
+            return Err(w.error(format!(
+                "the windows of \"{parent_name}\" are larger than the surface"
+            )));
         }
         let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
         let view_factor_to_ground = match w.raw("view_factor_to_ground") {
@@ -655,7 +874,11 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
 
     // Shading surfaces.
     let mut shades = Vec::new();
-    for (ty, attached) in [("Shading:Zone:Detailed", true), ("Shading:Building:Detailed", false), ("Shading:Site:Detailed", false)] {
+    for (ty, attached) in [
+        ("Shading:Zone:Detailed", true),
+        ("Shading:Building:Detailed", false),
+        ("Shading:Site:Detailed", false),
+    ] {
         for s in doc.objects(ty) {
             let n = s.array("vertices")?.len();
             let zone = if attached {
@@ -663,7 +886,12 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
                 let i = surfaces
                     .iter()
                     .position(|t| t.name.eq_ignore_ascii_case(base))
-                    .ok_or_else(|| s.field_error("base_surface_name", format!("surface \"{base}\" does not exist")))?;
+                    .ok_or_else(|| {
+                        s.field_error(
+                            "base_surface_name",
+                            format!("surface \"{base}\" does not exist"),
+                        )
+                    })?;
                 Some(surfaces[i].zone)
             } else {
                 None
@@ -682,7 +910,11 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
                 });
             }
             let transmittance = schedules.optional(doc, &s, "transmittance_schedule_name")?;
-            shades.push(Shade { name: s.name.to_string(), polygon, transmittance });
+            shades.push(Shade {
+                name: s.name.to_string(),
+                polygon,
+                transmittance,
+            });
         }
     }
 
@@ -691,20 +923,32 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     for (zi, z) in zones.iter_mut().enumerate() {
         let zo = zone_objs[zi];
         if z.floor_area_m2 <= 0.0 {
-            z.floor_area_m2 = surfaces.iter().filter(|s| s.zone == zi && s.surface_type == SurfaceType::Floor).map(|s| s.gross_area_m2).sum();
+            z.floor_area_m2 = surfaces
+                .iter()
+                .filter(|s| s.zone == zi && s.surface_type == SurfaceType::Floor)
+                .map(|s| s.gross_area_m2)
+                .sum();
         }
         if z.volume_m3 <= 0.0 {
             let height = zo.sized_opt("ceiling_height")?.unwrap_or(0.0);
             let height = if height > 0.0 {
                 height
             } else {
-                let (lo, hi) = surfaces.iter().filter(|s| s.zone == zi).flat_map(|s| &s.polygon).fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
+                let (lo, hi) = surfaces
+                    .iter()
+                    .filter(|s| s.zone == zi)
+                    .flat_map(|s| &s.polygon)
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                        (lo.min(p.z), hi.max(p.z))
+                    });
                 hi - lo
             };
             z.volume_m3 = z.floor_area_m2 * height;
         }
         if z.floor_area_m2 <= 0.0 || z.volume_m3 <= 0.0 {
-            return Err(zo.error("has no floor area or volume (no floor surfaces and no floor_area/volume field)"));
+            return Err(zo.error(
+                "has no floor area or volume (no floor surfaces and no floor_area/volume field)",
+            ));
         }
     }
 
@@ -713,16 +957,40 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     for p in doc.objects("People") {
         let zone = zone_of(&zones, &p, "zone_or_zonelist_or_space_or_spacelist_name")?;
         let area = zones[zone].floor_area_m2;
-        let design_count = match p.str_opt("number_of_people_calculation_method")?.unwrap_or("People").to_ascii_lowercase().as_str() {
+        let design_count = match p
+            .str_opt("number_of_people_calculation_method")?
+            .unwrap_or("People")
+            .to_ascii_lowercase()
+            .as_str()
+        {
             "people" => p.num("number_of_people")?,
             "people/area" => p.num("people_per_floor_area")? * area,
             "area/person" => area / p.num("floor_area_per_person")?,
-            other => return Err(p.field_error("number_of_people_calculation_method", format!("unknown method \"{other}\""))),
+            other => {
+                return Err(p.field_error(
+                    "number_of_people_calculation_method",
+                    format!("unknown method \"{other}\""),
+                ));
+            }
         };
-        let clothing = match p.str_opt("clothing_insulation_calculation_method")?.unwrap_or("ClothingInsulationSchedule").to_ascii_lowercase().as_str() {
+        let clothing = match p
+            .str_opt("clothing_insulation_calculation_method")?
+            .unwrap_or("ClothingInsulationSchedule")
+            .to_ascii_lowercase()
+            .as_str()
+        {
             "dynamicclothingmodelashrae55" => Clothing::DynamicAshrae55,
-            "clothinginsulationschedule" => Clothing::Schedule(schedules.resolve(doc, &p, "clothing_insulation_schedule_name")?),
-            other => return Err(p.field_error("clothing_insulation_calculation_method", format!("unsupported method \"{other}\""))),
+            "clothinginsulationschedule" => Clothing::Schedule(schedules.resolve(
+                doc,
+                &p,
+                "clothing_insulation_schedule_name",
+            )?),
+            other => {
+                return Err(p.field_error(
+                    "clothing_insulation_calculation_method",
+                    format!("unsupported method \"{other}\""),
+                ));
+            }
         };
         let sensible_fraction = match p.raw("sensible_heat_fraction") {
             Some(v) if v.is_number() => Some(p.num("sensible_heat_fraction")?),
@@ -741,7 +1009,13 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             work_efficiency: schedules.optional(doc, &p, "work_efficiency_schedule_name")?,
         });
     }
-    let per_area_or_person = |o: &Obj, zone: usize, method_field: &str, level: (&str, &str), per_area: &str, per_person: &str| -> Result<f64, BuildingError> {
+    let per_area_or_person = |o: &Obj,
+                              zone: usize,
+                              method_field: &str,
+                              level: (&str, &str),
+                              per_area: &str,
+                              per_person: &str|
+     -> Result<f64, BuildingError> {
         let area = zones[zone].floor_area_m2;
         let method = o.str_opt(method_field)?.unwrap_or(level.0);
         if method.eq_ignore_ascii_case(level.0) {
@@ -749,7 +1023,11 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         } else if method.eq_ignore_ascii_case("Watts/Area") {
             Ok(o.num(per_area)? * area)
         } else if method.eq_ignore_ascii_case("Watts/Person") {
-            let occupants: f64 = people.iter().filter(|p| p.zone == zone).map(|p| p.design_count).sum();
+            let occupants: f64 = people
+                .iter()
+                .filter(|p| p.zone == zone)
+                .map(|p| p.design_count)
+                .sum();
             Ok(o.num(per_person)? * occupants)
         } else {
             Err(o.field_error(method_field, format!("unknown method \"{method}\"")))
@@ -761,7 +1039,14 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         lights.push(Lights {
             name: l.name.to_string(),
             zone,
-            design_w: per_area_or_person(&l, zone, "design_level_calculation_method", ("LightingLevel", "lighting_level"), "watts_per_floor_area", "watts_per_person")?,
+            design_w: per_area_or_person(
+                &l,
+                zone,
+                "design_level_calculation_method",
+                ("LightingLevel", "lighting_level"),
+                "watts_per_floor_area",
+                "watts_per_person",
+            )?,
             schedule: schedules.resolve(doc, &l, "schedule_name")?,
             fraction_radiant: l.num_or("fraction_radiant", 0.0)?,
             fraction_visible: l.num_or("fraction_visible", 0.0)?,
@@ -778,7 +1063,14 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         equipment.push(Equipment {
             name: e.name.to_string(),
             zone,
-            design_w: per_area_or_person(&e, zone, "design_level_calculation_method", ("EquipmentLevel", "design_level"), "watts_per_floor_area", "watts_per_person")?,
+            design_w: per_area_or_person(
+                &e,
+                zone,
+                "design_level_calculation_method",
+                ("EquipmentLevel", "design_level"),
+                "watts_per_floor_area",
+                "watts_per_person",
+            )?,
             schedule: schedules.resolve(doc, &e, "schedule_name")?,
             fraction_radiant: e.num_or("fraction_radiant", 0.0)?,
             fraction_latent: e.num_or("fraction_latent", 0.0)?,
@@ -792,8 +1084,14 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     let mut infiltration = Vec::new();
     for i in doc.objects("ZoneInfiltration:DesignFlowRate") {
         let zone = zone_of(&zones, &i, "zone_or_zonelist_or_space_or_spacelist_name")?;
-        let method = i.str_opt("design_flow_rate_calculation_method")?.unwrap_or("Flow/Zone");
-        let exterior_area: f64 = surfaces.iter().filter(|s| s.zone == zone && s.boundary == Boundary::Outdoors).map(|s| s.gross_area_m2).sum();
+        let method = i
+            .str_opt("design_flow_rate_calculation_method")?
+            .unwrap_or("Flow/Zone");
+        let exterior_area: f64 = surfaces
+            .iter()
+            .filter(|s| s.zone == zone && s.boundary == Boundary::Outdoors)
+            .map(|s| s.gross_area_m2)
+            .sum();
         let flow = match method.to_ascii_lowercase().as_str() {
             "flow/zone" => i.num("design_flow_rate")?,
             "flow/area" => i.num("flow_rate_per_floor_area")? * zones[zone].floor_area_m2,
@@ -801,13 +1099,22 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             "flow/exteriorwallarea" => {
                 let walls: f64 = surfaces
                     .iter()
-                    .filter(|s| s.zone == zone && s.boundary == Boundary::Outdoors && s.surface_type == SurfaceType::Wall)
+                    .filter(|s| {
+                        s.zone == zone
+                            && s.boundary == Boundary::Outdoors
+                            && s.surface_type == SurfaceType::Wall
+                    })
                     .map(|s| s.gross_area_m2)
                     .sum();
                 i.num("flow_rate_per_exterior_surface_area")? * walls
             }
             "airchanges/hour" => i.num("air_changes_per_hour")? * zones[zone].volume_m3 / 3600.0,
-            other => return Err(i.field_error("design_flow_rate_calculation_method", format!("unknown method \"{other}\""))),
+            other => {
+                return Err(i.field_error(
+                    "design_flow_rate_calculation_method",
+                    format!("unknown method \"{other}\""),
+                ));
+            }
         };
         infiltration.push(Infiltration {
             name: i.name.to_string(),
@@ -824,7 +1131,20 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     }
 
     // Ground temperatures and reflectance.
-    const MONTHS: [&str; 12] = ["january", "february", "march", "april", "may", "june", "july", "august", "september", "october", "november", "december"];
+    const MONTHS: [&str; 12] = [
+        "january",
+        "february",
+        "march",
+        "april",
+        "may",
+        "june",
+        "july",
+        "august",
+        "september",
+        "october",
+        "november",
+        "december",
+    ];
     let mut ground_temperature_c = [18.0; 12];
     if let Some(g) = doc.single("Site:GroundTemperature:BuildingSurface") {
         for (m, month) in MONTHS.iter().enumerate() {
@@ -838,7 +1158,12 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         }
     }
 
-    let conditioned: Vec<usize> = zones.iter().enumerate().filter(|(_, z)| z.kind == ZoneKind::Conditioned).map(|(i, _)| i).collect();
+    let conditioned: Vec<usize> = zones
+        .iter()
+        .enumerate()
+        .filter(|(_, z)| z.kind == ZoneKind::Conditioned)
+        .map(|(i, _)| i)
+        .collect();
     if conditioned.is_empty() {
         return Err(doc.model_error("no conditioned zone (no ZoneControl:Thermostat)"));
     }
@@ -868,10 +1193,18 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
 
 fn zone_of(zones: &[Zone], obj: &Obj, field: &str) -> Result<usize, BuildingError> {
     let name = obj.str(field)?;
-    zones.iter().position(|z| z.name.eq_ignore_ascii_case(name)).ok_or_else(|| obj.field_error(field, format!("zone \"{name}\" does not exist")))
+    zones
+        .iter()
+        .position(|z| z.name.eq_ignore_ascii_case(name))
+        .ok_or_else(|| obj.field_error(field, format!("zone \"{name}\" does not exist")))
 }
 
-fn construction_of(doc: &Document, obj: &Obj, constructions: &mut Vec<Construction>, names: &mut Vec<String>) -> Result<usize, BuildingError> {
+fn construction_of(
+    doc: &Document,
+    obj: &Obj,
+    constructions: &mut Vec<Construction>,
+    names: &mut Vec<String>,
+) -> Result<usize, BuildingError> {
     let name = obj.str("construction_name")?;
     if let Some(i) = names.iter().position(|n| n.eq_ignore_ascii_case(name)) {
         return Ok(i);
@@ -887,22 +1220,45 @@ fn construction_of(doc: &Document, obj: &Obj, constructions: &mut Vec<Constructi
 
 fn check_object_types(doc: &Document) -> Result<(), BuildingError> {
     // Reject what the model cannot represent rather than simulating a different building.
-    let unknown: Vec<&str> = doc.object_types().filter(|t| !KNOWN_TYPES.iter().any(|k| k.eq_ignore_ascii_case(t))).collect();
+    let unknown: Vec<&str> = doc
+        .object_types()
+        .filter(|t| !KNOWN_TYPES.iter().any(|k| k.eq_ignore_ascii_case(t)))
+        .collect();
     if unknown.is_empty() {
         Ok(())
     } else {
-        Err(doc.model_error(format!("object types the embedded model does not represent: {}", unknown.join(", "))))
+        Err(doc.model_error(format!(
+            "object types the embedded model does not represent: {}",
+            unknown.join(", ")
+        )))
     }
 }
 
-fn find_required<'a>(doc: &'a Document, referrer: &Obj, field: &str, types: &[&'a str]) -> Result<Obj<'a>, BuildingError> {
+fn find_required<'a>(
+    doc: &'a Document,
+    referrer: &Obj,
+    field: &str,
+    types: &[&'a str],
+) -> Result<Obj<'a>, BuildingError> {
     let name = referrer.str(field)?;
-    types.iter().find_map(|t| doc.find(t, name)).ok_or_else(|| referrer.field_error(field, format!("\"{name}\" is not a {} in the file", types.join(" or "))))
+    types.iter().find_map(|t| doc.find(t, name)).ok_or_else(|| {
+        referrer.field_error(
+            field,
+            format!("\"{name}\" is not a {} in the file", types.join(" or ")),
+        )
+    })
 }
 
 fn read_curve(doc: &Document, referrer: &Obj, field: &str) -> Result<Curve, BuildingError> {
-    let c = find_required(doc, referrer, field, &["Curve:Biquadratic", "Curve:Cubic", "Curve:Quadratic"])?;
-    let range = |lo: &str, hi: &str| -> Result<(f64, f64), BuildingError> { Ok((c.num_or(lo, f64::MIN)?, c.num_or(hi, f64::MAX)?)) };
+    let c = find_required(
+        doc,
+        referrer,
+        field,
+        &["Curve:Biquadratic", "Curve:Cubic", "Curve:Quadratic"],
+    )?;
+    let range = |lo: &str, hi: &str| -> Result<(f64, f64), BuildingError> {
+        Ok((c.num_or(lo, f64::MIN)?, c.num_or(hi, f64::MAX)?))
+    };
     Ok(match c.object_type {
         "Curve:Biquadratic" => Curve::Biquadratic {
             c: [
@@ -917,11 +1273,20 @@ fn read_curve(doc: &Document, referrer: &Obj, field: &str) -> Result<Curve, Buil
             y: range("minimum_value_of_y", "maximum_value_of_y")?,
         },
         "Curve:Cubic" => Curve::Cubic {
-            c: [c.num("coefficient1_constant")?, c.num_or("coefficient2_x", 0.0)?, c.num_or("coefficient3_x_2", 0.0)?, c.num_or("coefficient4_x_3", 0.0)?],
+            c: [
+                c.num("coefficient1_constant")?,
+                c.num_or("coefficient2_x", 0.0)?,
+                c.num_or("coefficient3_x_2", 0.0)?,
+                c.num_or("coefficient4_x_3", 0.0)?,
+            ],
             x: range("minimum_value_of_x", "maximum_value_of_x")?,
         },
         _ => Curve::Quadratic {
-            c: [c.num("coefficient1_constant")?, c.num_or("coefficient2_x", 0.0)?, c.num_or("coefficient3_x_2", 0.0)?],
+            c: [
+                c.num("coefficient1_constant")?,
+                c.num_or("coefficient2_x", 0.0)?,
+                c.num_or("coefficient3_x_2", 0.0)?,
+            ],
             x: range("minimum_value_of_x", "maximum_value_of_x")?,
         },
     })
@@ -933,11 +1298,17 @@ fn read_electric_coil(c: &Obj) -> Result<ElectricCoil, BuildingError> {
     if efficiency <= 0.0 || capacity_w < 0.0 {
         return Err(c.error("efficiency must be positive and capacity non-negative"));
     }
-    Ok(ElectricCoil { name: c.name.to_string(), capacity_w, efficiency })
+    Ok(ElectricCoil {
+        name: c.name.to_string(),
+        capacity_w,
+        efficiency,
+    })
 }
 
 fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoil, BuildingError> {
-    let evaporative = c.str_opt("condenser_type")?.is_some_and(|t| t.eq_ignore_ascii_case("EvaporativelyCooled"));
+    let evaporative = c
+        .str_opt("condenser_type")?
+        .is_some_and(|t| t.eq_ignore_ascii_case("EvaporativelyCooled"));
     let pump = |field: &str, capacity: f64| -> Result<f64, BuildingError> {
         // Blank: no pump power (EnergyPlus's default 0); `Autosize`: 0.004266 W per W of capacity.
         Ok(match c.raw(field) {
@@ -953,10 +1324,22 @@ fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoi
             sensible_heat_ratio: c.sized("high_speed_rated_sensible_heat_ratio")?,
             cop: c.num_or("high_speed_gross_rated_cooling_cop", 3.0)?,
             air_flow_m3_s: c.sized("high_speed_rated_air_flow_rate")?,
-            capacity_ft: read_curve(doc, c, "total_cooling_capacity_function_of_temperature_curve_name")?,
-            eir_ft: read_curve(doc, c, "energy_input_ratio_function_of_temperature_curve_name")?,
-            evaporative_effectiveness: c.num_or("high_speed_evaporative_condenser_effectiveness", 0.9)?,
-            pump_w: pump("high_speed_evaporative_condenser_pump_rated_power_consumption", cap)?,
+            capacity_ft: read_curve(
+                doc,
+                c,
+                "total_cooling_capacity_function_of_temperature_curve_name",
+            )?,
+            eir_ft: read_curve(
+                doc,
+                c,
+                "energy_input_ratio_function_of_temperature_curve_name",
+            )?,
+            evaporative_effectiveness: c
+                .num_or("high_speed_evaporative_condenser_effectiveness", 0.9)?,
+            pump_w: pump(
+                "high_speed_evaporative_condenser_pump_rated_power_consumption",
+                cap,
+            )?,
         };
         let lcap = c.sized("low_speed_gross_rated_total_cooling_capacity")?;
         let low = DxSpeed {
@@ -964,10 +1347,22 @@ fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoi
             sensible_heat_ratio: c.sized("low_speed_gross_rated_sensible_heat_ratio")?,
             cop: c.num_or("low_speed_gross_rated_cooling_cop", 3.0)?,
             air_flow_m3_s: c.sized("low_speed_rated_air_flow_rate")?,
-            capacity_ft: read_curve(doc, c, "low_speed_total_cooling_capacity_function_of_temperature_curve_name")?,
-            eir_ft: read_curve(doc, c, "low_speed_energy_input_ratio_function_of_temperature_curve_name")?,
-            evaporative_effectiveness: c.num_or("low_speed_evaporative_condenser_effectiveness", 0.9)?,
-            pump_w: pump("low_speed_evaporative_condenser_pump_rated_power_consumption", lcap)?,
+            capacity_ft: read_curve(
+                doc,
+                c,
+                "low_speed_total_cooling_capacity_function_of_temperature_curve_name",
+            )?,
+            eir_ft: read_curve(
+                doc,
+                c,
+                "low_speed_energy_input_ratio_function_of_temperature_curve_name",
+            )?,
+            evaporative_effectiveness: c
+                .num_or("low_speed_evaporative_condenser_effectiveness", 0.9)?,
+            pump_w: pump(
+                "low_speed_evaporative_condenser_pump_rated_power_consumption",
+                lcap,
+            )?,
         };
         (high, Some(low))
     } else {
@@ -977,15 +1372,27 @@ fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoi
             sensible_heat_ratio: c.sized("gross_rated_sensible_heat_ratio")?,
             cop: c.num_or("gross_rated_cooling_cop", 3.0)?,
             air_flow_m3_s: c.sized("rated_air_flow_rate")?,
-            capacity_ft: read_curve(doc, c, "total_cooling_capacity_function_of_temperature_curve_name")?,
-            eir_ft: read_curve(doc, c, "energy_input_ratio_function_of_temperature_curve_name")?,
+            capacity_ft: read_curve(
+                doc,
+                c,
+                "total_cooling_capacity_function_of_temperature_curve_name",
+            )?,
+            eir_ft: read_curve(
+                doc,
+                c,
+                "energy_input_ratio_function_of_temperature_curve_name",
+            )?,
             evaporative_effectiveness: c.num_or("evaporative_condenser_effectiveness", 0.9)?,
             pump_w: pump("evaporative_condenser_pump_rated_power_consumption", cap)?,
         };
         (high, None)
     };
     for s in std::iter::once(&high).chain(low.as_ref()) {
-        if s.capacity_w <= 0.0 || s.cop <= 0.0 || s.air_flow_m3_s <= 0.0 || !(0.5..=1.0).contains(&s.sensible_heat_ratio) {
+        if s.capacity_w <= 0.0
+            || s.cop <= 0.0
+            || s.air_flow_m3_s <= 0.0
+            || !(0.5..=1.0).contains(&s.sensible_heat_ratio)
+        {
             return Err(c.error("rated capacity, COP and air flow must be positive and the sensible heat ratio within 0.5–1"));
         }
     }
@@ -993,20 +1400,43 @@ fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoi
         name: c.name.to_string(),
         high,
         low,
-        capacity_fff: read_curve(doc, c, "total_cooling_capacity_function_of_flow_fraction_curve_name")?,
-        eir_fff: read_curve(doc, c, "energy_input_ratio_function_of_flow_fraction_curve_name")?,
+        capacity_fff: read_curve(
+            doc,
+            c,
+            "total_cooling_capacity_function_of_flow_fraction_curve_name",
+        )?,
+        eir_fff: read_curve(
+            doc,
+            c,
+            "energy_input_ratio_function_of_flow_fraction_curve_name",
+        )?,
         part_load: read_curve(doc, c, "part_load_fraction_correlation_curve_name")?,
         evaporative_condenser: evaporative,
-        basin_heater_w_per_k: if evaporative { c.num_or("basin_heater_capacity", 0.0)? } else { 0.0 },
+        basin_heater_w_per_k: if evaporative {
+            c.num_or("basin_heater_capacity", 0.0)?
+        } else {
+            0.0
+        },
         basin_heater_setpoint_c: c.num_or("basin_heater_setpoint_temperature", 2.0)?,
-        basin_heater_schedule: schedules.optional(doc, c, "basin_heater_operating_schedule_name")?,
+        basin_heater_schedule: schedules.optional(
+            doc,
+            c,
+            "basin_heater_operating_schedule_name",
+        )?,
         availability: schedules.optional(doc, c, "availability_schedule_name")?,
     })
 }
 
-fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedules: &mut ScheduleSet) -> Result<AirLoop, BuildingError> {
+fn read_air_loop(
+    doc: &Document,
+    zones: &[Zone],
+    conditioned: &[usize],
+    schedules: &mut ScheduleSet,
+) -> Result<AirLoop, BuildingError> {
     let mut loops = doc.objects("AirLoopHVAC");
-    let air = loops.next().ok_or_else(|| doc.model_error("no AirLoopHVAC: the embedded model needs the central VAV system"))?;
+    let air = loops.next().ok_or_else(|| {
+        doc.model_error("no AirLoopHVAC: the embedded model needs the central VAV system")
+    })?;
     if loops.next().is_some() {
         return Err(doc.model_error("more than one AirLoopHVAC is not supported"));
     }
@@ -1018,16 +1448,28 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
         return Err(branch_list.field_error("branches", "exactly one (main) branch is supported"));
     }
     let branch_name = branch_list.array_str("branches", 0, "branch_name")?;
-    let branch = doc.find("Branch", branch_name).ok_or_else(|| branch_list.field_error("branches", format!("branch \"{branch_name}\" does not exist")))?;
+    let branch = doc.find("Branch", branch_name).ok_or_else(|| {
+        branch_list.field_error(
+            "branches",
+            format!("branch \"{branch_name}\" does not exist"),
+        )
+    })?;
     let (mut fan, mut cooling_coil, mut heating_coil, mut outdoor_air) = (None, None, None, None);
     for i in 0..branch.array("components")?.len() {
         let ty = branch.array_str("components", i, "component_object_type")?;
         let name = branch.array_str("components", i, "component_name")?;
-        let missing = || branch.field_error(&format!("components[{i}]"), format!("{ty} \"{name}\" does not exist"));
+        let missing = || {
+            branch.field_error(
+                &format!("components[{i}]"),
+                format!("{ty} \"{name}\" does not exist"),
+            )
+        };
         match ty {
             "Fan:VariableVolume" => {
                 let f = doc.find(ty, name).ok_or_else(missing)?;
-                let method = f.str_opt("fan_power_minimum_flow_rate_input_method")?.unwrap_or("Fraction");
+                let method = f
+                    .str_opt("fan_power_minimum_flow_rate_input_method")?
+                    .unwrap_or("Fraction");
                 let max_flow = f.sized("maximum_flow_rate")?;
                 let min_fraction = if method.eq_ignore_ascii_case("Fraction") {
                     f.num_or("fan_power_minimum_flow_fraction", 0.25)?
@@ -1054,40 +1496,90 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
             }
             "CoilSystem:Cooling:DX" => {
                 let s = doc.find(ty, name).ok_or_else(missing)?;
-                let coil = find_required(doc, &s, "cooling_coil_name", &["Coil:Cooling:DX:TwoSpeed", "Coil:Cooling:DX:SingleSpeed"])?;
+                let coil = find_required(
+                    doc,
+                    &s,
+                    "cooling_coil_name",
+                    &["Coil:Cooling:DX:TwoSpeed", "Coil:Cooling:DX:SingleSpeed"],
+                )?;
                 cooling_coil = Some(read_dx(doc, &coil, schedules)?);
             }
-            "Coil:Heating:Electric" => heating_coil = Some(read_electric_coil(&doc.find(ty, name).ok_or_else(missing)?)?),
+            "Coil:Heating:Electric" => {
+                heating_coil = Some(read_electric_coil(
+                    &doc.find(ty, name).ok_or_else(missing)?,
+                )?)
+            }
             "AirLoopHVAC:OutdoorAirSystem" => {
                 let oas = doc.find(ty, name).ok_or_else(missing)?;
-                let list = find_required(doc, &oas, "controller_list_name", &["AirLoopHVAC:ControllerList"])?;
-                let ctrl = find_required(doc, &list, "controller_1_name", &["Controller:OutdoorAir"])?;
-                let economizer = match ctrl.str_opt("economizer_control_type")?.unwrap_or("NoEconomizer").to_ascii_lowercase().as_str() {
+                let list = find_required(
+                    doc,
+                    &oas,
+                    "controller_list_name",
+                    &["AirLoopHVAC:ControllerList"],
+                )?;
+                let ctrl =
+                    find_required(doc, &list, "controller_1_name", &["Controller:OutdoorAir"])?;
+                let economizer = match ctrl
+                    .str_opt("economizer_control_type")?
+                    .unwrap_or("NoEconomizer")
+                    .to_ascii_lowercase()
+                    .as_str()
+                {
                     "noeconomizer" => None,
                     "fixeddrybulb" => {
                         if let Some(a) = ctrl.str_opt("economizer_control_action_type")?
                             && !a.eq_ignore_ascii_case("ModulateFlow")
                         {
-                            return Err(ctrl.field_error("economizer_control_action_type", format!("only ModulateFlow is supported, found \"{a}\"")));
+                            return Err(ctrl.field_error(
+                                "economizer_control_action_type",
+                                format!("only ModulateFlow is supported, found \"{a}\""),
+                            ));
                         }
-                        Some((ctrl.num_or("economizer_maximum_limit_dry_bulb_temperature", 100.0)?, ctrl.num_or("economizer_minimum_limit_dry_bulb_temperature", -100.0)?))
+                        Some((
+                            ctrl.num_or("economizer_maximum_limit_dry_bulb_temperature", 100.0)?,
+                            ctrl.num_or("economizer_minimum_limit_dry_bulb_temperature", -100.0)?,
+                        ))
                     }
-                    other => return Err(ctrl.field_error("economizer_control_type", format!("economiser \"{other}\" is not supported (FixedDryBulb or NoEconomizer)"))),
+                    other => return Err(ctrl.field_error(
+                        "economizer_control_type",
+                        format!(
+                            "economiser \"{other}\" is not supported (FixedDryBulb or NoEconomizer)"
+                        ),
+                    )),
                 };
-                let proportional_minimum = match ctrl.str_opt("minimum_limit_type")?.unwrap_or("ProportionalMinimum").to_ascii_lowercase().as_str() {
+                let proportional_minimum = match ctrl
+                    .str_opt("minimum_limit_type")?
+                    .unwrap_or("ProportionalMinimum")
+                    .to_ascii_lowercase()
+                    .as_str()
+                {
                     "proportionalminimum" => true,
                     "fixedminimum" => false,
-                    other => return Err(ctrl.field_error("minimum_limit_type", format!("unknown type \"{other}\""))),
+                    other => {
+                        return Err(ctrl.field_error(
+                            "minimum_limit_type",
+                            format!("unknown type \"{other}\""),
+                        ));
+                    }
                 };
                 outdoor_air = Some(OutdoorAir {
                     min_flow_m3_s: ctrl.sized("minimum_outdoor_air_flow_rate")?,
                     max_flow_m3_s: ctrl.sized("maximum_outdoor_air_flow_rate")?,
-                    min_schedule: schedules.optional(doc, &ctrl, "minimum_outdoor_air_schedule_name")?,
+                    min_schedule: schedules.optional(
+                        doc,
+                        &ctrl,
+                        "minimum_outdoor_air_schedule_name",
+                    )?,
                     proportional_minimum,
                     economizer,
                 });
             }
-            other => return Err(branch.field_error(&format!("components[{i}]"), format!("component type \"{other}\" is not supported"))),
+            other => {
+                return Err(branch.field_error(
+                    &format!("components[{i}]"),
+                    format!("component type \"{other}\" is not supported"),
+                ));
+            }
         }
     }
     let mut fan = fan.ok_or_else(|| branch.error("the main branch has no Fan:VariableVolume"))?;
@@ -1099,9 +1591,17 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
             let ty = list.array_str("managers", i, "availability_manager_object_type")?;
             let name = list.array_str("managers", i, "availability_manager_name")?;
             if !ty.eq_ignore_ascii_case("AvailabilityManager:Scheduled") {
-                return Err(list.field_error(&format!("managers[{i}]"), format!("availability manager \"{ty}\" is not supported")));
+                return Err(list.field_error(
+                    &format!("managers[{i}]"),
+                    format!("availability manager \"{ty}\" is not supported"),
+                ));
             }
-            let am = doc.find(ty, name).ok_or_else(|| list.field_error(&format!("managers[{i}]"), format!("\"{name}\" does not exist")))?;
+            let am = doc.find(ty, name).ok_or_else(|| {
+                list.field_error(
+                    &format!("managers[{i}]"),
+                    format!("\"{name}\" does not exist"),
+                )
+            })?;
             // The scheduled manager switches the whole loop; the fan stops with it.
             fan.availability = Some(schedules.resolve(doc, &am, "schedule_name")?);
         }
@@ -1111,9 +1611,15 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
         if let Some(s) = w.str_opt("strategy")?
             && !s.eq_ignore_ascii_case("MaximumTemperature")
         {
-            return Err(w.field_error("strategy", format!("only MaximumTemperature is supported, found \"{s}\"")));
+            return Err(w.field_error(
+                "strategy",
+                format!("only MaximumTemperature is supported, found \"{s}\""),
+            ));
         }
-        SupplySetpoint::Warmest { min_c: w.num_or("minimum_setpoint_temperature", 12.0)?, max_c: w.num_or("maximum_setpoint_temperature", 18.0)? }
+        SupplySetpoint::Warmest {
+            min_c: w.num_or("minimum_setpoint_temperature", 12.0)?,
+            max_c: w.num_or("maximum_setpoint_temperature", 18.0)?,
+        }
     } else if let Some(s) = doc.single("SetpointManager:Scheduled") {
         SupplySetpoint::Scheduled(schedules.resolve(doc, &s, "schedule_name")?)
     } else {
@@ -1126,54 +1632,119 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
         let zname = &zones[z].name;
         let conn = doc
             .objects("ZoneHVAC:EquipmentConnections")
-            .find(|c| c.str("zone_name").is_ok_and(|n| n.eq_ignore_ascii_case(zname)))
-            .ok_or_else(|| doc.model_error(format!("conditioned zone \"{zname}\" has no ZoneHVAC:EquipmentConnections")))?;
-        let list = find_required(doc, &conn, "zone_conditioning_equipment_list_name", &["ZoneHVAC:EquipmentList"])?;
+            .find(|c| {
+                c.str("zone_name")
+                    .is_ok_and(|n| n.eq_ignore_ascii_case(zname))
+            })
+            .ok_or_else(|| {
+                doc.model_error(format!(
+                    "conditioned zone \"{zname}\" has no ZoneHVAC:EquipmentConnections"
+                ))
+            })?;
+        let list = find_required(
+            doc,
+            &conn,
+            "zone_conditioning_equipment_list_name",
+            &["ZoneHVAC:EquipmentList"],
+        )?;
         if list.array("equipment")?.len() != 1 {
-            return Err(list.field_error("equipment", "exactly one piece of equipment (the air distribution unit) is supported"));
+            return Err(list.field_error(
+                "equipment",
+                "exactly one piece of equipment (the air distribution unit) is supported",
+            ));
         }
         let ty = list.array_str("equipment", 0, "zone_equipment_object_type")?;
         let name = list.array_str("equipment", 0, "zone_equipment_name")?;
         if !ty.eq_ignore_ascii_case("ZoneHVAC:AirDistributionUnit") {
-            return Err(list.field_error("equipment[0]", format!("equipment type \"{ty}\" is not supported")));
+            return Err(list.field_error(
+                "equipment[0]",
+                format!("equipment type \"{ty}\" is not supported"),
+            ));
         }
-        let adu = doc.find(ty, name).ok_or_else(|| list.field_error("equipment[0]", format!("\"{name}\" does not exist")))?;
+        let adu = doc.find(ty, name).ok_or_else(|| {
+            list.field_error("equipment[0]", format!("\"{name}\" does not exist"))
+        })?;
         let tty = adu.str("air_terminal_object_type")?;
         if !tty.eq_ignore_ascii_case("AirTerminal:SingleDuct:VAV:Reheat") {
-            return Err(adu.field_error("air_terminal_object_type", format!("terminal type \"{tty}\" is not supported")));
+            return Err(adu.field_error(
+                "air_terminal_object_type",
+                format!("terminal type \"{tty}\" is not supported"),
+            ));
         }
-        let t = find_required(doc, &adu, "air_terminal_name", &["AirTerminal:SingleDuct:VAV:Reheat"])?;
-        let method = t.str_opt("zone_minimum_air_flow_input_method")?.unwrap_or("Constant");
+        let t = find_required(
+            doc,
+            &adu,
+            "air_terminal_name",
+            &["AirTerminal:SingleDuct:VAV:Reheat"],
+        )?;
+        let method = t
+            .str_opt("zone_minimum_air_flow_input_method")?
+            .unwrap_or("Constant");
         let max_flow_m3_s = t.sized("maximum_air_flow_rate")?;
         let min_flow_fraction = match method.to_ascii_lowercase().as_str() {
             "constant" => t.sized("constant_minimum_air_flow_fraction")?,
             "fixedflowrate" => t.sized("fixed_minimum_air_flow_rate")? / max_flow_m3_s,
-            other => return Err(t.field_error("zone_minimum_air_flow_input_method", format!("method \"{other}\" is not supported"))),
+            other => {
+                return Err(t.field_error(
+                    "zone_minimum_air_flow_input_method",
+                    format!("method \"{other}\" is not supported"),
+                ));
+            }
         };
         let rty = t.str("reheat_coil_object_type")?;
         if !rty.eq_ignore_ascii_case("Coil:Heating:Electric") {
-            return Err(t.field_error("reheat_coil_object_type", format!("reheat coil \"{rty}\" is not supported (Coil:Heating:Electric)")));
+            return Err(t.field_error(
+                "reheat_coil_object_type",
+                format!("reheat coil \"{rty}\" is not supported (Coil:Heating:Electric)"),
+            ));
         }
-        let reheat = read_electric_coil(&find_required(doc, &t, "reheat_coil_name", &["Coil:Heating:Electric"])?)?;
+        let reheat = read_electric_coil(&find_required(
+            doc,
+            &t,
+            "reheat_coil_name",
+            &["Coil:Heating:Electric"],
+        )?)?;
         let outdoor_air = match t.str_opt("design_specification_outdoor_air_object_name")? {
             None => None,
             Some(_) => {
-                let o = find_required(doc, &t, "design_specification_outdoor_air_object_name", &["DesignSpecification:OutdoorAir"])?;
+                let o = find_required(
+                    doc,
+                    &t,
+                    "design_specification_outdoor_air_object_name",
+                    &["DesignSpecification:OutdoorAir"],
+                )?;
                 let method = o.str_opt("outdoor_air_method")?.unwrap_or("Flow/Person");
-                let (pp, pa, pz) = (o.num_or("outdoor_air_flow_per_person", 0.00944)?, o.num_or("outdoor_air_flow_per_zone_floor_area", 0.0)?, o.num_or("outdoor_air_flow_per_zone", 0.0)?);
+                let (pp, pa, pz) = (
+                    o.num_or("outdoor_air_flow_per_person", 0.00944)?,
+                    o.num_or("outdoor_air_flow_per_zone_floor_area", 0.0)?,
+                    o.num_or("outdoor_air_flow_per_zone", 0.0)?,
+                );
                 let (pp, pa, pz, sum) = match method.to_ascii_lowercase().as_str() {
                     "sum" => (pp, pa, pz, true),
                     "maximum" => (pp, pa, pz, false),
                     "flow/person" => (pp, 0.0, 0.0, true),
                     "flow/area" => (0.0, pa, 0.0, true),
                     "flow/zone" => (0.0, 0.0, pz, true),
-                    other => return Err(o.field_error("outdoor_air_method", format!("method \"{other}\" is not supported"))),
+                    other => {
+                        return Err(o.field_error(
+                            "outdoor_air_method",
+                            format!("method \"{other}\" is not supported"),
+                        ));
+                    }
                 };
-                Some(OutdoorAirSpec { per_person_m3_s: pp, per_area_m3_s_m2: pa, per_zone_m3_s: pz, sum, schedule: schedules.optional(doc, &o, "outdoor_air_schedule_name")? })
+                Some(OutdoorAirSpec {
+                    per_person_m3_s: pp,
+                    per_area_m3_s_m2: pa,
+                    per_zone_m3_s: pz,
+                    sum,
+                    schedule: schedules.optional(doc, &o, "outdoor_air_schedule_name")?,
+                })
             }
         };
         if max_flow_m3_s <= 0.0 || !(0.0..=1.0).contains(&min_flow_fraction) {
-            return Err(t.error("maximum flow must be positive and the minimum flow fraction within 0–1"));
+            return Err(
+                t.error("maximum flow must be positive and the minimum flow fraction within 0–1")
+            );
         }
         terminals.push(Terminal {
             name: t.name.to_string(),
@@ -1186,7 +1757,17 @@ fn read_air_loop(doc: &Document, zones: &[Zone], conditioned: &[usize], schedule
         });
     }
     let return_plenum = zones.iter().position(|z| z.kind == ZoneKind::ReturnPlenum);
-    Ok(AirLoop { name: air.name.to_string(), design_supply_flow_m3_s, fan, cooling_coil, heating_coil, outdoor_air, supply_setpoint, terminals, return_plenum })
+    Ok(AirLoop {
+        name: air.name.to_string(),
+        design_supply_flow_m3_s,
+        fan,
+        cooling_coil,
+        heating_coil,
+        outdoor_air,
+        supply_setpoint,
+        terminals,
+        return_plenum,
+    })
 }
 
 #[cfg(test)]
@@ -1196,11 +1777,18 @@ mod tests {
     #[test]
     fn the_builtin_building_has_five_controlled_zones_and_a_plenum() {
         let b = Building::builtin().unwrap();
-        assert_eq!(b.conditioned_names(), ["SPACE1-1", "SPACE2-1", "SPACE3-1", "SPACE4-1", "SPACE5-1"]);
+        assert_eq!(
+            b.conditioned_names(),
+            ["SPACE1-1", "SPACE2-1", "SPACE3-1", "SPACE4-1", "SPACE5-1"]
+        );
         let plenum = b.air_loop.return_plenum.unwrap();
         assert_eq!(b.zones[plenum].name, "PLENUM-1");
         // Floor areas as EnergyPlus reports them (Zone Information, eplusout.eio).
-        let areas: Vec<f64> = b.conditioned.iter().map(|&z| b.zones[z].floor_area_m2).collect();
+        let areas: Vec<f64> = b
+            .conditioned
+            .iter()
+            .map(|&z| b.zones[z].floor_area_m2)
+            .collect();
         for (a, e) in areas.iter().zip([99.16, 42.74, 96.48, 42.74, 182.49]) {
             assert!((a - e).abs() < 0.02, "{areas:?}");
         }
@@ -1221,7 +1809,10 @@ mod tests {
         assert!((s("BACK-1").azimuth_deg - 30.0).abs() < 1e-6);
         assert!((s("TOP-1").tilt_deg).abs() < 1e-6);
         assert!((s("F1-1").tilt_deg - 180.0).abs() < 1e-6);
-        assert_eq!(s("SB12").boundary, Boundary::Surface(b.surfaces.iter().position(|t| t.name == "SB21").unwrap()));
+        assert_eq!(
+            s("SB12").boundary,
+            Boundary::Surface(b.surfaces.iter().position(|t| t.name == "SB21").unwrap())
+        );
         assert_eq!(s("F1-1").boundary, Boundary::Ground);
         let wf = b.windows.iter().find(|w| w.name == "WF-1").unwrap();
         assert!((wf.area_m2 - 16.56).abs() < 0.01);
@@ -1235,7 +1826,13 @@ mod tests {
         assert!((a.terminals[0].max_flow_m3_s - 0.60755).abs() < 1e-9);
         assert!((a.terminals[0].reheat.capacity_w - 5666.7959).abs() < 1e-6);
         assert_eq!(a.terminals[0].min_flow_fraction, 0.1);
-        assert_eq!(a.supply_setpoint, SupplySetpoint::Warmest { min_c: 12.0, max_c: 18.0 });
+        assert_eq!(
+            a.supply_setpoint,
+            SupplySetpoint::Warmest {
+                min_c: 12.0,
+                max_c: 18.0
+            }
+        );
         let oa = a.outdoor_air.as_ref().unwrap();
         assert!((oa.min_flow_m3_s - 0.48095).abs() < 1e-9);
         assert_eq!(oa.economizer, Some((19.0, 4.0)));
@@ -1243,26 +1840,50 @@ mod tests {
         assert!((dx.high.capacity_w - 60839.98214).abs() < 1e-6);
         assert!(dx.low.is_some() && dx.evaporative_condenser);
         // Without the sizing file the autosized fields are errors that name the field.
-        let e = Building::from_text("a.epJSON", BUILTIN_BUILDING, None).unwrap_err().to_string();
-        assert!(e.contains("a.epJSON") && e.contains("autosized") && e.contains("`"), "{e}");
+        let e = Building::from_text("a.epJSON", BUILTIN_BUILDING, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("a.epJSON") && e.contains("autosized") && e.contains("`"),
+            "{e}"
+        );
     }
 
     #[test]
     fn unknown_objects_and_bad_references_are_errors() {
         let mut v: serde_json::Value = serde_json::from_str(BUILTIN_BUILDING).unwrap();
         v["ZoneMixing"] = serde_json::json!({"M": {}});
-        let e = Building::from_text("m.epJSON", &v.to_string(), Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING))).unwrap_err().to_string();
+        let e = Building::from_text(
+            "m.epJSON",
+            &v.to_string(),
+            Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("ZoneMixing"), "{e}");
         let mut v: serde_json::Value = serde_json::from_str(BUILTIN_BUILDING).unwrap();
-        v["BuildingSurface:Detailed"]["FRONT-1"]["construction_name"] = serde_json::json!("NO-SUCH");
-        let e = Building::from_text("m.epJSON", &v.to_string(), Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING))).unwrap_err().to_string();
-        assert!(e.contains("FRONT-1") && e.contains("construction_name") && e.contains("NO-SUCH"), "{e}");
+        v["BuildingSurface:Detailed"]["FRONT-1"]["construction_name"] =
+            serde_json::json!("NO-SUCH");
+        let e = Building::from_text(
+            "m.epJSON",
+            &v.to_string(),
+            Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("FRONT-1") && e.contains("construction_name") && e.contains("NO-SUCH"),
+            "{e}"
+        );
     }
 
     #[test]
     fn wind_profile_matches_energyplus() {
         // EnergyPlus: FRONT-1 (centroid 1.2 m, City terrain) sees 0.2227 × the station wind speed.
-        let t = Terrain { exponent: 0.33, boundary_layer_m: 460.0 };
+        let t = Terrain {
+            exponent: 0.33,
+            boundary_layer_m: 460.0,
+        };
         assert!((t.wind_at(1.0, 1.2) - 0.2227).abs() < 5e-4);
     }
 }

@@ -13,11 +13,27 @@ pub enum BuildingError {
     #[error("{file}: cannot read: {message}")]
     Io { file: String, message: String },
     #[error("{file}: invalid JSON at line {line}, column {column}: {message}")]
-    Json { file: String, line: usize, column: usize, message: String },
+    Json {
+        file: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
     #[error("{file}: {object_type} \"{object}\", field `{field}`: {message}")]
-    Field { file: String, object_type: String, object: String, field: String, message: String },
+    Field {
+        file: String,
+        object_type: String,
+        object: String,
+        field: String,
+        message: String,
+    },
     #[error("{file}: {object_type} \"{object}\": {message}")]
-    Object { file: String, object_type: String, object: String, message: String },
+    Object {
+        file: String,
+        object_type: String,
+        object: String,
+        message: String,
+    },
     #[error("{file}: {message}")]
     Model { file: String, message: String },
 }
@@ -31,17 +47,28 @@ pub struct Document {
 }
 
 impl Document {
-    pub fn parse(file: &str, text: &str, sizing: Option<(&str, &str)>) -> Result<Self, BuildingError> {
+    pub fn parse(
+        file: &str,
+        text: &str,
+        sizing: Option<(&str, &str)>,
+    ) -> Result<Self, BuildingError> {
         let root = parse_root(file, text)?;
         let sizing = match sizing {
             Some((sfile, stext)) => Some((sfile.to_string(), parse_root(sfile, stext)?)),
             None => None,
         };
-        Ok(Self { file: file.to_string(), root, sizing })
+        Ok(Self {
+            file: file.to_string(),
+            root,
+            sizing,
+        })
     }
 
     pub fn model_error(&self, message: impl Into<String>) -> BuildingError {
-        BuildingError::Model { file: self.file.clone(), message: message.into() }
+        BuildingError::Model {
+            file: self.file.clone(),
+            message: message.into(),
+        }
     }
 
     /// Every object of `object_type`, in file order.
@@ -51,7 +78,12 @@ impl Document {
             .and_then(Value::as_object)
             .into_iter()
             .flat_map(move |m| m.iter())
-            .map(move |(name, v)| Obj { doc: self, object_type, name, fields: v.as_object() })
+            .map(move |(name, v)| Obj {
+                doc: self,
+                object_type,
+                name,
+                fields: v.as_object(),
+            })
     }
 
     /// The object types present, in file order.
@@ -60,12 +92,16 @@ impl Document {
     }
 
     pub fn count(&self, object_type: &str) -> usize {
-        self.root.get(object_type).and_then(Value::as_object).map_or(0, Map::len)
+        self.root
+            .get(object_type)
+            .and_then(Value::as_object)
+            .map_or(0, Map::len)
     }
 
     /// The object of that type and name (names compare case-insensitively, as in EnergyPlus).
     pub fn find<'a>(&'a self, object_type: &'a str, name: &str) -> Option<Obj<'a>> {
-        self.objects(object_type).find(|o| o.name.eq_ignore_ascii_case(name))
+        self.objects(object_type)
+            .find(|o| o.name.eq_ignore_ascii_case(name))
     }
 
     /// The single object of a type (e.g. `Building`), if present.
@@ -76,7 +112,11 @@ impl Document {
     fn sizing_value(&self, object_type: &str, name: &str, field: &str) -> Option<(&str, &Value)> {
         let (file, root) = self.sizing.as_ref()?;
         let objs = root.get(object_type)?.as_object()?;
-        let obj = objs.iter().find(|(n, _)| n.eq_ignore_ascii_case(name))?.1.as_object()?;
+        let obj = objs
+            .iter()
+            .find(|(n, _)| n.eq_ignore_ascii_case(name))?
+            .1
+            .as_object()?;
         obj.get(field).map(|v| (file.as_str(), v))
     }
 }
@@ -90,7 +130,10 @@ fn parse_root(file: &str, text: &str) -> Result<Map<String, Value>, BuildingErro
     })?;
     match v {
         Value::Object(m) => Ok(m),
-        _ => Err(BuildingError::Model { file: file.to_string(), message: "the top level is not a JSON object".into() }),
+        _ => Err(BuildingError::Model {
+            file: file.to_string(),
+            message: "the top level is not a JSON object".into(),
+        }),
     }
 }
 
@@ -168,10 +211,12 @@ impl<'a> Obj<'a> {
     pub fn sized_opt(&self, field: &str) -> Result<Option<f64>, BuildingError> {
         match self.raw(field) {
             None => Ok(None),
-            Some(v) if is_auto(v) => match self.doc.sizing_value(self.object_type, self.name, field) {
-                Some((_, sv)) if !is_auto(sv) => Ok(sv.as_f64()),
-                _ => Ok(None),
-            },
+            Some(v) if is_auto(v) => {
+                match self.doc.sizing_value(self.object_type, self.name, field) {
+                    Some((_, sv)) if !is_auto(sv) => Ok(sv.as_f64()),
+                    _ => Ok(None),
+                }
+            }
             Some(v) => self.as_num(field, v).map(Some),
         }
     }
@@ -224,7 +269,12 @@ impl<'a> Obj<'a> {
         }
     }
 
-    pub fn array_str(&self, field: &str, index: usize, key: &str) -> Result<&'a str, BuildingError> {
+    pub fn array_str(
+        &self,
+        field: &str,
+        index: usize,
+        key: &str,
+    ) -> Result<&'a str, BuildingError> {
         let item = self.array(field)?.get(index).and_then(Value::as_object);
         let where_ = format!("{field}[{index}].{key}");
         match item.and_then(|m| m.get(key)) {
@@ -248,7 +298,12 @@ mod tests {
         let doc = Document::parse("b.epJSON", r#"{"Fan:VariableVolume": {"F": {"pressure_rise": "abc", "maximum_flow_rate": "Autosize"}}}"#, None).unwrap();
         let fan = doc.find("Fan:VariableVolume", "f").unwrap();
         let e = fan.num("pressure_rise").unwrap_err().to_string();
-        assert!(e.contains("b.epJSON") && e.contains("Fan:VariableVolume \"F\"") && e.contains("`pressure_rise`"), "{e}");
+        assert!(
+            e.contains("b.epJSON")
+                && e.contains("Fan:VariableVolume \"F\"")
+                && e.contains("`pressure_rise`"),
+            "{e}"
+        );
         let e = fan.sized("maximum_flow_rate").unwrap_err().to_string();
         assert!(e.contains("autosized"), "{e}");
         let e = fan.num("motor_efficiency").unwrap_err().to_string();
@@ -260,10 +315,19 @@ mod tests {
         let doc = Document::parse(
             "a",
             r#"{"Fan:VariableVolume": {"F": {"maximum_flow_rate": "Autosize"}}}"#,
-            Some(("s", r#"{"Fan:VariableVolume": {"F": {"maximum_flow_rate": 2.5}}}"#)),
+            Some((
+                "s",
+                r#"{"Fan:VariableVolume": {"F": {"maximum_flow_rate": 2.5}}}"#,
+            )),
         )
         .unwrap();
-        assert_eq!(doc.find("Fan:VariableVolume", "F").unwrap().sized("maximum_flow_rate").unwrap(), 2.5);
+        assert_eq!(
+            doc.find("Fan:VariableVolume", "F")
+                .unwrap()
+                .sized("maximum_flow_rate")
+                .unwrap(),
+            2.5
+        );
     }
 
     #[test]

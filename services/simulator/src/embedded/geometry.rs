@@ -30,7 +30,11 @@ impl Vec3 {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
     pub fn cross(self, o: Self) -> Self {
-        Self::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
+        Self::new(
+            self.y * o.z - self.z * o.y,
+            self.z * o.x - self.x * o.z,
+            self.x * o.y - self.y * o.x,
+        )
     }
     pub fn norm(self) -> f64 {
         self.dot(self).sqrt()
@@ -81,7 +85,11 @@ pub fn centroid(poly: &[Vec3]) -> Vec3 {
 pub fn tilt_azimuth(normal: Vec3) -> (f64, f64) {
     let tilt = normal.z.clamp(-1.0, 1.0).acos().to_degrees();
     let horizontal = (normal.x * normal.x + normal.y * normal.y).sqrt();
-    let azimuth = if horizontal < 1e-9 { 0.0 } else { normal.x.atan2(normal.y).to_degrees().rem_euclid(360.0) };
+    let azimuth = if horizontal < 1e-9 {
+        0.0
+    } else {
+        normal.x.atan2(normal.y).to_degrees().rem_euclid(360.0)
+    };
     (tilt, azimuth)
 }
 
@@ -104,12 +112,22 @@ impl PlaneFrame {
         let origin = poly[0];
         let u = poly[1].minus(poly[0]).normalized();
         let v = normal.cross(u);
-        let outline: Vec<[f64; 2]> = poly.iter().map(|p| {
-            let d = p.minus(origin);
-            [d.dot(u), d.dot(v)]
-        }).collect();
+        let outline: Vec<[f64; 2]> = poly
+            .iter()
+            .map(|p| {
+                let d = p.minus(origin);
+                [d.dot(u), d.dot(v)]
+            })
+            .collect();
         let area = polygon_area_2d(&outline).abs();
-        Self { origin, u, v, normal, outline, area }
+        Self {
+            origin,
+            u,
+            v,
+            normal,
+            outline,
+            area,
+        }
     }
 
     /// Projects `points` onto this plane along direction `sun` (unit vector towards the sun),
@@ -148,7 +166,12 @@ pub fn polygon_area_2d(poly: &[[f64; 2]]) -> f64 {
 
 /// Sutherland–Hodgman: clips `subject` by the convex polygon `clip` (counter-clockwise), using
 /// `scratch` and `out` as buffers so that the per-step shading calculation allocates nothing.
-pub fn clip_convex(subject: &[[f64; 2]], clip: &[[f64; 2]], scratch: &mut Vec<[f64; 2]>, out: &mut Vec<[f64; 2]>) {
+pub fn clip_convex(
+    subject: &[[f64; 2]],
+    clip: &[[f64; 2]],
+    scratch: &mut Vec<[f64; 2]>,
+    out: &mut Vec<[f64; 2]>,
+) {
     out.clear();
     out.extend_from_slice(subject);
     for (i, a) in clip.iter().enumerate() {
@@ -158,7 +181,8 @@ pub fn clip_convex(subject: &[[f64; 2]], clip: &[[f64; 2]], scratch: &mut Vec<[f
         if scratch.is_empty() {
             return;
         }
-        let inside = |p: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0;
+        let inside =
+            |p: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0;
         for (j, &p) in scratch.iter().enumerate() {
             let q = scratch[(j + 1) % scratch.len()];
             let (pi, qi) = (inside(p), inside(q));
@@ -192,7 +216,12 @@ mod tests {
 
     fn rect_south() -> Vec<Vec3> {
         // FRONT-1 of the 5-zone building: upper-left corner first, counter-clockwise seen from outside.
-        vec![Vec3::new(0.0, 0.0, 2.4), Vec3::new(0.0, 0.0, 0.0), Vec3::new(30.5, 0.0, 0.0), Vec3::new(30.5, 0.0, 2.4)]
+        vec![
+            Vec3::new(0.0, 0.0, 2.4),
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(30.5, 0.0, 0.0),
+            Vec3::new(30.5, 0.0, 2.4),
+        ]
     }
 
     #[test]
@@ -210,7 +239,12 @@ mod tests {
 
     #[test]
     fn roof_and_floor_tilts() {
-        let roof = [Vec3::new(0.0, 15.2, 3.0), Vec3::new(0.0, 0.0, 3.0), Vec3::new(30.5, 0.0, 3.0), Vec3::new(30.5, 15.2, 3.0)];
+        let roof = [
+            Vec3::new(0.0, 15.2, 3.0),
+            Vec3::new(0.0, 0.0, 3.0),
+            Vec3::new(30.5, 0.0, 3.0),
+            Vec3::new(30.5, 15.2, 3.0),
+        ];
         assert!((tilt_azimuth(area_vector(&roof).normalized()).0).abs() < 1e-9);
         let floor: Vec<Vec3> = roof.iter().rev().copied().collect();
         assert!((tilt_azimuth(area_vector(&floor).normalized()).0 - 180.0).abs() < 1e-9);
@@ -231,9 +265,19 @@ mod tests {
     #[test]
     fn an_overhang_shades_the_top_of_a_window_with_the_sun_high_in_the_south() {
         // Window 1 m wide, 1 m tall (z 1..2) in the plane y = 0 facing −y; overhang 1 m deep at z = 2.
-        let window = [Vec3::new(0.0, 0.0, 2.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 2.0)];
+        let window = [
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 1.0),
+            Vec3::new(1.0, 0.0, 2.0),
+        ];
         let frame = PlaneFrame::new(&window);
-        let overhang = [Vec3::new(-5.0, -1.0, 2.0), Vec3::new(-5.0, 0.0, 2.0), Vec3::new(6.0, 0.0, 2.0), Vec3::new(6.0, -1.0, 2.0)];
+        let overhang = [
+            Vec3::new(-5.0, -1.0, 2.0),
+            Vec3::new(-5.0, 0.0, 2.0),
+            Vec3::new(6.0, 0.0, 2.0),
+            Vec3::new(6.0, -1.0, 2.0),
+        ];
         // Sun due south (facing the window head-on) at 45° altitude: the shadow reaches 1 m down.
         let sun = Vec3::from_azimuth_altitude(180.0, 45.0);
         let mut proj = Vec::new();

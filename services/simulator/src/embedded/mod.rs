@@ -39,7 +39,8 @@ use mb2c_comfort::psychrometrics as psy;
 use mb2c_comfort::{PmvInputs, dynamic_clothing_ashrae55, pmv_ppd};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{
-    BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints, Stamp, ZoneInfo, ZoneState,
+    BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints,
+    Stamp, ZoneInfo, ZoneState,
 };
 use mb2c_weather::{Epw, WeatherSample};
 
@@ -48,8 +49,8 @@ pub use building::{Building, BuildingSource};
 use building::{Clothing, ZoneKind};
 use calendar::{PeriodError, SimDay};
 use epjson::BuildingError;
-use hvac::{AirSystem, Central, TerminalResult};
 pub use hvac::CentralTotals;
+use hvac::{AirSystem, Central, TerminalResult};
 pub use occupancy::LateStay;
 use solar_gains::{SolarModel, SolarScratch};
 use zone::{AirBalance, Network, Scratch, StepInputs, Thermal};
@@ -160,10 +161,22 @@ impl EnergyBalance {
     }
     /// Residual relative to the largest flow term.
     pub fn relative_residual(&self) -> f64 {
-        let scale = [self.hvac_j, self.internal_j, self.solar_j, self.infiltration_j, self.envelope_loss_j, self.ground_loss_j, self.stored_j]
-            .iter()
-            .fold(0.0f64, |m, x| m.max(x.abs()));
-        if scale > 0.0 { self.residual().abs() / scale } else { 0.0 }
+        let scale = [
+            self.hvac_j,
+            self.internal_j,
+            self.solar_j,
+            self.infiltration_j,
+            self.envelope_loss_j,
+            self.ground_loss_j,
+            self.stored_j,
+        ]
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+        if scale > 0.0 {
+            self.residual().abs() / scale
+        } else {
+            0.0
+        }
     }
 }
 
@@ -292,10 +305,16 @@ impl EmbeddedSimulator {
     }
 
     /// As [`EmbeddedSimulator::new`] with an already-read building (`config.building` is ignored).
-    pub fn with_building(building: Building, config: EmbeddedConfig) -> Result<Self, EmbeddedError> {
+    pub fn with_building(
+        building: Building,
+        config: EmbeddedConfig,
+    ) -> Result<Self, EmbeddedError> {
         let cfg_err = |m: String| EmbeddedError::Config(m);
         if config.step_seconds == 0 || 86_400 % config.step_seconds != 0 {
-            return Err(cfg_err(format!("step_seconds {} must divide a day", config.step_seconds)));
+            return Err(cfg_err(format!(
+                "step_seconds {} must divide a day",
+                config.step_seconds
+            )));
         }
         if config.substeps == 0 {
             return Err(cfg_err("substeps must be at least 1".into()));
@@ -306,7 +325,10 @@ impl EmbeddedSimulator {
         if let Some(l) = &config.late_stay {
             l.validate().map_err(cfg_err)?;
         }
-        config.warmup_policy.check(&config.bounds).map_err(|e| cfg_err(format!("the warm-up policy violates the bounds: {e}")))?;
+        config
+            .warmup_policy
+            .check(&config.bounds)
+            .map_err(|e| cfg_err(format!("the warm-up policy violates the bounds: {e}")))?;
         let days = calendar::period_days(&config.period)?;
         let step_s = f64::from(config.step_seconds);
         let steps_per_day = (86_400 / config.step_seconds) as usize;
@@ -330,11 +352,19 @@ impl EmbeddedSimulator {
         let solar = SolarModel::new(&building, &net, elevation_m);
 
         // Sub-step length: within the stability limit of the mass nodes, for the windiest hour.
-        let max_wind = config.weather.hours().iter().map(|h| h.wind_speed_m_s).fold(0.0, f64::max);
+        let max_wind = config
+            .weather
+            .hours()
+            .iter()
+            .map(|h| h.wind_speed_m_s)
+            .fold(0.0, f64::max);
         let max_film = net
             .exteriors
             .iter()
-            .map(|e| e.roughness.simple_combined(building.terrain.wind_at(max_wind, e.height_m)))
+            .map(|e| {
+                e.roughness
+                    .simple_combined(building.terrain.wind_at(max_wind, e.height_m))
+            })
             .fold(0.0, f64::max);
         let dt = step_s / f64::from(config.substeps);
         let limit = net.max_stable_substep(max_film);
@@ -346,15 +376,25 @@ impl EmbeddedSimulator {
         }
         let lag = net.partition_lag_gain();
         if lag >= 0.9 {
-            return Err(cfg_err(format!("a massless partition couples its zones too strongly for the lagged scheme (gain {lag:.2})")));
+            return Err(cfg_err(format!(
+                "a massless partition couples its zones too strongly for the lagged scheme (gain {lag:.2})"
+            )));
         }
 
         let nz = net.zones.len();
         let reference_w = 0.008;
         let p_site = psy::standard_pressure_pa(elevation_m);
         let rho = psy::density_kg_m3(p_site, 20.0, reference_w);
-        let air_capacity: Vec<f64> = net.zones.iter().map(|z| rho * z.volume_m3 * psy::specific_heat_j_kg_k(reference_w)).collect();
-        let air_mass: Vec<f64> = net.zones.iter().map(|z| rho * z.volume_m3 / (1.0 + reference_w)).collect();
+        let air_capacity: Vec<f64> = net
+            .zones
+            .iter()
+            .map(|z| rho * z.volume_m3 * psy::specific_heat_j_kg_k(reference_w))
+            .collect();
+        let air_mass: Vec<f64> = net
+            .zones
+            .iter()
+            .map(|z| rho * z.volume_m3 / (1.0 + reference_w))
+            .collect();
         let by_zone = |zones: Vec<usize>| {
             let mut v = vec![Vec::new(); nz];
             for (i, z) in zones.into_iter().enumerate() {
@@ -368,27 +408,55 @@ impl EmbeddedSimulator {
         let zone_infiltration = by_zone(building.infiltration.iter().map(|i| i.zone).collect());
         let mut long_wave_share = vec![0.0; net.faces.len()];
         for z in &net.zones {
-            let total: f64 = net.faces[z.faces.clone()].iter().map(|f| f.area * f.emissivity).sum();
+            let total: f64 = net.faces[z.faces.clone()]
+                .iter()
+                .map(|f| f.area * f.emissivity)
+                .sum();
             for i in z.faces.clone() {
                 long_wave_share[i] = net.faces[i].area * net.faces[i].emissivity / total;
             }
         }
         let zone_centroid_height: Vec<f64> = (0..nz)
             .map(|z| {
-                let (lo, hi) = building.surfaces.iter().filter(|s| s.zone == z).flat_map(|s| &s.polygon).fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
+                let (lo, hi) = building
+                    .surfaces
+                    .iter()
+                    .filter(|s| s.zone == z)
+                    .flat_map(|s| &s.polygon)
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                        (lo.min(p.z), hi.max(p.z))
+                    });
                 if lo <= hi { 0.5 * (lo + hi) } else { 0.0 }
             })
             .collect();
-        let zone_wind_factor = zone_centroid_height.iter().map(|&h| building.terrain.wind_at(1.0, h)).collect();
-        let exterior_wind_factor = net.exteriors.iter().map(|e| if e.wind_exposed { building.terrain.wind_at(1.0, e.height_m) } else { 0.0 }).collect();
+        let zone_wind_factor = zone_centroid_height
+            .iter()
+            .map(|&h| building.terrain.wind_at(1.0, h))
+            .collect();
+        let exterior_wind_factor = net
+            .exteriors
+            .iter()
+            .map(|e| {
+                if e.wind_exposed {
+                    building.terrain.wind_at(1.0, e.height_m)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let conditioned = building.conditioned.clone();
         let refresh_after_primary = conditioned
             .iter()
             .map(|&z| {
-                net.zones[z].faces.clone().any(|i| match net.faces[i].behind {
-                    zone::Behind::Secondary { other } => net.zones[net.faces[other].zone].kind == ZoneKind::Conditioned,
-                    _ => false,
-                })
+                net.zones[z]
+                    .faces
+                    .clone()
+                    .any(|i| match net.faces[i].behind {
+                        zone::Behind::Secondary { other } => {
+                            net.zones[net.faces[other].zone].kind == ZoneKind::Conditioned
+                        }
+                        _ => false,
+                    })
             })
             .collect();
         let plenum = building.air_loop.return_plenum;
@@ -397,14 +465,23 @@ impl EmbeddedSimulator {
         if let Some(l) = &config.late_stay {
             for (d, day) in days.iter().enumerate() {
                 for (ci, &z) in conditioned.iter().enumerate() {
-                    late[d * conditioned.len() + ci] = occupancy::late_window(&building, z, day, l, config.seed, step_s / 60.0);
+                    late[d * conditioned.len() + ci] =
+                        occupancy::late_window(&building, z, day, l, config.seed, step_s / 60.0);
                 }
             }
         }
 
-        let stem = building.file.trim_end_matches(".epJSON").trim_end_matches(".epjson").to_string();
+        let stem = building
+            .file
+            .trim_end_matches(".epJSON")
+            .trim_end_matches(".epjson")
+            .to_string();
         let info = BuildingInfo {
-            stamp: Stamp { run_id: config.run_id.clone(), step: 0, sim_time_s: 0 },
+            stamp: Stamp {
+                run_id: config.run_id.clone(),
+                step: 0,
+                sim_time_s: 0,
+            },
             backend: "embedded".into(),
             building: stem,
             weather: config.weather.location().city.clone(),
@@ -456,13 +533,19 @@ impl EmbeddedSimulator {
         };
         let t0 = config.initial_temperature_c;
         let first = model.weather.sample(hour_of_year(&model.days[0], 0.0));
-        let w0 = psy::humidity_ratio_from_dew_point(first.dew_point_c, first.pressure_pa).max(0.002);
+        let w0 =
+            psy::humidity_ratio_from_dew_point(first.dew_point_c, first.pressure_pa).max(0.002);
         let min_flows: f64 = model.air.terminals.iter().map(|t| t.min_flow_kg_s).sum();
         let state = State {
             th: model.net.new_thermal(t0),
             w: vec![w0; nz],
             step: 0,
-            flows: model.air.terminals.iter().map(|t| t.min_flow_kg_s).collect(),
+            flows: model
+                .air
+                .terminals
+                .iter()
+                .map(|t| t.min_flow_kg_s)
+                .collect(),
             total_flow: min_flows,
             outdoor_fraction: 0.1,
             mixed_c: t0,
@@ -506,18 +589,33 @@ impl EmbeddedSimulator {
             mean_radiant: vec![t0; nc],
             sample: None,
             setpoints: Setpoints::uniform(nc, 0.0, 0.0),
-            env: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
+            env: EnvironmentStep {
+                environment: Environment::default(),
+                occupied: vec![false; nc],
+            },
         };
         let obs = Observation {
-            stamp: Stamp { run_id: config.run_id, step: 0, sim_time_s: 0 },
+            stamp: Stamp {
+                run_id: config.run_id,
+                step: 0,
+                sim_time_s: 0,
+            },
             zones: vec![ZoneState::default(); nc],
-            environment: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
+            environment: EnvironmentStep {
+                environment: Environment::default(),
+                occupied: vec![false; nc],
+            },
             occupants: vec![0.0; nc],
             hvac_electricity_kwh: 0.0,
             applied: Setpoints::uniform(nc, 0.0, 0.0),
             fallback: false,
         };
-        let mut sim = Self { model: Arc::new(model), state, work, obs };
+        let mut sim = Self {
+            model: Arc::new(model),
+            state,
+            work,
+            obs,
+        };
         sim.warm_up();
         Ok(sim)
     }
@@ -551,8 +649,14 @@ impl EmbeddedSimulator {
         }
         self.obs.hvac_electricity_kwh = 0.0;
         self.obs.occupants.iter_mut().for_each(|o| *o = 0.0);
-        self.obs.applied.heating_c.copy_from_slice(&self.work.setpoints.heating_c);
-        self.obs.applied.cooling_c.copy_from_slice(&self.work.setpoints.cooling_c);
+        self.obs
+            .applied
+            .heating_c
+            .copy_from_slice(&self.work.setpoints.heating_c);
+        self.obs
+            .applied
+            .cooling_c
+            .copy_from_slice(&self.work.setpoints.cooling_c);
         self.obs.stamp.step = 0;
         self.obs.stamp.sim_time_s = self.sim_time_s(0);
     }
@@ -587,7 +691,12 @@ impl EmbeddedSimulator {
             .zip(&self.work.mean_radiant)
             .map(|(inputs, &mrt)| {
                 let (pmv, ppd) = pmv_ppd(inputs).map_or((f64::NAN, f64::NAN), |r| (r.pmv, r.ppd));
-                ZoneComfort { pmv, ppd, mean_radiant_c: mrt, clothing_clo: inputs.clothing_clo }
+                ZoneComfort {
+                    pmv,
+                    ppd,
+                    mean_radiant_c: mrt,
+                    clothing_clo: inputs.clothing_clo,
+                }
             })
             .collect()
     }
@@ -595,7 +704,10 @@ impl EmbeddedSimulator {
     /// Solar transmitted through each zone's windows in the last step (W, beam + diffuse), in
     /// conditioned-zone order.
     pub fn transmitted_solar_w(&self) -> impl Iterator<Item = f64> + '_ {
-        self.model.conditioned.iter().map(|&z| self.work.solar.transmitted[z])
+        self.model
+            .conditioned
+            .iter()
+            .map(|&z| self.work.solar.transmitted[z])
     }
 
     /// Heat conducted from each inside face (in [`Network::faces`] order) into the construction
@@ -611,7 +723,10 @@ impl EmbeddedSimulator {
 
     /// Saves the full dynamic state.
     pub fn snapshot(&self) -> Snapshot {
-        Snapshot { state: self.state.clone(), obs: self.obs.clone() }
+        Snapshot {
+            state: self.state.clone(),
+            obs: self.obs.clone(),
+        }
     }
 
     /// Restores a state saved by [`EmbeddedSimulator::snapshot`] of this simulator or a clone of it
@@ -622,7 +737,9 @@ impl EmbeddedSimulator {
             && s.state.th.air.len() == self.state.th.air.len()
             && s.obs.zones.len() == self.obs.zones.len();
         if !same_shape {
-            return Err(SimError::Backend("the snapshot was taken from a simulator of another building".into()));
+            return Err(SimError::Backend(
+                "the snapshot was taken from a simulator of another building".into(),
+            ));
         }
         // Field by field: derived `clone_from` would reallocate every vector.
         let (to, from) = (&mut self.state, &s.state);
@@ -645,11 +762,17 @@ impl EmbeddedSimulator {
         to.stamp.sim_time_s = from.stamp.sim_time_s;
         to.zones.clone_from_slice(&from.zones);
         to.environment.environment = from.environment.environment;
-        to.environment.occupied.clone_from_slice(&from.environment.occupied);
+        to.environment
+            .occupied
+            .clone_from_slice(&from.environment.occupied);
         to.occupants.clone_from_slice(&from.occupants);
         to.hvac_electricity_kwh = from.hvac_electricity_kwh;
-        to.applied.heating_c.clone_from_slice(&from.applied.heating_c);
-        to.applied.cooling_c.clone_from_slice(&from.applied.cooling_c);
+        to.applied
+            .heating_c
+            .clone_from_slice(&from.applied.heating_c);
+        to.applied
+            .cooling_c
+            .clone_from_slice(&from.applied.cooling_c);
         to.fallback = from.fallback;
         Ok(())
     }
@@ -658,7 +781,11 @@ impl EmbeddedSimulator {
         let m = &self.model;
         let spd = m.steps_per_day as u64;
         let (d, k) = ((step / spd) as usize, step % spd);
-        let day = if d < m.days.len() { m.days[d] } else { m.days[m.days.len() - 1].next(m.info.start_year) };
+        let day = if d < m.days.len() {
+            m.days[d]
+        } else {
+            m.days[m.days.len() - 1].next(m.info.start_year)
+        };
         let day_offset = (day.days_since_year_start.max(0)) as u64;
         day_offset * 86_400 + k * m.step_s as u64
     }
@@ -670,7 +797,14 @@ impl EmbeddedSimulator {
         let nc = m.conditioned.len();
         for (ci, &z) in m.conditioned.iter().enumerate() {
             let window = day_index.and_then(|d| m.late.get(d * nc + ci).copied().flatten());
-            let n = occupancy::occupants(&m.building, &m.zone_people[z], day, minute, window, m.late_stay.as_ref());
+            let n = occupancy::occupants(
+                &m.building,
+                &m.zone_people[z],
+                day,
+                minute,
+                window,
+                m.late_stay.as_ref(),
+            );
             self.work.occupants[ci] = n;
             self.work.occupied[ci] = n > 0.0;
         }
@@ -683,25 +817,43 @@ impl EmbeddedSimulator {
         let (d, k) = ((step / spd) as usize, (step % spd) as usize);
         let d = d.min(m.days.len() - 1);
         let day = &m.days[d];
-        let sample = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        let sample = m
+            .weather
+            .sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
         out.environment = environment(&sample);
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
         let nc = m.conditioned.len();
         out.occupied.resize(nc, false);
         for (ci, &z) in m.conditioned.iter().enumerate() {
             let window = m.late.get(d * nc + ci).copied().flatten();
-            out.occupied[ci] = occupancy::occupants(&m.building, &m.zone_people[z], day, minute, window, m.late_stay.as_ref()) > 0.0;
+            out.occupied[ci] = occupancy::occupants(
+                &m.building,
+                &m.zone_people[z],
+                day,
+                minute,
+                window,
+                m.late_stay.as_ref(),
+            ) > 0.0;
         }
     }
 
     /// One control step of `day` (step `k` of the day) with these setpoints.
-    fn advance(&mut self, day: &SimDay, day_index: Option<usize>, k: usize, heating: &[f64], cooling: &[f64]) {
+    fn advance(
+        &mut self,
+        day: &SimDay,
+        day_index: Option<usize>,
+        k: usize,
+        heating: &[f64],
+        cooling: &[f64],
+    ) {
         let model = Arc::clone(&self.model);
         let m = &*model;
         let b = &m.building;
         let net = &m.net;
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
-        let w = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        let w = m
+            .weather
+            .sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
         self.work.sample = Some(w);
         let p = w.pressure_pa;
         let t_o = w.dry_bulb_c;
@@ -710,7 +862,11 @@ impl EmbeddedSimulator {
         let rho_o = psy::density_kg_m3(p, t_o, w_o);
         self.occupancy_into(day, day_index, k);
 
-        let hvac_on = m.hvac == HvacMode::Normal && b.air_loop.fan.availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0);
+        let hvac_on = m.hvac == HvacMode::Normal
+            && b.air_loop
+                .fan
+                .availability
+                .is_none_or(|s| b.schedules.value(s, day, minute) > 0.0);
         let work = &mut self.work;
         let st = &mut self.state;
 
@@ -719,12 +875,15 @@ impl EmbeddedSimulator {
         inp.outdoor_c = t_o;
         inp.ground_c = b.ground_temperature_c[(day.month - 1) as usize];
         for (ei, e) in net.exteriors.iter().enumerate() {
-            inp.film[ei] = e.area * e.roughness.simple_combined(w.wind_speed_m_s * m.exterior_wind_factor[ei]);
+            inp.film[ei] = e.area
+                * e.roughness
+                    .simple_combined(w.wind_speed_m_s * m.exterior_wind_factor[ei]);
         }
         inp.face_source.iter_mut().for_each(|x| *x = 0.0);
         inp.star_source.iter_mut().for_each(|x| *x = 0.0);
         inp.convective.iter_mut().for_each(|x| *x = 0.0);
-        m.solar.apply(b, net, &b.schedules, &w, day, minute, inp, &mut work.solar);
+        m.solar
+            .apply(b, net, &b.schedules, &w, day, minute, inp, &mut work.solar);
         let mut internal_w = 0.0;
         let mut return_air_w = 0.0;
         let ci_of = |z: usize| m.conditioned.iter().position(|&c| c == z);
@@ -737,7 +896,14 @@ impl EmbeddedSimulator {
             for &i in &m.zone_people[z] {
                 let pe = &b.people[i];
                 let count = match ci_of(z) {
-                    Some(ci) => work.occupants[ci] * pe.design_count / m.zone_people[z].iter().map(|&j| b.people[j].design_count).sum::<f64>().max(1e-12),
+                    Some(ci) => {
+                        work.occupants[ci] * pe.design_count
+                            / m.zone_people[z]
+                                .iter()
+                                .map(|&j| b.people[j].design_count)
+                                .sum::<f64>()
+                                .max(1e-12)
+                    }
                     None => pe.design_count * b.schedules.value(pe.schedule, day, minute),
                 };
                 if count <= 0.0 {
@@ -763,14 +929,16 @@ impl EmbeddedSimulator {
                 } else {
                     convective += ret;
                 }
-                convective += power * (1.0 - l.fraction_radiant - l.fraction_visible - l.fraction_return_air);
+                convective +=
+                    power * (1.0 - l.fraction_radiant - l.fraction_visible - l.fraction_return_air);
             }
             for &i in &m.zone_equipment[z] {
                 let e = &b.equipment[i];
                 let power = e.design_w * b.schedules.value(e.schedule, day, minute);
                 radiant += power * e.fraction_radiant;
                 latent_w += power * e.fraction_latent;
-                convective += power * (1.0 - e.fraction_radiant - e.fraction_latent - e.fraction_lost);
+                convective +=
+                    power * (1.0 - e.fraction_radiant - e.fraction_latent - e.fraction_lost);
             }
             for fi in net.zones[z].faces.clone() {
                 inp.face_source[fi] += radiant * m.long_wave_share[fi];
@@ -786,7 +954,9 @@ impl EmbeddedSimulator {
                 let inf = &b.infiltration[i];
                 let v = w.wind_speed_m_s * m.zone_wind_factor[z];
                 let c = inf.coefficients;
-                flow += inf.design_flow_m3_s * b.schedules.value(inf.schedule, day, minute) * (c[0] + c[1] * (t_air - t_o).abs() + c[2] * v + c[3] * v * v).max(0.0);
+                flow += inf.design_flow_m3_s
+                    * b.schedules.value(inf.schedule, day, minute)
+                    * (c[0] + c[1] * (t_air - t_o).abs() + c[2] * v + c[3] * v * v).max(0.0);
             }
             inp.infiltration[z] = flow * rho_o * cp_o;
         }
@@ -795,17 +965,45 @@ impl EmbeddedSimulator {
 
         // Schedules of the air system for this step.
         let oa = b.air_loop.outdoor_air.as_ref();
-        let min_oa_schedule = oa.and_then(|o| o.min_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+        let min_oa_schedule = oa
+            .and_then(|o| o.min_schedule)
+            .map_or(1.0, |s| b.schedules.value(s, day, minute));
         for (ci, term) in m.air.terminals.iter().enumerate() {
-            work.oa_schedule[ci] = term.outdoor_air.as_ref().and_then(|s| s.schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
-            let available = b.air_loop.terminals[ci].availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0);
-            work.reheat_capacity[ci] = if available { term.reheat_capacity_w } else { 0.0 };
+            work.oa_schedule[ci] = term
+                .outdoor_air
+                .as_ref()
+                .and_then(|s| s.schedule)
+                .map_or(1.0, |s| b.schedules.value(s, day, minute));
+            let available = b.air_loop.terminals[ci]
+                .availability
+                .is_none_or(|s| b.schedules.value(s, day, minute) > 0.0);
+            work.reheat_capacity[ci] = if available {
+                term.reheat_capacity_w
+            } else {
+                0.0
+            };
         }
-        let dx_available = b.air_loop.cooling_coil.as_ref().is_some_and(|c| c.availability.is_none_or(|s| b.schedules.value(s, day, minute) > 0.0));
-        let basin_schedule = b.air_loop.cooling_coil.as_ref().and_then(|c| c.basin_heater_schedule).map_or(1.0, |s| b.schedules.value(s, day, minute));
+        let dx_available = b.air_loop.cooling_coil.as_ref().is_some_and(|c| {
+            c.availability
+                .is_none_or(|s| b.schedules.value(s, day, minute) > 0.0)
+        });
+        let basin_schedule = b
+            .air_loop
+            .cooling_coil
+            .as_ref()
+            .and_then(|c| c.basin_heater_schedule)
+            .map_or(1.0, |s| b.schedules.value(s, day, minute));
         // DX capacities for the step, at the last sub-step's mixed air.
         let dx = if hvac_on && dx_available {
-            m.air.dx_conditions(st.mixed_c, st.mixed_w, t_o, w_o, p, st.total_flow, basin_schedule)
+            m.air.dx_conditions(
+                st.mixed_c,
+                st.mixed_w,
+                t_o,
+                w_o,
+                p,
+                st.total_flow,
+                basin_schedule,
+            )
         } else {
             None
         };
@@ -825,21 +1023,34 @@ impl EmbeddedSimulator {
         work.w_sum.iter_mut().for_each(|x| *x = 0.0);
         work.totals = CentralTotals::default();
         work.face_flux_j.iter_mut().for_each(|x| *x = 0.0);
-        let stored_before = net.stored_in_mass(&st.th) + st.th.air.iter().zip(&m.air_capacity).map(|(t, c)| t * c).sum::<f64>();
-        let mut bal = EnergyBalance { internal_j: internal_w * m.step_s, solar_j: solar_w * m.step_s, ..EnergyBalance::default() };
+        let stored_before = net.stored_in_mass(&st.th)
+            + st.th
+                .air
+                .iter()
+                .zip(&m.air_capacity)
+                .map(|(t, c)| t * c)
+                .sum::<f64>();
+        let mut bal = EnergyBalance {
+            internal_j: internal_w * m.step_s,
+            solar_j: solar_w * m.step_s,
+            ..EnergyBalance::default()
+        };
         for _ in 0..m.substeps {
             net.prepare_faces(&st.th, &work.inp, &mut work.sc);
             let mut central = Central::default();
             let mut total_flow = 0.0;
             if hvac_on {
                 for (ci, &z) in m.conditioned.iter().enumerate() {
-                    let bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
+                    let bl =
+                        net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
                     work.balances[ci] = bl;
                     work.loads[ci] = hvac::zone_load(bl, heating[ci], cooling[ci]);
                     work.temps[ci] = st.th.air[z];
                 }
                 let cp_mean = psy::specific_heat_j_kg_k(st.w[m.conditioned[0]]);
-                let setpoint = m.air.supply_setpoint(&work.loads, &work.temps, cp_mean, scheduled_supply);
+                let setpoint =
+                    m.air
+                        .supply_setpoint(&work.loads, &work.temps, cp_mean, scheduled_supply);
                 let (ret_c, ret_w) = match m.plenum {
                     Some(pz) => (st.th.air[pz], st.w[pz]),
                     None => {
@@ -849,17 +1060,48 @@ impl EmbeddedSimulator {
                             ww += st.flows[ci] * st.w[z];
                             f += st.flows[ci];
                         }
-                        if f > 0.0 { (tw / f, ww / f) } else { (st.th.air[m.conditioned[0]], st.w[m.conditioned[0]]) }
+                        if f > 0.0 {
+                            (tw / f, ww / f)
+                        } else {
+                            (st.th.air[m.conditioned[0]], st.w[m.conditioned[0]])
+                        }
                     }
                 };
-                central = m.air.central(setpoint, ret_c, ret_w, t_o, w_o, st.total_flow, min_oa_schedule, dx.as_ref());
+                central = m.air.central(
+                    setpoint,
+                    ret_c,
+                    ret_w,
+                    t_o,
+                    w_o,
+                    st.total_flow,
+                    min_oa_schedule,
+                    dx.as_ref(),
+                );
                 for (ci, &z) in m.conditioned.iter().enumerate() {
                     let term = &m.air.terminals[ci];
-                    let min_flow = m.air.min_flow(ci, work.occupants[ci], work.oa_schedule[ci], st.outdoor_fraction);
-                    let bl = if m.refresh_after_primary[ci] { net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]) } else { work.balances[ci] };
+                    let min_flow = m.air.min_flow(
+                        ci,
+                        work.occupants[ci],
+                        work.oa_schedule[ci],
+                        st.outdoor_fraction,
+                    );
+                    let bl = if m.refresh_after_primary[ci] {
+                        net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z])
+                    } else {
+                        work.balances[ci]
+                    };
                     let reheat = work.reheat_capacity[ci];
                     let cp = psy::specific_heat_j_kg_k(st.w[z]);
-                    let r = hvac::thermostat(bl, cp, central.supply_c, min_flow, term.max_flow_kg_s, reheat, heating[ci], cooling[ci]);
+                    let r = hvac::thermostat(
+                        bl,
+                        cp,
+                        central.supply_c,
+                        min_flow,
+                        term.max_flow_kg_s,
+                        reheat,
+                        heating[ci],
+                        cooling[ci],
+                    );
                     net.finish_zone(z, r.air_c, &mut st.th, &mut work.sc);
                     work.results[ci] = r;
                     st.flows[ci] = r.flow_kg_s;
@@ -873,16 +1115,21 @@ impl EmbeddedSimulator {
                 }
             } else {
                 for (ci, &z) in m.conditioned.iter().enumerate() {
-                    let bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
+                    let bl =
+                        net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
                     net.finish_zone(z, bl.r / bl.a, &mut st.th, &mut work.sc);
-                    work.results[ci] = TerminalResult { air_c: bl.r / bl.a, ..TerminalResult::default() };
+                    work.results[ci] = TerminalResult {
+                        air_c: bl.r / bl.a,
+                        ..TerminalResult::default()
+                    };
                     st.flows[ci] = 0.0;
                 }
             }
             // The plenum takes the return air (and the lights' return-air heat), then the rest float.
             let mut hvac_w = 0.0;
             for &z in &net.solve_order[nc..] {
-                let mut bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
+                let mut bl =
+                    net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, m.air_capacity[z]);
                 if Some(z) == m.plenum && hvac_on {
                     for (ci, &cz) in m.conditioned.iter().enumerate() {
                         let mc = st.flows[ci] * psy::specific_heat_j_kg_k(st.w[cz]);
@@ -900,10 +1147,12 @@ impl EmbeddedSimulator {
                     let cp = psy::specific_heat_j_kg_k(st.w[z]);
                     let r = &work.results[ci];
                     // Supply enthalpy in, return out at the plenum (or zone) temperature.
-                    hvac_w += r.sensible_w + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
+                    hvac_w += r.sensible_w
+                        + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
                 }
             }
-            let (to_outdoors, to_ground) = net.step_mass(&mut st.th, &work.inp, &work.sc, dt, &mut work.flux);
+            let (to_outdoors, to_ground) =
+                net.step_mass(&mut st.th, &work.inp, &work.sc, dt, &mut work.flux);
             for (acc, q) in work.face_flux_j.iter_mut().zip(&work.sc.q_behind) {
                 *acc += q * dt;
             }
@@ -920,17 +1169,42 @@ impl EmbeddedSimulator {
             // Humidity.
             let inf_kg = |z: usize| work.inp.infiltration[z] / cp_o;
             for (ci, &z) in m.conditioned.iter().enumerate() {
-                let supply = if hvac_on { (st.flows[ci], central.supply_w) } else { (0.0, 0.0) };
-                st.w[z] = moisture::step(st.w[z], m.air_mass[z], dt, [supply, (inf_kg(z), w_o)], work.latent[z]);
+                let supply = if hvac_on {
+                    (st.flows[ci], central.supply_w)
+                } else {
+                    (0.0, 0.0)
+                };
+                st.w[z] = moisture::step(
+                    st.w[z],
+                    m.air_mass[z],
+                    dt,
+                    [supply, (inf_kg(z), w_o)],
+                    work.latent[z],
+                );
             }
             for &z in &net.solve_order[nc..] {
-                let returns: f64 = if Some(z) == m.plenum && hvac_on { st.flows.iter().sum() } else { 0.0 };
-                let return_w = if returns > 0.0 {
-                    m.conditioned.iter().enumerate().map(|(ci, &cz)| st.flows[ci] * st.w[cz]).sum::<f64>() / returns
+                let returns: f64 = if Some(z) == m.plenum && hvac_on {
+                    st.flows.iter().sum()
                 } else {
                     0.0
                 };
-                st.w[z] = moisture::step(st.w[z], m.air_mass[z], dt, [(returns, return_w), (inf_kg(z), w_o)], work.latent[z]);
+                let return_w = if returns > 0.0 {
+                    m.conditioned
+                        .iter()
+                        .enumerate()
+                        .map(|(ci, &cz)| st.flows[ci] * st.w[cz])
+                        .sum::<f64>()
+                        / returns
+                } else {
+                    0.0
+                };
+                st.w[z] = moisture::step(
+                    st.w[z],
+                    m.air_mass[z],
+                    dt,
+                    [(returns, return_w), (inf_kg(z), w_o)],
+                    work.latent[z],
+                );
             }
             for z in 0..net.zones.len() {
                 work.t_sum[z] += st.th.air[z];
@@ -944,12 +1218,21 @@ impl EmbeddedSimulator {
                 st.mixed_w = central.mixed_w;
             }
         }
-        let stored_after = net.stored_in_mass(&st.th) + st.th.air.iter().zip(&m.air_capacity).map(|(t, c)| t * c).sum::<f64>();
+        let stored_after = net.stored_in_mass(&st.th)
+            + st.th
+                .air
+                .iter()
+                .zip(&m.air_capacity)
+                .map(|(t, c)| t * c)
+                .sum::<f64>();
         bal.stored_j = stored_after - stored_before;
         work.balance = bal;
 
         // Electricity of the step.
-        let electric_j = work.totals.fan_j + work.totals.heating_coil_j + work.totals.reheat_electric_j + work.totals.dx_j;
+        let electric_j = work.totals.fan_j
+            + work.totals.heating_coil_j
+            + work.totals.reheat_electric_j
+            + work.totals.dx_j;
         self.obs.hvac_electricity_kwh = electric_j / 3.6e6;
 
         // Clothing of the day: from the 06:00 outdoor temperature (ASHRAE 55 dynamic model).
@@ -968,20 +1251,34 @@ impl EmbeddedSimulator {
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
         let p = match (initial, self.work.sample) {
             (false, Some(s)) => s.pressure_pa,
-            _ => m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s)).pressure_pa,
+            _ => {
+                m.weather
+                    .sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s))
+                    .pressure_pa
+            }
         };
         let n = m.substeps as f64;
         for (ci, &z) in m.conditioned.iter().enumerate() {
-            let (t, w) = if initial { (self.state.th.air[z], self.state.w[z]) } else { (self.work.t_sum[z] / n, self.work.w_sum[z] / n) };
+            let (t, w) = if initial {
+                (self.state.th.air[z], self.state.w[z])
+            } else {
+                (self.work.t_sum[z] / n, self.work.w_sum[z] / n)
+            };
             let rh = psy::relative_humidity_from_humidity_ratio(t, w, p).clamp(0.0, 100.0);
             let mrt = m.net.mean_radiant(z, &self.state.th);
-            let (mut met, mut air_speed, mut work_met, mut clo) = (1.0, 0.1, 0.0, self.state.clothing);
+            let (mut met, mut air_speed, mut work_met, mut clo) =
+                (1.0, 0.1, 0.0, self.state.clothing);
             if let Some(&pi) = m.zone_people[z].first() {
                 let pe = &b.people[pi];
                 // EnergyPlus's Fanger model takes W/person over a DuBois body surface area of 1.8 m².
                 met = b.schedules.value(pe.activity, day, minute) / BODY_SURFACE_AREA_M2 / 58.15;
-                air_speed = pe.air_velocity.map_or(0.1, |s| b.schedules.value(s, day, minute));
-                work_met = pe.work_efficiency.map_or(0.0, |s| b.schedules.value(s, day, minute)) * met;
+                air_speed = pe
+                    .air_velocity
+                    .map_or(0.1, |s| b.schedules.value(s, day, minute));
+                work_met = pe
+                    .work_efficiency
+                    .map_or(0.0, |s| b.schedules.value(s, day, minute))
+                    * met;
                 if let Clothing::Schedule(s) = pe.clothing {
                     clo = b.schedules.value(s, day, minute);
                 }
@@ -998,7 +1295,11 @@ impl EmbeddedSimulator {
             self.work.pmv_inputs[ci] = inputs;
             self.work.mean_radiant[ci] = mrt;
             // The observation masks PMV in empty zones, so it is only needed where people are.
-            let pmv = if self.work.occupied[ci] { pmv_ppd(&inputs).map_or(0.0, |r| r.pmv) } else { 0.0 };
+            let pmv = if self.work.occupied[ci] {
+                pmv_ppd(&inputs).map_or(0.0, |r| r.pmv)
+            } else {
+                0.0
+            };
             let zs = &mut self.obs.zones[ci];
             zs.air_temperature_c = t;
             zs.relative_humidity_pct = rh;
@@ -1057,10 +1358,18 @@ impl Backend for EmbeddedSimulator {
     fn step(&mut self, setpoints: &Setpoints, fallback: bool) -> Result<&Observation, SimError> {
         let total = self.model.info.episode_steps;
         if self.state.step >= total {
-            return Err(SimError::EpisodeOver { steps: self.state.step });
+            return Err(SimError::EpisodeOver {
+                steps: self.state.step,
+            });
         }
         let zones = self.model.conditioned.len();
-        self.model.bounds.validate(setpoints, zones).map_err(|source| SimError::Setpoints { step: self.state.step, source })?;
+        self.model
+            .bounds
+            .validate(setpoints, zones)
+            .map_err(|source| SimError::Setpoints {
+                step: self.state.step,
+                source,
+            })?;
         let spd = self.model.steps_per_day as u64;
         let d = (self.state.step / spd) as usize;
         let k = (self.state.step % spd) as usize;
@@ -1069,12 +1378,24 @@ impl Backend for EmbeddedSimulator {
         self.write_observation_state(&day, k, false);
         let sample = match self.work.sample {
             Some(s) => s,
-            None => self.model.weather.sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s)),
+            None => self
+                .model
+                .weather
+                .sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s)),
         };
         self.obs.environment.environment = environment(&sample);
-        self.obs.environment.occupied.copy_from_slice(&self.work.occupied);
-        self.obs.applied.heating_c.copy_from_slice(&setpoints.heating_c);
-        self.obs.applied.cooling_c.copy_from_slice(&setpoints.cooling_c);
+        self.obs
+            .environment
+            .occupied
+            .copy_from_slice(&self.work.occupied);
+        self.obs
+            .applied
+            .heating_c
+            .copy_from_slice(&setpoints.heating_c);
+        self.obs
+            .applied
+            .cooling_c
+            .copy_from_slice(&setpoints.cooling_c);
         self.obs.fallback = fallback;
         self.state.step += 1;
         self.obs.stamp.step = self.state.step;

@@ -9,7 +9,13 @@
 
 /// New humidity ratio after `dt` s. `inflows` are (mass flow kg/s, humidity ratio) pairs;
 /// `latent_kg_s` is water vapour added by people and equipment.
-pub fn step(w_old: f64, dry_air_kg: f64, dt: f64, inflows: impl IntoIterator<Item = (f64, f64)>, latent_kg_s: f64) -> f64 {
+pub fn step(
+    w_old: f64,
+    dry_air_kg: f64,
+    dt: f64,
+    inflows: impl IntoIterator<Item = (f64, f64)>,
+    latent_kg_s: f64,
+) -> f64 {
     let c = dry_air_kg / dt;
     let (mut a, mut r) = (c, c * w_old + latent_kg_s);
     for (m, w) in inflows {

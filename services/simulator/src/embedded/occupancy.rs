@@ -27,20 +27,33 @@ pub struct LateStay {
 
 impl Default for LateStay {
     fn default() -> Self {
-        Self { probability: 0.2, max_hours: 3.0, occupant_fraction: 0.1 }
+        Self {
+            probability: 0.2,
+            max_hours: 3.0,
+            occupant_fraction: 0.1,
+        }
     }
 }
 
 impl LateStay {
     pub fn validate(&self) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.probability) {
-            return Err(format!("late-stay probability {} is not within 0–1", self.probability));
+            return Err(format!(
+                "late-stay probability {} is not within 0–1",
+                self.probability
+            ));
         }
         if !(self.max_hours > 0.0 && self.max_hours <= 12.0) {
-            return Err(format!("late-stay max_hours {} is not within (0, 12]", self.max_hours));
+            return Err(format!(
+                "late-stay max_hours {} is not within (0, 12]",
+                self.max_hours
+            ));
         }
         if !(self.occupant_fraction > 0.0 && self.occupant_fraction <= 1.0) {
-            return Err(format!("late-stay occupant_fraction {} is not within (0, 1]", self.occupant_fraction));
+            return Err(format!(
+                "late-stay occupant_fraction {} is not within (0, 1]",
+                self.occupant_fraction
+            ));
         }
         Ok(())
     }
@@ -53,7 +66,9 @@ fn scheduled_end(b: &Building, people: &[&People], day: &SimDay, step_minutes: f
         .rev()
         .find(|&k| {
             let m = (k as f64 + 0.5) * step_minutes;
-            people.iter().any(|p| b.schedules.value(p.schedule, day, m) > 0.0)
+            people
+                .iter()
+                .any(|p| b.schedules.value(p.schedule, day, m) > 0.0)
         })
         .map(|k| (k + 1) as f64 * step_minutes)
 }
@@ -67,10 +82,18 @@ fn mix(mut x: u64) -> u64 {
 }
 
 /// The late-stay window (start, end minute of day) of a zone on a day, if any.
-pub fn late_window(b: &Building, zone: usize, day: &SimDay, late: &LateStay, seed: u64, step_minutes: f64) -> Option<(f64, f64)> {
+pub fn late_window(
+    b: &Building,
+    zone: usize,
+    day: &SimDay,
+    late: &LateStay,
+    seed: u64,
+    step_minutes: f64,
+) -> Option<(f64, f64)> {
     let people: Vec<&People> = b.people.iter().filter(|p| p.zone == zone).collect();
     let end = scheduled_end(b, &people, day, step_minutes)?;
-    let key = mix(seed ^ mix((day.days_since_year_start as u64).wrapping_mul(0x1000_0001) ^ mix(zone as u64 + 1)));
+    let key = mix(seed
+        ^ mix((day.days_since_year_start as u64).wrapping_mul(0x1000_0001) ^ mix(zone as u64 + 1)));
     let mut rng = ChaCha8Rng::seed_from_u64(key);
     if rng.random::<f64>() >= late.probability {
         return None;
@@ -83,8 +106,23 @@ pub fn late_window(b: &Building, zone: usize, day: &SimDay, late: &LateStay, see
 
 /// People at `minute` of `day` in a zone whose People objects are `people` (indices into
 /// `Building::people`), with the zone's late-stay window.
-pub fn occupants(b: &Building, people: &[usize], day: &SimDay, minute: f64, window: Option<(f64, f64)>, late: Option<&LateStay>) -> f64 {
-    let scheduled: f64 = people.iter().map(|&i| b.people[i].design_count * b.schedules.value(b.people[i].schedule, day, minute).max(0.0)).sum();
+pub fn occupants(
+    b: &Building,
+    people: &[usize],
+    day: &SimDay,
+    minute: f64,
+    window: Option<(f64, f64)>,
+    late: Option<&LateStay>,
+) -> f64 {
+    let scheduled: f64 = people
+        .iter()
+        .map(|&i| {
+            b.people[i].design_count
+                * b.schedules
+                    .value(b.people[i].schedule, day, minute)
+                    .max(0.0)
+        })
+        .sum();
     match (window, late) {
         (Some((start, end)), Some(l)) if minute >= start && minute < end => {
             let design: f64 = people.iter().map(|&i| b.people[i].design_count).sum();
@@ -98,7 +136,9 @@ pub fn occupants(b: &Building, people: &[usize], day: &SimDay, minute: f64, wind
 /// `People` "Autocalculate" sensible fraction (a fit of ASHRAE data), capped at the activity.
 pub fn sensible_per_person(activity_w: f64, air_c: f64) -> f64 {
     let (m, t) = (activity_w, air_c);
-    let s = 6.461927 + 0.946892 * m + 0.0000255737 * m * m + 7.139322 * t - 0.0627909 * t * m + 0.0000589172 * t * m * m - 0.198550 * t * t
+    let s = 6.461927 + 0.946892 * m + 0.0000255737 * m * m + 7.139322 * t - 0.0627909 * t * m
+        + 0.0000589172 * t * m * m
+        - 0.198550 * t * t
         + 0.000940018 * t * t * m
         - 0.00000149532 * t * t * m * m;
     s.clamp(0.0, activity_w)
@@ -120,12 +160,28 @@ mod tests {
     fn late_stays_are_seeded_and_follow_the_schedule() {
         let b = Building::builtin().unwrap();
         let z = b.conditioned[0];
-        let late = LateStay { probability: 0.5, max_hours: 2.0, occupant_fraction: 0.2 };
-        let weekdays: Vec<SimDay> = (1..=31).map(|d| SimDay::new(1991, 1991, 1, d)).filter(|d| (1..=5).contains(&d.weekday)).collect();
-        let draws: Vec<_> = weekdays.iter().map(|d| late_window(&b, z, d, &late, 7, 15.0)).collect();
-        let again: Vec<_> = weekdays.iter().map(|d| late_window(&b, z, d, &late, 7, 15.0)).collect();
+        let late = LateStay {
+            probability: 0.5,
+            max_hours: 2.0,
+            occupant_fraction: 0.2,
+        };
+        let weekdays: Vec<SimDay> = (1..=31)
+            .map(|d| SimDay::new(1991, 1991, 1, d))
+            .filter(|d| (1..=5).contains(&d.weekday))
+            .collect();
+        let draws: Vec<_> = weekdays
+            .iter()
+            .map(|d| late_window(&b, z, d, &late, 7, 15.0))
+            .collect();
+        let again: Vec<_> = weekdays
+            .iter()
+            .map(|d| late_window(&b, z, d, &late, 7, 15.0))
+            .collect();
         assert_eq!(draws, again);
-        let other: Vec<_> = weekdays.iter().map(|d| late_window(&b, z, d, &late, 8, 15.0)).collect();
+        let other: Vec<_> = weekdays
+            .iter()
+            .map(|d| late_window(&b, z, d, &late, 8, 15.0))
+            .collect();
         assert_ne!(draws, other);
         let n = draws.iter().flatten().count();
         assert!(n > 3 && n < weekdays.len() - 3, "{n} of {}", weekdays.len());
@@ -135,13 +191,39 @@ mod tests {
         }
         // Weekends have no scheduled occupancy, so nobody stays late.
         let sunday = SimDay::new(1991, 1991, 1, 6);
-        assert_eq!(late_window(&b, z, &sunday, &LateStay { probability: 1.0, ..late }, 7, 15.0), None);
+        assert_eq!(
+            late_window(
+                &b,
+                z,
+                &sunday,
+                &LateStay {
+                    probability: 1.0,
+                    ..late
+                },
+                7,
+                15.0
+            ),
+            None
+        );
         let (s, _) = draws.iter().flatten().next().copied().unwrap();
         let day = weekdays[draws.iter().position(Option::is_some).unwrap()];
-        let people: Vec<usize> = (0..b.people.len()).filter(|&i| b.people[i].zone == z).collect();
-        assert_eq!(occupants(&b, &people, &day, s + 1.0, Some((s, s + 15.0)), Some(&late)), 0.2 * 11.0);
+        let people: Vec<usize> = (0..b.people.len())
+            .filter(|&i| b.people[i].zone == z)
+            .collect();
+        assert_eq!(
+            occupants(&b, &people, &day, s + 1.0, Some((s, s + 15.0)), Some(&late)),
+            0.2 * 11.0
+        );
         assert_eq!(occupants(&b, &people, &day, s + 1.0, None, None), 0.0);
         assert_eq!(occupants(&b, &people, &day, 10.0 * 60.0, None, None), 11.0);
-        assert!(late.validate().is_ok() && LateStay { probability: 2.0, ..late }.validate().is_err());
+        assert!(
+            late.validate().is_ok()
+                && LateStay {
+                    probability: 2.0,
+                    ..late
+                }
+                .validate()
+                .is_err()
+        );
     }
 }

@@ -53,25 +53,57 @@ pub struct ScheduleSet {
 
 impl ScheduleSet {
     /// Resolves (and parses on first use) the schedule `name`, referenced from `obj.field`.
-    pub fn resolve(&mut self, doc: &Document, obj: &Obj, field: &str) -> Result<ScheduleId, BuildingError> {
+    pub fn resolve(
+        &mut self,
+        doc: &Document,
+        obj: &Obj,
+        field: &str,
+    ) -> Result<ScheduleId, BuildingError> {
         let name = obj.str(field)?;
-        if let Some(i) = self.schedules.iter().position(|s| s.name.eq_ignore_ascii_case(name)) {
+        if let Some(i) = self
+            .schedules
+            .iter()
+            .position(|s| s.name.eq_ignore_ascii_case(name))
+        {
             return Ok(ScheduleId(i));
         }
         let schedule = if let Some(s) = doc.find("Schedule:Compact", name) {
             parse_compact(&s)?
         } else if let Some(s) = doc.find("Schedule:Constant", name) {
             let v = s.num("hourly_value")?;
-            Schedule { name: s.name.to_string(), blocks: vec![Through { end_day_of_year: 365, rules: vec![DayRule { mask: ALL, intervals: vec![(1440, v)] }] }] }
+            Schedule {
+                name: s.name.to_string(),
+                blocks: vec![Through {
+                    end_day_of_year: 365,
+                    rules: vec![DayRule {
+                        mask: ALL,
+                        intervals: vec![(1440, v)],
+                    }],
+                }],
+            }
         } else {
-            return Err(obj.field_error(field, format!("schedule \"{name}\" is not a Schedule:Compact or Schedule:Constant in the file")));
+            return Err(obj.field_error(
+                field,
+                format!(
+                    "schedule \"{name}\" is not a Schedule:Compact or Schedule:Constant in the file"
+                ),
+            ));
         };
         self.schedules.push(schedule);
         Ok(ScheduleId(self.schedules.len() - 1))
     }
 
-    pub fn optional(&mut self, doc: &Document, obj: &Obj, field: &str) -> Result<Option<ScheduleId>, BuildingError> {
-        if obj.str_opt(field)?.is_some() { self.resolve(doc, obj, field).map(Some) } else { Ok(None) }
+    pub fn optional(
+        &mut self,
+        doc: &Document,
+        obj: &Obj,
+        field: &str,
+    ) -> Result<Option<ScheduleId>, BuildingError> {
+        if obj.str_opt(field)?.is_some() {
+            self.resolve(doc, obj, field).map(Some)
+        } else {
+            Ok(None)
+        }
     }
 
     pub fn get(&self, id: ScheduleId) -> &Schedule {
@@ -96,16 +128,28 @@ impl Schedule {
     /// (holidays and design days never occur in a weather-file run of this model).
     pub fn value(&self, day: &SimDay, minute: f64) -> f64 {
         let bit = 1u16 << day.weekday;
-        let block = self.blocks.iter().find(|b| day.day_of_year <= b.end_day_of_year).unwrap_or(&self.blocks[self.blocks.len() - 1]);
+        let block = self
+            .blocks
+            .iter()
+            .find(|b| day.day_of_year <= b.end_day_of_year)
+            .unwrap_or(&self.blocks[self.blocks.len() - 1]);
         let Some(rule) = block.rules.iter().find(|r| r.mask & bit != 0) else {
             return 0.0;
         };
-        rule.intervals.iter().find(|(until, _)| minute < f64::from(*until)).map_or(rule.intervals[rule.intervals.len() - 1].1, |(_, v)| *v)
+        rule.intervals
+            .iter()
+            .find(|(until, _)| minute < f64::from(*until))
+            .map_or(rule.intervals[rule.intervals.len() - 1].1, |(_, v)| *v)
     }
 
     /// The largest value it takes on any ordinary day.
     pub fn max_value(&self) -> f64 {
-        self.blocks.iter().flat_map(|b| &b.rules).flat_map(|r| &r.intervals).map(|(_, v)| *v).fold(f64::NEG_INFINITY, f64::max)
+        self.blocks
+            .iter()
+            .flat_map(|b| &b.rules)
+            .flat_map(|r| &r.intervals)
+            .map(|(_, v)| *v)
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
@@ -124,15 +168,26 @@ fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
     let mut covered: u16 = 0; // day types matched by earlier rules of the current block
     for (i, item) in data.iter().enumerate() {
         let where_ = format!("data[{i}]");
-        let raw = item.as_object().and_then(|m| m.get("field")).ok_or_else(|| s.field_error(&where_, "expected {\"field\": …}"))?;
+        let raw = item
+            .as_object()
+            .and_then(|m| m.get("field"))
+            .ok_or_else(|| s.field_error(&where_, "expected {\"field\": …}"))?;
         if let Some(until) = pending_until.take() {
             let value = match raw {
                 Value::Number(n) => n.as_f64(),
                 Value::String(t) => t.trim().parse::<f64>().ok(),
                 _ => None,
             }
-            .ok_or_else(|| s.field_error(&where_, format!("expected the value for \"Until\", found {raw}")))?;
-            let rule = blocks.last_mut().and_then(|b| b.rules.last_mut()).ok_or_else(|| s.field_error(&where_, "\"Until\" before \"For\""))?;
+            .ok_or_else(|| {
+                s.field_error(
+                    &where_,
+                    format!("expected the value for \"Until\", found {raw}"),
+                )
+            })?;
+            let rule = blocks
+                .last_mut()
+                .and_then(|b| b.rules.last_mut())
+                .ok_or_else(|| s.field_error(&where_, "\"Until\" before \"For\""))?;
             if let Some(&(prev, _)) = rule.intervals.last()
                 && until <= prev
             {
@@ -141,20 +196,28 @@ fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
             rule.intervals.push((until, value));
             continue;
         }
-        let text = field_text(raw).ok_or_else(|| s.field_error(&where_, format!("expected text, found {raw}")))?;
+        let text = field_text(raw)
+            .ok_or_else(|| s.field_error(&where_, format!("expected text, found {raw}")))?;
         let lower = text.to_ascii_lowercase();
         if let Some(rest) = lower.strip_prefix("through:") {
-            let (m, d) = parse_date(rest.trim()).ok_or_else(|| s.field_error(&where_, format!("bad date in \"{text}\"")))?;
+            let (m, d) = parse_date(rest.trim())
+                .ok_or_else(|| s.field_error(&where_, format!("bad date in \"{text}\"")))?;
             if let Some(prev) = blocks.last()
                 && prev.rules.is_empty()
             {
                 return Err(s.field_error(&where_, "a \"Through\" block has no \"For\" rule"));
             }
-            blocks.push(Through { end_day_of_year: day_of_year(m, d), rules: Vec::new() });
+            blocks.push(Through {
+                end_day_of_year: day_of_year(m, d),
+                rules: Vec::new(),
+            });
             covered = 0;
         } else if let Some(rest) = lower.strip_prefix("for:") {
             let mut mask = 0u16;
-            for word in rest.split(|c: char| c.is_whitespace() || c == ',').filter(|w| !w.is_empty()) {
+            for word in rest
+                .split(|c: char| c.is_whitespace() || c == ',')
+                .filter(|w| !w.is_empty())
+            {
                 mask |= match word {
                     "sunday" => 1,
                     "monday" => 1 << 1,
@@ -172,27 +235,45 @@ fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
                     "customday2" => CUSTOM2,
                     "alldays" => ALL,
                     "allotherdays" => ALL & !covered,
-                    other => return Err(s.field_error(&where_, format!("unknown day type \"{other}\""))),
+                    other => {
+                        return Err(s.field_error(&where_, format!("unknown day type \"{other}\"")));
+                    }
                 };
             }
-            let block = blocks.last_mut().ok_or_else(|| s.field_error(&where_, "\"For\" before \"Through\""))?;
+            let block = blocks
+                .last_mut()
+                .ok_or_else(|| s.field_error(&where_, "\"For\" before \"Through\""))?;
             // A day type claimed by an earlier rule keeps that rule (first match wins).
-            block.rules.push(DayRule { mask: mask & !covered, intervals: Vec::new() });
+            block.rules.push(DayRule {
+                mask: mask & !covered,
+                intervals: Vec::new(),
+            });
             covered |= mask;
         } else if let Some(rest) = lower.strip_prefix("interpolate:") {
             if rest.trim() != "no" {
-                return Err(s.field_error(&where_, format!("only \"Interpolate: No\" is supported, found \"{text}\"")));
+                return Err(s.field_error(
+                    &where_,
+                    format!("only \"Interpolate: No\" is supported, found \"{text}\""),
+                ));
             }
         } else if let Some(rest) = lower.strip_prefix("until:") {
-            pending_until = Some(parse_time(rest.trim()).ok_or_else(|| s.field_error(&where_, format!("bad time in \"{text}\"")))?);
+            pending_until = Some(
+                parse_time(rest.trim())
+                    .ok_or_else(|| s.field_error(&where_, format!("bad time in \"{text}\"")))?,
+            );
         } else {
-            return Err(s.field_error(&where_, format!("unexpected \"{text}\" (expected Through:, For:, Until: or a value)")));
+            return Err(s.field_error(
+                &where_,
+                format!("unexpected \"{text}\" (expected Through:, For:, Until: or a value)"),
+            ));
         }
     }
     if pending_until.is_some() {
         return Err(s.field_error("data", "ends with \"Until\" but no value"));
     }
-    let last = blocks.last().ok_or_else(|| s.field_error("data", "no \"Through\" block"))?;
+    let last = blocks
+        .last()
+        .ok_or_else(|| s.field_error("data", "no \"Through\" block"))?;
     if last.end_day_of_year != 365 {
         return Err(s.field_error("data", "the last \"Through\" block must end on 12/31"));
     }
@@ -200,20 +281,32 @@ fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
         for r in &b.rules {
             match r.intervals.last() {
                 Some(&(1440, _)) => {}
-                _ => return Err(s.field_error("data", "every \"For\" rule must end with \"Until: 24:00\"")),
+                _ => {
+                    return Err(
+                        s.field_error("data", "every \"For\" rule must end with \"Until: 24:00\"")
+                    );
+                }
             }
         }
-        if b.rules.iter().fold(0, |m, r| m | r.mask) & (WEEKDAYS | WEEKENDS) != WEEKDAYS | WEEKENDS {
-            return Err(s.field_error("data", "a \"Through\" block does not cover every day of the week"));
+        if b.rules.iter().fold(0, |m, r| m | r.mask) & (WEEKDAYS | WEEKENDS) != WEEKDAYS | WEEKENDS
+        {
+            return Err(s.field_error(
+                "data",
+                "a \"Through\" block does not cover every day of the week",
+            ));
         }
     }
-    Ok(Schedule { name: s.name.to_string(), blocks })
+    Ok(Schedule {
+        name: s.name.to_string(),
+        blocks,
+    })
 }
 
 fn parse_date(s: &str) -> Option<(u32, u32)> {
     let (m, d) = s.split_once('/')?;
     let (m, d): (u32, u32) = (m.trim().parse().ok()?, d.trim().parse().ok()?);
-    ((1..=12).contains(&m) && d >= 1 && d <= super::calendar::DAYS_IN_MONTH[(m - 1) as usize]).then_some((m, d))
+    ((1..=12).contains(&m) && d >= 1 && d <= super::calendar::DAYS_IN_MONTH[(m - 1) as usize])
+        .then_some((m, d))
 }
 
 fn parse_time(s: &str) -> Option<u16> {
@@ -249,7 +342,11 @@ mod tests {
         let tuesday = SimDay::new(1991, 1991, 1, 1);
         let saturday = SimDay::new(1991, 1991, 1, 5);
         assert_eq!(saturday.weekday, 6);
-        let occupied = |day: &SimDay| (0..96).filter(|k| set.value(id, day, *k as f64 * 15.0 + 7.5) > 0.0).count();
+        let occupied = |day: &SimDay| {
+            (0..96)
+                .filter(|k| set.value(id, day, *k as f64 * 15.0 + 7.5) > 0.0)
+                .count()
+        };
         assert_eq!(occupied(&tuesday), 52);
         assert_eq!(occupied(&saturday), 0);
         assert_eq!(set.value(id, &tuesday, 7.0 * 60.0 + 50.0), 0.0);
@@ -269,7 +366,17 @@ mod tests {
         )
         .unwrap();
         let mut set = ScheduleSet::default();
-        let e = set.resolve(&doc, &doc.find("People", "P").unwrap(), "number_of_people_schedule_name").unwrap_err().to_string();
-        assert!(e.contains("Schedule:Compact \"S\"") && e.contains("every day of the week"), "{e}");
+        let e = set
+            .resolve(
+                &doc,
+                &doc.find("People", "P").unwrap(),
+                "number_of_people_schedule_name",
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("Schedule:Compact \"S\"") && e.contains("every day of the week"),
+            "{e}"
+        );
     }
 }

@@ -18,10 +18,10 @@
 //! - Opaque exterior surfaces absorb α·I at their outer face.
 
 use super::building::Building;
+use super::calendar::SimDay;
 use super::constructions::Construction;
 use super::geometry::{self, PlaneFrame, Vec3};
 use super::schedules::{ScheduleId, ScheduleSet};
-use super::calendar::SimDay;
 use super::zone::{Network, StepInputs};
 use mb2c_weather::solar::PerezSky;
 use mb2c_weather::{SunPosition, SurfaceIrradiance, WeatherSample};
@@ -101,7 +101,14 @@ pub struct SolarSummary {
 
 impl SolarModel {
     pub fn new(b: &Building, net: &Network, elevation_m: f64) -> Self {
-        let shades: Vec<ShadePoly> = b.shades.iter().map(|s| ShadePoly { polygon: s.polygon.clone(), transmittance: s.transmittance }).collect();
+        let shades: Vec<ShadePoly> = b
+            .shades
+            .iter()
+            .map(|s| ShadePoly {
+                polygon: s.polygon.clone(),
+                transmittance: s.transmittance,
+            })
+            .collect();
         let mut receivers = Vec::with_capacity(net.exteriors.len());
         for e in &net.exteriors {
             let polygon = match (e.surface, e.window) {
@@ -114,7 +121,11 @@ impl SolarModel {
             let candidates: Vec<usize> = shades
                 .iter()
                 .enumerate()
-                .filter(|(_, s)| s.polygon.iter().any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6))
+                .filter(|(_, s)| {
+                    s.polygon
+                        .iter()
+                        .any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6)
+                })
                 .map(|(i, _)| i)
                 .collect();
             if candidates.is_empty() {
@@ -122,10 +133,22 @@ impl SolarModel {
                 continue;
             }
             let holes = match e.surface {
-                Some(s) => net.exteriors.iter().enumerate().filter(|(_, x)| x.window.is_some_and(|w| b.windows[w].parent == s)).map(|(i, _)| i).collect(),
+                Some(s) => net
+                    .exteriors
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, x)| x.window.is_some_and(|w| b.windows[w].parent == s))
+                    .map(|(i, _)| i)
+                    .collect(),
                 None => Vec::new(),
             };
-            let mut r = Receiver { frame, shades: candidates, holes, iso_ratio: 1.0, horizon_ratio: 1.0 };
+            let mut r = Receiver {
+                frame,
+                shades: candidates,
+                holes,
+                iso_ratio: 1.0,
+                horizon_ratio: 1.0,
+            };
             (r.iso_ratio, r.horizon_ratio) = diffuse_view_ratios(&r, &shades);
             receivers.push(Some(r));
         }
@@ -135,14 +158,37 @@ impl SolarModel {
                 // Vertical glass: EnergyPlus's "Simple" 3.076 W/m²K convection against its radiation.
                 let hc = 3.076 * f.area;
                 let hr = f.g_rad;
-                windows.push(WindowOptics { exterior, zone: f.zone, glazing: b.windows[w].construction, convective_share: hc / (hc + hr) });
+                windows.push(WindowOptics {
+                    exterior,
+                    zone: f.zone,
+                    glazing: b.windows[w].construction,
+                    convective_share: hc / (hc + hr),
+                });
             }
         }
         let mut interior = Vec::with_capacity(net.zones.len());
         for z in &net.zones {
-            let floor_area: f64 = net.faces[z.faces.clone()].iter().filter(|f| f.is_floor).map(|f| f.area).sum();
-            let floors = z.faces.clone().filter(|&i| net.faces[i].is_floor).map(|i| (i, net.faces[i].area / floor_area, net.faces[i].solar_absorptance)).collect();
-            let total: f64 = net.faces[z.faces.clone()].iter().map(|f| f.area * f.solar_absorptance).sum();
+            let floor_area: f64 = net.faces[z.faces.clone()]
+                .iter()
+                .filter(|f| f.is_floor)
+                .map(|f| f.area)
+                .sum();
+            let floors = z
+                .faces
+                .clone()
+                .filter(|&i| net.faces[i].is_floor)
+                .map(|i| {
+                    (
+                        i,
+                        net.faces[i].area / floor_area,
+                        net.faces[i].solar_absorptance,
+                    )
+                })
+                .collect();
+            let total: f64 = net.faces[z.faces.clone()]
+                .iter()
+                .map(|f| f.area * f.solar_absorptance)
+                .sum();
             let diffuse = z
                 .faces
                 .clone()
@@ -151,9 +197,11 @@ impl SolarModel {
                     let mut share = f.area * f.solar_absorptance / total;
                     // A window keeps only what it absorbs; what it transmits leaves the building.
                     if let Some(w) = f.window
-                        && let Construction::Glazing(g) = &b.constructions[b.windows[w].construction]
+                        && let Construction::Glazing(g) =
+                            &b.constructions[b.windows[w].construction]
                     {
-                        share *= g.diffuse_back_absorptance / (g.diffuse_back_absorptance + g.diffuse_transmittance);
+                        share *= g.diffuse_back_absorptance
+                            / (g.diffuse_back_absorptance + g.diffuse_transmittance);
                     }
                     (i, share)
                 })
@@ -177,7 +225,15 @@ impl SolarModel {
                 None => (1.0 - e.tilt_deg.to_radians().cos()) / 2.0,
             })
             .collect();
-        Self { shades, receivers, windows, interior, normals, ground_view, elevation_m }
+        Self {
+            shades,
+            receivers,
+            windows,
+            interior,
+            normals,
+            ground_view,
+            elevation_m,
+        }
     }
 
     pub fn new_scratch(&self, net: &Network) -> SolarScratch {
@@ -191,21 +247,41 @@ impl SolarModel {
 
     /// Sunlit fraction of exterior `e` (beam), from the shaded areas of this step.
     fn sunlit(&self, net: &Network, e: usize, sc: &SolarScratch) -> f64 {
-        let Some(r) = &self.receivers[e] else { return 1.0 };
+        let Some(r) = &self.receivers[e] else {
+            return 1.0;
+        };
         // An opaque surface's own shadow excludes the shadow on its windows.
         let own = sc.shaded[e] - r.holes.iter().map(|&h| sc.shaded[h]).sum::<f64>();
         let area = r.frame.area - r.holes.iter().map(|&h| net.exteriors[h].area).sum::<f64>();
         (1.0 - own / area).clamp(0.0, 1.0)
     }
 
-    fn shade_transmittance(&self, s: usize, schedules: &ScheduleSet, day: &SimDay, minute: f64) -> f64 {
-        self.shades[s].transmittance.map_or(0.0, |id| schedules.value(id, day, minute).clamp(0.0, 1.0))
+    fn shade_transmittance(
+        &self,
+        s: usize,
+        schedules: &ScheduleSet,
+        day: &SimDay,
+        minute: f64,
+    ) -> f64 {
+        self.shades[s]
+            .transmittance
+            .map_or(0.0, |id| schedules.value(id, day, minute).clamp(0.0, 1.0))
     }
 
     /// Fills the solar terms of `inp` (outer absorbed solar per exterior, face and star sources,
     /// convective gains) for one step. Adds to `face_source`, `star_source` and `convective`.
     #[allow(clippy::too_many_arguments)]
-    pub fn apply(&self, b: &Building, net: &Network, schedules: &ScheduleSet, w: &WeatherSample, day: &SimDay, minute: f64, inp: &mut StepInputs, sc: &mut SolarScratch) -> SolarSummary {
+    pub fn apply(
+        &self,
+        b: &Building,
+        net: &Network,
+        schedules: &ScheduleSet,
+        w: &WeatherSample,
+        day: &SimDay,
+        minute: f64,
+        inp: &mut StepInputs,
+        sc: &mut SolarScratch,
+    ) -> SolarSummary {
         let sun: &SunPosition = &w.sun;
         let dni = w.direct_normal_w_m2.max(0.0);
         let dhi = w.diffuse_horizontal_w_m2.max(0.0);
@@ -222,9 +298,22 @@ impl SolarModel {
                 && sun.is_up()
                 && dni > 0.0
             {
-                let (mut proj, mut a, mut bb, mut outline) =
-                    (std::mem::take(&mut sc.proj), std::mem::take(&mut sc.clip_a), std::mem::take(&mut sc.clip_b), std::mem::take(&mut sc.outline));
-                sc.shaded[e] = shaded_area(r, &self.shades, sun_vec, |s| self.shade_transmittance(s, schedules, day, minute), &mut proj, &mut a, &mut bb, &mut outline);
+                let (mut proj, mut a, mut bb, mut outline) = (
+                    std::mem::take(&mut sc.proj),
+                    std::mem::take(&mut sc.clip_a),
+                    std::mem::take(&mut sc.clip_b),
+                    std::mem::take(&mut sc.outline),
+                );
+                sc.shaded[e] = shaded_area(
+                    r,
+                    &self.shades,
+                    sun_vec,
+                    |s| self.shade_transmittance(s, schedules, day, minute),
+                    &mut proj,
+                    &mut a,
+                    &mut bb,
+                    &mut outline,
+                );
                 (sc.proj, sc.clip_a, sc.clip_b, sc.outline) = (proj, a, bb, outline);
             }
         }
@@ -237,16 +326,26 @@ impl SolarModel {
             }
             // Beam and ground terms from the precomputed orientation; the Perez sky from mb2c-weather.
             let cos_i = self.normals[ei].dot(sun_vec);
-            let beam = if sun.is_up() { dni * cos_i.max(0.0) } else { 0.0 };
+            let beam = if sun.is_up() {
+                dni * cos_i.max(0.0)
+            } else {
+                0.0
+            };
             let irr = SurfaceIrradiance {
                 beam_w_m2: beam,
                 sky_diffuse_w_m2: sky.sky_diffuse(cos_i, e.tilt_deg),
                 ground_diffuse_w_m2: ghi * albedo * self.ground_view[ei],
                 total: 0.0,
             };
-            let lit = if irr.beam_w_m2 > 0.0 { self.sunlit(net, ei, sc) } else { 1.0 };
+            let lit = if irr.beam_w_m2 > 0.0 {
+                self.sunlit(net, ei, sc)
+            } else {
+                1.0
+            };
             sc.sunlit[ei] = lit;
-            let (iso_r, hor_r) = self.receivers[ei].as_ref().map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));
+            let (iso_r, hor_r) = self.receivers[ei]
+                .as_ref()
+                .map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));
             let sky_diffuse = if iso_r < 1.0 || hor_r < 1.0 {
                 let (sin_t, cos_t) = e.tilt_deg.to_radians().sin_cos();
                 let iso = dhi * (1.0 + cos_t) / 2.0 * (1.0 - sky.f1);
@@ -261,23 +360,51 @@ impl SolarModel {
                 inp.outer_solar[ei] = e.solar_absorptance * incident * e.area;
                 sc.absorbed_total += inp.outer_solar[ei];
             } else {
-                self.window_gains(b, net, ei, irr.beam_w_m2 * lit, sky_diffuse + irr.ground_diffuse_w_m2, sun_vec, inp, sc);
+                self.window_gains(
+                    b,
+                    net,
+                    ei,
+                    irr.beam_w_m2 * lit,
+                    sky_diffuse + irr.ground_diffuse_w_m2,
+                    sun_vec,
+                    inp,
+                    sc,
+                );
             }
         }
-        SolarSummary { altitude_deg: sun.altitude_deg, direct_normal_w_m2: dni, diffuse_horizontal_w_m2: dhi }
+        SolarSummary {
+            altitude_deg: sun.altitude_deg,
+            direct_normal_w_m2: dni,
+            diffuse_horizontal_w_m2: dhi,
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn window_gains(&self, b: &Building, net: &Network, exterior: usize, beam: f64, diffuse: f64, sun: Vec3, inp: &mut StepInputs, sc: &mut SolarScratch) {
-        let Some(opt) = self.windows.iter().find(|w| w.exterior == exterior) else { return };
-        let Construction::Glazing(g) = &b.constructions[opt.glazing] else { return };
+    fn window_gains(
+        &self,
+        b: &Building,
+        net: &Network,
+        exterior: usize,
+        beam: f64,
+        diffuse: f64,
+        sun: Vec3,
+        inp: &mut StepInputs,
+        sc: &mut SolarScratch,
+    ) {
+        let Some(opt) = self.windows.iter().find(|w| w.exterior == exterior) else {
+            return;
+        };
+        let Construction::Glazing(g) = &b.constructions[opt.glazing] else {
+            return;
+        };
         let e = &net.exteriors[exterior];
         let w = e.window.map(|w| &b.windows[w]);
         let cos_i = w.map_or(0.0, |w| w.normal.dot(sun));
         let area = e.area;
         let t_beam = area * beam * g.at(&g.transmittance, cos_i);
         let t_diffuse = area * diffuse * g.diffuse_transmittance;
-        let inward = area * (beam * g.at(&g.inward_absorbed, cos_i) + diffuse * g.diffuse_inward_absorbed);
+        let inward =
+            area * (beam * g.at(&g.inward_absorbed, cos_i) + diffuse * g.diffuse_inward_absorbed);
         let z = opt.zone;
         inp.convective[z] += inward * opt.convective_share;
         inp.star_source[z] += inward * (1.0 - opt.convective_share);
@@ -363,7 +490,17 @@ fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
             }
             // Solid-angle weight of the band (cos altitude) times the cosine on the surface.
             let w = alt.to_radians().cos() * cos_i;
-            let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut proj, &mut a, &mut b, &mut outline) / r.frame.area;
+            let lit = 1.0
+                - shaded_area(
+                    r,
+                    shades,
+                    d,
+                    opaque,
+                    &mut proj,
+                    &mut a,
+                    &mut b,
+                    &mut outline,
+                ) / r.frame.area;
             iso_num += w * lit;
             iso_den += w;
         }
@@ -375,9 +512,30 @@ fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
         if cos_i <= 0.0 {
             continue;
         }
-        let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut proj, &mut a, &mut b, &mut outline) / r.frame.area;
+        let lit = 1.0
+            - shaded_area(
+                r,
+                shades,
+                d,
+                opaque,
+                &mut proj,
+                &mut a,
+                &mut b,
+                &mut outline,
+            ) / r.frame.area;
         hor_num += cos_i * lit;
         hor_den += cos_i;
     }
-    (if iso_den > 0.0 { iso_num / iso_den } else { 1.0 }, if hor_den > 0.0 { hor_num / hor_den } else { 1.0 })
+    (
+        if iso_den > 0.0 {
+            iso_num / iso_den
+        } else {
+            1.0
+        },
+        if hor_den > 0.0 {
+            hor_num / hor_den
+        } else {
+            1.0
+        },
+    )
 }

@@ -44,16 +44,25 @@ pub const H_RADIATIVE: f64 = 4.0 * 5.670374419e-8 * 293.15 * 293.15 * 293.15;
 pub enum ConvClass {
     Vertical,
     /// Horizontal (|cos tilt| ≥ 0.9239) or tilted, with the surface's cos(tilt).
-    Inclined { cos_tilt: f64, horizontal: bool },
+    Inclined {
+        cos_tilt: f64,
+        horizontal: bool,
+    },
 }
 
 impl ConvClass {
     fn of(cos_tilt: f64) -> Self {
         let a = cos_tilt.abs();
         if a >= 0.9239 {
-            Self::Inclined { cos_tilt, horizontal: true }
+            Self::Inclined {
+                cos_tilt,
+                horizontal: true,
+            }
         } else if a > 0.3827 {
-            Self::Inclined { cos_tilt, horizontal: false }
+            Self::Inclined {
+                cos_tilt,
+                horizontal: false,
+            }
         } else {
             Self::Vertical
         }
@@ -66,7 +75,10 @@ impl ConvClass {
     pub fn coefficient(self, dt: f64) -> f64 {
         match self {
             Self::Vertical => 3.076,
-            Self::Inclined { cos_tilt, horizontal } => {
+            Self::Inclined {
+                cos_tilt,
+                horizontal,
+            } => {
                 let p = -dt * cos_tilt;
                 match (horizontal, p < 0.0, p > 0.0) {
                     (true, true, _) => 0.948,
@@ -87,12 +99,18 @@ pub enum Behind {
     Node(usize),
     /// Outdoor air through a massless layer (window or massless construction) and the exterior film
     /// of exterior surface `exterior`.
-    Outdoor { exterior: usize },
+    Outdoor {
+        exterior: usize,
+    },
     Ground,
     /// A massless partition to another zone's face, solved first.
-    Primary { other: usize },
+    Primary {
+        other: usize,
+    },
     /// The other side of a `Primary` face: receives its flux as a source.
-    Secondary { other: usize },
+    Secondary {
+        other: usize,
+    },
     Adiabatic,
 }
 
@@ -247,7 +265,10 @@ pub struct Thermal {
 
 impl Network {
     pub fn build(b: &Building) -> Result<Self, BuildingError> {
-        let model_error = |m: String| BuildingError::Model { file: b.file.clone(), message: m };
+        let model_error = |m: String| BuildingError::Model {
+            file: b.file.clone(),
+            message: m,
+        };
         let mut faces: Vec<Face> = Vec::new();
         let mut exteriors: Vec<Exterior> = Vec::new();
         let mut chains: Vec<Chain> = Vec::new();
@@ -259,11 +280,16 @@ impl Network {
         let mut zones = Vec::with_capacity(b.zones.len());
         for (zi, z) in b.zones.iter().enumerate() {
             if z.multiplier != 1.0 {
-                return Err(model_error(format!("zone \"{}\": zone multipliers are not supported", z.name)));
+                return Err(model_error(format!(
+                    "zone \"{}\": zone multipliers are not supported",
+                    z.name
+                )));
             }
             let start = faces.len();
             for (si, s) in b.surfaces.iter().enumerate().filter(|(_, s)| s.zone == zi) {
-                let Construction::Opaque(c) = &b.constructions[s.construction] else { unreachable!("checked when reading") };
+                let Construction::Opaque(c) = &b.constructions[s.construction] else {
+                    unreachable!("checked when reading")
+                };
                 face_of_surface[si] = faces.len();
                 faces.push(Face {
                     name: s.name.clone(),
@@ -281,7 +307,9 @@ impl Network {
                 });
             }
             for (wi, w) in b.windows.iter().enumerate().filter(|(_, w)| w.zone == zi) {
-                let Construction::Glazing(g) = &b.constructions[w.construction] else { unreachable!("checked when reading") };
+                let Construction::Glazing(g) = &b.constructions[w.construction] else {
+                    unreachable!("checked when reading")
+                };
                 let parent = &b.surfaces[w.parent];
                 exteriors.push(Exterior {
                     name: w.name.clone(),
@@ -304,7 +332,9 @@ impl Network {
                     g_rad: 0.0,
                     normal: w.normal,
                     conv: ConvClass::of(w.normal.z),
-                    behind: Behind::Outdoor { exterior: exteriors.len() - 1 },
+                    behind: Behind::Outdoor {
+                        exterior: exteriors.len() - 1,
+                    },
                     k: w.area_m2 / g.resistance,
                     // Interior short wave reaching a window is either absorbed in it or lost outdoors.
                     solar_absorptance: g.diffuse_back_absorptance + g.diffuse_transmittance,
@@ -318,19 +348,46 @@ impl Network {
             // faces coplanar with it, which it cannot see (as EnergyPlus's approximate view factors).
             let total_area: f64 = faces[start..].iter().map(|f| f.area).sum();
             for i in start..faces.len() {
-                let coplanar: f64 = faces[start..].iter().filter(|f| f.normal.dot(faces[i].normal) > 0.985).map(|f| f.area).sum();
+                let coplanar: f64 = faces[start..]
+                    .iter()
+                    .filter(|f| f.normal.dot(faces[i].normal) > 0.985)
+                    .map(|f| f.area)
+                    .sum();
                 let (a, e) = (faces[i].area, faces[i].emissivity.clamp(0.01, 1.0));
                 let space = (1.0 - coplanar / total_area).max(0.05);
                 faces[i].g_rad = a * H_RADIATIVE / ((1.0 - e) / e + space);
             }
-            zones.push(ZoneAir { name: z.name.clone(), kind: z.kind, volume_m3: z.volume_m3, floor_area_m2: z.floor_area_m2, faces: start..faces.len() });
+            zones.push(ZoneAir {
+                name: z.name.clone(),
+                kind: z.kind,
+                volume_m3: z.volume_m3,
+                floor_area_m2: z.floor_area_m2,
+                faces: start..faces.len(),
+            });
         }
 
         // Solve order: conditioned zones, the plenum, then the rest.
         let mut solve_order: Vec<usize> = b.conditioned.clone();
-        solve_order.extend(zones.iter().enumerate().filter(|(_, z)| z.kind == ZoneKind::ReturnPlenum).map(|(i, _)| i));
-        solve_order.extend(zones.iter().enumerate().filter(|(_, z)| z.kind == ZoneKind::Unconditioned).map(|(i, _)| i));
-        let rank = |z: usize| solve_order.iter().position(|&o| o == z).unwrap_or(usize::MAX);
+        solve_order.extend(
+            zones
+                .iter()
+                .enumerate()
+                .filter(|(_, z)| z.kind == ZoneKind::ReturnPlenum)
+                .map(|(i, _)| i),
+        );
+        solve_order.extend(
+            zones
+                .iter()
+                .enumerate()
+                .filter(|(_, z)| z.kind == ZoneKind::Unconditioned)
+                .map(|(i, _)| i),
+        );
+        let rank = |z: usize| {
+            solve_order
+                .iter()
+                .position(|&o| o == z)
+                .unwrap_or(usize::MAX)
+        };
 
         // Chains and what lies behind each face.
         let mut done = vec![false; b.surfaces.len()];
@@ -339,7 +396,9 @@ impl Network {
                 continue;
             }
             done[si] = true;
-            let Construction::Opaque(c) = &b.constructions[s.construction] else { unreachable!("checked when reading") };
+            let Construction::Opaque(c) = &b.constructions[s.construction] else {
+                unreachable!("checked when reading")
+            };
             let area = s.net_area_m2;
             let fi = face_of_surface[si];
             let exterior = if s.boundary == Boundary::Outdoors {
@@ -363,8 +422,18 @@ impl Network {
             let other_face = match s.boundary {
                 Boundary::Surface(j) => {
                     done[j] = true;
-                    let Construction::Opaque(cj) = &b.constructions[b.surfaces[j].construction] else { unreachable!("checked when reading") };
-                    if cj.name != c.name && cj.layers.iter().rev().map(|l| &l.material).ne(c.layers.iter().map(|l| &l.material)) {
+                    let Construction::Opaque(cj) = &b.constructions[b.surfaces[j].construction]
+                    else {
+                        unreachable!("checked when reading")
+                    };
+                    if cj.name != c.name
+                        && cj
+                            .layers
+                            .iter()
+                            .rev()
+                            .map(|l| &l.material)
+                            .ne(c.layers.iter().map(|l| &l.material))
+                    {
                         return Err(model_error(format!(
                             "surfaces \"{}\" and \"{}\" are two sides of one partition but their constructions are not mirror images",
                             s.name, b.surfaces[j].name
@@ -377,11 +446,17 @@ impl Network {
             if c.is_massless() {
                 let k = area / c.resistance;
                 match (s.boundary, exterior, other_face) {
-                    (Boundary::Outdoors, Some(e), _) => faces[fi].behind = Behind::Outdoor { exterior: e },
+                    (Boundary::Outdoors, Some(e), _) => {
+                        faces[fi].behind = Behind::Outdoor { exterior: e }
+                    }
                     (Boundary::Ground, ..) => faces[fi].behind = Behind::Ground,
                     (Boundary::Surface(_), _, Some(fj)) => {
                         // The side solved first computes the flux; the other receives it.
-                        let (p, q) = if rank(faces[fi].zone) <= rank(faces[fj].zone) { (fi, fj) } else { (fj, fi) };
+                        let (p, q) = if rank(faces[fi].zone) <= rank(faces[fj].zone) {
+                            (fi, fj)
+                        } else {
+                            (fj, fi)
+                        };
                         faces[p].behind = Behind::Primary { other: q };
                         faces[q].behind = Behind::Secondary { other: p };
                         faces[q].k = k;
@@ -400,26 +475,64 @@ impl Network {
             let g_outer = area / c.node_resistance[0];
             let g_inner = area / c.node_resistance[len];
             let outer = match (s.boundary, exterior, other_face) {
-                (Boundary::Outdoors, Some(e), _) => Outer::Exterior { exterior: e, g: g_outer },
+                (Boundary::Outdoors, Some(e), _) => Outer::Exterior {
+                    exterior: e,
+                    g: g_outer,
+                },
                 (Boundary::Ground, ..) => Outer::Ground { g: g_outer },
                 (Boundary::Surface(_), _, Some(fj)) => {
                     faces[fj].behind = Behind::Node(first);
                     faces[fj].k = g_outer;
-                    Outer::Face { face: fj, g: g_outer }
+                    Outer::Face {
+                        face: fj,
+                        g: g_outer,
+                    }
                 }
                 _ => Outer::Adiabatic,
             };
             faces[fi].behind = Behind::Node(first + len - 1);
             faces[fi].k = g_inner;
-            chains.push(Chain { first, len, g_offset, inner_face: fi, g_inner, outer });
+            chains.push(Chain {
+                first,
+                len,
+                g_offset,
+                inner_face: fi,
+                g_inner,
+                outer,
+            });
         }
         let face_g = faces.iter().map(|f| f.g_rad).collect();
-        let face_fed_by = faces.iter().map(|f| if let Behind::Secondary { other } = f.behind { other } else { usize::MAX }).collect();
-        let outdoor_faces = faces.iter().enumerate().filter_map(|(i, f)| if let Behind::Outdoor { exterior } = f.behind { Some((i, exterior)) } else { None }).collect();
-        let ground_faces = faces.iter().enumerate().filter(|(_, f)| f.behind == Behind::Ground).map(|(i, _)| i).collect();
+        let face_fed_by = faces
+            .iter()
+            .map(|f| {
+                if let Behind::Secondary { other } = f.behind {
+                    other
+                } else {
+                    usize::MAX
+                }
+            })
+            .collect();
+        let outdoor_faces = faces
+            .iter()
+            .enumerate()
+            .filter_map(|(i, f)| {
+                if let Behind::Outdoor { exterior } = f.behind {
+                    Some((i, exterior))
+                } else {
+                    None
+                }
+            })
+            .collect();
+        let ground_faces = faces
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.behind == Behind::Ground)
+            .map(|(i, _)| i)
+            .collect();
         let inv_capacity = node_capacity.iter().map(|c| 1.0 / c).collect();
         let mut links = Vec::new();
-        let (mut inner_ends, mut exterior_ends, mut ground_ends, mut face_ends) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut inner_ends, mut exterior_ends, mut ground_ends, mut face_ends) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for ch in &chains {
             for k in 0..ch.len - 1 {
                 links.push((ch.first + k, ch.first + k + 1, g_internal[ch.g_offset + k]));
@@ -474,7 +587,11 @@ impl Network {
                 Outer::Adiabatic => 0.0,
             };
         }
-        self.node_capacity.iter().zip(&g_sum).map(|(c, g)| if *g > 0.0 { c / g } else { f64::INFINITY }).fold(f64::INFINITY, f64::min)
+        self.node_capacity
+            .iter()
+            .zip(&g_sum)
+            .map(|(c, g)| if *g > 0.0 { c / g } else { f64::INFINITY })
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Largest gain of the lagged massless-partition coupling (must stay below 1).
@@ -555,7 +672,15 @@ impl Network {
 
     /// Sub-step part 2: eliminates the faces and the star of zone `z`; returns its air balance
     /// without infiltration and HVAC: `a·T_air = r` (+ the caller's terms).
-    pub fn aggregate(&self, z: usize, th: &Thermal, inp: &StepInputs, sc: &mut Scratch, dt: f64, air_capacity: f64) -> AirBalance {
+    pub fn aggregate(
+        &self,
+        z: usize,
+        th: &Thermal,
+        inp: &StepInputs,
+        sc: &mut Scratch,
+        dt: f64,
+        air_capacity: f64,
+    ) -> AirBalance {
         let range = self.zones[z].faces.clone();
         let n = range.len();
         // Zone-local slices of equal length: the loop runs without bounds checks.
@@ -568,8 +693,16 @@ impl Network {
         let e_out = &mut sc.e[range.clone()];
         let alpha_out = &mut sc.alpha[range.clone()];
         let beta_out = &mut sc.beta[range];
-        let (source, fed_by, behind_k, behind_t, hc, g) = (&source[..n], &fed_by[..n], &behind_k[..n], &behind_t[..n], &hc[..n], &g[..n]);
-        let (e_out, alpha_out, beta_out) = (&mut e_out[..n], &mut alpha_out[..n], &mut beta_out[..n]);
+        let (source, fed_by, behind_k, behind_t, hc, g) = (
+            &source[..n],
+            &fed_by[..n],
+            &behind_k[..n],
+            &behind_t[..n],
+            &hc[..n],
+            &g[..n],
+        );
+        let (e_out, alpha_out, beta_out) =
+            (&mut e_out[..n], &mut alpha_out[..n], &mut beta_out[..n]);
         let (mut sum_g, mut sgb, mut sge, mut sga) = (0.0, 0.0, 0.0, 0.0);
         let (mut sum_hc, mut she, mut sha, mut shb) = (0.0, 0.0, 0.0, 0.0);
         for j in 0..n {
@@ -594,14 +727,21 @@ impl Network {
             shb += h * beta;
         }
         let denom = sum_g - sgb;
-        let (s0, s1) = if denom > 1e-12 { ((sge + inp.star_source[z]) / denom, sga / denom) } else { (0.0, 1.0) };
+        let (s0, s1) = if denom > 1e-12 {
+            ((sge + inp.star_source[z]) / denom, sga / denom)
+        } else {
+            (0.0, 1.0)
+        };
         sc.s0[z] = s0;
         sc.s1[z] = s1;
         let a0 = she + shb * s0;
         let a1 = sha + shb * s1 - sum_hc;
         let c = air_capacity / dt;
         let g_inf = inp.infiltration[z];
-        AirBalance { a: c - a1 + g_inf, r: c * th.air[z] + a0 + g_inf * inp.outdoor_c + inp.convective[z] }
+        AirBalance {
+            a: c - a1 + g_inf,
+            r: c * th.air[z] + a0 + g_inf * inp.outdoor_c + inp.convective[z],
+        }
     }
 
     /// Sub-step part 3: with the zone's new air temperature, sets its star and face temperatures and
@@ -614,7 +754,11 @@ impl Network {
         let n = range.len();
         let face = &mut th.face[range.clone()][..n];
         let q = &mut sc.q_behind[range.clone()][..n];
-        let (e, alpha, beta) = (&sc.e[range.clone()][..n], &sc.alpha[range.clone()][..n], &sc.beta[range.clone()][..n]);
+        let (e, alpha, beta) = (
+            &sc.e[range.clone()][..n],
+            &sc.alpha[range.clone()][..n],
+            &sc.beta[range.clone()][..n],
+        );
         let (k, b) = (&sc.behind_k[range.clone()][..n], &sc.behind_t[range][..n]);
         for j in 0..n {
             let t = e[j] + alpha[j] * t_air + beta[j] * star;
@@ -626,7 +770,14 @@ impl Network {
     /// Sub-step part 4: explicit step of the mass nodes with the face fluxes of this sub-step.
     /// Returns the heat leaving through exterior films to the outdoor air (W; absorbed outer solar
     /// counts as an input) and to the ground (W), for the energy balance. `flux` is a buffer.
-    pub fn step_mass(&self, th: &mut Thermal, inp: &StepInputs, sc: &Scratch, dt: f64, flux: &mut Vec<f64>) -> (f64, f64) {
+    pub fn step_mass(
+        &self,
+        th: &mut Thermal,
+        inp: &StepInputs,
+        sc: &Scratch,
+        dt: f64,
+        flux: &mut Vec<f64>,
+    ) -> (f64, f64) {
         let n = self.node_capacity.len();
         flux.resize(n, 0.0);
         flux.fill(0.0);
@@ -645,7 +796,8 @@ impl Network {
         let (mut to_outdoors, mut to_ground) = (0.0, 0.0);
         for &(node, exterior, g) in &self.exterior_ends {
             let film = inp.film[exterior];
-            let t_surface = (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[node]) / (film + g);
+            let t_surface =
+                (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[node]) / (film + g);
             f[node] += g * (t_surface - nodes[node]);
             to_outdoors += film * (t_surface - inp.outdoor_c);
         }
@@ -686,6 +838,10 @@ impl Network {
 
     /// Stored sensible heat relative to 0 °C of mass nodes (J).
     pub fn stored_in_mass(&self, th: &Thermal) -> f64 {
-        self.node_capacity.iter().zip(&th.node).map(|(c, t)| c * t).sum()
+        self.node_capacity
+            .iter()
+            .zip(&th.node)
+            .map(|(c, t)| c * t)
+            .sum()
     }
 }
