@@ -5,8 +5,6 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{Linear, Problem, model};
 use mb2c_msgs::SetpointBounds;
@@ -14,26 +12,10 @@ use mb2c_planner::{
     Cem, CemConfig, Mppi, MppiConfig, NoiseStd, Planner, RandomShooting, RandomShootingConfig, RuleBased, WarmStart,
 };
 
-struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
 
 #[test]
 fn steady_state_plans_do_not_allocate() {
@@ -61,20 +43,20 @@ fn steady_state_plans_do_not_allocate() {
     // the global injector (whose blocks are allocated as jobs are pushed from outside).
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     // The counter sees allocations at all.
-    let probe = ALLOCATIONS.load(Ordering::SeqCst);
+    let probe = mb2c_testkit::allocations();
     std::hint::black_box(vec![0u8; 64]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > probe);
+    assert!(mb2c_testkit::allocations() > probe);
     pool.install(|| {
         for planner in &mut planners {
             // Warm-up: the model's buffers, the output's vectors, the workers' queues.
             for step in 0..3 {
                 planner.plan(&problem.input(step), &mut rollout).unwrap();
             }
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let before = mb2c_testkit::allocations();
             for step in 3..13 {
                 planner.plan(&problem.input(step), &mut rollout).unwrap();
             }
-            let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
+            let allocations = mb2c_testkit::allocations() - before;
             assert_eq!(allocations, 0, "{} allocated {allocations} times in 10 plans", planner.name());
         }
     });

@@ -4,8 +4,6 @@
 //!
 //! Its own test binary, because it installs a counting global allocator.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{Forecast, Setpoints, Stamp};
@@ -13,26 +11,10 @@ use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator, LateStay};
 use mb2c_simulator::{Backend, Period};
 use mb2c_weather::Epw;
 
-struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
 
 #[test]
 fn stepping_allocates_nothing() {
@@ -57,7 +39,7 @@ fn stepping_allocates_nothing() {
         // Size the caller's buffers and take a snapshot (those allocate, once).
         sim.forecast_into(20, &mut forecast);
         let snapshot = sim.snapshot();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = mb2c_testkit::allocations();
         while !sim.is_done() {
             sim.forecast_into(20, &mut forecast);
             rule.decide_from_forecast(&forecast, &mut setpoints)
@@ -66,7 +48,7 @@ fn stepping_allocates_nothing() {
         }
         sim.restore(&snapshot).unwrap();
         sim.step(&setpoints, false).unwrap();
-        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let allocated = mb2c_testkit::allocations() - before;
         assert_eq!(
             allocated,
             0,

@@ -8,8 +8,6 @@
 
 mod energyplus_common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use energyplus_common::*;
 use mb2c_control::rule_based::RuleBased;
@@ -17,26 +15,10 @@ use mb2c_msgs::{Forecast, Setpoints};
 use mb2c_simulator::energyplus::EnergyPlusBackend;
 use mb2c_simulator::{Backend, Period};
 
-struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
 
 #[test]
 fn steady_state_steps_do_not_allocate() {
@@ -56,12 +38,12 @@ fn steady_state_steps_do_not_allocate() {
     for _ in 0..4 {
         step(&mut backend);
     }
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = mb2c_testkit::allocations();
     // Through the morning: setback, occupancy starting, heating and cooling.
     for _ in 4..80 {
         step(&mut backend);
     }
-    let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    let allocations = mb2c_testkit::allocations() - before;
     assert_eq!(backend.steps_taken(), 80);
     assert_eq!(allocations, 0, "76 steps allocated {allocations} times");
     backend.finish().unwrap();
