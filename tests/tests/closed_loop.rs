@@ -12,7 +12,7 @@ const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
 
 fn two_day_scenario(seed: u64, weather: &str) -> Scenario {
     let text = format!(
-        "name = \"e2e\"\nseed = {seed}\n[simulator]\nweather = \"{weather}\"\nstart = \"01-09\"\ndays = 2\n"
+        "name = \"e2e\"\nseed = {seed}\n[controller]\nkind = \"rule-based\"\n[simulator]\nweather = \"{weather}\"\nstart = \"01-09\"\ndays = 2\n"
     );
     Scenario::from_toml(&text, "<test>").unwrap()
 }

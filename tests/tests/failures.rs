@@ -39,7 +39,7 @@ fn wait_for_step(obs: &mb2c_bus::Subscriber<Observation>, step: u64, deadline: D
 fn scenario(scratch: &Scratch, days: u32, deadline_ms: u64) -> std::path::PathBuf {
     scratch.write(
         "scenario.toml",
-        &format!("name = \"fail\"\n[simulator]\ndays = {days}\naction_deadline_ms = {deadline_ms}\n"),
+        &format!("name = \"fail\"\n[controller]\nkind = \"rule-based\"\n[simulator]\ndays = {days}\naction_deadline_ms = {deadline_ms}\n"),
     )
 }
 

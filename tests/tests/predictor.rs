@@ -43,7 +43,7 @@ fn dataset(building: &BuildingInfo, observations: &[Observation]) -> Dataset {
 fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     let scratch = Scratch::new("predictor");
     // A day of rule-based data from the in-process simulator, and a small two-member ensemble.
-    let collect = Scenario::from_toml("name = \"collect\"\nseed = 5\n[simulator]\nstart = \"01-08\"\ndays = 1\n", "<test>").unwrap();
+    let collect = Scenario::from_toml("name = \"collect\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-08\"\ndays = 1\n", "<test>").unwrap();
     let data_run = mb2c::inprocess::run(&collect, "collect").unwrap();
     let data = dataset(&data_run.building, &data_run.observations);
     let config = TrainConfig { members: 2, hidden: vec![32, 32], epochs: 4, batch_size: 32, seed: 3, ..TrainConfig::default() };

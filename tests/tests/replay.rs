@@ -21,7 +21,7 @@ fn content(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
 }
 
 fn record(scratch: &Scratch, name: &str) -> std::path::PathBuf {
-    let scenario = scratch.write("scenario.toml", "name = \"replay\"\nseed = 5\n[simulator]\nstart = \"07-01\"\ndays = 1\nweather = \"fresno\"\n");
+    let scenario = scratch.write("scenario.toml", "name = \"replay\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"07-01\"\ndays = 1\nweather = \"fresno\"\n");
     let out = scratch.path(name);
     let result = run_mb2c(
         Path::new(EXE),

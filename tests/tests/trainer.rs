@@ -22,7 +22,7 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     // Three days, retraining every day on a small network (fast), the newest day held out.
     let scenario = scratch.write(
         "scenario.toml",
-        "name = \"trainer\"\nseed = 5\n[simulator]\nstart = \"01-09\"\ndays = 3\n\
+        "name = \"trainer\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-09\"\ndays = 3\n\
          [trainer]\nretrain_every_days = 1\nwindow_days = 2\n\
          [model]\nmembers = 2\nhidden = [16]\nepochs = 5\nbatch_size = 64\n",
     );

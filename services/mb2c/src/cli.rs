@@ -1,6 +1,5 @@
 //! The `mb2c` command line.
 
-use crate::launch::{self, RunRequest};
 use clap::{Parser, Subcommand};
 use mb2c_scenario::{ControllerKind, Scenario, ServiceArgs};
 use std::path::PathBuf;
@@ -42,6 +41,8 @@ enum Command {
     },
     /// Train the ensemble dynamics model offline from recordings.
     Train(crate::train::TrainArgs),
+    /// The paper's comparison: every configuration over the same months, KPIs side by side.
+    Compare(CompareArgs),
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -62,7 +63,9 @@ enum ServiceName {
 
 #[derive(Debug, clap::Args)]
 struct RunArgs {
-    /// Scenario file (TOML). Without one: the embedded building, Chicago, January 1991, rule-based.
+    /// Scenario file (TOML). Without one: MB2C on the embedded building, Chicago, January 1991
+    /// (two months of exploration data collected and trained on first, then MPPI, then the
+    /// rule-based baseline of the same month).
     scenario: Option<PathBuf>,
     /// Override the controller.
     #[arg(long, value_enum)]
@@ -82,7 +85,40 @@ struct RunArgs {
     /// Where to write the recording.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// A trained model file for the model-based controllers (skips collecting and training).
+    #[arg(long, conflicts_with = "train_from")]
+    model: Option<PathBuf>,
+    /// Recordings to train the model on first (repeatable), instead of collecting new data.
+    #[arg(long = "train-from")]
+    train_from: Vec<PathBuf>,
+    /// Skip the rule-based baseline run.
+    #[arg(long)]
+    no_baseline: bool,
     /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct CompareArgs {
+    /// Base scenario (TOML) whose settings every configuration shares; the defaults without one.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Sites (built-in weather names or EPW paths), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "chicago,fresno")]
+    weather: Vec<String>,
+    /// Months (1–12), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,7")]
+    months: Vec<u32>,
+    /// Configurations, comma-separated (the paper's six by default; `mb-enn-mppi-band` is extra).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    configs: Vec<crate::compare::Config>,
+    /// Days per run instead of the whole month.
+    #[arg(long)]
+    days: Option<u32>,
+    /// Markdown file to write the tables to (also printed).
+    #[arg(long)]
+    out: Option<PathBuf>,
     #[arg(long)]
     quiet: bool,
 }
@@ -130,7 +166,14 @@ enum RecordingsCommand {
 fn init_tracing() {
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_env("MB2C_LOG").unwrap_or_else(|_| EnvFilter::new("info,iceoryx2=warn"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+    // Colours only on a terminal: logs captured to files or by the launcher stay plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_ansi(ansi)
+        .try_init();
 }
 
 /// Parses the command line, runs it, and returns the process exit code.
@@ -163,6 +206,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             Ok(0)
         }
         Command::Train(args) => crate::train::run(args),
+        Command::Compare(args) => compare(args),
         Command::Recordings { command } => recordings(command),
         Command::Replay { file, domain, topics, speed } => {
             let report = crate::replay::replay(&crate::replay::ReplayRequest { file: &file, domain: &domain, topics, speed })?;
@@ -192,19 +236,76 @@ fn run(args: RunArgs) -> anyhow::Result<i32> {
     if let Some(s) = args.seed {
         scenario.seed = s;
     }
+    if let Some(m) = args.model {
+        scenario.model.path = Some(m);
+    }
+    if !args.train_from.is_empty() {
+        scenario.model.path = None;
+        scenario.model.training_data = args.train_from;
+    }
+    if args.no_baseline {
+        scenario.run.baseline = false;
+    }
     // Overrides go through the same validation as the file.
     let scenario = Scenario::from_toml(&scenario.to_toml(), "the command line")?;
-    let outcome = launch::run(&RunRequest { scenario, recording: args.out, quiet: args.quiet })?;
-    let table = if outcome.zone_names.len() == outcome.kpis.zones.len() {
-        mb2c_control::kpi::format_table_named(&[(outcome.run_id.as_str(), &outcome.kpis)], &outcome.zone_names)
+    let job = crate::job::run(&scenario, args.out, args.quiet)?;
+    let mut runs = vec![(job.controlled.run_id.as_str(), &job.controlled.kpis)];
+    if let Some(baseline) = &job.baseline {
+        runs.push((baseline.run_id.as_str(), &baseline.kpis));
+    }
+    let names = &job.controlled.zone_names;
+    let table = if names.len() == job.controlled.kpis.zones.len() {
+        mb2c_control::kpi::format_table_named(&runs, names)
     } else {
-        mb2c_control::kpi::format_table(&[(outcome.run_id.as_str(), &outcome.kpis)])
+        mb2c_control::kpi::format_table(&runs)
     };
     println!("{table}");
-    println!("recording: {}", outcome.recording.display());
-    if let Some(why) = outcome.aborted {
+    if let Some(baseline) = &job.baseline {
+        println!("{}", crate::job::compare(&job.controlled.kpis, &baseline.kpis));
+    }
+    if let Some(path) = &job.collected {
+        println!("training data: {}", path.display());
+    }
+    if let Some(path) = &job.trained_model {
+        println!("model: {}", path.display());
+    }
+    println!("recording: {}", job.controlled.recording.display());
+    if let Some(baseline) = &job.baseline {
+        println!("baseline recording: {}", baseline.recording.display());
+    }
+    if let Some(why) = job.controlled.aborted {
         eprintln!("the run was cut short: {why}");
         return Ok(130);
+    }
+    Ok(0)
+}
+
+fn compare(args: CompareArgs) -> anyhow::Result<i32> {
+    use crate::compare::{CompareRequest, Config, run, summary_table, zone_tables};
+    let base = match &args.scenario {
+        Some(path) => Scenario::from_path(path)?,
+        None => Scenario::default(),
+    };
+    let configs = if args.configs.is_empty() { Config::ALL.to_vec() } else { args.configs };
+    let request = CompareRequest { base, sites: args.weather, months: args.months, days: args.days, configs, quiet: args.quiet };
+    let rows = run(&request, |row| {
+        println!(
+            "  {}: HVAC electricity {:.1} kWh, violation rate {:.2} %, reward {:.2}, {:.0} s",
+            row.config.name(),
+            row.kpis.hvac_electricity_kwh,
+            100.0 * row.kpis.building.violation_rate,
+            row.kpis.reward,
+            row.wall_s
+        )
+    })?;
+    let text = format!("{}{}", summary_table(&rows), zone_tables(&rows));
+    println!("{text}");
+    if let Some(out) = &args.out {
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(out, &text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
+        println!("wrote {}", out.display());
     }
     Ok(0)
 }

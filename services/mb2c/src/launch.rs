@@ -273,7 +273,7 @@ mod tests {
     fn run_id_depends_only_on_the_scenario() {
         let s = Scenario::default();
         assert_eq!(run_id(&s), run_id(&s.clone()));
-        assert_eq!(run_id(&s), "default-chicago-19910101-31d-rule-based-s1");
+        assert_eq!(run_id(&s), "default-chicago-19910101-31d-mppi-s1");
         let mut t = s.clone();
         t.seed = 2;
         assert_ne!(run_id(&s), run_id(&t));
@@ -283,6 +283,7 @@ mod tests {
     fn the_trainer_runs_only_for_model_based_controllers_that_retrain() {
         let has_trainer = |s: &Scenario| services_for(s).contains(&"trainer");
         let mut s = Scenario::default();
+        s.controller.kind = mb2c_scenario::ControllerKind::RuleBased;
         assert!(!has_trainer(&s), "rule-based control uses no model");
         s.controller.kind = mb2c_scenario::ControllerKind::Mppi;
         let services = services_for(&s);
@@ -295,6 +296,7 @@ mod tests {
     #[test]
     fn learned_model_controllers_start_the_predictor_and_need_a_model_file() {
         let mut s = Scenario::default();
+        s.controller.kind = mb2c_scenario::ControllerKind::RuleBased;
         assert!(!services_for(&s).contains(&"predictor"));
         assert!(check_model_source(&s).is_ok(), "rule-based control needs no model");
         for kind in [mb2c_scenario::ControllerKind::Mppi, mb2c_scenario::ControllerKind::Cem, mb2c_scenario::ControllerKind::RandomShooting] {

@@ -1,12 +1,16 @@
 //! The `mb2c` launcher and command line.
 //!
-//! - [`launch`]: `mb2c run`, the services of a scenario as processes in a fresh domain.
+//! - [`compare`]: `mb2c compare`, the paper's six configurations side by side.
+//! - [`job`]: `mb2c run`'s main job: collect data and train if there is no model, control, compare with the rule-based baseline.
+//! - [`launch`]: one run, the services of a scenario as processes in a fresh domain.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`replay`]: a recording back onto the bus.
 //! - [`supervisor`]: child processes, their logs and their exits.
 //! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
+pub mod compare;
 pub mod inprocess;
+pub mod job;
 pub mod launch;
 pub mod replay;
 pub mod supervisor;

@@ -6,7 +6,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use mb2c_scenario::Scenario;
 use mb2c_trainer::offline::{OfflineConfig, format_report, train_offline};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
@@ -73,7 +73,14 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
     let mut config = OfflineConfig::from_model_section(&scenario.model, scenario.seed);
     config.validation_days = args.validation_days;
 
-    let data = mb2c_trainer::from_recordings(&args.from)?;
+    train_model(&args.from, &config, &args.out, args.quiet)?;
+    Ok(0)
+}
+
+/// Trains on `from` with `config`, prints what it read and the held-out accuracy, and writes the
+/// model to `out`; shared by `mb2c train` and `mb2c run`'s collect-train-control job.
+pub fn train_model(from: &[PathBuf], config: &OfflineConfig, out: &Path, quiet: bool) -> anyhow::Result<()> {
+    let data = mb2c_trainer::from_recordings(from)?;
     for file in &data.files {
         println!("{}: {} observations, runs {}", file.path.display(), file.observations, file.run_ids.join(", "));
     }
@@ -87,14 +94,14 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
     );
 
     let total = (config.train.members * config.train.epochs) as u64;
-    let progress = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
+    let progress = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total) };
     progress.set_style(
         ProgressStyle::with_template("training [{bar:40}] {pos}/{len} member-epochs ({elapsed}, eta {eta}) {msg}")
             .expect("a valid template")
             .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let outcome = train_offline(&data, &config, &|p| {
+    let outcome = train_offline(&data, config, &|p| {
         progress.inc(1);
         if let Some(v) = p.validation_loss {
             progress.set_message(format!("member {} epoch {}: validation loss {v:.4}", p.member, p.epoch));
@@ -112,11 +119,11 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
     );
     print!("{}", format_report(&outcome));
 
-    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    outcome.ensemble.save(&args.out)?;
-    let size = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);
-    println!("wrote {} ({size} bytes)", args.out.display());
-    Ok(0)
+    outcome.ensemble.save(out)?;
+    let size = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    println!("wrote {} ({size} bytes)", out.display());
+    Ok(())
 }

@@ -3,13 +3,14 @@
 
 use crate::cem::{Cem, CemConfig};
 use crate::cost::RewardCost;
+use crate::exploration::Exploration;
 use crate::mppi::{Mppi, MppiConfig};
 use crate::noise::NoiseStd;
 use crate::plan::{Clock, PlanInputBuffers, PlanOutput, Planner};
 use crate::rollout::{NoModel, RolloutModel};
 use crate::rule_based::RuleBased;
 use crate::shooting::{RandomShooting, RandomShootingConfig};
-use mb2c_control::{RewardNormaliser, RewardWeights};
+use mb2c_control::{ExplorationConfig, RewardNormaliser, RewardWeights, RuleBased as CampusRule};
 use mb2c_msgs::{Action, BuildingInfo, Forecast, Layout, Observation, SetpointBounds};
 use mb2c_scenario::{ControllerKind, Scenario};
 
@@ -19,21 +20,42 @@ pub fn build(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<Box<dyn
     let horizon = scenario.controller.horizon;
     Ok(match scenario.controller.kind {
         ControllerKind::RuleBased => Box::new(RuleBased::new(zones, horizon)?),
-        ControllerKind::Mppi => Box::new(Mppi::new(mppi_config(scenario), zones, reward_cost()?)?),
+        ControllerKind::Exploration => {
+            let explorer = mb2c_control::Exploration::new(exploration_config(scenario), CampusRule::default(), info.bounds)?;
+            Box::new(Exploration::new(zones, horizon, explorer)?)
+        }
+        ControllerKind::Mppi => Box::new(Mppi::new(mppi_config(scenario), zones, reward_cost(scenario)?)?),
         ControllerKind::RandomShooting => Box::new(RandomShooting::new(
-            RandomShootingConfig { samples: scenario.controller.samples, horizon, seed: scenario.seed },
+            RandomShootingConfig {
+                samples: scenario.controller.samples,
+                horizon,
+                seed: scenario.seed_for("random-shooting"),
+            },
             zones,
-            reward_cost()?,
+            reward_cost(scenario)?,
         )?),
-        ControllerKind::Cem => Box::new(Cem::new(cem_config(scenario), zones, reward_cost()?)?),
-        other => anyhow::bail!("controller `{}` is not available in the planner service yet", other.name()),
+        ControllerKind::Cem => Box::new(Cem::new(cem_config(scenario), zones, reward_cost(scenario)?)?),
     })
 }
 
+/// `controller.exploration`, seeded from the scenario.
+pub fn exploration_config(scenario: &Scenario) -> ExplorationConfig {
+    let e = &scenario.controller.exploration;
+    ExplorationConfig {
+        seed: scenario.seed_for("exploration"),
+        probability: e.probability,
+        amplitude_k: e.amplitude_k,
+        min_hold_steps: e.min_hold_steps,
+        max_hold_steps: e.max_hold_steps,
+    }
+}
+
 /// The paper's reward as the cost, with the default normaliser: the planner sees no training
-/// data, and the default ranges keep costs comparable across runs (see `RewardNormaliser`).
-fn reward_cost() -> anyhow::Result<RewardCost> {
-    Ok(RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER)?)
+/// data, and the default ranges keep costs comparable across runs (see `RewardNormaliser`);
+/// `controller.pmv_tolerance` > 0 charges only the |PMV| beyond it.
+fn reward_cost(scenario: &Scenario) -> anyhow::Result<RewardCost> {
+    Ok(RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER)?
+        .with_pmv_tolerance(scenario.controller.pmv_tolerance)?)
 }
 
 /// `controller.samples`, `horizon`, `mppi.sigma_c`, `mppi.lambda`, `mppi.iterations`; the noise
@@ -46,7 +68,7 @@ pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
         noise_std: NoiseStd::Uniform(c.mppi.sigma_c),
         temperature: c.mppi.lambda,
         iterations: c.mppi.iterations,
-        seed: scenario.seed,
+        seed: scenario.seed_for("mppi"),
         ..MppiConfig::default()
     }
 }
@@ -60,7 +82,7 @@ pub fn cem_config(scenario: &Scenario) -> CemConfig {
         elites: c.cem.elites,
         iterations: c.cem.iterations,
         initial_std: NoiseStd::Uniform(c.mppi.sigma_c),
-        seed: scenario.seed,
+        seed: scenario.seed_for("cem"),
         ..CemConfig::default()
     }
 }
@@ -111,5 +133,17 @@ impl ControlCore {
         let output = self.planner.plan(&input, self.model.as_mut())?;
         let action = Action { stamp: forecast.stamp.clone(), setpoints: output.setpoints.clone(), controller };
         Ok((action, output))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_scenario_exploration_defaults_are_the_measured_ones() {
+        let scenario = Scenario::default();
+        let from_scenario = ExplorationConfig { seed: 0, ..exploration_config(&scenario) };
+        assert_eq!(from_scenario, ExplorationConfig::default());
     }
 }

@@ -36,6 +36,15 @@ impl RewardCost {
         }
         Ok(Self { reward: RewardF32::new(norm, weights) })
     }
+
+    /// Charges only |PMV| beyond `tolerance` (see `RewardF32::with_pmv_tolerance`); 0 is the paper's cost.
+    pub fn with_pmv_tolerance(mut self, tolerance: f64) -> Result<Self, PlanError> {
+        if !(tolerance.is_finite() && tolerance >= 0.0) {
+            return Err(PlanError::config("controller.pmv_tolerance", format!("{tolerance} must be a finite number ≥ 0")));
+        }
+        self.reward = self.reward.with_pmv_tolerance(tolerance);
+        Ok(self)
+    }
 }
 
 impl Cost for RewardCost {

@@ -10,7 +10,8 @@
 //! - [`Cost`]: a per-step cost summed over the horizon; [`RewardCost`] is the paper's reward
 //!   negated (C_k = Σ_t −R(ŝ_{t+1}, occupancy_t)).
 //! - [`Mppi`] (Algorithm 1 of the paper, with the weights' −1/λ restored and projected noise),
-//!   [`RandomShooting`], [`Cem`], and [`RuleBased`] (`mb2c_control`'s campus policy), all
+//!   [`RandomShooting`], [`Cem`], [`RuleBased`] (`mb2c_control`'s campus policy) and
+//!   [`Exploration`] (seeded perturbations of it, for collecting training data), all
 //!   [`Planner`]s: [`PlanInput`] in, [`PlanOutput`] out (convertible to the `plan` message).
 //!
 //! No IPC and no clock: the service's shell connects a model and passes a monotonic clock if it
@@ -26,6 +27,7 @@ pub mod cem;
 pub mod controllers;
 pub mod cost;
 pub mod ensemble;
+pub mod exploration;
 pub mod mppi;
 pub mod noise;
 pub mod plan;
@@ -43,6 +45,7 @@ pub use batch::noise_seed;
 pub use cem::{Cem, CemConfig};
 pub use cost::{Cost, QuadraticCost, RewardCost};
 pub use ensemble::EnsembleRollout;
+pub use exploration::Exploration;
 pub use mppi::{Mppi, MppiConfig};
 pub use noise::NoiseStd;
 pub use plan::{

@@ -142,6 +142,8 @@ pub struct RewardF32 {
     energy_scale: f32,
     rho_occupied: f32,
     rho_unoccupied: f32,
+    /// |PMV| up to this costs nothing (0 = the paper's reward).
+    pmv_tolerance: f32,
 }
 
 impl RewardF32 {
@@ -153,7 +155,16 @@ impl RewardF32 {
             energy_scale: (1.0 / (norm.energy_kwh.1 - norm.energy_kwh.0)) as f32,
             rho_occupied: weights.occupied as f32,
             rho_unoccupied: weights.unoccupied as f32,
+            pmv_tolerance: 0.0,
         }
+    }
+
+    /// The comfort term on the excess of |PMV| over `tolerance` only: max(0, |PMV| − tolerance)
+    /// replaces |PMV|. With a tolerance below the 0.7 comfort limit, a planner stops paying energy
+    /// for comfort nobody needs, while still being pushed back inside the band with margin.
+    pub fn with_pmv_tolerance(mut self, tolerance: f64) -> Self {
+        self.pmv_tolerance = tolerance as f32;
+        self
     }
 
     /// The reward of a flat state vector (`mb2c_msgs::layout`: per zone T, RH, PMV, heating kWh,
@@ -163,7 +174,7 @@ impl RewardF32 {
         let mut total = 0.0f32;
         for (zone, &occ) in state.chunks_exact(ZONE_STATE_VARIABLES.len()).zip(occupied) {
             let rho = if occ { self.rho_occupied } else { self.rho_unoccupied };
-            let pmv = (zone[state_index::PMV].abs() - self.pmv_min) * self.pmv_scale;
+            let pmv = ((zone[state_index::PMV].abs() - self.pmv_tolerance).max(0.0) - self.pmv_min) * self.pmv_scale;
             let energy =
                 (zone[state_index::HEATING] + zone[state_index::COOLING] - self.energy_min) * self.energy_scale;
             total -= rho * pmv + energy;
@@ -282,5 +293,21 @@ mod tests {
         let d_occ = r.step(&base, &[true]) - r.step(&warmer, &[true]);
         let d_unocc = r.step(&base, &[false]) - r.step(&warmer, &[false]);
         assert!((d_occ / d_unocc - 40.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_pmv_tolerance_charges_only_the_excess() {
+        let norm = RewardNormaliser::default();
+        let paper = RewardF32::new(&norm, &RewardWeights::PAPER);
+        let band = paper.with_pmv_tolerance(0.5);
+        let at = |pmv: f32| [22.0f32, 40.0, pmv, 0.3, 0.0];
+        // Inside the tolerance only energy counts: PMV 0 and −0.4 cost the same.
+        assert_eq!(band.step(&at(0.0), &[true]), band.step(&at(-0.4), &[true]));
+        assert!(paper.step(&at(-0.4), &[true]) < paper.step(&at(0.0), &[true]));
+        // Beyond it the excess costs what the paper's |PMV| would: 0.9 → 0.4.
+        let excess = band.step(&at(0.0), &[true]) - band.step(&at(0.9), &[true]);
+        let paper_04 = paper.step(&at(0.0), &[true]) - paper.step(&at(0.4), &[true]);
+        assert!((excess - paper_04).abs() < 1e-6, "{excess} vs {paper_04}");
+        assert_eq!(paper.with_pmv_tolerance(0.0), paper);
     }
 }

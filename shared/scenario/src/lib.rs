@@ -1,8 +1,9 @@
 //! Scenario files: what a run simulates and how it is controlled.
 //!
 //! A scenario is a TOML file; every key has a default, so an empty file (or none) is the embedded
-//! default: Chicago, January 1991, the rule-based controller. Unknown keys are errors (a typo must
-//! never be silently ignored), and every error names the file, the line and the key.
+//! default: MB2C (MPPI over the learned ensemble, trained first on two months of exploration data)
+//! controlling the embedded 5-zone building in Chicago, January 1991. Unknown keys are errors (a
+//! typo must never be silently ignored), and every error names the file, the line and the key.
 //!
 //! ```toml
 //! name = "chicago-january"
@@ -16,7 +17,7 @@
 //! days = 31
 //!
 //! [controller]
-//! kind = "mppi"             # rule-based | exploration | random-shooting | cem | mppi
+//! kind = "mppi"             # mppi (default) | rule-based | exploration | random-shooting | cem
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -152,6 +153,9 @@ pub struct ControllerSection {
     pub rollouts: RolloutSource,
     pub samples: usize,
     pub horizon: usize,
+    /// The planners' cost charges only |PMV| beyond this (0 = the paper's reward, which charges
+    /// every bit of |PMV| and so buys comfort beyond what the 0.7 limit asks for).
+    pub pmv_tolerance: f64,
     pub mppi: MppiSection,
     pub cem: CemSection,
     pub exploration: ExplorationSection,
@@ -160,10 +164,11 @@ pub struct ControllerSection {
 impl Default for ControllerSection {
     fn default() -> Self {
         Self {
-            kind: ControllerKind::RuleBased,
+            kind: ControllerKind::Mppi,
             rollouts: RolloutSource::Learned,
             samples: 1000,
             horizon: 20,
+            pmv_tolerance: 0.0,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
@@ -203,17 +208,22 @@ impl Default for CemSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ExplorationSection {
-    /// Largest perturbation of a setpoint (K).
+    /// Largest offset added to a setpoint (K).
     pub amplitude_k: f64,
-    /// Probability per zone-step of starting a new perturbation.
+    /// Chance that a window of `max_hold_steps` steps holds one perturbation (per zone).
     pub probability: f64,
-    /// Longest a perturbation is held (steps).
+    /// Shortest a perturbation is held (steps).
+    pub min_hold_steps: u32,
+    /// Longest a perturbation is held (steps); also the window length.
     pub max_hold_steps: u32,
 }
 
 impl Default for ExplorationSection {
+    /// The same as `mb2c_control::ExplorationConfig::default()` (a planner test checks it): holds
+    /// of 1–4 h, offsets up to ±3 K, about 31 % of the zone-steps perturbed. Measured in
+    /// `services/trainer/README.md`: this data cuts the 20-step error on off-rule setpoints.
     fn default() -> Self {
-        Self { amplitude_k: 2.0, probability: 0.1, max_hold_steps: 8 }
+        Self { amplitude_k: 3.0, probability: 0.5, min_hold_steps: 4, max_hold_steps: 16 }
     }
 }
 
@@ -228,8 +238,16 @@ pub enum Weighting {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelSection {
-    /// A model file to load; if absent, model-based controllers train one first.
+    /// A model file to load; if absent, `mb2c run` trains one first (from `training_data`, or
+    /// from `collect_days` of exploration data it collects just before the controlled period).
     pub path: Option<PathBuf>,
+    /// Recordings to train on when `path` is absent.
+    pub training_data: Vec<PathBuf>,
+    /// Days of exploration data collected before the controlled period when there is neither a
+    /// model nor training data (the paper's sliding window is two months).
+    pub collect_days: u32,
+    /// Where `mb2c run` writes the models it trains.
+    pub dir: PathBuf,
     pub members: usize,
     pub hidden: Vec<usize>,
     pub epochs: usize,
@@ -246,6 +264,9 @@ impl Default for ModelSection {
     fn default() -> Self {
         Self {
             path: None,
+            training_data: Vec::new(),
+            collect_days: 60,
+            dir: PathBuf::from("models"),
             members: 5,
             hidden: vec![200, 200],
             epochs: 40,
@@ -294,11 +315,13 @@ impl Default for RecordingSection {
 pub struct RunSection {
     /// How long the launcher waits for every service to connect before giving up.
     pub startup_timeout_ms: u64,
+    /// `mb2c run` also runs the rule-based controller over the same period and prints both.
+    pub baseline: bool,
 }
 
 impl Default for RunSection {
     fn default() -> Self {
-        Self { startup_timeout_ms: 20_000 }
+        Self { startup_timeout_ms: 20_000, baseline: true }
     }
 }
 
@@ -321,6 +344,17 @@ impl Scenario {
 
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a scenario always serialises to TOML")
+    }
+
+    /// A seed for one purpose (`"mppi"`, `"exploration"`, …) derived from the master seed, so
+    /// that the random streams of different consumers of one scenario are unrelated.
+    pub fn seed_for(&self, purpose: &str) -> u64 {
+        // FNV-1a of the purpose, then a SplitMix64 finaliser over it and the master seed.
+        let tag = purpose.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
+        let mut z = (self.seed ^ tag).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
     }
 
     /// The first day as (month, day).
@@ -355,6 +389,9 @@ impl Scenario {
         if self.controller.horizon == 0 {
             return Err(invalid("controller.horizon", "must be at least 1".into()));
         }
+        if !(self.controller.pmv_tolerance >= 0.0 && self.controller.pmv_tolerance < 3.0) {
+            return Err(invalid("controller.pmv_tolerance", "must be within [0, 3)".into()));
+        }
         if !(self.controller.mppi.sigma_c > 0.0) {
             return Err(invalid("controller.mppi.sigma_c", "must be positive".into()));
         }
@@ -363,6 +400,30 @@ impl Scenario {
         }
         if self.controller.cem.elites == 0 || self.controller.cem.elites > self.controller.samples {
             return Err(invalid("controller.cem.elites", "must be within 1..=controller.samples".into()));
+        }
+        let e = &self.controller.exploration;
+        if !(0.0..=1.0).contains(&e.probability) {
+            return Err(invalid("controller.exploration.probability", "must be within [0, 1]".into()));
+        }
+        if !(e.amplitude_k.is_finite() && e.amplitude_k >= 0.0) {
+            return Err(invalid("controller.exploration.amplitude_k", "must be a finite number ≥ 0".into()));
+        }
+        if e.min_hold_steps == 0 || e.min_hold_steps > e.max_hold_steps {
+            return Err(invalid(
+                "controller.exploration.min_hold_steps",
+                format!("must be within 1..=max_hold_steps ({})", e.max_hold_steps),
+            ));
+        }
+        if self.model.path.is_none()
+            && self.model.training_data.is_empty()
+            && self.model.collect_days == 0
+            && self.controller.kind.needs_model()
+            && self.controller.rollouts == RolloutSource::Learned
+        {
+            return Err(invalid(
+                "model.collect_days",
+                "is 0 while neither model.path nor model.training_data is given: there is nothing to learn from".into(),
+            ));
         }
         if self.model.members == 0 {
             return Err(invalid("model.members", "must be at least 1".into()));
@@ -414,8 +475,20 @@ mod tests {
         let s = Scenario::from_toml("", "<inline>").unwrap();
         assert_eq!(s, Scenario::default());
         assert_eq!(s.simulator.backend, BackendKind::Embedded);
-        assert_eq!(s.controller.kind, ControllerKind::RuleBased);
+        assert_eq!(s.controller.kind, ControllerKind::Mppi);
+        assert_eq!(s.controller.rollouts, RolloutSource::Learned);
+        assert!(s.model.path.is_none() && s.model.collect_days == 60 && s.run.baseline);
         assert_eq!(s.start_month_day(), (1, 1));
+    }
+
+    #[test]
+    fn purpose_seeds_differ_and_follow_the_master_seed() {
+        let mut s = Scenario::default();
+        let (a, b) = (s.seed_for("mppi"), s.seed_for("exploration"));
+        assert_ne!(a, b);
+        assert_eq!(a, s.seed_for("mppi"));
+        s.seed += 1;
+        assert_ne!(a, s.seed_for("mppi"));
     }
 
     #[test]
@@ -454,6 +527,7 @@ mod tests {
             ("[controller.mppi]\nlambda = -1.0\n", "controller.mppi.lambda"),
             ("[model]\nhidden = []\n", "model.hidden"),
             ("[controller]\nhorizon = 80\n", "simulator.forecast_steps"),
+            ("[controller.exploration]\nmin_hold_steps = 20\n", "controller.exploration.min_hold_steps"),
         ] {
             let msg = Scenario::from_toml(text, "z.toml").unwrap_err().to_string();
             assert!(msg.contains(key), "{text:?} gave {msg}");

@@ -1,0 +1,258 @@
+//! `mb2c compare`: the paper's comparison of controllers, each a full run through the services.
+//!
+//! For every site and month: collect `model.collect_days` of exploration data just before the
+//! month (once), train the ensemble (M = 5) and the single network (M = 1) on it (once each),
+//! then control the month with every configuration and tabulate the KPIs against the rule-based
+//! baseline. The configurations are scenario edits of one base scenario, so each can be re-run
+//! alone with `mb2c run` and the scenario recorded in its MCAP file.
+
+use crate::launch::{self, RunRequest};
+use anyhow::Context;
+use mb2c_msgs::EpisodeKpis;
+use mb2c_scenario::{ControllerKind, RolloutSource, Scenario};
+use mb2c_trainer::offline::OfflineConfig;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// One of the paper's configurations (Section "Baselines").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Config {
+    RuleBased,
+    /// Single network + random shooting.
+    MbDnnRs,
+    MbEnnRs,
+    MbEnnCem,
+    /// MB2C.
+    MbEnnMppi,
+    /// MPPI over cloned embedded-simulator states (perfect model).
+    GtMppi,
+    /// MB-ENN-MPPI whose cost charges only |PMV| beyond [`BAND_TOLERANCE`] (not in the paper).
+    MbEnnMppiBand,
+}
+
+/// |PMV| the band variant leaves free: 0.2 below the 0.7 comfort limit, a margin for model error.
+pub const BAND_TOLERANCE: f64 = 0.5;
+
+impl Config {
+    pub const ALL: [Config; 6] =
+        [Config::RuleBased, Config::MbDnnRs, Config::MbEnnRs, Config::MbEnnCem, Config::MbEnnMppi, Config::GtMppi];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Config::RuleBased => "rule-based",
+            Config::MbDnnRs => "MB-DNN-RS",
+            Config::MbEnnRs => "MB-ENN-RS",
+            Config::MbEnnCem => "MB-ENN-CEM",
+            Config::MbEnnMppi => "MB-ENN-MPPI",
+            Config::GtMppi => "GT-MPPI",
+            Config::MbEnnMppiBand => "MB-ENN-MPPI-band",
+        }
+    }
+
+    /// `base` set up for this configuration, with the trained models of its site and month.
+    /// CEM gets the same rollout budget per decision as RS and MPPI (K·iterations = K of the
+    /// base, with the best 10 % as elites), so the comparison is between planners, not between
+    /// amounts of computation.
+    pub fn scenario(self, base: &Scenario, ensemble: &PathBuf, single: &PathBuf) -> Scenario {
+        let mut s = base.clone();
+        s.name = format!("{}-{}", base.name, self.name().to_ascii_lowercase());
+        s.run.baseline = false;
+        let c = &mut s.controller;
+        c.rollouts = RolloutSource::Learned;
+        s.model.path = Some(ensemble.clone());
+        match self {
+            Config::RuleBased => {
+                c.kind = ControllerKind::RuleBased;
+                s.model.path = None;
+            }
+            Config::MbDnnRs => {
+                c.kind = ControllerKind::RandomShooting;
+                s.model.path = Some(single.clone());
+                s.model.members = 1;
+            }
+            Config::MbEnnRs => c.kind = ControllerKind::RandomShooting,
+            Config::MbEnnCem => {
+                c.kind = ControllerKind::Cem;
+                let iterations = c.cem.iterations.max(1) as usize;
+                c.samples = (c.samples / iterations).max(1);
+                c.cem.elites = (c.samples / 10).max(1);
+            }
+            Config::MbEnnMppi => c.kind = ControllerKind::Mppi,
+            Config::GtMppi => {
+                c.kind = ControllerKind::Mppi;
+                c.rollouts = RolloutSource::GroundTruth;
+                s.model.path = None;
+            }
+            Config::MbEnnMppiBand => {
+                c.kind = ControllerKind::Mppi;
+                c.pmv_tolerance = BAND_TOLERANCE;
+            }
+        }
+        s
+    }
+}
+
+/// What to compare.
+#[derive(Debug, Clone)]
+pub struct CompareRequest {
+    pub base: Scenario,
+    pub sites: Vec<String>,
+    pub months: Vec<u32>,
+    /// Days per month run (the whole month if `None`).
+    pub days: Option<u32>,
+    pub configs: Vec<Config>,
+    pub quiet: bool,
+}
+
+/// One configuration's run.
+#[derive(Debug, Clone)]
+pub struct Row {
+    pub site: String,
+    pub month: u32,
+    pub config: Config,
+    pub run_id: String,
+    pub recording: PathBuf,
+    pub kpis: EpisodeKpis,
+    pub zone_names: Vec<String>,
+    pub wall_s: f64,
+}
+
+/// Runs every (site, month, configuration); returns the rows in that order.
+pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Result<Vec<Row>> {
+    const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+    let mut rows = Vec::new();
+    for site in &request.sites {
+        for &month in &request.months {
+            anyhow::ensure!((1..=12).contains(&month), "month {month} is not within 1..=12");
+            let mut base = request.base.clone();
+            base.name = format!("{}-{site}-m{month:02}", request.base.name);
+            base.simulator.weather = site.clone();
+            base.simulator.start = format!("{month:02}-01");
+            base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);
+            let base = Scenario::from_toml(&base.to_toml(), "the comparison's base scenario")?;
+            let learned = request.configs.iter().any(|c| !matches!(c, Config::RuleBased | Config::GtMppi));
+            let (ensemble, single) = if learned { train_models(&base, request.quiet)? } else { Default::default() };
+            for &config in &request.configs {
+                let scenario = config.scenario(&base, &ensemble, &single);
+                println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
+                let started = std::time::Instant::now();
+                let outcome = launch::run(&RunRequest { scenario, recording: None, quiet: request.quiet })
+                    .with_context(|| format!("{site} month {month}: {}", config.name()))?;
+                if let Some(why) = &outcome.aborted {
+                    anyhow::bail!("{site} month {month}: {} was cut short: {why}", config.name());
+                }
+                let row = Row {
+                    site: site.clone(),
+                    month,
+                    config,
+                    run_id: outcome.run_id,
+                    recording: outcome.recording,
+                    kpis: outcome.kpis,
+                    zone_names: outcome.zone_names,
+                    wall_s: started.elapsed().as_secs_f64(),
+                };
+                on_row(&row);
+                rows.push(row);
+            }
+        }
+    }
+    Ok(rows)
+}
+
+/// Collects the exploration data before `base`'s period and trains M = model.members and M = 1.
+fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<(PathBuf, PathBuf)> {
+    let collection = crate::job::collection_scenario(base)?;
+    let outcome = launch::run(&RunRequest { scenario: collection, recording: None, quiet }).context("collecting the training data")?;
+    if let Some(why) = &outcome.aborted {
+        anyhow::bail!("collecting the training data was cut short: {why}");
+    }
+    let from = vec![outcome.recording];
+    let mut paths = Vec::new();
+    for members in [base.model.members, 1] {
+        let mut model = base.model.clone();
+        model.members = members;
+        let out = crate::job::model_path(&Scenario { model: model.clone(), ..base.clone() }, &from);
+        crate::train::train_model(&from, &OfflineConfig::from_model_section(&model, base.seed), &out, quiet)?;
+        paths.push(out);
+    }
+    Ok((paths[0].clone(), paths[1].clone()))
+}
+
+/// Markdown: per site and month, one line per configuration with the energy relative to the
+/// rule-based run of the same month.
+pub fn summary_table(rows: &[Row]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "| site | month | configuration | HVAC el. kWh | Δ vs rule-based | heat+cool kWh | Δ vs rule-based | PMV mean | PMV std | viol. % | reward | fallback steps | wall s |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let thermal = |k: &EpisodeKpis| k.building.heating_kwh + k.building.cooling_kwh;
+    for row in rows {
+        let baseline = rows.iter().find(|r| r.site == row.site && r.month == row.month && r.config == Config::RuleBased);
+        let delta = |f: &dyn Fn(&EpisodeKpis) -> f64| {
+            baseline.map_or_else(|| "–".to_string(), |b| format!("{:+.2} %", 100.0 * (f(&row.kpis) - f(&b.kpis)) / f(&b.kpis)))
+        };
+        let k = &row.kpis;
+        let _ = writeln!(
+            out,
+            "| {} | {:02} | {} | {:.1} | {} | {:.1} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {} | {:.0} |",
+            row.site,
+            row.month,
+            row.config.name(),
+            k.hvac_electricity_kwh,
+            delta(&|k| k.hvac_electricity_kwh),
+            thermal(k),
+            delta(&thermal),
+            k.building.pmv_mean,
+            k.building.pmv_std,
+            100.0 * k.building.violation_rate,
+            k.reward,
+            k.fallback_steps,
+            row.wall_s
+        );
+    }
+    out
+}
+
+/// The per-zone KPI tables (the `mb2c run` table) of each site and month.
+pub fn zone_tables(rows: &[Row]) -> String {
+    let mut out = String::new();
+    let mut groups: Vec<(&str, u32)> = rows.iter().map(|r| (r.site.as_str(), r.month)).collect();
+    groups.dedup();
+    for (site, month) in groups {
+        let group: Vec<&Row> = rows.iter().filter(|r| r.site == site && r.month == month).collect();
+        let runs: Vec<(&str, &EpisodeKpis)> = group.iter().map(|r| (r.config.name(), &r.kpis)).collect();
+        let names = &group[0].zone_names;
+        let _ = writeln!(out, "\n{site}, month {month:02}:\n```");
+        out.push_str(&mb2c_control::kpi::format_table_named(&runs, names));
+        let _ = writeln!(out, "```");
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn configurations_are_the_papers() {
+        let base = Scenario::default();
+        let (e, s) = (PathBuf::from("e.enn"), PathBuf::from("s.enn"));
+        let kinds: Vec<_> = Config::ALL.iter().map(|c| c.scenario(&base, &e, &s)).collect();
+        assert_eq!(kinds[0].controller.kind, ControllerKind::RuleBased);
+        assert_eq!((kinds[1].controller.kind, kinds[1].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&s)));
+        assert_eq!((kinds[2].controller.kind, kinds[2].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&e)));
+        let cem = &kinds[3].controller;
+        assert_eq!(cem.kind, ControllerKind::Cem);
+        assert_eq!(cem.samples * cem.cem.iterations as usize, base.controller.samples, "equal rollout budget");
+        assert!(cem.cem.elites <= cem.samples);
+        assert_eq!(kinds[4].controller.kind, ControllerKind::Mppi);
+        assert_eq!((kinds[5].controller.rollouts, kinds[5].model.path.as_ref()), (RolloutSource::GroundTruth, None));
+        let band = Config::MbEnnMppiBand.scenario(&base, &e, &s);
+        assert_eq!((band.controller.kind, band.controller.pmv_tolerance), (ControllerKind::Mppi, BAND_TOLERANCE));
+        for s in &kinds {
+            Scenario::from_toml(&s.to_toml(), "<test>").unwrap();
+        }
+    }
+}

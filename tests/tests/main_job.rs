@@ -1,0 +1,86 @@
+//! `mb2c run` with no model: it collects exploration data before the controlled period, trains
+//! the ensemble on that recording, controls the period with MPPI over the predictor, runs the
+//! rule-based baseline of the same period, and prints both KPI rows and the comparison. Small
+//! sizes (two days of data, a tiny network, K = 32, H = 4) keep it fast; the defaults only
+//! differ in size.
+
+use mb2c_e2e::{Scratch, run_mb2c};
+use mb2c_msgs::{Action, Observation};
+use mb2c_recording::Recording;
+use std::path::Path;
+use std::time::Duration;
+
+const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
+
+#[test]
+fn run_without_a_model_collects_trains_controls_and_compares() {
+    let scratch = Scratch::new("main-job");
+    let scenario = scratch.write(
+        "scenario.toml",
+        "name = \"job\"\nseed = 3\n\
+         [simulator]\nstart = \"01-10\"\ndays = 1\naction_deadline_ms = 10000\n\
+         [controller]\nkind = \"mppi\"\nsamples = 32\nhorizon = 4\n\
+         [controller.cem]\nelites = 4\n\
+         [model]\ncollect_days = 2\nmembers = 2\nhidden = [16]\nepochs = 3\nbatch_size = 64\ndir = \"models\"\n\
+         [trainer]\nretrain_every_days = 0\n\
+         [recording]\ndir = \"recordings\"\n",
+    );
+    let recording = scratch.path("mppi.mcap");
+    let out = run_mb2c(
+        Path::new(EXE),
+        &["run", scenario.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"],
+        &scratch.0,
+        Duration::from_secs(300),
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+
+    // 1. The collection: two exploration days ending the day before 10 January.
+    assert!(stdout.contains("collecting 2 days of exploration data (01-08 1991)"), "{stdout}");
+    let collected: Vec<_> = std::fs::read_dir(scratch.path("recordings")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(collected.len(), 1, "{collected:?}");
+    let data = Recording::open(&collected[0]).unwrap();
+    let data_obs = mb2c_e2e::read_all::<Observation>(&data);
+    assert_eq!(data_obs.len(), 2 * 96 + 1);
+    assert!(mb2c_e2e::read_all::<Action>(&data).iter().all(|a| a.controller == "exploration"));
+
+    // 2. The model, named after its data.
+    let stem = collected[0].file_stem().unwrap().to_string_lossy().into_owned();
+    let model = scratch.path(&format!("models/{stem}.M2.enn"));
+    assert!(model.is_file(), "no model at {}:\n{stdout}", model.display());
+    assert!(stdout.contains(&format!("model: models/{stem}.M2.enn")), "{stdout}");
+
+    // 3. The controlled day, by MPPI, without fallback.
+    let controlled = Recording::open(&recording).unwrap();
+    let actions = mb2c_e2e::read_all::<Action>(&controlled);
+    assert_eq!(actions.len(), 96);
+    assert!(actions.iter().all(|a| a.controller == "mppi"));
+    assert!(mb2c_e2e::read_all::<Observation>(&controlled).iter().all(|o| !o.fallback));
+
+    // 4. The baseline of the same day, and both rows with the comparison.
+    let baseline = Recording::open(&scratch.path("mppi.baseline.mcap")).unwrap();
+    let rule_actions = mb2c_e2e::read_all::<Action>(&baseline);
+    assert_eq!(rule_actions.len(), 96);
+    assert!(rule_actions.iter().all(|a| a.controller == "rule-based"));
+    assert_eq!(rule_actions[0].stamp.sim_time_s, actions[0].stamp.sim_time_s, "the same period");
+    assert!(stdout.contains("job-chicago-19910110-1d-mppi-s3"), "{stdout}");
+    assert!(stdout.contains("job-chicago-19910110-1d-rule-based-s3"), "{stdout}");
+    assert!(stdout.contains("vs rule-based: HVAC electricity"), "{stdout}");
+
+    // 5. `mb2c train` on the same recording: held-out report, and the same file from the same seed.
+    let train = |out: &str| {
+        let args = ["train", "--from", collected[0].to_str().unwrap(), "--out", out, "--members", "2", "--hidden", "16"];
+        let more = ["--epochs", "3", "--batch", "64", "--seed", "3", "--validation-days", "1", "--quiet"];
+        let args: Vec<&str> = args.iter().chain(&more).copied().collect();
+        let out = run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(120));
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(out.status.success(), "mb2c train failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+        stdout
+    };
+    let report = train("a.enn");
+    assert!(report.contains("trained M = 2, hidden [16], 3 epochs"), "{report}");
+    assert!(report.contains("wrote a.enn") && report.contains("held-out newest days"), "{report}");
+    train("b.enn");
+    assert_eq!(std::fs::read(scratch.path("a.enn")).unwrap(), std::fs::read(scratch.path("b.enn")).unwrap());
+}
