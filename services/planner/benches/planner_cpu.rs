@@ -62,6 +62,7 @@ fn main() {
                 iterations: 1,
                 warm_start: WarmStart::AppendLast,
                 seed: 1,
+                projected_update: false,
             };
             let mut planner = Mppi::new(config, ZONES, cost).expect("valid");
             let mut model = DynamicsRollout::new(Cheap(dims));

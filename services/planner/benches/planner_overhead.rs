@@ -119,6 +119,7 @@ fn mppi(samples: usize, horizon: usize, dims: RolloutDims) -> Mppi<RewardCost> {
         iterations: 1,
         warm_start: WarmStart::AppendLast,
         seed: 1,
+        projected_update: false,
     };
     Mppi::new(config, ZONES, cost(dims)).expect("valid configuration")
 }

@@ -69,6 +69,7 @@ pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
         temperature: c.mppi.lambda,
         iterations: c.mppi.iterations,
         seed: scenario.seed_for("mppi"),
+        projected_update: c.mppi.projected_update,
         ..MppiConfig::default()
     }
 }

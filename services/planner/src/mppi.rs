@@ -8,10 +8,17 @@
 //! Two deliberate departures from the paper's listing:
 //! - its line 12 writes ω = exp(C_k − β)/η, dropping the −1/λ of line 11; that would give the
 //!   *most* costly samples the most weight. We use the correct exp(−(C_k − β)/λ).
-//! - ε'^k is the *projected* perturbation (projected sample − mean). Each projected sample is
-//!   feasible and the weights sum to 1, so the updated mean is a convex combination of feasible
-//!   sequences and stays feasible (the feasible set is convex); unprojected noise would pull the
-//!   mean out of bounds.
+//! - the samples are projected into the bounds before they are rolled out, but the update uses
+//!   the *raw* perturbations ε^k, and only the planned output is projected. Updating with the
+//!   projected perturbations (projected sample − mean) keeps the mean a convex combination of
+//!   feasible sequences, but biases it away from every bound: at a bound all projected
+//!   perturbations point inwards, so unless the weights are concentrated the mean is pushed off
+//!   the bound even when the bound is the cheapest action. Energy-optimal setpoints often sit on
+//!   a bound (the set-back of an empty zone), and on the 5-zone building this bias cost 15 % more
+//!   energy than the rule-based policy (unoccupied heating setpoints 19.5 °C instead of 18.3 °C;
+//!   measured, see `services/planner/README.md`). With the raw noise, flat weights leave the mean
+//!   where it is, and a mean beyond a bound (which happens when the bound is best) projects onto
+//!   it. `MppiConfig::projected_update` restores the convex update for comparison.
 //!
 //! After planning, the sequence is kept and shifted at the next step (Algorithm 1, lines 15–17),
 //! the entering step being the last action repeated or the rule-based action ([`WarmStart`]).
@@ -50,6 +57,8 @@ pub struct MppiConfig {
     pub warm_start: WarmStart,
     /// Seeds the noise, with the step: same seed and step → same samples.
     pub seed: u64,
+    /// Update with the projected perturbations instead of the raw ones (see the module docs).
+    pub projected_update: bool,
 }
 
 impl Default for MppiConfig {
@@ -63,6 +72,7 @@ impl Default for MppiConfig {
             iterations: 1,
             warm_start: WarmStart::AppendLast,
             seed: 0,
+            projected_update: false,
         }
     }
 }
@@ -78,6 +88,8 @@ pub struct Mppi<C, P = CampusRule> {
     weights: Vec<f64>,
     /// One `horizon × action` partial sum per UPDATE_CHUNK samples.
     partials: Vec<f64>,
+    /// The mean projected into the bounds: the planned sequence.
+    planned: Vec<f64>,
     output: PlanOutput,
 }
 
@@ -116,6 +128,7 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
             mean: MeanSequence::new(h, action),
             weights: vec![0.0; k],
             partials: vec![0.0; k.div_ceil(UPDATE_CHUNK) * h * action],
+            planned: vec![0.0; h * action],
             output: PlanOutput { planner: "mppi", ..PlanOutput::default() },
             zones,
             config,
@@ -126,7 +139,8 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
         &self.config
     }
 
-    /// The current mean sequence (`horizon × action`): the warm start of the next step.
+    /// The current mean sequence (`horizon × action`): the warm start of the next step (it may
+    /// lie beyond a bound; the planned sequence is its projection).
     pub fn mean_sequence(&self) -> &[f64] {
         self.mean.values()
     }
@@ -151,12 +165,15 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
         1.0 / squares
     }
 
-    /// mean_t += Σ_k ω_k (sample^k_t − mean_t), in fixed sample chunks reduced in order.
-    fn update(&mut self, samples: usize, horizon: usize, bounds: &SetpointBounds) {
+    /// mean_t += Σ_k ω_k ε^k_t, in fixed sample chunks reduced in order. ε^k is the raw noise
+    /// (redrawn from its stream: the same draws as when sampling), or with `projected_update` the
+    /// projected perturbation sample^k − mean.
+    fn update(&mut self, samples: usize, horizon: usize, bounds: &SetpointBounds, key: &NoiseKey, iteration: u32) {
         let len = horizon * 2 * self.zones;
         let chunks = samples.div_ceil(UPDATE_CHUNK);
         let mean = &self.mean.values()[..len];
-        let (batch, weights) = (&self.batch, &self.weights[..samples]);
+        let (batch, weights, sigma) = (&self.batch, &self.weights[..samples], &self.sigma);
+        let projected = self.config.projected_update;
         self.partials[..chunks * len].par_chunks_exact_mut(len).enumerate().for_each(|(c, partial)| {
             partial.fill(0.0);
             let end = ((c + 1) * UPDATE_CHUNK).min(samples);
@@ -164,8 +181,16 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
                 if w == 0.0 {
                     continue;
                 }
-                for ((p, &s), &m) in partial.iter_mut().zip(batch.sample(k)).zip(mean) {
-                    *p += w * (f64::from(s) - m);
+                if projected {
+                    for ((p, &s), &m) in partial.iter_mut().zip(batch.sample(k)).zip(mean) {
+                        *p += w * (f64::from(s) - m);
+                    }
+                } else {
+                    let mut rng = key.rng(iteration, k);
+                    for (p, s) in partial.chunks_exact_mut(2).zip(sigma.chunks_exact(2).cycle()) {
+                        p[0] += w * s[0] * rng.sample::<f64, _>(StandardNormal);
+                        p[1] += w * s[1] * rng.sample::<f64, _>(StandardNormal);
+                    }
                 }
             }
         });
@@ -175,8 +200,16 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
                 *m += p;
             }
         }
-        // Rounding could leave the convex combination a hair outside the bounds.
-        project_sequence(mean, bounds);
+        // Keep the mean within reach of the bounds (two σ beyond them at most), so that a long
+        // stretch on a bound cannot carry it far away.
+        for (pair, s) in mean.chunks_exact_mut(2).zip(sigma.chunks_exact(2).cycle()) {
+            pair[0] = pair[0].clamp(bounds.heating_min_c - 2.0 * s[0], bounds.heating_max_c + 2.0 * s[0]);
+            pair[1] = pair[1].clamp(bounds.cooling_min_c - 2.0 * s[1], bounds.cooling_max_c + 2.0 * s[1]);
+        }
+        if projected {
+            // Rounding could leave the convex combination a hair outside the bounds.
+            project_sequence(mean, bounds);
+        }
     }
 }
 
@@ -232,13 +265,16 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
                 },
             )?;
             ess = self.weigh(samples);
-            self.update(samples, horizon, &bounds);
+            self.update(samples, horizon, &bounds, &key, iteration);
             last = Some(evaluation);
         }
         let evaluation = last.expect("iterations ≥ 1 is checked at construction");
 
+        let planned = &mut self.planned[..horizon * action];
+        planned.copy_from_slice(&self.mean.values()[..horizon * action]);
+        project_sequence(planned, &bounds);
         let out = &mut self.output;
-        out.set_sequence(self.mean.values(), horizon, zones);
+        out.set_sequence(planned, horizon, zones);
         bounds.validate(&out.setpoints, zones)?;
         out.step = input.step;
         out.samples = samples;

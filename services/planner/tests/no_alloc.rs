@@ -32,6 +32,7 @@ fn steady_state_plans_do_not_allocate() {
         iterations: 2,
         warm_start: WarmStart::AppendRuleBased,
         seed: 1,
+        projected_update: false,
     };
     let mut planners: Vec<Box<dyn Planner + Send>> = vec![
         Box::new(Mppi::new(mppi_config, 2, cost.clone()).unwrap()),

@@ -28,6 +28,7 @@ fn mppi_config(samples: usize, horizon: usize, sigma: f64, temperature: f64, ite
         iterations,
         warm_start: WarmStart::AppendLast,
         seed: 42,
+        projected_update: false,
     }
 }
 
@@ -534,3 +535,43 @@ fn mppi_on_the_papers_reward_heats_occupied_zones_and_sets_back_empty_ones() {
     };
     assert!(out.cost.unwrap().min < rule_cost, "MPPI {:?} vs rule-based {rule_cost}", out.cost);
 }
+
+/// An empty zone whose heating only costs energy must stay set back at the heating minimum under
+/// flat-ish weights (λ large against the cost differences, one iteration per step, closed loop).
+/// The projected-perturbation update drifts off the bound (all projected perturbations point
+/// inwards there); the raw-noise update does not.
+#[test]
+fn mppi_stays_on_a_cheapest_bound_with_flat_weights() {
+    let (zones, horizon) = (1, 8);
+    let state = [18.0f32, 40.0, 0.0, 0.0, 0.0];
+    let mut env = Vec::new();
+    for _ in 0..horizon {
+        env.extend_from_slice(&[0.0f32, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    }
+    let occupied = vec![false; horizon];
+    let mean_heating = |projected_update: bool| {
+        let cost = RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).unwrap();
+        let config = MppiConfig { projected_update, ..mppi_config(1000, horizon, 1.0, 10.0, 1) };
+        let mut mppi = Mppi::new(config, zones, cost).unwrap();
+        let mut rollout = DynamicsRollout::new(Thermostat { zones });
+        let mut total = 0.0;
+        for step in 0..40u64 {
+            let input = mb2c_planner::PlanInput {
+                step,
+                state: &state,
+                forecast_env: &env,
+                occupied: &occupied,
+                bounds: SetpointBounds::default(),
+                zones,
+                clock: None,
+            };
+            total += mppi.plan(&input, &mut rollout).unwrap().setpoints.heating_c[0];
+        }
+        total / 40.0
+    };
+    let (raw, projected) = (mean_heating(false), mean_heating(true));
+    let floor = SetpointBounds::default().heating_min_c;
+    assert!(raw < floor + 0.1, "raw-noise update: mean heating setpoint {raw}");
+    assert!(projected > raw + 0.2, "projected update {projected} should show the bias (raw {raw})");
+}
+

@@ -127,6 +127,7 @@ fn measure(remote: &mut RemoteRollouts, samples: usize, horizon: usize, decision
         temperature: 1.0,
         iterations: 1,
         seed: 7,
+        projected_update: false,
         ..MppiConfig::default()
     };
     let cost = RewardCost::new(&Default::default(), &mb2c_control::RewardWeights::PAPER)?;

@@ -184,11 +184,14 @@ pub struct MppiSection {
     /// Temperature λ of the importance weights (in cost units).
     pub lambda: f64,
     pub iterations: u32,
+    /// Update the mean with the projected perturbations (biased away from the bounds; for
+    /// comparison) instead of the raw noise.
+    pub projected_update: bool,
 }
 
 impl Default for MppiSection {
     fn default() -> Self {
-        Self { sigma_c: 1.0, lambda: 1.0, iterations: 1 }
+        Self { sigma_c: 1.0, lambda: 1.0, iterations: 1, projected_update: false }
     }
 }
 
