@@ -23,7 +23,16 @@ pub fn run(scenario: &Scenario, run_id: &str) -> anyhow::Result<InProcessRun> {
     let backend = mb2c_simulator::factory::backend(scenario, run_id).context("cannot build the simulator backend")?;
     let mut runner = EpisodeRunner::new(backend, scenario.simulator.forecast_steps)?;
     let building = runner.backend().info().clone();
-    let mut core = ControlCore::new(scenario, &building, None)?;
+    // The ground-truth twin, if the controller plans over one (the learned model is the predictor
+    // process's: model-based controllers over it do not run in-process).
+    let model = match mb2c_planner::controllers::local_rollouts(scenario, run_id)? {
+        Some(ground_truth) => {
+            ground_truth.check_building(&building)?;
+            Some(Box::new(ground_truth) as Box<dyn mb2c_planner::RolloutModel>)
+        }
+        None => None,
+    };
+    let mut core = ControlCore::new(scenario, &building, model)?;
     let mut observations = Vec::new();
     let mut forecasts = Vec::new();
     let mut actions = Vec::new();

@@ -86,11 +86,12 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
     let mut services = vec!["recorder"];
     // The in-situ trainer only matters to a controller that uses the model it publishes.
-    if scenario.trainer.retrain_every_days > 0 && scenario.controller.kind.needs_model() {
+    let learned = scenario.controller.kind.needs_model() && scenario.controller.rollouts == mb2c_scenario::RolloutSource::Learned;
+    if scenario.trainer.retrain_every_days > 0 && learned {
         services.push("trainer");
     }
     // The learned model's rollouts come from the predictor, which must serve before the planner asks.
-    if scenario.controller.kind.needs_model() && scenario.controller.rollouts == mb2c_scenario::RolloutSource::Learned {
+    if learned {
         services.push("predictor");
     }
     services.extend(["planner", "simulator"]);
@@ -104,6 +105,17 @@ pub fn check_model_source(scenario: &Scenario) -> anyhow::Result<()> {
     if c.kind.needs_model() && c.rollouts == mb2c_scenario::RolloutSource::Learned && scenario.model.path.is_none() {
         bail!(
             "controller `{}`: model-based controllers need model.path (train one with mb2c train)",
+            c.kind.name()
+        );
+    }
+    // The planner's twin is an embedded simulator: it can only be the ground truth of one.
+    if c.kind.needs_model()
+        && c.rollouts == mb2c_scenario::RolloutSource::GroundTruth
+        && scenario.simulator.backend != mb2c_scenario::BackendKind::Embedded
+    {
+        bail!(
+            "controller `{}`: controller.rollouts = \"ground-truth\" needs simulator.backend = \"embedded\" (the planner \
+             rolls out clones of the embedded simulator, which is not the EnergyPlus building)",
             c.kind.name()
         );
     }
@@ -311,6 +323,18 @@ mod tests {
         assert!(check_model_source(&s).is_ok());
         s.controller.rollouts = mb2c_scenario::RolloutSource::GroundTruth;
         assert!(!services_for(&s).contains(&"predictor"), "ground-truth rollouts need no predictor");
+        assert!(!services_for(&s).contains(&"trainer"), "nor a trainer");
+    }
+
+    #[test]
+    fn ground_truth_rollouts_need_the_embedded_backend() {
+        let mut s = Scenario::default();
+        s.controller.kind = mb2c_scenario::ControllerKind::Mppi;
+        s.controller.rollouts = mb2c_scenario::RolloutSource::GroundTruth;
+        assert!(check_model_source(&s).is_ok(), "no model file needed");
+        s.simulator.backend = mb2c_scenario::BackendKind::Energyplus;
+        let err = check_model_source(&s).unwrap_err().to_string();
+        assert!(err.contains("needs simulator.backend = \"embedded\""), "{err}");
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use crate::cem::{Cem, CemConfig};
 use crate::cost::RewardCost;
 use crate::exploration::Exploration;
+use crate::ground_truth::GroundTruthRollouts;
 use crate::mppi::{Mppi, MppiConfig};
 use crate::noise::NoiseStd;
 use crate::plan::{Clock, PlanInputBuffers, PlanOutput, Planner};
@@ -12,7 +13,7 @@ use crate::rule_based::RuleBased;
 use crate::shooting::{RandomShooting, RandomShootingConfig};
 use mb2c_control::{ExplorationConfig, RewardNormaliser, RewardWeights, RuleBased as CampusRule};
 use mb2c_msgs::{Action, BuildingInfo, Forecast, Layout, Observation, SetpointBounds};
-use mb2c_scenario::{ControllerKind, Scenario};
+use mb2c_scenario::{ControllerKind, RolloutSource, Scenario};
 
 /// The scenario's controller for this building.
 pub fn build(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<Box<dyn Planner + Send>> {
@@ -87,6 +88,21 @@ pub fn cem_config(scenario: &Scenario) -> CemConfig {
     }
 }
 
+/// The rollouts the planner builds in its own process for the scenario's controller: the
+/// ground-truth twin of the simulator (run `run_id`) when `controller.rollouts = "ground-truth"`;
+/// `None` when the controller needs no model or the predictor serves it. Built before the run
+/// starts (the twin's warm-up takes a moment), and checked against the simulator's `building`
+/// with [`GroundTruthRollouts::check_building`] once that arrives.
+pub fn local_rollouts(scenario: &Scenario, run_id: &str) -> anyhow::Result<Option<GroundTruthRollouts>> {
+    if !scenario.controller.kind.needs_model() {
+        return Ok(None);
+    }
+    match scenario.controller.rollouts {
+        RolloutSource::Learned => Ok(None),
+        RolloutSource::GroundTruth => Ok(Some(GroundTruthRollouts::for_scenario(scenario, run_id)?)),
+    }
+}
+
 /// A planner, its rollout model and its input buffers: observation + forecast in, action out.
 pub struct ControlCore {
     planner: Box<dyn Planner + Send>,
@@ -116,6 +132,12 @@ impl ControlCore {
         self.planner.name()
     }
 
+    /// Shows the rollout model an observation (every one, in order, whether or not it is planned
+    /// from: the ground-truth twin advances with them).
+    pub fn observe(&mut self, obs: &Observation) -> anyhow::Result<()> {
+        Ok(self.model.observe(obs)?)
+    }
+
     /// Plans the step of `forecast` (whose observation is `obs`) and returns the action to send
     /// and the planner's output (for the `plan` message).
     pub fn decide(&mut self, obs: &Observation, forecast: &Forecast, clock: Option<Clock<'_>>) -> anyhow::Result<(Action, &PlanOutput)> {
@@ -125,6 +147,8 @@ impl ControlCore {
             obs.stamp.step,
             forecast.stamp.step
         );
+        // Idempotent for a model that has seen `obs` already (the service shell shows it each one).
+        self.model.observe(obs)?;
         self.buffers.fill(self.layout, obs, forecast, self.horizon)?;
         let mut input = self.buffers.input(forecast.stamp.step, self.bounds, self.layout.zones);
         input.clock = clock;

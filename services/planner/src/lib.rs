@@ -6,7 +6,8 @@
 //!   buffer to read the predictions from, so a shared-memory client can hand out its loaned
 //!   request and received response with no copy (see [`rollout`]). In-process implementations:
 //!   [`DynamicsRollout`] over any batched [`BatchDynamics`] (e.g. cloned simulator states),
-//!   [`EnsembleRollout`] over the learned ensemble.
+//!   [`EnsembleRollout`] over the learned ensemble, [`GroundTruthRollouts`] over cloned states of
+//!   the embedded simulator, kept in lockstep with the observations.
 //! - [`Cost`]: a per-step cost summed over the horizon; [`RewardCost`] is the paper's reward
 //!   negated (C_k = Σ_t −R(ŝ_{t+1}, occupancy_t)).
 //! - [`Mppi`] (Algorithm 1 of the paper, with the weights' −1/λ restored and projected noise),
@@ -28,6 +29,8 @@ pub mod controllers;
 pub mod cost;
 pub mod ensemble;
 pub mod exploration;
+/// Rollouts through cloned embedded-simulator states (the ground-truth model).
+pub mod ground_truth;
 pub mod mppi;
 pub mod noise;
 pub mod plan;
@@ -46,6 +49,7 @@ pub use cem::{Cem, CemConfig};
 pub use cost::{Cost, QuadraticCost, RewardCost};
 pub use ensemble::EnsembleRollout;
 pub use exploration::Exploration;
+pub use ground_truth::GroundTruthRollouts;
 pub use mppi::{Mppi, MppiConfig};
 pub use noise::NoiseStd;
 pub use plan::{

@@ -29,7 +29,7 @@
 
 use rayon::prelude::*;
 
-use mb2c_msgs::Layout;
+use mb2c_msgs::{Layout, Observation};
 
 /// Vector sizes of a rollout model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,6 +118,13 @@ pub enum RolloutError {
 /// A model that rolls out batches of action sequences (see the module docs for the protocol).
 pub trait RolloutModel {
     fn dims(&self) -> RolloutDims;
+
+    /// Called with every observation the planner receives, in step order, before it plans from
+    /// one: a model that tracks the true system (the ground-truth twin) advances with it and
+    /// checks it. A model that needs none of this ignores it (the default).
+    fn observe(&mut self, _obs: &Observation) -> Result<(), RolloutError> {
+        Ok(())
+    }
 
     /// Rolls out `request.samples` sequences: calls `io.write_actions` once with the action
     /// buffer, then (unless it fails) `io.read_predictions` once with the predictions.

@@ -4,7 +4,8 @@
 //! after that step's `obs`), plans, and publishes `action` and `plan`. Exits when the episode
 //! ends, or cleanly on SIGINT/SIGTERM.
 
-use crate::controllers::ControlCore;
+use crate::controllers::{self, ControlCore};
+use crate::ground_truth::GroundTruthRollouts;
 use crate::remote::RemoteRollouts;
 use crate::rollout::{RolloutDims, RolloutModel};
 use anyhow::{Context, bail};
@@ -27,6 +28,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let episode_sub = bus.subscriber::<EpisodeEvent>()?;
     let mut action_pub = bus.publisher::<Action>()?;
     let mut plan_pub = bus.publisher::<mb2c_msgs::Plan>()?;
+    // Before the ready line: the simulator starts after it, and the first step's deadline must
+    // not be spent warming the twin up.
+    let local = controllers::local_rollouts(&scenario, &args.run_id)?;
     mb2c_scenario::announce_ready(SERVICE);
 
     let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
@@ -36,7 +40,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         Err(e) if e.is_termination() => return Ok(()),
         Err(e) => return Err(e.into()),
     };
-    let model = rollout_model(&scenario, &bus, &info, startup)?;
+    let model = rollout_model(&scenario, &bus, &info, startup, local)?;
     let mut core = ControlCore::new(&scenario, &info, model).context("cannot build the controller")?;
     tracing::info!(controller = core.name(), zones = info.zones.len(), "planning");
 
@@ -52,13 +56,17 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             Wake::Ready(_) => {}
         }
         while let Some(obs) = obs_sub.try_receive()? {
+            core.observe(&obs)?;
             latest_obs = Some(obs);
         }
         while let Some(forecast) = forecast_sub.try_receive()? {
             // The forecast of step t follows the observation of step t on the same publisher.
             while latest_obs.as_ref().is_none_or(|o| o.stamp.step < forecast.stamp.step) {
                 match obs_sub.receive_timeout(Duration::from_secs(5))? {
-                    Some(obs) => latest_obs = Some(obs),
+                    Some(obs) => {
+                        core.observe(&obs)?;
+                        latest_obs = Some(obs);
+                    }
                     None => bail!("no observation for step {} after its forecast", forecast.stamp.step),
                 }
             }
@@ -79,8 +87,15 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
 }
 
 /// The rollouts a model-based controller plans over: the predictor's, through the bus (it must be
-/// serving within `startup`); `None` for controllers that need no model.
-fn rollout_model(scenario: &Scenario, bus: &Bus, info: &BuildingInfo, startup: Duration) -> anyhow::Result<Option<Box<dyn RolloutModel>>> {
+/// serving within `startup`), or the ground-truth twin built before the run (`local`, checked
+/// against the simulator's `info`); `None` for controllers that need no model.
+fn rollout_model(
+    scenario: &Scenario,
+    bus: &Bus,
+    info: &BuildingInfo,
+    startup: Duration,
+    local: Option<GroundTruthRollouts>,
+) -> anyhow::Result<Option<Box<dyn RolloutModel>>> {
     if !scenario.controller.kind.needs_model() {
         return Ok(None);
     }
@@ -97,7 +112,11 @@ fn rollout_model(scenario: &Scenario, bus: &Bus, info: &BuildingInfo, startup: D
             Ok(Some(Box::new(remote)))
         }
         RolloutSource::GroundTruth => {
-            bail!("controller.rollouts = \"ground-truth\" is not available in the planner service yet")
+            let Some(ground_truth) = local else {
+                bail!("ground-truth rollouts were not built before the run (controllers::local_rollouts)")
+            };
+            ground_truth.check_building(info)?;
+            Ok(Some(Box::new(ground_truth)))
         }
     }
 }

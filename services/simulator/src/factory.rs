@@ -22,19 +22,7 @@ pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Back
     let sim = &scenario.simulator;
     let builtin_building = sim.building == BUILTIN_BUILDING;
     match sim.backend {
-        BackendKind::Embedded => {
-            let weather = Epw::load(&sim.weather)?;
-            let mut config = EmbeddedConfig::new(weather, period(scenario));
-            config.run_id = run_id.to_string();
-            config.seed = scenario.seed;
-            if !builtin_building {
-                config.building = BuildingSource::Files { building: PathBuf::from(&sim.building), sizing: None };
-            }
-            if sim.late_occupancy_probability > 0.0 {
-                config.late_stay = Some(LateStay { probability: sim.late_occupancy_probability, ..LateStay::default() });
-            }
-            Ok(Box::new(EmbeddedSimulator::new(config)?))
-        }
+        BackendKind::Embedded => Ok(Box::new(embedded(scenario, run_id)?)),
         BackendKind::Energyplus => {
             // EnergyPlus reads files: write the built-in ones into the run's own directory.
             let dir = std::env::temp_dir()
@@ -63,6 +51,24 @@ pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Back
             Ok(Box::new(EnergyPlusBackend::new(config)?))
         }
     }
+}
+
+/// The scenario's embedded simulator, whatever `simulator.backend` says: the simulator service's
+/// backend, and the planner's twin of it for ground-truth rollouts (built from the same scenario,
+/// so the building, weather, period, seed and late-stay draws are the same).
+pub fn embedded(scenario: &Scenario, run_id: &str) -> anyhow::Result<EmbeddedSimulator> {
+    let sim = &scenario.simulator;
+    let weather = Epw::load(&sim.weather)?;
+    let mut config = EmbeddedConfig::new(weather, period(scenario));
+    config.run_id = run_id.to_string();
+    config.seed = scenario.seed;
+    if sim.building != BUILTIN_BUILDING {
+        config.building = BuildingSource::Files { building: PathBuf::from(&sim.building), sizing: None };
+    }
+    if sim.late_occupancy_probability > 0.0 {
+        config.late_stay = Some(LateStay { probability: sim.late_occupancy_probability, ..LateStay::default() });
+    }
+    Ok(EmbeddedSimulator::new(config)?)
 }
 
 fn unique_suffix() -> u128 {

@@ -732,48 +732,24 @@ impl EmbeddedSimulator {
     /// Restores a state saved by [`EmbeddedSimulator::snapshot`] of this simulator or a clone of it
     /// (reusing this simulator's buffers: no allocation). A snapshot of another building is refused.
     pub fn restore(&mut self, s: &Snapshot) -> Result<(), SimError> {
-        let same_shape = s.state.th.node.len() == self.state.th.node.len()
-            && s.state.th.face.len() == self.state.th.face.len()
-            && s.state.th.air.len() == self.state.th.air.len()
-            && s.obs.zones.len() == self.obs.zones.len();
-        if !same_shape {
+        if !same_shape(&s.state, &s.obs, &self.state, &self.obs) {
             return Err(SimError::Backend(
                 "the snapshot was taken from a simulator of another building".into(),
             ));
         }
-        // Field by field: derived `clone_from` would reallocate every vector.
-        let (to, from) = (&mut self.state, &s.state);
-        to.th.air.clone_from_slice(&from.th.air);
-        to.th.star.clone_from_slice(&from.th.star);
-        to.th.face.clone_from_slice(&from.th.face);
-        to.th.node.clone_from_slice(&from.th.node);
-        to.w.clone_from_slice(&from.w);
-        to.flows.clone_from_slice(&from.flows);
-        to.step = from.step;
-        to.total_flow = from.total_flow;
-        to.outdoor_fraction = from.outdoor_fraction;
-        to.mixed_c = from.mixed_c;
-        to.mixed_w = from.mixed_w;
-        to.clothing = from.clothing;
-        to.clothing_day = from.clothing_day;
-        let (to, from) = (&mut self.obs, &s.obs);
-        to.stamp.run_id.clone_from(&from.stamp.run_id);
-        to.stamp.step = from.stamp.step;
-        to.stamp.sim_time_s = from.stamp.sim_time_s;
-        to.zones.clone_from_slice(&from.zones);
-        to.environment.environment = from.environment.environment;
-        to.environment
-            .occupied
-            .clone_from_slice(&from.environment.occupied);
-        to.occupants.clone_from_slice(&from.occupants);
-        to.hvac_electricity_kwh = from.hvac_electricity_kwh;
-        to.applied
-            .heating_c
-            .clone_from_slice(&from.applied.heating_c);
-        to.applied
-            .cooling_c
-            .clone_from_slice(&from.applied.cooling_c);
-        to.fallback = from.fallback;
+        copy_state(&mut self.state, &s.state);
+        copy_observation(&mut self.obs, &s.obs);
+        Ok(())
+    }
+
+    /// Saves the full dynamic state into `out`, a snapshot of this simulator or a clone of it,
+    /// reusing its buffers (no allocation; [`EmbeddedSimulator::snapshot`] allocates a new one).
+    pub fn snapshot_into(&self, out: &mut Snapshot) -> Result<(), SimError> {
+        if !same_shape(&out.state, &out.obs, &self.state, &self.obs) {
+            return Err(SimError::Backend("the snapshot was taken from a simulator of another building".into()));
+        }
+        copy_state(&mut out.state, &self.state);
+        copy_observation(&mut out.obs, &self.obs);
         Ok(())
     }
 
@@ -1317,6 +1293,46 @@ const BODY_SURFACE_AREA_M2: f64 = 1.8;
 /// Hours since 1 January 00:00 of the (365-day) weather year at `seconds` into `day`.
 fn hour_of_year(day: &SimDay, seconds: f64) -> f64 {
     f64::from(day.day_of_year - 1) * 24.0 + seconds / 3600.0
+}
+
+fn same_shape(a: &State, a_obs: &Observation, b: &State, b_obs: &Observation) -> bool {
+    a.th.node.len() == b.th.node.len()
+        && a.th.face.len() == b.th.face.len()
+        && a.th.air.len() == b.th.air.len()
+        && a_obs.zones.len() == b_obs.zones.len()
+}
+
+/// Copies a dynamic state into one of the same building, field by field: derived `clone_from`
+/// would reallocate every vector.
+fn copy_state(to: &mut State, from: &State) {
+    to.th.air.clone_from_slice(&from.th.air);
+    to.th.star.clone_from_slice(&from.th.star);
+    to.th.face.clone_from_slice(&from.th.face);
+    to.th.node.clone_from_slice(&from.th.node);
+    to.w.clone_from_slice(&from.w);
+    to.flows.clone_from_slice(&from.flows);
+    to.step = from.step;
+    to.total_flow = from.total_flow;
+    to.outdoor_fraction = from.outdoor_fraction;
+    to.mixed_c = from.mixed_c;
+    to.mixed_w = from.mixed_w;
+    to.clothing = from.clothing;
+    to.clothing_day = from.clothing_day;
+}
+
+/// Copies an observation into one of the same building without reallocating.
+fn copy_observation(to: &mut Observation, from: &Observation) {
+    to.stamp.run_id.clone_from(&from.stamp.run_id);
+    to.stamp.step = from.stamp.step;
+    to.stamp.sim_time_s = from.stamp.sim_time_s;
+    to.zones.clone_from_slice(&from.zones);
+    to.environment.environment = from.environment.environment;
+    to.environment.occupied.clone_from_slice(&from.environment.occupied);
+    to.occupants.clone_from_slice(&from.occupants);
+    to.hvac_electricity_kwh = from.hvac_electricity_kwh;
+    to.applied.heating_c.clone_from_slice(&from.applied.heating_c);
+    to.applied.cooling_c.clone_from_slice(&from.applied.cooling_c);
+    to.fallback = from.fallback;
 }
 
 fn environment(w: &WeatherSample) -> Environment {
