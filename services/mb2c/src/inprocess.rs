@@ -49,3 +49,31 @@ pub fn run(scenario: &Scenario, run_id: &str) -> anyhow::Result<InProcessRun> {
     }
     Ok(InProcessRun { building, observations, forecasts, actions, kpis: runner.kpis() })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mppi_over_ground_truth_rollouts_controls_a_day_within_bounds() {
+        let scenario = Scenario::from_toml(
+            "seed = 4\n[simulator]\nstart = \"01-10\"\ndays = 1\n\
+             [controller]\nkind = \"mppi\"\nrollouts = \"ground-truth\"\nsamples = 12\nhorizon = 4\n\
+             [controller.cem]\nelites = 4\n",
+            "<test>",
+        )
+        .unwrap();
+        let out = run(&scenario, "in-process-ground-truth").unwrap();
+        assert_eq!(out.actions.len(), 96);
+        assert_eq!(out.observations.len(), 97);
+        for (a, obs) in out.actions.iter().zip(&out.observations[1..]) {
+            assert_eq!(a.controller, "mppi");
+            out.building.bounds.validate(&a.setpoints, 5).unwrap_or_else(|e| panic!("step {}: {e}", a.stamp.step));
+            assert!(!obs.fallback, "step {}", a.stamp.step);
+            assert_eq!(obs.applied, a.setpoints, "step {}: the simulator applied the planner's action", a.stamp.step);
+        }
+        // MPPI plans: not all actions are the rule-based schedule's two setpoint pairs.
+        let distinct = out.actions.iter().filter(|a| a.setpoints.heating_c.iter().any(|&h| h != 18.3 && h != 21.1)).count();
+        assert!(distinct > 0, "every action was a rule-based setpoint");
+    }
+}
