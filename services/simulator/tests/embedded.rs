@@ -358,6 +358,13 @@ fn clones_and_snapshots_reproduce_the_future() {
         let sp = Setpoints::uniform(5, 19.0 + 0.1 * (k % 7) as f64, 24.5);
         assert_eq!(s.step(&sp, false).unwrap(), expected);
     }
+    // snapshot_into saves into an existing snapshot what snapshot would have.
+    let mut into = saved.clone();
+    s.snapshot_into(&mut into).unwrap();
+    assert_eq!(into, s.snapshot());
+    assert_ne!(into, saved);
+    copy.restore(&into).unwrap();
+    assert_eq!(copy.observation(), s.observation());
 }
 
 #[test]

@@ -39,6 +39,7 @@ fn stepping_allocates_nothing() {
         // Size the caller's buffers and take a snapshot (those allocate, once).
         sim.forecast_into(20, &mut forecast);
         let snapshot = sim.snapshot();
+        let mut latest = sim.snapshot();
         let before = mb2c_testkit::allocations();
         while !sim.is_done() {
             sim.forecast_into(20, &mut forecast);
@@ -46,8 +47,10 @@ fn stepping_allocates_nothing() {
                 .unwrap();
             sim.step(&setpoints, false).unwrap();
         }
+        sim.snapshot_into(&mut latest).unwrap();
         sim.restore(&snapshot).unwrap();
         sim.step(&setpoints, false).unwrap();
+        sim.restore(&latest).unwrap();
         let allocated = mb2c_testkit::allocations() - before;
         assert_eq!(
             allocated,
