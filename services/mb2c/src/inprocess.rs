@@ -73,7 +73,8 @@ mod tests {
             assert_eq!(obs.applied, a.setpoints, "step {}: the simulator applied the planner's action", a.stamp.step);
         }
         // MPPI plans: not all actions are the rule-based schedule's two setpoint pairs.
-        let distinct = out.actions.iter().filter(|a| a.setpoints.heating_c.iter().any(|&h| h != 18.3 && h != 21.1)).count();
+        let distinct =
+            out.actions.iter().filter(|a| a.setpoints.heating_c.iter().any(|&h| h != 18.3 && h != 21.1)).count();
         assert!(distinct > 0, "every action was a rule-based setpoint");
     }
 }

@@ -86,7 +86,8 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
     let mut services = vec!["recorder"];
     // The in-situ trainer only matters to a controller that uses the model it publishes.
-    let learned = scenario.controller.kind.needs_model() && scenario.controller.rollouts == mb2c_scenario::RolloutSource::Learned;
+    let learned =
+        scenario.controller.kind.needs_model() && scenario.controller.rollouts == mb2c_scenario::RolloutSource::Learned;
     if scenario.trainer.retrain_every_days > 0 && learned {
         services.push("trainer");
     }

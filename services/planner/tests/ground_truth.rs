@@ -149,7 +149,8 @@ fn missed_observations_and_stale_requests_are_errors() {
     let env = vec![0.0f32; layout.environment_dim()];
     let actions: Vec<f32> = (0..5).flat_map(|_| [20.0f32, 24.0]).collect();
     let mut predicted = vec![0.0f32; layout.state_dim()];
-    let mut request = RolloutRequest { initial_state: &state, environment: &env, samples: 1, horizon: 1, step: 1, iteration: 0 };
+    let mut request =
+        RolloutRequest { initial_state: &state, environment: &env, samples: 1, horizon: 1, step: 1, iteration: 0 };
     let err = ground_truth.rollout_copy(&request, &actions, &mut predicted).unwrap_err().to_string();
     assert!(err.contains("requested for step 1 but the twin is at step 0"), "{err}");
     request.step = 0;
