@@ -746,7 +746,9 @@ impl EmbeddedSimulator {
     /// reusing its buffers (no allocation; [`EmbeddedSimulator::snapshot`] allocates a new one).
     pub fn snapshot_into(&self, out: &mut Snapshot) -> Result<(), SimError> {
         if !same_shape(&out.state, &out.obs, &self.state, &self.obs) {
-            return Err(SimError::Backend("the snapshot was taken from a simulator of another building".into()));
+            return Err(SimError::Backend(
+                "the snapshot was taken from a simulator of another building".into(),
+            ));
         }
         copy_state(&mut out.state, &self.state);
         copy_observation(&mut out.obs, &self.obs);
@@ -1327,11 +1329,17 @@ fn copy_observation(to: &mut Observation, from: &Observation) {
     to.stamp.sim_time_s = from.stamp.sim_time_s;
     to.zones.clone_from_slice(&from.zones);
     to.environment.environment = from.environment.environment;
-    to.environment.occupied.clone_from_slice(&from.environment.occupied);
+    to.environment
+        .occupied
+        .clone_from_slice(&from.environment.occupied);
     to.occupants.clone_from_slice(&from.occupants);
     to.hvac_electricity_kwh = from.hvac_electricity_kwh;
-    to.applied.heating_c.clone_from_slice(&from.applied.heating_c);
-    to.applied.cooling_c.clone_from_slice(&from.applied.cooling_c);
+    to.applied
+        .heating_c
+        .clone_from_slice(&from.applied.heating_c);
+    to.applied
+        .cooling_c
+        .clone_from_slice(&from.applied.cooling_c);
     to.fallback = from.fallback;
 }
 
