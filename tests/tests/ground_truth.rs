@@ -17,7 +17,7 @@ fn a_day_of_mppi_over_ground_truth_rollouts_through_the_processes() {
     let scenario = Scenario::from_toml(
         "name = \"e2e-ground-truth\"\nseed = 7\n[simulator]\nstart = \"01-10\"\ndays = 1\nlate_occupancy_probability = 0.5\n\
          [controller]\nkind = \"mppi\"\nrollouts = \"ground-truth\"\nsamples = 16\nhorizon = 4\n\
-         [controller.cem]\nelites = 4\n",
+         [controller.cem]\nelites = 4\n[run]\nbaseline = false\n",
         "<test>",
     )
     .unwrap();
