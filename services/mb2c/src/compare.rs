@@ -172,7 +172,9 @@ fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<(PathBuf, PathBu
         let mut model = base.model.clone();
         model.members = members;
         let out = crate::job::model_path(&Scenario { model: model.clone(), ..base.clone() }, &from);
-        crate::train::train_model(&from, &OfflineConfig::from_model_section(&model, base.seed), &out, quiet)?;
+        let mut config = OfflineConfig::from_model_section(&model, base.seed);
+        config.validation_days = crate::job::held_out_days(base.model.collect_days);
+        crate::train::train_model(&from, &config, &out, quiet)?;
         paths.push(out);
     }
     Ok((paths[0].clone(), paths[1].clone()))

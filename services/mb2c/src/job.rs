@@ -51,7 +51,10 @@ pub fn run(scenario: &Scenario, recording: Option<PathBuf>, quiet: bool) -> anyh
         };
         let out = model_path(&scenario, &from);
         println!("training the ensemble on {} recording(s) → {}", from.len(), out.display());
-        let config = OfflineConfig::from_model_section(&scenario.model, scenario.seed);
+        let mut config = OfflineConfig::from_model_section(&scenario.model, scenario.seed);
+        if collected.is_some() {
+            config.validation_days = held_out_days(scenario.model.collect_days);
+        }
         crate::train::train_model(&from, &config, &out, quiet).context("training the ensemble")?;
         scenario.model.path = Some(out.clone());
         trained_model = Some(out);
@@ -86,6 +89,12 @@ pub fn collection_scenario(scenario: &Scenario) -> anyhow::Result<Scenario> {
     collection.run.baseline = false;
     // Through the file format, so that the derived scenario is validated like any other.
     Ok(Scenario::from_toml(&collection.to_toml(), "the data-collection scenario")?)
+}
+
+/// Newest days of collected data held out for the accuracy report: two, or none when fewer than
+/// ten days were collected (a short collection is for tests and quick looks; every day trains).
+pub(crate) fn held_out_days(collect_days: u32) -> u32 {
+    if collect_days >= 10 { 2 } else { 0 }
 }
 
 /// `year-month-day` minus `days` days in the 365-day calendar of TMY weather (no 29 February).
