@@ -63,6 +63,7 @@ fn main() {
                 warm_start: WarmStart::AppendLast,
                 seed: 1,
                 projected_update: false,
+                noise_correlation: 0.0,
             };
             let mut planner = Mppi::new(config, ZONES, cost).expect("valid");
             let mut model = DynamicsRollout::new(Cheap(dims));

@@ -120,6 +120,7 @@ fn mppi(samples: usize, horizon: usize, dims: RolloutDims) -> Mppi<RewardCost> {
         warm_start: WarmStart::AppendLast,
         seed: 1,
         projected_update: false,
+        noise_correlation: 0.0,
     };
     Mppi::new(config, ZONES, cost(dims)).expect("valid configuration")
 }

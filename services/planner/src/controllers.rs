@@ -71,6 +71,7 @@ pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
         iterations: c.mppi.iterations,
         seed: scenario.seed_for("mppi"),
         projected_update: c.mppi.projected_update,
+        noise_correlation: c.mppi.noise_correlation,
         ..MppiConfig::default()
     }
 }

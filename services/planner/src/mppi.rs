@@ -38,6 +38,28 @@ use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
 use crate::warm::{MeanSequence, WarmStart};
 
+/// Largest action vector the correlated noise supports (its recursion state lives on the stack).
+const MAX_ACTION: usize = 64;
+
+/// The perturbation of sample `k` in `iteration`, step by step: ε_0 = σ n_0 and
+/// ε_t = ρ ε_{t−1} + √(1 − ρ²) σ n_t (a stationary AR(1) with standard deviation σ at every step;
+/// ρ = 0 is white noise). Calls `f(i, ε)` for i over the `horizon × action` values in order.
+/// Sampling and the raw-noise update both draw through here, so they see the same ε.
+#[inline]
+fn perturbation(key: &NoiseKey, iteration: u32, k: usize, sigma: &[f64], rho: f64, len: usize, mut f: impl FnMut(usize, f64)) {
+    let mut rng = key.rng(iteration, k);
+    let action = sigma.len();
+    let mut previous = [0.0f64; MAX_ACTION];
+    let innovation = (1.0 - rho * rho).sqrt();
+    for i in 0..len {
+        let d = i % action;
+        let n: f64 = rng.sample(StandardNormal);
+        let e = if i < action { sigma[d] * n } else { rho * previous[d] + innovation * sigma[d] * n };
+        previous[d] = e;
+        f(i, e);
+    }
+}
+
 /// Samples per partial sum of the update. Fixed (not per thread), so that the sum is taken in
 /// the same order whatever the thread count.
 const UPDATE_CHUNK: usize = 64;
@@ -59,6 +81,10 @@ pub struct MppiConfig {
     pub seed: u64,
     /// Update with the projected perturbations instead of the raw ones (see the module docs).
     pub projected_update: bool,
+    /// Step-to-step correlation ρ of each sample's perturbation (0 = white noise). The paper
+    /// samples "with Brownian motion": correlated perturbations are held for hours, the time
+    /// scale on which a zone responds, instead of flickering every 15 minutes.
+    pub noise_correlation: f64,
 }
 
 impl Default for MppiConfig {
@@ -73,6 +99,7 @@ impl Default for MppiConfig {
             warm_start: WarmStart::AppendLast,
             seed: 0,
             projected_update: false,
+            noise_correlation: 0.0,
         }
     }
 }
@@ -116,6 +143,12 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
         }
         if config.iterations == 0 {
             return Err(PlanError::config("mppi.iterations", "at least one iteration"));
+        }
+        if !(0.0..1.0).contains(&config.noise_correlation) {
+            return Err(PlanError::config("mppi.noise_correlation", format!("{} is not within [0, 1)", config.noise_correlation)));
+        }
+        if 2 * zones > MAX_ACTION {
+            return Err(PlanError::config("zones", format!("{zones} zones: at most {} supported", MAX_ACTION / 2)));
         }
         let sigma = config.noise_std.resolve(zones, "mppi.noise_std")?;
         let action = 2 * zones;
@@ -173,7 +206,7 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
         let chunks = samples.div_ceil(UPDATE_CHUNK);
         let mean = &self.mean.values()[..len];
         let (batch, weights, sigma) = (&self.batch, &self.weights[..samples], &self.sigma);
-        let projected = self.config.projected_update;
+        let (projected, rho) = (self.config.projected_update, self.config.noise_correlation);
         self.partials[..chunks * len].par_chunks_exact_mut(len).enumerate().for_each(|(c, partial)| {
             partial.fill(0.0);
             let end = ((c + 1) * UPDATE_CHUNK).min(samples);
@@ -186,11 +219,7 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
                         *p += w * (f64::from(s) - m);
                     }
                 } else {
-                    let mut rng = key.rng(iteration, k);
-                    for (p, s) in partial.chunks_exact_mut(2).zip(sigma.chunks_exact(2).cycle()) {
-                        p[0] += w * s[0] * rng.sample::<f64, _>(StandardNormal);
-                        p[1] += w * s[1] * rng.sample::<f64, _>(StandardNormal);
-                    }
+                    perturbation(key, iteration, k, sigma, rho, len, |i, e| partial[i] += w * e);
                 }
             }
         });
@@ -247,6 +276,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         let mut last = None;
         for iteration in 0..self.config.iterations {
             let (mean, sigma) = (&self.mean.values()[..horizon * action], &self.sigma);
+            let rho = self.config.noise_correlation;
             let evaluation = self.batch.evaluate(
                 model,
                 &self.cost,
@@ -254,14 +284,18 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
                 iteration,
                 &mut watch,
                 |k, sequence| {
-                    let mut rng = key.rng(iteration, k);
-                    for ((out, m), s) in sequence.chunks_exact_mut(2).zip(mean.chunks_exact(2)).zip(sigma.chunks_exact(2).cycle()) {
-                        let heating = m[0] + s[0] * rng.sample::<f64, _>(StandardNormal);
-                        let cooling = m[1] + s[1] * rng.sample::<f64, _>(StandardNormal);
-                        let (heating, cooling) = bounds.project(heating, cooling);
-                        out[0] = heating as f32;
-                        out[1] = cooling as f32;
-                    }
+                    // Perturb, then project each (heating, cooling) pair once both are drawn.
+                    let mut heating = 0.0;
+                    perturbation(&key, iteration, k, sigma, rho, sequence.len(), |i, e| {
+                        let value = mean[i] + e;
+                        if i % 2 == 0 {
+                            heating = value;
+                        } else {
+                            let (h, c) = bounds.project(heating, value);
+                            sequence[i - 1] = h as f32;
+                            sequence[i] = c as f32;
+                        }
+                    });
                 },
             )?;
             ess = self.weigh(samples);
@@ -286,5 +320,37 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         out.noise_seed = seed;
         out.timing = watch.finish();
         Ok(&self.output)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AR(1) perturbation has σ at every step and lag-one correlation ρ; ρ = 0 is white.
+    #[test]
+    fn correlated_perturbations_have_the_configured_sigma_and_correlation() {
+        let key = NoiseKey::new(5);
+        let sigma = [0.5, 2.0];
+        let (horizon, samples) = (10, 4000);
+        for rho in [0.0, 0.9] {
+            let mut e = vec![0.0; horizon * 2];
+            let (mut var, mut cov) = ([0.0f64; 2], [0.0f64; 2]);
+            for k in 0..samples {
+                perturbation(&key, 0, k, &sigma, rho, e.len(), |i, x| e[i] = x);
+                for d in 0..2 {
+                    // The last two steps of the horizon: stationary, so σ² and ρσ².
+                    let (a, b) = (e[(horizon - 2) * 2 + d], e[(horizon - 1) * 2 + d]);
+                    var[d] += b * b;
+                    cov[d] += a * b;
+                }
+            }
+            for d in 0..2 {
+                let std = (var[d] / samples as f64).sqrt();
+                let corr = cov[d] / var[d];
+                assert!((std / sigma[d] - 1.0).abs() < 0.05, "ρ {rho}, dim {d}: σ {std}");
+                assert!((corr - rho).abs() < 0.05, "ρ {rho}, dim {d}: correlation {corr}");
+            }
+        }
     }
 }

@@ -33,6 +33,7 @@ fn steady_state_plans_do_not_allocate() {
         warm_start: WarmStart::AppendRuleBased,
         seed: 1,
         projected_update: false,
+        noise_correlation: 0.0,
     };
     let mut planners: Vec<Box<dyn Planner + Send>> = vec![
         Box::new(Mppi::new(mppi_config, 2, cost.clone()).unwrap()),

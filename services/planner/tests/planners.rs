@@ -29,6 +29,7 @@ fn mppi_config(samples: usize, horizon: usize, sigma: f64, temperature: f64, ite
         warm_start: WarmStart::AppendLast,
         seed: 42,
         projected_update: false,
+        noise_correlation: 0.0,
     }
 }
 

@@ -128,6 +128,7 @@ fn measure(remote: &mut RemoteRollouts, samples: usize, horizon: usize, decision
         iterations: 1,
         seed: 7,
         projected_update: false,
+        noise_correlation: 0.0,
         ..MppiConfig::default()
     };
     let cost = RewardCost::new(&Default::default(), &mb2c_control::RewardWeights::PAPER)?;

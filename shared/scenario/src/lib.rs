@@ -187,11 +187,13 @@ pub struct MppiSection {
     /// Update the mean with the projected perturbations (biased away from the bounds; for
     /// comparison) instead of the raw noise.
     pub projected_update: bool,
+    /// Step-to-step correlation of each sample's perturbation, in [0, 1) (0 = white noise).
+    pub noise_correlation: f64,
 }
 
 impl Default for MppiSection {
     fn default() -> Self {
-        Self { sigma_c: 1.0, lambda: 1.0, iterations: 1, projected_update: false }
+        Self { sigma_c: 1.0, lambda: 1.0, iterations: 1, projected_update: false, noise_correlation: 0.0 }
     }
 }
 
@@ -397,6 +399,9 @@ impl Scenario {
         }
         if !(self.controller.mppi.sigma_c > 0.0) {
             return Err(invalid("controller.mppi.sigma_c", "must be positive".into()));
+        }
+        if !(0.0..1.0).contains(&self.controller.mppi.noise_correlation) {
+            return Err(invalid("controller.mppi.noise_correlation", "must be within [0, 1)".into()));
         }
         if !(self.controller.mppi.lambda > 0.0) {
             return Err(invalid("controller.mppi.lambda", "must be positive".into()));
