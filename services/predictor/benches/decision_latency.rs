@@ -12,7 +12,10 @@
 //! H ∈ {5, 10, 20, 40} × K = 1000.
 
 use mb2c_bus::{Bus, BusError, qos};
-use mb2c_model::{Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
+use mb2c_model::{
+    Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo,
+    VariableNames,
+};
 use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds, Stamp, ZoneInfo};
 use mb2c_planner::remote::{RemoteRollouts, batch_config};
 use mb2c_planner::{Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
@@ -42,7 +45,12 @@ fn building() -> BuildingInfo {
         weather: "bench".into(),
         zones: zone_names()
             .into_iter()
-            .map(|name| ZoneInfo { name, floor_area_m2: 100.0, volume_m3: 250.0, design_occupants: 10.0 })
+            .map(|name| ZoneInfo {
+                name,
+                floor_area_m2: 100.0,
+                volume_m3: 250.0,
+                design_occupants: 10.0,
+            })
             .collect(),
         bounds: SetpointBounds::default(),
         step_seconds: 900,
@@ -57,20 +65,40 @@ fn building() -> BuildingInfo {
 /// depend on the parameter values.
 fn ensemble() -> Ensemble {
     let names = VariableNames::for_zones(&zone_names());
-    let (s, a, e) = (names.state_dim(), names.action_dim(), names.environment_dim());
+    let (s, a, e) = (
+        names.state_dim(),
+        names.action_dim(),
+        names.environment_dim(),
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut data = Dataset::new(names.clone());
     for i in 0..256u64 {
-        let mut row = |n: usize, lo: f32, hi: f32| (0..n).map(|_| rng.random_range(lo..hi)).collect::<Vec<f32>>();
+        let mut row = |n: usize, lo: f32, hi: f32| {
+            (0..n)
+                .map(|_| rng.random_range(lo..hi))
+                .collect::<Vec<f32>>()
+        };
         let (st, ac, en) = (row(s, 0.0, 30.0), row(a, 18.0, 27.0), row(e, 0.0, 30.0));
-        let nx: Vec<f32> = st.iter().zip(row(s, -0.5, 0.5)).map(|(v, d)| v + d).collect();
+        let nx: Vec<f32> = st
+            .iter()
+            .zip(row(s, -0.5, 0.5))
+            .map(|(v, d)| v + d)
+            .collect();
         data.push(i, i * 900, &st, &ac, &en, &nx).unwrap();
     }
     let rows: Vec<usize> = (0..256).collect();
     let norm = Normalisation::from_rows(&data, &rows);
     let shape = MlpShape::new(s + a + e, HIDDEN.to_vec(), s);
-    let members = (0..MEMBERS).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
-    let info = TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+    let members = (0..MEMBERS)
+        .map(|_| Mlp::xavier(shape.clone(), &mut rng))
+        .collect();
+    let info = TrainingInfo {
+        config: TrainConfig::default(),
+        data_range: None,
+        train_rows: 0,
+        validation_rows: 0,
+        metrics: None,
+    };
     Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
 }
 
@@ -82,11 +110,24 @@ fn dims() -> RolloutDims {
 fn serve(domain: &str, model_path: &str) -> anyhow::Result<()> {
     let model = Ensemble::load(std::path::Path::new(model_path))?;
     let bus = Bus::new(domain, "predictor")?;
-    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(dims(), MAX_SAMPLES, MAX_HORIZON))?;
-    let mut core = PredictorCore::new(&building(), PredictorSettings::default(), model, 1, MAX_SAMPLES)?;
+    let server = bus.batch_server(
+        qos::ROLLOUT_SERVICE,
+        batch_config(dims(), MAX_SAMPLES, MAX_HORIZON),
+    )?;
+    let mut core = PredictorCore::new(
+        &building(),
+        PredictorSettings::default(),
+        model,
+        1,
+        MAX_SAMPLES,
+    )?;
     std::thread::spawn(|| {
         let mut sink = String::new();
-        while std::io::stdin().read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {}
+        while std::io::stdin()
+            .read_line(&mut sink)
+            .map(|n| n > 0)
+            .unwrap_or(false)
+        {}
         mb2c_bus::request_termination();
     });
     println!("{READY}");
@@ -111,7 +152,12 @@ struct Stats {
 fn stats(mut v: Vec<f64>) -> Stats {
     v.sort_by(f64::total_cmp);
     let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    Stats { p50: at(0.5), p99: at(0.99), min: v[0], max: v[v.len() - 1] }
+    Stats {
+        p50: at(0.5),
+        p99: at(0.99),
+        min: v[0],
+        max: v[v.len() - 1],
+    }
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -119,7 +165,13 @@ fn median(v: &[f64]) -> f64 {
 }
 
 /// Runs `decisions` MPPI decisions of K × H (after 3 warm-up ones) and prints one table row.
-fn measure(remote: &mut RemoteRollouts, samples: usize, horizon: usize, decisions: usize, multiply_adds: usize) -> anyhow::Result<()> {
+fn measure(
+    remote: &mut RemoteRollouts,
+    samples: usize,
+    horizon: usize,
+    decisions: usize,
+    multiply_adds: usize,
+) -> anyhow::Result<()> {
     let config = MppiConfig {
         samples,
         horizon,
@@ -136,11 +188,14 @@ fn measure(remote: &mut RemoteRollouts, samples: usize, horizon: usize, decision
     let d = dims();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let state: Vec<f32> = (0..d.state).map(|_| rng.random_range(0.0..30.0)).collect();
-    let env: Vec<f32> = (0..horizon * d.environment).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..horizon * d.environment)
+        .map(|_| rng.random_range(0.0..30.0))
+        .collect();
     let occupied: Vec<bool> = (0..horizon * ZONES).map(|i| i % 3 != 0).collect();
     let origin = Instant::now();
     let clock = move || origin.elapsed().as_nanos() as u64;
-    let (mut total, mut model, mut selection, mut bus, mut share) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut total, mut model, mut selection, mut bus, mut share) =
+        (vec![], vec![], vec![], vec![], vec![]);
     for step in 0..(decisions + 3) as u64 {
         let input = PlanInput {
             step,
@@ -186,7 +241,12 @@ fn main() -> anyhow::Result<()> {
     if let Some(i) = args.iter().position(|a| a == "--serve") {
         return serve(&args[i + 1], &args[i + 2]);
     }
-    let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).and_then(|v| v.parse::<usize>().ok());
+    let value = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+            .and_then(|v| v.parse::<usize>().ok())
+    };
     let decisions = value("--decisions").unwrap_or(40);
     let only_default = args.iter().any(|a| a == "--only-default");
 
@@ -199,7 +259,11 @@ fn main() -> anyhow::Result<()> {
     let domain = format!("bench_dl_{}_", std::process::id());
 
     let mut child = Command::new(std::env::current_exe()?)
-        .args(["--serve", &domain, model_path.to_str().expect("a UTF-8 temp path")])
+        .args([
+            "--serve",
+            &domain,
+            model_path.to_str().expect("a UTF-8 temp path"),
+        ])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -211,8 +275,17 @@ fn main() -> anyhow::Result<()> {
     }
     let result = (|| -> anyhow::Result<()> {
         let bus = Bus::new(&domain, "planner")?;
-        let mut remote = RemoteRollouts::connect(&bus, dims(), MAX_SAMPLES, MAX_HORIZON, Duration::from_secs(30))?;
-        anyhow::ensure!(remote.wait_for_server(Duration::from_secs(10))?, "no predictor server");
+        let mut remote = RemoteRollouts::connect(
+            &bus,
+            dims(),
+            MAX_SAMPLES,
+            MAX_HORIZON,
+            Duration::from_secs(30),
+        )?;
+        anyhow::ensure!(
+            remote.wait_for_server(Duration::from_secs(10))?,
+            "no predictor server"
+        );
         println!(
             "decision latency, planner (MPPI, 1 iteration) ↔ predictor child process, M = {MEMBERS}, {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
             dims().state + dims().action + dims().environment,
@@ -220,14 +293,22 @@ fn main() -> anyhow::Result<()> {
             dims().state,
             rayon::current_num_threads()
         );
-        println!("|     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |");
-        println!("|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|");
+        println!(
+            "|     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
+        );
+        println!(
+            "|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
+        );
         measure(&mut remote, 1000, 20, decisions, multiply_adds)?;
         if only_default {
             return Ok(());
         }
         for k in [10, 100, 1000, 10_000] {
-            let n = if k >= 10_000 { decisions.div_ceil(4) } else { decisions };
+            let n = if k >= 10_000 {
+                decisions.div_ceil(4)
+            } else {
+                decisions
+            };
             measure(&mut remote, k, 20, n, multiply_adds)?;
         }
         for h in [5, 10, 20, 40] {

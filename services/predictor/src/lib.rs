@@ -19,7 +19,10 @@
 pub mod shell;
 
 use mb2c_bus::{RolloutHeader, RolloutLayout, rollout_status};
-use mb2c_model::{Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames, WeightingConfig};
+use mb2c_model::{
+    Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames,
+    WeightingConfig,
+};
 use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction};
 use mb2c_scenario::{Scenario, Weighting};
 
@@ -51,7 +54,10 @@ impl PredictorSettings {
 
 impl Default for PredictorSettings {
     fn default() -> Self {
-        Self { mode: EnsembleMode::Weighted, weighting: WeightingConfig::default() }
+        Self {
+            mode: EnsembleMode::Weighted,
+            weighting: WeightingConfig::default(),
+        }
     }
 }
 
@@ -74,7 +80,10 @@ pub enum PredictorError {
         source: Box<LayoutMismatch>,
     },
     #[error("{message}: {field}")]
-    Message { message: String, field: &'static str },
+    Message {
+        message: String,
+        field: &'static str,
+    },
 }
 
 /// A rollout request that cannot be served, with the status answered to the client.
@@ -92,21 +101,37 @@ impl ServeError {
 }
 
 /// Reads a model file's bytes and checks that it fits `info`'s building.
-pub fn load_model(bytes: &[u8], origin: &str, version: u64, info: &BuildingInfo) -> Result<Ensemble, PredictorError> {
-    let model = Ensemble::from_bytes(bytes).map_err(|source| PredictorError::ModelFile { origin: origin.into(), source })?;
+pub fn load_model(
+    bytes: &[u8],
+    origin: &str,
+    version: u64,
+    info: &BuildingInfo,
+) -> Result<Ensemble, PredictorError> {
+    let model = Ensemble::from_bytes(bytes).map_err(|source| PredictorError::ModelFile {
+        origin: origin.into(),
+        source,
+    })?;
     check_model(&model, origin, version, info)?;
     Ok(model)
 }
 
 /// Errors if `model` was trained for other variables than `info`'s building has.
-pub fn check_model(model: &Ensemble, origin: &str, version: u64, info: &BuildingInfo) -> Result<(), PredictorError> {
+pub fn check_model(
+    model: &Ensemble,
+    origin: &str,
+    version: u64,
+    info: &BuildingInfo,
+) -> Result<(), PredictorError> {
     let expected = expected_names(info);
-    model.names().check_matches(&expected).map_err(|source| PredictorError::Layout {
-        origin: origin.into(),
-        version,
-        building: info.building.clone(),
-        source: Box::new(source),
-    })
+    model
+        .names()
+        .check_matches(&expected)
+        .map_err(|source| PredictorError::Layout {
+            origin: origin.into(),
+            version,
+            building: info.building.clone(),
+            source: Box::new(source),
+        })
 }
 
 fn expected_names(info: &BuildingInfo) -> VariableNames {
@@ -211,7 +236,12 @@ impl PredictorCore {
     /// Queues `model` to replace the current one at the next observation (a step boundary), so
     /// that every rollout of one step uses the same model. A model that does not fit the
     /// building is refused and the current one stays. A later stage replaces an earlier one.
-    pub fn stage(&mut self, mut model: Ensemble, version: u64, origin: &str) -> Result<(), PredictorError> {
+    pub fn stage(
+        &mut self,
+        mut model: Ensemble,
+        version: u64,
+        origin: &str,
+    ) -> Result<(), PredictorError> {
         check_model(&model, origin, version, &self.info)?;
         // Prepared here (on whichever thread stages it), not at the swap.
         model.prepare_rollouts(self.max_samples);
@@ -227,7 +257,11 @@ impl PredictorCore {
         let step = obs.stamp.step;
         if obs.zones.len() != self.layout.zones {
             return Err(PredictorError::Message {
-                message: format!("observation of step {step} has {} zones, the building has {}", obs.zones.len(), self.layout.zones),
+                message: format!(
+                    "observation of step {step} has {} zones, the building has {}",
+                    obs.zones.len(),
+                    self.layout.zones
+                ),
                 field: "obs.zones",
             });
         }
@@ -241,21 +275,41 @@ impl PredictorCore {
         let s = self.layout.state_dim();
         let scored = match &self.observed {
             Some(prev) if prev.step + 1 == step && step > 0 => {
-                if obs.applied.zones() != self.layout.zones || obs.environment.occupied.len() != self.layout.zones {
+                if obs.applied.zones() != self.layout.zones
+                    || obs.environment.occupied.len() != self.layout.zones
+                {
                     return Err(PredictorError::Message {
-                        message: format!("observation of step {step} has setpoints or occupancy for the wrong number of zones"),
+                        message: format!(
+                            "observation of step {step} has setpoints or occupancy for the wrong number of zones"
+                        ),
                         field: "obs.applied / obs.environment.occupied",
                     });
                 }
                 write_action(&obs.applied, &mut self.action);
                 write_environment(&obs.environment, &mut self.environment);
-                self.member_predictions.resize(self.model.member_count() * s, 0.0);
+                self.member_predictions
+                    .resize(self.model.member_count() * s, 0.0);
                 self.model
-                    .predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions)
-                    .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "model" })?;
+                    .predict_members_into(
+                        &prev.state,
+                        &self.action,
+                        &self.environment,
+                        &mut self.member_predictions,
+                    )
+                    .map_err(|e| PredictorError::Message {
+                        message: format!("step {step}: {e}"),
+                        field: "model",
+                    })?;
                 self.weighter
-                    .record_prediction(&self.member_predictions, &self.next_state, self.model.delta_std())
-                    .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "weights" })?;
+                    .record_prediction(
+                        &self.member_predictions,
+                        &self.next_state,
+                        self.model.delta_std(),
+                    )
+                    .map_err(|e| PredictorError::Message {
+                        message: format!("step {step}: {e}"),
+                        field: "weights",
+                    })?;
                 true
             }
             _ => false,
@@ -268,7 +322,12 @@ impl PredictorCore {
                 o.step = step;
                 o.state.copy_from_slice(&self.next_state);
             }
-            None => self.observed = Some(Observed { step, state: self.next_state.clone() }),
+            None => {
+                self.observed = Some(Observed {
+                    step,
+                    state: self.next_state.clone(),
+                })
+            }
         }
         Ok(EnsembleWeights {
             stamp: obs.stamp.clone(),
@@ -281,46 +340,89 @@ impl PredictorCore {
     /// The one-step prediction of s_{t+1} from the last observation s_t, the planner's action for
     /// step t and the environment of step t (`forecast.steps[0]`). `None` if the last
     /// observation is not of step t (the action came too late).
-    pub fn predict(&mut self, forecast: &Forecast, action: &Action) -> Result<Option<Prediction>, PredictorError> {
+    pub fn predict(
+        &mut self,
+        forecast: &Forecast,
+        action: &Action,
+    ) -> Result<Option<Prediction>, PredictorError> {
         let step = action.stamp.step;
         let Some(prev) = self.observed.as_ref().filter(|o| o.step == step) else {
             return Ok(None);
         };
         if forecast.stamp.step != step {
             return Err(PredictorError::Message {
-                message: format!("forecast of step {} paired with the action of step {step}", forecast.stamp.step),
+                message: format!(
+                    "forecast of step {} paired with the action of step {step}",
+                    forecast.stamp.step
+                ),
                 field: "forecast.stamp.step",
             });
         }
         let Some(env) = forecast.steps.first() else {
-            return Err(PredictorError::Message { message: format!("forecast of step {step} is empty"), field: "forecast.steps" });
-        };
-        if action.setpoints.zones() != self.layout.zones || env.occupied.len() != self.layout.zones {
             return Err(PredictorError::Message {
-                message: format!("step {step}: setpoints or occupancy for the wrong number of zones"),
+                message: format!("forecast of step {step} is empty"),
+                field: "forecast.steps",
+            });
+        };
+        if action.setpoints.zones() != self.layout.zones || env.occupied.len() != self.layout.zones
+        {
+            return Err(PredictorError::Message {
+                message: format!(
+                    "step {step}: setpoints or occupancy for the wrong number of zones"
+                ),
                 field: "action.setpoints / forecast.steps[0].occupied",
             });
         }
         write_action(&action.setpoints, &mut self.action);
         write_environment(env, &mut self.environment);
         let s = self.layout.state_dim();
-        self.member_predictions.resize(self.model.member_count() * s, 0.0);
-        let model_err = |e: mb2c_model::ShapeError| PredictorError::Message { message: format!("step {step}: {e}"), field: "model" };
-        self.model.predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions).map_err(model_err)?;
-        self.model.predict_into(&prev.state, &self.action, &self.environment, &mut self.combined).map_err(model_err)?;
+        self.member_predictions
+            .resize(self.model.member_count() * s, 0.0);
+        let model_err = |e: mb2c_model::ShapeError| PredictorError::Message {
+            message: format!("step {step}: {e}"),
+            field: "model",
+        };
+        self.model
+            .predict_members_into(
+                &prev.state,
+                &self.action,
+                &self.environment,
+                &mut self.member_predictions,
+            )
+            .map_err(model_err)?;
+        self.model
+            .predict_into(
+                &prev.state,
+                &self.action,
+                &self.environment,
+                &mut self.combined,
+            )
+            .map_err(model_err)?;
         Ok(Some(Prediction {
             stamp: forecast.stamp.clone(),
             model_version: self.version,
             predicted_state: self.combined.iter().map(|&v| f64::from(v)).collect(),
-            member_predictions: self.member_predictions.iter().map(|&v| f64::from(v)).collect(),
+            member_predictions: self
+                .member_predictions
+                .iter()
+                .map(|&v| f64::from(v))
+                .collect(),
         }))
     }
 
     /// Checks a rollout request's header against its payload length, the model and the
     /// capacity; returns its layout.
-    pub fn check_request(&self, header: &RolloutHeader, payload_len: usize) -> Result<RolloutLayout, ServeError> {
+    pub fn check_request(
+        &self,
+        header: &RolloutHeader,
+        payload_len: usize,
+    ) -> Result<RolloutLayout, ServeError> {
         let layout = header.layout();
-        let (s, a, e) = (self.model.state_dim(), self.model.action_dim(), self.model.environment_dim());
+        let (s, a, e) = (
+            self.model.state_dim(),
+            self.model.action_dim(),
+            self.model.environment_dim(),
+        );
         if (layout.state_dim, layout.action_dim, layout.env_dim) != (s, a, e) {
             return Err(ServeError::new(
                 rollout_status::BAD_REQUEST,
@@ -333,7 +435,10 @@ impl PredictorCore {
         if layout.samples == 0 || layout.horizon == 0 {
             return Err(ServeError::new(
                 rollout_status::BAD_REQUEST,
-                format!("request {}: {} samples × {} steps is empty", header.request_id, layout.samples, layout.horizon),
+                format!(
+                    "request {}: {} samples × {} steps is empty",
+                    header.request_id, layout.samples, layout.horizon
+                ),
             ));
         }
         if payload_len != layout.request_len() {
@@ -349,32 +454,55 @@ impl PredictorCore {
             ));
         }
         if header.model_version != 0 && header.model_version != self.version {
-            tracing::debug!(wanted = header.model_version, serving = self.version, "request for another model version");
+            tracing::debug!(
+                wanted = header.model_version,
+                serving = self.version,
+                "request for another model version"
+            );
         }
         Ok(layout)
     }
 
     /// Serves one request: runs the rollout straight into `out` (the loaned response payload,
     /// `samples × horizon × S`). No allocation once the buffers fit the batch.
-    pub fn serve(&mut self, header: &RolloutHeader, request: &[f32], out: &mut [f32]) -> Result<(), ServeError> {
+    pub fn serve(
+        &mut self,
+        header: &RolloutHeader,
+        request: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ServeError> {
         let layout = self.check_request(header, request.len())?;
         if out.len() != layout.response_len() {
             return Err(ServeError::new(
                 rollout_status::CAPACITY,
-                format!("request {}: response buffer has {} values, needs {}", header.request_id, out.len(), layout.response_len()),
+                format!(
+                    "request {}: response buffer has {} values, needs {}",
+                    header.request_id,
+                    out.len(),
+                    layout.response_len()
+                ),
             ));
         }
-        let (state, env, actions) = layout
-            .split_request(request)
-            .ok_or_else(|| ServeError::new(rollout_status::BAD_REQUEST, "payload does not split".into()))?;
+        let (state, env, actions) = layout.split_request(request).ok_or_else(|| {
+            ServeError::new(rollout_status::BAD_REQUEST, "payload does not split".into())
+        })?;
         if layout.samples > self.max_samples {
             // Still served (the engine grows its buffers), but the sizing was wrong: say so once.
-            tracing::warn!(samples = layout.samples, prepared = self.max_samples, "rollout larger than prepared for");
+            tracing::warn!(
+                samples = layout.samples,
+                prepared = self.max_samples,
+                "rollout larger than prepared for"
+            );
             self.max_samples = layout.samples;
         }
         self.model
             .rollout_into(state, env, actions, layout.samples, layout.horizon, out)
-            .map_err(|e| ServeError::new(rollout_status::FAILED, format!("request {}: {e}", header.request_id)))
+            .map_err(|e| {
+                ServeError::new(
+                    rollout_status::FAILED,
+                    format!("request {}: {e}", header.request_id),
+                )
+            })
     }
 
     fn apply_weights(&mut self) {
@@ -386,20 +514,34 @@ impl PredictorCore {
 }
 
 fn weighter_for(model: &Ensemble, settings: &PredictorSettings) -> EnsembleWeighter {
-    let mode = if model.mode() == EnsembleMode::SingleNetwork { EnsembleMode::SingleNetwork } else { settings.mode };
+    let mode = if model.mode() == EnsembleMode::SingleNetwork {
+        EnsembleMode::SingleNetwork
+    } else {
+        settings.mode
+    };
     EnsembleWeighter::new(mode, model.member_count(), settings.weighting)
 }
 
 fn write_state(zones: &[mb2c_msgs::ZoneState], out: &mut [f32]) {
-    for (zone, chunk) in zones.iter().zip(out.chunks_exact_mut(mb2c_msgs::ZONE_STATE_VARIABLES.len())) {
-        for (o, v) in chunk.iter_mut().zip(mb2c_msgs::layout::zone_state_values(zone)) {
+    for (zone, chunk) in zones
+        .iter()
+        .zip(out.chunks_exact_mut(mb2c_msgs::ZONE_STATE_VARIABLES.len()))
+    {
+        for (o, v) in chunk
+            .iter_mut()
+            .zip(mb2c_msgs::layout::zone_state_values(zone))
+        {
             *o = v as f32;
         }
     }
 }
 
 fn write_action(setpoints: &mb2c_msgs::Setpoints, out: &mut [f32]) {
-    for ((pair, &h), &c) in out.chunks_exact_mut(2).zip(&setpoints.heating_c).zip(&setpoints.cooling_c) {
+    for ((pair, &h), &c) in out
+        .chunks_exact_mut(2)
+        .zip(&setpoints.heating_c)
+        .zip(&setpoints.cooling_c)
+    {
         pair[0] = h as f32;
         pair[1] = c as f32;
     }

@@ -15,9 +15,14 @@
 
 use crate::{PredictorCore, PredictorSettings, load_model};
 use anyhow::{Context, bail};
-use mb2c_bus::{BatchConfig, BatchRequest, BatchServer, Bus, RolloutLayout, Wake, now_ns, qos, rollout_status};
+use mb2c_bus::{
+    BatchConfig, BatchRequest, BatchServer, Bus, RolloutLayout, Wake, now_ns, qos, rollout_status,
+};
 use mb2c_model::Ensemble;
-use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Layout, ModelUpdate, Observation, Prediction};
+use mb2c_msgs::{
+    Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Layout,
+    ModelUpdate, Observation, Prediction,
+};
 use mb2c_scenario::{Scenario, ServiceArgs};
 use std::sync::mpsc;
 use std::time::Duration;
@@ -76,31 +81,52 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     // count the server is sized for (checked against `building` below).
     let (bytes, origin, version) = match &scenario.model.path {
         Some(path) => {
-            let bytes = std::fs::read(path).with_context(|| format!("cannot read the model file {}", path.display()))?;
+            let bytes = std::fs::read(path)
+                .with_context(|| format!("cannot read the model file {}", path.display()))?;
             (bytes, path.display().to_string(), 1)
         }
         None => match model_sub.receive_timeout(startup) {
-            Ok(Some(update)) => (update.model_file, format!("`model` message version {}", update.version), update.version),
-            Ok(None) => bail!("no model.path in the scenario and no `model` message within {} ms", startup.as_millis()),
+            Ok(Some(update)) => (
+                update.model_file,
+                format!("`model` message version {}", update.version),
+                update.version,
+            ),
+            Ok(None) => bail!(
+                "no model.path in the scenario and no `model` message within {} ms",
+                startup.as_millis()
+            ),
             Err(e) if e.is_termination() => return Ok(()),
             Err(e) => return Err(e.into()),
         },
     };
-    let first = Ensemble::from_bytes(&bytes).with_context(|| format!("cannot load the model {origin}"))?;
+    let first =
+        Ensemble::from_bytes(&bytes).with_context(|| format!("cannot load the model {origin}"))?;
     let zones = first.action_dim() / 2;
-    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(&scenario, Layout::new(zones)))?;
+    let server = bus.batch_server(
+        qos::ROLLOUT_SERVICE,
+        batch_config(&scenario, Layout::new(zones)),
+    )?;
     mb2c_scenario::announce_ready(SERVICE);
 
     let info = match building_sub.receive_timeout(startup) {
         Ok(Some(info)) => info,
-        Ok(None) => bail!("no `building` message from the simulator within {} ms", startup.as_millis()),
+        Ok(None) => bail!(
+            "no `building` message from the simulator within {} ms",
+            startup.as_millis()
+        ),
         Err(e) if e.is_termination() => return Ok(()),
         Err(e) => return Err(e.into()),
     };
     crate::check_model(&first, &origin, version, &info)?;
     let settings = PredictorSettings::from_scenario(&scenario);
-    let mut core = PredictorCore::new(&info, settings, first, version, scenario.controller.samples)?;
-    tracing::info!(members = core.member_count(), version, zones = info.zones.len(), "serving rollouts");
+    let mut core =
+        PredictorCore::new(&info, settings, first, version, scenario.controller.samples)?;
+    tracing::info!(
+        members = core.member_count(),
+        version,
+        zones = info.zones.len(),
+        "serving rollouts"
+    );
 
     // Model updates are decoded off the serving thread: a large file must not delay a decision.
     let (to_loader, loader_in) = mpsc::channel::<ModelUpdate>();
@@ -111,7 +137,8 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         .spawn(move || {
             for update in loader_in {
                 let origin = format!("`model` message version {}", update.version);
-                let result = load_model(&update.model_file, &origin, update.version, &loader_info).map_err(|e| e.to_string());
+                let result = load_model(&update.model_file, &origin, update.version, &loader_info)
+                    .map_err(|e| e.to_string());
                 if loader_out.send((update.version, result)).is_err() {
                     return;
                 }
@@ -122,23 +149,44 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
 
     // The last few forecasts by step: under load the forecast of step t+1 can arrive before the
     // action of step t has been read, and that action still needs its own forecast.
-    let mut pending_obs: std::collections::VecDeque<Observation> = std::collections::VecDeque::new();
-    let mut recent_forecasts: std::collections::VecDeque<Forecast> = std::collections::VecDeque::with_capacity(RECENT_FORECASTS);
+    let mut pending_obs: std::collections::VecDeque<Observation> =
+        std::collections::VecDeque::new();
+    let mut recent_forecasts: std::collections::VecDeque<Forecast> =
+        std::collections::VecDeque::with_capacity(RECENT_FORECASTS);
     let waiter = bus.waiter()?;
-    let mut set = waiter.attach(&[&obs_sub, &forecast_sub, &action_sub, &model_sub, &episode_sub, &server])?;
+    let mut set = waiter.attach(&[
+        &obs_sub,
+        &forecast_sub,
+        &action_sub,
+        &model_sub,
+        &episode_sub,
+        &server,
+    ])?;
     let result = loop {
         // Poll the loader often while it works (its answers do not wake the waiter).
-        let timeout = if loads_pending > 0 { Duration::from_millis(20) } else { Duration::from_secs(1) };
+        let timeout = if loads_pending > 0 {
+            Duration::from_millis(20)
+        } else {
+            Duration::from_secs(1)
+        };
         match set.wait(timeout)? {
             Wake::TerminationRequested => break Ok(()),
             Wake::Timeout | Wake::Ready(_) => {}
         }
         while let Some(update) = model_sub.try_receive()? {
-            if update.version == core.model_version() || core.staged_version() == Some(update.version) {
+            if update.version == core.model_version()
+                || core.staged_version() == Some(update.version)
+            {
                 continue;
             }
-            tracing::info!(version = update.version, bytes = update.model_file.len(), "model update received");
-            to_loader.send(update).context("the model loader thread stopped")?;
+            tracing::info!(
+                version = update.version,
+                bytes = update.model_file.len(),
+                "model update received"
+            );
+            to_loader
+                .send(update)
+                .context("the model loader thread stopped")?;
             loads_pending += 1;
         }
         while let Ok((version, loaded)) = from_loader.try_recv() {
@@ -146,9 +194,13 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             match loaded {
                 Ok(model) => match core.stage(model, version, "`model` message") {
                     Ok(()) => tracing::info!(version, "model staged for the next step"),
-                    Err(e) => tracing::error!(error = %e, "model update refused; keeping the current model"),
+                    Err(e) => {
+                        tracing::error!(error = %e, "model update refused; keeping the current model")
+                    }
                 },
-                Err(e) => tracing::error!(version, error = %e, "model update refused; keeping the current model"),
+                Err(e) => {
+                    tracing::error!(version, error = %e, "model update refused; keeping the current model")
+                }
             }
         }
         // Observations and actions are handled in step order (obs t, action t, obs t+1, …): under
@@ -164,19 +216,32 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             recent_forecasts.push_back(forecast);
         }
         while let Some(action) = action_sub.try_receive()? {
-            while pending_obs.front().is_some_and(|o| o.stamp.step <= action.stamp.step) {
+            while pending_obs
+                .front()
+                .is_some_and(|o| o.stamp.step <= action.stamp.step)
+            {
                 let obs = pending_obs.pop_front().expect("checked");
                 observe(&mut core, &obs, &mut weights_pub)?;
             }
-            let Some(forecast) = recent_forecasts.iter().rev().find(|f| f.stamp.step == action.stamp.step) else {
-                tracing::debug!(step = action.stamp.step, "no forecast for this action's step: no prediction");
+            let Some(forecast) = recent_forecasts
+                .iter()
+                .rev()
+                .find(|f| f.stamp.step == action.stamp.step)
+            else {
+                tracing::debug!(
+                    step = action.stamp.step,
+                    "no forecast for this action's step: no prediction"
+                );
                 continue;
             };
             match core.predict(forecast, &action) {
                 Ok(Some(prediction)) => {
                     prediction_pub.publish(&prediction)?;
                 }
-                Ok(None) => tracing::debug!(step = action.stamp.step, "action for a past step: no prediction"),
+                Ok(None) => tracing::debug!(
+                    step = action.stamp.step,
+                    "action for a past step: no prediction"
+                ),
                 Err(e) => tracing::error!(error = %e, "no prediction"),
             }
         }
@@ -188,7 +253,10 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         }
         let mut over = false;
         while let Some(event) = episode_sub.try_receive()? {
-            if matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted) {
+            if matches!(
+                event.kind,
+                EpisodeEventKind::End | EpisodeEventKind::Aborted
+            ) {
                 tracing::info!(kind = ?event.kind, "episode over");
                 over = true;
             }
@@ -204,7 +272,11 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
 
 /// Answers one request: the rollout written straight into the loaned response, or an error
 /// status. Only a failing bus is an error of the service; a bad request is the client's.
-pub fn serve_one(core: &mut PredictorCore, server: &BatchServer, request: &BatchRequest<'_>) -> anyhow::Result<()> {
+pub fn serve_one(
+    core: &mut PredictorCore,
+    server: &BatchServer,
+    request: &BatchRequest<'_>,
+) -> anyhow::Result<()> {
     let received_ns = now_ns();
     let header = *request.header();
     let layout = match core.check_request(&header, request.data().len()) {
@@ -219,7 +291,12 @@ pub fn serve_one(core: &mut PredictorCore, server: &BatchServer, request: &Batch
     let mut loan = match request.loan_response(len) {
         Ok(loan) => loan,
         Err(mb2c_bus::BusError::TooLarge { .. }) => {
-            tracing::warn!(samples = layout.samples, horizon = layout.horizon, server = server.name(), "rollout exceeds the response buffer");
+            tracing::warn!(
+                samples = layout.samples,
+                horizon = layout.horizon,
+                server = server.name(),
+                "rollout exceeds the response buffer"
+            );
             request.respond_error(rollout_status::CAPACITY)?;
             return Ok(());
         }
