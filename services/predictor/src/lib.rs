@@ -6,6 +6,8 @@
 //!   weighting, `weighted` or `uniform`); it answers rollout requests by running
 //!   [`Ensemble::rollout_into`] straight into the caller's (shared-memory) output slice; and it
 //!   swaps in a new model at a step boundary, restarting the weighting history.
+//! - [`order::StepOrder`] feeds it the observations, forecasts and actions in step order however
+//!   they arrived, and counts any step that gets no `weights` or `prediction`.
 //! - [`shell`] is the bus around it: `obs`/`forecast`/`action`/`model` in, `weights` and
 //!   `prediction` out, and the `rollout` batch service.
 //!
@@ -16,6 +18,7 @@
 //! step t+1, equal to `Forecast::steps[0]` of step t). The members are deterministic, so this is
 //! exactly the prediction published at step t whenever the planner's action was applied.
 
+pub mod order;
 pub mod shell;
 
 use mb2c_bus::{RolloutHeader, RolloutLayout, rollout_status};

@@ -10,9 +10,14 @@
 //!   next step boundary;
 //! - rollout requests → served in place into the loaned response (no copy, no allocation).
 //!
-//! Subscriptions are drained before requests are served, so a request for step t always sees
-//! the observation of step t (published before the planner could ask).
+//! Observations, forecasts and actions go through [`StepOrder`] (exactly one `weights` per
+//! observation and one `prediction` per action, in step order, gaps counted and reported). The
+//! subscriptions are drained before *every* request (one request per turn), so a request for
+//! step t always sees the observation of step t (published before the planner could ask), and a
+//! planner that keeps the server busy cannot hold the observations back. At the episode's end
+//! everything already received is handled before the loop stops.
 
+use crate::order::{Output, StepCounts, StepOrder};
 use crate::{PredictorCore, PredictorSettings, load_model};
 use anyhow::{Context, bail};
 use mb2c_bus::{
@@ -42,24 +47,6 @@ pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
 
 /// A decoded model from the loader thread.
 type Loaded = (u64, Result<Ensemble, String>);
-
-/// Feeds one observation to the core and publishes the weights it gives.
-fn observe(
-    core: &mut PredictorCore,
-    obs: &Observation,
-    weights_pub: &mut mb2c_bus::Publisher<EnsembleWeights>,
-) -> anyhow::Result<()> {
-    match core.observe(obs) {
-        Ok(weights) => {
-            weights_pub.publish(&weights)?;
-        }
-        Err(e) => tracing::error!(error = %e, "observation not used"),
-    }
-    Ok(())
-}
-
-/// Forecasts kept for matching late actions to their step.
-const RECENT_FORECASTS: usize = 8;
 
 pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let scenario = args.load_scenario()?;
@@ -147,12 +134,14 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         .context("cannot start the model loader thread")?;
     let mut loads_pending = 0usize;
 
-    // The last few forecasts by step: under load the forecast of step t+1 can arrive before the
-    // action of step t has been read, and that action still needs its own forecast.
-    let mut pending_obs: std::collections::VecDeque<Observation> =
-        std::collections::VecDeque::new();
-    let mut recent_forecasts: std::collections::VecDeque<Forecast> =
-        std::collections::VecDeque::with_capacity(RECENT_FORECASTS);
+    let mut order = StepOrder::new();
+    let mut publish = |output: Output| -> anyhow::Result<()> {
+        match output {
+            Output::Weights(weights) => weights_pub.publish(&weights)?,
+            Output::Prediction(prediction) => prediction_pub.publish(&prediction)?,
+        };
+        Ok(())
+    };
     let waiter = bus.waiter()?;
     let mut set = waiter.attach(&[
         &obs_sub,
@@ -203,54 +192,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 }
             }
         }
-        // Observations and actions are handled in step order (obs t, action t, obs t+1, …): under
-        // load several of each can be waiting at once, and a prediction for action t needs the
-        // core to be at observation t, not past it.
-        while let Some(obs) = obs_sub.try_receive()? {
-            pending_obs.push_back(obs);
-        }
-        while let Some(forecast) = forecast_sub.try_receive()? {
-            if recent_forecasts.len() == RECENT_FORECASTS {
-                recent_forecasts.pop_front();
-            }
-            recent_forecasts.push_back(forecast);
-        }
-        while let Some(action) = action_sub.try_receive()? {
-            while pending_obs
-                .front()
-                .is_some_and(|o| o.stamp.step <= action.stamp.step)
-            {
-                let obs = pending_obs.pop_front().expect("checked");
-                observe(&mut core, &obs, &mut weights_pub)?;
-            }
-            let Some(forecast) = recent_forecasts
-                .iter()
-                .rev()
-                .find(|f| f.stamp.step == action.stamp.step)
-            else {
-                tracing::debug!(
-                    step = action.stamp.step,
-                    "no forecast for this action's step: no prediction"
-                );
-                continue;
-            };
-            match core.predict(forecast, &action) {
-                Ok(Some(prediction)) => {
-                    prediction_pub.publish(&prediction)?;
-                }
-                Ok(None) => tracing::debug!(
-                    step = action.stamp.step,
-                    "action for a past step: no prediction"
-                ),
-                Err(e) => tracing::error!(error = %e, "no prediction"),
-            }
-        }
-        while let Some(obs) = pending_obs.pop_front() {
-            observe(&mut core, &obs, &mut weights_pub)?;
-        }
-        while let Some(request) = server.try_receive()? {
-            serve_one(&mut core, &server, &request)?;
-        }
+        // The end first: the simulator publishes it after its last observation, and the planner
+        // its last action before that observation, so once the end is seen everything the
+        // episode still owes a message for is already waiting below and gets handled.
         let mut over = false;
         while let Some(event) = episode_sub.try_receive()? {
             if matches!(
@@ -261,13 +205,48 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 over = true;
             }
         }
+        while let Some(obs) = obs_sub.try_receive()? {
+            order.observation(obs);
+        }
+        while let Some(forecast) = forecast_sub.try_receive()? {
+            order.forecast(forecast);
+        }
+        while let Some(action) = action_sub.try_receive()? {
+            order.action(&mut core, &action, &mut publish)?;
+        }
+        order.flush(&mut core, &mut publish)?;
         if over {
+            report(&order.counts());
             break Ok(());
+        }
+        // One request per turn, then the subscriptions again: a planner that keeps requesting
+        // must not starve the observations (the request for step t must see observation t, and
+        // every step's weights must go out), and handling what already arrived takes
+        // microseconds against a rollout's milliseconds. More requests waiting make the next
+        // wait return at once.
+        if let Some(request) = server.try_receive()? {
+            serve_one(&mut core, &server, &request)?;
         }
     };
     drop(to_loader);
     let _ = loader.join();
     result
+}
+
+/// Logs what went through at the end of the episode; any gap as a warning.
+fn report(counts: &StepCounts) {
+    if counts.is_complete() {
+        tracing::info!(
+            observations = counts.observations,
+            actions = counts.actions,
+            "every step's weights and prediction published"
+        );
+    } else {
+        tracing::warn!(
+            ?counts,
+            "steps without weights or prediction (see the warnings above)"
+        );
+    }
 }
 
 /// Answers one request: the rollout written straight into the loaned response, or an error

@@ -569,3 +569,141 @@ fn a_hot_swap_takes_effect_at_the_next_step_and_restarts_the_weighting() {
     assert_eq!(next.stamp.step, 4);
     assert_eq!(next.model_version, 2);
 }
+
+/// Forecasts (one step long) and actions of a trajectory: the action of step t is what step t+1
+/// reports as applied.
+fn forecasts_and_actions(observations: &[Observation]) -> (Vec<Forecast>, Vec<Action>) {
+    observations
+        .windows(2)
+        .map(|pair| {
+            let stamp = pair[0].stamp.clone();
+            (
+                Forecast {
+                    stamp: stamp.clone(),
+                    steps: vec![pair[1].environment.clone()],
+                },
+                Action {
+                    stamp,
+                    setpoints: pair[1].applied.clone(),
+                    controller: "mppi".into(),
+                },
+            )
+        })
+        .unzip()
+}
+
+#[test]
+fn a_backlog_of_steps_gives_every_weights_and_prediction_once_in_step_order() {
+    use crate::order::{Output, StepOrder};
+    let zones = 2;
+    let (model, mut truth) = ensemble_with_a_bad_member(zones);
+    let observations = trajectory(&mut truth, zones, 20, 8);
+    let (forecasts, actions) = forecasts_and_actions(&observations);
+    // The reference: one step at a time, as an idle predictor sees them.
+    let mut reference = PredictorCore::new(
+        &building(zones),
+        PredictorSettings::default(),
+        model.clone(),
+        1,
+        8,
+    )
+    .unwrap();
+    let mut expected = Vec::new();
+    for (t, obs) in observations.iter().enumerate() {
+        expected.push(Output::Weights(reference.observe(obs).unwrap()));
+        if let (Some(f), Some(a)) = (forecasts.get(t), actions.get(t)) {
+            expected.push(Output::Prediction(
+                reference.predict(f, a).unwrap().unwrap(),
+            ));
+        }
+    }
+    // A predictor descheduled for the whole episode finds every message waiting at once, topic
+    // by topic; one that wakes every few steps finds bursts. Both publish the same, in order.
+    for burst in [observations.len(), 3, 1] {
+        let mut core = PredictorCore::new(
+            &building(zones),
+            PredictorSettings::default(),
+            model.clone(),
+            1,
+            8,
+        )
+        .unwrap();
+        let mut order = StepOrder::new();
+        let mut published = Vec::new();
+        let mut publish = |o: Output| -> Result<(), ()> {
+            published.push(o);
+            Ok(())
+        };
+        for start in (0..observations.len()).step_by(burst) {
+            let end = (start + burst).min(observations.len());
+            observations[start..end]
+                .iter()
+                .for_each(|o| order.observation(o.clone()));
+            forecasts[start.min(forecasts.len())..end.min(forecasts.len())]
+                .iter()
+                .for_each(|f| order.forecast(f.clone()));
+            for a in &actions[start.min(actions.len())..end.min(actions.len())] {
+                order.action(&mut core, a, &mut publish).unwrap();
+            }
+            order.flush(&mut core, &mut publish).unwrap();
+        }
+        assert_eq!(published, expected, "bursts of {burst}");
+        let counts = order.counts();
+        assert!(counts.is_complete(), "{counts:?}");
+        assert_eq!((counts.weights, counts.predictions), (21, 20));
+    }
+}
+
+#[test]
+fn a_missing_observation_or_forecast_is_counted_as_a_gap() {
+    use crate::order::{Output, StepOrder};
+    let zones = 2;
+    let (model, mut truth) = ensemble_with_a_bad_member(zones);
+    let observations = trajectory(&mut truth, zones, 6, 2);
+    let (forecasts, actions) = forecasts_and_actions(&observations);
+    let mut core =
+        PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 8).unwrap();
+    let mut order = StepOrder::new();
+    let mut steps = Vec::new();
+    let mut publish = |o: Output| -> Result<(), ()> {
+        steps.push(match o {
+            Output::Weights(w) => ('w', w.stamp.step),
+            Output::Prediction(p) => ('p', p.stamp.step),
+        });
+        Ok(())
+    };
+    for t in 0..observations.len() {
+        // Observation 3 and the forecast of step 1 never arrive.
+        if t != 3 {
+            order.observation(observations[t].clone());
+        }
+        if t < actions.len() {
+            if t != 1 {
+                order.forecast(forecasts[t].clone());
+            }
+            order.action(&mut core, &actions[t], &mut publish).unwrap();
+        }
+        order.flush(&mut core, &mut publish).unwrap();
+    }
+    let counts = order.counts();
+    assert!(!counts.is_complete());
+    assert_eq!(counts.observation_gaps, 1, "{counts:?}");
+    // Step 1: no forecast; step 3: the core is still at observation 2.
+    assert_eq!(counts.predictions_missed, 2, "{counts:?}");
+    assert_eq!(
+        steps,
+        [
+            ('w', 0),
+            ('p', 0),
+            ('w', 1),
+            ('w', 2),
+            ('p', 2),
+            ('w', 4),
+            ('p', 4),
+            ('w', 5),
+            ('p', 5),
+            ('w', 6)
+        ],
+        "{counts:?}"
+    );
+}
