@@ -36,10 +36,6 @@ fn dataset(building: &BuildingInfo, observations: &[Observation]) -> Dataset {
 }
 
 #[test]
-// Ignored because it is flaky when the whole suite runs at once on 2 cores: the predictor then
-// publishes fewer `weights` messages than observations (seen: 32 of 96), an open defect of the
-// predictor shell (issue 5). It passes alone: `cargo nextest run -p mb2c-e2e --run-ignored all --test predictor`.
-#[ignore = "flaky under full-suite load: predictor drops weights (issue 5)"]
 fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     let scratch = Scratch::new("predictor");
     // A day of rule-based data from the in-process simulator, and a small two-member ensemble.
@@ -90,17 +86,19 @@ fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     assert_eq!(plans.len(), steps);
     assert!(plans.iter().all(|p| p.model_version == 1 && p.samples == 64 && p.latency.bus_ms > 0.0), "{:?}", plans[0]);
 
-    // One weights message per observation, one prediction per action. The recorder stops at the
-    // episode's end, which can overtake the last step's weights and the last prediction; every
-    // earlier one was published before the next decision could be made.
-    assert!(weights.len() >= steps, "{} weights messages", weights.len());
+    // The predictor's contract (services/predictor/src/order.rs): exactly one `weights` per
+    // observation (steps 0..=96; the first carries the weights of an empty history) and one
+    // `prediction` per action that came in time (here all: steps 0..=95), in step order. It
+    // handles everything it received before it stops at the episode's end.
+    let published = |steps: Vec<u64>| format!("steps {steps:?}\nlauncher stderr:\n{stderr}");
+    assert_eq!(weights.len(), observations.len(), "weights of {}", published(weights.iter().map(|w| w.stamp.step).collect()));
     for (i, w) in weights.iter().enumerate() {
         assert_eq!(w.stamp.step, i as u64);
         assert_eq!(w.weights.len(), 2);
         assert!((w.weights.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{w:?}");
     }
     assert!(weights.last().unwrap().member_errors.iter().all(|&e| e > 0.0 && e.is_finite()));
-    assert!(predictions.len() >= steps - 1, "{} predictions", predictions.len());
+    assert_eq!(predictions.len(), actions.len(), "predictions of {}", published(predictions.iter().map(|p| p.stamp.step).collect()));
     for (i, p) in predictions.iter().enumerate() {
         assert_eq!(p.stamp.step, i as u64);
     }
