@@ -236,10 +236,20 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     Ok(RunOutcome { run_id, domain, recording, kpis, zone_names, aborted })
 }
 
+/// Relays a service's log line above the progress bar, or straight to stderr when the bar is
+/// hidden (`--quiet`, or stderr not a terminal), where `ProgressBar::println` prints nothing.
+fn relay(progress: &ProgressBar, service: &str, line: &str) {
+    if progress.is_hidden() {
+        eprintln!("[{service}] {line}");
+    } else {
+        progress.println(format!("[{service}] {line}"));
+    }
+}
+
 fn break_with_shutdown(supervisor: &mut Supervisor, progress: &ProgressBar) {
     for event in supervisor.shutdown(Duration::from_secs(10)) {
         if let ChildEvent::Log { service, line } = event {
-            progress.println(format!("[{service}] {line}"));
+            relay(progress, &service, &line);
         }
     }
     progress.abandon();
@@ -248,7 +258,7 @@ fn break_with_shutdown(supervisor: &mut Supervisor, progress: &ProgressBar) {
 /// Relays logs; turns an unexpected exit into an error naming the service and its status.
 fn handle_child_event(event: ChildEvent, episode_over: bool, progress: &ProgressBar) -> anyhow::Result<()> {
     match event {
-        ChildEvent::Log { service, line } => progress.println(format!("[{service}] {line}")),
+        ChildEvent::Log { service, line } => relay(progress, &service, &line),
         ChildEvent::Ready { .. } => {}
         ChildEvent::Exited { service, status } => {
             if !(status.success() && episode_over) {
@@ -269,7 +279,7 @@ fn wait_ready(supervisor: &mut Supervisor, service: &str, timeout: Duration, pro
         match supervisor.next_event(left) {
             Some(ChildEvent::Ready { service: s }) if s == service => return Ok(()),
             Some(ChildEvent::Ready { .. }) => {}
-            Some(ChildEvent::Log { service, line }) => progress.println(format!("[{service}] {line}")),
+            Some(ChildEvent::Log { service, line }) => relay(progress, &service, &line),
             Some(ChildEvent::Exited { service, status }) => {
                 bail!("service {service} stopped while starting ({})", describe_status(&status))
             }
