@@ -187,6 +187,11 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let mut set = waiter.attach(&[&obs_sub, &episode_sub, &building_sub])?;
     let result: anyhow::Result<()> = loop {
         while let Some(event) = supervisor.next_event(Duration::ZERO) {
+            // A service that exits after the end published the end first: read it before judging
+            // the exit (under load the exit can be seen before the bus wakes us for the end).
+            if matches!(event, ChildEvent::Exited { .. }) && !episode_over {
+                episode_over = read_episode(&episode_sub, &mut kpis, &mut aborted)?;
+            }
             if let Err(e) = handle_child_event(event, episode_over, &progress) {
                 break_with_shutdown(&mut supervisor, &progress);
                 return Err(e);
@@ -203,18 +208,7 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
                 while let Some(info) = building_sub.try_receive()? {
                     zone_names = info.zones.iter().map(|z| z.name.clone()).collect();
                 }
-                while let Some(event) = episode_sub.try_receive()? {
-                    match event.kind {
-                        EpisodeEventKind::Start => {}
-                        EpisodeEventKind::End | EpisodeEventKind::Aborted => {
-                            if event.kind == EpisodeEventKind::Aborted {
-                                aborted = Some(event.reason.clone().unwrap_or_else(|| "aborted".into()));
-                            }
-                            kpis = event.kpis;
-                            episode_over = true;
-                        }
-                    }
-                }
+                episode_over |= read_episode(&episode_sub, &mut kpis, &mut aborted)?;
             }
             Wake::Timeout => {}
             Wake::TerminationRequested => {
@@ -234,6 +228,28 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let kpis = kpis.context("the simulator ended without reporting KPIs")?;
     let _ = std::fs::remove_dir_all(&work_dir);
     Ok(RunOutcome { run_id, domain, recording, kpis, zone_names, aborted })
+}
+
+/// Reads the waiting `episode` events; true if one was the end (KPIs and any abort reason noted).
+fn read_episode(
+    sub: &mb2c_bus::Subscriber<EpisodeEvent>,
+    kpis: &mut Option<EpisodeKpis>,
+    aborted: &mut Option<String>,
+) -> Result<bool, mb2c_bus::BusError> {
+    let mut over = false;
+    while let Some(event) = sub.try_receive()? {
+        match event.kind {
+            EpisodeEventKind::Start => {}
+            EpisodeEventKind::End | EpisodeEventKind::Aborted => {
+                if event.kind == EpisodeEventKind::Aborted {
+                    *aborted = Some(event.reason.clone().unwrap_or_else(|| "aborted".into()));
+                }
+                *kpis = event.kpis;
+                over = true;
+            }
+        }
+    }
+    Ok(over)
 }
 
 /// Relays a service's log line above the progress bar, or straight to stderr when the bar is
