@@ -88,18 +88,19 @@ pub struct MppiConfig {
 }
 
 impl Default for MppiConfig {
-    /// The paper's K = 1000, H = 20, with the scenario defaults σ = 1 °C, λ = 1, one iteration.
+    /// The paper's K = 1000, H = 20, with the scenario defaults σ = 1 °C, λ = 0.2, ρ = 0.9, one
+    /// iteration.
     fn default() -> Self {
         Self {
             samples: 1000,
             horizon: 20,
             noise_std: NoiseStd::Uniform(1.0),
-            temperature: 1.0,
+            temperature: 0.2,
             iterations: 1,
             warm_start: WarmStart::AppendLast,
             seed: 0,
             projected_update: false,
-            noise_correlation: 0.0,
+            noise_correlation: 0.9,
         }
     }
 }

@@ -193,7 +193,10 @@ pub struct MppiSection {
 
 impl Default for MppiSection {
     fn default() -> Self {
-        Self { sigma_c: 1.0, lambda: 1.0, iterations: 1, projected_update: false, noise_correlation: 0.0 }
+        // λ and ρ from a sweep on the embedded building (Chicago, 8–14 January, model trained on
+        // the 60 days before; services/planner/README.md): white noise and λ = 1 lost to the
+        // rule-based policy on the paper's reward, λ = 0.2 with ρ = 0.9 beat it.
+        Self { sigma_c: 1.0, lambda: 0.2, iterations: 1, projected_update: false, noise_correlation: 0.9 }
     }
 }
 
