@@ -64,6 +64,17 @@ pub fn run_mb2c(exe: &Path, args: &[&str], cwd: &Path, deadline: Duration) -> Ou
     }
 }
 
+/// Runs `mb2c run <scenario> --out <recording> --quiet` in the scratch directory, asserts that it
+/// succeeded (printing both streams if not), and returns (stdout, stderr).
+pub fn run_scenario(exe: &Path, scratch: &Scratch, scenario: &Path, recording: &Path, deadline: Duration) -> (String, String) {
+    let args = ["run", scenario.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"];
+    let out = run_mb2c(exe, &args, &scratch.0, deadline);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+    (stdout, stderr)
+}
+
 /// Waits for `child` up to `deadline`; kills it and returns `None` if it is still running then.
 pub fn wait_with_deadline(child: &mut Child, deadline: Duration) -> Option<ExitStatus> {
     let until = Instant::now() + deadline;

@@ -1,7 +1,7 @@
 //! The real processes for two simulated days: the recording alone holds every step's observation
 //! and action, in order, identical to an in-process run of the same cores with the same seed.
 
-use mb2c_e2e::{Scratch, run_mb2c};
+use mb2c_e2e::Scratch;
 use mb2c_msgs::{Action, BuildingInfo, EpisodeEvent, EpisodeEventKind, Forecast, Observation};
 use mb2c_recording::Recording;
 use mb2c_scenario::Scenario;
@@ -20,15 +20,7 @@ fn two_day_scenario(seed: u64, weather: &str) -> Scenario {
 fn run_and_check(scratch: &Scratch, scenario: &Scenario, file: &str) {
     let scenario_path = scratch.write(&format!("{file}.toml"), &scenario.to_toml());
     let recording = scratch.path(&format!("{file}.mcap"));
-    let out = run_mb2c(
-        Path::new(EXE),
-        &["run", scenario_path.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"],
-        &scratch.0,
-        Duration::from_secs(240),
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+    let (stdout, _) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
     assert!(stdout.contains("recording:"), "no recording line in:\n{stdout}");
 
     let rec = Recording::open(&recording).unwrap();

@@ -2,7 +2,7 @@
 //! in lockstep with the simulator for a day (the planner would fail otherwise), no predictor is
 //! started, every step is planned in time (no fallback), and the run matches an in-process one.
 
-use mb2c_e2e::{Scratch, run_mb2c};
+use mb2c_e2e::Scratch;
 use mb2c_msgs::{Action, EpisodeEvent, EpisodeEventKind, Observation};
 use mb2c_recording::Recording;
 use mb2c_scenario::Scenario;
@@ -23,15 +23,7 @@ fn a_day_of_mppi_over_ground_truth_rollouts_through_the_processes() {
     .unwrap();
     let scenario_path = scratch.write("ground-truth.toml", &scenario.to_toml());
     let recording = scratch.path("ground-truth.mcap");
-    let out = run_mb2c(
-        Path::new(EXE),
-        &["run", scenario_path.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"],
-        &scratch.0,
-        Duration::from_secs(240),
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+    let (_, stderr) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
     assert!(!stderr.contains("predictor"), "ground-truth rollouts start no predictor:\n{stderr}");
 
     let rec = Recording::open(&recording).unwrap();

@@ -26,15 +26,7 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
          [recording]\ndir = \"recordings\"\n",
     );
     let recording = scratch.path("mppi.mcap");
-    let out = run_mb2c(
-        Path::new(EXE),
-        &["run", scenario.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"],
-        &scratch.0,
-        Duration::from_secs(300),
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+    let (stdout, _) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario, &recording, Duration::from_secs(300));
 
     // 1. The collection: two exploration days ending the day before 10 January.
     assert!(stdout.contains("collecting 2 days of exploration data (01-08 1991)"), "{stdout}");

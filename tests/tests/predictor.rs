@@ -3,7 +3,7 @@
 //! what is checked is the plumbing: every action valid and on time (no fallback), the weights
 //! and one-step predictions published every step, the plans made over the predictor's model.
 
-use mb2c_e2e::{Scratch, run_mb2c};
+use mb2c_e2e::Scratch;
 use mb2c_model::{Dataset, TrainConfig, VariableNames};
 use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, Observation, Plan, Prediction};
 use mb2c_recording::Recording;
@@ -58,15 +58,7 @@ fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     );
     let scenario_path = scratch.write("mppi.toml", &text);
     let recording = scratch.path("mppi.mcap");
-    let out = run_mb2c(
-        Path::new(EXE),
-        &["run", scenario_path.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"],
-        &scratch.0,
-        Duration::from_secs(300),
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "mb2c run failed ({:?}):\n{stdout}\n{stderr}", out.status);
+    let (_, stderr) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(300));
 
     let rec = Recording::open(&recording).unwrap();
     let building = mb2c_e2e::read_all::<BuildingInfo>(&rec).pop().unwrap();

@@ -19,10 +19,10 @@ const READY: Duration = Duration::from_secs(60);
 fn the_trainer_publishes_a_model_that_the_recording_holds() {
     let scratch = Scratch::new("trainer");
     let domain = unique_domain("tr");
-    // Three days, retraining every day on a small network (fast), the newest day held out.
+    // Six days, retraining every day on a small network (fast), the newest day held out.
     let scenario = scratch.write(
         "scenario.toml",
-        "name = \"trainer\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-09\"\ndays = 3\n\
+        "name = \"trainer\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-09\"\ndays = 6\n\
          [trainer]\nretrain_every_days = 1\nwindow_days = 2\n\
          [model]\nmembers = 2\nhidden = [16]\nepochs = 5\nbatch_size = 64\n",
     );
@@ -38,8 +38,13 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     let _planner = Service::start(exe, "planner", &common, READY);
     let mut simulator = Service::start(exe, "simulator", &common, READY);
 
-    // The first retraining runs at the end of day 2 (step 192); it must arrive during the run.
-    let update = models.receive_timeout(Duration::from_secs(50)).unwrap().expect("a model within 50 s");
+    // The first retraining runs at the end of day 2 (step 192); it must arrive during the run, so
+    // four more days follow (a retraining still running at the episode end is abandoned, and on a
+    // loaded machine one simulated day can pass faster than a retraining).
+    let update = models
+        .receive_timeout(Duration::from_secs(50))
+        .unwrap()
+        .unwrap_or_else(|| panic!("no model within 50 s; trainer:\n{}\nsimulator:\n{}", trainer.logs(), simulator.logs()));
     assert_eq!((update.version, update.parent_version), (1, 0));
     assert!(simulator.wait(Duration::from_secs(50)).expect("the episode ends").success(), "{}", simulator.logs());
     assert!(recorder.wait(Duration::from_secs(20)).expect("the recorder stops").success(), "{}", recorder.logs());
@@ -58,6 +63,6 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     let range = model.info().data_range.unwrap();
     assert!(range.last_step < 96, "{range:?}");
     let obs_count = rec.messages::<Observation>().unwrap().count();
-    assert_eq!(obs_count, 3 * 96 + 1);
+    assert_eq!(obs_count, 6 * 96 + 1);
     cleanup(&domain);
 }
