@@ -16,7 +16,7 @@ use mb2c_model::{
     Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo,
     VariableNames,
 };
-use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds, Stamp, ZoneInfo};
+use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds};
 use mb2c_planner::remote::{RemoteRollouts, batch_config};
 use mb2c_planner::{Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
@@ -34,31 +34,11 @@ const MAX_HORIZON: usize = 40;
 const READY: &str = "decision-latency-server-ready";
 
 fn zone_names() -> Vec<String> {
-    (1..=ZONES).map(|i| format!("SPACE{i}-1")).collect()
+    mb2c_testkit::zone_names(ZONES)
 }
 
 fn building() -> BuildingInfo {
-    BuildingInfo {
-        stamp: Stamp::default(),
-        backend: "bench".into(),
-        building: "5ZoneAutoDXVAV".into(),
-        weather: "bench".into(),
-        zones: zone_names()
-            .into_iter()
-            .map(|name| ZoneInfo {
-                name,
-                floor_area_m2: 100.0,
-                volume_m3: 250.0,
-                design_occupants: 10.0,
-            })
-            .collect(),
-        bounds: SetpointBounds::default(),
-        step_seconds: 900,
-        episode_steps: 96,
-        start_year: 1991,
-        start_month: 1,
-        start_day: 1,
-    }
+    BuildingInfo { backend: "bench".into(), building: "5ZoneAutoDXVAV".into(), weather: "bench".into(), ..mb2c_testkit::building("bench", ZONES) }
 }
 
 /// Xavier-initialised members with statistics of plausible rows: a rollout's cost does not

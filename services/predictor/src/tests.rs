@@ -1,37 +1,15 @@
 use super::*;
 use mb2c_model::{Dataset, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo};
 use mb2c_msgs::{
-    Environment, EnvironmentStep, SetpointBounds, Setpoints, Stamp, ZoneInfo, ZoneState,
+    Environment, EnvironmentStep, Setpoints, Stamp, ZoneState,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub(crate) fn zone_names(zones: usize) -> Vec<String> {
-    (1..=zones).map(|i| format!("SPACE{i}-1")).collect()
-}
+pub(crate) use mb2c_testkit::zone_names;
 
 pub(crate) fn building(zones: usize) -> BuildingInfo {
-    BuildingInfo {
-        stamp: Stamp::default(),
-        backend: "embedded".into(),
-        building: "test".into(),
-        weather: "test".into(),
-        zones: zone_names(zones)
-            .into_iter()
-            .map(|name| ZoneInfo {
-                name,
-                floor_area_m2: 100.0,
-                volume_m3: 250.0,
-                design_occupants: 10.0,
-            })
-            .collect(),
-        bounds: SetpointBounds::default(),
-        step_seconds: 900,
-        episode_steps: 96,
-        start_year: 1991,
-        start_month: 1,
-        start_day: 1,
-    }
+    mb2c_testkit::building("embedded", zones)
 }
 
 /// Random members with statistics from plausible random rows (the tests only need consistent,

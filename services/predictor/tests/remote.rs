@@ -7,7 +7,7 @@ use mb2c_model::{
     Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo,
     VariableNames,
 };
-use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds, Stamp, ZoneInfo};
+use mb2c_msgs::{BuildingInfo, Layout};
 use mb2c_planner::remote::{RemoteRollouts, batch_config};
 use mb2c_planner::{RolloutDims, RolloutError, RolloutModel, RolloutRequest};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
@@ -27,32 +27,10 @@ fn domain() -> String {
     )
 }
 
-fn names(zones: usize) -> Vec<String> {
-    (1..=zones).map(|i| format!("SPACE{i}-1")).collect()
-}
+use mb2c_testkit::zone_names as names;
 
 fn building(zones: usize) -> BuildingInfo {
-    BuildingInfo {
-        stamp: Stamp::default(),
-        backend: "embedded".into(),
-        building: "test".into(),
-        weather: "test".into(),
-        zones: names(zones)
-            .into_iter()
-            .map(|name| ZoneInfo {
-                name,
-                floor_area_m2: 100.0,
-                volume_m3: 250.0,
-                design_occupants: 10.0,
-            })
-            .collect(),
-        bounds: SetpointBounds::default(),
-        step_seconds: 900,
-        episode_steps: 96,
-        start_year: 1991,
-        start_month: 1,
-        start_day: 1,
-    }
+    mb2c_testkit::building("embedded", zones)
 }
 
 fn ensemble(zones: usize, members: usize) -> Ensemble {
