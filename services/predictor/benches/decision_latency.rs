@@ -3,7 +3,10 @@
 //! `PredictorCore` in a child process (this same binary re-executed with `--serve`), over the
 //! iceoryx2 shared-memory batch service.
 //!
-//! `cargo bench -p mb2c-predictor --bench decision_latency [-- --decisions N] [-- --only-default]`
+//! `cargo bench -p mb2c-predictor --bench decision_latency [-- --decisions N] [-- --only-default]
+//! [-- --steady-weights]`: with `--steady-weights` the predictor first sees two observations, so
+//! its weights are the paper's steady state (the member with the largest recent error weighs 0
+//! and is skipped), instead of the uniform weights of a predictor that has seen nothing yet.
 //!
 //! Prints, per configuration (K, H): p50, p99, min and max of the decision time, the median
 //! model/selection/bus split, the bus's share of the decision, and GFLOP/s at the p50
@@ -87,7 +90,33 @@ fn dims() -> RolloutDims {
 }
 
 /// The child: serve rollouts until stdin closes (the parent exiting or dropping the pipe).
-fn serve(domain: &str, model_path: &str) -> anyhow::Result<()> {
+/// Two observations, so that the paper's weighting has a history: after them the member with
+/// the largest recent error weighs 0 (min-max normalisation), as in a running predictor, and the
+/// rollouts skip it.
+fn observe_two_steps(core: &mut PredictorCore) -> anyhow::Result<Vec<f64>> {
+    use mb2c_msgs::{EnvironmentStep, Observation, Setpoints, Stamp, ZoneState};
+    let observation = |step: u64, t: f64| Observation {
+        stamp: Stamp { run_id: "bench".into(), step, sim_time_s: step * 900 },
+        zones: (0..ZONES)
+            .map(|z| ZoneState {
+                air_temperature_c: t + z as f64 * 0.1,
+                relative_humidity_pct: 40.0,
+                pmv: -0.2,
+                heating_kwh: 0.3,
+                cooling_kwh: 0.0,
+            })
+            .collect(),
+        environment: EnvironmentStep { occupied: vec![true; ZONES], ..Default::default() },
+        occupants: vec![10.0; ZONES],
+        hvac_electricity_kwh: 1.0,
+        applied: Setpoints::uniform(ZONES, 21.1, 23.3),
+        fallback: false,
+    };
+    core.observe(&observation(0, 21.0))?;
+    Ok(core.observe(&observation(1, 21.3))?.weights)
+}
+
+fn serve(domain: &str, model_path: &str, steady_weights: bool) -> anyhow::Result<()> {
     let model = Ensemble::load(std::path::Path::new(model_path))?;
     let bus = Bus::new(domain, "predictor")?;
     let server = bus.batch_server(
@@ -101,6 +130,10 @@ fn serve(domain: &str, model_path: &str) -> anyhow::Result<()> {
         1,
         MAX_SAMPLES,
     )?;
+    if steady_weights {
+        let weights = observe_two_steps(&mut core)?;
+        eprintln!("predictor: steady-state weights {weights:.3?}");
+    }
     std::thread::spawn(|| {
         let mut sink = String::new();
         while std::io::stdin()
@@ -151,6 +184,7 @@ fn measure(
     horizon: usize,
     decisions: usize,
     multiply_adds: usize,
+    evaluated_members: usize,
 ) -> anyhow::Result<()> {
     let config = MppiConfig {
         samples,
@@ -199,7 +233,8 @@ fn measure(
         share.push(ms(t.bus_ns) / ms(t.total_ns));
     }
     let s = stats(total);
-    let gflop = 2.0 * (MEMBERS * samples * horizon * multiply_adds) as f64 / 1e9;
+    // Only members with a weight are rolled out (a running predictor gives the worst one 0).
+    let gflop = 2.0 * (evaluated_members * samples * horizon * multiply_adds) as f64 / 1e9;
     println!(
         "| {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
         s.p50,
@@ -219,7 +254,7 @@ fn measure(
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--serve") {
-        return serve(&args[i + 1], &args[i + 2]);
+        return serve(&args[i + 1], &args[i + 2], args.iter().any(|a| a == "--steady-weights"));
     }
     let value = |flag: &str| {
         args.iter()
@@ -238,12 +273,14 @@ fn main() -> anyhow::Result<()> {
     model.save(&model_path)?;
     let domain = format!("bench_dl_{}_", std::process::id());
 
+    let steady_weights = args.iter().any(|a| a == "--steady-weights");
     let mut child = Command::new(std::env::current_exe()?)
         .args([
             "--serve",
             &domain,
             model_path.to_str().expect("a UTF-8 temp path"),
         ])
+        .args(steady_weights.then_some("--steady-weights"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -266,8 +303,10 @@ fn main() -> anyhow::Result<()> {
             remote.wait_for_server(Duration::from_secs(10))?,
             "no predictor server"
         );
+        // The steady state's zero weight skips one member (see `observe_two_steps`).
+        let evaluated = if steady_weights { MEMBERS - 1 } else { MEMBERS };
         println!(
-            "decision latency, planner (MPPI, 1 iteration) ↔ predictor child process, M = {MEMBERS}, {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
+            "decision latency, planner (MPPI, 1 iteration) ↔ predictor child process, M = {MEMBERS} ({evaluated} with a weight), {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
             dims().state + dims().action + dims().environment,
             HIDDEN,
             dims().state,
@@ -279,7 +318,7 @@ fn main() -> anyhow::Result<()> {
         println!(
             "|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
         );
-        measure(&mut remote, 1000, 20, decisions, multiply_adds)?;
+        measure(&mut remote, 1000, 20, decisions, multiply_adds, evaluated)?;
         if only_default {
             return Ok(());
         }
@@ -289,10 +328,10 @@ fn main() -> anyhow::Result<()> {
             } else {
                 decisions
             };
-            measure(&mut remote, k, 20, n, multiply_adds)?;
+            measure(&mut remote, k, 20, n, multiply_adds, evaluated)?;
         }
         for h in [5, 10, 20, 40] {
-            measure(&mut remote, 1000, h, decisions, multiply_adds)?;
+            measure(&mut remote, 1000, h, decisions, multiply_adds, evaluated)?;
         }
         Ok(())
     })();
