@@ -15,10 +15,7 @@
 //! H ∈ {5, 10, 20, 40} × K = 1000.
 
 use mb2c_bus::{Bus, BusError, qos};
-use mb2c_model::{
-    Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo,
-    VariableNames,
-};
+use mb2c_model::Ensemble;
 use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds};
 use mb2c_planner::remote::{RemoteRollouts, batch_config};
 use mb2c_planner::{Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
@@ -36,10 +33,6 @@ const MAX_SAMPLES: usize = 10_000;
 const MAX_HORIZON: usize = 40;
 const READY: &str = "decision-latency-server-ready";
 
-fn zone_names() -> Vec<String> {
-    mb2c_testkit::zone_names(ZONES)
-}
-
 fn building() -> BuildingInfo {
     BuildingInfo { backend: "bench".into(), building: "5ZoneAutoDXVAV".into(), weather: "bench".into(), ..mb2c_testkit::building("bench", ZONES) }
 }
@@ -47,42 +40,7 @@ fn building() -> BuildingInfo {
 /// Xavier-initialised members with statistics of plausible rows: a rollout's cost does not
 /// depend on the parameter values.
 fn ensemble() -> Ensemble {
-    let names = VariableNames::for_zones(&zone_names());
-    let (s, a, e) = (
-        names.state_dim(),
-        names.action_dim(),
-        names.environment_dim(),
-    );
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut data = Dataset::new(names.clone());
-    for i in 0..256u64 {
-        let mut row = |n: usize, lo: f32, hi: f32| {
-            (0..n)
-                .map(|_| rng.random_range(lo..hi))
-                .collect::<Vec<f32>>()
-        };
-        let (st, ac, en) = (row(s, 0.0, 30.0), row(a, 18.0, 27.0), row(e, 0.0, 30.0));
-        let nx: Vec<f32> = st
-            .iter()
-            .zip(row(s, -0.5, 0.5))
-            .map(|(v, d)| v + d)
-            .collect();
-        data.push(i, i * 900, &st, &ac, &en, &nx).unwrap();
-    }
-    let rows: Vec<usize> = (0..256).collect();
-    let norm = Normalisation::from_rows(&data, &rows);
-    let shape = MlpShape::new(s + a + e, HIDDEN.to_vec(), s);
-    let members = (0..MEMBERS)
-        .map(|_| Mlp::xavier(shape.clone(), &mut rng))
-        .collect();
-    let info = TrainingInfo {
-        config: TrainConfig::default(),
-        data_range: None,
-        train_rows: 0,
-        validation_rows: 0,
-        metrics: None,
-    };
-    Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
+    mb2c_testkit::random_ensemble(ZONES, &HIDDEN, MEMBERS, 1)
 }
 
 fn dims() -> RolloutDims {

@@ -1,5 +1,5 @@
 use super::*;
-use mb2c_model::{Dataset, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo};
+use mb2c_model::{Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo};
 use mb2c_msgs::{
     Environment, EnvironmentStep, Setpoints, Stamp, ZoneState,
 };
@@ -15,34 +15,7 @@ pub(crate) fn building(zones: usize) -> BuildingInfo {
 /// Random members with statistics from plausible random rows (the tests only need consistent,
 /// deterministic networks, not accurate ones).
 fn members(names: &VariableNames, count: usize, seed: u64) -> (MlpShape, Normalisation, Vec<Mlp>) {
-    let (s, a, e) = (
-        names.state_dim(),
-        names.action_dim(),
-        names.environment_dim(),
-    );
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut data = Dataset::new(names.clone());
-    for i in 0..64u64 {
-        let row = |n: usize, rng: &mut ChaCha8Rng| {
-            (0..n)
-                .map(|_| rng.random_range(0.0..30.0))
-                .collect::<Vec<f32>>()
-        };
-        let (st, ac, en, nx) = (
-            row(s, &mut rng),
-            row(a, &mut rng),
-            row(e, &mut rng),
-            row(s, &mut rng),
-        );
-        data.push(i, i * 900, &st, &ac, &en, &nx).unwrap();
-    }
-    let rows: Vec<usize> = (0..64).collect();
-    let norm = Normalisation::from_rows(&data, &rows);
-    let shape = MlpShape::new(s + a + e, vec![16], s);
-    let members = (0..count)
-        .map(|_| Mlp::xavier(shape.clone(), &mut rng))
-        .collect();
-    (shape, norm, members)
+    mb2c_testkit::random_members(names, &[16], count, seed)
 }
 
 fn info() -> TrainingInfo {

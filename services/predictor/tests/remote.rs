@@ -3,10 +3,7 @@
 //! ones, bad requests come back as errors naming the status, and the bus time is measured.
 
 use mb2c_bus::{Bus, BusError, qos};
-use mb2c_model::{
-    Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo,
-    VariableNames,
-};
+use mb2c_model::Ensemble;
 use mb2c_msgs::{BuildingInfo, Layout};
 use mb2c_planner::remote::{RemoteRollouts, batch_config};
 use mb2c_planner::{RolloutDims, RolloutError, RolloutModel, RolloutRequest};
@@ -27,48 +24,13 @@ fn domain() -> String {
     )
 }
 
-use mb2c_testkit::zone_names as names;
 
 fn building(zones: usize) -> BuildingInfo {
     mb2c_testkit::building("embedded", zones)
 }
 
 fn ensemble(zones: usize, members: usize) -> Ensemble {
-    let names = VariableNames::for_zones(&names(zones));
-    let (s, a, e) = (
-        names.state_dim(),
-        names.action_dim(),
-        names.environment_dim(),
-    );
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut data = Dataset::new(names.clone());
-    for i in 0..64u64 {
-        let row = |n: usize, rng: &mut ChaCha8Rng| {
-            (0..n)
-                .map(|_| rng.random_range(0.0..30.0))
-                .collect::<Vec<f32>>()
-        };
-        let (st, ac, en, nx) = (
-            row(s, &mut rng),
-            row(a, &mut rng),
-            row(e, &mut rng),
-            row(s, &mut rng),
-        );
-        data.push(i, i * 900, &st, &ac, &en, &nx).unwrap();
-    }
-    let norm = Normalisation::from_rows(&data, &(0..64).collect::<Vec<_>>());
-    let shape = MlpShape::new(s + a + e, vec![32, 32], s);
-    let members = (0..members)
-        .map(|_| Mlp::xavier(shape.clone(), &mut rng))
-        .collect();
-    let info = TrainingInfo {
-        config: TrainConfig::default(),
-        data_range: None,
-        train_rows: 0,
-        validation_rows: 0,
-        metrics: None,
-    };
-    Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
+    mb2c_testkit::random_ensemble(zones, &[32, 32], members, 5)
 }
 
 /// Serves rollouts of `model` on `domain` until `stop` is set; reports readiness on `ready`.

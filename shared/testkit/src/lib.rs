@@ -1,7 +1,9 @@
 //! Test support shared by the workspace's crates.
 //!
 //! [`building`] is a `BuildingInfo` of `zones` identical zones named like the 5-zone office's
-//! (`SPACE1-1`, …), for tests and benchmarks that need a building but no simulator.
+//! (`SPACE1-1`, …), for tests and benchmarks that need a building but no simulator;
+//! [`random_members`] and [`random_ensemble`] are Xavier-initialised networks with statistics
+//! from plausible random rows, for code whose results do not depend on a model's accuracy.
 //!
 //! [`CountingAllocator`] counts every allocation and reallocation of the process, so a test can
 //! show that a hot path allocates nothing. Install it in its own test binary (it is global):
@@ -63,4 +65,42 @@ pub fn building(backend: &str, zones: usize) -> mb2c_msgs::BuildingInfo {
         start_month: 1,
         start_day: 1,
     }
+}
+
+/// `count` Xavier-initialised members with `hidden` layers for `names`, and normalisation
+/// statistics from 64 random rows (values in 0–30), all from `seed`.
+pub fn random_members(
+    names: &mb2c_model::VariableNames,
+    hidden: &[usize],
+    count: usize,
+    seed: u64,
+) -> (mb2c_model::MlpShape, mb2c_model::Normalisation, Vec<mb2c_model::Mlp>) {
+    use rand::{Rng, SeedableRng};
+    let (s, a, e) = (names.state_dim(), names.action_dim(), names.environment_dim());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut data = mb2c_model::Dataset::new(names.clone());
+    for i in 0..64u64 {
+        let mut row = |n: usize| (0..n).map(|_| rng.random_range(0.0..30.0)).collect::<Vec<f32>>();
+        let (st, ac, en, nx) = (row(s), row(a), row(e), row(s));
+        data.push(i, i * 900, &st, &ac, &en, &nx).expect("rows of the names' widths");
+    }
+    let norm = mb2c_model::Normalisation::from_rows(&data, &(0..64).collect::<Vec<_>>());
+    let shape = mb2c_model::MlpShape::new(s + a + e, hidden.to_vec(), s);
+    let members = (0..count).map(|_| mb2c_model::Mlp::xavier(shape.clone(), &mut rng)).collect();
+    (shape, norm, members)
+}
+
+/// [`random_members`] as a weighted ensemble for `zones` zones named by [`zone_names`].
+pub fn random_ensemble(zones: usize, hidden: &[usize], count: usize, seed: u64) -> mb2c_model::Ensemble {
+    let names = mb2c_model::VariableNames::for_zones(&zone_names(zones));
+    let (shape, norm, members) = random_members(&names, hidden, count, seed);
+    let info = mb2c_model::TrainingInfo {
+        config: mb2c_model::TrainConfig::default(),
+        data_range: None,
+        train_rows: 0,
+        validation_rows: 0,
+        metrics: None,
+    };
+    mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info)
+        .expect("consistent shapes")
 }
