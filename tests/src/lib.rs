@@ -178,3 +178,37 @@ pub fn read_all<M: mb2c_msgs::Message>(rec: &mb2c_recording::Recording) -> Vec<M
         .map(|m| m.unwrap_or_else(|e| panic!("{e}")).1)
         .collect()
 }
+
+/// Transitions (s_t, applied a_t, e_t, s_{t+1}) of consecutive observations.
+pub fn dataset(building: &mb2c_msgs::BuildingInfo, observations: &[mb2c_msgs::Observation]) -> mb2c_model::Dataset {
+    let zones: Vec<String> = building.zones.iter().map(|z| z.name.clone()).collect();
+    let layout = mb2c_msgs::Layout::new(zones.len());
+    let mut data = mb2c_model::Dataset::new(mb2c_model::VariableNames::for_zones(&zones));
+    let f32s = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
+    let mut state = vec![0.0; layout.state_dim()];
+    let mut next = vec![0.0; layout.state_dim()];
+    let mut action = vec![0.0; layout.action_dim()];
+    let mut env = vec![0.0; layout.environment_dim()];
+    for pair in observations.windows(2) {
+        let (now, then) = (&pair[0], &pair[1]);
+        layout.write_state_f64(&now.zones, &mut state);
+        layout.write_state_f64(&then.zones, &mut next);
+        layout.write_action_f64(&then.applied, &mut action);
+        layout.write_environment_f64(&then.environment, &mut env);
+        data.push(now.stamp.step, now.stamp.sim_time_s, &f32s(state.clone()), &f32s(action.clone()), &f32s(env.clone()), &f32s(next.clone()))
+            .unwrap();
+    }
+    data
+}
+
+/// A small ensemble trained with `config` on a day (8 January, Chicago) of rule-based data from
+/// the in-process simulator, saved in `scratch`; its path.
+pub fn small_model(scratch: &Scratch, config: &mb2c_model::TrainConfig) -> PathBuf {
+    let text = "name = \"collect\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-08\"\ndays = 1\n";
+    let collect = mb2c_scenario::Scenario::from_toml(text, "<test>").unwrap();
+    let run = mb2c::inprocess::run(&collect, "collect").unwrap();
+    let model = mb2c_model::train(&dataset(&run.building, &run.observations), config, &|_| {}).unwrap();
+    let path = scratch.path("model.enn");
+    model.save(&path).unwrap();
+    path
+}

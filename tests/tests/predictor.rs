@@ -4,48 +4,20 @@
 //! and one-step predictions published every step, the plans made over the predictor's model.
 
 use mb2c_e2e::Scratch;
-use mb2c_model::{Dataset, TrainConfig, VariableNames};
+use mb2c_model::TrainConfig;
 use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, Observation, Plan, Prediction};
 use mb2c_recording::Recording;
-use mb2c_scenario::Scenario;
 use std::path::Path;
 use std::time::Duration;
 
 const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
 
-/// Transitions (s_t, applied a_t, e_t, s_{t+1}) of consecutive observations.
-fn dataset(building: &BuildingInfo, observations: &[Observation]) -> Dataset {
-    let zones: Vec<String> = building.zones.iter().map(|z| z.name.clone()).collect();
-    let layout = mb2c_msgs::Layout::new(zones.len());
-    let mut data = Dataset::new(VariableNames::for_zones(&zones));
-    let f32s = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
-    let mut state = vec![0.0; layout.state_dim()];
-    let mut next = vec![0.0; layout.state_dim()];
-    let mut action = vec![0.0; layout.action_dim()];
-    let mut env = vec![0.0; layout.environment_dim()];
-    for pair in observations.windows(2) {
-        let (now, then) = (&pair[0], &pair[1]);
-        layout.write_state_f64(&now.zones, &mut state);
-        layout.write_state_f64(&then.zones, &mut next);
-        layout.write_action_f64(&then.applied, &mut action);
-        layout.write_environment_f64(&then.environment, &mut env);
-        data.push(now.stamp.step, now.stamp.sim_time_s, &f32s(state.clone()), &f32s(action.clone()), &f32s(env.clone()), &f32s(next.clone()))
-            .unwrap();
-    }
-    data
-}
-
 #[test]
 fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     let scratch = Scratch::new("predictor");
     // A day of rule-based data from the in-process simulator, and a small two-member ensemble.
-    let collect = Scenario::from_toml("name = \"collect\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-08\"\ndays = 1\n", "<test>").unwrap();
-    let data_run = mb2c::inprocess::run(&collect, "collect").unwrap();
-    let data = dataset(&data_run.building, &data_run.observations);
     let config = TrainConfig { members: 2, hidden: vec![32, 32], epochs: 4, batch_size: 32, seed: 3, ..TrainConfig::default() };
-    let model = mb2c_model::train(&data, &config, &|_| {}).unwrap();
-    let model_path = scratch.path("model.enn");
-    model.save(&model_path).unwrap();
+    let model_path = mb2c_e2e::small_model(&scratch, &config);
 
     let text = format!(
         "name = \"mb2c\"\nseed = 9\n\

@@ -86,13 +86,11 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
     let mut services = vec!["recorder"];
     // The in-situ trainer only matters to a controller that uses the model it publishes.
-    let learned =
-        scenario.controller.kind.needs_model() && scenario.controller.rollouts == mb2c_scenario::RolloutSource::Learned;
-    if scenario.trainer.retrain_every_days > 0 && learned {
+    if scenario.retrains_in_situ() {
         services.push("trainer");
     }
     // The learned model's rollouts come from the predictor, which must serve before the planner asks.
-    if learned {
+    if scenario.uses_learned_model() {
         services.push("predictor");
     }
     services.extend(["planner", "simulator"]);

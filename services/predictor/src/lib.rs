@@ -157,8 +157,8 @@ pub struct PredictorCore {
     model: Ensemble,
     version: u64,
     weighter: EnsembleWeighter,
-    /// A validated model waiting for the next step boundary.
-    staged: Option<(Ensemble, u64)>,
+    /// A validated model waiting for its step: (model, version, first step it serves).
+    staged: Option<(Ensemble, u64, u64)>,
     /// Largest rollout (samples) the buffers are prepared for.
     max_samples: usize,
     observed: Option<Observed>,
@@ -236,19 +236,25 @@ impl PredictorCore {
         self.layout
     }
 
-    /// Queues `model` to replace the current one at the next observation (a step boundary), so
-    /// that every rollout of one step uses the same model. A model that does not fit the
-    /// building is refused and the current one stays. A later stage replaces an earlier one.
+    /// Queues `model` to replace the current one at the observation of `apply_step` (or the
+    /// next one, if that step has passed): a step boundary, so every rollout of one step uses
+    /// the same model, and a fixed one, so every run swaps at the same step. A model that does
+    /// not fit the building is refused and the current one stays. A later stage replaces an
+    /// earlier one.
     pub fn stage(
         &mut self,
         mut model: Ensemble,
         version: u64,
+        apply_step: u64,
         origin: &str,
     ) -> Result<(), PredictorError> {
         check_model(&model, origin, version, &self.info)?;
         // Prepared here (on whichever thread stages it), not at the swap.
         model.prepare_rollouts(self.max_samples);
-        self.staged = Some((model, version));
+        if let Some((_, replaced, _)) = &self.staged {
+            tracing::warn!(replaced, by = version, "a staged model is replaced before its step");
+        }
+        self.staged = Some((model, version, apply_step));
         Ok(())
     }
 
@@ -268,7 +274,11 @@ impl PredictorCore {
                 field: "obs.zones",
             });
         }
-        if let Some((model, version)) = self.staged.take() {
+        if self.staged.as_ref().is_some_and(|s| step >= s.2) {
+            let (model, version, apply_step) = self.staged.take().expect("checked above");
+            if step > apply_step {
+                tracing::warn!(step, apply_step, version, "model swapped in after its step");
+            }
             tracing::info!(from = self.version, to = version, step, "new model in use");
             self.model = model;
             self.version = version;

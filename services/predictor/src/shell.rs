@@ -6,8 +6,10 @@
 //! - `obs` → weights updated, `weights` published (a staged model is swapped in first: a step
 //!   boundary);
 //! - `forecast` + `action` of the same step → `prediction` published;
-//! - `model` → decoded and checked on a loader thread (never on the serving path), staged for the
-//!   next step boundary;
+//! - `model` → a new model is decoded and checked on a loader thread (never on the serving
+//!   path) and staged for its `apply_step`; a refused retraining is only logged. The simulator
+//!   publishes the observation of `apply_step` only after the verdict, so the model is here by
+//!   then; if it is still loading, that observation waits for the loader;
 //! - rollout requests → served in place into the loaned response (no copy, no allocation).
 //!
 //! Observations, forecasts and actions go through [`StepOrder`] (exactly one `weights` per
@@ -45,8 +47,11 @@ pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
     })
 }
 
-/// A decoded model from the loader thread.
-type Loaded = (u64, Result<Ensemble, String>);
+/// A decoded model from the loader thread: version, apply step, the model.
+type Loaded = (u64, u64, Result<Ensemble, String>);
+
+/// How long an observation waits for a model still being decoded (a few ms for a 1 MB file).
+const LOAD_WAIT: Duration = Duration::from_secs(30);
 
 pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let scenario = args.load_scenario()?;
@@ -126,13 +131,14 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 let origin = format!("`model` message version {}", update.version);
                 let result = load_model(&update.model_file, &origin, update.version, &loader_info)
                     .map_err(|e| e.to_string());
-                if loader_out.send((update.version, result)).is_err() {
+                if loader_out.send((update.version, update.apply_step, result)).is_err() {
                     return;
                 }
             }
         })
         .context("cannot start the model loader thread")?;
-    let mut loads_pending = 0usize;
+    // Apply steps of the models on the loader thread.
+    let mut loads_pending: Vec<u64> = Vec::new();
 
     let mut order = StepOrder::new();
     let mut publish = |output: Output| -> anyhow::Result<()> {
@@ -153,7 +159,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     ])?;
     let result = loop {
         // Poll the loader often while it works (its answers do not wake the waiter).
-        let timeout = if loads_pending > 0 {
+        let timeout = if !loads_pending.is_empty() {
             Duration::from_millis(20)
         } else {
             Duration::from_secs(1)
@@ -162,35 +168,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             Wake::TerminationRequested => break Ok(()),
             Wake::Timeout | Wake::Ready(_) => {}
         }
-        while let Some(update) = model_sub.try_receive()? {
-            if update.version == core.model_version()
-                || core.staged_version() == Some(update.version)
-            {
-                continue;
-            }
-            tracing::info!(
-                version = update.version,
-                bytes = update.model_file.len(),
-                "model update received"
-            );
-            to_loader
-                .send(update)
-                .context("the model loader thread stopped")?;
-            loads_pending += 1;
-        }
-        while let Ok((version, loaded)) = from_loader.try_recv() {
-            loads_pending -= 1;
-            match loaded {
-                Ok(model) => match core.stage(model, version, "`model` message") {
-                    Ok(()) => tracing::info!(version, "model staged for the next step"),
-                    Err(e) => {
-                        tracing::error!(error = %e, "model update refused; keeping the current model")
-                    }
-                },
-                Err(e) => {
-                    tracing::error!(version, error = %e, "model update refused; keeping the current model")
-                }
-            }
+        receive_models(&model_sub, &core, &to_loader, &mut loads_pending)?;
+        while let Ok(loaded) = from_loader.try_recv() {
+            stage_loaded(&mut core, &mut loads_pending, loaded);
         }
         // The end first: the simulator publishes it after its last observation, and the planner
         // its last action before that observation, so once the end is seen everything the
@@ -206,6 +186,18 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             }
         }
         while let Some(obs) = obs_sub.try_receive()? {
+            // The model for this step was published before this observation, but may have come
+            // in after the drain above, or still be on the loader thread: it must serve this step.
+            receive_models(&model_sub, &core, &to_loader, &mut loads_pending)?;
+            while loads_pending.iter().any(|&apply| apply <= obs.stamp.step) {
+                match from_loader.recv_timeout(LOAD_WAIT) {
+                    Ok(loaded) => stage_loaded(&mut core, &mut loads_pending, loaded),
+                    Err(_) => {
+                        tracing::error!(step = obs.stamp.step, "the model for this step did not load in time");
+                        loads_pending.retain(|&apply| apply > obs.stamp.step);
+                    }
+                }
+            }
             order.observation(obs);
         }
         while let Some(forecast) = forecast_sub.try_receive()? {
@@ -231,6 +223,51 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     drop(to_loader);
     let _ = loader.join();
     result
+}
+
+/// Hands every new model waiting on `model` to the loader thread (refusals are only logged).
+fn receive_models(
+    model_sub: &mb2c_bus::Subscriber<ModelUpdate>,
+    core: &PredictorCore,
+    to_loader: &mpsc::Sender<ModelUpdate>,
+    loads_pending: &mut Vec<u64>,
+) -> anyhow::Result<()> {
+    while let Some(update) = model_sub.try_receive()? {
+        if let Some(reason) = &update.rejected {
+            tracing::info!(retraining = update.retraining, %reason, "no new model from this retraining");
+            continue;
+        }
+        if update.version == core.model_version()
+            || core.staged_version() == Some(update.version)
+        {
+            continue;
+        }
+        tracing::info!(
+            version = update.version,
+            apply_step = update.apply_step,
+            bytes = update.model_file.len(),
+            "model update received"
+        );
+        loads_pending.push(update.apply_step);
+        to_loader
+            .send(update)
+            .context("the model loader thread stopped")?;
+    }
+    Ok(())
+}
+
+/// Stages a model from the loader thread for its step (or logs why it cannot be used).
+fn stage_loaded(core: &mut PredictorCore, loads_pending: &mut Vec<u64>, (version, apply_step, loaded): Loaded) {
+    if let Some(i) = loads_pending.iter().position(|&a| a == apply_step) {
+        loads_pending.remove(i);
+    }
+    let staged = loaded.map_err(|e| e.to_string()).and_then(|model| {
+        core.stage(model, version, apply_step, "`model` message").map_err(|e| e.to_string())
+    });
+    match staged {
+        Ok(()) => tracing::info!(version, apply_step, "model staged for its step"),
+        Err(e) => tracing::error!(version, error = %e, "model update refused; keeping the current model"),
+    }
 }
 
 /// Logs what went through at the end of the episode; any gap as a warning.

@@ -311,7 +311,7 @@ fn a_model_for_another_building_is_refused_with_a_clear_error() {
     )
     .unwrap();
     let err = core
-        .stage(four, 2, "`model` message")
+        .stage(four, 2, 0, "`model` message")
         .unwrap_err()
         .to_string();
     assert!(
@@ -447,7 +447,7 @@ fn bad_requests_get_an_error_status_not_a_panic() {
 }
 
 #[test]
-fn a_hot_swap_takes_effect_at_the_next_step_and_restarts_the_weighting() {
+fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
     let zones = 2;
     let (old, mut truth) = ensemble_with_a_bad_member(zones);
     let new = ensemble(zones, 2, 21);
@@ -455,9 +455,12 @@ fn a_hot_swap_takes_effect_at_the_next_step_and_restarts_the_weighting() {
     let mut core =
         PredictorCore::new(&building(zones), PredictorSettings::default(), old, 1, 16).unwrap();
     let observations = trajectory(&mut truth, zones, 4, 8);
+    // Staged for step 3: the observations of steps 0–2 are still handled by the old model.
+    core.stage(new.clone(), 2, 3, "test").unwrap();
     for obs in &observations[..3] {
-        core.observe(obs).unwrap();
+        assert_eq!(core.observe(obs).unwrap().model_version, 1);
     }
+    assert_eq!(core.staged_version(), Some(2));
     assert_eq!(
         core.weights()[2],
         0.0,
@@ -491,9 +494,7 @@ fn a_hot_swap_takes_effect_at_the_next_step_and_restarts_the_weighting() {
     let (expect_old, expect_new) = (rollout(&mut old_ref), rollout(&mut new_ref));
     assert_ne!(expect_old, expect_new);
 
-    core.stage(new, 2, "test").unwrap();
-    assert_eq!(core.staged_version(), Some(2));
-    // Until the next observation every request of this step is still served by the old model.
+    // Until the observation of step 3 every request is still served by the old model.
     let mut out = vec![0.0f32; layout.response_len()];
     core.serve(&header_for(&layout), &request, &mut out)
         .unwrap();

@@ -143,10 +143,6 @@ pub fn variable_names(building: &BuildingInfo) -> VariableNames {
     VariableNames::for_zones(&zones)
 }
 
-/// Control steps per simulated day.
-pub fn steps_per_day(building: &BuildingInfo) -> u64 {
-    (86_400 / u64::from(building.step_seconds.max(1))).max(1)
-}
 
 /// Pairs observations into transitions (see the module docs).
 pub fn assemble<'a>(building: &BuildingInfo, observations: impl IntoIterator<Item = &'a Observation>) -> (Transitions, SkipReport) {

@@ -2,33 +2,40 @@
 //! schedule in simulated time, the retraining itself (a pure function, run by the shell in a
 //! background thread), and the acceptance rule.
 //!
-//! - Every `retrain_every_days` of simulated time (counted from the first observation) the newest
-//!   `window_days` are snapshotted as transitions; the newest day of them is held out.
+//! - Every `retrain_every_days` (counted in steps from the episode's first observation, step 0:
+//!   `TrainerSection::snapshot_step`) the newest `window_days` are snapshotted as transitions; the
+//!   newest day of them is held out.
 //! - A retraining trains a candidate on the rest (seed derived from the scenario seed and the
 //!   retraining's index) and measures the candidate and the model in use on the held-out day:
 //!   the one-step error of each, as the predictor would combine its members, on one fixed scale
 //!   (the Δstate standard deviations of the candidate's training data).
 //! - The candidate is published only if its error is at most that of the model in use (the last
 //!   one published, or the one from `model.path`); with no model in use it is published.
+//! - Every scheduled retraining gets exactly one verdict (`ModelUpdate`): the new model, or the
+//!   reason there is none (too little data yet, a dropped snapshot, a failed or worse candidate).
+//!   It names the step it applies from (`TrainerSection::apply_step`), and the simulator holds
+//!   that step's observation back until the verdict is out.
 //!
-//! Determinism: snapshots are taken at fixed simulated times, and a retraining that becomes due
-//! while another runs is queued and started (against the model in use then) once it finishes, so
-//! the sequence of published models depends only on the data and the seed — except that the run
-//! may end before the last retraining finishes.
+//! Determinism: snapshots are taken at fixed steps, and a retraining that becomes due while
+//! another runs is queued and started (against the model in use then) once it finishes, so the
+//! sequence of verdicts depends only on the data and the seed; with the simulator's hold, so do
+//! the steps at which the predictor swaps models.
 
-use crate::dataset::{Transitions, assemble, steps_per_day};
+use crate::dataset::{Transitions, assemble};
 use crate::evaluate::{Combination, Evaluation, evaluate, scaled_one_step_error};
 use crate::offline::{DEFAULT_HORIZON, OfflineConfig};
 use mb2c_model::{Ensemble, TrainConfig, WeightingConfig, train};
-use mb2c_msgs::{BuildingInfo, ModelUpdate, Observation, Stamp};
-use mb2c_scenario::Scenario;
+use mb2c_msgs::{BuildingInfo, FILE_MODEL_VERSION, ModelUpdate, Observation, Stamp};
+use mb2c_scenario::{Scenario, TrainerSection};
 use std::collections::VecDeque;
 
 /// The schedule and the training settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InSituConfig {
-    /// Simulated seconds between retrainings (0 = never).
-    pub retrain_every_s: u64,
+    /// When retrainings snapshot and when their verdicts apply (`retrain_every_days` 0 = never).
+    pub schedule: TrainerSection,
+    /// Control steps per simulated day of the building.
+    pub steps_per_day: u64,
     /// Observations kept (the window).
     pub window_steps: usize,
     /// Newest transitions held out for the acceptance test.
@@ -42,10 +49,11 @@ pub struct InSituConfig {
 impl InSituConfig {
     /// From the scenario's `[trainer]` and `[model]` sections, for this building.
     pub fn from_scenario(scenario: &Scenario, building: &BuildingInfo) -> Self {
-        let per_day = steps_per_day(building);
+        let per_day = building.steps_per_day();
         let offline = OfflineConfig::from_model_section(&scenario.model, scenario.seed);
         Self {
-            retrain_every_s: u64::from(scenario.trainer.retrain_every_days) * 86_400,
+            schedule: scenario.trainer.clone(),
+            steps_per_day: per_day,
             window_steps: (u64::from(scenario.trainer.window_days.max(1)) * per_day) as usize + 1,
             holdout_steps: per_day as usize,
             train: offline.train,
@@ -58,8 +66,10 @@ impl InSituConfig {
 /// A snapshot of the window, ready to be trained on.
 #[derive(Debug, Clone)]
 pub struct RetrainJob {
-    /// 1-based count of retrainings started in this run.
+    /// Which scheduled retraining (1-based).
     pub index: u64,
+    /// The step its verdict applies from.
+    pub apply_step: u64,
     /// Stamp of the newest observation in the snapshot.
     pub stamp: Stamp,
     pub train: TrainConfig,
@@ -74,6 +84,7 @@ pub struct RetrainJob {
 #[derive(Debug)]
 pub struct RetrainOutcome {
     pub index: u64,
+    pub apply_step: u64,
     pub stamp: Stamp,
     pub candidate: Result<Ensemble, String>,
     /// One-step error on the held-out rows (scaled, see the module docs).
@@ -96,6 +107,7 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
 pub fn run_job(mut job: RetrainJob) -> RetrainOutcome {
     let failed = |job: &RetrainJob, why: String| RetrainOutcome {
         index: job.index,
+        apply_step: job.apply_step,
         stamp: job.stamp.clone(),
         candidate: Err(why),
         candidate_error: f64::INFINITY,
@@ -130,6 +142,7 @@ pub fn run_job(mut job: RetrainJob) -> RetrainOutcome {
     };
     RetrainOutcome {
         index: job.index,
+        apply_step: job.apply_step,
         stamp: job.stamp.clone(),
         candidate: Ok(candidate),
         candidate_error,
@@ -138,15 +151,6 @@ pub fn run_job(mut job: RetrainJob) -> RetrainOutcome {
         training_rows: job.training.len(),
         holdout_rows: job.holdout.len(),
     }
-}
-
-/// The verdict on a retraining.
-#[derive(Debug)]
-pub enum Decision {
-    /// Publish this update; it is now the model in use.
-    Publish(Box<ModelUpdate>),
-    /// Keep the model in use.
-    Reject { reason: String },
 }
 
 /// The acceptance rule: a candidate at least as accurate as the model in use (or any candidate,
@@ -165,14 +169,15 @@ pub struct InSituTrainer {
     config: InSituConfig,
     building: BuildingInfo,
     window: VecDeque<Observation>,
-    /// Simulated time the schedule counts from (first observation, then each snapshot).
-    last_snapshot_s: Option<u64>,
+    /// Scheduled retraining points passed so far.
     snapshots: u64,
     pending: VecDeque<RetrainJob>,
     running: bool,
     in_use: Option<Ensemble>,
     in_use_version: u64,
     published: u64,
+    /// Verdicts decided without a training run (too little data, dropped), not yet published.
+    verdicts: VecDeque<ModelUpdate>,
 }
 
 impl InSituTrainer {
@@ -182,13 +187,14 @@ impl InSituTrainer {
             window: VecDeque::with_capacity(config.window_steps + 1),
             config,
             building,
-            last_snapshot_s: None,
             snapshots: 0,
             pending: VecDeque::new(),
             running: false,
+            // The file's model is version 1 to the predictor too; the first retrained one is 2.
+            in_use_version: if in_use.is_some() { FILE_MODEL_VERSION } else { 0 },
             in_use,
-            in_use_version: 0,
             published: 0,
+            verdicts: VecDeque::new(),
         }
     }
 
@@ -211,45 +217,78 @@ impl InSituTrainer {
         self.pending.len()
     }
 
+    /// Verdicts decided without training (too little data, a dropped snapshot), to publish now.
+    pub fn take_verdicts(&mut self) -> impl Iterator<Item = ModelUpdate> + '_ {
+        self.verdicts.drain(..)
+    }
+
     /// Adds an observation to the window; takes a snapshot if a retraining is due.
     pub fn push_observation(&mut self, obs: Observation) {
-        let now = obs.stamp.sim_time_s;
+        let step = obs.stamp.step;
         if self.window.len() == self.config.window_steps {
             self.window.pop_front();
         }
         self.window.push_back(obs);
-        if self.config.retrain_every_s == 0 {
+        if self.config.schedule.retrain_every_days == 0 {
             return;
         }
-        let since = *self.last_snapshot_s.get_or_insert(now);
-        if now >= since + self.config.retrain_every_s {
-            self.last_snapshot_s = Some(now);
-            self.snapshot();
+        let next = self.snapshots + 1;
+        if step >= self.config.schedule.snapshot_step(next, self.config.steps_per_day) {
+            self.snapshots = next;
+            // A model that would apply after the last step could change nothing, and whether
+            // its verdict made it into the recording would depend on timing.
+            let apply_step = self.config.schedule.apply_step(next, self.config.steps_per_day);
+            if apply_step > self.building.episode_steps {
+                tracing::info!(index = next, apply_step, "retraining skipped: it would apply after the episode's end");
+                return;
+            }
+            self.snapshot(next);
         }
     }
 
-    fn snapshot(&mut self) {
+    /// The verdict "keep the model in use" for retraining `index`.
+    fn keep(&self, index: u64, apply_step: u64, stamp: Stamp, reason: String) -> ModelUpdate {
+        ModelUpdate {
+            stamp,
+            retraining: index,
+            apply_step,
+            version: self.in_use_version,
+            parent_version: self.in_use_version,
+            rejected: Some(reason),
+            metrics: Vec::new(),
+            model_file: Vec::new(),
+        }
+    }
+
+    fn snapshot(&mut self, index: u64) {
+        let stamp = self.window.back().map(|o| o.stamp.clone()).unwrap_or_default();
+        let apply_step = self.config.schedule.apply_step(index, self.config.steps_per_day);
         let (transitions, skipped) = assemble(&self.building, self.window.iter());
         if !skipped.is_empty() {
             tracing::info!(%skipped, "gaps in the training window");
         }
         let holdout = self.config.holdout_steps;
         if transitions.len() < 2 * holdout.max(1) {
-            tracing::info!(rows = transitions.len(), "too little data in the window for a retraining yet");
+            tracing::info!(index, rows = transitions.len(), "too little data in the window for a retraining yet");
+            let reason = format!("too little data: {} transitions, {} needed", transitions.len(), 2 * holdout.max(1));
+            let verdict = self.keep(index, apply_step, stamp, reason);
+            self.verdicts.push_back(verdict);
             return;
         }
         let (training, holdout) = transitions.split_last(holdout);
-        self.snapshots += 1;
-        let index = self.snapshots;
-        let stamp = self.window.back().map(|o| o.stamp.clone()).unwrap_or_default();
         let train = TrainConfig { seed: derive_seed(self.config.train.seed, index), ..self.config.train.clone() };
-        if self.pending.len() >= self.config.max_pending {
-            let dropped = self.pending.pop_front().map(|j| j.index);
-            tracing::warn!(?dropped, "retrainings are slower than the schedule: dropping the oldest waiting snapshot");
+        if self.pending.len() >= self.config.max_pending
+            && let Some(dropped) = self.pending.pop_front()
+        {
+            tracing::warn!(dropped = dropped.index, "retrainings are slower than the schedule: dropping the oldest waiting snapshot");
+            let reason = "dropped: retrainings were slower than the schedule".to_string();
+            let verdict = self.keep(dropped.index, dropped.apply_step, dropped.stamp, reason);
+            self.verdicts.push_back(verdict);
         }
-        tracing::info!(index, step = stamp.step, rows = training.len(), "retraining due");
+        tracing::info!(index, step = stamp.step, apply_step, rows = training.len(), "retraining due");
         self.pending.push_back(RetrainJob {
             index,
+            apply_step,
             stamp,
             train,
             weighting: self.config.weighting,
@@ -270,25 +309,26 @@ impl InSituTrainer {
         Some(job)
     }
 
-    /// Applies the acceptance rule to a finished job.
-    pub fn finish(&mut self, outcome: RetrainOutcome) -> Decision {
+    /// Applies the acceptance rule to a finished job: its verdict, a new model or the reason
+    /// there is none.
+    pub fn finish(&mut self, outcome: RetrainOutcome) -> ModelUpdate {
         self.running = false;
+        let (index, apply_step) = (outcome.index, outcome.apply_step);
         let candidate = match outcome.candidate {
             Ok(c) => c,
-            Err(reason) => return Decision::Reject { reason },
+            Err(reason) => return self.keep(index, apply_step, outcome.stamp, reason),
         };
         if !accepts(outcome.candidate_error, outcome.in_use_error) {
-            return Decision::Reject {
-                reason: format!(
-                    "candidate one-step error {:.6} on the held-out day is above the model in use's {:.6}",
-                    outcome.candidate_error,
-                    outcome.in_use_error.unwrap_or(f64::NAN)
-                ),
-            };
+            let reason = format!(
+                "candidate one-step error {:.6} on the held-out day is above the model in use's {:.6}",
+                outcome.candidate_error,
+                outcome.in_use_error.unwrap_or(f64::NAN)
+            );
+            return self.keep(index, apply_step, outcome.stamp, reason);
         }
         let bytes = match candidate.to_bytes() {
             Ok(b) => b,
-            Err(e) => return Decision::Reject { reason: format!("cannot encode the candidate: {e}") },
+            Err(e) => return self.keep(index, apply_step, outcome.stamp, format!("cannot encode the candidate: {e}")),
         };
         let mut metrics = candidate.info().metrics.as_ref().map(|m| m.summary()).unwrap_or_default();
         metrics.push(("holdout/candidate_error".into(), outcome.candidate_error));
@@ -303,14 +343,17 @@ impl InSituTrainer {
         self.published += 1;
         let update = ModelUpdate {
             stamp: outcome.stamp,
-            version: self.published,
+            retraining: index,
+            apply_step,
+            version: self.in_use_version + 1,
             parent_version: self.in_use_version,
+            rejected: None,
             metrics,
             model_file: bytes,
         };
         self.in_use = Some(candidate);
-        self.in_use_version = self.published;
-        Decision::Publish(Box::new(update))
+        self.in_use_version = update.version;
+        update
     }
 }
 
@@ -328,17 +371,18 @@ mod tests {
         InSituConfig::from_scenario(&scenario, &testdata::building("B"))
     }
 
-    /// Feeds `days` of observations and runs every retraining in order, returning the decisions.
-    fn drive(trainer: &mut InSituTrainer, days: u64) -> Vec<Decision> {
-        let mut decisions = Vec::new();
+    /// Feeds `days` of observations and runs every retraining in order, returning the verdicts.
+    fn drive(trainer: &mut InSituTrainer, days: u64) -> Vec<ModelUpdate> {
+        let mut verdicts = Vec::new();
         for obs in testdata::observations("r", 0, days * 96) {
             trainer.push_observation(obs);
+            verdicts.extend(trainer.take_verdicts());
             while let Some(job) = trainer.start_next() {
                 let outcome = run_job(job);
-                decisions.push(trainer.finish(outcome));
+                verdicts.push(trainer.finish(outcome));
             }
         }
-        decisions
+        verdicts
     }
 
     #[test]
@@ -355,21 +399,75 @@ mod tests {
     #[test]
     fn schedule_window_and_versions() {
         let mut trainer = InSituTrainer::new(config(20, vec![32, 32]), testdata::building("B"), None);
-        // 5 days: snapshots at days 2 and 4 (every 2 days of simulated time).
-        let decisions = drive(&mut trainer, 5);
-        assert_eq!(decisions.len(), 2);
-        let Decision::Publish(first) = &decisions[0] else { panic!("with no model in use the first is published") };
-        assert_eq!((first.version, first.parent_version), (1, 0));
-        assert_eq!(first.stamp.step, 2 * 96);
+        // 5 days: snapshots at days 2 and 4 (every 2 days), each applying a day later.
+        let verdicts = drive(&mut trainer, 5);
+        assert_eq!(verdicts.len(), 2);
+        let first = &verdicts[0];
+        assert!(first.is_new_model(), "with no model in use the first is published: {:?}", first.rejected);
+        assert_eq!((first.retraining, first.version, first.parent_version), (1, 1, 0));
+        assert_eq!((first.stamp.step, first.apply_step), (2 * 96, 3 * 96));
         let model = Ensemble::from_bytes(&first.model_file).unwrap();
         // Day 2's window: 2 days of transitions, the newest day held out.
         assert_eq!(model.info().data_range.unwrap().rows, 96);
         assert!(first.metrics.iter().any(|(k, _)| k == "holdout/candidate_error"));
-        if let Decision::Publish(second) = &decisions[1] {
+        let second = &verdicts[1];
+        assert_eq!((second.retraining, second.stamp.step, second.apply_step), (2, 4 * 96, 5 * 96));
+        if second.is_new_model() {
             assert_eq!((second.version, second.parent_version), (2, 1));
             // The window is 3 days: the second snapshot trains on days 1–3 (held out: day 4).
             let m = Ensemble::from_bytes(&second.model_file).unwrap();
             assert_eq!(m.info().data_range.unwrap().first_step, 96);
+        } else {
+            assert_eq!((second.version, second.parent_version), (1, 1), "a refusal keeps the version in use");
+            assert!(second.model_file.is_empty());
+        }
+    }
+
+    #[test]
+    fn every_scheduled_retraining_gets_a_verdict_even_without_data() {
+        let mut scenario = Scenario::default();
+        scenario.trainer.retrain_every_days = 1;
+        scenario.trainer.apply_after_steps = 4;
+        scenario.model = ModelSection { members: 1, hidden: vec![8], epochs: 1, batch_size: 64, ..ModelSection::default() };
+        let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
+        let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
+        let verdicts = drive(&mut trainer, 2);
+        // Day 1 holds one day, which would all be held out: refused, but answered.
+        let first = &verdicts[0];
+        assert_eq!((first.retraining, first.apply_step), (1, 96 + 4));
+        let reason = first.rejected.as_deref().expect("too little data");
+        assert!(reason.contains("too little data"), "{reason}");
+        assert!(first.model_file.is_empty());
+        assert_eq!((first.version, first.parent_version), (0, 0));
+        assert_eq!((verdicts[1].retraining, verdicts[1].apply_step), (2, 2 * 96 + 4));
+        assert!(verdicts[1].is_new_model());
+    }
+
+    #[test]
+    fn no_retraining_is_started_that_would_apply_after_the_end() {
+        let mut building = testdata::building("B");
+        building.episode_steps = 4 * 96;
+        let mut trainer = InSituTrainer::new(config(2, vec![8]), building, None);
+        // Every 2 days, applying a day later: day 2's applies at step 288, day 4's would at 480.
+        let verdicts = drive(&mut trainer, 4);
+        assert_eq!(verdicts.iter().map(|v| v.retraining).collect::<Vec<_>>(), [1]);
+        assert_eq!(trainer.pending(), 0);
+    }
+
+    #[test]
+    fn models_published_over_a_model_file_never_reuse_its_version() {
+        let building = testdata::building("B");
+        let mut first = InSituTrainer::new(config(5, vec![16]), building.clone(), None);
+        let in_use = Ensemble::from_bytes(&drive(&mut first, 3)[0].model_file).unwrap();
+        // That model in use, as if from `model.path`.
+        let mut trainer = InSituTrainer::new(config(5, vec![16]), building, Some(in_use));
+        let verdicts = drive(&mut trainer, 3);
+        let v = &verdicts[0];
+        // The predictor serves the file as version 1, so the first verdict is 1 kept or 2 new.
+        if v.is_new_model() {
+            assert_eq!((v.version, v.parent_version), (FILE_MODEL_VERSION + 1, FILE_MODEL_VERSION));
+        } else {
+            assert_eq!((v.version, v.parent_version), (FILE_MODEL_VERSION, FILE_MODEL_VERSION));
         }
     }
 
@@ -378,16 +476,16 @@ mod tests {
         let building = testdata::building("B");
         // A good model in use: trained long on the same kind of data.
         let mut good = InSituTrainer::new(config(40, vec![32, 32]), building.clone(), None);
-        let decisions = drive(&mut good, 3);
-        let Some(Decision::Publish(update)) = decisions.into_iter().next() else { panic!("first model published") };
+        let update = drive(&mut good, 3).remove(0);
+        assert!(update.is_new_model(), "first model published");
         let in_use = Ensemble::from_bytes(&update.model_file).unwrap();
         // Candidates that cannot learn: one epoch of a one-unit network.
         let mut weak = InSituTrainer::new(config(1, vec![1]), building, Some(in_use));
-        let decisions = drive(&mut weak, 3);
-        assert_eq!(decisions.len(), 1);
-        match &decisions[0] {
-            Decision::Reject { reason } => assert!(reason.contains("above the model in use"), "{reason}"),
-            Decision::Publish(u) => panic!("a worse model was published: {:?}", u.metrics),
+        let verdicts = drive(&mut weak, 3);
+        assert_eq!(verdicts.len(), 1);
+        match &verdicts[0].rejected {
+            Some(reason) => assert!(reason.contains("above the model in use"), "{reason}"),
+            None => panic!("a worse model was published: {:?}", verdicts[0].metrics),
         }
         assert_eq!(weak.published(), 0);
     }
@@ -396,10 +494,9 @@ mod tests {
     fn retraining_is_deterministic() {
         let run = || {
             let mut t = InSituTrainer::new(config(5, vec![16]), testdata::building("B"), None);
-            match drive(&mut t, 3).remove(0) {
-                Decision::Publish(u) => u.model_file,
-                Decision::Reject { reason } => panic!("{reason}"),
-            }
+            let v = drive(&mut t, 3).remove(0);
+            assert!(v.is_new_model(), "{:?}", v.rejected);
+            v.model_file
         };
         assert_eq!(run(), run());
     }

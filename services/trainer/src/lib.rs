@@ -17,7 +17,7 @@ pub mod shell;
 
 pub use dataset::{DataError, RecordedData, SkipReport, Transitions, assemble, from_recordings};
 pub use evaluate::{Combination, Evaluation, GroupErrors, evaluate};
-pub use insitu::{Decision, InSituConfig, InSituTrainer, RetrainJob, RetrainOutcome, accepts, run_job};
+pub use insitu::{InSituConfig, InSituTrainer, RetrainJob, RetrainOutcome, accepts, run_job};
 pub use offline::{OfflineConfig, OfflineError, OfflineOutcome, format_report, train_offline};
 
 #[cfg(test)]

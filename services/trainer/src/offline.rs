@@ -1,7 +1,7 @@
 //! Offline training: the newest days held out, the rest trained on (with the model's own seeded
 //! 80/20 validation split), then the held-out days evaluated one step and `horizon` steps ahead.
 
-use crate::dataset::{RecordedData, Transitions, steps_per_day};
+use crate::dataset::{RecordedData, Transitions};
 use crate::evaluate::{Combination, Evaluation, evaluate};
 use mb2c_model::{AdamConfig, Ensemble, EnsembleMode, TrainConfig, TrainError, TrainProgress, WeightingConfig, train};
 use mb2c_scenario::{ModelSection, Weighting};
@@ -74,7 +74,7 @@ pub struct OfflineOutcome {
 
 /// The data's newest `days` held out: (train part, held-out part).
 pub fn hold_out_days(data: &RecordedData, days: u32) -> (Transitions, Transitions) {
-    let rows = (u64::from(days) * steps_per_day(&data.building)) as usize;
+    let rows = (u64::from(days) * data.building.steps_per_day()) as usize;
     data.transitions.split_last(rows)
 }
 

@@ -2,11 +2,13 @@
 //!
 //! Subscribes to `building`, `obs` and `episode`; keeps draining them while a retraining runs in
 //! a background thread (so the simulator is never back-pressured by this process and no control
-//! step waits for it); publishes accepted models on `model`. Exits on the episode's end (a
-//! retraining still running then is abandoned) or on SIGINT/SIGTERM.
+//! step waits for it); publishes every retraining's verdict on `model` (a new model, or why the
+//! one in use stays), which the simulator waits for at the verdict's `apply_step`. Exits on the
+//! episode's end (a retraining still running then applies after the end and is abandoned) or on
+//! SIGINT/SIGTERM.
 
 use crate::dataset::variable_names;
-use crate::insitu::{Decision, InSituConfig, InSituTrainer, RetrainOutcome, run_job};
+use crate::insitu::{InSituConfig, InSituTrainer, RetrainOutcome, run_job};
 use anyhow::Context;
 use mb2c_bus::{Bus, Wake};
 use mb2c_model::Ensemble;
@@ -64,6 +66,11 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 None => early.push(obs),
             }
         }
+        if let Some(t) = trainer.as_mut() {
+            for verdict in t.take_verdicts() {
+                publish_verdict(&verdict, &mut model_pub)?;
+            }
+        }
         let mut over = false;
         while let Some(event) = episode_sub.try_receive()? {
             over |= matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted);
@@ -80,7 +87,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         }
         if over {
             if job.is_some() {
-                tracing::info!("episode over during a retraining: its result is discarded");
+                tracing::info!("episode over during a retraining (it would apply after the end): its result is discarded");
             }
             tracing::info!(published = trainer.as_ref().map_or(0, |t| t.published()), "episode over: trainer stops");
             return Ok(());
@@ -110,23 +117,29 @@ fn publish_decision(
     outcome: RetrainOutcome,
     model_pub: &mut mb2c_bus::Publisher<ModelUpdate>,
 ) -> anyhow::Result<()> {
-    let index = outcome.index;
     let (candidate_error, in_use_error) = (outcome.candidate_error, outcome.in_use_error);
-    match trainer.finish(outcome) {
-        Decision::Publish(update) => {
-            tracing::info!(
-                index,
-                version = update.version,
-                parent = update.parent_version,
-                candidate_error,
-                ?in_use_error,
-                bytes = update.model_file.len(),
-                "publishing the retrained model"
-            );
-            model_pub.publish(&update).context("cannot publish the retrained model")?;
-        }
-        Decision::Reject { reason } => tracing::info!(index, %reason, "retrained model not published"),
+    let verdict = trainer.finish(outcome);
+    if verdict.is_new_model() {
+        tracing::info!(
+            index = verdict.retraining,
+            version = verdict.version,
+            parent = verdict.parent_version,
+            apply_step = verdict.apply_step,
+            candidate_error,
+            ?in_use_error,
+            bytes = verdict.model_file.len(),
+            "publishing the retrained model"
+        );
     }
+    publish_verdict(&verdict, model_pub)
+}
+
+/// Publishes one verdict (a refusal is logged here).
+fn publish_verdict(verdict: &ModelUpdate, model_pub: &mut mb2c_bus::Publisher<ModelUpdate>) -> anyhow::Result<()> {
+    if let Some(reason) = &verdict.rejected {
+        tracing::info!(index = verdict.retraining, apply_step = verdict.apply_step, %reason, "retrained model not published");
+    }
+    model_pub.publish(verdict).context("cannot publish the retraining's verdict")?;
     Ok(())
 }
 

@@ -19,7 +19,8 @@ pub fn building(name: &str) -> BuildingInfo {
             .collect(),
         bounds: SetpointBounds::default(),
         step_seconds: 900,
-        episode_steps: 96,
+        // A month: longer than any test drives, so no retraining applies after the end.
+        episode_steps: 30 * 96,
         start_year: 1991,
         start_month: 1,
         start_day: 1,

@@ -262,8 +262,11 @@ mod tests {
         });
         round_trip(&ModelUpdate {
             stamp: stamp(0),
+            retraining: 2,
+            apply_step: 200,
             version: 3,
             parent_version: 2,
+            rejected: None,
             metrics: vec![("val_mse".into(), 0.0125)],
             model_file: (0..10_000u32).map(|i| (i % 251) as u8).collect(),
         });

@@ -200,6 +200,13 @@ pub struct BuildingInfo {
 }
 message!(BuildingInfo, "building", 1);
 
+impl BuildingInfo {
+    /// Control steps per simulated day (at least 1).
+    pub fn steps_per_day(&self) -> u64 {
+        (86_400 / u64::from(self.step_seconds.max(1))).max(1)
+    }
+}
+
 /// Per-zone building state (the learned model's state variables).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct ZoneState {
@@ -378,18 +385,40 @@ pub struct Prediction {
 }
 message!(Prediction, "prediction", 1);
 
-/// A trained dynamics model, as the predictor loads it.
+/// The version of the model a run starts with from `model.path`; the trainer numbers the models
+/// it publishes on from here, so a retrained model never shares the file's version.
+pub const FILE_MODEL_VERSION: u64 = 1;
+
+/// The in-situ trainer's verdict on one retraining: a new model for the predictor, or the reason
+/// the model in use stays. One is published for every scheduled retraining, so that the simulator
+/// can hold back the observation of `apply_step` until it is out, and every run of a scenario
+/// swaps models at the same steps however long the training took.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ModelUpdate {
+    /// The newest observation of the retraining's snapshot.
     pub stamp: Stamp,
+    /// Which scheduled retraining this answers (1-based).
+    pub retraining: u64,
+    /// The first step whose observation the predictor handles with this model.
+    pub apply_step: u64,
+    /// This model's version (the version in use, unchanged, when `rejected`).
     pub version: u64,
     pub parent_version: u64,
+    /// Why no model was published (`model_file` is then empty); `None` for a new model.
+    pub rejected: Option<String>,
     /// Named validation metrics (e.g. `val_mse`).
     pub metrics: Vec<(String, f64)>,
     /// The model file's bytes (`mb2c-model` format).
     pub model_file: Vec<u8>,
 }
-message!(ModelUpdate, "model", 1);
+message!(ModelUpdate, "model", 2);
+
+impl ModelUpdate {
+    /// Whether this verdict carries a new model.
+    pub fn is_new_model(&self) -> bool {
+        self.rejected.is_none()
+    }
+}
 
 /// Names of every topic carried as a bincode message, in a fixed order.
 pub const MESSAGE_TOPICS: &[&str] = &[

@@ -295,11 +295,32 @@ pub struct TrainerSection {
     pub retrain_every_days: u32,
     /// Sliding window of the newest data used for each retraining.
     pub window_days: u32,
+    /// Control steps between a retraining's snapshot and the step its model takes effect. The
+    /// simulator holds that step's observation back until the trainer's verdict is out, so the
+    /// steps at which models change never depend on how long training took (a day of 15-minute
+    /// steps by default: in a deployment, the time the retraining may take).
+    pub apply_after_steps: u32,
+    /// How long the simulator waits for a verdict before going on without it (the run is then no
+    /// longer reproducible, and says so).
+    pub verdict_deadline_ms: u64,
 }
 
 impl Default for TrainerSection {
     fn default() -> Self {
-        Self { retrain_every_days: 7, window_days: 60 }
+        Self { retrain_every_days: 7, window_days: 60, apply_after_steps: 96, verdict_deadline_ms: 600_000 }
+    }
+}
+
+impl TrainerSection {
+    /// The step at which scheduled retraining `index` (1-based) snapshots its window: every
+    /// `retrain_every_days` from the episode's first observation (step 0).
+    pub fn snapshot_step(&self, index: u64, steps_per_day: u64) -> u64 {
+        index * u64::from(self.retrain_every_days) * steps_per_day
+    }
+
+    /// The first step whose observation is handled with the outcome of retraining `index`.
+    pub fn apply_step(&self, index: u64, steps_per_day: u64) -> u64 {
+        self.snapshot_step(index, steps_per_day) + u64::from(self.apply_after_steps)
     }
 }
 
@@ -363,6 +384,17 @@ impl Scenario {
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
+    }
+
+    /// Whether this run has an in-situ trainer: a controller that rolls out the learned model,
+    /// which the trainer's models would replace, and a retraining schedule.
+    pub fn retrains_in_situ(&self) -> bool {
+        self.trainer.retrain_every_days > 0 && self.uses_learned_model()
+    }
+
+    /// Whether the controller rolls out the learned model (served by the predictor).
+    pub fn uses_learned_model(&self) -> bool {
+        self.controller.kind.needs_model() && self.controller.rollouts == RolloutSource::Learned
     }
 
     /// The first day as (month, day).
