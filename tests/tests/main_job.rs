@@ -1,11 +1,11 @@
 //! `mb2c run` with no model: it collects exploration data before the controlled period, trains
 //! the ensemble on that recording, controls the period with MPPI over the predictor, runs the
-//! rule-based baseline of the same period, and prints both KPI rows and the comparison. Small
-//! sizes (two days of data, a tiny network, K = 32, H = 4) keep it fast; the defaults only
-//! differ in size.
+//! rule-based baseline of the same period, and prints both KPI rows and the comparison. The
+//! in-situ trainer's window starts with the collected data. Small sizes (two days of data, a tiny
+//! network, K = 32, H = 4, two controlled days) keep it fast; the defaults only differ in size.
 
 use mb2c_e2e::{Scratch, run_mb2c};
-use mb2c_msgs::{Action, Observation};
+use mb2c_msgs::{Action, ModelUpdate, Observation};
 use mb2c_recording::Recording;
 use std::path::Path;
 use std::time::Duration;
@@ -18,11 +18,11 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
     let scenario = scratch.write(
         "scenario.toml",
         "name = \"job\"\nseed = 3\n\
-         [simulator]\nstart = \"01-10\"\ndays = 1\naction_deadline_ms = 10000\n\
+         [simulator]\nstart = \"01-10\"\ndays = 2\naction_deadline_ms = 10000\n\
          [controller]\nkind = \"mppi\"\nsamples = 32\nhorizon = 4\n\
          [controller.cem]\nelites = 4\n\
          [model]\ncollect_days = 2\nmembers = 2\nhidden = [16]\nepochs = 3\nbatch_size = 64\ndir = \"models\"\n\
-         [trainer]\nretrain_every_days = 0\n\
+         [trainer]\nretrain_every_days = 1\nwindow_days = 3\napply_after_steps = 2\n\
          [recording]\ndir = \"recordings\"\n",
     );
     let recording = scratch.path("mppi.mcap");
@@ -43,21 +43,26 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
     assert!(model.is_file(), "no model at {}:\n{stdout}", model.display());
     assert!(stdout.contains(&format!("model: models/{stem}.M2.enn")), "{stdout}");
 
-    // 3. The controlled day, by MPPI, without fallback.
+    // 3. The controlled days, by MPPI, without fallback.
     let controlled = Recording::open(&recording).unwrap();
     let actions = mb2c_e2e::read_all::<Action>(&controlled);
-    assert_eq!(actions.len(), 96);
+    assert_eq!(actions.len(), 2 * 96);
     assert!(actions.iter().all(|a| a.controller == "mppi"));
     assert!(mb2c_e2e::read_all::<Observation>(&controlled).iter().all(|o| !o.fallback));
+    // The retraining after the first controlled day has the collected days in its window too:
+    // on the run alone (one day, all of it held out) it would have too little data.
+    let verdicts = mb2c_e2e::read_all::<ModelUpdate>(&controlled);
+    assert_eq!(verdicts.iter().map(|v| (v.retraining, v.apply_step)).collect::<Vec<_>>(), [(1, 98)]);
+    assert!(!verdicts[0].rejected.as_deref().unwrap_or("").contains("too little data"), "{:?}", verdicts[0].rejected);
 
     // 4. The baseline of the same day, and both rows with the comparison.
     let baseline = Recording::open(&scratch.path("mppi.baseline.mcap")).unwrap();
     let rule_actions = mb2c_e2e::read_all::<Action>(&baseline);
-    assert_eq!(rule_actions.len(), 96);
+    assert_eq!(rule_actions.len(), 2 * 96);
     assert!(rule_actions.iter().all(|a| a.controller == "rule-based"));
     assert_eq!(rule_actions[0].stamp.sim_time_s, actions[0].stamp.sim_time_s, "the same period");
-    assert!(stdout.contains("job-chicago-19910110-1d-mppi-s3"), "{stdout}");
-    assert!(stdout.contains("job-chicago-19910110-1d-rule-based-s3"), "{stdout}");
+    assert!(stdout.contains("job-chicago-19910110-2d-mppi-s3"), "{stdout}");
+    assert!(stdout.contains("job-chicago-19910110-2d-rule-based-s3"), "{stdout}");
     assert!(stdout.contains("vs rule-based: HVAC electricity"), "{stdout}");
 
     // 5. `mb2c train` on the same recording: held-out report, and the same file from the same seed.

@@ -38,6 +38,10 @@ enum Command {
         /// Pace relative to the recording (2 = twice as fast); as fast as possible if absent.
         #[arg(long)]
         speed: Option<f64>,
+        /// Seconds the publishers stay after the last message while subscribers remain (they
+        /// read from the publishers' memory); the replay ends sooner once they have all gone.
+        #[arg(long, default_value_t = 30.0)]
+        linger_s: f64,
     },
     /// Train the ensemble dynamics model offline from recordings.
     Train(crate::train::TrainArgs),
@@ -208,8 +212,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Train(args) => crate::train::run(args),
         Command::Compare(args) => compare(args),
         Command::Recordings { command } => recordings(command),
-        Command::Replay { file, domain, topics, speed } => {
-            let report = crate::replay::replay(&crate::replay::ReplayRequest { file: &file, domain: &domain, topics, speed })?;
+        Command::Replay { file, domain, topics, speed, linger_s } => {
+            anyhow::ensure!(linger_s.is_finite() && linger_s >= 0.0, "--linger-s must be a number of seconds ≥ 0, not {linger_s}");
+            let linger = std::time::Duration::from_secs_f64(linger_s);
+            let request = crate::replay::ReplayRequest { file: &file, domain: &domain, topics, speed, linger };
+            let report = crate::replay::replay(&request)?;
             print!("{report}");
             Ok(0)
         }

@@ -49,17 +49,19 @@ impl Config {
         }
     }
 
-    /// `base` set up for this configuration, with the trained models of its site and month.
+    /// `base` set up for this configuration, with the trained models of its site and month (and
+    /// the data they were trained on, which starts the in-situ trainer's window).
     /// CEM gets the same rollout budget per decision as RS and MPPI (K·iterations = K of the
     /// base, with the best 10 % as elites), so the comparison is between planners, not between
     /// amounts of computation.
-    pub fn scenario(self, base: &Scenario, ensemble: &PathBuf, single: &PathBuf) -> Scenario {
+    pub fn scenario(self, base: &Scenario, models: &TrainedModels) -> Scenario {
         let mut s = base.clone();
         s.name = format!("{}-{}", base.name, self.name().to_ascii_lowercase());
         s.run.baseline = false;
         let c = &mut s.controller;
         c.rollouts = RolloutSource::Learned;
-        s.model.path = Some(ensemble.clone());
+        s.model.path = Some(models.ensemble.clone());
+        s.trainer.history = models.training_data.clone();
         match self {
             Config::RuleBased => {
                 c.kind = ControllerKind::RuleBased;
@@ -67,7 +69,7 @@ impl Config {
             }
             Config::MbDnnRs => {
                 c.kind = ControllerKind::RandomShooting;
-                s.model.path = Some(single.clone());
+                s.model.path = Some(models.single.clone());
                 s.model.members = 1;
             }
             Config::MbEnnRs => c.kind = ControllerKind::RandomShooting,
@@ -90,6 +92,16 @@ impl Config {
         }
         s
     }
+}
+
+/// The models of one site and month, and the recordings they were trained on.
+#[derive(Debug, Clone, Default)]
+pub struct TrainedModels {
+    /// M = `model.members`.
+    pub ensemble: PathBuf,
+    /// M = 1 (MB-DNN).
+    pub single: PathBuf,
+    pub training_data: Vec<PathBuf>,
 }
 
 /// What to compare.
@@ -131,9 +143,9 @@ pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Re
             base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);
             let base = Scenario::from_toml(&base.to_toml(), "the comparison's base scenario")?;
             let learned = request.configs.iter().any(|c| !matches!(c, Config::RuleBased | Config::GtMppi));
-            let (ensemble, single) = if learned { train_models(&base, request.quiet)? } else { Default::default() };
+            let models = if learned { train_models(&base, request.quiet)? } else { TrainedModels::default() };
             for &config in &request.configs {
-                let scenario = config.scenario(&base, &ensemble, &single);
+                let scenario = config.scenario(&base, &models);
                 println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
                 let started = std::time::Instant::now();
                 let outcome = launch::run(&RunRequest { scenario, recording: None, quiet: request.quiet })
@@ -160,7 +172,7 @@ pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Re
 }
 
 /// Collects the exploration data before `base`'s period and trains M = model.members and M = 1.
-fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<(PathBuf, PathBuf)> {
+fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<TrainedModels> {
     let collection = crate::job::collection_scenario(base)?;
     let outcome = launch::run(&RunRequest { scenario: collection, recording: None, quiet }).context("collecting the training data")?;
     if let Some(why) = &outcome.aborted {
@@ -177,7 +189,7 @@ fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<(PathBuf, PathBu
         crate::train::train_model(&from, &config, &out, quiet)?;
         paths.push(out);
     }
-    Ok((paths[0].clone(), paths[1].clone()))
+    Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from })
 }
 
 /// Markdown: per site and month, one line per configuration with the energy relative to the
@@ -241,7 +253,9 @@ mod tests {
     fn configurations_are_the_papers() {
         let base = Scenario::default();
         let (e, s) = (PathBuf::from("e.enn"), PathBuf::from("s.enn"));
-        let kinds: Vec<_> = Config::ALL.iter().map(|c| c.scenario(&base, &e, &s)).collect();
+        let data = vec![PathBuf::from("collect.mcap")];
+        let models = TrainedModels { ensemble: e.clone(), single: s.clone(), training_data: data.clone() };
+        let kinds: Vec<_> = Config::ALL.iter().map(|c| c.scenario(&base, &models)).collect();
         assert_eq!(kinds[0].controller.kind, ControllerKind::RuleBased);
         assert_eq!((kinds[1].controller.kind, kinds[1].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&s)));
         assert_eq!((kinds[2].controller.kind, kinds[2].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&e)));
@@ -251,7 +265,9 @@ mod tests {
         assert!(cem.cem.elites <= cem.samples);
         assert_eq!(kinds[4].controller.kind, ControllerKind::Mppi);
         assert_eq!((kinds[5].controller.rollouts, kinds[5].model.path.as_ref()), (RolloutSource::GroundTruth, None));
-        let band = Config::MbEnnMppiBand.scenario(&base, &e, &s);
+        // The learned configurations' in-situ trainers start from the models' training data.
+        assert!(kinds[1..5].iter().all(|k| k.trainer.history == data));
+        let band = Config::MbEnnMppiBand.scenario(&base, &models);
         assert_eq!((band.controller.kind, band.controller.pmv_tolerance), (ControllerKind::Mppi, BAND_TOLERANCE));
         for s in &kinds {
             Scenario::from_toml(&s.to_toml(), "<test>").unwrap();

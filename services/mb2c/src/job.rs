@@ -57,6 +57,10 @@ pub fn run(scenario: &Scenario, recording: Option<PathBuf>, quiet: bool) -> anyh
         }
         crate::train::train_model(&from, &config, &out, quiet).context("training the ensemble")?;
         scenario.model.path = Some(out.clone());
+        // The in-situ trainer's sliding window starts with the same data.
+        if scenario.trainer.history.is_empty() {
+            scenario.trainer.history = from.clone();
+        }
         trained_model = Some(out);
     }
 

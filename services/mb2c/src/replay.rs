@@ -1,6 +1,11 @@
 //! `mb2c replay`: publishes a recording's messages back onto the bus, bytes and headers exactly as
 //! recorded, as fast as possible or paced by their recorded log times, so that subscribers (a
 //! planner, a predictor, a second recorder) cannot tell it from a live run.
+//!
+//! A subscriber reads a sample out of the publisher's shared memory, which goes when the
+//! publisher does; so after the last message the replay keeps its publishers until every
+//! subscriber has gone (services leave at the replayed episode's end) or `linger` passes.
+//! Exiting at once lost whole topics whose subscriber had not read yet.
 
 use anyhow::{Context, bail};
 use mb2c_bus::{Bus, MsgHeader, RawPublisher};
@@ -17,18 +22,25 @@ pub struct ReplayRequest<'a> {
     pub topics: Vec<String>,
     /// Playback speed relative to the recorded wall-clock pace; `None` = as fast as possible.
     pub speed: Option<f64>,
+    /// How long the publishers stay after the last message while subscribers remain.
+    pub linger: Duration,
 }
 
 #[derive(Debug, Clone, Default)]
 pub struct ReplayReport {
     pub published: BTreeMap<String, u64>,
     pub elapsed: Duration,
+    /// Subscribers still there when `linger` ran out (they may not have read everything).
+    pub subscribers_left: usize,
 }
 
 impl std::fmt::Display for ReplayReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let total: u64 = self.published.values().sum();
         writeln!(f, "replayed {total} messages in {:.3} s", self.elapsed.as_secs_f64())?;
+        if self.subscribers_left > 0 {
+            writeln!(f, "  ({} subscribers were still there when the linger ran out)", self.subscribers_left)?;
+        }
         for (topic, n) in &self.published {
             writeln!(f, "  {topic:<12} {n}")?;
         }
@@ -80,5 +92,18 @@ pub fn replay(request: &ReplayRequest<'_>) -> anyhow::Result<ReplayReport> {
         *report.published.entry(message.topic().to_string()).or_default() += 1;
     }
     report.elapsed = start.elapsed();
+    let until = Instant::now() + request.linger;
+    loop {
+        let left: usize = publishers.values().map(RawPublisher::subscribers).sum();
+        if left == 0 || bus.termination_requested() {
+            break;
+        }
+        if Instant::now() >= until {
+            tracing::warn!(subscribers = left, linger_ms = request.linger.as_millis() as u64, "subscribers remain after the linger: they may miss messages");
+            report.subscribers_left = left;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
     Ok(report)
 }

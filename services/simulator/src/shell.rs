@@ -75,14 +75,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                     "no verdict from the trainer before the deadline: going on (models may now change at other steps than in another run)"
                 ),
                 Err(e) if e.is_termination() => {
-                    tracing::warn!(step, "termination requested: aborting the episode");
-                    episode_pub.publish(&EpisodeEvent {
-                        stamp: runner.observation().stamp.clone(),
-                        kind: EpisodeEventKind::Aborted,
-                        kpis: Some(runner.kpis()),
-                        reason: Some("termination requested (SIGINT/SIGTERM)".into()),
-                    })?;
-                    return Ok(());
+                    return abort(&mut episode_pub, &runner, step);
                 }
                 Err(e) => return Err(e.into()),
             }
@@ -96,14 +89,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         let action = match wait_for_action(&action_sub, step, deadline) {
             Ok(action) => action,
             Err(e) if e.is_termination() => {
-                tracing::warn!(step, "termination requested: aborting the episode");
-                episode_pub.publish(&EpisodeEvent {
-                    stamp: runner.observation().stamp.clone(),
-                    kind: EpisodeEventKind::Aborted,
-                    kpis: Some(runner.kpis()),
-                    reason: Some("termination requested (SIGINT/SIGTERM)".into()),
-                })?;
-                return Ok(());
+                return abort(&mut episode_pub, &runner, step);
             }
             Err(e) => return Err(e.into()),
         };
@@ -126,6 +112,18 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         kind: EpisodeEventKind::End,
         kpis: Some(kpis),
         reason: None,
+    })?;
+    Ok(())
+}
+
+/// Publishes `episode` aborted after a termination request.
+fn abort(episode_pub: &mut mb2c_bus::Publisher<EpisodeEvent>, runner: &EpisodeRunner, step: u64) -> anyhow::Result<()> {
+    tracing::warn!(step, "termination requested: aborting the episode");
+    episode_pub.publish(&EpisodeEvent {
+        stamp: runner.observation().stamp.clone(),
+        kind: EpisodeEventKind::Aborted,
+        kpis: Some(runner.kpis()),
+        reason: Some("termination requested (SIGINT/SIGTERM)".into()),
     })?;
     Ok(())
 }

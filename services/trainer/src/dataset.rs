@@ -254,6 +254,17 @@ pub struct RecordedData {
 /// Reads the `building` and `obs` topics of every file and pairs the observations (see the
 /// module docs). Every file must describe the same building; the first one sets it.
 pub fn from_recordings(paths: &[PathBuf]) -> Result<RecordedData, DataError> {
+    let (building, observations, files) = read_observations(paths)?;
+    let (transitions, skipped) = assemble(&building, &observations);
+    if !skipped.is_empty() {
+        tracing::info!(%skipped, "gaps while pairing observations");
+    }
+    Ok(RecordedData { building, transitions, skipped, files })
+}
+
+/// The building and every observation of the files, in file order; every file must describe the
+/// same building (the first one sets it).
+pub fn read_observations(paths: &[PathBuf]) -> Result<(BuildingInfo, Vec<Observation>, Vec<SourceFile>), DataError> {
     if paths.is_empty() {
         return Err(DataError::NoFiles);
     }
@@ -292,11 +303,13 @@ pub fn from_recordings(paths: &[PathBuf]) -> Result<RecordedData, DataError> {
         files.push(SourceFile { path: path.clone(), run_ids, observations: (observations.len() - before) as u64 });
     }
     let (building, _) = building.expect("at least one file was read");
-    let (transitions, skipped) = assemble(&building, &observations);
-    if !skipped.is_empty() {
-        tracing::info!(%skipped, "gaps while pairing observations");
-    }
-    Ok(RecordedData { building, transitions, skipped, files })
+    Ok((building, observations, files))
+}
+
+/// Why recorded history cannot seed a run's training window.
+pub fn history_mismatch(history: &BuildingInfo, live: &BuildingInfo) -> Option<String> {
+    (!same_building(history, live))
+        .then(|| format!("the history's building is {}, this run's is {}", describe_building(history), describe_building(live)))
 }
 
 #[cfg(test)]

@@ -222,6 +222,23 @@ impl InSituTrainer {
         self.verdicts.drain(..)
     }
 
+    /// Fills the window with recorded history (oldest first) before the run's own observations;
+    /// only the newest that fit are kept, and no retraining is scheduled by them. Their run id
+    /// differs from the run's, so no transition joins the history to the run.
+    pub fn prefill(&mut self, history: impl IntoIterator<Item = Observation>) {
+        for obs in history {
+            if self.window.len() == self.config.window_steps {
+                self.window.pop_front();
+            }
+            self.window.push_back(obs);
+        }
+    }
+
+    /// Observations in the window.
+    pub fn window_len(&self) -> usize {
+        self.window.len()
+    }
+
     /// Adds an observation to the window; takes a snapshot if a retraining is due.
     pub fn push_observation(&mut self, obs: Observation) {
         let step = obs.stamp.step;
@@ -441,6 +458,23 @@ mod tests {
         assert_eq!((first.version, first.parent_version), (0, 0));
         assert_eq!((verdicts[1].retraining, verdicts[1].apply_step), (2, 2 * 96 + 4));
         assert!(verdicts[1].is_new_model());
+    }
+
+    #[test]
+    fn history_fills_the_window_and_is_trained_on() {
+        let building = testdata::building("B");
+        let mut trainer = InSituTrainer::new(config(2, vec![8]), building, None);
+        // Three days of another run's data; the window holds 3 days (+ 1 observation).
+        trainer.prefill(testdata::observations("history", 0, 3 * 96));
+        assert_eq!(trainer.window_len(), 3 * 96 + 1);
+        // Two days of this run: the first retraining (end of day 2) trains on the history's
+        // newest day (the window keeps 3 days) and the run's first day, and holds out day 2.
+        let verdicts = drive(&mut trainer, 2);
+        assert_eq!(verdicts.len(), 1);
+        let model = Ensemble::from_bytes(&verdicts[0].model_file).unwrap();
+        // The window's 289 observations: the history's newest 96 (95 transitions; none crosses
+        // the run boundary) and the run's 193 (192, of which the newest 96 are held out).
+        assert_eq!(model.info().data_range.unwrap().rows, 95 + 96);
     }
 
     #[test]

@@ -53,7 +53,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             if trainer.is_none() {
                 let model = load_model_in_use(&scenario, &info)?;
                 let config = InSituConfig::from_scenario(&scenario, &info);
+                let history = load_history(&scenario, &info, config.window_steps)?;
                 let mut t = InSituTrainer::new(config, info, model);
+                t.prefill(history);
                 for obs in early.drain(..) {
                     t.push_observation(obs);
                 }
@@ -141,6 +143,23 @@ fn publish_verdict(verdict: &ModelUpdate, model_pub: &mut mb2c_bus::Publisher<Mo
     }
     model_pub.publish(verdict).context("cannot publish the retraining's verdict")?;
     Ok(())
+}
+
+/// The newest `keep` observations of `trainer.history`, checked to be of this building.
+fn load_history(scenario: &mb2c_scenario::Scenario, info: &BuildingInfo, keep: usize) -> anyhow::Result<Vec<Observation>> {
+    let paths = &scenario.trainer.history;
+    if paths.is_empty() {
+        return Ok(Vec::new());
+    }
+    let (building, mut observations, _) =
+        crate::dataset::read_observations(paths).context("cannot read the recordings of trainer.history")?;
+    if let Some(why) = crate::dataset::history_mismatch(&building, info) {
+        anyhow::bail!("trainer.history cannot seed this run's window: {why}");
+    }
+    let total = observations.len();
+    observations.drain(..total.saturating_sub(keep));
+    tracing::info!(files = paths.len(), observations = observations.len(), of = total, "training window seeded with the history");
+    Ok(observations)
 }
 
 /// The scenario's `model.path`, checked against the building's layout.

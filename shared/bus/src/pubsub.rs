@@ -354,6 +354,11 @@ impl RawPublisher {
         self.undelivered
     }
 
+    /// Subscribers registered on the topic now (of any process).
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
     /// Connects subscribers that appeared since the last send and hands them the history
     /// (sending does this too). Call it after a late subscriber joined if nothing is sent soon.
     pub fn update_connections(&self) -> Result<()> {

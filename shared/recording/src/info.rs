@@ -15,6 +15,8 @@ pub struct TopicInfo {
     pub message_encoding: String,
     pub schema_version: Option<u16>,
     pub messages: u64,
+    /// The largest message's payload, bytes (what the bus's segment for the topic must hold).
+    pub max_bytes: u64,
     /// Control step and simulated time (s) of the first and last message (decoded stamps).
     pub first_step: Option<u64>,
     pub last_step: Option<u64>,
@@ -70,6 +72,7 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info> {
             message_encoding: t.message_encoding.clone(),
             schema_version: t.schema_version,
             messages: t.message_count,
+            max_bytes: 0,
             first_step: None,
             last_step: None,
             first_sim_time_s: None,
@@ -78,8 +81,11 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info> {
         .collect();
     // First and last message per topic, in log-time order; only their stamps are decoded.
     let mut ends: BTreeMap<String, (crate::RawMessage, crate::RawMessage)> = BTreeMap::new();
+    let mut max_bytes: BTreeMap<String, u64> = BTreeMap::new();
     for message in recording.raw_messages(&[])? {
         let message = message?;
+        let largest = max_bytes.entry(message.topic().to_string()).or_default();
+        *largest = (*largest).max(message.data.len() as u64);
         match ends.get_mut(message.topic()) {
             Some((_, last)) => *last = message,
             None => {
@@ -88,6 +94,7 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info> {
         }
     }
     for topic in &mut topics {
+        topic.max_bytes = max_bytes.get(&topic.topic).copied().unwrap_or(0);
         if let Some((first, last)) = ends.get(&topic.topic) {
             if let Some(Ok(stamp)) = decode_stamp(first.type_name(), &first.data) {
                 topic.first_step = Some(stamp.step);
@@ -143,8 +150,8 @@ impl fmt::Display for Info {
         writeln!(f, "topics")?;
         writeln!(
             f,
-            "  {:<12} {:>9}  {:<28} {:<11} {:>7}  steps",
-            "topic", "messages", "schema", "encoding", "version"
+            "  {:<12} {:>9}  {:<28} {:<11} {:>7} {:>10}  steps",
+            "topic", "messages", "schema", "encoding", "version", "max bytes"
         )?;
         for t in &self.topics {
             let steps = match (t.first_step, t.last_step) {
@@ -157,8 +164,8 @@ impl fmt::Display for Info {
                 .unwrap_or_else(|| "-".into());
             writeln!(
                 f,
-                "  {:<12} {:>9}  {:<28} {:<11} {:>7}  {steps}",
-                t.topic, t.messages, t.schema_name, t.message_encoding, version
+                "  {:<12} {:>9}  {:<28} {:<11} {:>7} {:>10}  {steps}",
+                t.topic, t.messages, t.schema_name, t.message_encoding, version, t.max_bytes
             )?;
         }
         for (name, map) in &self.metadata {

@@ -478,6 +478,8 @@ fn info_reports_topics_period_and_metadata() {
         (8, Some(0), Some(7))
     );
     assert_eq!(obs.last_sim_time_s, Some(7 * 900));
+    let largest = (0..8).map(|s| mb2c_codec::encode(&observation(s)).unwrap().len() as u64).max().unwrap();
+    assert_eq!(obs.max_bytes, largest);
     assert_eq!(info.period(), Some((0, 7, 0, 6300)));
     let text = info.to_string();
     for needle in [
@@ -488,6 +490,7 @@ fn info_reports_topics_period_and_metadata() {
         "run-7",
         "abc123-dirty",
         "x-bincode2",
+        "max bytes",
     ] {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }

@@ -303,11 +303,21 @@ pub struct TrainerSection {
     /// How long the simulator waits for a verdict before going on without it (the run is then no
     /// longer reproducible, and says so).
     pub verdict_deadline_ms: u64,
+    /// Recordings whose newest observations fill the window before the run's own (the data the
+    /// model was trained on: `mb2c run` and `mb2c compare` set it), so that every retraining
+    /// trains on a full sliding window, as the paper's two months, and not on the run so far.
+    pub history: Vec<PathBuf>,
 }
 
 impl Default for TrainerSection {
     fn default() -> Self {
-        Self { retrain_every_days: 7, window_days: 60, apply_after_steps: 96, verdict_deadline_ms: 600_000 }
+        Self {
+            retrain_every_days: 7,
+            window_days: 60,
+            apply_after_steps: 96,
+            verdict_deadline_ms: 600_000,
+            history: Vec::new(),
+        }
     }
 }
 
