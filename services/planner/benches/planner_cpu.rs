@@ -8,31 +8,15 @@
 //!
 //! `cargo bench -p mb2c-planner --bench planner_cpu`
 
+mod common;
+
+use common::Cheap;
 use mb2c_control::{RewardNormaliser, RewardWeights};
 use mb2c_msgs::{Layout, SetpointBounds};
-use mb2c_planner::{
-    BatchDynamics, DynamicsRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims,
-    RolloutError, StepView, WarmStart,
-};
+use mb2c_planner::{DynamicsRollout, Mppi, PlanInput, Planner, RewardCost, RolloutDims};
 
 const ZONES: usize = 5;
 const PLANS: usize = 15;
-
-struct Cheap(RolloutDims);
-
-impl BatchDynamics for Cheap {
-    fn dims(&self) -> RolloutDims {
-        self.0
-    }
-    fn step(&mut self, view: &mut StepView<'_>) -> Result<(), RolloutError> {
-        view.for_each_sample(|_, state, action, _env, next| {
-            for (i, (n, &s)) in next.iter_mut().zip(state).enumerate() {
-                *n = 0.9 * s + 0.01 * action[i % action.len()];
-            }
-        });
-        Ok(())
-    }
-}
 
 /// On-CPU nanoseconds of the calling thread.
 fn thread_cpu_ns() -> Option<u64> {
@@ -54,17 +38,7 @@ fn main() {
     for samples in [10, 100, 1000, 10_000] {
         for horizon in [5, 10, 20, 40] {
             let cost = RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).expect("valid");
-            let config = MppiConfig {
-                samples,
-                horizon,
-                noise_std: NoiseStd::Uniform(1.0),
-                temperature: 1.0,
-                iterations: 1,
-                warm_start: WarmStart::AppendLast,
-                seed: 1,
-                projected_update: false,
-                noise_correlation: 0.0,
-            };
+            let config = common::mppi_config(samples, horizon);
             let mut planner = Mppi::new(config, ZONES, cost).expect("valid");
             let mut model = DynamicsRollout::new(Cheap(dims));
             let state: Vec<f32> = (0..dims.state).map(|i| i as f32 * 0.1).collect();

@@ -12,6 +12,9 @@
 
 use std::time::{Duration, Instant};
 
+mod common;
+
+use common::Cheap;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -19,28 +22,11 @@ use mb2c_control::{RewardNormaliser, RewardWeights};
 use mb2c_model::{Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
 use mb2c_msgs::{Layout, SetpointBounds};
 use mb2c_planner::{
-    BatchDynamics, Cem, CemConfig, DynamicsRollout, EnsembleRollout, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RandomShooting,
-    RandomShootingConfig, RewardCost, RolloutDims, RolloutError, RolloutModel, StepView, WarmStart,
+    Cem, CemConfig, DynamicsRollout, EnsembleRollout, Mppi, PlanInput, Planner, RandomShooting, RandomShootingConfig,
+    RewardCost, RolloutDims, RolloutModel,
 };
 
 const ZONES: usize = 5;
-
-/// x' = 0.9 x + 0.01 a (per index): as cheap as a model can be while still depending on its inputs.
-struct Cheap(RolloutDims);
-
-impl BatchDynamics for Cheap {
-    fn dims(&self) -> RolloutDims {
-        self.0
-    }
-    fn step(&mut self, view: &mut StepView<'_>) -> Result<(), RolloutError> {
-        view.for_each_sample(|_, state, action, _env, next| {
-            for (i, (n, &s)) in next.iter_mut().zip(state).enumerate() {
-                *n = 0.9 * s + 0.01 * action[i % action.len()];
-            }
-        });
-        Ok(())
-    }
-}
 
 /// The paper's cost, as the real planner uses it.
 fn cost(_dims: RolloutDims) -> RewardCost {
@@ -111,17 +97,7 @@ fn timed(
 }
 
 fn mppi(samples: usize, horizon: usize, dims: RolloutDims) -> Mppi<RewardCost> {
-    let config = MppiConfig {
-        samples,
-        horizon,
-        noise_std: NoiseStd::Uniform(1.0),
-        temperature: 1.0,
-        iterations: 1,
-        warm_start: WarmStart::AppendLast,
-        seed: 1,
-        projected_update: false,
-        noise_correlation: 0.0,
-    };
+    let config = common::mppi_config(samples, horizon);
     Mppi::new(config, ZONES, cost(dims)).expect("valid configuration")
 }
 

@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::cost::Cost;
-use crate::plan::{Clock, CostStats, PlanError, Stopwatch};
+use crate::plan::{Clock, CostStats, PlanError, PlanInput, Stopwatch};
 use crate::rollout::{RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats, check_len};
 
 /// Samples per rayon task when costing (enough work per task to amortise the scheduling).
@@ -25,6 +25,21 @@ pub(crate) struct Problem<'a> {
     pub samples: usize,
     /// The control step being planned (for the model's request header).
     pub step: u64,
+}
+
+impl<'a> Problem<'a> {
+    /// The first `horizon` steps of a checked input ([`crate::plan::check_input`]).
+    pub fn new(input: &PlanInput<'a>, environment: usize, zones: usize, horizon: usize, samples: usize) -> Self {
+        Problem {
+            state: input.state,
+            environment: &input.forecast_env[..horizon * environment],
+            occupied: &input.occupied[..horizon * zones],
+            zones,
+            horizon,
+            samples,
+            step: input.step,
+        }
+    }
 }
 
 /// Samples and their costs, for up to `max_samples` sequences of up to `max_horizon` steps.

@@ -7,7 +7,7 @@ use rand_distr::StandardNormal;
 use crate::batch::{NoiseKey, Problem, SampleBatch, noise_seed};
 use crate::cost::Cost;
 use crate::noise::NoiseStd;
-use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, project_sequence};
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes, project_sequence};
 use crate::policy::BasePolicy;
 use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
@@ -70,15 +70,7 @@ impl<C: Cost> Cem<C, CampusRule> {
 
 impl<C: Cost, P: BasePolicy> Cem<C, P> {
     pub fn with_policy(config: CemConfig, zones: usize, cost: C, policy: P) -> Result<Self, PlanError> {
-        if zones == 0 {
-            return Err(PlanError::config("zones", "at least one zone"));
-        }
-        if config.samples == 0 {
-            return Err(PlanError::config("cem.samples", "at least one sample"));
-        }
-        if config.horizon == 0 {
-            return Err(PlanError::config("cem.horizon", "at least one step"));
-        }
+        check_sizes(zones, ("cem.horizon", config.horizon), Some(("cem.samples", config.samples)))?;
         if config.elites == 0 || config.elites > config.samples {
             return Err(PlanError::config(
                 "cem.elites",
@@ -178,15 +170,7 @@ impl<C: Cost, P: BasePolicy> Planner for Cem<C, P> {
         }
         let seed = noise_seed(self.config.seed, input.step);
         let key = NoiseKey::new(seed);
-        let problem = Problem {
-            state: input.state,
-            environment: &input.forecast_env[..horizon * dims.environment],
-            occupied: &input.occupied[..horizon * zones],
-            zones,
-            horizon,
-            samples,
-            step: input.step,
-        };
+        let problem = Problem::new(input, dims.environment, zones, horizon, samples);
         let mut last = None;
         for iteration in 0..self.config.iterations {
             let (mean, std) = (&self.mean.values()[..len], &self.std[..len]);

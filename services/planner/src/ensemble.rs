@@ -3,7 +3,7 @@
 
 use mb2c_model::{Ensemble, ShapeError};
 
-use crate::rollout::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
+use crate::rollout::{RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
 
 /// An [`Ensemble`] with the two buffers a rollout call lends out (grown to the largest request
 /// seen, then reused).
@@ -11,8 +11,7 @@ use crate::rollout::{RolloutDims, RolloutError, RolloutIo, RolloutModel, Rollout
 pub struct EnsembleRollout {
     ensemble: Ensemble,
     version: u64,
-    actions: Vec<f32>,
-    predicted: Vec<f32>,
+    buffers: RolloutBuffers,
 }
 
 impl EnsembleRollout {
@@ -20,10 +19,9 @@ impl EnsembleRollout {
     /// allocated for `max_samples` now, so that the first decision does not pay for them.
     pub fn new(mut ensemble: Ensemble, version: u64, max_samples: usize, max_horizon: usize) -> Self {
         ensemble.prepare_rollouts(max_samples);
-        let n = max_samples * max_horizon;
+        let dims = dims_of(&ensemble);
         Self {
-            actions: vec![0.0; n * ensemble.action_dim()],
-            predicted: vec![0.0; n * ensemble.state_dim()],
+            buffers: RolloutBuffers::for_steps(max_samples * max_horizon, dims),
             ensemble,
             version,
         }
@@ -40,11 +38,15 @@ impl EnsembleRollout {
     }
     /// Swaps in a newly trained model.
     pub fn replace(&mut self, ensemble: Ensemble, version: u64) {
-        let samples = self.actions.len() / self.ensemble.action_dim().max(1);
+        let samples = self.buffers.action_values() / self.ensemble.action_dim().max(1);
         self.ensemble = ensemble;
         self.ensemble.prepare_rollouts(samples);
         self.version = version;
     }
+}
+
+fn dims_of(ensemble: &Ensemble) -> RolloutDims {
+    RolloutDims { state: ensemble.state_dim(), action: ensemble.action_dim(), environment: ensemble.environment_dim() }
 }
 
 fn shape_error(e: ShapeError) -> RolloutError {
@@ -56,32 +58,17 @@ fn shape_error(e: ShapeError) -> RolloutError {
 
 impl RolloutModel for EnsembleRollout {
     fn dims(&self) -> RolloutDims {
-        let e = &self.ensemble;
-        RolloutDims { state: e.state_dim(), action: e.action_dim(), environment: e.environment_dim() }
+        dims_of(&self.ensemble)
     }
 
     fn rollout(&mut self, request: &RolloutRequest<'_>, io: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError> {
         let dims = self.dims();
         request.check(dims)?;
-        let (n_actions, n_states) = (request.action_len(dims), request.predicted_len(dims));
-        if self.actions.len() < n_actions {
-            self.actions.resize(n_actions, 0.0);
-        }
-        if self.predicted.len() < n_states {
-            self.predicted.resize(n_states, 0.0);
-        }
-        io.write_actions(&mut self.actions[..n_actions]);
+        let (actions, predicted) = self.buffers.prepare(request, dims, io);
         self.ensemble
-            .rollout_into(
-                request.initial_state,
-                request.environment,
-                &self.actions[..n_actions],
-                request.samples,
-                request.horizon,
-                &mut self.predicted[..n_states],
-            )
+            .rollout_into(request.initial_state, request.environment, actions, request.samples, request.horizon, predicted)
             .map_err(shape_error)?;
-        io.read_predictions(&self.predicted[..n_states]);
+        io.read_predictions(predicted);
         Ok(RolloutStats { model_version: self.version, bus_ns: None })
     }
 }

@@ -2,7 +2,7 @@
 //! [`Planner`] interface, so that training data is collected through the same services, messages
 //! and recordings as every other controller (`mb2c run --controller exploration`).
 
-use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input};
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes};
 use crate::rollout::RolloutModel;
 use mb2c_control::Exploration as Explorer;
 use mb2c_msgs::Setpoints;
@@ -21,12 +21,7 @@ pub struct Exploration {
 
 impl Exploration {
     pub fn new(zones: usize, horizon: usize, explorer: Explorer) -> Result<Self, PlanError> {
-        if zones == 0 {
-            return Err(PlanError::config("zones", "at least one zone"));
-        }
-        if horizon == 0 {
-            return Err(PlanError::config("exploration.horizon", "at least one step"));
-        }
+        check_sizes(zones, ("exploration.horizon", horizon), None)?;
         Ok(Self {
             zones,
             horizon,

@@ -26,7 +26,7 @@
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 
-use crate::rollout::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
+use crate::rollout::{RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
 use mb2c_msgs::layout::{ACTION_VARIABLES, ZONE_STATE_VARIABLES, zone_state_values};
 use mb2c_msgs::{BuildingInfo, Layout, Observation, Setpoints};
 use mb2c_scenario::{BackendKind, Scenario};
@@ -47,8 +47,7 @@ pub struct GroundTruthRollouts {
     dims: RolloutDims,
     /// The twin's state vector as the planner sees it (f32), to check requests against.
     state: Vec<f32>,
-    actions: Vec<f32>,
-    predicted: Vec<f32>,
+    buffers: RolloutBuffers,
 }
 
 /// One rayon thread's simulator and setpoint buffer.
@@ -68,8 +67,7 @@ impl GroundTruthRollouts {
             layout,
             dims: RolloutDims::for_layout(layout),
             state: Vec::with_capacity(layout.state_dim()),
-            actions: Vec::new(),
-            predicted: Vec::new(),
+            buffers: RolloutBuffers::default(),
             twin,
         };
         model.refresh_state();
@@ -259,26 +257,19 @@ impl RolloutModel for GroundTruthRollouts {
             )));
         }
         let (samples, horizon) = (request.samples, request.horizon);
-        let (n_actions, n_states) = (request.action_len(dims), request.predicted_len(dims));
-        if self.actions.len() < n_actions {
-            self.actions.resize(n_actions, 0.0);
-        }
-        if self.predicted.len() < n_states {
-            self.predicted.resize(n_states, 0.0);
-        }
-        io.write_actions(&mut self.actions[..n_actions]);
         self.ensure_workers(rayon::current_num_threads());
+        let (actions, predicted) = self.buffers.prepare(request, dims, io);
         let per_worker = samples.div_ceil(self.workers.len().min(samples));
         let snapshot = &self.snapshot;
         self.workers
             .par_iter_mut()
-            .zip(self.actions[..n_actions].par_chunks(per_worker * horizon * dims.action))
-            .zip(self.predicted[..n_states].par_chunks_mut(per_worker * horizon * dims.state))
+            .zip(actions.par_chunks(per_worker * horizon * dims.action))
+            .zip(predicted.par_chunks_mut(per_worker * horizon * dims.state))
             .enumerate()
             .try_for_each(|(w, ((worker, actions), predicted))| {
                 worker.roll(snapshot, w * per_worker, dims, horizon, actions, predicted)
             })?;
-        io.read_predictions(&self.predicted[..n_states]);
+        io.read_predictions(predicted);
         Ok(RolloutStats::default())
     }
 }

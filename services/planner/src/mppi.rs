@@ -32,7 +32,7 @@ use mb2c_msgs::SetpointBounds;
 use crate::batch::{NoiseKey, Problem, SampleBatch, noise_seed};
 use crate::cost::Cost;
 use crate::noise::NoiseStd;
-use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, project_sequence};
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes, project_sequence};
 use crate::policy::BasePolicy;
 use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
@@ -130,15 +130,7 @@ impl<C: Cost> Mppi<C, CampusRule> {
 impl<C: Cost, P: BasePolicy> Mppi<C, P> {
     /// Allocates every buffer for `config.samples × config.horizon` once.
     pub fn with_policy(config: MppiConfig, zones: usize, cost: C, policy: P) -> Result<Self, PlanError> {
-        if zones == 0 {
-            return Err(PlanError::config("zones", "at least one zone"));
-        }
-        if config.samples == 0 {
-            return Err(PlanError::config("mppi.samples", "at least one sample"));
-        }
-        if config.horizon == 0 {
-            return Err(PlanError::config("mppi.horizon", "at least one step"));
-        }
+        check_sizes(zones, ("mppi.horizon", config.horizon), Some(("mppi.samples", config.samples)))?;
         if !(config.temperature.is_finite() && config.temperature > 0.0) {
             return Err(PlanError::config("mppi.temperature", format!("{} is not a positive number", config.temperature)));
         }
@@ -264,15 +256,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
 
         let seed = noise_seed(self.config.seed, input.step);
         let key = NoiseKey::new(seed);
-        let problem = Problem {
-            state: input.state,
-            environment: &input.forecast_env[..horizon * dims.environment],
-            occupied: &input.occupied[..horizon * zones],
-            zones,
-            horizon,
-            samples,
-            step: input.step,
-        };
+        let problem = Problem::new(input, dims.environment, zones, horizon, samples);
         let mut ess = 0.0;
         let mut last = None;
         for iteration in 0..self.config.iterations {

@@ -244,6 +244,25 @@ impl PlanError {
     }
 }
 
+/// The sizes every planner needs: at least one zone, one step of horizon (`horizon` names the
+/// planner's field) and, for sampling planners, one sample.
+pub(crate) fn check_sizes(
+    zones: usize,
+    horizon: (&'static str, usize),
+    samples: Option<(&'static str, usize)>,
+) -> Result<(), PlanError> {
+    if zones == 0 {
+        return Err(PlanError::config("zones", "at least one zone"));
+    }
+    if let Some((field, 0)) = samples {
+        return Err(PlanError::config(field, "at least one sample"));
+    }
+    if horizon.1 == 0 {
+        return Err(PlanError::config(horizon.0, "at least one step"));
+    }
+    Ok(())
+}
+
 /// A controller: given the building now and the forecast, choose setpoints (all planners share
 /// this interface, so the shell and the experiments treat them alike).
 pub trait Planner {

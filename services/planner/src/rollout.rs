@@ -283,18 +283,51 @@ pub trait BatchDynamics {
     }
 }
 
-/// A [`RolloutModel`] over in-process [`BatchDynamics`]: owns the action and prediction buffers
-/// (grown to the largest request seen, then reused, so steady-state calls allocate nothing).
-#[derive(Debug)]
-pub struct DynamicsRollout<D> {
-    dynamics: D,
+/// The two buffers an in-process rollout model lends out: its copy of the requested actions and
+/// the trajectories it predicts (grown to the largest request seen, then reused, so steady-state
+/// calls allocate nothing).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct RolloutBuffers {
     actions: Vec<f32>,
     predicted: Vec<f32>,
 }
 
+impl RolloutBuffers {
+    /// Allocated for `steps` (samples × horizon) now, so the first request does not pay for it.
+    pub fn for_steps(steps: usize, dims: RolloutDims) -> Self {
+        Self { actions: vec![0.0; steps * dims.action], predicted: vec![0.0; steps * dims.state] }
+    }
+
+    /// Action values it holds now (the largest request so far, or the preallocation).
+    pub fn action_values(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// Sized for a checked `request`, with its actions copied in from `io`: (actions, the
+    /// trajectories to fill in).
+    pub fn prepare(&mut self, request: &RolloutRequest<'_>, dims: RolloutDims, io: &mut dyn RolloutIo) -> (&[f32], &mut [f32]) {
+        let (n_actions, n_states) = (request.action_len(dims), request.predicted_len(dims));
+        if self.actions.len() < n_actions {
+            self.actions.resize(n_actions, 0.0);
+        }
+        if self.predicted.len() < n_states {
+            self.predicted.resize(n_states, 0.0);
+        }
+        io.write_actions(&mut self.actions[..n_actions]);
+        (&self.actions[..n_actions], &mut self.predicted[..n_states])
+    }
+}
+
+/// A [`RolloutModel`] over in-process [`BatchDynamics`].
+#[derive(Debug)]
+pub struct DynamicsRollout<D> {
+    dynamics: D,
+    buffers: RolloutBuffers,
+}
+
 impl<D: BatchDynamics> DynamicsRollout<D> {
     pub fn new(dynamics: D) -> Self {
-        Self { dynamics, actions: Vec::new(), predicted: Vec::new() }
+        Self { dynamics, buffers: RolloutBuffers::default() }
     }
     pub fn dynamics(&self) -> &D {
         &self.dynamics
@@ -316,16 +349,7 @@ impl<D: BatchDynamics> RolloutModel for DynamicsRollout<D> {
         let dims = self.dynamics.dims();
         request.check(dims)?;
         let (samples, horizon) = (request.samples, request.horizon);
-        let (n_actions, n_states) = (request.action_len(dims), request.predicted_len(dims));
-        if self.actions.len() < n_actions {
-            self.actions.resize(n_actions, 0.0);
-        }
-        if self.predicted.len() < n_states {
-            self.predicted.resize(n_states, 0.0);
-        }
-        io.write_actions(&mut self.actions[..n_actions]);
-        let actions = &self.actions[..n_actions];
-        let trajectories = &mut self.predicted[..n_states];
+        let (actions, trajectories) = self.buffers.prepare(request, dims, io);
         self.dynamics.begin(samples, horizon)?;
         for (step, env) in request.environment.chunks_exact(dims.environment).enumerate() {
             let mut view = StepView {

@@ -3,7 +3,7 @@
 
 use crate::batch::{Problem, SampleBatch};
 use crate::cost::Cost;
-use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input};
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes};
 use crate::policy::BasePolicy;
 use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
@@ -28,12 +28,7 @@ impl RuleBased<CampusRule> {
 
 impl<P: BasePolicy> RuleBased<P> {
     pub fn with_policy(zones: usize, horizon: usize, policy: P) -> Result<Self, PlanError> {
-        if zones == 0 {
-            return Err(PlanError::config("zones", "at least one zone"));
-        }
-        if horizon == 0 {
-            return Err(PlanError::config("rule_based.horizon", "at least one step"));
-        }
+        check_sizes(zones, ("rule_based.horizon", horizon), None)?;
         Ok(Self {
             zones,
             horizon,
@@ -74,15 +69,7 @@ impl<P: BasePolicy> Planner for RuleBased<P> {
         out.model_version = 0;
         if let Some((cost, batch)) = &mut self.evaluation {
             cost.check(dims, zones).map_err(PlanError::Cost)?;
-            let problem = Problem {
-                state: input.state,
-                environment: &input.forecast_env[..horizon * dims.environment],
-                occupied: &input.occupied[..horizon * zones],
-                zones,
-                horizon,
-                samples: 1,
-                step: input.step,
-            };
+            let problem = Problem::new(input, dims.environment, zones, horizon, 1);
             let sequence = &self.sequence[..horizon * action];
             let evaluation = batch.evaluate(model, &**cost, &problem, 0, &mut watch, |_, out| {
                 for (o, &s) in out.iter_mut().zip(sequence) {

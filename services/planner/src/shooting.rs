@@ -5,7 +5,7 @@ use rand::Rng;
 
 use crate::batch::{NoiseKey, Problem, SampleBatch, noise_seed};
 use crate::cost::Cost;
-use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input};
+use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes};
 use crate::rollout::RolloutModel;
 
 /// Draws per pair before falling back to projecting the last draw (only reached when the deadband
@@ -36,15 +36,7 @@ pub struct RandomShooting<C> {
 
 impl<C: Cost> RandomShooting<C> {
     pub fn new(config: RandomShootingConfig, zones: usize, cost: C) -> Result<Self, PlanError> {
-        if zones == 0 {
-            return Err(PlanError::config("zones", "at least one zone"));
-        }
-        if config.samples == 0 {
-            return Err(PlanError::config("random_shooting.samples", "at least one sample"));
-        }
-        if config.horizon == 0 {
-            return Err(PlanError::config("random_shooting.horizon", "at least one step"));
-        }
+        check_sizes(zones, ("random_shooting.horizon", config.horizon), Some(("random_shooting.samples", config.samples)))?;
         let action = 2 * zones;
         Ok(Self {
             batch: SampleBatch::new(config.samples, config.horizon, action),
@@ -87,15 +79,7 @@ impl<C: Cost> Planner for RandomShooting<C> {
         let (zones, samples, bounds) = (self.zones, self.config.samples, input.bounds);
         let seed = noise_seed(self.config.seed, input.step);
         let key = NoiseKey::new(seed);
-        let problem = Problem {
-            state: input.state,
-            environment: &input.forecast_env[..horizon * dims.environment],
-            occupied: &input.occupied[..horizon * zones],
-            zones,
-            horizon,
-            samples,
-            step: input.step,
-        };
+        let problem = Problem::new(input, dims.environment, zones, horizon, samples);
         let evaluation = self.batch.evaluate(model, &self.cost, &problem, 0, &mut watch, |k, sequence| {
             let mut rng = key.rng(0, k);
             for pair in sequence.chunks_exact_mut(2) {
