@@ -43,21 +43,38 @@ fn scenario(scratch: &Scratch, days: u32, deadline_ms: u64) -> std::path::PathBu
     )
 }
 
-#[test]
-fn a_killed_planner_leaves_the_simulator_on_the_fallback() {
-    let scratch = Scratch::new("killed-planner");
-    let domain = unique_domain("kp");
-    let scenario = scenario(&scratch, 2, 30);
+/// A recorder, a planner and a simulator on a fresh domain, recording to `run.mcap`, and our own
+/// subscriber to `obs`.
+struct Run {
+    domain: String,
+    recording: std::path::PathBuf,
+    obs: mb2c_bus::Subscriber<Observation>,
+    recorder: Service,
+    planner: Service,
+    simulator: Service,
+    _bus: Bus,
+}
+
+fn start_run(scratch: &Scratch, tag: &str, days: u32, deadline_ms: u64) -> Run {
+    let domain = unique_domain(tag);
+    let scenario = scenario(scratch, days, deadline_ms);
     let recording = scratch.path("run.mcap");
-    let common = ["--domain", &domain, "--run-id", "kp", "--scenario", scenario.to_str().unwrap()];
+    let common = ["--domain", &domain, "--run-id", tag, "--scenario", scenario.to_str().unwrap()];
     let exe = Path::new(EXE);
     let bus = Bus::new(&domain, "test").unwrap();
     let obs = bus.subscriber::<Observation>().unwrap();
     let mut recorder_args = common.to_vec();
     recorder_args.extend(["--out", recording.to_str().unwrap()]);
-    let mut recorder = Service::start(exe, "recorder", &recorder_args, READY);
-    let mut planner = Service::start(exe, "planner", &common, READY);
-    let mut simulator = Service::start(exe, "simulator", &common, READY);
+    let recorder = Service::start(exe, "recorder", &recorder_args, READY);
+    let planner = Service::start(exe, "planner", &common, READY);
+    let simulator = Service::start(exe, "simulator", &common, READY);
+    Run { domain, recording, obs, recorder, planner, simulator, _bus: bus }
+}
+
+#[test]
+fn a_killed_planner_leaves_the_simulator_on_the_fallback() {
+    let scratch = Scratch::new("killed-planner");
+    let Run { domain, recording, obs, mut recorder, mut planner, mut simulator, _bus } = start_run(&scratch, "kp", 2, 30);
 
     wait_for_step(&obs, 40, Duration::from_secs(60));
     signal(planner.pid(), libc::SIGKILL);
@@ -124,18 +141,9 @@ fn the_launcher_names_a_killed_planner() {
 #[test]
 fn a_killed_recorder_leaves_a_recoverable_file() {
     let scratch = Scratch::new("killed-recorder");
-    let domain = unique_domain("kr");
-    let scenario = scenario(&scratch, 60, 2000);
-    let recording = scratch.path("run.mcap");
-    let common = ["--domain", &domain, "--run-id", "kr", "--scenario", scenario.to_str().unwrap()];
+    let Run { domain, recording, obs, mut recorder, planner: _planner, simulator: _simulator, _bus } =
+        start_run(&scratch, "kr", 60, 2000);
     let exe = Path::new(EXE);
-    let bus = Bus::new(&domain, "test").unwrap();
-    let obs = bus.subscriber::<Observation>().unwrap();
-    let mut recorder_args = common.to_vec();
-    recorder_args.extend(["--out", recording.to_str().unwrap()]);
-    let mut recorder = Service::start(exe, "recorder", &recorder_args, READY);
-    let _planner = Service::start(exe, "planner", &common, READY);
-    let _simulator = Service::start(exe, "simulator", &common, READY);
 
     wait_for_step(&obs, 300, Duration::from_secs(60));
     // Past the recorder's flush interval, so at least one chunk is on disk.
