@@ -137,6 +137,24 @@ fn raw_round_trip_keeps_bytes_and_header() {
 }
 
 #[test]
+fn a_raw_publisher_counts_the_subscribers_of_its_topic() {
+    // Replay waits on this count before its publishers (and their memory) go.
+    let d = domain();
+    let a = Bus::new(&d, "replay").unwrap();
+    let b = Bus::new(&d, "recorder").unwrap();
+    let raw_pub = a.raw_publisher(RawTopic::of::<Observation>()).unwrap();
+    assert_eq!(raw_pub.subscribers(), 0);
+    let first = b.subscriber::<Observation>().unwrap();
+    let second = b.raw_subscriber(RawTopic::of::<Observation>()).unwrap();
+    let _other_topic = b.subscriber::<Action>().unwrap();
+    assert_eq!(raw_pub.subscribers(), 2);
+    drop(first);
+    assert_eq!(raw_pub.subscribers(), 1);
+    drop(second);
+    assert_eq!(raw_pub.subscribers(), 0);
+}
+
+#[test]
 fn garbage_payload_is_a_decode_error_naming_topic_and_seq() {
     let d = domain();
     let a = Bus::new(&d, "a").unwrap();
