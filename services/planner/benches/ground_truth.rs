@@ -11,10 +11,10 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mb2c_msgs::{Forecast, Layout};
+use mb2c_control::rule_based::RuleBased;
+use mb2c_msgs::{Forecast, Layout, Setpoints};
 use mb2c_planner::{GroundTruthRollouts, PlanInputBuffers, RolloutModel, RolloutRequest, controllers};
 use mb2c_scenario::Scenario;
-use mb2c_simulator::episode::EpisodeRunner;
 
 const SAMPLES: usize = 1000;
 const HORIZON: usize = 20;
@@ -30,20 +30,22 @@ fn benches(c: &mut Criterion) {
     )
     .expect("a valid scenario");
     let run = "bench";
-    let mut runner = EpisodeRunner::new(mb2c_simulator::factory::backend(&scenario, run).expect("builds"), HORIZON)
-        .expect("an episode");
+    // The simulator the twin follows, under the rule-based policy (the occupancy of the coming step).
+    let mut simulator = mb2c_building::from_scenario(&scenario, run).expect("builds");
     let mut model = GroundTruthRollouts::for_scenario(&scenario, run).expect("the twin builds");
-    while runner.step() < STEP {
-        model.observe(runner.observation()).expect("in lockstep");
-        let setpoints = runner.fallback_setpoints().clone();
-        runner.advance(Some(&setpoints)).expect("valid setpoints");
+    let rule = RuleBased::default();
+    let mut setpoints = Setpoints::uniform(simulator.info().zones.len(), 0.0, 0.0);
+    while simulator.steps_taken() < STEP {
+        model.observe(simulator.observation()).expect("in lockstep");
+        rule.decide_from_forecast(&simulator.forecast(1), &mut setpoints).expect("a coming step");
+        simulator.step(&setpoints, false).expect("valid setpoints");
     }
-    model.observe(runner.observation()).expect("in lockstep");
-    let info = runner.backend().info().clone();
+    model.observe(simulator.observation()).expect("in lockstep");
+    let info = simulator.info().clone();
     let layout = Layout::new(info.zones.len());
     let mut buffers = PlanInputBuffers::default();
-    let forecast: Forecast = runner.forecast().clone();
-    buffers.fill(layout, runner.observation(), &forecast, HORIZON).expect("a valid observation");
+    let forecast: Forecast = simulator.forecast(HORIZON);
+    buffers.fill(layout, simulator.observation(), &forecast, HORIZON).expect("a valid observation");
 
     let mut group = c.benchmark_group("ground truth K1000 H20");
     group.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_secs(2));

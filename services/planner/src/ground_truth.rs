@@ -27,11 +27,10 @@ use anyhow::{Context, bail};
 use rayon::prelude::*;
 
 use crate::rollout::{RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
+use mb2c_building::{EmbeddedSimulator, Snapshot};
 use mb2c_msgs::layout::{ACTION_VARIABLES, ZONE_STATE_VARIABLES, zone_state_values};
 use mb2c_msgs::{BuildingInfo, Layout, Observation, Setpoints};
 use mb2c_scenario::{BackendKind, Scenario};
-use mb2c_simulator::Backend;
-use mb2c_simulator::embedded::{EmbeddedSimulator, Snapshot};
 
 /// Relative tolerance of the twin's check (both sides run the same code: they agree exactly, but
 /// a tolerance keeps the check meaningful should the observation ever be rounded on the way).
@@ -85,7 +84,7 @@ impl GroundTruthRollouts {
                 scenario.simulator.backend
             );
         }
-        let twin = mb2c_simulator::factory::embedded(scenario, run_id)
+        let twin = mb2c_building::from_scenario(scenario, run_id)
             .context("cannot build the embedded simulator twin for ground-truth rollouts")?;
         Ok(Self::new(twin))
     }

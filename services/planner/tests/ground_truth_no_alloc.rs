@@ -6,7 +6,6 @@
 use mb2c_msgs::{Forecast, Layout, Setpoints};
 use mb2c_planner::{GroundTruthRollouts, PlanInputBuffers, controllers};
 use mb2c_scenario::Scenario;
-use mb2c_simulator::Backend;
 
 #[global_allocator]
 static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
@@ -23,7 +22,7 @@ fn ground_truth_control_steps_do_not_allocate() {
     // the global injector (whose blocks are allocated as jobs are pushed from outside).
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     pool.install(|| {
-        let mut simulator = mb2c_simulator::factory::embedded(&s, "no-alloc").unwrap();
+        let mut simulator = mb2c_building::from_scenario(&s, "no-alloc").unwrap();
         let mut model = GroundTruthRollouts::for_scenario(&s, "no-alloc").unwrap();
         let info = simulator.info().clone();
         let layout = Layout::new(info.zones.len());

@@ -4,36 +4,10 @@
 //! drives it: publish `info()`, then each step publish `observation()` and `forecast()`, wait for
 //! an action, `step()`.
 
-use mb2c_msgs::{BuildingInfo, Forecast, Observation, SetpointError, Setpoints};
+use mb2c_building::EmbeddedSimulator;
+use mb2c_msgs::{BuildingInfo, Forecast, Observation, Setpoints};
 
-/// The simulated period of an episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Period {
-    /// Calendar year of the first day (sets weekdays; TMY weather is reused every year).
-    pub start_year: i32,
-    pub start_month: u32,
-    pub start_day: u32,
-    /// Length in days (may span several years; 29 February is skipped, as EnergyPlus does with TMY files).
-    pub days: u32,
-}
-
-impl Period {
-    /// A whole calendar month of `year`.
-    pub fn month(year: i32, month: u32) -> Self {
-        const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
-        Self { start_year: year, start_month: month, start_day: 1, days: DAYS[(month - 1) as usize] }
-    }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    #[error("invalid setpoints at step {step}: {source}")]
-    Setpoints { step: u64, source: SetpointError },
-    #[error("the episode ended after {steps} steps; no further step can be taken")]
-    EpisodeOver { steps: u64 },
-    #[error("{0}")]
-    Backend(String),
-}
+pub use mb2c_building::{Period, SimError};
 
 /// One simulated building for one episode.
 pub trait Backend: Send {
@@ -58,5 +32,24 @@ pub trait Backend: Send {
         let mut f = Forecast { stamp: self.observation().stamp.clone(), steps: Vec::new() };
         self.forecast_into(horizon, &mut f);
         f
+    }
+}
+
+/// The embedded model's own methods, behind the service's interface.
+impl Backend for EmbeddedSimulator {
+    fn info(&self) -> &BuildingInfo {
+        EmbeddedSimulator::info(self)
+    }
+    fn observation(&self) -> &Observation {
+        EmbeddedSimulator::observation(self)
+    }
+    fn forecast_into(&self, horizon: usize, out: &mut Forecast) {
+        EmbeddedSimulator::forecast_into(self, horizon, out)
+    }
+    fn step(&mut self, setpoints: &Setpoints, fallback: bool) -> Result<&Observation, SimError> {
+        EmbeddedSimulator::step(self, setpoints, fallback)
+    }
+    fn steps_taken(&self) -> u64 {
+        EmbeddedSimulator::steps_taken(self)
     }
 }

@@ -53,7 +53,7 @@ pub enum EnergyPlusError {
     #[error("building {}: {message}", path.display())]
     Building { path: PathBuf, message: String },
     #[error(transparent)]
-    BuildingFile(#[from] crate::embedded::epjson::BuildingError),
+    BuildingFile(#[from] mb2c_building::epjson::BuildingError),
     #[error("weather {}: {message}", path.display())]
     Weather { path: PathBuf, message: String },
     #[error("invalid period: {0}")]

@@ -1,28 +1,20 @@
 //! Builds the backend a scenario asks for. Built-in building and weather names resolve to the
 //! files compiled into the binary, so the default scenario needs nothing on disk.
 
-use crate::embedded::{BuildingSource, EmbeddedConfig, EmbeddedSimulator, LateStay};
+use crate::Backend;
 use crate::energyplus::{EnergyPlusBackend, EnergyPlusConfig};
-use crate::{Backend, Period};
 use anyhow::Context;
+use mb2c_building::scenario::{BUILTIN_BUILDING, period};
 use mb2c_scenario::{BackendKind, Scenario};
 use mb2c_weather::Epw;
 use std::path::PathBuf;
-
-/// The name of the built-in building in scenarios.
-pub const BUILTIN_BUILDING: &str = "5ZoneAutoDXVAV";
-
-pub fn period(scenario: &Scenario) -> Period {
-    let (start_month, start_day) = scenario.start_month_day();
-    Period { start_year: scenario.simulator.year, start_month, start_day, days: scenario.simulator.days }
-}
 
 /// The scenario's simulator backend, stamping `run_id` on every message.
 pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Backend>> {
     let sim = &scenario.simulator;
     let builtin_building = sim.building == BUILTIN_BUILDING;
     match sim.backend {
-        BackendKind::Embedded => Ok(Box::new(embedded(scenario, run_id)?)),
+        BackendKind::Embedded => Ok(Box::new(mb2c_building::from_scenario(scenario, run_id)?)),
         BackendKind::Energyplus => {
             // EnergyPlus reads files: write the built-in ones into the run's own directory.
             let dir = std::env::temp_dir()
@@ -31,8 +23,8 @@ pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Back
             let inputs = dir.join("inputs");
             std::fs::create_dir_all(&inputs).with_context(|| format!("cannot create {}", inputs.display()))?;
             let building = if builtin_building {
-                let path = inputs.join(crate::embedded::building::BUILTIN_BUILDING_NAME);
-                std::fs::write(&path, crate::embedded::building::BUILTIN_BUILDING)
+                let path = inputs.join(mb2c_building::building::BUILTIN_BUILDING_NAME);
+                std::fs::write(&path, mb2c_building::building::BUILTIN_BUILDING)
                     .with_context(|| format!("cannot write {}", path.display()))?;
                 path
             } else {
@@ -51,24 +43,6 @@ pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Back
             Ok(Box::new(EnergyPlusBackend::new(config)?))
         }
     }
-}
-
-/// The scenario's embedded simulator, whatever `simulator.backend` says: the simulator service's
-/// backend, and the planner's twin of it for ground-truth rollouts (built from the same scenario,
-/// so the building, weather, period, seed and late-stay draws are the same).
-pub fn embedded(scenario: &Scenario, run_id: &str) -> anyhow::Result<EmbeddedSimulator> {
-    let sim = &scenario.simulator;
-    let weather = Epw::load(&sim.weather)?;
-    let mut config = EmbeddedConfig::new(weather, period(scenario));
-    config.run_id = run_id.to_string();
-    config.seed = scenario.seed;
-    if sim.building != BUILTIN_BUILDING {
-        config.building = BuildingSource::Files { building: PathBuf::from(&sim.building), sizing: None };
-    }
-    if sim.late_occupancy_probability > 0.0 {
-        config.late_stay = Some(LateStay { probability: sim.late_occupancy_probability, ..LateStay::default() });
-    }
-    Ok(EmbeddedSimulator::new(config)?)
 }
 
 fn unique_suffix() -> u128 {

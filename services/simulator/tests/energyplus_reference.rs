@@ -1,5 +1,5 @@
 //! The rule-based policy on the EnergyPlus backend reproduces the reference figures
-//! (`mb2c_simulator::reference`): per-zone energies, HVAC electricity and the comfort statistics.
+//! (`mb2c_building::reference`): per-zone energies, HVAC electricity and the comfort statistics.
 //!
 //! Needs the engine (`scripts/setup-energyplus.sh`; `MB2C_SKIP_ENERGYPLUS=1` to skip on purpose).
 //! A month is about 0.6 s of EnergyPlus (1–2 s on a busy machine).
@@ -11,7 +11,7 @@ use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::EpisodeKpis;
 use mb2c_simulator::Period;
 use mb2c_simulator::energyplus::WarmupPolicy;
-use mb2c_simulator::reference::{self, Policy, ReferenceRun, tolerance};
+use mb2c_building::reference::{self, Policy, ReferenceRun, tolerance};
 
 fn energy_ok(got: f64, want: f64) -> bool {
     (got - want).abs() <= tolerance::ENERGY_RELATIVE * want.abs() + tolerance::ENERGY_ABSOLUTE_KWH

@@ -7,8 +7,8 @@
 mod energyplus_common;
 
 use energyplus_common::*;
-use mb2c_simulator::embedded::building::BuildingSource;
-use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator};
+use mb2c_building::building::BuildingSource;
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
 use mb2c_simulator::energyplus::EnergyPlusBackend;
 use mb2c_simulator::{Backend, Period};
 use mb2c_weather::Epw;

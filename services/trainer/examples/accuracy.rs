@@ -12,8 +12,8 @@
 use mb2c_control::{Exploration, ExplorationConfig, RuleBased};
 use mb2c_model::{EnsembleMode, TrainConfig, WeightingConfig, train};
 use mb2c_msgs::{BuildingInfo, Forecast, Observation, Setpoints, Stamp};
-use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator};
-use mb2c_simulator::{Backend, Period};
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
+use mb2c_building::Period;
 use mb2c_trainer::dataset::{Transitions, assemble};
 use mb2c_trainer::evaluate::{Combination, Evaluation, evaluate};
 use mb2c_weather::Epw;

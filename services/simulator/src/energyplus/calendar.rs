@@ -2,7 +2,7 @@
 //! 29 February skipped, as EnergyPlus walks a TMY run period).
 
 use crate::Period;
-use crate::embedded::calendar::{SimDay, period_days};
+use mb2c_building::calendar::{SimDay, period_days};
 
 /// Weekday names, Sunday first (the index of `SimDay::weekday`).
 pub(crate) const WEEKDAYS: [&str; 7] = ["Sunday", "Monday", "Tuesday", "Wednesday", "Thursday", "Friday", "Saturday"];

@@ -12,8 +12,8 @@ use serde_json::{Map, Value, json};
 
 use super::EnergyPlusError;
 use super::calendar::{Calendar, WEEKDAYS};
-use crate::embedded::epjson::{BuildingError, Document};
-use crate::embedded::schedules::{ScheduleId, ScheduleSet};
+use mb2c_building::epjson::{BuildingError, Document};
+use mb2c_building::schedules::{ScheduleId, ScheduleSet};
 
 /// A People object, as far as occupancy and comfort go.
 #[derive(Debug, Clone, PartialEq)]
@@ -223,7 +223,7 @@ impl Building {
 }
 
 /// Area of a planar surface from its epJSON vertices (Newell's method).
-fn polygon_area(surface: &crate::embedded::epjson::Obj) -> Result<f64, BuildingError> {
+fn polygon_area(surface: &mb2c_building::epjson::Obj) -> Result<f64, BuildingError> {
     let n = surface.array("vertices")?.len();
     if n < 3 {
         return Err(surface.field_error("vertices", format!("{n} vertices do not make a surface")));

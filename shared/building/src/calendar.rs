@@ -1,7 +1,7 @@
 //! The episode calendar: dates, weekdays and simulated days (29 February skipped, as EnergyPlus does
 //! with TMY weather files, whose years have 365 days).
 
-use crate::backend::Period;
+use crate::Period;
 
 pub const DAYS_IN_MONTH: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
 

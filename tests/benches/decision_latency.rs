@@ -3,7 +3,7 @@
 //! `PredictorCore` in a child process (this same binary re-executed with `--serve`), over the
 //! iceoryx2 shared-memory batch service.
 //!
-//! `cargo bench -p mb2c-predictor --bench decision_latency [-- --decisions N] [-- --only-default]
+//! `cargo bench -p mb2c-e2e --bench decision_latency [-- --decisions N] [-- --only-default]
 //! [-- --steady-weights]`: with `--steady-weights` the predictor first sees two observations, so
 //! its weights are the paper's steady state (the member with the largest recent error weighs 0
 //! and is skipped), instead of the uniform weights of a predictor that has seen nothing yet.

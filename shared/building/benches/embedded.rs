@@ -5,7 +5,7 @@
 //! - `embedded/year`: a whole simulated year (35 040 steps), building the model, 6 warm-up days and
 //!   every step — the figure the project targets (well under one second on one core).
 //!
-//! `cargo bench -p mb2c-simulator --bench embedded`
+//! `cargo bench -p mb2c-building --bench embedded`
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -13,8 +13,8 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{Forecast, Setpoints, Stamp};
-use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator};
-use mb2c_simulator::{Backend, Period};
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
+use mb2c_building::Period;
 use mb2c_weather::Epw;
 
 fn rule_step(

@@ -15,11 +15,11 @@ use std::path::Path;
 
 /// The built-in building file (the reference building of the project).
 pub const BUILTIN_BUILDING: &str =
-    include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
+    include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
 pub const BUILTIN_BUILDING_NAME: &str = "5ZoneAutoDXVAV_25.2.epJSON";
 /// Its hard-sized companion (sizing values of the autosized fields).
 pub const BUILTIN_SIZING: &str =
-    include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON");
+    include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON");
 pub const BUILTIN_SIZING_NAME: &str = "5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON";
 
 /// Where the building comes from.

@@ -1,7 +1,7 @@
 //! The rule-based policy on the embedded building for Chicago and Fresno, January and July, beside
-//! the same policy on EnergyPlus 25.2 (`mb2c_simulator::reference`).
+//! the same policy on EnergyPlus 25.2 (`mb2c_building::reference`).
 //!
-//! `cargo run --release -p mb2c-simulator --example rule_based_months [-- --substeps N]`
+//! `cargo run --release -p mb2c-building --example rule_based_months [-- --substeps N]`
 
 use std::time::Instant;
 
@@ -9,10 +9,9 @@ use mb2c_control::kpi::KpiAccumulator;
 use mb2c_control::reward::{RewardNormaliser, RewardWeights};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Setpoints, Stamp};
-use mb2c_simulator::Backend;
-use mb2c_simulator::Period;
-use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator};
-use mb2c_simulator::reference::{self, Policy, ReferenceRun};
+use mb2c_building::Period;
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
+use mb2c_building::reference::{self, Policy, ReferenceRun};
 use mb2c_weather::Epw;
 
 fn run(

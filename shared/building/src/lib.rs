@@ -1,4 +1,4 @@
-//! The embedded building model (pure Rust): the 5-zone office of the epJSON as a
+//! The embedded building model (pure Rust, no IPC, no clock): the 5-zone office of the epJSON as a
 //! resistance–capacitance network with its VAV system, driven by EPW weather.
 //!
 //! - [`building`]: the epJSON read into a typed description (zones, surfaces, windows, shades,
@@ -6,7 +6,9 @@
 //! - [`constructions`]: layer resistances/capacities and glazing optics; [`geometry`]; [`schedules`].
 //! - [`zone`]: the RC network and its sub-step integration; [`hvac`]: terminals, thermostat and the
 //!   central system; [`moisture`]; [`solar_gains`]; [`occupancy`].
-//! - [`EmbeddedSimulator`]: one episode behind the [`Backend`] interface.
+//! - [`EmbeddedSimulator`]: one episode, with the methods of the simulator service's `Backend`
+//!   interface; [`from_scenario`] builds the one a scenario describes.
+//! - [`reference`]: the rule-based reference figures of EnergyPlus the model is calibrated against.
 //!
 //! # A control step (15 min) of [`EmbeddedSimulator`]
 //! 1. Weather at the step's midpoint (`Epw::sample`, EnergyPlus's interpolation), sun, solar gains,
@@ -29,6 +31,9 @@ pub mod geometry;
 pub mod hvac;
 pub mod moisture;
 pub mod occupancy;
+mod period;
+pub mod reference;
+pub mod scenario;
 pub mod schedules;
 pub mod solar_gains;
 pub mod zone;
@@ -44,7 +49,8 @@ use mb2c_msgs::{
 };
 use mb2c_weather::{Epw, WeatherSample};
 
-use crate::backend::{Backend, Period, SimError};
+pub use period::{Period, SimError};
+pub use scenario::{ScenarioError, from_scenario};
 pub use building::{Building, BuildingSource};
 use building::{Clothing, ZoneKind};
 use calendar::{PeriodError, SimDay};
@@ -1355,16 +1361,22 @@ fn environment(w: &WeatherSample) -> Environment {
     }
 }
 
-impl Backend for EmbeddedSimulator {
-    fn info(&self) -> &BuildingInfo {
+/// The simulator service's `Backend` interface, as inherent methods (the service implements its
+/// trait with them; planners and trainers call them directly).
+impl EmbeddedSimulator {
+    /// Static description of the building, zones, bounds and episode length.
+    pub fn info(&self) -> &BuildingInfo {
         &self.model.info
     }
 
-    fn observation(&self) -> &Observation {
+    /// The observation of the current step (step 0 before any `step`).
+    pub fn observation(&self) -> &Observation {
         &self.obs
     }
 
-    fn forecast_into(&self, horizon: usize, out: &mut Forecast) {
+    /// Ground-truth environment for the next `horizon` steps, written into `out` (reused, so that
+    /// the per-step path allocates nothing once warmed up). Shorter near the episode end.
+    pub fn forecast_into(&self, horizon: usize, out: &mut Forecast) {
         out.stamp.run_id.clone_from(&self.obs.stamp.run_id);
         out.stamp.step = self.obs.stamp.step;
         out.stamp.sim_time_s = self.obs.stamp.sim_time_s;
@@ -1379,7 +1391,10 @@ impl Backend for EmbeddedSimulator {
         }
     }
 
-    fn step(&mut self, setpoints: &Setpoints, fallback: bool) -> Result<&Observation, SimError> {
+    /// Applies `setpoints` for one control step and advances. Rejects invalid setpoints (bounds,
+    /// deadband, zone count) with an error and leaves the state unchanged. `fallback` marks the
+    /// step as driven by the rule-based fallback in the next observation.
+    pub fn step(&mut self, setpoints: &Setpoints, fallback: bool) -> Result<&Observation, SimError> {
         let total = self.model.info.episode_steps;
         if self.state.step >= total {
             return Err(SimError::EpisodeOver {
@@ -1427,7 +1442,19 @@ impl Backend for EmbeddedSimulator {
         Ok(&self.obs)
     }
 
-    fn steps_taken(&self) -> u64 {
+    /// Steps taken so far.
+    pub fn steps_taken(&self) -> u64 {
         self.state.step
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.steps_taken() >= self.info().episode_steps
+    }
+
+    /// Convenience: an owned forecast.
+    pub fn forecast(&self, horizon: usize) -> Forecast {
+        let mut f = Forecast { stamp: self.observation().stamp.clone(), steps: Vec::new() };
+        self.forecast_into(horizon, &mut f);
+        f
     }
 }

@@ -6,7 +6,6 @@ use mb2c_msgs::layout::zone_state_values;
 use mb2c_msgs::{Layout, Observation, Setpoints};
 use mb2c_planner::{GroundTruthRollouts, RolloutModel, RolloutRequest};
 use mb2c_scenario::Scenario;
-use mb2c_simulator::Backend;
 use mb2c_simulator::episode::EpisodeRunner;
 
 const RUN: &str = "ground-truth-test";

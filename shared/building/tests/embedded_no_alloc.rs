@@ -7,8 +7,8 @@
 
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{Forecast, Setpoints, Stamp};
-use mb2c_simulator::embedded::{EmbeddedConfig, EmbeddedSimulator, LateStay};
-use mb2c_simulator::{Backend, Period};
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator, LateStay};
+use mb2c_building::Period;
 use mb2c_weather::Epw;
 
 

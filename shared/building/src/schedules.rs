@@ -320,7 +320,7 @@ fn parse_time(s: &str) -> Option<u16> {
 mod tests {
     use super::*;
 
-    const FILE: &str = include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
+    const FILE: &str = include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
 
     fn schedule(name: &str) -> (ScheduleSet, ScheduleId) {
         let doc = Document::parse("f", FILE, None).unwrap();

@@ -5,11 +5,11 @@ use mb2c_control::kpi::KpiAccumulator;
 use mb2c_control::reward::{RewardNormaliser, RewardWeights};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Layout, Observation, SetpointError, Setpoints, Stamp};
-use mb2c_simulator::embedded::{
+use mb2c_building::{
     BuildingSource, EmbeddedConfig, EmbeddedError, EmbeddedSimulator, HvacMode, LateStay,
 };
-use mb2c_simulator::reference::{self, Policy};
-use mb2c_simulator::{Backend, Period, SimError};
+use mb2c_building::reference::{self, Policy};
+use mb2c_building::{Period, SimError};
 use mb2c_weather::Epw;
 
 fn weather(city: &str) -> Epw {

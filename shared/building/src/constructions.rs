@@ -682,7 +682,7 @@ fn simple_glazing(name: &str, s: &Obj) -> Result<Glazing, BuildingError> {
 mod tests {
     use super::*;
 
-    const FILE: &str = include_str!("../../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
+    const FILE: &str = include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
 
     fn doc() -> Document {
         Document::parse("5ZoneAutoDXVAV_25.2.epJSON", FILE, None).unwrap()
