@@ -155,7 +155,7 @@ fn measure(
         noise_correlation: 0.0,
         ..MppiConfig::default()
     };
-    let cost = RewardCost::new(&Default::default(), &mb2c_control::RewardWeights::PAPER)?;
+    let cost = RewardCost::new(&mb2c_control::Reward::PAPER)?;
     let mut mppi = Mppi::new(config, ZONES, cost)?;
     let d = dims();
     let mut rng = ChaCha8Rng::seed_from_u64(3);

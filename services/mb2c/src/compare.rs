@@ -9,10 +9,10 @@
 use crate::launch::{self, RunRequest};
 use anyhow::Context;
 use mb2c_msgs::EpisodeKpis;
-use mb2c_scenario::{ControllerKind, RolloutSource, Scenario};
+use mb2c_scenario::{ControllerKind, Objective, RolloutSource, Scenario};
 use mb2c_trainer::offline::OfflineConfig;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// One of the paper's configurations (Section "Baselines").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -26,7 +26,8 @@ pub enum Config {
     MbEnnMppi,
     /// MPPI over cloned embedded-simulator states (perfect model).
     GtMppi,
-    /// MB-ENN-MPPI whose cost charges only |PMV| beyond [`BAND_TOLERANCE`] (not in the paper).
+    /// MB-ENN-MPPI on the comfort-band objective: |PMV| up to [`BAND_TOLERANCE`] free, the
+    /// paper's slope beyond it (not in the paper).
     MbEnnMppiBand,
 }
 
@@ -87,7 +88,9 @@ impl Config {
             }
             Config::MbEnnMppiBand => {
                 c.kind = ControllerKind::Mppi;
-                c.pmv_tolerance = BAND_TOLERANCE;
+                s.reward.objective = Objective::Band;
+                s.reward.band = BAND_TOLERANCE;
+                s.reward.steepness = 1.0;
             }
         }
         s
@@ -142,8 +145,11 @@ pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Re
             base.simulator.start = format!("{month:02}-01");
             base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);
             let base = Scenario::from_toml(&base.to_toml(), "the comparison's base scenario")?;
+            let fitted = base.reward.normaliser == mb2c_scenario::NormaliserKind::Fitted;
             let learned = request.configs.iter().any(|c| !matches!(c, Config::RuleBased | Config::GtMppi));
-            let models = if learned { train_models(&base, request.quiet)? } else { TrainedModels::default() };
+            let models = if learned || fitted { train_models(&base, request.quiet)? } else { TrainedModels::default() };
+            let mut base = base;
+            crate::job::fit_reward_normaliser(&mut base, &models.training_data)?;
             for &config in &request.configs {
                 let scenario = config.scenario(&base, &models);
                 println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
@@ -173,20 +179,58 @@ pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Re
 
 /// Collects the exploration data before `base`'s period and trains M = model.members and M = 1.
 fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<TrainedModels> {
+    train_models_in(base, None, quiet)
+}
+
+/// [`train_models`] with fixed file names in `dir` (`collect.mcap`, `collect.M<m>.enn`), reused
+/// when all three exist: a sweep that is re-run does not collect and train again. Files are
+/// written under temporary names and renamed when complete, so an interrupted run leaves none
+/// that looks finished.
+pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyhow::Result<TrainedModels> {
     let collection = crate::job::collection_scenario(base)?;
-    let outcome = launch::run(&RunRequest { scenario: collection, recording: None, quiet }).context("collecting the training data")?;
+    let mut model_section = base.model.clone();
+    let recording = dir.map(|d| d.join("collect.mcap"));
+    if let Some(d) = dir {
+        model_section.dir = d.to_path_buf();
+    }
+    let paths_for = |from: &[PathBuf]| -> Vec<(usize, PathBuf)> {
+        [base.model.members, 1]
+            .into_iter()
+            .map(|members| {
+                let model = mb2c_scenario::ModelSection { members, ..model_section.clone() };
+                (members, crate::job::model_path(&Scenario { model, ..base.clone() }, from))
+            })
+            .collect()
+    };
+    if let Some(rec) = &recording
+        && rec.exists()
+        && paths_for(std::slice::from_ref(rec)).iter().all(|(_, p)| p.exists())
+    {
+        let models = paths_for(std::slice::from_ref(rec));
+        return Ok(TrainedModels { ensemble: models[0].1.clone(), single: models[1].1.clone(), training_data: vec![rec.clone()] });
+    }
+    let partial = recording.as_ref().map(|r| r.with_extension("partial.mcap"));
+    let outcome = launch::run(&RunRequest { scenario: collection, recording: partial.clone(), quiet })
+        .context("collecting the training data")?;
     if let Some(why) = &outcome.aborted {
         anyhow::bail!("collecting the training data was cut short: {why}");
     }
-    let from = vec![outcome.recording];
+    let data = match (&partial, &recording) {
+        (Some(p), Some(r)) => {
+            std::fs::rename(p, r).with_context(|| format!("cannot rename {} to {}", p.display(), r.display()))?;
+            r.clone()
+        }
+        _ => outcome.recording,
+    };
+    let from = vec![data];
     let mut paths = Vec::new();
-    for members in [base.model.members, 1] {
-        let mut model = base.model.clone();
-        model.members = members;
-        let out = crate::job::model_path(&Scenario { model: model.clone(), ..base.clone() }, &from);
+    for (members, out) in paths_for(&from) {
+        let model = mb2c_scenario::ModelSection { members, ..model_section.clone() };
         let mut config = OfflineConfig::from_model_section(&model, base.seed);
         config.validation_days = crate::job::held_out_days(base.model.collect_days);
-        crate::train::train_model(&from, &config, &out, quiet)?;
+        let tmp = out.with_extension("partial.enn");
+        crate::train::train_model(&from, &config, &tmp, quiet)?;
+        std::fs::rename(&tmp, &out).with_context(|| format!("cannot rename {} to {}", tmp.display(), out.display()))?;
         paths.push(out);
     }
     Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from })
@@ -268,7 +312,7 @@ mod tests {
         // The learned configurations' in-situ trainers start from the models' training data.
         assert!(kinds[1..5].iter().all(|k| k.trainer.history == data));
         let band = Config::MbEnnMppiBand.scenario(&base, &models);
-        assert_eq!((band.controller.kind, band.controller.pmv_tolerance), (ControllerKind::Mppi, BAND_TOLERANCE));
+        assert_eq!((band.controller.kind, band.reward.comfort_band()), (ControllerKind::Mppi, (BAND_TOLERANCE, 1.0)));
         for s in &kinds {
             Scenario::from_toml(&s.to_toml(), "<test>").unwrap();
         }

@@ -21,7 +21,7 @@ pub struct InProcessRun {
 /// Runs `scenario` to the end in this thread, with the run id the launcher would use.
 pub fn run(scenario: &Scenario, run_id: &str) -> anyhow::Result<InProcessRun> {
     let backend = mb2c_simulator::factory::backend(scenario, run_id).context("cannot build the simulator backend")?;
-    let mut runner = EpisodeRunner::new(backend, scenario.simulator.forecast_steps)?;
+    let mut runner = EpisodeRunner::for_scenario(backend, scenario)?;
     let building = runner.backend().info().clone();
     // The ground-truth twin, if the controller plans over one (the learned model is the predictor
     // process's: model-based controllers over it do not run in-process).

@@ -10,7 +10,8 @@
 use crate::launch::{self, RunOutcome, RunRequest};
 use anyhow::Context;
 use mb2c_msgs::EpisodeKpis;
-use mb2c_scenario::{ControllerKind, RolloutSource, Scenario};
+use mb2c_control::RewardNormaliser;
+use mb2c_scenario::{ControllerKind, NormaliserKind, RolloutSource, Scenario};
 use mb2c_trainer::offline::OfflineConfig;
 use std::path::{Path, PathBuf};
 
@@ -64,6 +65,10 @@ pub fn run(scenario: &Scenario, recording: Option<PathBuf>, quiet: bool) -> anyh
         trained_model = Some(out);
     }
 
+    // A fitted normaliser is fitted on the data the model learnt from, written into the scenario
+    // (so the services and the recording see the numbers used); the baseline shares it.
+    let fit_on = if scenario.trainer.history.is_empty() { scenario.model.training_data.clone() } else { scenario.trainer.history.clone() };
+    fit_reward_normaliser(&mut scenario, &fit_on)?;
     let baseline_recording = recording.as_deref().map(baseline_path);
     let controlled = launch::run(&RunRequest { scenario: scenario.clone(), recording, quiet })?;
     let baseline = if scenario.run.baseline && scenario.controller.kind != ControllerKind::RuleBased && controlled.aborted.is_none()
@@ -76,6 +81,25 @@ pub fn run(scenario: &Scenario, recording: Option<PathBuf>, quiet: bool) -> anyh
         None
     };
     Ok(JobOutcome { collected, trained_model, controlled, baseline })
+}
+
+/// `reward.normaliser = "fitted"` without its ranges: fits them (min-max of |PMV| and zone step
+/// energy, pooled over zones) on the recordings `from` and writes them into `scenario`.
+pub(crate) fn fit_reward_normaliser(scenario: &mut Scenario, from: &[PathBuf]) -> anyhow::Result<()> {
+    let r = &mut scenario.reward;
+    if r.normaliser != NormaliserKind::Fitted || (r.pmv_range.is_some() && r.energy_range_kwh.is_some()) {
+        return Ok(());
+    }
+    anyhow::ensure!(
+        !from.is_empty(),
+        "reward.normaliser = \"fitted\" needs data to fit on: model.training_data, trainer.history, or no model.path (then the data is collected first)"
+    );
+    let (_, observations, _) = mb2c_trainer::dataset::read_observations(from).context("reading the data to fit the reward normaliser on")?;
+    let fitted = RewardNormaliser::fit(&observations).context("fitting the reward normaliser")?;
+    r.pmv_range = Some([fitted.pmv_abs.0, fitted.pmv_abs.1]);
+    r.energy_range_kwh = Some([fitted.energy_kwh.0, fitted.energy_kwh.1]);
+    println!("reward normaliser fitted on {} observations: |PMV| {:?}, zone energy {:?} kWh", observations.len(), fitted.pmv_abs, fitted.energy_kwh);
+    Ok(())
 }
 
 /// The exploration run that precedes `scenario`'s period: `model.collect_days` days ending the day
@@ -91,6 +115,11 @@ pub fn collection_scenario(scenario: &Scenario) -> anyhow::Result<Scenario> {
     collection.simulator.start = format!("{month:02}-{day:02}");
     collection.simulator.days = days;
     collection.run.baseline = false;
+    // The data comes before any fitted normaliser exists: its own KPIs use the default one.
+    if collection.reward.normaliser == NormaliserKind::Fitted && collection.reward.pmv_range.is_none() {
+        collection.reward.normaliser = NormaliserKind::Default;
+        collection.reward.energy_range_kwh = None;
+    }
     // Through the file format, so that the derived scenario is validated like any other.
     Ok(Scenario::from_toml(&collection.to_toml(), "the data-collection scenario")?)
 }

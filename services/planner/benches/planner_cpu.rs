@@ -11,7 +11,7 @@
 mod common;
 
 use common::Cheap;
-use mb2c_control::{RewardNormaliser, RewardWeights};
+use mb2c_control::Reward;
 use mb2c_msgs::{Layout, SetpointBounds};
 use mb2c_planner::{DynamicsRollout, Mppi, PlanInput, Planner, RewardCost, RolloutDims};
 
@@ -37,7 +37,7 @@ fn main() {
     println!("{:>6} {:>4} {:>10} {:>22}", "K", "H", "median ms", "min–max ms");
     for samples in [10, 100, 1000, 10_000] {
         for horizon in [5, 10, 20, 40] {
-            let cost = RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).expect("valid");
+            let cost = RewardCost::new(&Reward::PAPER).expect("valid");
             let config = common::mppi_config(samples, horizon);
             let mut planner = Mppi::new(config, ZONES, cost).expect("valid");
             let mut model = DynamicsRollout::new(Cheap(dims));

@@ -18,7 +18,7 @@ use common::Cheap;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use mb2c_control::{RewardNormaliser, RewardWeights};
+use mb2c_control::Reward;
 use mb2c_model::{Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
 use mb2c_msgs::{Layout, SetpointBounds};
 use mb2c_planner::{
@@ -30,7 +30,7 @@ const ZONES: usize = 5;
 
 /// The paper's cost, as the real planner uses it.
 fn cost(_dims: RolloutDims) -> RewardCost {
-    RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).expect("the default normaliser is valid")
+    RewardCost::new(&Reward::PAPER).expect("the default normaliser is valid")
 }
 
 struct Setup {

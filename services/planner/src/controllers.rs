@@ -11,7 +11,7 @@ use crate::plan::{Clock, PlanInputBuffers, PlanOutput, Planner};
 use crate::rollout::{NoModel, RolloutModel};
 use crate::rule_based::RuleBased;
 use crate::shooting::{RandomShooting, RandomShootingConfig};
-use mb2c_control::{ExplorationConfig, RewardNormaliser, RewardWeights, RuleBased as CampusRule};
+use mb2c_control::{ExplorationConfig, Reward, RuleBased as CampusRule};
 use mb2c_msgs::{Action, BuildingInfo, Forecast, Layout, Observation, SetpointBounds};
 use mb2c_scenario::{ControllerKind, RolloutSource, Scenario};
 
@@ -20,9 +20,14 @@ pub fn build(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<Box<dyn
     let zones = info.zones.len();
     let horizon = scenario.controller.horizon;
     Ok(match scenario.controller.kind {
-        ControllerKind::RuleBased => Box::new(RuleBased::new(zones, horizon)?),
+        ControllerKind::RuleBased => {
+            let policy = baseline(scenario, info)?;
+            Box::new(RuleBased::with_policy(zones, horizon, policy)?.with_optimal_start(policy.optimal_start_steps))
+        }
         ControllerKind::Exploration => {
-            let explorer = mb2c_control::Exploration::new(exploration_config(scenario), CampusRule::default(), info.bounds)?;
+            // Perturbations around the baseline's setpoints, decided on the step about to start.
+            let policy = CampusRule { optimal_start_steps: 0, ..baseline(scenario, info)? };
+            let explorer = mb2c_control::Exploration::new(exploration_config(scenario), policy, info.bounds)?;
             Box::new(Exploration::new(zones, horizon, explorer)?)
         }
         ControllerKind::Mppi => Box::new(Mppi::new(mppi_config(scenario), zones, reward_cost(scenario)?)?),
@@ -51,12 +56,17 @@ pub fn exploration_config(scenario: &Scenario) -> ExplorationConfig {
     }
 }
 
-/// The paper's reward as the cost, with the default normaliser: the planner sees no training
-/// data, and the default ranges keep costs comparable across runs (see `RewardNormaliser`);
-/// `controller.pmv_tolerance` > 0 charges only the |PMV| beyond it.
+/// The scenario's `[baseline]` rule-based policy, checked against the building's setpoint bounds.
+fn baseline(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<CampusRule> {
+    let policy = CampusRule::from_scenario(&scenario.baseline);
+    policy.check(&info.bounds).map_err(|e| anyhow::anyhow!("[baseline] outside the building's setpoint bounds: {e}"))?;
+    Ok(policy)
+}
+
+/// The scenario's `[reward]` as the cost (the paper's reward with the default normaliser unless
+/// it says otherwise; a fitted normaliser arrives in the scenario, filled in by the launcher).
 fn reward_cost(scenario: &Scenario) -> anyhow::Result<RewardCost> {
-    Ok(RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER)?
-        .with_pmv_tolerance(scenario.controller.pmv_tolerance)?)
+    Ok(RewardCost::new(&Reward::from_scenario(&scenario.reward)?)?)
 }
 
 /// `controller.samples`, `horizon`, `mppi.sigma_c`, `mppi.lambda`, `mppi.iterations`; the noise

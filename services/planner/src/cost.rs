@@ -3,7 +3,7 @@
 //! For the building this is the paper's reward with the sign flipped ([`RewardCost`]); any other
 //! per-step cost (e.g. the quadratic cost of the tests and benchmarks) plugs in the same way.
 
-use mb2c_control::{RewardF32, RewardNormaliser, RewardWeights};
+use mb2c_control::{Reward, RewardF32};
 use mb2c_msgs::ZONE_STATE_VARIABLES;
 
 use crate::plan::PlanError;
@@ -20,30 +20,27 @@ pub trait Cost: Sync {
     fn check(&self, dims: RolloutDims, zones: usize) -> Result<(), String>;
 }
 
-/// The paper's cost: −R(ŝ_{t+1}, occupancy_t) = Σ_zones ρ·Norm(|PMV|) + Norm(E) per step
-/// (`mb2c_control`'s allocation-free f32 reward), so a trajectory costs Σ_t −R.
+/// The reward's cost: −R(ŝ_{t+1}, occupancy_t) = Σ_zones ρ·Norm(|PMV|) + Norm(E) per step for the
+/// paper's objective, the comfort band's otherwise (`mb2c_control`'s allocation-free f32 reward),
+/// so a trajectory costs Σ_t −R.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardCost {
     reward: RewardF32,
 }
 
 impl RewardCost {
-    /// Errors if the normaliser's ranges are empty or not finite, or a weight is not finite.
-    pub fn new(norm: &RewardNormaliser, weights: &RewardWeights) -> Result<Self, PlanError> {
-        norm.validate().map_err(|e| PlanError::config("reward.normaliser", e.to_string()))?;
-        if !(weights.occupied.is_finite() && weights.unoccupied.is_finite()) {
-            return Err(PlanError::config("reward.weights", format!("{weights:?} must be finite")));
+    /// Errors if the normaliser's ranges are empty or not finite, or a weight, the band or the
+    /// steepness is not finite.
+    pub fn new(reward: &Reward) -> Result<Self, PlanError> {
+        reward.normaliser.validate().map_err(|e| PlanError::config("reward.normaliser", e.to_string()))?;
+        let (w, c) = (&reward.weights, &reward.comfort);
+        if !(w.occupied.is_finite() && w.unoccupied.is_finite()) {
+            return Err(PlanError::config("reward.rho_occupied", format!("{w:?} must be finite")));
         }
-        Ok(Self { reward: RewardF32::new(norm, weights) })
-    }
-
-    /// Charges only |PMV| beyond `tolerance` (see `RewardF32::with_pmv_tolerance`); 0 is the paper's cost.
-    pub fn with_pmv_tolerance(mut self, tolerance: f64) -> Result<Self, PlanError> {
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(PlanError::config("controller.pmv_tolerance", format!("{tolerance} must be a finite number ≥ 0")));
+        if !(c.band.is_finite() && c.band >= 0.0 && c.steepness.is_finite() && c.steepness > 0.0) {
+            return Err(PlanError::config("reward.band", format!("{c:?}: the band must be ≥ 0 and the steepness > 0")));
         }
-        self.reward = self.reward.with_pmv_tolerance(tolerance);
-        Ok(self)
+        Ok(Self { reward: RewardF32::new(reward) })
     }
 }
 
@@ -115,14 +112,16 @@ impl Cost for QuadraticCost {
 
 #[cfg(test)]
 mod tests {
+    use mb2c_control::RewardNormaliser;
     use mb2c_msgs::Layout;
 
     use super::*;
 
     #[test]
     fn reward_cost_is_the_negated_reward_and_checks_the_state_size() {
-        let norm = RewardNormaliser { pmv_abs: (0.0, 2.0), energy_kwh: (0.0, 4.0) };
-        let cost = RewardCost::new(&norm, &RewardWeights::PAPER).unwrap();
+        let normaliser = RewardNormaliser { pmv_abs: (0.0, 2.0), energy_kwh: (0.0, 4.0) };
+        let reward = Reward { normaliser, ..Reward::PAPER };
+        let cost = RewardCost::new(&reward).unwrap();
         // Zone 0 occupied: |PMV| 1 → 4 · 0.5, energy 1 + 1 → 0.5; zone 1 empty: 0.1 · 0.25 + 0.
         let state = [22.0, 40.0, -1.0, 1.0, 1.0, 18.0, 40.0, 0.5, 0.0, 0.0];
         let c = cost.step_cost(0, &state, &[0.0; 4], &[true, false]);
@@ -130,7 +129,7 @@ mod tests {
         let dims = RolloutDims::for_layout(Layout::new(2));
         assert!(cost.check(dims, 2).is_ok());
         assert!(cost.check(RolloutDims { state: 9, ..dims }, 2).unwrap_err().contains("9"));
-        let empty = RewardNormaliser { pmv_abs: (1.0, 1.0), ..norm };
-        assert!(matches!(RewardCost::new(&empty, &RewardWeights::PAPER), Err(PlanError::Config { .. })));
+        let empty = Reward { normaliser: RewardNormaliser { pmv_abs: (1.0, 1.0), ..normaliser }, ..reward };
+        assert!(matches!(RewardCost::new(&empty), Err(PlanError::Config { .. })));
     }
 }

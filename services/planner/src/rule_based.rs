@@ -15,6 +15,10 @@ pub struct RuleBased<P = CampusRule> {
     zones: usize,
     horizon: usize,
     policy: P,
+    /// Optimal start: a zone occupied within this many steps ahead counts as occupied.
+    lead: usize,
+    /// One step's occupancy with the lead applied.
+    occupied_soon: Vec<bool>,
     evaluation: Option<(Box<dyn Cost + Send>, SampleBatch)>,
     sequence: Vec<f64>,
     output: PlanOutput,
@@ -33,10 +37,19 @@ impl<P: BasePolicy> RuleBased<P> {
             zones,
             horizon,
             policy,
+            lead: 0,
+            occupied_soon: vec![false; zones],
             evaluation: None,
             sequence: vec![0.0; horizon * 2 * zones],
             output: PlanOutput { planner: "rule-based", ..PlanOutput::default() },
         })
+    }
+
+    /// Optimal start: each step, a zone that is occupied within the next `steps` steps (of the
+    /// forecast the planner sees) gets the policy's occupied action.
+    pub fn with_optimal_start(mut self, steps: usize) -> Self {
+        self.lead = steps;
+        self
     }
 
     /// Also roll the rule-based sequence out through the model and report its cost.
@@ -60,7 +73,11 @@ impl<P: BasePolicy> Planner for RuleBased<P> {
         let (zones, bounds) = (self.zones, input.bounds);
         let action = 2 * zones;
         for (t, row) in self.sequence[..horizon * action].chunks_exact_mut(action).enumerate() {
-            self.policy.write_action(&input.occupied[t * zones..(t + 1) * zones], &bounds, row);
+            for (zone, soon) in self.occupied_soon.iter_mut().enumerate() {
+                let ahead = (t..=t + self.lead).take_while(|&k| k < horizon);
+                *soon = ahead.into_iter().any(|k| input.occupied[k * zones + zone]);
+            }
+            self.policy.write_action(&self.occupied_soon, &bounds, row);
         }
         let out = &mut self.output;
         out.cost = None;

@@ -8,7 +8,7 @@ use std::sync::atomic::Ordering;
 
 use common::{Linear, Problem, max_abs_diff, model};
 use mb2c_msgs::{SetpointBounds, Setpoints, Stamp};
-use mb2c_control::{RewardNormaliser, RewardWeights};
+use mb2c_control::Reward;
 use mb2c_planner::{
     BatchDynamics, RewardCost, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoModel, NoiseStd, PlanError, PlanOutput,
     Planner, QuadraticCost, RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, RolloutIo, RolloutModel,
@@ -505,7 +505,7 @@ impl BatchDynamics for Thermostat {
 fn mppi_on_the_papers_reward_heats_occupied_zones_and_sets_back_empty_ones() {
     let (zones, horizon) = (2, 4);
     let mut rollout = DynamicsRollout::new(Thermostat { zones });
-    let cost = RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).unwrap();
+    let cost = RewardCost::new(&Reward::PAPER).unwrap();
     let state = [20.0f32, 40.0, 0.0, 0.0, 0.0, 20.0, 40.0, 0.0, 0.0, 0.0];
     // 10 °C outside; zone 0 occupied, zone 1 empty, at every step.
     let mut env = Vec::new();
@@ -531,7 +531,7 @@ fn mppi_on_the_papers_reward_heats_occupied_zones_and_sets_back_empty_ones() {
     let rule_cost = {
         let mut rule = RuleBased::new(zones, horizon)
             .unwrap()
-            .evaluated_with(RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).unwrap());
+            .evaluated_with(RewardCost::new(&Reward::PAPER).unwrap());
         rule.plan(&input, &mut rollout).unwrap().cost.unwrap().min
     };
     assert!(out.cost.unwrap().min < rule_cost, "MPPI {:?} vs rule-based {rule_cost}", out.cost);
@@ -551,7 +551,7 @@ fn mppi_stays_on_a_cheapest_bound_with_flat_weights() {
     }
     let occupied = vec![false; horizon];
     let mean_heating = |projected_update: bool| {
-        let cost = RewardCost::new(&RewardNormaliser::default(), &RewardWeights::PAPER).unwrap();
+        let cost = RewardCost::new(&Reward::PAPER).unwrap();
         let config = MppiConfig { projected_update, ..mppi_config(1000, horizon, 1.0, 10.0, 1) };
         let mut mppi = Mppi::new(config, zones, cost).unwrap();
         let mut rollout = DynamicsRollout::new(Thermostat { zones });

@@ -8,9 +8,11 @@
 
 use crate::{Backend, SimError};
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::{RewardNormaliser, RewardWeights};
+use mb2c_control::kpi::PMV_LIMIT;
+use mb2c_control::reward::Reward;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Observation, Setpoints};
+use mb2c_scenario::Scenario;
 
 /// Why the fallback was applied on a step.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,12 +33,34 @@ pub struct EpisodeRunner {
 }
 
 impl EpisodeRunner {
-    /// KPIs use the paper's reward with the default normaliser (the same for every controller, so
-    /// that runs compare on equal terms).
+    /// KPIs use the paper's reward with the default normaliser and the paper's |PMV| limit; the
+    /// fallback is the paper's rule-based policy.
     pub fn new(backend: Box<dyn Backend>, forecast_steps: usize) -> Result<Self, SimError> {
+        Self::with_objective(backend, forecast_steps, Reward::PAPER, PMV_LIMIT, RuleBased::default())
+    }
+
+    /// The scenario's: KPIs score its `[reward]`, the fallback is its `[baseline]` (checked against
+    /// the building's setpoint bounds), forecasts are `simulator.forecast_steps` long.
+    pub fn for_scenario(backend: Box<dyn Backend>, scenario: &Scenario) -> Result<Self, SimError> {
+        let reward = Reward::from_scenario(&scenario.reward).map_err(|e| SimError::Backend(format!("[reward]: {e}")))?;
+        let fallback = RuleBased::from_scenario(&scenario.baseline);
+        fallback
+            .check(&backend.info().bounds)
+            .map_err(|e| SimError::Backend(format!("[baseline] outside the building's setpoint bounds: {e}")))?;
+        let forecast_steps = scenario.simulator.forecast_steps;
+        Self::with_objective(backend, forecast_steps, reward, scenario.reward.pmv_limit, fallback)
+    }
+
+    fn with_objective(
+        backend: Box<dyn Backend>,
+        forecast_steps: usize,
+        reward: Reward,
+        pmv_limit: f64,
+        fallback_policy: RuleBased,
+    ) -> Result<Self, SimError> {
         let info = backend.info();
         let zones = info.zones.len();
-        let kpis = KpiAccumulator::new(zones, info.step_seconds, RewardNormaliser::default(), RewardWeights::default())
+        let kpis = KpiAccumulator::new(zones, info.step_seconds, reward, pmv_limit)
             .map_err(|e| SimError::Backend(format!("KPIs: {e}")))?;
         let mut forecast = Forecast { stamp: backend.observation().stamp.clone(), steps: Vec::new() };
         backend.forecast_into(forecast_steps.max(1), &mut forecast);
@@ -45,7 +69,7 @@ impl EpisodeRunner {
             backend,
             forecast,
             forecast_steps: forecast_steps.max(1),
-            fallback_policy: RuleBased::default(),
+            fallback_policy,
             fallback_setpoints: Setpoints::uniform(zones, 0.0, 0.0),
         })
     }
@@ -67,14 +91,13 @@ impl EpisodeRunner {
         self.backend.steps_taken()
     }
 
-    /// The setpoints the rule-based fallback would apply now (from the coming step's occupancy).
+    /// The setpoints the rule-based fallback would apply now (from the coming steps' occupancy).
     pub fn fallback_setpoints(&mut self) -> &Setpoints {
         // The forecast is empty only once the episode is over; the last occupancy is as good then.
-        let occupied = match self.forecast.steps.first() {
-            Some(step) => &step.occupied,
-            None => &self.backend.observation().environment.occupied,
-        };
-        self.fallback_policy.decide(occupied, &mut self.fallback_setpoints);
+        if self.fallback_policy.decide_from_forecast(&self.forecast, &mut self.fallback_setpoints).is_err() {
+            let occupied = &self.backend.observation().environment.occupied;
+            self.fallback_policy.decide(occupied, &mut self.fallback_setpoints);
+        }
         &self.fallback_setpoints
     }
 

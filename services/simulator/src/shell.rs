@@ -26,7 +26,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let _guard = span.enter();
 
     let backend = factory::backend(&scenario, &args.run_id).context("cannot build the simulator backend")?;
-    let mut runner = EpisodeRunner::new(backend, scenario.simulator.forecast_steps)?;
+    let mut runner = EpisodeRunner::for_scenario(backend, &scenario)?;
 
     let bus = Bus::new(&args.domain, SERVICE)?;
     let mut building_pub = bus.publisher::<BuildingInfo>()?;

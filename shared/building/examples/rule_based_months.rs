@@ -6,7 +6,8 @@
 use std::time::Instant;
 
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::{RewardNormaliser, RewardWeights};
+use mb2c_control::reward::Reward;
+use mb2c_control::kpi::PMV_LIMIT;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Setpoints, Stamp};
 use mb2c_building::Period;
@@ -31,8 +32,8 @@ fn run(
     let mut kpis = KpiAccumulator::new(
         zones,
         sim.info().step_seconds,
-        RewardNormaliser::default(),
-        RewardWeights::default(),
+        Reward::PAPER,
+        PMV_LIMIT,
     )?;
     kpis.push(sim.observation())?;
     let rule = RuleBased::default();

@@ -2,7 +2,8 @@
 //! the calibration against EnergyPlus (the same rule-based policy on the same building).
 
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::{RewardNormaliser, RewardWeights};
+use mb2c_control::reward::Reward;
+use mb2c_control::kpi::PMV_LIMIT;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Layout, Observation, SetpointError, Setpoints, Stamp};
 use mb2c_building::{
@@ -172,8 +173,8 @@ fn month_kpis(city: &str, month: u32, policy: Policy) -> EpisodeKpis {
     let mut kpis = KpiAccumulator::new(
         5,
         900,
-        RewardNormaliser::default(),
-        RewardWeights::default(),
+        Reward::PAPER,
+        PMV_LIMIT,
     )
     .unwrap();
     kpis.push(s.observation()).unwrap();

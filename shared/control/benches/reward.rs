@@ -4,10 +4,10 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mb2c_control::{RewardF32, RewardNormaliser, RewardWeights};
+use mb2c_control::{Reward, RewardF32};
 
 fn bench(c: &mut Criterion) {
-    let reward = RewardF32::new(&RewardNormaliser::default(), &RewardWeights::PAPER);
+    let reward = RewardF32::new(&Reward::PAPER);
     let state: Vec<f32> = (0..25).map(|i| (i as f32 * 0.37).sin()).collect();
     let occupied = [true, false, true, true, false];
     c.bench_function("reward_f32_5_zones", |b| b.iter(|| reward.step(black_box(&state), black_box(&occupied))));

@@ -10,9 +10,10 @@ use std::fmt::Write as _;
 use mb2c_msgs::{EpisodeKpis, Observation, ZoneKpis};
 
 use crate::ControlError;
-use crate::reward::{RewardNormaliser, RewardWeights, observation_reward};
+use crate::reward::Reward;
 
-/// |PMV| above which an occupied zone-step counts as a comfort violation (ASHRAE 55 / ISO 7730 class C).
+/// |PMV| above which an occupied zone-step counts as a comfort violation by default (ASHRAE 55 /
+/// ISO 7730 class C); the scenario's `reward.pmv_limit`.
 pub const PMV_LIMIT: f64 = 0.7;
 
 /// Running sums of one zone (or of the whole building) over a period.
@@ -31,15 +32,15 @@ struct ZoneSums {
 }
 
 impl ZoneSums {
-    fn add_occupied(&mut self, pmv: f64, temperature_c: f64, band: (f64, f64), step_hours: f64) {
+    fn add_occupied(&mut self, pmv: f64, temperature_c: f64, band: (f64, f64), step_hours: f64, pmv_limit: f64) {
         self.occupied_steps += 1;
         let delta = pmv - self.pmv_mean;
         self.pmv_mean += delta / self.occupied_steps as f64;
         self.pmv_m2 += delta * (pmv - self.pmv_mean);
-        if pmv.abs() > PMV_LIMIT {
+        if pmv.abs() > pmv_limit {
             self.violations += 1;
         }
-        self.pmv_hours += (pmv.abs() - PMV_LIMIT).max(0.0) * step_hours;
+        self.pmv_hours += (pmv.abs() - pmv_limit).max(0.0) * step_hours;
         let outside = (band.0 - temperature_c).max(0.0) + (temperature_c - band.1).max(0.0);
         self.discomfort_degree_hours += outside * step_hours;
         self.temperature_sum += temperature_c;
@@ -88,7 +89,7 @@ impl PeriodSums {
         self.fallback_steps = 0;
     }
 
-    fn add(&mut self, obs: &Observation, reward: f64, step_hours: f64) {
+    fn add(&mut self, obs: &Observation, reward: f64, step_hours: f64, pmv_limit: f64) {
         self.steps += 1;
         self.hvac_electricity_kwh += obs.hvac_electricity_kwh;
         self.reward += reward;
@@ -101,8 +102,8 @@ impl PeriodSums {
             self.building.cooling_kwh += z.cooling_kwh;
             if obs.environment.occupied[zone] {
                 let band = (obs.applied.heating_c[zone], obs.applied.cooling_c[zone]);
-                sums.add_occupied(z.pmv, z.air_temperature_c, band, step_hours);
-                self.building.add_occupied(z.pmv, z.air_temperature_c, band, step_hours);
+                sums.add_occupied(z.pmv, z.air_temperature_c, band, step_hours, pmv_limit);
+                self.building.add_occupied(z.pmv, z.air_temperature_c, band, step_hours, pmv_limit);
             }
         }
     }
@@ -133,8 +134,8 @@ pub struct DayKpis {
 pub struct KpiAccumulator {
     zones: usize,
     step_seconds: u32,
-    normaliser: RewardNormaliser,
-    weights: RewardWeights,
+    reward: Reward,
+    pmv_limit: f64,
     last_step: Option<u64>,
     episode: PeriodSums,
     day: PeriodSums,
@@ -143,14 +144,9 @@ pub struct KpiAccumulator {
 }
 
 impl KpiAccumulator {
-    /// `zones` zones, control steps of `step_seconds`; the reward is the paper's with this
-    /// normaliser and these weights.
-    pub fn new(
-        zones: usize,
-        step_seconds: u32,
-        normaliser: RewardNormaliser,
-        weights: RewardWeights,
-    ) -> Result<Self, ControlError> {
+    /// `zones` zones, control steps of `step_seconds`; `reward` scores each step and violations
+    /// count against |PMV| > `pmv_limit` (the scenario's `[reward]`; the paper's: [`Reward::PAPER`], [`PMV_LIMIT`]).
+    pub fn new(zones: usize, step_seconds: u32, reward: Reward, pmv_limit: f64) -> Result<Self, ControlError> {
         let invalid = |reason: String| ControlError::InvalidConfig { what: "KPI accumulator", reason };
         if zones == 0 {
             return Err(invalid("a building needs at least one zone".into()));
@@ -158,12 +154,15 @@ impl KpiAccumulator {
         if step_seconds == 0 {
             return Err(invalid("the control step must be longer than 0 s".into()));
         }
-        normaliser.validate()?;
+        reward.normaliser.validate()?;
+        if !(pmv_limit.is_finite() && pmv_limit > 0.0) {
+            return Err(invalid(format!("the |PMV| limit {pmv_limit} must be a finite number > 0")));
+        }
         Ok(Self {
             zones,
             step_seconds,
-            normaliser,
-            weights,
+            reward,
+            pmv_limit,
             last_step: None,
             episode: PeriodSums::new(zones),
             day: PeriodSums::new(zones),
@@ -226,10 +225,10 @@ impl KpiAccumulator {
             self.day.reset();
         }
         self.current_day = Some(day);
-        let reward = observation_reward(obs, &self.normaliser, &self.weights);
+        let reward = self.reward.observation(obs);
         let step_hours = f64::from(self.step_seconds) / 3600.0;
-        self.episode.add(obs, reward, step_hours);
-        self.day.add(obs, reward, step_hours);
+        self.episode.add(obs, reward, step_hours, self.pmv_limit);
+        self.day.add(obs, reward, step_hours, self.pmv_limit);
         Ok(())
     }
 
@@ -334,6 +333,7 @@ mod tests {
     use mb2c_msgs::{EnvironmentStep, Setpoints, Stamp, ZoneState};
 
     use super::*;
+    use crate::reward::{ComfortBand, RewardNormaliser, RewardWeights};
 
     const STEP_S: u32 = 900;
 
@@ -360,8 +360,32 @@ mod tests {
     }
 
     fn accumulator(zones: usize) -> KpiAccumulator {
-        let norm = RewardNormaliser { pmv_abs: (0.0, 2.0), energy_kwh: (0.0, 2.0) };
-        KpiAccumulator::new(zones, STEP_S, norm, RewardWeights::PAPER).unwrap()
+        accumulator_with(zones, ComfortBand::LINEAR, PMV_LIMIT)
+    }
+
+    fn accumulator_with(zones: usize, comfort: ComfortBand, pmv_limit: f64) -> KpiAccumulator {
+        let normaliser = RewardNormaliser { pmv_abs: (0.0, 2.0), energy_kwh: (0.0, 2.0) };
+        let reward = Reward { weights: RewardWeights::PAPER, normaliser, comfort };
+        KpiAccumulator::new(zones, STEP_S, reward, pmv_limit).unwrap()
+    }
+
+    #[test]
+    fn the_limit_and_the_band_come_from_the_reward() {
+        // (T, PMV, heating, cooling): occupied |PMV| 0.6 and 1.0.
+        let steps = [vec![(22.0, -0.6, 0.2, 0.0)], vec![(22.0, 1.0, 0.0, 0.0)]];
+        let run = |mut acc: KpiAccumulator| {
+            for (i, zones) in steps.iter().enumerate() {
+                acc.push(&obs(i as u64 + 1, zones.clone(), vec![true], (21.0, 24.0))).unwrap();
+            }
+            acc.finish()
+        };
+        let strict = run(accumulator_with(1, ComfortBand::LINEAR, 0.5));
+        assert!((strict.building.violation_rate - 1.0).abs() < 1e-12);
+        assert!((strict.building.pmv_hours - (0.1 + 0.5) * 0.25).abs() < 1e-12);
+        // Band 0.5, steepness 10: −(4 · 10 · 0.1/2 + 0.1) − (4 · 10 · 0.5/2) = −2.1 − 10.
+        let band = run(accumulator_with(1, ComfortBand { band: 0.5, steepness: 10.0 }, PMV_LIMIT));
+        assert!((band.building.violation_rate - 0.5).abs() < 1e-12);
+        assert!((band.reward - -12.1).abs() < 1e-12, "{}", band.reward);
     }
 
     #[test]
@@ -467,8 +491,9 @@ mod tests {
         acc.push(&good).unwrap();
         assert!(matches!(acc.push(&good), Err(ControlError::OutOfOrder { previous: 1, step: 1 })));
         assert_eq!(acc.finish().steps, 1);
-        assert!(KpiAccumulator::new(0, 900, RewardNormaliser::default(), RewardWeights::PAPER).is_err());
-        assert!(KpiAccumulator::new(2, 0, RewardNormaliser::default(), RewardWeights::PAPER).is_err());
+        assert!(KpiAccumulator::new(0, 900, Reward::PAPER, PMV_LIMIT).is_err());
+        assert!(KpiAccumulator::new(2, 0, Reward::PAPER, PMV_LIMIT).is_err());
+        assert!(KpiAccumulator::new(2, 900, Reward::PAPER, f64::NAN).is_err());
     }
 
     #[test]

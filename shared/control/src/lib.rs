@@ -1,10 +1,12 @@
 //! Rule-based policy, exploration, the paper's reward and the KPIs.
 //!
-//! - [`rule_based::RuleBased`]: the paper's campus policy (occupied 21.1/23.3 °C, else 18.3/26.7 °C).
+//! - [`rule_based::RuleBased`]: the paper's campus policy (occupied 21.1/23.3 °C, else 18.3/26.7 °C),
+//!   or the scenario's `[baseline]` (other setpoints, optimal start).
 //! - [`exploration::Exploration`]: seeded, held perturbations of that policy for collecting
 //!   training data.
-//! - [`reward`]: R = −Σ_zones (ρ·Norm(|PMV|) + Norm(E)), in f64 on zone states and allocation-free
-//!   f32 on the flat state vector the planners use.
+//! - [`reward`]: R = −Σ_zones (ρ·Norm(|PMV|) + Norm(E)) and its comfort-band variant, from the
+//!   scenario's `[reward]`, in f64 on zone states and allocation-free f32 on the flat state vector
+//!   the planners use.
 //! - [`kpi`]: episode and per-day KPIs from a stream of observations, and the table the CLI prints.
 
 pub mod exploration;
@@ -14,7 +16,7 @@ pub mod rule_based;
 
 pub use exploration::{Exploration, ExplorationConfig, Perturbation};
 pub use kpi::{DayKpis, KpiAccumulator, format_table, format_table_named};
-pub use reward::{RewardF32, RewardNormaliser, RewardWeights, observation_reward, step_reward, step_reward_f32};
+pub use reward::{ComfortBand, Reward, RewardF32, RewardNormaliser, RewardWeights};
 pub use rule_based::RuleBased;
 
 use mb2c_msgs::SetpointError;

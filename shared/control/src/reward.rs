@@ -1,15 +1,20 @@
-//! The paper's reward: R = −Σ_zones (ρ · Norm(|PMV|) + Norm(E)).
+//! The paper's reward: R = −Σ_zones (ρ · Norm(|PMV|) + Norm(E)), and the comfort-band variant.
 //!
 //! E is the zone's heating + cooling energy over the step (kWh), ρ weighs comfort against energy
 //! (4 while the zone is occupied, 0.1 otherwise), and Norm is min-max normalisation with ranges from
 //! training data, pooled over zones: Norm(x) = (x − min) / (max − min). Values outside the fitted
 //! range are not clamped (a planner must still see that more energy costs more).
+//!
+//! The comfort-band objective (energy subject to comfort, what operators hold) replaces |PMV| by
+//! s · max(0, |PMV| − b): nothing inside the band b, a slope s times the paper's beyond it. The
+//! paper's reward is b = 0, s = 1. [`Reward::from_scenario`] reads all of it from `[reward]`.
 
 use mb2c_msgs::layout::state_index;
 use mb2c_msgs::{Observation, ZONE_STATE_VARIABLES, ZoneState};
 use serde::{Deserialize, Serialize};
 
 use crate::ControlError;
+use mb2c_scenario::{NormaliserKind, RewardSection};
 
 /// ρ while occupied and while not.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -40,6 +45,11 @@ pub struct RewardNormaliser {
     pub energy_kwh: (f64, f64),
 }
 
+impl RewardNormaliser {
+    /// See [`RewardNormaliser::default`].
+    pub const DEFAULT: Self = Self { pmv_abs: (0.0, 3.0), energy_kwh: (0.0, 2.2) };
+}
+
 impl Default for RewardNormaliser {
     /// For when no training data is at hand yet:
     /// - |PMV| over [0, 3], the span of the 7-point thermal sensation scale;
@@ -51,7 +61,7 @@ impl Default for RewardNormaliser {
     /// [`RewardNormaliser::fit`] on the run's own data is better; the default keeps rewards of
     /// different runs comparable before any data exists.
     fn default() -> Self {
-        Self { pmv_abs: (0.0, 3.0), energy_kwh: (0.0, 2.2) }
+        Self::DEFAULT
     }
 }
 
@@ -117,19 +127,85 @@ impl RewardNormaliser {
     }
 }
 
-/// One zone's term: −(ρ · Norm(|PMV|) + Norm(heating + cooling)).
-pub fn zone_reward(zone: &ZoneState, occupied: bool, norm: &RewardNormaliser, weights: &RewardWeights) -> f64 {
-    -(weights.rho(occupied) * norm.pmv(zone.pmv.abs()) + norm.energy(zone.heating_kwh + zone.cooling_kwh))
+/// The comfort term's shape: |PMV| up to `band` costs nothing, the excess costs `steepness` times
+/// what the paper's term would charge for it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ComfortBand {
+    pub band: f64,
+    pub steepness: f64,
 }
 
-/// The reward of one step over all zones (zones and occupancy paired in order; summed in zone order).
-pub fn step_reward(zones: &[ZoneState], occupied: &[bool], norm: &RewardNormaliser, weights: &RewardWeights) -> f64 {
-    zones.iter().zip(occupied).map(|(z, &occ)| zone_reward(z, occ, norm, weights)).sum()
+impl ComfortBand {
+    /// The paper's linear term: every bit of |PMV| costs.
+    pub const LINEAR: Self = Self { band: 0.0, steepness: 1.0 };
+
+    /// The |PMV| the term charges: s · max(0, |PMV| − b) (exactly |PMV| for [`ComfortBand::LINEAR`]).
+    fn charged(&self, pmv_abs: f64) -> f64 {
+        (pmv_abs - self.band).max(0.0)
+    }
 }
 
-/// The reward of the step an observation closes: its zone states and the occupancy of that step.
-pub fn observation_reward(obs: &Observation, norm: &RewardNormaliser, weights: &RewardWeights) -> f64 {
-    step_reward(&obs.zones, &obs.environment.occupied, norm, weights)
+/// The whole objective: weights, normaliser and comfort term.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Reward {
+    pub weights: RewardWeights,
+    pub normaliser: RewardNormaliser,
+    pub comfort: ComfortBand,
+}
+
+impl Reward {
+    /// The paper's reward with the default normaliser.
+    pub const PAPER: Self =
+        Self { weights: RewardWeights::PAPER, normaliser: RewardNormaliser::DEFAULT, comfort: ComfortBand::LINEAR };
+
+    /// The scenario's `[reward]`. Errors for `normaliser = "fitted"` without its ranges (the
+    /// launcher fits them from the training data and writes them into the scenario).
+    pub fn from_scenario(section: &RewardSection) -> Result<Self, ControlError> {
+        let normaliser = match (section.normaliser, section.pmv_range, section.energy_range_kwh) {
+            (NormaliserKind::Default, ..) => RewardNormaliser::DEFAULT,
+            (NormaliserKind::Fitted, Some(pmv), Some(energy)) => {
+                RewardNormaliser { pmv_abs: (pmv[0], pmv[1]), energy_kwh: (energy[0], energy[1]) }
+            }
+            (NormaliserKind::Fitted, ..) => {
+                return Err(ControlError::InvalidConfig {
+                    what: "reward.normaliser",
+                    reason: "\"fitted\" without reward.pmv_range and reward.energy_range_kwh: run it through mb2c run, \
+                             compare or frontier (which fit them on the training data) or give both"
+                        .into(),
+                });
+            }
+        };
+        normaliser.validate()?;
+        let (band, steepness) = section.comfort_band();
+        Ok(Self {
+            weights: RewardWeights { occupied: section.rho_occupied, unoccupied: section.rho_unoccupied },
+            normaliser,
+            comfort: ComfortBand { band, steepness },
+        })
+    }
+
+    /// One zone's term: −(ρ · s · Norm(max(0, |PMV| − b)) + Norm(heating + cooling)).
+    pub fn zone(&self, zone: &ZoneState, occupied: bool) -> f64 {
+        let rho = self.weights.rho(occupied) * self.comfort.steepness;
+        -(rho * self.normaliser.pmv(self.comfort.charged(zone.pmv.abs()))
+            + self.normaliser.energy(zone.heating_kwh + zone.cooling_kwh))
+    }
+
+    /// The reward of one step over all zones (zones and occupancy paired in order; summed in zone order).
+    pub fn step(&self, zones: &[ZoneState], occupied: &[bool]) -> f64 {
+        zones.iter().zip(occupied).map(|(z, &occ)| self.zone(z, occ)).sum()
+    }
+
+    /// The reward of the step an observation closes: its zone states and the occupancy of that step.
+    pub fn observation(&self, obs: &Observation) -> f64 {
+        self.step(&obs.zones, &obs.environment.occupied)
+    }
+}
+
+impl Default for Reward {
+    fn default() -> Self {
+        Self::PAPER
+    }
 }
 
 /// The reward in f32 with the normaliser and weights folded into constants, for the planners'
@@ -140,31 +216,25 @@ pub struct RewardF32 {
     pmv_scale: f32,
     energy_min: f32,
     energy_scale: f32,
+    /// ρ · steepness.
     rho_occupied: f32,
     rho_unoccupied: f32,
     /// |PMV| up to this costs nothing (0 = the paper's reward).
-    pmv_tolerance: f32,
+    band: f32,
 }
 
 impl RewardF32 {
-    pub fn new(norm: &RewardNormaliser, weights: &RewardWeights) -> Self {
+    pub fn new(reward: &Reward) -> Self {
+        let (norm, weights, comfort) = (&reward.normaliser, &reward.weights, &reward.comfort);
         Self {
             pmv_min: norm.pmv_abs.0 as f32,
             pmv_scale: (1.0 / (norm.pmv_abs.1 - norm.pmv_abs.0)) as f32,
             energy_min: norm.energy_kwh.0 as f32,
             energy_scale: (1.0 / (norm.energy_kwh.1 - norm.energy_kwh.0)) as f32,
-            rho_occupied: weights.occupied as f32,
-            rho_unoccupied: weights.unoccupied as f32,
-            pmv_tolerance: 0.0,
+            rho_occupied: (weights.occupied * comfort.steepness) as f32,
+            rho_unoccupied: (weights.unoccupied * comfort.steepness) as f32,
+            band: comfort.band as f32,
         }
-    }
-
-    /// The comfort term on the excess of |PMV| over `tolerance` only: max(0, |PMV| − tolerance)
-    /// replaces |PMV|. With a tolerance below the 0.7 comfort limit, a planner stops paying energy
-    /// for comfort nobody needs, while still being pushed back inside the band with margin.
-    pub fn with_pmv_tolerance(mut self, tolerance: f64) -> Self {
-        self.pmv_tolerance = tolerance as f32;
-        self
     }
 
     /// The reward of a flat state vector (`mb2c_msgs::layout`: per zone T, RH, PMV, heating kWh,
@@ -174,19 +244,13 @@ impl RewardF32 {
         let mut total = 0.0f32;
         for (zone, &occ) in state.chunks_exact(ZONE_STATE_VARIABLES.len()).zip(occupied) {
             let rho = if occ { self.rho_occupied } else { self.rho_unoccupied };
-            let pmv = ((zone[state_index::PMV].abs() - self.pmv_tolerance).max(0.0) - self.pmv_min) * self.pmv_scale;
+            let pmv = ((zone[state_index::PMV].abs() - self.band).max(0.0) - self.pmv_min) * self.pmv_scale;
             let energy =
                 (zone[state_index::HEATING] + zone[state_index::COOLING] - self.energy_min) * self.energy_scale;
             total -= rho * pmv + energy;
         }
         total
     }
-}
-
-/// [`RewardF32::step`] with the paper's weights (ρ = 4 / 0.1). Planners that evaluate many steps
-/// should build one [`RewardF32`] (which also takes other weights) and call it instead.
-pub fn step_reward_f32(state: &[f32], occupied: &[bool], norm: &RewardNormaliser) -> f32 {
-    RewardF32::new(norm, &RewardWeights::PAPER).step(state, occupied)
 }
 
 #[cfg(test)]
@@ -212,27 +276,38 @@ mod tests {
         }
     }
 
+    fn linear(normaliser: RewardNormaliser, weights: RewardWeights) -> Reward {
+        Reward { weights, normaliser, comfort: ComfortBand::LINEAR }
+    }
+
     #[test]
     fn reward_by_hand() {
         // Norm: |PMV| over [0, 2], energy over [0, 4] kWh.
         let norm = RewardNormaliser { pmv_abs: (0.0, 2.0), energy_kwh: (0.0, 4.0) };
         let w = RewardWeights::PAPER;
+        let paper = linear(norm, w);
         // Zone 1 occupied: |PMV| 0.5 → 0.25, E = 1 + 0 → 0.25: −(4·0.25 + 0.25) = −1.25.
         // Zone 2 unoccupied: |PMV| 1.0 → 0.5, E = 0.5 + 1.5 = 2 → 0.5: −(0.1·0.5 + 0.5) = −0.55.
         let zones = [zone(-0.5, 1.0, 0.0), zone(1.0, 0.5, 1.5)];
-        assert!((zone_reward(&zones[0], true, &norm, &w) - -1.25).abs() < 1e-12);
-        assert!((zone_reward(&zones[1], false, &norm, &w) - -0.55).abs() < 1e-12);
-        assert!((step_reward(&zones, &[true, false], &norm, &w) - -1.8).abs() < 1e-12);
+        assert!((paper.zone(&zones[0], true) - -1.25).abs() < 1e-12);
+        assert!((paper.zone(&zones[1], false) - -0.55).abs() < 1e-12);
+        assert!((paper.step(&zones, &[true, false]) - -1.8).abs() < 1e-12);
         // The flat f32 form agrees.
         let layout = Layout::new(2);
         let mut state = vec![0.0f64; layout.state_dim()];
         layout.write_state_f64(&zones, &mut state);
         let state32: Vec<f32> = state.iter().map(|&x| x as f32).collect();
-        assert!((step_reward_f32(&state32, &[true, false], &norm) - -1.8).abs() < 1e-6);
+        assert!((RewardF32::new(&paper).step(&state32, &[true, false]) - -1.8).abs() < 1e-6);
         // Other weights: ρ = 1 / 1 → −(0.25 + 0.25) − (0.5 + 0.5) = −1.5.
-        let equal = RewardWeights { occupied: 1.0, unoccupied: 1.0 };
-        assert!((step_reward(&zones, &[true, false], &norm, &equal) - -1.5).abs() < 1e-12);
-        assert!((RewardF32::new(&norm, &equal).step(&state32, &[true, false]) - -1.5).abs() < 1e-6);
+        let equal = linear(norm, RewardWeights { occupied: 1.0, unoccupied: 1.0 });
+        assert!((equal.step(&zones, &[true, false]) - -1.5).abs() < 1e-12);
+        assert!((RewardF32::new(&equal).step(&state32, &[true, false]) - -1.5).abs() < 1e-6);
+        // The band: b = 0.4, s = 10. Zone 1: |PMV| 0.5 → 10 · 0.1 / 2 = 0.5, so −(4 · 0.5 + 0.25) = −2.25;
+        // zone 2: |PMV| 1.0 → 10 · 0.6 / 2 = 3, so −(0.1 · 3 + 0.5) = −0.8.
+        let band = Reward { comfort: ComfortBand { band: 0.4, steepness: 10.0 }, ..paper };
+        assert!((band.zone(&zones[0], true) - -2.25).abs() < 1e-12);
+        assert!((band.zone(&zones[1], false) - -0.8).abs() < 1e-12);
+        assert!((RewardF32::new(&band).step(&state32, &[true, false]) - -3.05).abs() < 1e-5);
     }
 
     #[test]
@@ -250,7 +325,7 @@ mod tests {
         assert!((norm.energy(1.5) - 1.0).abs() < 1e-12 && norm.energy(0.1).abs() < 1e-12);
         // Outside the fitted range the normalisation extrapolates.
         assert!((norm.energy(2.9) - 2.0).abs() < 1e-12);
-        let r = observation_reward(&observations[2], &norm, &RewardWeights::PAPER);
+        let r = linear(norm, RewardWeights::PAPER).observation(&observations[2]);
         let expected = -(0.1 * 0.0 + 0.0) - (4.0 * 1.0 + 1.0);
         assert!((r - expected).abs() < 1e-12, "{r}");
     }
@@ -283,7 +358,7 @@ mod tests {
     #[test]
     fn more_energy_or_discomfort_lowers_the_reward() {
         let norm = RewardNormaliser::default();
-        let r = RewardF32::new(&norm, &RewardWeights::PAPER);
+        let r = RewardF32::new(&linear(norm, RewardWeights::PAPER));
         let base = [22.0f32, 40.0, 0.2, 0.3, 0.0];
         let warmer = [22.0f32, 40.0, 0.9, 0.3, 0.0];
         let costlier = [22.0f32, 40.0, 0.2, 0.6, 0.1];
@@ -296,18 +371,34 @@ mod tests {
     }
 
     #[test]
-    fn a_pmv_tolerance_charges_only_the_excess() {
-        let norm = RewardNormaliser::default();
-        let paper = RewardF32::new(&norm, &RewardWeights::PAPER);
-        let band = paper.with_pmv_tolerance(0.5);
+    fn a_band_charges_only_the_excess() {
+        let paper = Reward::PAPER;
+        let band = Reward { comfort: ComfortBand { band: 0.5, steepness: 1.0 }, ..paper };
+        let (paper32, band32) = (RewardF32::new(&paper), RewardF32::new(&band));
         let at = |pmv: f32| [22.0f32, 40.0, pmv, 0.3, 0.0];
-        // Inside the tolerance only energy counts: PMV 0 and −0.4 cost the same.
-        assert_eq!(band.step(&at(0.0), &[true]), band.step(&at(-0.4), &[true]));
-        assert!(paper.step(&at(-0.4), &[true]) < paper.step(&at(0.0), &[true]));
+        // Inside the band only energy counts: PMV 0 and −0.4 cost the same.
+        assert_eq!(band32.step(&at(0.0), &[true]), band32.step(&at(-0.4), &[true]));
+        assert!(paper32.step(&at(-0.4), &[true]) < paper32.step(&at(0.0), &[true]));
         // Beyond it the excess costs what the paper's |PMV| would: 0.9 → 0.4.
-        let excess = band.step(&at(0.0), &[true]) - band.step(&at(0.9), &[true]);
-        let paper_04 = paper.step(&at(0.0), &[true]) - paper.step(&at(0.4), &[true]);
+        let excess = band32.step(&at(0.0), &[true]) - band32.step(&at(0.9), &[true]);
+        let paper_04 = paper32.step(&at(0.0), &[true]) - paper32.step(&at(0.4), &[true]);
         assert!((excess - paper_04).abs() < 1e-6, "{excess} vs {paper_04}");
-        assert_eq!(paper.with_pmv_tolerance(0.0), paper);
+        // A steepness multiplies that excess.
+        let steep = RewardF32::new(&Reward { comfort: ComfortBand { band: 0.5, steepness: 10.0 }, ..paper });
+        let steep_excess = steep.step(&at(0.0), &[true]) - steep.step(&at(0.9), &[true]);
+        assert!((steep_excess - 10.0 * excess).abs() < 1e-5, "{steep_excess} vs {excess}");
+        assert_eq!(RewardF32::new(&Reward { comfort: ComfortBand::LINEAR, ..band }), paper32);
+    }
+
+    #[test]
+    fn the_scenario_defaults_are_the_papers_reward() {
+        let section = RewardSection::default();
+        assert_eq!(Reward::from_scenario(&section).unwrap(), Reward::PAPER);
+        let mut fitted = RewardSection { normaliser: NormaliserKind::Fitted, ..section };
+        assert!(Reward::from_scenario(&fitted).unwrap_err().to_string().contains("reward.pmv_range"));
+        fitted.pmv_range = Some([0.0, 2.5]);
+        fitted.energy_range_kwh = Some([0.0, 1.5]);
+        let r = Reward::from_scenario(&fitted).unwrap();
+        assert_eq!((r.normaliser.pmv_abs, r.normaliser.energy_kwh), ((0.0, 2.5), (0.0, 1.5)));
     }
 }

@@ -1,26 +1,32 @@
-//! The paper's rule-based campus policy.
+//! The paper's rule-based campus policy, and the scenario's `[baseline]` variants of it.
 
 use mb2c_msgs::{Forecast, SetpointBounds, SetpointError, Setpoints};
 use serde::{Deserialize, Serialize};
 
 use crate::ControlError;
+use mb2c_scenario::BaselineSection;
 
 /// Each zone, each step: occupied → `occupied` (heating, cooling) setpoints, else `unoccupied`.
 ///
 /// Decisions use the occupancy of the step ABOUT to start (`forecast.steps[0]`), as the EnergyPlus
 /// reference does (it reads the current step's occupant count; deciding on the previous step's
-/// count raised discomfort by 37 % in Chicago January).
+/// count raised discomfort by 37 % in Chicago January). With optimal start, a zone that will be
+/// occupied within the next `optimal_start_steps` steps already gets the occupied setpoints (the
+/// classic fix for the cold starts after the night setback).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RuleBased {
     /// (heating, cooling) °C while occupied: 21.1 / 23.3 (70 / 74 °F).
     pub occupied: (f64, f64),
     /// (heating, cooling) °C otherwise: 18.3 / 26.7 (65 / 80 °F).
     pub unoccupied: (f64, f64),
+    /// Steps of lead before occupancy begins (0 = the paper's policy).
+    #[serde(default)]
+    pub optimal_start_steps: usize,
 }
 
 impl Default for RuleBased {
     fn default() -> Self {
-        Self { occupied: (21.1, 23.3), unoccupied: (18.3, 26.7) }
+        Self { occupied: (21.1, 23.3), unoccupied: (18.3, 26.7), optimal_start_steps: 0 }
     }
 }
 
@@ -28,9 +34,25 @@ impl RuleBased {
     /// The `controller` name to put in `Action`s.
     pub const CONTROLLER_NAME: &'static str = "rule-based";
 
+    /// The scenario's `[baseline]`.
+    pub fn from_scenario(baseline: &BaselineSection) -> Self {
+        Self {
+            occupied: (baseline.occupied_heating_c, baseline.occupied_cooling_c),
+            unoccupied: (baseline.unoccupied_heating_c, baseline.unoccupied_cooling_c),
+            optimal_start_steps: baseline.optimal_start_steps(),
+        }
+    }
+
     /// (heating, cooling) for one zone.
     pub fn setpoints(&self, occupied: bool) -> (f64, f64) {
         if occupied { self.occupied } else { self.unoccupied }
+    }
+
+    /// (heating, cooling) for one zone with optimal start: `occupied_at(k)` is the zone's
+    /// occupancy `k` steps ahead (0 = the step about to start), `None` past what is known.
+    pub fn setpoints_ahead(&self, occupied_at: impl Fn(usize) -> Option<bool>) -> (f64, f64) {
+        let soon = (0..=self.optimal_start_steps).map_while(&occupied_at).any(|occupied| occupied);
+        self.setpoints(soon)
     }
 
     /// Writes one pair of setpoints per zone into `out` (resized to `occupied.len()`; no
@@ -43,10 +65,16 @@ impl RuleBased {
         }
     }
 
-    /// [`RuleBased::decide`] on the occupancy of the step about to start (`forecast.steps[0]`).
+    /// The decision for the step about to start (`forecast.steps[0]`), looking as far ahead in the
+    /// forecast as optimal start asks.
     pub fn decide_from_forecast(&self, forecast: &Forecast, out: &mut Setpoints) -> Result<(), ControlError> {
-        let next = forecast.steps.first().ok_or(ControlError::EmptyForecast)?;
-        self.decide(&next.occupied, out);
+        let zones = forecast.steps.first().ok_or(ControlError::EmptyForecast)?.occupied.len();
+        out.heating_c.resize(zones, 0.0);
+        out.cooling_c.resize(zones, 0.0);
+        for zone in 0..zones {
+            (out.heating_c[zone], out.cooling_c[zone]) =
+                self.setpoints_ahead(|k| forecast.steps.get(k).and_then(|s| s.occupied.get(zone).copied()));
+        }
         Ok(())
     }
 
@@ -100,6 +128,40 @@ mod tests {
         assert_eq!(out.heating_c, vec![21.1, 18.3]);
         let empty = Forecast { stamp: Stamp::default(), steps: vec![] };
         assert_eq!(policy.decide_from_forecast(&empty, &mut out), Err(ControlError::EmptyForecast));
+    }
+
+    #[test]
+    fn optimal_start_applies_the_occupied_setpoints_ahead_of_occupancy() {
+        let policy = RuleBased { optimal_start_steps: 2, ..Default::default() };
+        let step = |occupied: Vec<bool>| EnvironmentStep { occupied, ..Default::default() };
+        // Zone 0 is occupied two steps ahead, zone 1 three steps ahead (beyond the lead).
+        let forecast = Forecast {
+            stamp: Stamp::default(),
+            steps: vec![
+                step(vec![false, false]),
+                step(vec![false, false]),
+                step(vec![true, false]),
+                step(vec![true, true]),
+            ],
+        };
+        let mut out = Setpoints::default();
+        policy.decide_from_forecast(&forecast, &mut out).unwrap();
+        assert_eq!((out.heating_c, out.cooling_c), (vec![21.1, 18.3], vec![23.3, 26.7]));
+        // Without a lead it is the paper's decision on the step about to start.
+        let mut paper = Setpoints::default();
+        RuleBased::default().decide_from_forecast(&forecast, &mut paper).unwrap();
+        assert_eq!(paper.heating_c, vec![18.3, 18.3]);
+        // A lead longer than the forecast looks as far as it goes.
+        let far = RuleBased { optimal_start_steps: 10, ..Default::default() };
+        assert_eq!(far.setpoints_ahead(|k| (k < 2).then_some(false)), (18.3, 26.7));
+    }
+
+    #[test]
+    fn the_scenario_defaults_are_the_papers_policy() {
+        assert_eq!(RuleBased::from_scenario(&BaselineSection::default()), RuleBased::default());
+        let tuned = BaselineSection { occupied_heating_c: 21.6, optimal_start_min: 30, ..Default::default() };
+        let policy = RuleBased::from_scenario(&tuned);
+        assert_eq!((policy.occupied, policy.optimal_start_steps), ((21.6, 23.3), 2));
     }
 
     #[test]

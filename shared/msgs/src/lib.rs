@@ -288,9 +288,9 @@ pub struct ZoneKpis {
     pub pmv_mean: f64,
     /// Population standard deviation over occupied zone-steps.
     pub pmv_std: f64,
-    /// Share of occupied zone-steps with |PMV| > 0.7.
+    /// Share of occupied zone-steps with |PMV| > the scenario's `reward.pmv_limit` (0.7 by default).
     pub violation_rate: f64,
-    /// Σ over occupied steps of max(0, |PMV| − 0.7) × step hours.
+    /// Σ over occupied steps of max(0, |PMV| − `reward.pmv_limit`) × step hours.
     pub pmv_hours: f64,
     /// Σ over occupied steps of the air temperature's distance outside the applied setpoint band × step hours (K·h).
     pub discomfort_degree_hours: f64,

@@ -18,6 +18,18 @@
 //!
 //! [controller]
 //! kind = "mppi"             # mppi (default) | rule-based | exploration | random-shooting | cem
+//!
+//! [reward]                  # what every planner optimises and the KPIs score
+//! rho_occupied = 4.0        # the paper's ρ
+//! rho_unoccupied = 0.1
+//! normaliser = "default"    # or "fitted": min-max ranges from the training data
+//! pmv_limit = 0.7           # |PMV| beyond which an occupied zone-step is a violation
+//! objective = "linear"      # the paper's ρ·Norm(|PMV|), or "band": ρ·steepness·Norm(max(0, |PMV| − band))
+//!
+//! [baseline]                # the rule-based policy (also the simulator's fallback)
+//! occupied_heating_c = 21.1
+//! occupied_cooling_c = 23.3
+//! optimal_start_min = 0     # occupied setpoints this long before a zone's occupancy begins
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -30,8 +42,10 @@ pub enum ScenarioError {
     /// TOML syntax errors and unknown or mistyped keys; the message carries line, column and key.
     #[error("scenario {origin}: {message}")]
     Parse { origin: String, message: String },
-    #[error("scenario {origin}: key `{key}`: {message}")]
-    Invalid { origin: String, key: String, message: String },
+    /// A value that parses but is out of range; `line` is where the key is written (none for a
+    /// default value that another key made invalid).
+    #[error("scenario {origin}: {}key `{key}`: {message}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
+    Invalid { origin: String, line: Option<usize>, key: String, message: String },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +59,8 @@ pub struct Scenario {
     pub controller: ControllerSection,
     pub model: ModelSection,
     pub trainer: TrainerSection,
+    pub reward: RewardSection,
+    pub baseline: BaselineSection,
     pub recording: RecordingSection,
     pub run: RunSection,
 }
@@ -58,6 +74,8 @@ impl Default for Scenario {
             controller: ControllerSection::default(),
             model: ModelSection::default(),
             trainer: TrainerSection::default(),
+            reward: RewardSection::default(),
+            baseline: BaselineSection::default(),
             recording: RecordingSection::default(),
             run: RunSection::default(),
         }
@@ -153,9 +171,6 @@ pub struct ControllerSection {
     pub rollouts: RolloutSource,
     pub samples: usize,
     pub horizon: usize,
-    /// The planners' cost charges only |PMV| beyond this (0 = the paper's reward, which charges
-    /// every bit of |PMV| and so buys comfort beyond what the 0.7 limit asks for).
-    pub pmv_tolerance: f64,
     pub mppi: MppiSection,
     pub cem: CemSection,
     pub exploration: ExplorationSection,
@@ -168,7 +183,6 @@ impl Default for ControllerSection {
             rollouts: RolloutSource::Learned,
             samples: 1000,
             horizon: 20,
-            pmv_tolerance: 0.0,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
@@ -334,6 +348,113 @@ impl TrainerSection {
     }
 }
 
+/// How the comfort term of the reward charges |PMV|.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Objective {
+    /// The paper's: ρ · Norm(|PMV|), every bit of |PMV| costs.
+    Linear,
+    /// Energy subject to comfort: nothing inside |PMV| ≤ `band`, ρ · `steepness` · Norm(|PMV| − band) beyond it.
+    Band,
+}
+
+/// Where the reward's min-max ranges come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NormaliserKind {
+    /// |PMV| over [0, 3], zone energy over [0, 2.2] kWh per step (`mb2c_control::RewardNormaliser::default`).
+    Default,
+    /// Fitted to the training data (the paper's min-max normalisation): `mb2c run`, `compare` and
+    /// `frontier` fit `pmv_range` and `energy_range_kwh` on the recordings the model is trained
+    /// on and write them here, so every service and the recording see the same numbers.
+    Fitted,
+}
+
+/// The objective every planner optimises and the KPIs score (reward, violations).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardSection {
+    /// ρ while a zone is occupied and while it is not (the paper: 4 and 0.1).
+    pub rho_occupied: f64,
+    pub rho_unoccupied: f64,
+    pub normaliser: NormaliserKind,
+    /// `normaliser = "fitted"`: the fitted ranges (min, max) of |PMV| and of a zone's step energy.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pmv_range: Option<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub energy_range_kwh: Option<[f64; 2]>,
+    /// |PMV| above which an occupied zone-step counts as a violation (and PMV-hours accrue).
+    pub pmv_limit: f64,
+    pub objective: Objective,
+    /// `objective = "band"`: the |PMV| that costs nothing, and the slope factor beyond it.
+    pub band: f64,
+    pub steepness: f64,
+}
+
+impl Default for RewardSection {
+    /// The paper's reward: ρ = 4 / 0.1, linear in |PMV|, violations beyond 0.7.
+    fn default() -> Self {
+        Self {
+            rho_occupied: 4.0,
+            rho_unoccupied: 0.1,
+            normaliser: NormaliserKind::Default,
+            pmv_range: None,
+            energy_range_kwh: None,
+            pmv_limit: 0.7,
+            objective: Objective::Linear,
+            band: 0.5,
+            steepness: 10.0,
+        }
+    }
+}
+
+impl RewardSection {
+    /// The comfort term's (band, steepness): (0, 1) for the paper's linear objective.
+    pub fn comfort_band(&self) -> (f64, f64) {
+        match self.objective {
+            Objective::Linear => (0.0, 1.0),
+            Objective::Band => (self.band, self.steepness),
+        }
+    }
+}
+
+/// The rule-based policy: the paper's campus policy by default, with the classical knobs of a
+/// tuned one (setpoints, optimal start). The `rule-based` controller and the simulator's fallback use it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaselineSection {
+    pub occupied_heating_c: f64,
+    pub occupied_cooling_c: f64,
+    pub unoccupied_heating_c: f64,
+    pub unoccupied_cooling_c: f64,
+    /// Optimal start: a zone gets its occupied setpoints this many minutes before its occupancy
+    /// begins (a multiple of the 15-minute step; 0 = the paper's policy).
+    pub optimal_start_min: u32,
+}
+
+impl Default for BaselineSection {
+    /// The paper's: 21.1 / 23.3 °C occupied, 18.3 / 26.7 °C otherwise, no optimal start.
+    fn default() -> Self {
+        Self {
+            occupied_heating_c: 21.1,
+            occupied_cooling_c: 23.3,
+            unoccupied_heating_c: 18.3,
+            unoccupied_cooling_c: 26.7,
+            optimal_start_min: 0,
+        }
+    }
+}
+
+impl BaselineSection {
+    /// The control step the optimal-start lead is counted in.
+    pub const STEP_MIN: u32 = 15;
+
+    /// The optimal-start lead in control steps.
+    pub fn optimal_start_steps(&self) -> usize {
+        (self.optimal_start_min / Self::STEP_MIN) as usize
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RecordingSection {
@@ -371,7 +492,12 @@ impl Scenario {
             origin: origin.to_string(),
             message: describe_toml_error(text, &e),
         })?;
-        scenario.validate(origin)?;
+        scenario.validate(origin).map_err(|e| match e {
+            ScenarioError::Invalid { origin, line: None, key, message } => {
+                ScenarioError::Invalid { line: key_line(text, &key), origin, key, message }
+            }
+            other => other,
+        })?;
         Ok(scenario)
     }
 
@@ -415,6 +541,7 @@ impl Scenario {
     fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
         let invalid = |key: &str, message: String| ScenarioError::Invalid {
             origin: origin.to_string(),
+            line: None,
             key: key.to_string(),
             message,
         };
@@ -438,9 +565,6 @@ impl Scenario {
         }
         if self.controller.horizon == 0 {
             return Err(invalid("controller.horizon", "must be at least 1".into()));
-        }
-        if !(self.controller.pmv_tolerance >= 0.0 && self.controller.pmv_tolerance < 3.0) {
-            return Err(invalid("controller.pmv_tolerance", "must be within [0, 3)".into()));
         }
         if !(self.controller.mppi.sigma_c > 0.0) {
             return Err(invalid("controller.mppi.sigma_c", "must be positive".into()));
@@ -490,8 +614,95 @@ impl Scenario {
         if !(0.0..=1.0).contains(&self.model.weight_discount) {
             return Err(invalid("model.weight_discount", "must be within [0, 1]".into()));
         }
+        self.validate_reward().map_err(|(key, message)| invalid(key, message))?;
+        self.validate_baseline().map_err(|(key, message)| invalid(key, message))?;
         Ok(())
     }
+
+    fn validate_reward(&self) -> Result<(), (&'static str, String)> {
+        let r = &self.reward;
+        for (key, rho) in [("reward.rho_occupied", r.rho_occupied), ("reward.rho_unoccupied", r.rho_unoccupied)] {
+            if !(rho.is_finite() && rho >= 0.0) {
+                return Err((key, format!("{rho} must be a finite number ≥ 0")));
+            }
+        }
+        if !(r.pmv_limit.is_finite() && r.pmv_limit > 0.0 && r.pmv_limit < 3.0) {
+            return Err(("reward.pmv_limit", format!("{} must be within (0, 3)", r.pmv_limit)));
+        }
+        if !(r.band.is_finite() && (0.0..3.0).contains(&r.band)) {
+            return Err(("reward.band", format!("{} must be within [0, 3)", r.band)));
+        }
+        if !(r.steepness.is_finite() && r.steepness > 0.0) {
+            return Err(("reward.steepness", format!("{} must be a finite number > 0", r.steepness)));
+        }
+        for (key, range) in [("reward.pmv_range", r.pmv_range), ("reward.energy_range_kwh", r.energy_range_kwh)] {
+            if let Some([lo, hi]) = range {
+                if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                    return Err((key, format!("[{lo}, {hi}] must be finite with max > min")));
+                }
+                if r.normaliser == NormaliserKind::Default {
+                    return Err((key, "is only read with normaliser = \"fitted\"".into()));
+                }
+            }
+        }
+        if r.normaliser == NormaliserKind::Fitted && r.pmv_range.is_some() != r.energy_range_kwh.is_some() {
+            return Err(("reward.normaliser", "\"fitted\" needs both pmv_range and energy_range_kwh, or neither (then the launcher fits them)".into()));
+        }
+        Ok(())
+    }
+
+    fn validate_baseline(&self) -> Result<(), (&'static str, String)> {
+        let b = &self.baseline;
+        let pairs = [
+            ("baseline.occupied_heating_c", b.occupied_heating_c, "baseline.occupied_cooling_c", b.occupied_cooling_c),
+            ("baseline.unoccupied_heating_c", b.unoccupied_heating_c, "baseline.unoccupied_cooling_c", b.unoccupied_cooling_c),
+        ];
+        for (heating_key, heating, cooling_key, cooling) in pairs {
+            for (key, value) in [(heating_key, heating), (cooling_key, cooling)] {
+                if !(value.is_finite() && (10.0..=35.0).contains(&value)) {
+                    return Err((key, format!("{value} °C must be within [10, 35]")));
+                }
+            }
+            if heating >= cooling {
+                return Err((heating_key, format!("{heating} °C must be below the cooling setpoint ({cooling} °C)")));
+            }
+        }
+        let step = BaselineSection::STEP_MIN;
+        if b.optimal_start_min % step != 0 {
+            return Err(("baseline.optimal_start_min", format!("{} must be a multiple of the {step}-minute step", b.optimal_start_min)));
+        }
+        if b.optimal_start_steps() >= self.controller.horizon {
+            return Err((
+                "baseline.optimal_start_min",
+                format!(
+                    "{} min must be shorter than the {} steps of occupancy the controller sees (controller.horizon)",
+                    b.optimal_start_min, self.controller.horizon
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The line on which `key` (`section.sub.name`) is written in scenario TOML, if it is.
+fn key_line(text: &str, key: &str) -> Option<usize> {
+    let (table, name) = key.rsplit_once('.').unwrap_or(("", key));
+    let mut current = String::new();
+    for (index, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if let Some(header) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+            current = header.trim().to_string();
+            continue;
+        }
+        let Some((k, _)) = line.split_once('=') else { continue };
+        let k = k.trim().trim_matches('"');
+        // A dotted key (`reward.band = 1`) at the top or in a parent table counts too.
+        let full = if current.is_empty() { k.to_string() } else { format!("{current}.{k}") };
+        if full == key || (current == table && k == name) {
+            return Some(index + 1);
+        }
+    }
+    None
 }
 
 fn parse_month_day(text: &str) -> Result<(u32, u32), String> {
@@ -569,6 +780,54 @@ mod tests {
         assert!(msg.contains("line 2") && msg.contains("days"), "{msg}");
         let msg = Scenario::from_toml("[controller]\nkind = \"ppo\"\n", "y.toml").unwrap_err().to_string();
         assert!(msg.contains("kind") || msg.contains("ppo"), "{msg}");
+    }
+
+    #[test]
+    fn reward_and_baseline_default_to_the_papers() {
+        let s = Scenario::default();
+        let r = &s.reward;
+        assert_eq!((r.rho_occupied, r.rho_unoccupied, r.pmv_limit), (4.0, 0.1, 0.7));
+        assert_eq!((r.normaliser, r.objective, r.comfort_band()), (NormaliserKind::Default, Objective::Linear, (0.0, 1.0)));
+        let b = &s.baseline;
+        assert_eq!(
+            (b.occupied_heating_c, b.occupied_cooling_c, b.unoccupied_heating_c, b.unoccupied_cooling_c),
+            (21.1, 23.3, 18.3, 26.7)
+        );
+        assert_eq!(b.optimal_start_steps(), 0);
+        let text = "[reward]\nobjective = \"band\"\nband = 0.4\nsteepness = 5.0\n[baseline]\noptimal_start_min = 45\n";
+        let s = Scenario::from_toml(text, "<inline>").unwrap();
+        assert_eq!((s.reward.comfort_band(), s.baseline.optimal_start_steps()), ((0.4, 5.0), 3));
+    }
+
+    #[test]
+    fn a_bad_reward_or_baseline_value_names_file_line_and_key() {
+        for (text, line, key) in [
+            ("seed = 2\n[reward]\nrho_occupied = -1.0\n", 3, "reward.rho_occupied"),
+            ("[reward]\nobjective = \"band\"\n\nsteepness = 0.0\n", 4, "reward.steepness"),
+            ("[reward]\npmv_limit = 0.0\n", 2, "reward.pmv_limit"),
+            ("[reward]\npmv_range = [0.0, 2.0]\n", 2, "reward.pmv_range"),
+            ("[reward]\nnormaliser = \"fitted\"\nenergy_range_kwh = [1.0, 1.0]\n", 3, "reward.energy_range_kwh"),
+            ("[baseline]\noccupied_heating_c = 24.0\n", 2, "baseline.occupied_heating_c"),
+            ("[controller]\nhorizon = 20\n[baseline]\nunoccupied_cooling_c = 40.0\n", 4, "baseline.unoccupied_cooling_c"),
+            ("[baseline]\noptimal_start_min = 20\n", 2, "baseline.optimal_start_min"),
+            ("[baseline]\noptimal_start_min = 300\n", 2, "baseline.optimal_start_min"),
+        ] {
+            let msg = Scenario::from_toml(text, "bad.toml").unwrap_err().to_string();
+            assert!(msg.contains("bad.toml") && msg.contains(&format!("line {line}")) && msg.contains(key), "{text:?} gave {msg}");
+        }
+        // Mistyped or unknown keys in the new sections are named with their line by the parser.
+        let msg = Scenario::from_toml("[reward]\nobjective = \"quadratic\"\n", "bad.toml").unwrap_err().to_string();
+        assert!(msg.contains("line 2") && msg.contains("quadratic"), "{msg}");
+        let msg = Scenario::from_toml("[baseline]\n\nlead = 2\n", "bad.toml").unwrap_err().to_string();
+        assert!(msg.contains("line 3") && msg.contains("lead"), "{msg}");
+    }
+
+    #[test]
+    fn key_lines_follow_tables_and_dotted_keys() {
+        let text = "seed = 1\nreward.band = 0.3\n[controller.mppi]\nlambda = 1\n[reward]\nband = 2\n";
+        assert_eq!(key_line(text, "controller.mppi.lambda"), Some(4));
+        assert_eq!(key_line(text, "reward.band"), Some(2));
+        assert_eq!(key_line(text, "simulator.days"), None);
     }
 
     #[test]

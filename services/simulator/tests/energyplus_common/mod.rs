@@ -9,7 +9,8 @@
 use std::path::{Path, PathBuf};
 
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::{RewardNormaliser, RewardWeights};
+use mb2c_control::reward::Reward;
+use mb2c_control::kpi::PMV_LIMIT;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{BuildingInfo, EpisodeKpis, EnvironmentStep, Forecast, Observation, Setpoints};
 use mb2c_simulator::energyplus::{EnergyPlusBackend, EnergyPlusConfig, RunSummary, WarmupPolicy, locate_engine};
@@ -87,7 +88,7 @@ pub fn run_policy(config: EnergyPlusConfig, policy: RuleBased) -> Run {
 
 /// The constant-setpoint reference policy: 21.1 / 23.3 °C at all hours (warm-up included).
 pub fn constant_policy() -> (RuleBased, WarmupPolicy) {
-    let rule = RuleBased { occupied: (21.1, 23.3), unoccupied: (21.1, 23.3) };
+    let rule = RuleBased { occupied: (21.1, 23.3), unoccupied: (21.1, 23.3), ..Default::default() };
     (rule, WarmupPolicy::Constant { heating_c: 21.1, cooling_c: 23.3 })
 }
 
@@ -95,8 +96,8 @@ pub fn kpis(run: &Run) -> EpisodeKpis {
     let mut acc = KpiAccumulator::new(
         run.info.zones.len(),
         run.info.step_seconds,
-        RewardNormaliser::default(),
-        RewardWeights::default(),
+        Reward::PAPER,
+        PMV_LIMIT,
     )
     .unwrap();
     for obs in &run.observations {
