@@ -47,6 +47,9 @@ enum Command {
     Train(crate::train::TrainArgs),
     /// The paper's comparison: every configuration over the same months, KPIs side by side.
     Compare(CompareArgs),
+    /// Energy against comfort: rule-based over setpoints and optimal start, the model-based
+    /// controllers over a comfort knob; tables, SVG plots and MB2C's saving at equal comfort.
+    Frontier(FrontierArgs),
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -125,6 +128,46 @@ struct CompareArgs {
     out: Option<PathBuf>,
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct FrontierArgs {
+    /// Base scenario (TOML) every run shares (e.g. simulator.backend = "energyplus"); the defaults without one.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Sites (built-in weather names or EPW paths), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "chicago,fresno")]
+    weather: Vec<String>,
+    /// Months (1–12), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,7")]
+    months: Vec<u32>,
+    /// Days per run instead of the whole month.
+    #[arg(long)]
+    days: Option<u32>,
+    /// Families, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "rule-based,mb-enn-mppi,mb-dnn-rs,gt-mppi")]
+    families: Vec<crate::compare::Config>,
+    /// Rule-based: offsets (K) added to the occupied heating setpoint.
+    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1.1", allow_hyphen_values = true)]
+    heating_offsets: Vec<f64>,
+    /// Rule-based: offsets (K) added to the occupied cooling setpoint.
+    #[arg(long, value_delimiter = ',', default_value = "-0.6,0,0.5,1,1.5", allow_hyphen_values = true)]
+    cooling_offsets: Vec<f64>,
+    /// Rule-based: optimal-start leads (minutes).
+    #[arg(long, value_delimiter = ',', default_value = "0,30,60,120")]
+    leads: Vec<u32>,
+    /// The model-based families' comfort knob: `rho:V,…` (ρ while occupied) or `band:V,…`.
+    #[arg(long, default_value = "rho:2,4,8")]
+    knob: String,
+    /// Runs, recordings, training data and models, kept between sweeps (the cache).
+    #[arg(long, default_value = "frontier")]
+    work: PathBuf,
+    /// Where the tables and plots go (default: <work>/report).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Runs at once (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -211,6 +254,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         }
         Command::Train(args) => crate::train::run(args),
         Command::Compare(args) => compare(args),
+        Command::Frontier(args) => frontier(args),
         Command::Recordings { command } => recordings(command),
         Command::Replay { file, domain, topics, speed, linger_s } => {
             anyhow::ensure!(linger_s.is_finite() && linger_s >= 0.0, "--linger-s must be a number of seconds ≥ 0, not {linger_s}");
@@ -315,6 +359,32 @@ fn compare(args: CompareArgs) -> anyhow::Result<i32> {
         println!("wrote {}", out.display());
     }
     Ok(0)
+}
+
+fn frontier(args: FrontierArgs) -> anyhow::Result<i32> {
+    let base = match &args.scenario {
+        Some(path) => Scenario::from_path(path)?,
+        None => Scenario::default(),
+    };
+    let request = crate::frontier::FrontierRequest {
+        base,
+        sites: args.weather,
+        months: args.months,
+        days: args.days,
+        families: args.families,
+        heating_offsets: args.heating_offsets,
+        cooling_offsets: args.cooling_offsets,
+        leads_min: args.leads,
+        knobs: crate::frontier::Knob::parse_list(&args.knob)?,
+        out: args.out.unwrap_or_else(|| args.work.join("report")),
+        work: args.work,
+        jobs: args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+    };
+    let result = crate::frontier::run(&request, &|line| println!("{line}"))?;
+    let summary = crate::frontier::write_reports(&request, &result)?;
+    println!("{summary}");
+    println!("tables and plots in {}", request.out.display());
+    Ok(if result.failures.is_empty() { 0 } else { 1 })
 }
 
 fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {

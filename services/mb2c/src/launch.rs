@@ -54,10 +54,13 @@ pub fn run_id(scenario: &Scenario) -> String {
     raw.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
 }
 
-/// A domain no other run on this machine uses: pid plus a clock-derived suffix.
+/// A domain no other run on this machine uses: pid, a per-process counter (runs started at once
+/// from several threads, as `mb2c frontier` does) and a clock-derived suffix.
 pub fn fresh_domain() -> String {
+    static COUNTER: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-    format!("mb2c_{}_{}_", std::process::id(), nanos % 1_000_000_000)
+    format!("mb2c_{}_{n}_{}_", std::process::id(), nanos % 1_000_000)
 }
 
 fn utc_stamp() -> String {

@@ -1,6 +1,7 @@
 //! The `mb2c` launcher and command line.
 //!
 //! - [`compare`]: `mb2c compare`, the paper's six configurations side by side.
+//! - [`frontier`]: `mb2c frontier`, energy against comfort for rule-based and model-based families.
 //! - [`job`]: `mb2c run`'s main job: collect data and train if there is no model, control, compare with the rule-based baseline.
 //! - [`launch`]: one run, the services of a scenario as processes in a fresh domain.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
@@ -9,6 +10,7 @@
 //! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
 pub mod compare;
+pub mod frontier;
 pub mod inprocess;
 pub mod job;
 pub mod launch;
