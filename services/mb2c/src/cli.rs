@@ -168,6 +168,10 @@ struct FrontierArgs {
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
+    /// Run nothing: write the tables and plots of what the cache holds (e.g. while another
+    /// process is still running the sweep).
+    #[arg(long)]
+    cached_only: bool,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -379,6 +383,7 @@ fn frontier(args: FrontierArgs) -> anyhow::Result<i32> {
         out: args.out.unwrap_or_else(|| args.work.join("report")),
         work: args.work,
         jobs: args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
+        cached_only: args.cached_only,
     };
     let result = crate::frontier::run(&request, &|line| println!("{line}"))?;
     let summary = crate::frontier::write_reports(&request, &result)?;

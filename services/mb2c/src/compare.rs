@@ -182,6 +182,16 @@ fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<TrainedModels> {
     train_models_in(base, None, quiet)
 }
 
+/// Whether [`train_models_in`] would reuse the data and models in `dir`.
+pub fn trained_models_exist(base: &Scenario, dir: &Path) -> bool {
+    let data = dir.join("collect.mcap");
+    let model = |members| {
+        let model = mb2c_scenario::ModelSection { members, dir: dir.to_path_buf(), ..base.model.clone() };
+        crate::job::model_path(&Scenario { model, ..base.clone() }, std::slice::from_ref(&data))
+    };
+    data.exists() && model(base.model.members).exists() && model(1).exists()
+}
+
 /// [`train_models`] with fixed file names in `dir` (`collect.mcap`, `collect.M<m>.enn`), reused
 /// when all three exist: a sweep that is re-run does not collect and train again. Files are
 /// written under temporary names and renamed when complete, so an interrupted run leaves none
@@ -203,8 +213,7 @@ pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyh
             .collect()
     };
     if let Some(rec) = &recording
-        && rec.exists()
-        && paths_for(std::slice::from_ref(rec)).iter().all(|(_, p)| p.exists())
+        && dir.is_some_and(|d| trained_models_exist(base, d))
     {
         let models = paths_for(std::slice::from_ref(rec));
         return Ok(TrainedModels { ensemble: models[0].1.clone(), single: models[1].1.clone(), training_data: vec![rec.clone()] });

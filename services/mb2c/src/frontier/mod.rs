@@ -91,6 +91,9 @@ pub struct FrontierRequest {
     /// Where the tables and plots go.
     pub out: PathBuf,
     pub jobs: usize,
+    /// Only report what the cache holds; run nothing (to write the tables of a sweep that
+    /// another process is still running).
+    pub cached_only: bool,
 }
 
 /// One run of a sweep.
@@ -128,6 +131,8 @@ pub struct SweepResult {
     pub failures: Vec<(String, u32, String, String, String)>,
     /// Cases the setpoint bounds exclude: (label, why).
     pub skipped: Vec<(String, String)>,
+    /// Cases neither cached nor run (`cached_only`).
+    pub pending: usize,
     pub ran: usize,
     pub cached: usize,
     pub wall_s: f64,
@@ -255,7 +260,8 @@ pub fn run(request: &FrontierRequest, on_event: &(dyn Fn(&str) + Sync)) -> anyho
                     let outcome = run_case(request, &case, &slot, &runs_dir, &say);
                     let mut r = result.lock().expect("result");
                     match outcome {
-                        Ok((outcome, cached)) => {
+                        Ok(None) => r.pending += 1,
+                        Ok(Some((outcome, cached))) => {
                             if cached { r.cached += 1 } else { r.ran += 1 }
                             say(&format!(
                                 "[{}/{total}] {} {:02} {} {}: {:.1} kWh, {:.2} % violations{}",
@@ -294,12 +300,12 @@ fn run_case(
     slot: &ModelSlot,
     runs_dir: &Path,
     say: &(dyn Fn(&str) + Sync),
-) -> anyhow::Result<(Outcome, bool)> {
+) -> anyhow::Result<Option<(Outcome, bool)>> {
     // A knob value the scenario rejects fails this case only.
     let mut scenario = Scenario::from_toml(&case.scenario.to_toml(), "the case's scenario")?;
     let needs_data = !matches!(case.family, Config::RuleBased | Config::GtMppi) || scenario.reward.normaliser == NormaliserKind::Fitted;
     if needs_data {
-        let models = models_for(request, &case.scenario, slot, say)?;
+        let Some(models) = models_for(request, &case.scenario, slot, say)? else { return Ok(None) };
         scenario = case.family.scenario(&scenario, &models);
         crate::job::fit_reward_normaliser(&mut scenario, &models.training_data)?;
         if case.family == Config::RuleBased || case.family == Config::GtMppi {
@@ -313,7 +319,10 @@ fn run_case(
     if let Ok(text) = std::fs::read_to_string(&cache)
         && let Ok(outcome) = serde_json::from_str::<Outcome>(&text)
     {
-        return Ok((outcome, true));
+        return Ok(Some((outcome, true)));
+    }
+    if request.cached_only {
+        return Ok(None);
     }
     let recording = request.work.join("recordings").join(format!("{hash}.mcap"));
     let started = Instant::now();
@@ -335,23 +344,32 @@ fn run_case(
     let tmp = cache.with_extension("partial");
     std::fs::write(&tmp, serde_json::to_string_pretty(&outcome)?).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, &cache).with_context(|| format!("cannot write {}", cache.display()))?;
-    Ok((outcome, false))
+    Ok(Some((outcome, false)))
 }
 
-/// The site-month's models, trained once (the first worker to need them trains; the others wait).
-fn models_for(request: &FrontierRequest, base: &Scenario, slot: &ModelSlot, say: &(dyn Fn(&str) + Sync)) -> anyhow::Result<TrainedModels> {
+/// The site-month's models, trained once (the first worker to need them trains; the others wait);
+/// `None` if they do not exist yet and the request runs nothing.
+fn models_for(
+    request: &FrontierRequest,
+    base: &Scenario,
+    slot: &ModelSlot,
+    say: &(dyn Fn(&str) + Sync),
+) -> anyhow::Result<Option<TrainedModels>> {
     let mut guard = slot.lock().map_err(|_| anyhow::anyhow!("a worker panicked while training"))?;
     if guard.is_none() {
         // One data set per site-month, whatever the case: the paper's baseline explored around.
         let base = &Scenario { baseline: Default::default(), ..base.clone() };
         let dir = request.work.join("data").join(data_key(base)?);
+        if request.cached_only && !crate::compare::trained_models_exist(base, &dir) {
+            return Ok(None);
+        }
         std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
         say(&format!("{}: collecting and training (or reusing) in {}", base.name, dir.display()));
         let trained = crate::compare::train_models_in(base, Some(&dir), true).map_err(|e| format!("{e:#}"));
         *guard = Some(trained);
     }
     match guard.as_ref().expect("just filled") {
-        Ok(models) => Ok(models.clone()),
+        Ok(models) => Ok(Some(models.clone())),
         Err(e) => anyhow::bail!("training this site-month's models failed: {e}"),
     }
 }

@@ -151,11 +151,12 @@ pub fn summary(groups: &[(String, Vec<&Outcome>)], result: &SweepResult) -> Stri
     }
     let _ = writeln!(
         out,
-        "\n{} runs: {} run now, {} from the cache; {} failed; {} settings outside the setpoint bounds skipped. Sweep wall time {:.0} s.",
-        result.outcomes.len() + result.failures.len(),
+        "\n{} runs: {} run now, {} from the cache; {} failed; {} not run yet; {} settings outside the setpoint bounds skipped. Sweep wall time {:.0} s.",
+        result.outcomes.len() + result.failures.len() + result.pending,
         result.ran,
         result.cached,
         result.failures.len(),
+        result.pending,
         result.skipped.len(),
         result.wall_s
     );
