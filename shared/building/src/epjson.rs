@@ -34,16 +34,116 @@ pub enum BuildingError {
         object: String,
         message: String,
     },
+    /// A number outside what the field can physically be (see [`LIMITS`]); `at` is `file:line`.
+    #[error("{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}")]
+    Range {
+        at: String,
+        object_type: String,
+        object: String,
+        field: String,
+        value: f64,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+    },
     #[error("{file}: {message}")]
     Model { file: String, message: String },
+}
+
+/// The physical range of a numeric field, by field-name suffix (epJSON names a quantity the same
+/// way in every object type), checked wherever a number is read ([`Obj::num`] and its siblings),
+/// so that every object family is covered by one table. Ranges are wide: they catch a wrong unit
+/// or a typo (a conductivity of 400 000, a negative thickness), not an unusual design.
+pub const LIMITS: &[(&str, f64, f64, &str)] = &[
+    ("thickness", 1e-5, 5.0, " m"),
+    ("conductivity", 1e-4, 500.0, " W/m-K"),
+    ("density", 0.1, 25_000.0, " kg/m3"),
+    ("specific_heat", 10.0, 10_000.0, " J/kg-K"),
+    ("thermal_resistance", 0.0, 100.0, " m2-K/W"),
+    ("absorptance", 0.0, 1.0, ""),
+    ("emissivity", 0.0, 1.0, ""),
+    ("reflectance_at_normal_incidence", 0.0, 1.0, ""),
+    ("transmittance_at_normal_incidence", 0.0, 1.0, ""),
+    ("u_factor", 0.05, 10.0, " W/m2-K"),
+    ("solar_heat_gain_coefficient", 0.0, 1.0, ""),
+    ("fraction_radiant", 0.0, 1.0, ""),
+    ("fraction_latent", 0.0, 1.0, ""),
+    ("fraction_lost", 0.0, 1.0, ""),
+    ("fraction_visible", 0.0, 1.0, ""),
+    ("return_air_fraction", 0.0, 1.0, ""),
+    ("sensible_heat_fraction", 0.0, 1.0, ""),
+    ("sensible_heat_ratio", 0.0, 1.0, ""),
+    ("motor_in_airstream_fraction", 0.0, 1.0, ""),
+    ("minimum_air_flow_fraction", 0.0, 1.0, ""),
+    ("minimum_flow_fraction", 0.0, 1.0, ""),
+    ("efficiency", 1e-3, 1.0, ""),
+    ("effectiveness", 0.0, 1.0, ""),
+    ("view_factor_to_ground", 0.0, 1.0, ""),
+    ("cooling_cop", 0.1, 20.0, ""),
+    ("number_of_people", 0.0, 1e5, ""),
+    ("people_per_floor_area", 0.0, 10.0, " person/m2"),
+    ("floor_area_per_person", 0.0, 1e5, " m2/person"),
+    ("air_changes_per_hour", 0.0, 100.0, " 1/h"),
+    ("pressure_rise", 0.0, 1e5, " Pa"),
+    ("setpoint_temperature", -100.0, 100.0, " C"),
+    ("limit_dry_bulb_temperature", -100.0, 100.0, " C"),
+    ("ceiling_height", 0.0, 1000.0, " m"),
+    ("volume", 0.0, 1e8, " m3"),
+    ("floor_area", 0.0, 1e7, " m2"),
+    ("multiplier", 1.0, 1e4, ""),
+    ("flow_rate", 0.0, 1e4, " m3/s"),
+    ("flow_per_person", 0.0, 1.0, " m3/s-person"),
+    ("flow_per_zone", 0.0, 1e3, " m3/s"),
+    ("flow_per_zone_floor_area", 0.0, 1.0, " m3/s-m2"),
+    ("flow_rate_per_floor_area", 0.0, 1.0, " m3/s-m2"),
+    ("flow_rate_per_exterior_surface_area", 0.0, 1.0, " m3/s-m2"),
+    ("cooling_capacity", 0.0, 1e8, " W"),
+    ("nominal_capacity", 0.0, 1e8, " W"),
+    ("basin_heater_capacity", 0.0, 1e5, " W/K"),
+];
+
+/// The physical range of `field`: the longest matching suffix of [`LIMITS`].
+pub fn limit_of(field: &str) -> Option<(f64, f64, &'static str)> {
+    LIMITS
+        .iter()
+        .filter(|(suffix, ..)| field.ends_with(suffix))
+        .max_by_key(|(suffix, ..)| suffix.len())
+        .map(|&(_, min, max, unit)| (min, max, unit))
+}
+
+/// The 1-based line of `"key":` in `text` at or after byte `from`, and the byte after it.
+fn find_key(text: &str, from: usize, key: &str) -> Option<(usize, usize)> {
+    let quoted = format!("\"{key}\"");
+    let mut at = from;
+    while let Some(i) = text.get(at..)?.find(&quoted) {
+        let start = at + i;
+        let end = start + quoted.len();
+        if text[end..].trim_start().starts_with(':') {
+            return Some((text[..start].matches('\n').count() + 1, end));
+        }
+        at = end;
+    }
+    None
+}
+
+/// The line of `field` of object `name` of `object_type` in an epJSON text (or of the object,
+/// if the field is not written out): keys are found in nesting order.
+fn line_of(text: &str, object_type: &str, name: &str, field: &str) -> Option<usize> {
+    let (_, after_type) = find_key(text, 0, object_type)?;
+    let (object_line, after_name) = find_key(text, after_type, name)?;
+    let top = field.split('[').next().unwrap_or(field);
+    Some(find_key(text, after_name, top).map_or(object_line, |(line, _)| line))
 }
 
 /// A parsed epJSON document and, optionally, its hard-sized companion.
 #[derive(Debug)]
 pub struct Document {
     pub file: String,
+    /// The source text, to name the line of a value in errors.
+    text: String,
     root: Map<String, Value>,
-    sizing: Option<(String, Map<String, Value>)>,
+    /// The hard-sized companion: file name, parsed root, source text.
+    sizing: Option<(String, Map<String, Value>, String)>,
 }
 
 impl Document {
@@ -54,11 +154,12 @@ impl Document {
     ) -> Result<Self, BuildingError> {
         let root = parse_root(file, text)?;
         let sizing = match sizing {
-            Some((sfile, stext)) => Some((sfile.to_string(), parse_root(sfile, stext)?)),
+            Some((sfile, stext)) => Some((sfile.to_string(), parse_root(sfile, stext)?, stext.to_string())),
             None => None,
         };
         Ok(Self {
             file: file.to_string(),
+            text: text.to_string(),
             root,
             sizing,
         })
@@ -110,7 +211,7 @@ impl Document {
     }
 
     fn sizing_value(&self, object_type: &str, name: &str, field: &str) -> Option<(&str, &Value)> {
-        let (file, root) = self.sizing.as_ref()?;
+        let (file, root, _) = self.sizing.as_ref()?;
         let objs = root.get(object_type)?.as_object()?;
         let obj = objs
             .iter()
@@ -194,9 +295,12 @@ impl<'a> Obj<'a> {
         match self.raw(field) {
             None => Err(self.field_error(field, "missing (required)")),
             Some(v) if is_auto(v) => match self.doc.sizing_value(self.object_type, self.name, field) {
-                Some((file, sv)) if !is_auto(sv) => sv.as_f64().ok_or_else(|| {
-                    self.field_error(field, format!("is autosized and the sizing file {file} has a non-number for it: {sv}"))
-                }),
+                Some((file, sv)) if !is_auto(sv) => sv
+                    .as_f64()
+                    .ok_or_else(|| {
+                        self.field_error(field, format!("is autosized and the sizing file {file} has a non-number for it: {sv}"))
+                    })
+                    .and_then(|x| self.in_sizing_range(field, x)),
                 Some((file, _)) => Err(self.field_error(field, format!("is autosized in the sizing file {file} too"))),
                 None => Err(self.field_error(
                     field,
@@ -213,7 +317,7 @@ impl<'a> Obj<'a> {
             None => Ok(None),
             Some(v) if is_auto(v) => {
                 match self.doc.sizing_value(self.object_type, self.name, field) {
-                    Some((_, sv)) if !is_auto(sv) => Ok(sv.as_f64()),
+                    Some((_, sv)) if !is_auto(sv) => sv.as_f64().map(|x| self.in_sizing_range(field, x)).transpose(),
                     _ => Ok(None),
                 }
             }
@@ -228,8 +332,45 @@ impl<'a> Obj<'a> {
             _ => None,
         };
         match x {
-            Some(x) if x.is_finite() => Ok(x),
+            Some(x) if x.is_finite() => self.in_range(field, x),
             _ => Err(self.field_error(field, format!("expected a number, found {v}"))),
+        }
+    }
+
+    /// `x` if it is inside the physical range of `field` ([`LIMITS`]), else an error naming the
+    /// file, line and field.
+    fn in_range(&self, field: &str, x: f64) -> Result<f64, BuildingError> {
+        self.in_range_of(field, x, &self.doc.file, &self.doc.text)
+    }
+
+    /// [`Obj::in_range`] for a value taken from the hard-sized companion (named in the error).
+    fn in_sizing_range(&self, field: &str, x: f64) -> Result<f64, BuildingError> {
+        match &self.doc.sizing {
+            Some((file, _, text)) => self.in_range_of(field, x, file, text),
+            None => self.in_range(field, x),
+        }
+    }
+
+    fn in_range_of(&self, field: &str, x: f64, file: &str, text: &str) -> Result<f64, BuildingError> {
+        let key = field.rsplit('.').next().unwrap_or(field);
+        match limit_of(key) {
+            Some((min, max, unit)) if !(min..=max).contains(&x) => {
+                let line = line_of(text, self.object_type, self.name, field);
+                Err(BuildingError::Range {
+                    at: match line {
+                        Some(line) => format!("{file}:{line}"),
+                        None => file.to_string(),
+                    },
+                    object_type: self.object_type.to_string(),
+                    object: self.name.to_string(),
+                    field: field.to_string(),
+                    value: x,
+                    min,
+                    max,
+                    unit,
+                })
+            }
+            _ => Ok(x),
         }
     }
 
