@@ -236,14 +236,7 @@ where
 /// The seed of a step's sampling noise, from the planner's seed and the step (a SplitMix64 mix,
 /// so that neighbouring steps and seeds give unrelated streams).
 pub fn noise_seed(seed: u64, step: u64) -> u64 {
-    splitmix64(seed ^ splitmix64(step ^ 0x6d62_3263_706c_616e))
-}
-
-fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    mb2c_hash::splitmix64(seed ^ mb2c_hash::splitmix64(step ^ 0x6d62_3263_706c_616e))
 }
 
 /// Per-step ChaCha key; each (iteration, sample) draws from its own stream of it.
@@ -255,7 +248,7 @@ impl NoiseKey {
         let mut key = [0u8; 32];
         let mut x = noise_seed;
         for chunk in key.chunks_exact_mut(8) {
-            x = splitmix64(x);
+            x = mb2c_hash::splitmix64(x);
             chunk.copy_from_slice(&x.to_le_bytes());
         }
         Self(key)

@@ -95,12 +95,10 @@ pub struct RetrainOutcome {
     pub holdout_rows: usize,
 }
 
-/// splitmix64: independent-looking seeds for successive retrainings from one scenario seed.
+/// Independent-looking seeds for successive retrainings from one scenario seed (SplitMix64's
+/// mix of the seed and the index-th gamma).
 pub fn derive_seed(seed: u64, index: u64) -> u64 {
-    let mut z = seed ^ index.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    mb2c_hash::mix64(seed ^ index.wrapping_mul(mb2c_hash::GOLDEN_GAMMA))
 }
 
 /// Trains the candidate and scores both models (run in the background by the shell).

@@ -9,6 +9,7 @@
 
 use super::building::{Building, People};
 use super::calendar::SimDay;
+use mb2c_hash::splitmix64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -73,14 +74,6 @@ fn scheduled_end(b: &Building, people: &[&People], day: &SimDay, step_minutes: f
         .map(|k| (k + 1) as f64 * step_minutes)
 }
 
-fn mix(mut x: u64) -> u64 {
-    // SplitMix64 finaliser: decorrelates the (seed, day, zone) key.
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
-}
-
 /// The late-stay window (start, end minute of day) of a zone on a day, if any.
 pub fn late_window(
     b: &Building,
@@ -92,8 +85,8 @@ pub fn late_window(
 ) -> Option<(f64, f64)> {
     let people: Vec<&People> = b.people.iter().filter(|p| p.zone == zone).collect();
     let end = scheduled_end(b, &people, day, step_minutes)?;
-    let key = mix(seed
-        ^ mix((day.days_since_year_start as u64).wrapping_mul(0x1000_0001) ^ mix(zone as u64 + 1)));
+    let key = splitmix64(seed
+        ^ splitmix64((day.days_since_year_start as u64).wrapping_mul(0x1000_0001) ^ splitmix64(zone as u64 + 1)));
     let mut rng = ChaCha8Rng::seed_from_u64(key);
     if rng.random::<f64>() >= late.probability {
         return None;

@@ -12,6 +12,7 @@
 //! named as such; the payload is then checked for consistency (shapes, finite numbers) before an
 //! [`Ensemble`] is built, so that no later prediction can fail on what was loaded.
 
+use mb2c_hash::fnv1a;
 use crate::dataset::{LayoutMismatch, Normalisation, VariableNames};
 use crate::ensemble::{Ensemble, TrainingInfo};
 use crate::mlp::{Mlp, MlpShape};
@@ -74,10 +75,6 @@ pub struct ModelPayload {
     pub members: Vec<Vec<f32>>,
 }
 
-/// FNV-1a, 64 bit: catches flipped or shifted bytes (not an authenticity check).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
-}
 
 impl Ensemble {
     /// The model file's bytes.

@@ -460,13 +460,11 @@ impl BaselineSection {
 pub struct RecordingSection {
     /// Directory the recording is written to.
     pub dir: PathBuf,
-    /// Record rollout batches in full (large) instead of their seeds and parameters.
-    pub full_rollouts: bool,
 }
 
 impl Default for RecordingSection {
     fn default() -> Self {
-        Self { dir: PathBuf::from("recordings"), full_rollouts: false }
+        Self { dir: PathBuf::from("recordings") }
     }
 }
 
@@ -514,12 +512,8 @@ impl Scenario {
     /// A seed for one purpose (`"mppi"`, `"exploration"`, …) derived from the master seed, so
     /// that the random streams of different consumers of one scenario are unrelated.
     pub fn seed_for(&self, purpose: &str) -> u64 {
-        // FNV-1a of the purpose, then a SplitMix64 finaliser over it and the master seed.
-        let tag = purpose.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
-        let mut z = (self.seed ^ tag).wrapping_add(0x9e37_79b9_7f4a_7c15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        // FNV-1a of the purpose, then SplitMix64 over it and the master seed.
+        mb2c_hash::splitmix64(self.seed ^ mb2c_hash::fnv1a(purpose.as_bytes()))
     }
 
     /// Whether this run has an in-situ trainer: a controller that rolls out the learned model,
@@ -772,6 +766,13 @@ mod tests {
         assert!(msg.contains("x.toml"), "{msg}");
         assert!(msg.contains("line 3"), "{msg}");
         assert!(msg.contains("samplse"), "{msg}");
+    }
+
+    #[test]
+    fn the_removed_full_rollouts_option_is_refused_by_name() {
+        // It was read nowhere: a scenario setting it now learns so instead of being ignored.
+        let err = Scenario::from_toml("[recording]\nfull_rollouts = true\n", "r.toml").unwrap_err().to_string();
+        assert!(err.contains("r.toml") && err.contains("line 2") && err.contains("full_rollouts"), "{err}");
     }
 
     #[test]
