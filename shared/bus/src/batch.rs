@@ -90,6 +90,8 @@ pub mod rollout_status {
     pub const NO_MODEL: u32 = 3;
     /// The model failed while computing the rollout.
     pub const FAILED: u32 = 4;
+    /// The model predicted NaN or infinite states.
+    pub const NON_FINITE: u32 = 5;
 
     /// A short description of a status value, for error messages.
     pub fn describe(status: u32) -> &'static str {
@@ -99,6 +101,7 @@ pub mod rollout_status {
             CAPACITY => "the batch exceeds the server's buffers",
             NO_MODEL => "no model is loaded",
             FAILED => "the model failed",
+            NON_FINITE => "the model predicted non-finite states (NaN or infinity)",
             _ => "unknown status",
         }
     }

@@ -64,7 +64,7 @@ pub use batch::{
 pub use pubsub::{
     MsgHeader, Publisher, RawPublisher, RawSample, RawSubscriber, RawTopic, Subscriber, now_ns,
 };
-pub use signals::{request_termination, termination_requested};
+pub use signals::{request_termination, signal_exit_code, termination_requested, termination_signal};
 pub use wait::{ReadySet, Waitable, Waiter, WaiterSet, Wake};
 
 use iceoryx2::config::Config;
@@ -247,6 +247,7 @@ impl Bus {
                 node: node_name.into(),
                 reason: format!("{e:?}"),
             })?;
+        restrict_management_segment(&config.domain);
         Ok(Self {
             node,
             config: iox_config,
@@ -315,6 +316,47 @@ impl Bus {
             ..CleanupReport::default()
         }
     }
+}
+
+/// Where iceoryx2 0.10 keeps its POSIX shared memory (`shm_open` names) on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// iceoryx2 0.10 creates each domain's node-counter segment (`<prefix>…global_mgmt`) with
+/// `enable_global_access(true)` hard-coded (`node/global_management_segment.rs`), i.e. mode 0666,
+/// and no config key or builder option changes it. Every process of a domain runs as the same
+/// user, so owner read-write (0600, what iceoryx2 gives every other segment) is all it needs:
+/// taken back here, right after the node that may have created it.
+fn restrict_management_segment(domain: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    let prefix = domain.as_bytes();
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.as_encoded_bytes();
+        if !(name.starts_with(prefix) && name.ends_with(b"global_mgmt")) {
+            continue;
+        }
+        let Ok(meta) = entry.metadata() else { continue };
+        if meta.permissions().mode() & 0o077 != 0 {
+            // Fails harmlessly for a segment another user owns (not ours to change).
+            let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
+}
+
+/// Files of `domain` left in shared memory (iceoryx2's segments and its service and node
+/// directories' entries are all named with the domain as prefix).
+pub fn domain_files(domain: &str) -> Vec<std::path::PathBuf> {
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter(|e| e.file_name().as_encoded_bytes().starts_with(domain.as_bytes()))
+        .map(|e| e.path())
+        .collect()
 }
 
 pub(crate) fn service_name(topic: &str) -> Result<ServiceName> {

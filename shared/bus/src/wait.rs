@@ -188,6 +188,17 @@ impl WaiterSet<'_, '_> {
     /// arrives. Returns at once if data is already buffered (even if its notification was consumed
     /// earlier). Pending notifications are drained, so the WaitSet never spins.
     pub fn wait(&mut self, timeout: Duration) -> Result<Wake> {
+        self.wait_inner(timeout, true)
+    }
+
+    /// [`Self::wait`] that goes on waiting after a termination signal (it never returns
+    /// [`Wake::TerminationRequested`]): for a service that, told to stop, still waits a bounded
+    /// time for its peers' last messages.
+    pub fn wait_ignoring_termination(&mut self, timeout: Duration) -> Result<Wake> {
+        self.wait_inner(timeout, false)
+    }
+
+    fn wait_inner(&mut self, timeout: Duration, stop_on_termination: bool) -> Result<Wake> {
         let deadline = Deadline::after(timeout);
         loop {
             let mut ready = 0u64;
@@ -201,7 +212,7 @@ impl WaiterSet<'_, '_> {
             if ready != 0 {
                 return Ok(Wake::Ready(ReadySet(ready)));
             }
-            if termination_requested() {
+            if stop_on_termination && termination_requested() {
                 return Ok(Wake::TerminationRequested);
             }
             let Some(left) = deadline.remaining() else {

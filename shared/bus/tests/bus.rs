@@ -827,3 +827,23 @@ fn sigterm_ends_a_blocking_wait_cleanly() {
         sent.elapsed()
     );
 }
+
+/// iceoryx2 0.10 creates a domain's management segment world-writable (0666, hard-coded); the
+/// bus takes it back to owner-only, and cleaning the domain up removes every file of it.
+#[test]
+fn no_file_of_a_domain_is_world_writable_and_cleanup_removes_them_all() {
+    use std::os::unix::fs::PermissionsExt;
+    let domain = domain();
+    let bus = Bus::new(&domain, "perm").unwrap();
+    let _publisher = bus.publisher::<Observation>().unwrap();
+    let files = domain_files(&domain);
+    assert!(files.iter().any(|f| f.to_string_lossy().ends_with("global_mgmt")), "{files:?}");
+    for file in &files {
+        let mode = std::fs::metadata(file).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode & 0o002, 0, "{} is world-writable ({mode:o})", file.display());
+    }
+    drop(_publisher);
+    drop(bus);
+    cleanup_domain(&domain).unwrap();
+    assert_eq!(domain_files(&domain), Vec::<std::path::PathBuf>::new());
+}
