@@ -219,9 +219,11 @@ fn init_tracing() {
     let filter = EnvFilter::try_from_env("MB2C_LOG").unwrap_or_else(|_| EnvFilter::new("info,iceoryx2=warn"));
     // Colours only on a terminal: logs captured to files or by the launcher stay plain text.
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    // A closed stderr (a killed launcher) drops log lines instead of panicking the service.
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+        .with_writer(crate::lifecycle::LogWriter)
+        .log_internal_errors(false)
         .with_target(false)
         .with_ansi(ansi)
         .try_init();
@@ -231,10 +233,24 @@ fn init_tracing() {
 pub fn main() -> i32 {
     init_tracing();
     let cli = Cli::parse();
-    match dispatch(cli) {
+    // A service asked to stop has done its job by stopping cleanly (exit 0, what the launcher
+    // expects); the commands a user runs say they were cut short.
+    let is_service = matches!(cli.command, Command::Service { .. });
+    let result = dispatch(cli);
+    // Stopped by SIGINT/SIGTERM: say so, and exit as a shell expects (130, 143), whatever the
+    // stage the signal cut short.
+    if let Some(signal) = mb2c_bus::termination_signal().filter(|_| !is_service) {
+        let what = if signal == libc::SIGINT { "SIGINT (Ctrl-C)" } else { "SIGTERM" };
+        match &result {
+            Err(e) => crate::lifecycle::print_err(&format!("cut short by {what}: {e:#}")),
+            Ok(_) => crate::lifecycle::print_err(&format!("cut short by {what}")),
+        }
+        return mb2c_bus::signal_exit_code(signal);
+    }
+    match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            crate::lifecycle::print_err(&format!("error: {e:#}"));
             1
         }
     }
@@ -244,6 +260,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Run(args) => run(args),
         Command::Service { name, args, out } => {
+            crate::lifecycle::follow_launcher();
             match name {
                 ServiceName::Simulator => mb2c_simulator::shell::run(&args)?,
                 ServiceName::Planner => mb2c_planner::shell::run(&args)?,
@@ -329,38 +346,60 @@ fn run(args: RunArgs) -> anyhow::Result<i32> {
         println!("baseline recording: {}", baseline.recording.display());
     }
     if let Some(why) = job.controlled.aborted {
-        eprintln!("the run was cut short: {why}");
+        crate::lifecycle::print_err(&format!("the run was cut short: {why}"));
         return Ok(130);
     }
     Ok(0)
 }
 
 fn compare(args: CompareArgs) -> anyhow::Result<i32> {
-    use crate::compare::{CompareRequest, Config, run, summary_table, zone_tables};
+    use crate::compare::{CompareRequest, Config, Finished, Sweep, failure_list, run, summary_table, zone_tables};
     let base = match &args.scenario {
         Some(path) => Scenario::from_path(path)?,
         None => Scenario::default(),
     };
     let configs = if args.configs.is_empty() { Config::ALL.to_vec() } else { args.configs };
     let request = CompareRequest { base, sites: args.weather, months: args.months, days: args.days, configs, quiet: args.quiet };
-    let rows = run(&request, |row| {
-        println!(
-            "  {}: HVAC electricity {:.1} kWh, violation rate {:.2} %, reward {:.2}, {:.0} s",
-            row.config.name(),
-            row.kpis.hvac_electricity_kwh,
-            100.0 * row.kpis.building.violation_rate,
-            row.kpis.reward,
-            row.wall_s
-        )
-    })?;
-    let text = format!("{}{}", summary_table(&rows), zone_tables(&rows));
-    println!("{text}");
-    if let Some(out) = &args.out {
-        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)?;
+    let tables = |sweep: &Sweep| format!("{}{}{}", summary_table(&sweep.rows), zone_tables(&sweep.rows), failure_list(&sweep.failures));
+    if let Some(dir) = args.out.as_ref().and_then(|o| o.parent()).filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    // Every finished case is written at once: a sweep stopped (or crashed) later loses nothing.
+    let mut write_error = None;
+    let sweep = run(&request, |case, sweep| {
+        match case {
+            Finished::Row(row) => println!(
+                "  {}: HVAC electricity {:.1} kWh, violation rate {:.2} %, reward {:.2}, {:.0} s",
+                row.config.name(),
+                row.kpis.hvac_electricity_kwh,
+                100.0 * row.kpis.building.violation_rate,
+                row.kpis.reward,
+                row.wall_s
+            ),
+            Finished::Failed(f) => {
+                crate::lifecycle::print_err(&format!("{} month {:02}, {} failed (going on with the others): {}", f.site, f.month, f.case, f.error))
+            }
         }
-        std::fs::write(out, &text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
+        if let Some(out) = &args.out
+            && let Err(e) = std::fs::write(out, tables(sweep))
+        {
+            write_error = Some(format!("cannot write {}: {e}", out.display()));
+        }
+    })?;
+    println!("{}", tables(&sweep));
+    if let Some(e) = write_error {
+        anyhow::bail!(e);
+    }
+    if let Some(out) = &args.out {
         println!("wrote {}", out.display());
+    }
+    if !sweep.failures.is_empty() {
+        crate::lifecycle::print_err(&format!(
+            "{} of {} case(s) failed (listed above; the finished rows are all in the tables)",
+            sweep.failures.len(),
+            sweep.failures.len() + sweep.rows.len()
+        ));
+        return Ok(1);
     }
     Ok(0)
 }

@@ -1,6 +1,7 @@
 //! `mb2c run`: one scenario, its services as processes in a fresh iceoryx2 domain, a progress
 //! bar, the KPI table at the end, and a clean stop on Ctrl-C or on any service's failure.
 
+use crate::lifecycle;
 use crate::supervisor::{ChildEvent, Supervisor, describe_status};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -129,8 +130,12 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let scenario = &request.scenario;
     check_model_source(scenario)?;
     let run_id = run_id(scenario);
+    lifecycle::clean_stale_runs();
     let domain = fresh_domain();
-    let work_dir = std::env::temp_dir().join("mb2c").join(&domain);
+    let work_dir = lifecycle::runs_dir().join(&domain);
+    // Declared before the bus and the services, so dropped after them: the run's shared memory
+    // and directory go at the end of every run, failed ones included.
+    let _leftovers = Leftovers { domain: domain.clone(), work_dir: work_dir.clone() };
     std::fs::create_dir_all(&work_dir).with_context(|| format!("cannot create {}", work_dir.display()))?;
     let scenario_path = work_dir.join("scenario.toml");
     std::fs::write(&scenario_path, scenario.to_toml())
@@ -213,9 +218,16 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
             }
             Wake::Timeout => {}
             Wake::TerminationRequested => {
-                progress.println("interrupted: stopping every service");
-                supervisor.shutdown(Duration::from_secs(10));
-                aborted = Some("interrupted (Ctrl-C)".into());
+                let signal = mb2c_bus::termination_signal().map_or("a termination request", signal_name);
+                progress.println(format!("{signal}: stopping every service"));
+                for event in supervisor.shutdown_simulator_first(Duration::from_secs(10)) {
+                    if let ChildEvent::Log { service, line } = event {
+                        relay(&progress, &service, &line);
+                    }
+                }
+                // The simulator's `episode` aborted carries the KPIs of the steps it took.
+                read_episode(&episode_sub, &mut kpis, &mut aborted)?;
+                aborted = Some(format!("interrupted by {signal}"));
                 break Ok(());
             }
         }
@@ -226,9 +238,33 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         handle_child_event(event, true, &progress)?;
     }
     progress.finish_and_clear();
-    let kpis = kpis.context("the simulator ended without reporting KPIs")?;
-    let _ = std::fs::remove_dir_all(&work_dir);
+    let kpis = match (kpis, &aborted) {
+        (Some(kpis), _) => kpis,
+        // Cut short before the simulator could say how far it got.
+        (None, Some(_)) => EpisodeKpis::default(),
+        (None, None) => bail!("the simulator ended without reporting KPIs"),
+    };
     Ok(RunOutcome { run_id, domain, recording, kpis, zone_names, aborted })
+}
+
+/// Removes a run's shared memory and temporary directory when dropped.
+struct Leftovers {
+    domain: String,
+    work_dir: PathBuf,
+}
+
+impl Drop for Leftovers {
+    fn drop(&mut self) {
+        lifecycle::remove_run_leftovers(&self.domain, &self.work_dir);
+    }
+}
+
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        libc::SIGINT => "SIGINT (Ctrl-C)",
+        libc::SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
 }
 
 /// Reads the waiting `episode` events; true if one was the end (KPIs and any abort reason noted).
@@ -264,7 +300,7 @@ fn relay(progress: &ProgressBar, service: &str, line: &str) {
 }
 
 fn break_with_shutdown(supervisor: &mut Supervisor, progress: &ProgressBar) {
-    for event in supervisor.shutdown(Duration::from_secs(10)) {
+    for event in supervisor.shutdown_simulator_first(Duration::from_secs(10)) {
         if let ChildEvent::Log { service, line } = event {
             relay(progress, &service, &line);
         }
@@ -278,7 +314,8 @@ fn handle_child_event(event: ChildEvent, episode_over: bool, progress: &Progress
         ChildEvent::Log { service, line } => relay(progress, &service, &line),
         ChildEvent::Ready { .. } => {}
         ChildEvent::Exited { service, status } => {
-            if !(status.success() && episode_over) {
+            // After Ctrl-C in a terminal every service got the signal too and stops on its own.
+            if !(status.success() && (episode_over || mb2c_bus::termination_requested())) {
                 bail!("service {service} stopped unexpectedly ({})", describe_status(&status));
             }
         }

@@ -4,6 +4,7 @@
 //! - [`frontier`]: `mb2c frontier`, energy against comfort for rule-based and model-based families.
 //! - [`job`]: `mb2c run`'s main job: collect data and train if there is no model, control, compare with the rule-based baseline.
 //! - [`launch`]: one run, the services of a scenario as processes in a fresh domain.
+//! - [`lifecycle`]: services that follow their launcher, logs that survive a closed pipe, leftovers removed.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`replay`]: a recording back onto the bus.
 //! - [`supervisor`]: child processes, their logs and their exits.
@@ -14,6 +15,7 @@ pub mod frontier;
 pub mod inprocess;
 pub mod job;
 pub mod launch;
+pub mod lifecycle;
 pub mod replay;
 pub mod supervisor;
 pub mod train;

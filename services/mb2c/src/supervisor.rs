@@ -79,6 +79,7 @@ impl Supervisor {
             .arg("service")
             .arg(name)
             .args(args)
+            .env(crate::lifecycle::LAUNCHER_PID_ENV, std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -165,6 +166,22 @@ impl Supervisor {
             self.terminate(&name);
         }
         self.wait_all(grace)
+    }
+
+    /// Stops the simulator first and waits for it (up to `grace`), then the others: the
+    /// simulator's last message, `episode` aborted, is then on the bus before the recorder is
+    /// told to finish its file.
+    pub fn shutdown_simulator_first(&mut self, grace: Duration) -> Vec<ChildEvent> {
+        let until = Instant::now() + grace;
+        let mut seen = Vec::new();
+        self.terminate("simulator");
+        while self.running().iter().any(|s| s == "simulator") && Instant::now() < until {
+            if let Some(e) = self.next_event(Duration::from_millis(50)) {
+                seen.push(e);
+            }
+        }
+        seen.extend(self.shutdown(until.saturating_duration_since(Instant::now())));
+        seen
     }
 
     /// Waits up to `deadline` for every child to exit; SIGKILLs the rest after it.

@@ -85,7 +85,20 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
             break;
         }
         if wake == Wake::TerminationRequested {
-            tracing::warn!("termination requested: finishing the recording");
+            // The simulator, stopped by the same signal (or just before us by the launcher),
+            // publishes `episode` aborted on its way out: wait for it, so that the recording
+            // says how the run ended.
+            let until = Instant::now() + ABORT_WAIT;
+            let mut seen = false;
+            while !seen && Instant::now() < until {
+                set.wait_ignoring_termination(until.saturating_duration_since(Instant::now()).min(END_QUIET))?;
+                seen = drain(&topics, &subscribers, episode_index, &mut writer)?.episode_over;
+            }
+            if seen {
+                tracing::warn!("termination requested: the episode's end is recorded, finishing the recording");
+            } else {
+                tracing::warn!(wait_ms = ABORT_WAIT.as_millis() as u64, "termination requested: no episode end came, finishing the recording");
+            }
             break;
         }
     }
@@ -96,6 +109,8 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
 
 /// How long the bus must be quiet after the episode's end before the file is finished.
 const END_QUIET: Duration = Duration::from_millis(300);
+/// The longest a recorder told to stop waits for the simulator's `episode` aborted.
+const ABORT_WAIT: Duration = Duration::from_millis(1500);
 /// The longest the recorder keeps draining after the episode's end.
 const END_DRAIN_LIMIT: Duration = Duration::from_secs(5);
 

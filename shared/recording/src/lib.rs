@@ -47,7 +47,7 @@ pub const RUN_METADATA_NAME: &str = "mb2c.run";
 /// MCAP header profile.
 pub const PROFILE: &str = "mb2c";
 /// The writer closes the open chunk (and flushes the file) at least this often.
-pub const FLUSH_INTERVAL: Duration = Duration::from_secs(2);
+pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
 
 /// Errors of this crate; each names the file and, where it applies, the topic and sequence.
 #[derive(Debug, thiserror::Error)]
