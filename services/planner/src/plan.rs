@@ -196,6 +196,27 @@ impl PlanOutput {
                 total_ms: ms(self.timing.total_ns),
             },
             noise_seed: self.noise_seed,
+            fallback: None,
+        }
+    }
+
+    /// The `plan` message of a step the planner sent no action for, saying why (the simulator
+    /// applies its rule-based fallback at the deadline).
+    pub fn fallback_plan(planner: &str, stamp: Stamp, reason: String, total_ms: f64) -> Plan {
+        Plan {
+            stamp,
+            planner: planner.to_string(),
+            sequence: Vec::new(),
+            iterations: 0,
+            samples: 0,
+            cost_min: f64::NAN,
+            cost_mean: f64::NAN,
+            cost_max: f64::NAN,
+            effective_sample_size: 0.0,
+            model_version: 0,
+            latency: Latency { total_ms, ..Latency::default() },
+            noise_seed: 0,
+            fallback: Some(reason),
         }
     }
 

@@ -515,7 +515,20 @@ impl PredictorCore {
                     rollout_status::FAILED,
                     format!("request {}: {e}", header.request_id),
                 )
-            })
+            })?;
+        // A broken model (or weights) must not reach the planner as numbers: say so here.
+        if let Some(at) = out.iter().position(|v| !v.is_finite()) {
+            let s = layout.state_dim;
+            let (k, h, j) = (at / (layout.horizon * s), at / s % layout.horizon, at % s);
+            return Err(ServeError::new(
+                rollout_status::NON_FINITE,
+                format!(
+                    "request {} (step {}): model version {} predicted {} for sample {k}, step {h}, state variable {j}",
+                    header.request_id, header.step, self.version, out[at]
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn apply_weights(&mut self) {

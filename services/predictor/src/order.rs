@@ -70,6 +70,11 @@ impl StepOrder {
         self.counts
     }
 
+    /// The step of the last observation handed to the core.
+    pub fn last_observed(&self) -> Option<u64> {
+        self.last_observed
+    }
+
     /// Queues an observation; it is used once every action of an earlier step that is already
     /// there has been (see [`Self::action`] and [`Self::flush`]).
     pub fn observation(&mut self, obs: Observation) {

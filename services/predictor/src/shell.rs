@@ -14,8 +14,10 @@
 //!
 //! Observations, forecasts and actions go through [`StepOrder`] (exactly one `weights` per
 //! observation and one `prediction` per action, in step order, gaps counted and reported). The
-//! subscriptions are drained before *every* request (one request per turn), so a request for
-//! step t always sees the observation of step t (published before the planner could ask), and a
+//! subscriptions are drained before *every* request (one request per turn), and again when a
+//! request is for a step whose observation is not in yet (it was published before the planner
+//! could ask, but can arrive after the turn's first drain): a request for step t is always
+//! served with the weights and model of observation t, whatever the thread timing, and a
 //! planner that keeps the server busy cannot hold the observations back. At the episode's end
 //! everything already received is handled before the loop stops.
 
@@ -137,8 +139,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             }
         })
         .context("cannot start the model loader thread")?;
-    // Apply steps of the models on the loader thread.
-    let mut loads_pending: Vec<u64> = Vec::new();
+    let mut loads = Loads { to_loader, from_loader, pending: Vec::new() };
 
     let mut order = StepOrder::new();
     let mut publish = |output: Output| -> anyhow::Result<()> {
@@ -148,6 +149,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         };
         Ok(())
     };
+    let inputs = Inputs { obs: &obs_sub, forecast: &forecast_sub, action: &action_sub, model: &model_sub };
     let waiter = bus.waiter()?;
     let mut set = waiter.attach(&[
         &obs_sub,
@@ -159,7 +161,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     ])?;
     let result = loop {
         // Poll the loader often while it works (its answers do not wake the waiter).
-        let timeout = if !loads_pending.is_empty() {
+        let timeout = if !loads.pending.is_empty() {
             Duration::from_millis(20)
         } else {
             Duration::from_secs(1)
@@ -167,10 +169,6 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         match set.wait(timeout)? {
             Wake::TerminationRequested => break Ok(()),
             Wake::Timeout | Wake::Ready(_) => {}
-        }
-        receive_models(&model_sub, &core, &to_loader, &mut loads_pending)?;
-        while let Ok(loaded) = from_loader.try_recv() {
-            stage_loaded(&mut core, &mut loads_pending, loaded);
         }
         // The end first: the simulator publishes it after its last observation, and the planner
         // its last action before that observation, so once the end is seen everything the
@@ -185,44 +183,86 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 over = true;
             }
         }
-        while let Some(obs) = obs_sub.try_receive()? {
-            // The model for this step was published before this observation, but may have come
-            // in after the drain above, or still be on the loader thread: it must serve this step.
-            receive_models(&model_sub, &core, &to_loader, &mut loads_pending)?;
-            while loads_pending.iter().any(|&apply| apply <= obs.stamp.step) {
-                match from_loader.recv_timeout(LOAD_WAIT) {
-                    Ok(loaded) => stage_loaded(&mut core, &mut loads_pending, loaded),
-                    Err(_) => {
-                        tracing::error!(step = obs.stamp.step, "the model for this step did not load in time");
-                        loads_pending.retain(|&apply| apply > obs.stamp.step);
-                    }
-                }
-            }
-            order.observation(obs);
-        }
-        while let Some(forecast) = forecast_sub.try_receive()? {
-            order.forecast(forecast);
-        }
-        while let Some(action) = action_sub.try_receive()? {
-            order.action(&mut core, &action, &mut publish)?;
-        }
-        order.flush(&mut core, &mut publish)?;
+        take_inputs(&inputs, &mut core, &mut order, &mut loads, &mut publish)?;
         if over {
             report(&order.counts());
             break Ok(());
         }
         // One request per turn, then the subscriptions again: a planner that keeps requesting
-        // must not starve the observations (the request for step t must see observation t, and
-        // every step's weights must go out), and handling what already arrived takes
-        // microseconds against a rollout's milliseconds. More requests waiting make the next
-        // wait return at once.
+        // must not starve the observations (every step's weights must go out), and handling
+        // what already arrived takes microseconds against a rollout's milliseconds. More
+        // requests waiting make the next wait return at once.
         if let Some(request) = server.try_receive()? {
+            // The request for step t must be served with the weights (and the model) of
+            // observation t, whatever the thread timing: that observation was published before
+            // the planner could ask, but may have arrived after the drain above (the simulator
+            // stepped while this turn handled the previous action). Take it now.
+            let step = request.header().step;
+            if order.last_observed().is_none_or(|seen| seen < step) {
+                take_inputs(&inputs, &mut core, &mut order, &mut loads, &mut publish)?;
+                if order.last_observed().is_none_or(|seen| seen < step) {
+                    tracing::warn!(step, observed = ?order.last_observed(), "rollout request before its step's observation: served with the weights in use");
+                }
+            }
             serve_one(&mut core, &server, &request)?;
         }
     };
+    let Loads { to_loader, .. } = loads;
     drop(to_loader);
     let _ = loader.join();
     result
+}
+
+/// The subscriptions whose messages go through [`StepOrder`] (and the model updates).
+struct Inputs<'a> {
+    obs: &'a mb2c_bus::Subscriber<Observation>,
+    forecast: &'a mb2c_bus::Subscriber<Forecast>,
+    action: &'a mb2c_bus::Subscriber<Action>,
+    model: &'a mb2c_bus::Subscriber<ModelUpdate>,
+}
+
+/// The model loader thread's channels and the apply steps of the models it is working on.
+struct Loads {
+    to_loader: mpsc::Sender<ModelUpdate>,
+    from_loader: mpsc::Receiver<Loaded>,
+    pending: Vec<u64>,
+}
+
+/// Handles everything waiting on the inputs, in step order: new models to the loader, staged
+/// ones swapped in at their step, then observations, forecasts and actions.
+fn take_inputs(
+    inputs: &Inputs<'_>,
+    core: &mut PredictorCore,
+    order: &mut StepOrder,
+    loads: &mut Loads,
+    publish: &mut impl FnMut(Output) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    receive_models(inputs.model, core, &loads.to_loader, &mut loads.pending)?;
+    while let Ok(loaded) = loads.from_loader.try_recv() {
+        stage_loaded(core, &mut loads.pending, loaded);
+    }
+    while let Some(obs) = inputs.obs.try_receive()? {
+        // The model for this step was published before this observation, but may have come
+        // in after the drain above, or still be on the loader thread: it must serve this step.
+        receive_models(inputs.model, core, &loads.to_loader, &mut loads.pending)?;
+        while loads.pending.iter().any(|&apply| apply <= obs.stamp.step) {
+            match loads.from_loader.recv_timeout(LOAD_WAIT) {
+                Ok(loaded) => stage_loaded(core, &mut loads.pending, loaded),
+                Err(_) => {
+                    tracing::error!(step = obs.stamp.step, "the model for this step did not load in time");
+                    loads.pending.retain(|&apply| apply > obs.stamp.step);
+                }
+            }
+        }
+        order.observation(obs);
+    }
+    while let Some(forecast) = inputs.forecast.try_receive()? {
+        order.forecast(forecast);
+    }
+    while let Some(action) = inputs.action.try_receive()? {
+        order.action(core, &action, publish)?;
+    }
+    order.flush(core, publish)
 }
 
 /// Hands every new model waiting on `model` to the loader thread (refusals are only logged).

@@ -659,3 +659,33 @@ fn a_missing_observation_or_forecast_is_counted_as_a_gap() {
         "{counts:?}"
     );
 }
+
+/// A model whose rollouts overflow to NaN is refused with the "non-finite" status, naming where,
+/// instead of handing NaN to the planner (which used to exit on it).
+#[test]
+fn a_rollout_that_predicts_nan_is_refused_with_its_own_status() {
+    let zones = 2;
+    let names = VariableNames::for_zones(&zone_names(zones));
+    let (shape, norm, mut members) = members(&names, 2, 5);
+    for member in &mut members {
+        for (i, p) in member.parameters_mut().iter_mut().enumerate() {
+            *p = if i % 2 == 0 { f32::MAX / 4.0 } else { -f32::MAX / 4.0 };
+        }
+    }
+    let model = Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info()).unwrap();
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 10).unwrap();
+    let l = Layout::new(zones);
+    let layout = RolloutLayout {
+        samples: 4,
+        horizon: 3,
+        state_dim: l.state_dim(),
+        action_dim: l.action_dim(),
+        env_dim: l.environment_dim(),
+    };
+    let request = random_request(&layout, 1);
+    let mut out = vec![0.0f32; layout.response_len()];
+    let e = core.serve(&header_for(&layout), &request, &mut out).unwrap_err();
+    assert_eq!(e.status, rollout_status::NON_FINITE, "{e}");
+    assert!(e.message.contains("step 3") && e.message.contains("sample 0"), "{e}");
+    assert!(rollout_status::describe(e.status).contains("non-finite"));
+}

@@ -359,8 +359,12 @@ pub struct Plan {
     pub latency: Latency,
     /// Seed of the sampling noise for this step (recordings keep this instead of the samples).
     pub noise_seed: u64,
+    /// Why the planner sent no action for this step (the simulator then applies the rule-based
+    /// fallback and marks its observation): a planning error, a rollout that came too late, a
+    /// non-finite plan, or a step it could not reach in time. `None` for an ordinary plan.
+    pub fallback: Option<String>,
 }
-message!(Plan, "plan", 1);
+message!(Plan, "plan", 2);
 
 /// Ensemble weights in use after the update at `stamp.step`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
