@@ -38,6 +38,11 @@ impl Config {
     pub const ALL: [Config; 6] =
         [Config::RuleBased, Config::MbDnnRs, Config::MbEnnRs, Config::MbEnnCem, Config::MbEnnMppi, Config::GtMppi];
 
+    /// Whether the configuration runs over the models trained for its month.
+    pub fn needs_trained_models(self) -> bool {
+        !matches!(self, Config::RuleBased | Config::GtMppi)
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Config::RuleBased => "rule-based",
@@ -132,49 +137,141 @@ pub struct Row {
     pub wall_s: f64,
 }
 
-/// Runs every (site, month, configuration); returns the rows in that order.
-pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Result<Vec<Row>> {
-    const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
-    let mut rows = Vec::new();
-    for site in &request.sites {
+/// A case of the sweep that did not finish: which, and why.
+#[derive(Debug, Clone)]
+pub struct Failure {
+    pub site: String,
+    pub month: u32,
+    /// The configuration, or the stage every learned configuration of the month needs
+    /// ("collecting and training").
+    pub case: String,
+    pub error: String,
+}
+
+/// What a sweep produced so far: every finished row and every failed case, in order.
+#[derive(Debug, Clone, Default)]
+pub struct Sweep {
+    pub rows: Vec<Row>,
+    pub failures: Vec<Failure>,
+}
+
+/// The case [`run`] just finished, for progress output.
+#[derive(Debug, Clone, Copy)]
+pub enum Finished<'a> {
+    Row(&'a Row),
+    Failed(&'a Failure),
+}
+
+/// Runs every (site, month, configuration) in that order. A case that fails is reported (in
+/// the result and to `on_case`) and the sweep goes on with the others; a month whose models
+/// cannot be made fails its learned configurations only. `on_case` sees the sweep after every
+/// case, so that a caller can write what finished as it goes. Only a termination signal (or a
+/// request that cannot be run at all) ends the sweep early.
+pub fn run(request: &CompareRequest, mut on_case: impl FnMut(Finished<'_>, &Sweep)) -> anyhow::Result<Sweep> {
+    for &month in &request.months {
+        anyhow::ensure!((1..=12).contains(&month), "month {month} is not within 1..=12");
+    }
+    let mut sweep = Sweep::default();
+    let fail = |sweep: &mut Sweep, on_case: &mut dyn FnMut(Finished<'_>, &Sweep), site: &str, month: u32, case: &str, error: anyhow::Error| {
+        let failure = Failure { site: site.to_string(), month, case: case.to_string(), error: format!("{error:#}") };
+        sweep.failures.push(failure);
+        on_case(Finished::Failed(sweep.failures.last().expect("just pushed")), sweep);
+    };
+    'sweep: for site in &request.sites {
         for &month in &request.months {
-            anyhow::ensure!((1..=12).contains(&month), "month {month} is not within 1..=12");
-            let mut base = request.base.clone();
-            base.name = format!("{}-{site}-m{month:02}", request.base.name);
-            base.simulator.weather = site.clone();
-            base.simulator.start = format!("{month:02}-01");
-            base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);
-            let base = Scenario::from_toml(&base.to_toml(), "the comparison's base scenario")?;
-            let fitted = base.reward.normaliser == mb2c_scenario::NormaliserKind::Fitted;
-            let learned = request.configs.iter().any(|c| !matches!(c, Config::RuleBased | Config::GtMppi));
-            let models = if learned || fitted { train_models(&base, request.quiet)? } else { TrainedModels::default() };
-            let mut base = base;
-            crate::job::fit_reward_normaliser(&mut base, &models.training_data)?;
-            for &config in &request.configs {
-                let scenario = config.scenario(&base, &models);
-                println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
-                let started = std::time::Instant::now();
-                let outcome = launch::run(&RunRequest { scenario, recording: None, quiet: request.quiet })
-                    .with_context(|| format!("{site} month {month}: {}", config.name()))?;
-                if let Some(why) = &outcome.aborted {
-                    anyhow::bail!("{site} month {month}: {} was cut short: {why}", config.name());
+            let base = match month_scenario(request, site, month) {
+                Ok(base) => base,
+                Err(e) => {
+                    fail(&mut sweep, &mut on_case, site, month, "every configuration", e);
+                    continue;
                 }
-                let row = Row {
-                    site: site.clone(),
-                    month,
-                    config,
-                    run_id: outcome.run_id,
-                    recording: outcome.recording,
-                    kpis: outcome.kpis,
-                    zone_names: outcome.zone_names,
-                    wall_s: started.elapsed().as_secs_f64(),
+            };
+            let fitted = base.reward.normaliser == mb2c_scenario::NormaliserKind::Fitted;
+            let learned = request.configs.iter().any(|c| c.needs_trained_models());
+            let mut base = base;
+            let models = if learned || fitted {
+                train_models(&base, request.quiet)
+                    .and_then(|models| crate::job::fit_reward_normaliser(&mut base, &models.training_data).map(|()| models))
+                    .map_err(|e| format!("{e:#}"))
+            } else {
+                Ok(TrainedModels::default())
+            };
+            if let Err(why) = &models {
+                fail(&mut sweep, &mut on_case, site, month, "collecting and training", anyhow::anyhow!("{why}"));
+                if fitted {
+                    // Every configuration's KPIs use the fitted normaliser: none can run.
+                    continue;
+                }
+            }
+            for &config in &request.configs {
+                if mb2c_bus::termination_requested() {
+                    break 'sweep;
+                }
+                let models = match (&models, config.needs_trained_models()) {
+                    (Ok(models), _) => models,
+                    (Err(_), false) => &TrainedModels::default(),
+                    (Err(why), true) => {
+                        fail(&mut sweep, &mut on_case, site, month, config.name(), anyhow::anyhow!("no models: {why}"));
+                        continue;
+                    }
                 };
-                on_row(&row);
-                rows.push(row);
+                match run_case(request, &base, config, models, site, month) {
+                    Ok(row) => {
+                        sweep.rows.push(row);
+                        on_case(Finished::Row(sweep.rows.last().expect("just pushed")), &sweep);
+                    }
+                    Err(e) => fail(&mut sweep, &mut on_case, site, month, config.name(), e),
+                }
             }
         }
     }
-    Ok(rows)
+    Ok(sweep)
+}
+
+/// The base scenario of one site and month.
+fn month_scenario(request: &CompareRequest, site: &str, month: u32) -> anyhow::Result<Scenario> {
+    const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+    let mut base = request.base.clone();
+    base.name = format!("{}-{site}-m{month:02}", request.base.name);
+    base.simulator.weather = site.to_string();
+    base.simulator.start = format!("{month:02}-01");
+    base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);
+    Ok(Scenario::from_toml(&base.to_toml(), "the comparison's base scenario")?)
+}
+
+/// One configuration's run over one site and month.
+fn run_case(request: &CompareRequest, base: &Scenario, config: Config, models: &TrainedModels, site: &str, month: u32) -> anyhow::Result<Row> {
+    let scenario = config.scenario(base, models);
+    println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
+    let started = std::time::Instant::now();
+    let outcome = launch::run(&RunRequest { scenario, recording: None, quiet: request.quiet })?;
+    if let Some(why) = &outcome.aborted {
+        anyhow::bail!("cut short: {why}");
+    }
+    Ok(Row {
+        site: site.to_string(),
+        month,
+        config,
+        run_id: outcome.run_id,
+        recording: outcome.recording,
+        kpis: outcome.kpis,
+        zone_names: outcome.zone_names,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Markdown list of the failed cases (empty when none failed).
+pub fn failure_list(failures: &[Failure]) -> String {
+    let mut out = String::new();
+    if failures.is_empty() {
+        return out;
+    }
+    let _ = writeln!(out, "\n{} case(s) failed:\n", failures.len());
+    for f in failures {
+        // One line per case: the error's own line breaks would break the list.
+        let _ = writeln!(out, "- {} month {:02}, {}: {}", f.site, f.month, f.case, f.error.replace('\n', " "));
+    }
+    out
 }
 
 /// Collects the exploration data before `base`'s period and trains M = model.members and M = 1.
