@@ -133,7 +133,11 @@ fn the_launcher_names_a_killed_planner() {
     signal(pid, libc::SIGKILL);
     let status = mb2c_e2e::wait_with_deadline(&mut child, Duration::from_secs(60)).expect("the launcher stops");
     assert!(!status.success());
-    log.extend(rx.try_iter());
+    // The reader ends with the launcher's stderr; its last lines may still be on their way.
+    let until = Instant::now() + Duration::from_secs(5);
+    while let Ok(line) = rx.recv_timeout(until.saturating_duration_since(Instant::now())) {
+        log.push(line);
+    }
     let log = log.join("\n");
     assert!(log.contains("service planner") && log.contains("SIGKILL"), "{log}");
 }

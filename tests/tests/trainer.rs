@@ -39,6 +39,9 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     recorder_args.extend(["--out", recording.to_str().unwrap()]);
     let mut recorder = Service::start(exe, "recorder", &recorder_args, READY);
     let mut trainer = Service::start(exe, "trainer", &common, READY);
+    // Attach to the trainer's publisher now (iceoryx2 connects a subscriber when it next looks):
+    // the first verdicts come as soon as the simulator runs.
+    assert!(models.try_receive().unwrap().is_none());
     let _planner = Service::start(exe, "planner", &common, READY);
     let mut simulator = Service::start(exe, "simulator", &common, READY);
 

@@ -72,6 +72,19 @@ fn domain_pid(domain: &str) -> Option<libc::pid_t> {
     domain.strip_prefix("mb2c_")?.split('_').next()?.parse().ok()
 }
 
+/// The launcher domain (`mb2c_<pid>_…_`) a shared-memory file belongs to: iceoryx2 names its
+/// files `<domain><40 hex digits>_…`.
+fn shm_domain(name: &str) -> Option<String> {
+    if !name.starts_with("mb2c_") {
+        return None;
+    }
+    let bytes = name.as_bytes();
+    (0..bytes.len().saturating_sub(41)).find_map(|i| {
+        let hex = &bytes[i + 1..i + 41];
+        (bytes[i] == b'_' && bytes.get(i + 41) == Some(&b'_') && hex.iter().all(u8::is_ascii_hexdigit)).then(|| name[..=i].to_string())
+    })
+}
+
 fn alive(pid: libc::pid_t) -> bool {
     // SAFETY: kill(2) with signal 0 only checks that the process exists.
     pid > 0 && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
@@ -105,13 +118,7 @@ pub fn clean_stale_runs() -> Vec<String> {
         domains.extend(entries.flatten().filter_map(|e| e.file_name().into_string().ok()));
     }
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        for name in entries.flatten().filter_map(|e| e.file_name().into_string().ok()) {
-            // `mb2c_<pid>_<n>_<iceoryx2's name>`: the domain is the first three fields.
-            let mut fields = name.splitn(4, '_');
-            if let (Some("mb2c"), Some(pid), Some(n), Some(_)) = (fields.next(), fields.next(), fields.next(), fields.next()) {
-                domains.push(format!("mb2c_{pid}_{n}_"));
-            }
-        }
+        domains.extend(entries.flatten().filter_map(|e| e.file_name().into_string().ok()).filter_map(|n| shm_domain(&n)));
     }
     domains.sort();
     domains.dedup();
@@ -123,7 +130,9 @@ pub fn clean_stale_runs() -> Vec<String> {
             continue;
         }
         remove_run_leftovers(&domain, &runs_dir().join(&domain));
-        cleaned.push(domain);
+        if mb2c_bus::domain_files(&domain).is_empty() && !runs_dir().join(&domain).exists() {
+            cleaned.push(domain);
+        }
     }
     if !cleaned.is_empty() {
         tracing::info!(runs = cleaned.len(), "removed the leftovers of earlier runs that were killed");
@@ -139,6 +148,9 @@ mod tests {
     fn domains_name_their_launcher() {
         assert_eq!(domain_pid("mb2c_1234_567_"), Some(1234));
         assert_eq!(domain_pid("e2e_x_1_2_"), None);
+        let file = "mb2c_12_3_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_node.0_10_0.global_mgmt";
+        assert_eq!(shm_domain(file).as_deref(), Some("mb2c_12_3_"));
+        assert_eq!(shm_domain("iox2_9204dd183d1c4d8e1ff592a30766ffa6765aa8b5_x"), None);
         assert!(alive(std::process::id() as libc::pid_t));
     }
 

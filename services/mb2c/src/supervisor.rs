@@ -89,7 +89,7 @@ impl Supervisor {
         let stdout = child.stdout.take().expect("stdout was piped");
         let tx = self.events_tx.clone();
         let service = name.to_string();
-        std::thread::Builder::new().name(format!("log-{name}")).spawn(move || {
+        let stderr_reader = std::thread::Builder::new().name(format!("log-{name}")).spawn(move || {
             for line in BufReader::new(stderr).lines().map_while(Result::ok) {
                 if tx.send(ChildEvent::Log { service: service.clone(), line }).is_err() {
                     break;
@@ -98,7 +98,7 @@ impl Supervisor {
         })?;
         let tx = self.events_tx.clone();
         let service = name.to_string();
-        std::thread::Builder::new().name(format!("out-{name}")).spawn(move || {
+        let stdout_reader = std::thread::Builder::new().name(format!("out-{name}")).spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
                 let event = if line.starts_with(mb2c_scenario::READY_LINE) {
                     ChildEvent::Ready { service: service.clone() }
@@ -119,6 +119,10 @@ impl Supervisor {
             let taken = waiter.lock().expect("child lock").take();
             if let Some(mut child) = taken {
                 if let Ok(status) = child.wait() {
+                    // Every line the service wrote (its own error above all) is relayed before
+                    // its exit is reported: the readers end with the pipes.
+                    let _ = stderr_reader.join();
+                    let _ = stdout_reader.join();
                     let _ = tx.send(ChildEvent::Exited { service, status });
                 }
             }

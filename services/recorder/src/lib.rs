@@ -110,7 +110,7 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
 /// How long the bus must be quiet after the episode's end before the file is finished.
 const END_QUIET: Duration = Duration::from_millis(300);
 /// The longest a recorder told to stop waits for the simulator's `episode` aborted.
-const ABORT_WAIT: Duration = Duration::from_millis(1500);
+const ABORT_WAIT: Duration = Duration::from_millis(1000);
 /// The longest the recorder keeps draining after the episode's end.
 const END_DRAIN_LIMIT: Duration = Duration::from_secs(5);
 
