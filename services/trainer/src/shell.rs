@@ -106,7 +106,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             std::thread::Builder::new()
                 .name(format!("retrain-{}", next.index))
                 .spawn(move || {
-                    let _ = tx.send(retrain_in_the_background(next));
+                    let _ = tx.send(run_job(next));
                 })
                 .context("cannot start the retraining thread")?;
             job = Some(rx);
@@ -169,41 +169,4 @@ fn load_model_in_use(scenario: &mb2c_scenario::Scenario, info: &BuildingInfo) ->
     let model = Ensemble::from_bytes_for(&bytes, &variable_names(info))
         .with_context(|| format!("model.path {}", path.display()))?;
     Ok(Some(model))
-}
-
-/// Niceness of every thread of a retraining. The planner and the predictor compute a decision
-/// every control step within its deadline and the retraining has minutes; at nice 19 the kernel
-/// gives it what the decision leaves (a nice-19 thread weighs 15 against a nice-0 thread's 1024
-/// in Linux's fair scheduler), instead of half of each core while a decision waits.
-pub const RETRAIN_NICE: i32 = 19;
-
-/// Lowers the calling thread (not the process: Linux priorities are per thread) to `nice`.
-pub fn lower_this_thread(nice: i32) {
-    // SAFETY: gettid(2) and setpriority(2) on this thread only; no memory is touched.
-    let result = unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, nice)
-    };
-    if result != 0 {
-        tracing::warn!(error = %std::io::Error::last_os_error(), nice, "cannot lower the retraining's priority");
-    }
-}
-
-/// Runs one retraining at [`RETRAIN_NICE`]: this thread, and a rayon pool of its own (as many
-/// threads as the global one, so the result is the same) whose threads are lowered as they
-/// start. The service's own thread, which drains the bus, keeps its priority.
-fn retrain_in_the_background(job: crate::insitu::RetrainJob) -> RetrainOutcome {
-    lower_this_thread(RETRAIN_NICE);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(rayon::current_num_threads())
-        .thread_name(|i| format!("retrain-worker-{i}"))
-        .start_handler(|_| lower_this_thread(RETRAIN_NICE))
-        .build();
-    match pool {
-        Ok(pool) => pool.install(|| run_job(job)),
-        Err(e) => {
-            tracing::warn!(error = %e, "no low-priority pool for the retraining: it uses the global one");
-            run_job(job)
-        }
-    }
 }
