@@ -79,6 +79,7 @@ impl Supervisor {
             .arg("service")
             .arg(name)
             .args(args)
+            .env(crate::lifecycle::LAUNCHER_PID_ENV, std::process::id().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -88,7 +89,7 @@ impl Supervisor {
         let stdout = child.stdout.take().expect("stdout was piped");
         let tx = self.events_tx.clone();
         let service = name.to_string();
-        std::thread::Builder::new().name(format!("log-{name}")).spawn(move || {
+        let stderr_reader = std::thread::Builder::new().name(format!("log-{name}")).spawn(move || {
             for line in BufReader::new(stderr).lines().map_while(Result::ok) {
                 if tx.send(ChildEvent::Log { service: service.clone(), line }).is_err() {
                     break;
@@ -97,7 +98,7 @@ impl Supervisor {
         })?;
         let tx = self.events_tx.clone();
         let service = name.to_string();
-        std::thread::Builder::new().name(format!("out-{name}")).spawn(move || {
+        let stdout_reader = std::thread::Builder::new().name(format!("out-{name}")).spawn(move || {
             for line in BufReader::new(stdout).lines().map_while(Result::ok) {
                 let event = if line.starts_with(mb2c_scenario::READY_LINE) {
                     ChildEvent::Ready { service: service.clone() }
@@ -118,6 +119,10 @@ impl Supervisor {
             let taken = waiter.lock().expect("child lock").take();
             if let Some(mut child) = taken {
                 if let Ok(status) = child.wait() {
+                    // Every line the service wrote (its own error above all) is relayed before
+                    // its exit is reported: the readers end with the pipes.
+                    let _ = stderr_reader.join();
+                    let _ = stdout_reader.join();
                     let _ = tx.send(ChildEvent::Exited { service, status });
                 }
             }
@@ -165,6 +170,22 @@ impl Supervisor {
             self.terminate(&name);
         }
         self.wait_all(grace)
+    }
+
+    /// Stops the simulator first and waits for it (up to `grace`), then the others: the
+    /// simulator's last message, `episode` aborted, is then on the bus before the recorder is
+    /// told to finish its file.
+    pub fn shutdown_simulator_first(&mut self, grace: Duration) -> Vec<ChildEvent> {
+        let until = Instant::now() + grace;
+        let mut seen = Vec::new();
+        self.terminate("simulator");
+        while self.running().iter().any(|s| s == "simulator") && Instant::now() < until {
+            if let Some(e) = self.next_event(Duration::from_millis(50)) {
+                seen.push(e);
+            }
+        }
+        seen.extend(self.shutdown(until.saturating_duration_since(Instant::now())));
+        seen
     }
 
     /// Waits up to `deadline` for every child to exit; SIGKILLs the rest after it.
