@@ -50,6 +50,21 @@ enum Command {
     /// Energy against comfort: rule-based over setpoints and optimal start, the model-based
     /// controllers over a comfort knob; tables, SVG plots and MB2C's saving at equal comfort.
     Frontier(FrontierArgs),
+    /// One self-contained HTML report with plots from recordings (a run and its baseline, a comparison's runs).
+    Report {
+        /// Recordings of the runs (the first is shown in detail).
+        #[arg(required = true)]
+        recordings: Vec<PathBuf>,
+        /// The run the others are compared with (one of the recordings, or another file).
+        #[arg(long)]
+        baseline: Option<PathBuf>,
+        /// Names of the runs in legends and tables, in order (default: each run's planner).
+        #[arg(long, value_delimiter = ',')]
+        labels: Vec<String>,
+        /// The HTML file to write (default: the first recording with `.html`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -260,6 +275,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Compare(args) => compare(args),
         Command::Frontier(args) => frontier(args),
         Command::Recordings { command } => recordings(command),
+        Command::Report { recordings, baseline, labels, out } => crate::report::run(recordings, baseline, labels, out),
         Command::Replay { file, domain, topics, speed, linger_s } => {
             anyhow::ensure!(linger_s.is_finite() && linger_s >= 0.0, "--linger-s must be a number of seconds ≥ 0, not {linger_s}");
             let linger = std::time::Duration::from_secs_f64(linger_s);
@@ -325,9 +341,13 @@ fn run(args: RunArgs) -> anyhow::Result<i32> {
         println!("model: {}", path.display());
     }
     println!("recording: {}", job.controlled.recording.display());
+    let mut recorded = vec![job.controlled.recording.clone()];
     if let Some(baseline) = &job.baseline {
         println!("baseline recording: {}", baseline.recording.display());
+        recorded.push(baseline.recording.clone());
     }
+    let baseline = job.baseline.as_ref().map(|_| 1);
+    crate::report::write_after_run(&recorded, &[], baseline, &crate::report::path_beside(&job.controlled.recording));
     if let Some(why) = job.controlled.aborted {
         eprintln!("the run was cut short: {why}");
         return Ok(130);
@@ -361,6 +381,13 @@ fn compare(args: CompareArgs) -> anyhow::Result<i32> {
         }
         std::fs::write(out, &text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
         println!("wrote {}", out.display());
+    }
+    for (name, recordings, labels, baseline) in crate::compare::report_groups(&rows) {
+        let out = match &args.out {
+            Some(md) => md.with_file_name(format!("{}-{name}.html", md.file_stem().unwrap_or_default().to_string_lossy())),
+            None => request.base.recording.dir.join(format!("{}-{name}.compare.html", request.base.name)),
+        };
+        crate::report::write_after_run(&recordings, &labels, baseline, &out);
     }
     Ok(0)
 }

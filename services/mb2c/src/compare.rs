@@ -282,6 +282,29 @@ pub fn summary_table(rows: &[Row]) -> String {
     out
 }
 
+/// One report per site and month: (`<site>-m<MM>`, its recordings with MB-ENN-MPPI's first,
+/// their labels, the rule-based run's index).
+pub fn report_groups(rows: &[Row]) -> Vec<(String, Vec<PathBuf>, Vec<String>, Option<usize>)> {
+    let mut groups: Vec<(&str, u32)> = rows.iter().map(|r| (r.site.as_str(), r.month)).collect();
+    groups.dedup();
+    groups
+        .into_iter()
+        .map(|(site, month)| {
+            let mut group: Vec<&Row> = rows.iter().filter(|r| r.site == site && r.month == month).collect();
+            // MB2C first: the report shows the first run in detail.
+            group.sort_by_key(|r| r.config != Config::MbEnnMppi);
+            let site_name: String = site.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect();
+            let baseline = group.iter().position(|r| r.config == Config::RuleBased);
+            (
+                format!("{site_name}-m{month:02}"),
+                group.iter().map(|r| r.recording.clone()).collect(),
+                group.iter().map(|r| r.config.name().to_string()).collect(),
+                baseline,
+            )
+        })
+        .collect()
+}
+
 /// The per-zone KPI tables (the `mb2c run` table) of each site and month.
 pub fn zone_tables(rows: &[Row]) -> String {
     let mut out = String::new();
@@ -301,6 +324,34 @@ pub fn zone_tables(rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_report_per_site_and_month_with_mb2c_first_and_rule_based_as_baseline() {
+        let row = |site: &str, month, config: Config| Row {
+            site: site.into(),
+            month,
+            config,
+            run_id: String::new(),
+            recording: PathBuf::from(format!("{site}-{month}-{}.mcap", config.name())),
+            kpis: EpisodeKpis::default(),
+            zone_names: Vec::new(),
+            wall_s: 0.0,
+        };
+        let rows = [
+            row("chicago", 1, Config::RuleBased),
+            row("chicago", 1, Config::MbDnnRs),
+            row("chicago", 1, Config::MbEnnMppi),
+            row("data/x y.epw", 7, Config::MbEnnRs),
+        ];
+        let groups = report_groups(&rows);
+        assert_eq!(groups.len(), 2);
+        let (name, recordings, labels, baseline) = &groups[0];
+        assert_eq!(name, "chicago-m01");
+        assert_eq!(labels, &["MB-ENN-MPPI", "rule-based", "MB-DNN-RS"]);
+        assert_eq!(recordings[0], PathBuf::from("chicago-1-MB-ENN-MPPI.mcap"));
+        assert_eq!(*baseline, Some(1));
+        assert_eq!((groups[1].0.as_str(), groups[1].3), ("data_x_y_epw-m07", None));
+    }
 
     #[test]
     fn configurations_are_the_papers() {

@@ -6,6 +6,7 @@
 //! - [`launch`]: one run, the services of a scenario as processes in a fresh domain.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`replay`]: a recording back onto the bus.
+//! - [`report`]: `mb2c report`, the HTML report of runs (also written by `run` and `compare`).
 //! - [`supervisor`]: child processes, their logs and their exits.
 //! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
@@ -15,5 +16,6 @@ pub mod inprocess;
 pub mod job;
 pub mod launch;
 pub mod replay;
+pub mod report;
 pub mod supervisor;
 pub mod train;
