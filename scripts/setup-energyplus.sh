@@ -53,7 +53,15 @@ else
     have_libx11 || die "libx11-6 was installed but libX11.so.6 is still not found"
 fi
 
-# 2. The venv.
+# 2. The venv (on a fresh Debian/Ubuntu, Python 3 and its venv module come from apt).
+have_venv_module() { command -v "$python" >/dev/null 2>&1 && "$python" -c 'import ensurepip, venv' >/dev/null 2>&1; }
+if [ ! -x "$venv/bin/python" ] && ! have_venv_module && [ "$python" = python3 ] && command -v apt-get >/dev/null 2>&1; then
+    log "installing python3 and python3-venv with apt-get"
+    if ! apt-cache show python3-venv >/dev/null 2>&1; then
+        as_root apt-get update -qq
+    fi
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends python3 python3-venv >&2
+fi
 if [ -x "$venv/bin/python" ]; then
     log "venv present at $venv"
 else
