@@ -7,6 +7,7 @@
 //! - [`lifecycle`]: services that follow their launcher, logs that survive a closed pipe, leftovers removed.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`replay`]: a recording back onto the bus.
+//! - [`report`]: `mb2c report`, the HTML report of runs (also written by `run` and `compare`).
 //! - [`supervisor`]: child processes, their logs and their exits.
 //! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
@@ -17,5 +18,6 @@ pub mod job;
 pub mod launch;
 pub mod lifecycle;
 pub mod replay;
+pub mod report;
 pub mod supervisor;
 pub mod train;
