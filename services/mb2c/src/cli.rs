@@ -301,8 +301,12 @@ fn run(args: RunArgs) -> anyhow::Result<i32> {
     if args.no_baseline {
         scenario.run.baseline = false;
     }
-    // Overrides go through the same validation as the file.
-    let scenario = Scenario::from_toml(&scenario.to_toml(), "the command line")?;
+    // Overrides go through the same validation as the file; the error names the option.
+    let origin = match &args.scenario {
+        Some(path) => format!("{} with the command line's options", path.display()),
+        None => "the command line's options".to_string(),
+    };
+    let scenario = scenario.validated(&origin)?;
     let job = crate::job::run(&scenario, args.out, args.quiet)?;
     let mut runs = vec![(job.controlled.run_id.as_str(), &job.controlled.kpis)];
     if let Some(baseline) = &job.baseline {

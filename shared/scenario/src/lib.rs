@@ -42,11 +42,13 @@ pub enum ScenarioError {
     /// TOML syntax errors and unknown or mistyped keys; the message carries line, column and key.
     #[error("scenario {origin}: {message}")]
     Parse { origin: String, message: String },
-    /// A value that parses but is out of range; `line` is where the key is written (none for a
-    /// default value that another key made invalid).
-    #[error("scenario {origin}: {}key `{key}`: {message}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
+    /// A value out of range; `line` is where the key is set (`None`: not in the file, i.e. its
+    /// default, or an override from the command line, which `origin` then names).
+    #[error("scenario {origin}{}: key `{key}`: {message}", line.map(|l| format!(": line {l}")).unwrap_or_default())]
     Invalid { origin: String, line: Option<usize>, key: String, message: String },
 }
+
+pub mod limits;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -492,13 +494,24 @@ impl Scenario {
             origin: origin.to_string(),
             message: describe_toml_error(text, &e),
         })?;
-        scenario.validate(origin).map_err(|e| match e {
-            ScenarioError::Invalid { origin, line: None, key, message } => {
-                ScenarioError::Invalid { line: key_line(text, &key), origin, key, message }
-            }
-            other => other,
+        scenario.check().map_err(|(key, message)| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            line: key_line(text, key).or_else(|| related_keys(key).iter().find_map(|k| key_line(text, k))),
+            key: key.to_string(),
+            message,
         })?;
         Ok(scenario)
+    }
+
+    /// Validates a scenario built or changed in code (command-line overrides, sweeps); `origin`
+    /// names what changed it, since there is no file line to point at.
+    pub fn validated(self, origin: &str) -> Result<Self, ScenarioError> {
+        match self.check() {
+            Ok(()) => Ok(self),
+            Err((key, message)) => {
+                Err(ScenarioError::Invalid { origin: origin.to_string(), line: None, key: key.to_string(), message })
+            }
+        }
     }
 
     pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
@@ -538,13 +551,10 @@ impl Scenario {
         parse_month_day(&self.simulator.start).expect("validated on load")
     }
 
-    fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
-        let invalid = |key: &str, message: String| ScenarioError::Invalid {
-            origin: origin.to_string(),
-            line: None,
-            key: key.to_string(),
-            message,
-        };
+    /// The first out-of-range value, as (key, what is wrong).
+    fn check(&self) -> Result<(), (&'static str, String)> {
+        let invalid = |key: &'static str, message: String| (key, message);
+        limits::check_sizes(self)?;
         if let Err(message) = parse_month_day(&self.simulator.start) {
             return Err(invalid("simulator.start", message));
         }
@@ -703,6 +713,21 @@ fn key_line(text: &str, key: &str) -> Option<usize> {
         }
     }
     None
+}
+
+/// Keys whose values a check on `key` also involves (a product, an ordering): when `key` itself
+/// is not in the file (its default), the line of one of these is the one to look at.
+fn related_keys(key: &str) -> &'static [&'static str] {
+    match key {
+        "simulator.forecast_steps" | "controller.samples" => &["controller.horizon"],
+        "controller.mppi.iterations" | "controller.cem.iterations" => &["controller.samples", "controller.horizon"],
+        "controller.cem.elites" => &["controller.samples"],
+        "controller.exploration.min_hold_steps" => &["controller.exploration.max_hold_steps"],
+        "model.hidden" => &["model.members"],
+        "model.batch_size" => &["model.members", "model.hidden"],
+        "model.collect_days" => &["controller.kind"],
+        _ => &[],
+    }
 }
 
 fn parse_month_day(text: &str) -> Result<(u32, u32), String> {
