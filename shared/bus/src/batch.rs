@@ -246,6 +246,39 @@ fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
     })
 }
 
+/// Refuses a port whose data segment would not fit: past [`qos::BATCH_MAX_PAYLOAD_BYTES`] per
+/// payload, or larger than the free space of the shared-memory file system. iceoryx2 creates the
+/// segment as a sparse file and only fails (or the machine runs out of memory) when it is touched.
+fn check_segment(name: &str, port: &'static str, floats: usize) -> Result<()> {
+    let payload_bytes = (floats as u64).saturating_mul(4);
+    let segment_bytes = payload_bytes.saturating_mul(qos::BATCH_SEGMENT_SLOTS);
+    let too_large = |limit: String| BusError::SegmentTooLarge { topic: name.into(), port, payload_bytes, segment_bytes, limit };
+    if payload_bytes > qos::BATCH_MAX_PAYLOAD_BYTES {
+        return Err(too_large(format!("payloads are limited to {} bytes (mb2c_bus::qos)", qos::BATCH_MAX_PAYLOAD_BYTES)));
+    }
+    if let Some(free) = shm_free_bytes() {
+        if segment_bytes > free {
+            return Err(too_large(format!("{SHM_DIR} has {free} bytes free")));
+        }
+    }
+    Ok(())
+}
+
+const SHM_DIR: &str = "/dev/shm";
+
+/// Free bytes of the file system iceoryx2 puts its segments on (None where it cannot be asked).
+fn shm_free_bytes() -> Option<u64> {
+    let path = std::ffi::CString::new(SHM_DIR).ok()?;
+    let mut stat = MaybeUninit::<libc::statvfs>::uninit();
+    // SAFETY: `path` is NUL-terminated and `stat` is written by statvfs before it is read.
+    if unsafe { libc::statvfs(path.as_ptr(), stat.as_mut_ptr()) } != 0 {
+        return None;
+    }
+    // SAFETY: statvfs returned 0, so it filled `stat`.
+    let stat = unsafe { stat.assume_init() };
+    Some(u64::from(stat.f_bavail).saturating_mul(u64::from(stat.f_frsize)))
+}
+
 fn io(name: &str, operation: &'static str, e: impl std::fmt::Debug) -> BusError {
     BusError::Io {
         topic: name.into(),
@@ -277,6 +310,7 @@ impl std::fmt::Debug for BatchClient {
 
 impl BatchClient {
     pub(crate) fn new(bus: &Bus, name: &str, config: BatchConfig) -> Result<Self> {
+        check_segment(name, "client", config.max_request_floats)?;
         let service = open_batch_service(bus, name)?;
         let response_listener = listener(bus, &format!("{name}/response"))?;
         let request_notifier = notifier(bus, &format!("{name}/request"))?;
@@ -580,6 +614,7 @@ impl std::fmt::Debug for BatchServer {
 
 impl BatchServer {
     pub(crate) fn new(bus: &Bus, name: &str, config: BatchConfig) -> Result<Self> {
+        check_segment(name, "server", config.max_response_floats)?;
         let service = open_batch_service(bus, name)?;
         let request_listener = listener(bus, &format!("{name}/request"))?;
         let response_notifier = notifier(bus, &format!("{name}/response"))?;

@@ -106,6 +106,16 @@ pub enum BusError {
         pattern: &'static str,
         reason: String,
     },
+    #[error(
+        "topic {topic:?}: a {port} for payloads of {payload_bytes} bytes needs about {segment_bytes} bytes of shared memory; {limit}"
+    )]
+    SegmentTooLarge {
+        topic: String,
+        port: &'static str,
+        payload_bytes: u64,
+        segment_bytes: u64,
+        limit: String,
+    },
     #[error("topic {topic:?}: cannot create a {port}: {reason}")]
     Port {
         topic: String,

@@ -827,3 +827,54 @@ fn sigterm_ends_a_blocking_wait_cleanly() {
         sent.elapsed()
     );
 }
+
+/// Bytes of the files in /dev/shm whose names start with `prefix` (apparent sizes: iceoryx2's
+/// segments are sparse files).
+fn shm_bytes(prefix: &str) -> u64 {
+    std::fs::read_dir("/dev/shm")
+        .map(|dir| {
+            dir.flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+                .filter_map(|e| e.metadata().ok())
+                .map(|m| m.len())
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+/// Issue 15: samples or horizons of 10⁶–10⁸ made the predictor leave sparse segment files of
+/// 19 GB–48 TB apparent size in /dev/shm. An oversized batch is refused before anything exists.
+#[test]
+fn an_oversized_batch_is_refused_before_any_shared_memory_exists() {
+    let d = domain();
+    let bus = Bus::new(&d, "predictor").unwrap();
+    let before = shm_bytes(&d);
+    // 10⁸ samples × 20 steps × 25 values: the response of the issue's `samples = 100000000`.
+    let huge = BatchConfig { max_request_floats: 16, max_response_floats: 100_000_000 * 20 * 25 };
+    let err = bus.batch_server("rollout", huge).unwrap_err();
+    assert!(matches!(err, BusError::SegmentTooLarge { port: "server", .. }), "{err}");
+    assert!(err.to_string().contains("rollout") && err.to_string().contains("limited to"), "{err}");
+    let err = bus.batch_client("rollout", BatchConfig { max_request_floats: usize::MAX, max_response_floats: 16 }).unwrap_err();
+    assert!(matches!(err, BusError::SegmentTooLarge { port: "client", .. }), "{err}");
+    assert_eq!(shm_bytes(&d), before, "nothing was created for the refused ports");
+}
+
+/// The segment estimate of the bus's size check (`qos::BATCH_SEGMENT_SLOTS` payloads per port)
+/// covers what iceoryx2 really creates for a batch server's and a client's payloads.
+#[test]
+fn batch_segment_size_matches_the_estimate() {
+    let d = domain();
+    let bus = Bus::new(&d, "predictor").unwrap();
+    let floats = 1 << 20;
+    let before = shm_bytes(&d);
+    let server = bus.batch_server("rollout", BatchConfig { max_request_floats: 16, max_response_floats: floats }).unwrap();
+    let with_server = shm_bytes(&d) - before;
+    let client = bus.batch_client("rollout", BatchConfig { max_request_floats: floats, max_response_floats: 16 }).unwrap();
+    let with_client = shm_bytes(&d) - before - with_server;
+    let payload = 4 * floats as u64;
+    for (port, bytes) in [("server", with_server), ("client", with_client)] {
+        assert!(bytes >= payload, "{port}: {bytes} bytes for a payload of {payload}");
+        assert!(bytes <= payload * qos::BATCH_SEGMENT_SLOTS + (1 << 20), "{port}: {bytes} bytes, more than the estimate");
+    }
+    drop((server, client));
+}
