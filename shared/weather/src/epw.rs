@@ -103,48 +103,61 @@ pub mod field {
     pub const LIQUID_PRECIPITATION_QUANTITY: usize = 34;
 }
 
-/// How one numeric field is read: values at or above `missing_from` are the "missing" marker; other
-/// values outside `[min, max]` are errors. Markers and ranges from the EPW data dictionary.
+/// How one numeric field is read: values within `[missing_from, missing_to]` are the "missing"
+/// marker (the data dictionary's marker, also as written with one more 9, as some files do); other
+/// values outside `[min, max]` are errors. Markers from the EPW data dictionary; the ranges its
+/// own where it gives one, else physical: no irradiance beyond 1500 W/m² (the solar constant is
+/// 1361, 1415 at perihelion, as the shipped TMY3 files' extraterrestrial normal shows), no sky
+/// infrared beyond 1000 W/m² (σ·T⁴ at 70 °C is 785), no illuminance beyond 200 klx (full sun
+/// ≈ 130 klx). A value of 10⁶ °C is therefore an error, not a missing hour.
 struct FieldSpec {
     index: usize,
     missing_from: f64,
+    missing_to: f64,
     min: f64,
     max: f64,
 }
 
 const fn spec(index: usize, missing_from: f64, min: f64, max: f64) -> FieldSpec {
-    FieldSpec { index, missing_from, min, max }
+    FieldSpec { index, missing_from, missing_to: missing_from * 10.0 + 9.0, min, max }
 }
+
+/// Irradiance bound (W/m²), see [`FieldSpec`].
+const MAX_IRRADIANCE: f64 = 1500.0;
+/// Illuminance bound (lux), see [`FieldSpec`].
+const MAX_ILLUMINANCE: f64 = 200_000.0;
 
 const NUMERIC_FIELDS: [FieldSpec; 27] = [
     spec(field::DRY_BULB, 99.9, -70.0, 70.0),
     spec(field::DEW_POINT, 99.9, -70.0, 70.0),
     spec(field::RELATIVE_HUMIDITY, 999.0, 0.0, 110.0),
     spec(field::PRESSURE, 999_999.0, 31_000.0, 120_000.0),
-    spec(field::EXTRATERRESTRIAL_HORIZONTAL, 9999.0, 0.0, f64::INFINITY),
-    spec(field::EXTRATERRESTRIAL_DIRECT_NORMAL, 9999.0, 0.0, f64::INFINITY),
+    spec(field::EXTRATERRESTRIAL_HORIZONTAL, 9999.0, 0.0, MAX_IRRADIANCE),
+    spec(field::EXTRATERRESTRIAL_DIRECT_NORMAL, 9999.0, 0.0, MAX_IRRADIANCE),
     // EnergyPlus treats a horizontal infrared value ≤ 0 as missing, too (handled when filling).
-    spec(field::HORIZONTAL_INFRARED, 9999.0, 0.0, f64::INFINITY),
-    spec(field::GLOBAL_HORIZONTAL, 9999.0, 0.0, f64::INFINITY),
-    spec(field::DIRECT_NORMAL, 9999.0, 0.0, f64::INFINITY),
-    spec(field::DIFFUSE_HORIZONTAL, 9999.0, 0.0, f64::INFINITY),
-    spec(field::GLOBAL_HORIZONTAL_ILLUMINANCE, 999_900.0, 0.0, f64::INFINITY),
-    spec(field::DIRECT_NORMAL_ILLUMINANCE, 999_900.0, 0.0, f64::INFINITY),
-    spec(field::DIFFUSE_HORIZONTAL_ILLUMINANCE, 999_900.0, 0.0, f64::INFINITY),
-    spec(field::ZENITH_LUMINANCE, 9999.0, 0.0, f64::INFINITY),
+    spec(field::HORIZONTAL_INFRARED, 9999.0, 0.0, 1000.0),
+    spec(field::GLOBAL_HORIZONTAL, 9999.0, 0.0, MAX_IRRADIANCE),
+    spec(field::DIRECT_NORMAL, 9999.0, 0.0, MAX_IRRADIANCE),
+    spec(field::DIFFUSE_HORIZONTAL, 9999.0, 0.0, MAX_IRRADIANCE),
+    spec(field::GLOBAL_HORIZONTAL_ILLUMINANCE, 999_900.0, 0.0, MAX_ILLUMINANCE),
+    spec(field::DIRECT_NORMAL_ILLUMINANCE, 999_900.0, 0.0, MAX_ILLUMINANCE),
+    spec(field::DIFFUSE_HORIZONTAL_ILLUMINANCE, 999_900.0, 0.0, MAX_ILLUMINANCE),
+    // TMY3 files write measured zenith luminances above the 9999 marker (115 800 in Chicago's);
+    // EnergyPlus reads everything ≥ 9999 as missing, and so does this, up to 10⁶.
+    FieldSpec { index: field::ZENITH_LUMINANCE, missing_from: 9999.0, missing_to: 1e6, min: 0.0, max: 9999.0 },
     spec(field::WIND_DIRECTION, 999.0, 0.0, 360.0),
     spec(field::WIND_SPEED, 999.0, 0.0, 40.0),
     spec(field::TOTAL_SKY_COVER, 99.0, 0.0, 10.0),
     spec(field::OPAQUE_SKY_COVER, 99.0, 0.0, 10.0),
-    spec(field::VISIBILITY, 9999.0, 0.0, f64::INFINITY),
-    spec(field::CEILING_HEIGHT, 99_999.0, 0.0, f64::INFINITY),
-    spec(field::PRECIPITABLE_WATER, 999.0, 0.0, f64::INFINITY),
-    spec(field::AEROSOL_OPTICAL_DEPTH, 0.999, 0.0, f64::INFINITY),
-    spec(field::SNOW_DEPTH, 999.0, 0.0, f64::INFINITY),
-    spec(field::DAYS_SINCE_LAST_SNOWFALL, 99.0, 0.0, f64::INFINITY),
+    spec(field::VISIBILITY, 9999.0, 0.0, 9999.0),
+    spec(field::CEILING_HEIGHT, 99_999.0, 0.0, 99_999.0),
+    spec(field::PRECIPITABLE_WATER, 999.0, 0.0, 999.0),
+    spec(field::AEROSOL_OPTICAL_DEPTH, 0.999, 0.0, 0.999),
+    spec(field::SNOW_DEPTH, 999.0, 0.0, 999.0),
+    spec(field::DAYS_SINCE_LAST_SNOWFALL, 99.0, 0.0, 99.0),
     spec(field::ALBEDO, 999.0, 0.0, 1.0),
-    spec(field::LIQUID_PRECIPITATION_DEPTH, 999.0, 0.0, f64::INFINITY),
-    spec(field::LIQUID_PRECIPITATION_QUANTITY, 99.0, 0.0, f64::INFINITY),
+    spec(field::LIQUID_PRECIPITATION_DEPTH, 999.0, 0.0, 999.0),
+    spec(field::LIQUID_PRECIPITATION_QUANTITY, 99.0, 0.0, 99.0),
 ];
 
 /// Fields whose missing hours are filled by linear interpolation in time.
@@ -657,7 +670,7 @@ fn parse_row(ctx: &Ctx<'_>, line: &str, expected: (u32, u32, u32)) -> Result<Raw
             continue;
         }
         let v = ctx.number(text, name)?;
-        if v >= spec.missing_from {
+        if (spec.missing_from..=spec.missing_to).contains(&v) {
             continue;
         }
         values[spec.index] = Some(ctx.in_range(v, spec.min, spec.max, name)?);

@@ -118,9 +118,31 @@ fn out_of_range_values_are_rejected() {
     assert_eq!(err.problem, EpwProblem::OutOfRange { value: 150.0, min: 0.0, max: 110.0 });
     let err = parse_error(&with_field(&text, &[(5, field::DIRECT_NORMAL, "-3")]));
     assert_eq!(err.field, Some("Direct Normal Radiation"));
-    assert!(err.to_string().contains("-3 is out of range (must be ≥ 0)"), "{err}");
+    assert!(err.to_string().contains("-3 is out of range [0, 1500]"), "{err}");
     let err = parse_error(&with_field(&text, &[(7, field::WIND_SPEED, "45")]));
     assert_eq!((err.line, err.field), (Some(16), Some("Wind Speed")));
+}
+
+/// Issue 15: values far outside physics were read as the missing marker (everything at or above
+/// it was) and silently filled.
+#[test]
+fn values_far_beyond_the_missing_marker_are_errors_not_missing_hours() {
+    let text = chicago_text();
+    let err = parse_error(&with_field(&text, &[(30, field::DRY_BULB, "1000000")]));
+    assert_eq!((err.line, err.field), (Some(39), Some("Dry Bulb Temperature")));
+    assert_eq!(err.problem, EpwProblem::OutOfRange { value: 1e6, min: -70.0, max: 70.0 });
+    let err = parse_error(&with_field(&text, &[(4000, field::DIFFUSE_HORIZONTAL, "1e30")]));
+    assert_eq!((err.line, err.field), (Some(4009), Some("Diffuse Horizontal Radiation")));
+    let message = err.to_string();
+    assert!(message.contains("USA_IL_Chicago-OHare") && message.contains("is out of range [0, 1500]"), "{message}");
+    // Physically impossible but below the marker: the sun does not give 5000 W/m².
+    let err = parse_error(&with_field(&text, &[(4000, field::GLOBAL_HORIZONTAL, "5000")]));
+    assert_eq!(err.field, Some("Global Horizontal Radiation"));
+    // The marker itself, also as written with one more 9, is still a missing hour.
+    for marker in ["99.9", "999.9"] {
+        let epw = Epw::parse(&with_field(&text, &[(30, field::DRY_BULB, marker)]), "x.epw").unwrap();
+        assert!(epw.hours()[30].filled(field::DRY_BULB), "{marker}");
+    }
 }
 
 #[test]
