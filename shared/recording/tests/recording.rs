@@ -334,6 +334,68 @@ fn finished_file_recovers_completely() {
     );
 }
 
+/// Whether the reader (what `info`, `export` and `train` use) reads every message of `path`.
+fn reader_reads_everything(path: &std::path::Path) -> bool {
+    info(path).is_ok()
+        && Recording::open(path).is_ok_and(|rec| {
+            rec.messages::<Observation>().is_ok_and(|mut m| m.all(|m| m.is_ok()))
+                && rec.messages::<Action>().is_ok_and(|mut m| m.all(|m| m.is_ok()))
+        })
+}
+
+/// Issue 15: `recordings check` said "complete" (exit 0) for files `info`, `export` and `train`
+/// reject: the last 8 bytes cut, the trailing magic removed, garbage appended, one bit flipped in
+/// the summary or footer. Every such file must now be incomplete, and whatever `check` calls
+/// complete the reader reads.
+#[test]
+fn check_calls_complete_only_files_the_reader_reads_in_full() {
+    let dir = TempDir::new();
+    let full = dir.path("full.mcap");
+    write_run(&full, 12, 5).finish().unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    let n = bytes.len();
+    assert!(reader_reads_everything(&full));
+    let mut damaged: Vec<(String, Vec<u8>)> = Vec::new();
+    // Cut 1..=8 bytes (part of or all the end magic) and the whole footer.
+    for cut in (1..=8).chain([20, 37]) {
+        damaged.push((format!("last {cut} bytes cut"), bytes[..n - cut].to_vec()));
+    }
+    let mut no_magic = bytes[..n - 8].to_vec();
+    no_magic.extend_from_slice(b"\0\0\0\0\0\0\0\0");
+    damaged.push(("trailing magic zeroed".into(), no_magic));
+    for garbage in [&b"x"[..], &[0u8; 100], b"\x89MCAP0\r\n", &bytes[..64]] {
+        let mut more = bytes.clone();
+        more.extend_from_slice(garbage);
+        damaged.push((format!("{} bytes appended", garbage.len()), more));
+    }
+    // One bit flipped in every byte of the summary section and the footer (the records `check`
+    // skipped before), and in a sample of the data section.
+    let summary_start = u64::from_le_bytes(bytes[n - 28..n - 20].try_into().unwrap()) as usize;
+    assert!(summary_start > 0 && summary_start < n - 37, "summary at {summary_start} of {n}");
+    let data_sample = (8..summary_start).step_by(97);
+    for at in (summary_start..n).chain(data_sample) {
+        let mut flipped = bytes.clone();
+        flipped[at] ^= 1 << (at % 8);
+        damaged.push((format!("bit {} of byte {at} flipped", at % 8), flipped));
+    }
+    assert!(damaged.len() > 39, "{}", damaged.len());
+    let input = dir.path("damaged.mcap");
+    let mut reader_rejected = 0;
+    for (what, file) in &damaged {
+        std::fs::write(&input, file).unwrap();
+        let report = check_and_recover(&input, dir.path("out.mcap")).unwrap();
+        let readable = reader_reads_everything(&input);
+        reader_rejected += usize::from(!readable);
+        assert!(!report.input_complete, "{what}: check says complete (reader reads it: {readable})\n{report}");
+        assert!(report.damage.is_some() || report.stopped_early.is_some(), "{what}: no reason given\n{report}");
+        // The repaired copy is always a finished recording (what it holds may still be damaged:
+        // a flipped bit in a channel record that still parses is copied as it is).
+        assert!(Recording::open(dir.path("out.mcap")).is_ok(), "{what}");
+    }
+    println!("{} damaged files, {reader_rejected} of them rejected by the reader, all incomplete for check", damaged.len());
+    assert!(reader_rejected > 39, "{reader_rejected} of {} damaged files rejected by the reader", damaged.len());
+}
+
 #[test]
 fn killed_writer_leaves_a_recoverable_file() {
     let dir = TempDir::new();
