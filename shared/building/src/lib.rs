@@ -41,7 +41,7 @@ pub mod zone;
 use std::sync::Arc;
 
 use mb2c_comfort::psychrometrics as psy;
-use mb2c_comfort::{PmvInputs, dynamic_clothing_ashrae55, pmv_ppd};
+use mb2c_comfort::{ComfortError, PmvInputs, PmvResult, dynamic_clothing_ashrae55, pmv_ppd};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{
     BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints,
@@ -282,6 +282,8 @@ struct Work {
     /// there; [`EmbeddedSimulator::comfort`] computes the rest on demand).
     pmv_inputs: Vec<PmvInputs>,
     mean_radiant: Vec<f64>,
+    /// The first occupied zone of the last step whose conditions the comfort model rejected.
+    comfort_rejected: Option<(usize, ComfortError)>,
     /// The weather of the last step (its midpoint).
     sample: Option<WeatherSample>,
     setpoints: Setpoints,
@@ -593,6 +595,7 @@ impl EmbeddedSimulator {
                 nc
             ],
             mean_radiant: vec![t0; nc],
+            comfort_rejected: None,
             sample: None,
             setpoints: Setpoints::uniform(nc, 0.0, 0.0),
             env: EnvironmentStep {
@@ -1280,7 +1283,12 @@ impl EmbeddedSimulator {
             self.work.mean_radiant[ci] = mrt;
             // The observation masks PMV in empty zones, so it is only needed where people are.
             let pmv = if self.work.occupied[ci] {
-                pmv_ppd(&inputs).map_or(0.0, |r| r.pmv)
+                // Never 0 for a rejected PMV: 0 reads as perfect comfort. NaN marks it
+                // undefined, and the step fails naming the zone and the reason.
+                pmv_ppd(&inputs).unwrap_or_else(|e| {
+                    self.work.comfort_rejected.get_or_insert((ci, e));
+                    PmvResult { pmv: f64::NAN, ppd: f64::NAN, clothing_surface_temperature_c: f64::NAN, iterations: 0 }
+                }).pmv
             } else {
                 0.0
             };
@@ -1439,6 +1447,10 @@ impl EmbeddedSimulator {
         self.state.step += 1;
         self.obs.stamp.step = self.state.step;
         self.obs.stamp.sim_time_s = self.sim_time_s(self.state.step);
+        if let Some((ci, reason)) = self.work.comfort_rejected.take() {
+            let zone = self.model.info.zones[ci].name.clone();
+            return Err(SimError::Comfort { step: self.state.step, zone, reason: reason.to_string() });
+        }
         Ok(&self.obs)
     }
 

@@ -28,6 +28,12 @@ pub enum SimError {
     Setpoints { step: u64, source: SetpointError },
     #[error("the episode ended after {steps} steps; no further step can be taken")]
     EpisodeOver { steps: u64 },
+    /// An occupied zone's conditions lie outside what the comfort model accepts (non-finite or
+    /// physically impossible inputs): its PMV is undefined. The observation says NaN, never 0
+    /// (which would read as perfect comfort), and the episode cannot go on: every consumer (KPIs,
+    /// reward, planner, training data) treats a non-finite value as an error.
+    #[error("step {step}: zone {zone} is occupied in conditions the comfort model rejects ({reason}); its PMV is undefined")]
+    Comfort { step: u64, zone: String, reason: String },
     #[error("{0}")]
     Backend(String),
 }

@@ -533,3 +533,38 @@ fn a_missing_building_file_is_a_clear_error() {
     let e = EmbeddedSimulator::new(cfg).unwrap_err().to_string();
     assert!(e.contains("/nonexistent/b.epJSON"), "{e}");
 }
+
+/// Issue 15: a PMV the comfort model rejects was recorded as 0.0, which reads as perfect comfort.
+/// Occupants in a 40 m/s indoor gale (beyond the model's 30 m/s): the first occupied step fails,
+/// naming the zone and the reason, and the observation holds NaN, not 0.
+#[test]
+fn a_pmv_the_comfort_model_rejects_is_an_error_not_perfect_comfort() {
+    use mb2c_building::building::{BUILTIN_BUILDING, BUILTIN_BUILDING_NAME, BUILTIN_SIZING, BUILTIN_SIZING_NAME};
+    let mut doc: serde_json::Value = serde_json::from_str(BUILTIN_BUILDING).unwrap();
+    doc["Schedule:Compact"]["AirVelocitySch"]["data"][3]["field"] = serde_json::json!(40.0);
+    let mut cfg = EmbeddedConfig::new(weather("chicago"), days(1, 8, 1));
+    cfg.building = BuildingSource::Text {
+        name: BUILTIN_BUILDING_NAME.into(),
+        text: doc.to_string(),
+        sizing: Some((BUILTIN_SIZING_NAME.into(), BUILTIN_SIZING.into())),
+    };
+    let mut sim = EmbeddedSimulator::new(cfg).expect("the building itself loads");
+    let setpoints = Setpoints::uniform(sim.info().zones.len(), 21.1, 23.3);
+    let mut steps = 0;
+    let err = loop {
+        match sim.step(&setpoints, false) {
+            Ok(obs) => {
+                for (z, occupied) in obs.zones.iter().zip(&obs.environment.occupied) {
+                    assert!(!occupied || z.pmv != 0.0, "step {steps}: an occupied zone with PMV 0");
+                }
+                steps += 1;
+                assert!(steps < 96, "no occupied step in a weekday");
+            }
+            Err(e) => break e,
+        }
+    };
+    let SimError::Comfort { zone, reason, .. } = &err else { panic!("{err}") };
+    assert!(zone.starts_with("SPACE") && reason.contains("air_speed_m_s = 40"), "{err}");
+    assert!(sim.observation().zones.iter().any(|z| z.pmv.is_nan()), "the observation says undefined");
+    assert!(err.to_string().contains("PMV is undefined"), "{err}");
+}
