@@ -238,7 +238,9 @@ pub fn split_rows(rows: usize, validation_fraction: f64, seed: u64) -> (Vec<usiz
     rng.set_stream(crate::SPLIT_STREAM);
     order.shuffle(&mut rng);
     let validation = if validation_fraction > 0.0 {
-        ((rows as f64 * validation_fraction).round() as usize).clamp(1, rows.saturating_sub(1))
+        // At least one row, and one left to train on (none when there are fewer than two rows:
+        // `clamp` would panic on 1 > 0).
+        ((rows as f64 * validation_fraction).round() as usize).max(1).min(rows.saturating_sub(1))
     } else {
         0
     };
@@ -379,6 +381,9 @@ mod tests {
         assert_eq!(all, (0..100).collect::<Vec<_>>());
         assert_eq!(split_rows(3, 0.0, 1).1.len(), 0);
         assert_eq!(split_rows(2, 0.9, 1).0.len(), 1, "training keeps at least one row");
+        // One row or none: nothing to hold out (clamp(1, 0) used to panic here).
+        assert_eq!(split_rows(1, 0.2, 1), (vec![0], vec![]));
+        assert_eq!(split_rows(0, 0.2, 1), (vec![], vec![]));
     }
 
     #[test]

@@ -140,10 +140,12 @@ impl SetpointBounds {
     }
 
     /// Projects one zone's (heating, cooling) pair into the feasible set: clamp to the bounds, then
-    /// restore the deadband by moving both setpoints apart symmetrically (within bounds).
+    /// restore the deadband by moving both setpoints apart symmetrically (within bounds). Bounds
+    /// come from messages, so a min above its max (or NaN) must not panic as `f64::clamp` does:
+    /// the result is then meaningless, and `validate` rejects it.
     pub fn project(&self, heating: f64, cooling: f64) -> (f64, f64) {
-        let mut h = heating.clamp(self.heating_min_c, self.heating_max_c);
-        let mut c = cooling.clamp(self.cooling_min_c, self.cooling_max_c);
+        let mut h = heating.max(self.heating_min_c).min(self.heating_max_c);
+        let mut c = cooling.max(self.cooling_min_c).min(self.cooling_max_c);
         let gap = c - h;
         if gap < self.min_deadband_k {
             let short = self.min_deadband_k - gap;
@@ -490,6 +492,12 @@ mod tests {
         let mut nan = Setpoints::uniform(5, 21.0, 24.0);
         nan.cooling_c[3] = f64::NAN;
         assert!(matches!(b.validate(&nan, 5), Err(SetpointError::CoolingOutOfBounds { zone: 3, .. })));
+        // Bounds from a message with min > max or NaN: no panic (f64::clamp would), and the
+        // result does not validate.
+        let crossed = SetpointBounds { heating_min_c: 25.0, heating_max_c: 15.0, ..b };
+        let (h, c) = crossed.project(20.0, 24.0);
+        assert!(crossed.validate(&Setpoints::uniform(1, h, c), 1).is_err());
+        let _ = SetpointBounds { cooling_min_c: f64::NAN, ..b }.project(20.0, 24.0);
         for (h, c) in [(25.0, 10.0), (22.2, 22.2), (-5.0, 99.0), (21.0, 21.2), (18.0, 22.0)] {
             let (ph, pc) = b.project(h, c);
             let sp = Setpoints { heating_c: vec![ph], cooling_c: vec![pc] };
