@@ -312,7 +312,7 @@ fn parse_date(s: &str) -> Option<(u32, u32)> {
 fn parse_time(s: &str) -> Option<u16> {
     let (h, m) = s.split_once(':')?;
     let (h, m): (u16, u16) = (h.trim().parse().ok()?, m.trim().parse().ok()?);
-    let t = h * 60 + m;
+    let t = h.checked_mul(60)?.checked_add(m)?;
     (m < 60 && t > 0 && t <= 1440).then_some(t)
 }
 

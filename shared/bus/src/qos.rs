@@ -112,10 +112,10 @@ pub const BATCH_MAX_NODES: usize = 8;
 /// Default largest batch: 10 000 samples × 40 steps × 25 values (f32), i.e. 40 MB each way.
 pub const BATCH_DEFAULT_MAX_FLOATS: usize = 10_000 * 40 * 25;
 
-/// Largest payload of a batch (rollout) port: 256 MiB, 6× the default batch. A port's segment
+/// Largest payload of a batch (rollout) port: 64 MiB, 1.6× the default batch. A port's segment
 /// holds [`BATCH_SEGMENT_SLOTS`] payloads; both are checked before the segment is created, so an
 /// oversized batch is an error, not a sparse file of terabytes in /dev/shm.
-pub const BATCH_MAX_PAYLOAD_BYTES: u64 = 256 << 20;
+pub const BATCH_MAX_PAYLOAD_BYTES: u64 = 64 << 20;
 /// Payloads one batch port's data segment holds, as iceoryx2 0.10 sizes it for the settings above
 /// (measured: `shared/bus/tests/bus.rs`, `batch_segment_size_matches_the_estimate`).
-pub const BATCH_SEGMENT_SLOTS: u64 = 8;
+pub const BATCH_SEGMENT_SLOTS: u64 = 48;

@@ -102,6 +102,18 @@ impl Recording {
             }
             Err(e) => return Err(mcap_err(&path)(e)),
         };
+        // Decompression allocates a chunk index's uncompressed size before anything is checked:
+        // a flipped bit in the summary asked for 35 TB and aborted `info` (found by the fuzz
+        // harness). The writer's chunks hold ~2 s of messages.
+        if let Some(index) = summary.chunk_indexes.iter().find(|c| c.uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES) {
+            return Err(RecordingError::Invalid {
+                path,
+                reason: format!(
+                    "the chunk at offset {} claims {} uncompressed bytes (at most {MAX_CHUNK_UNCOMPRESSED_BYTES})",
+                    index.chunk_start_offset, index.uncompressed_size
+                ),
+            });
+        }
         let mut metadata = Vec::with_capacity(summary.metadata_indexes.len());
         for index in &summary.metadata_indexes {
             metadata.push(mcap::read::metadata(&bytes, index).map_err(mcap_err(&path))?);
@@ -234,6 +246,9 @@ impl Recording {
         })
     }
 }
+
+/// Largest uncompressed chunk the reader accepts (the same bound as recovery's record limit).
+const MAX_CHUNK_UNCOMPRESSED_BYTES: u64 = 1 << 30;
 
 /// Iterator over [`RawMessage`]s (see [`Recording::raw_messages`]).
 pub struct RawMessages<'r> {

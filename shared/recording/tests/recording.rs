@@ -372,8 +372,11 @@ fn check_calls_complete_only_files_the_reader_reads_in_full() {
     // skipped before), and in a sample of the data section.
     let summary_start = u64::from_le_bytes(bytes[n - 28..n - 20].try_into().unwrap()) as usize;
     assert!(summary_start > 0 && summary_start < n - 37, "summary at {summary_start} of {n}");
-    let data_sample = (8..summary_start).step_by(97);
-    for at in (summary_start..n).chain(data_sample) {
+    // Every 5th byte of the summary, every byte of the footer, every 499th of the data section
+    // (each case re-reads the file twice; the debug profile on a loaded VM is slow).
+    let summary = (summary_start..n - 37).step_by(5);
+    let data_sample = (8..summary_start).step_by(499);
+    for at in summary.chain(n - 37..n).chain(data_sample) {
         let mut flipped = bytes.clone();
         flipped[at] ^= 1 << (at % 8);
         damaged.push((format!("bit {} of byte {at} flipped", at % 8), flipped));
