@@ -79,6 +79,73 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
+/// Why a framed file's header refused it (the header of [`frame`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
+    #[error("{len} bytes are too short (the header alone is {HEADER_LEN})")]
+    TooShort { len: usize },
+    #[error("the first bytes are {found:?}, expected {expected:?}")]
+    BadMagic { found: [u8; 8], expected: [u8; 8] },
+    #[error("format version {found} is not supported (this build reads version {supported})")]
+    UnsupportedVersion { found: u32, supported: u32 },
+    #[error("truncated or padded: the header announces {expected} payload bytes, {found} follow")]
+    Length { expected: u64, found: usize },
+    #[error("corrupted: payload checksum {found:#018x}, header says {expected:#018x}")]
+    Checksum { expected: u64, found: u64 },
+}
+
+impl From<FrameError> for ModelFileError {
+    fn from(e: FrameError) -> Self {
+        match e {
+            FrameError::TooShort { len } => Self::TooShort { len },
+            FrameError::BadMagic { found, .. } => Self::BadMagic { found },
+            FrameError::UnsupportedVersion { found, .. } => Self::UnsupportedVersion { found },
+            FrameError::Length { expected, found } => Self::Length { expected, found },
+            FrameError::Checksum { expected, found } => Self::Checksum { expected, found },
+        }
+    }
+}
+
+/// The file layout above around any payload: `magic`, `version`, length, FNV-1a checksum, body.
+/// Model files and policy files (`mb2c-ppo`) share it.
+pub fn frame(magic: [u8; 8], version: u32, body: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(HEADER_LEN + body.len());
+    out.extend_from_slice(&magic);
+    out.extend_from_slice(&version.to_le_bytes());
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(&fnv1a(body).to_le_bytes());
+    out.extend_from_slice(body);
+    out
+}
+
+/// The payload of a [`frame`]d file, after checking its magic, version, length and checksum
+/// (before any decoding, so that a foreign, truncated or corrupted file is named as such).
+pub fn unframe(bytes: &[u8], magic: [u8; 8], version: u32) -> Result<&[u8], FrameError> {
+    if bytes.len() < HEADER_LEN {
+        return Err(FrameError::TooShort { len: bytes.len() });
+    }
+    let field = |at: usize, len: usize| &bytes[at..at + len];
+    let found: [u8; 8] = field(0, 8).try_into().expect("8 bytes");
+    if found != magic {
+        return Err(FrameError::BadMagic { found, expected: magic });
+    }
+    let found = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
+    if found != version {
+        return Err(FrameError::UnsupportedVersion { found, supported: version });
+    }
+    let expected = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
+    let body = &bytes[HEADER_LEN..];
+    if expected != body.len() as u64 {
+        return Err(FrameError::Length { expected, found: body.len() });
+    }
+    let checksum = u64::from_le_bytes(field(20, 8).try_into().expect("8 bytes"));
+    let found = fnv1a(body);
+    if found != checksum {
+        return Err(FrameError::Checksum { expected: checksum, found });
+    }
+    Ok(body)
+}
+
 impl Ensemble {
     /// The model file's bytes.
     pub fn to_bytes(&self) -> Result<Vec<u8>, ModelFileError> {
@@ -91,39 +158,12 @@ impl Ensemble {
             members: self.members().iter().map(|m| m.parameters().to_vec()).collect(),
         };
         let body = mb2c_codec::encode(&payload).map_err(ModelFileError::Encode)?;
-        let mut out = Vec::with_capacity(HEADER_LEN + body.len());
-        out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        out.extend_from_slice(&fnv1a(&body).to_le_bytes());
-        out.extend_from_slice(&body);
-        Ok(out)
+        Ok(frame(MAGIC, FORMAT_VERSION, &body))
     }
 
     /// Reads a model file's bytes, checking header, checksum and consistency.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelFileError> {
-        if bytes.len() < HEADER_LEN {
-            return Err(ModelFileError::TooShort { len: bytes.len() });
-        }
-        let field = |at: usize, len: usize| &bytes[at..at + len];
-        let magic: [u8; 8] = field(0, 8).try_into().expect("8 bytes");
-        if magic != MAGIC {
-            return Err(ModelFileError::BadMagic { found: magic });
-        }
-        let version = u32::from_le_bytes(field(8, 4).try_into().expect("4 bytes"));
-        if version != FORMAT_VERSION {
-            return Err(ModelFileError::UnsupportedVersion { found: version });
-        }
-        let expected = u64::from_le_bytes(field(12, 8).try_into().expect("8 bytes"));
-        let body = &bytes[HEADER_LEN..];
-        if expected != body.len() as u64 {
-            return Err(ModelFileError::Length { expected, found: body.len() });
-        }
-        let checksum = u64::from_le_bytes(field(20, 8).try_into().expect("8 bytes"));
-        let found = fnv1a(body);
-        if found != checksum {
-            return Err(ModelFileError::Checksum { expected: checksum, found });
-        }
+        let body = unframe(bytes, MAGIC, FORMAT_VERSION)?;
         let payload: ModelPayload = mb2c_codec::decode(body).map_err(ModelFileError::Decode)?;
         Self::from_payload(payload)
     }

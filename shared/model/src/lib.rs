@@ -23,7 +23,7 @@ pub mod weighting;
 
 pub use dataset::{DataRange, Dataset, DatasetError, LayoutMismatch, Normalisation, VariableNames, split_rows};
 pub use ensemble::{Ensemble, ShapeError, TrainingInfo};
-pub use file::{FORMAT_VERSION, ModelFileError, ModelPayload};
+pub use file::{FORMAT_VERSION, FrameError, ModelFileError, ModelPayload, frame, unframe};
 pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
 pub use train::{
     EarlyStopping, MemberMetrics, TrainConfig, TrainError, TrainProgress, ValidationMetrics, VariableErrors, train,

@@ -162,6 +162,24 @@ impl Mlp {
                 *d = e * scale;
             }
         }
+        self.backpropagate(input, batch, ws);
+        loss / batch as f64
+    }
+
+    /// The backward pass of any loss of the output: `output_gradient` (row-major `batch × output`)
+    /// is dL/dy of the rows [`Mlp::forward`] last computed in `ws` from `input`; leaves dL/dθ in
+    /// `ws.gradient()`. Losses other than the squared error (a policy's surrogate, a value head's)
+    /// compute their dL/dy from the forward output themselves.
+    pub fn backward(&self, input: &[f32], output_gradient: &[f32], batch: usize, ws: &mut Workspace) {
+        assert!(ws.deltas.len() == self.spans.len(), "workspace was made for inference only");
+        self.check(input, batch, ws);
+        let n = batch * self.shape.output;
+        ws.deltas[self.spans.len() - 1][..n].copy_from_slice(&output_gradient[..n]);
+        self.backpropagate(input, batch, ws);
+    }
+
+    /// From the last layer's δ (in `ws.deltas`) down to dL/dθ.
+    fn backpropagate(&self, input: &[f32], batch: usize, ws: &mut Workspace) {
         for (l, span) in self.spans.iter().enumerate().rev() {
             let x = if l == 0 { &input[..batch * span.inputs] } else { &ws.activations[l - 1][..batch * span.inputs] };
             let (deltas_below, deltas_here) = ws.deltas.split_at_mut(l);
@@ -199,7 +217,15 @@ impl Mlp {
                 }
             }
         }
-        loss / batch as f64
+    }
+
+    /// Multiplies the last layer's weights and biases by `factor` (a policy head starts near zero,
+    /// as Stable-Baselines3 initialises its action layer with gain 0.01).
+    pub fn scale_output_layer(&mut self, factor: f32) {
+        let span = self.spans[self.spans.len() - 1];
+        for p in &mut self.params[span.offset..span.offset + span.inputs * span.outputs + span.outputs] {
+            *p *= factor;
+        }
     }
 
     fn check(&self, input: &[f32], batch: usize, ws: &Workspace) {
@@ -257,9 +283,14 @@ impl Workspace {
         self.max_batch
     }
 
-    /// The gradient left by the last [`Mlp::forward_backward`].
+    /// The gradient left by the last [`Mlp::forward_backward`] or [`Mlp::backward`].
     pub fn gradient(&self) -> &[f32] {
         &self.gradient
+    }
+
+    /// The gradient, to scale (gradient-norm clipping) before the optimiser step.
+    pub fn gradient_mut(&mut self) -> &mut [f32] {
+        &mut self.gradient
     }
 }
 
@@ -365,6 +396,25 @@ mod tests {
             assert!(err < 2e-3, "parameter {i}: analytic {analytic} vs numeric {numeric}");
         }
         assert!(worst.is_finite());
+    }
+
+    #[test]
+    fn backward_from_an_output_gradient_is_the_squared_error_gradient() {
+        // dε/dy of ε = (1/B) Σ ½‖y − t‖² is (y − t)/B: `backward` given it must reproduce
+        // `forward_backward` bit for bit.
+        let shape = MlpShape::new(4, vec![8], 3);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mlp = Mlp::xavier(shape.clone(), &mut rng);
+        let batch = 6;
+        let x: Vec<f32> = (0..batch * 4).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let t: Vec<f32> = (0..batch * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut ws = Workspace::for_training(&shape, batch);
+        mlp.forward_backward(&x, &t, batch, &mut ws);
+        let expected = ws.gradient().to_vec();
+        let y = mlp.forward(&x, batch, &mut ws).to_vec();
+        let dy: Vec<f32> = y.iter().zip(&t).map(|(y, t)| (y - t) * (1.0 / batch as f32)).collect();
+        mlp.backward(&x, &dy, batch, &mut ws);
+        assert_eq!(ws.gradient(), &expected[..]);
     }
 
     #[test]
