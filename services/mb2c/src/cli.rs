@@ -50,6 +50,9 @@ enum Command {
     /// Energy against comfort: rule-based over setpoints and optimal start, the model-based
     /// controllers over a comfort knob; tables, SVG plots and MB2C's saving at equal comfort.
     Frontier(FrontierArgs),
+    /// Learning curves: evaluation reward against environment steps of data, PPO and the
+    /// model-based controllers, with parity and convergence points (table + SVG plots).
+    LearningCurve(LearningCurveArgs),
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -181,6 +184,7 @@ enum ControllerArg {
     RandomShooting,
     Cem,
     Mppi,
+    Ppo,
 }
 
 impl From<ControllerArg> for ControllerKind {
@@ -191,8 +195,62 @@ impl From<ControllerArg> for ControllerKind {
             ControllerArg::RandomShooting => ControllerKind::RandomShooting,
             ControllerArg::Cem => ControllerKind::Cem,
             ControllerArg::Mppi => ControllerKind::Mppi,
+            ControllerArg::Ppo => ControllerKind::Ppo,
         }
     }
+}
+
+#[derive(Debug, clap::Args)]
+struct LearningCurveArgs {
+    /// Base scenario (TOML); the defaults without one.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Sites (built-in weather names or EPW paths), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "fresno,chicago")]
+    weather: Vec<String>,
+    /// The evaluation month (1–12).
+    #[arg(long, default_value_t = 1)]
+    month: u32,
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "ppo,mb-enn-mppi,mb-dnn-rs")]
+    methods: Vec<crate::learning::Method>,
+    /// Which policy collects the model-based methods' data.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "exploration,rule-based")]
+    data: Vec<crate::learning::DataKind>,
+    /// Days of collected data, in the order the cases run.
+    #[arg(long, value_delimiter = ',', default_value = "7,14,30,60,120,182,365")]
+    days: Vec<u32>,
+    /// PPO's training budget in environment steps.
+    #[arg(long, default_value_t = 1_000_000)]
+    ppo_steps: u64,
+    /// Evaluate PPO every this many steps.
+    #[arg(long, default_value_t = 16_384)]
+    ppo_eval_every: u64,
+    /// Environments stepped together.
+    #[arg(long, default_value_t = 8)]
+    ppo_envs: usize,
+    /// PPO's Adam step size (Stable-Baselines3: 3e-4).
+    #[arg(long, default_value_t = 3e-4)]
+    ppo_learning_rate: f32,
+    /// Steps per environment per rollout (Stable-Baselines3: 2048).
+    #[arg(long, default_value_t = 2048)]
+    ppo_n_steps: usize,
+    /// Discount (Stable-Baselines3: 0.99).
+    #[arg(long, default_value_t = 0.99)]
+    ppo_gamma: f64,
+    /// Days before the month PPO trains in.
+    #[arg(long, default_value_t = 60)]
+    ppo_train_days: u32,
+    /// Length of a PPO training episode in days.
+    #[arg(long, default_value_t = 7)]
+    ppo_episode_days: u32,
+    /// Finished cases, models and collected data.
+    #[arg(long, default_value = "learning-curve/cache")]
+    cache: PathBuf,
+    /// Where the table and the plots go.
+    #[arg(long, default_value = "learning-curve")]
+    out: PathBuf,
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -259,6 +317,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Train(args) => crate::train::run(args),
         Command::Compare(args) => compare(args),
         Command::Frontier(args) => frontier(args),
+        Command::LearningCurve(args) => learning_curve(args),
         Command::Recordings { command } => recordings(command),
         Command::Replay { file, domain, topics, speed, linger_s } => {
             anyhow::ensure!(linger_s.is_finite() && linger_s >= 0.0, "--linger-s must be a number of seconds ≥ 0, not {linger_s}");
@@ -390,6 +449,52 @@ fn frontier(args: FrontierArgs) -> anyhow::Result<i32> {
     println!("{summary}");
     println!("tables and plots in {}", request.out.display());
     Ok(if result.failures.is_empty() { 0 } else { 1 })
+fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
+    use crate::learning::{CurveRequest, run};
+    let mut base = match &args.scenario {
+        Some(path) => Scenario::from_path(path)?,
+        None => Scenario::default(),
+    };
+    base.recording.dir = args.cache.join("recordings");
+    base.model.dir = args.cache.join("models");
+    let config = mb2c_ppo::PpoConfig {
+        n_envs: args.ppo_envs,
+        learning_rate: args.ppo_learning_rate,
+        n_steps: args.ppo_n_steps,
+        gamma: args.ppo_gamma,
+        seed: base.seed_for("ppo"),
+        ..mb2c_ppo::PpoConfig::default()
+    };
+    config.validate().map_err(|e| anyhow::anyhow!(e))?;
+    let ppo = crate::ppo_train::PpoRun {
+        config,
+        steps: args.ppo_steps,
+        evaluate_every: args.ppo_eval_every.max(1),
+        train_days: args.ppo_train_days,
+        episode_days: args.ppo_episode_days,
+    };
+    let request = CurveRequest {
+        base,
+        sites: args.weather,
+        month: args.month,
+        methods: args.methods,
+        data: args.data,
+        days: args.days,
+        ppo,
+        cache: args.cache,
+        out: args.out,
+        quiet: args.quiet,
+    };
+    let started = std::time::Instant::now();
+    let (points, failures) = run(&request)?;
+    println!(
+        "{} points, {} failed cases; wrote {} ({:.0} s)",
+        points.len(),
+        failures.len(),
+        request.out.join("learning-curve.md").display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(if failures.is_empty() { 0 } else { 2 })
 }
 
 fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {

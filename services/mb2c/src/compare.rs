@@ -29,6 +29,9 @@ pub enum Config {
     /// MB-ENN-MPPI on the comfort-band objective: |PMV| up to [`BAND_TOLERANCE`] free, the
     /// paper's slope beyond it (not in the paper).
     MbEnnMppiBand,
+    /// Model-free: a PPO policy trained (in process, `ppo_train`'s defaults: 10⁶ steps) in the
+    /// days before the month, then run through the services like every other controller.
+    Ppo,
 }
 
 /// |PMV| the band variant leaves free: 0.2 below the 0.7 comfort limit, a margin for model error.
@@ -47,6 +50,7 @@ impl Config {
             Config::MbEnnMppi => "MB-ENN-MPPI",
             Config::GtMppi => "GT-MPPI",
             Config::MbEnnMppiBand => "MB-ENN-MPPI-band",
+            Config::Ppo => "PPO",
         }
     }
 
@@ -92,6 +96,11 @@ impl Config {
                 s.reward.band = BAND_TOLERANCE;
                 s.reward.steepness = 1.0;
             }
+            Config::Ppo => {
+                c.kind = ControllerKind::Ppo;
+                c.policy = models.policy.clone();
+                s.model.path = None;
+            }
         }
         s
     }
@@ -105,6 +114,8 @@ pub struct TrainedModels {
     /// M = 1 (MB-DNN).
     pub single: PathBuf,
     pub training_data: Vec<PathBuf>,
+    /// The PPO policy of the site and month (when PPO is compared).
+    pub policy: Option<PathBuf>,
 }
 
 /// What to compare.
@@ -146,10 +157,17 @@ pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Re
             base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);
             let base = Scenario::from_toml(&base.to_toml(), "the comparison's base scenario")?;
             let fitted = base.reward.normaliser == mb2c_scenario::NormaliserKind::Fitted;
-            let learned = request.configs.iter().any(|c| !matches!(c, Config::RuleBased | Config::GtMppi));
-            let models = if learned || fitted { train_models(&base, request.quiet)? } else { TrainedModels::default() };
+            let learned = request.configs.iter().any(|c| !matches!(c, Config::RuleBased | Config::GtMppi | Config::Ppo));
+            let mut models = if learned || fitted { train_models(&base, request.quiet)? } else { TrainedModels::default() };
             let mut base = base;
             crate::job::fit_reward_normaliser(&mut base, &models.training_data)?;
+            if request.configs.contains(&Config::Ppo) {
+                let policy = base.model.dir.join(format!("{}.ppo", launch::run_id(&base)));
+                std::fs::create_dir_all(&base.model.dir)?;
+                println!("{site} month {month:02}: training PPO → {}", policy.display());
+                crate::ppo_train::train(&base, &crate::ppo_train::PpoRun::default(), &policy, request.quiet, |_| {})?;
+                models.policy = Some(policy);
+            }
             for &config in &request.configs {
                 let scenario = config.scenario(&base, &models);
                 println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
@@ -242,7 +260,7 @@ pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyh
         std::fs::rename(&tmp, &out).with_context(|| format!("cannot rename {} to {}", tmp.display(), out.display()))?;
         paths.push(out);
     }
-    Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from })
+    Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from, policy: None })
 }
 
 /// Markdown: per site and month, one line per configuration with the energy relative to the
@@ -307,7 +325,7 @@ mod tests {
         let base = Scenario::default();
         let (e, s) = (PathBuf::from("e.enn"), PathBuf::from("s.enn"));
         let data = vec![PathBuf::from("collect.mcap")];
-        let models = TrainedModels { ensemble: e.clone(), single: s.clone(), training_data: data.clone() };
+        let models = TrainedModels { ensemble: e.clone(), single: s.clone(), training_data: data.clone(), policy: Some("p.ppo".into()) };
         let kinds: Vec<_> = Config::ALL.iter().map(|c| c.scenario(&base, &models)).collect();
         assert_eq!(kinds[0].controller.kind, ControllerKind::RuleBased);
         assert_eq!((kinds[1].controller.kind, kinds[1].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&s)));
@@ -322,6 +340,8 @@ mod tests {
         assert!(kinds[1..5].iter().all(|k| k.trainer.history == data));
         let band = Config::MbEnnMppiBand.scenario(&base, &models);
         assert_eq!((band.controller.kind, band.reward.comfort_band()), (ControllerKind::Mppi, (BAND_TOLERANCE, 1.0)));
+        let ppo = Config::Ppo.scenario(&base, &models);
+        assert_eq!((ppo.controller.kind, ppo.controller.policy.as_deref(), ppo.model.path.as_ref()), (ControllerKind::Ppo, Some("p.ppo".as_ref()), None));
         for s in &kinds {
             Scenario::from_toml(&s.to_toml(), "<test>").unwrap();
         }

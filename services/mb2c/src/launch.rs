@@ -110,6 +110,13 @@ pub fn check_model_source(scenario: &Scenario) -> anyhow::Result<()> {
             c.kind.name()
         );
     }
+    // A policy file that cannot be read is named before anything starts (the planner checks it
+    // against the building again once the simulator has described it).
+    if c.kind == mb2c_scenario::ControllerKind::Ppo {
+        let path = c.policy.as_deref().context("controller `ppo` needs controller.policy")?;
+        let bytes = std::fs::read(path).with_context(|| format!("controller.policy: cannot read {}", path.display()))?;
+        mb2c_ppo::PolicyFile::from_bytes(&bytes).with_context(|| format!("controller.policy {}", path.display()))?;
+    }
     // The planner's twin is an embedded simulator: it can only be the ground truth of one.
     if c.kind.needs_model()
         && c.rollouts == mb2c_scenario::RolloutSource::GroundTruth

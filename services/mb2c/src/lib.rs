@@ -3,6 +3,9 @@
 //! - [`compare`]: `mb2c compare`, the paper's six configurations side by side.
 //! - [`frontier`]: `mb2c frontier`, energy against comfort for rule-based and model-based families.
 //! - [`job`]: `mb2c run`'s main job: collect data and train if there is no model, control, compare with the rule-based baseline.
+//! - [`learning`]: `mb2c learning-curve`, reward against the data used, PPO and the model-based controllers
+//!   ([`learning_report`]: table, parity and convergence points, plots; [`ppo_env`], [`ppo_train`]: PPO on the
+//!   embedded building).
 //! - [`launch`]: one run, the services of a scenario as processes in a fresh domain.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`replay`]: a recording back onto the bus.
@@ -14,6 +17,10 @@ pub mod frontier;
 pub mod inprocess;
 pub mod job;
 pub mod launch;
+pub mod learning;
+pub mod learning_report;
+pub mod ppo_env;
+pub mod ppo_train;
 pub mod replay;
 pub mod supervisor;
 pub mod train;

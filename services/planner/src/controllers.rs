@@ -8,6 +8,7 @@ use crate::ground_truth::GroundTruthRollouts;
 use crate::mppi::{Mppi, MppiConfig};
 use crate::noise::NoiseStd;
 use crate::plan::{Clock, PlanInputBuffers, PlanOutput, Planner};
+use crate::ppo::PpoPlanner;
 use crate::rollout::{NoModel, RolloutModel};
 use crate::rule_based::RuleBased;
 use crate::shooting::{RandomShooting, RandomShootingConfig};
@@ -41,6 +42,10 @@ pub fn build(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<Box<dyn
             reward_cost(scenario)?,
         )?),
         ControllerKind::Cem => Box::new(Cem::new(cem_config(scenario), zones, reward_cost(scenario)?)?),
+        ControllerKind::Ppo => {
+            let path = scenario.controller.policy.as_deref().ok_or_else(|| anyhow::anyhow!("controller.policy is missing"))?;
+            Box::new(PpoPlanner::load(path, info, horizon)?)
+        }
     })
 }
 

@@ -35,6 +35,8 @@ pub mod mppi;
 pub mod noise;
 pub mod plan;
 pub mod policy;
+/// A PPO policy as a controller.
+pub mod ppo;
 /// Rollouts served by the predictor process over the bus.
 pub mod remote;
 pub mod rollout;
@@ -56,6 +58,7 @@ pub use plan::{
     Clock, CostStats, PlanError, PlanInput, PlanInputBuffers, PlanOutput, Planner, Timing, check_bounds,
 };
 pub use policy::BasePolicy;
+pub use ppo::PpoPlanner;
 pub use rollout::{
     BatchDynamics, DynamicsRollout, NoModel, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest,
     RolloutStats, StepView,

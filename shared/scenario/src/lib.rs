@@ -136,6 +136,9 @@ pub enum ControllerKind {
     RandomShooting,
     Cem,
     Mppi,
+    /// A policy trained with PPO (`controller.policy`, written by `mb2c learning-curve` or
+    /// `mb2c ppo train`): model-free, no rollouts.
+    Ppo,
 }
 
 impl ControllerKind {
@@ -146,6 +149,7 @@ impl ControllerKind {
             Self::RandomShooting => "random-shooting",
             Self::Cem => "cem",
             Self::Mppi => "mppi",
+            Self::Ppo => "ppo",
         }
     }
     /// Whether this controller needs a dynamics model (learned or ground truth).
@@ -171,6 +175,8 @@ pub struct ControllerSection {
     pub rollouts: RolloutSource,
     pub samples: usize,
     pub horizon: usize,
+    /// The policy file of `kind = "ppo"` (relative paths: to the working directory).
+    pub policy: Option<PathBuf>,
     pub mppi: MppiSection,
     pub cem: CemSection,
     pub exploration: ExplorationSection,
@@ -183,6 +189,7 @@ impl Default for ControllerSection {
             rollouts: RolloutSource::Learned,
             samples: 1000,
             horizon: 20,
+            policy: None,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
@@ -559,6 +566,9 @@ impl Scenario {
                 "simulator.forecast_steps",
                 format!("must be at least controller.horizon ({})", self.controller.horizon),
             ));
+        }
+        if self.controller.kind == ControllerKind::Ppo && self.controller.policy.is_none() {
+            return Err(invalid("controller.policy", "is missing: controller.kind = \"ppo\" needs a policy file".into()));
         }
         if self.controller.samples == 0 {
             return Err(invalid("controller.samples", "must be at least 1".into()));
