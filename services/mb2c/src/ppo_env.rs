@@ -14,8 +14,7 @@ use mb2c_msgs::{Forecast, Layout, Setpoints};
 use mb2c_planner::PlanInputBuffers;
 use mb2c_ppo::{Env, EnvError, EpisodeEnd, FeatureLayout, PolicyLayout, Transition, setpoints_from_action};
 use mb2c_scenario::Scenario;
-use mb2c_simulator::Backend;
-use mb2c_simulator::embedded::{EmbeddedSimulator, Snapshot};
+use mb2c_building::{EmbeddedSimulator, Snapshot};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -50,7 +49,7 @@ pub fn training_scenario(evaluation: &Scenario, train_days: u32) -> anyhow::Resu
 /// `n` environments over `window`'s period with episodes of `episode_days`, and the layout a
 /// policy trained on them has.
 pub fn building_envs(window: &Scenario, n: usize, episode_days: u32) -> anyhow::Result<(Vec<BuildingEnv>, PolicyLayout)> {
-    let mut sim = mb2c_simulator::factory::embedded(window, &crate::launch::run_id(window))?;
+    let mut sim = mb2c_building::from_scenario(window, &crate::launch::run_id(window))?;
     let info = sim.info().clone();
     anyhow::ensure!(
         episode_days >= 1 && episode_days <= window.simulator.days,
