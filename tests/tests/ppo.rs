@@ -62,7 +62,8 @@ fn a_day_of_a_ppo_policy_through_the_processes() {
     let last = broken.len() - 1;
     broken[last] ^= 0xff;
     std::fs::write(&policy, broken).unwrap();
-    let args = ["run", scenario_path.to_str().unwrap(), "--out", scratch.path("bad.mcap").to_str().unwrap(), "--quiet"];
+    let bad = scratch.path("bad.mcap");
+    let args = ["run", scenario_path.to_str().unwrap(), "--out", bad.to_str().unwrap(), "--quiet"];
     let out = mb2c_e2e::run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(120));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "a corrupted policy file ran");
