@@ -6,10 +6,11 @@
 //! a random day of that window, from the state the rule-based policy left the building in on that
 //! day (snapshots taken once, in one rule-based pass over the window), and is truncated after
 //! `episode_days` (the building goes on, so its value is bootstrapped). The reward is the paper's,
-//! exactly as the KPIs compute it (`observation_reward`, default normaliser, ρ = 4 / 0.1).
+//! exactly as the KPIs compute it: the scenario's `[reward]` (`mb2c_control::reward::Reward`, the paper's by default).
 
 use anyhow::Context;
-use mb2c_control::{RewardNormaliser, RewardWeights, RuleBased, observation_reward};
+use mb2c_control::RuleBased;
+use mb2c_control::reward::Reward;
 use mb2c_msgs::{Forecast, Layout, Setpoints};
 use mb2c_planner::PlanInputBuffers;
 use mb2c_ppo::{Env, EnvError, EpisodeEnd, FeatureLayout, PolicyLayout, Transition, setpoints_from_action};
@@ -33,8 +34,7 @@ pub struct BuildingEnv {
     buffers: PlanInputBuffers,
     setpoints: Setpoints,
     action: Vec<f64>,
-    normaliser: RewardNormaliser,
-    weights: RewardWeights,
+    reward: Reward,
 }
 
 /// The scenario of the `train_days` days before `evaluation`'s period (the collection window).
@@ -86,8 +86,7 @@ pub fn building_envs(window: &Scenario, n: usize, episode_days: u32) -> anyhow::
         forecast,
         buffers: PlanInputBuffers::default(),
         setpoints,
-        normaliser: RewardNormaliser::default(),
-        weights: RewardWeights::PAPER,
+        reward: Reward::from_scenario(&window.reward).map_err(|e| anyhow::anyhow!("[reward]: {e}"))?,
     };
     let envs = (0..n).map(|_| env.clone_env()).collect();
     Ok((envs, policy_layout))
@@ -107,8 +106,7 @@ impl BuildingEnv {
             buffers: self.buffers.clone(),
             setpoints: self.setpoints.clone(),
             action: self.action.clone(),
-            normaliser: self.normaliser,
-            weights: self.weights,
+            reward: self.reward.clone(),
         }
     }
 
@@ -145,7 +143,7 @@ impl Env for BuildingEnv {
             self.setpoints.cooling_c[z] = pair[1];
         }
         let obs = self.sim.step(&self.setpoints, false)?;
-        let reward = observation_reward(obs, &self.normaliser, &self.weights);
+        let reward = self.reward.observation(obs);
         self.observe(observation)?;
         let end = if self.sim.steps_taken() >= self.end_step { EpisodeEnd::Truncated } else { EpisodeEnd::No };
         Ok(Transition { reward, end })
