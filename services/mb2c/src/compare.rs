@@ -29,6 +29,9 @@ pub enum Config {
     /// MB-ENN-MPPI on the comfort-band objective: |PMV| up to [`BAND_TOLERANCE`] free, the
     /// paper's slope beyond it (not in the paper).
     MbEnnMppiBand,
+    /// Model-free: a PPO policy trained (in process, `ppo_train`'s defaults: 10⁶ steps) in the
+    /// days before the month, then run through the services like every other controller.
+    Ppo,
 }
 
 /// |PMV| the band variant leaves free: 0.2 below the 0.7 comfort limit, a margin for model error.
@@ -40,7 +43,7 @@ impl Config {
 
     /// Whether the configuration runs over the models trained for its month.
     pub fn needs_trained_models(self) -> bool {
-        !matches!(self, Config::RuleBased | Config::GtMppi)
+        !matches!(self, Config::RuleBased | Config::GtMppi | Config::Ppo)
     }
 
     pub fn name(self) -> &'static str {
@@ -52,6 +55,7 @@ impl Config {
             Config::MbEnnMppi => "MB-ENN-MPPI",
             Config::GtMppi => "GT-MPPI",
             Config::MbEnnMppiBand => "MB-ENN-MPPI-band",
+            Config::Ppo => "PPO",
         }
     }
 
@@ -97,6 +101,11 @@ impl Config {
                 s.reward.band = BAND_TOLERANCE;
                 s.reward.steepness = 1.0;
             }
+            Config::Ppo => {
+                c.kind = ControllerKind::Ppo;
+                c.policy = models.policy.clone();
+                s.model.path = None;
+            }
         }
         s
     }
@@ -110,6 +119,8 @@ pub struct TrainedModels {
     /// M = 1 (MB-DNN).
     pub single: PathBuf,
     pub training_data: Vec<PathBuf>,
+    /// The PPO policy of the site and month (when PPO is compared).
+    pub policy: Option<PathBuf>,
 }
 
 /// What to compare.
@@ -203,6 +214,22 @@ pub fn run(request: &CompareRequest, mut on_case: impl FnMut(Finished<'_>, &Swee
                     continue;
                 }
             }
+            let policy = if request.configs.contains(&Config::Ppo) {
+                let policy = base.model.dir.join(format!("{}.ppo", launch::run_id(&base)));
+                println!("{site} month {month:02}: training PPO → {}", policy.display());
+                let trained = std::fs::create_dir_all(&base.model.dir).map_err(anyhow::Error::from).and_then(|()| {
+                    crate::ppo_train::train(&base, &crate::ppo_train::PpoRun::default(), &policy, request.quiet, |_| {})
+                });
+                match trained {
+                    Ok(_) => Some(policy),
+                    Err(e) => {
+                        fail(&mut sweep, &mut on_case, site, month, Config::Ppo.name(), e.context("training PPO"));
+                        None
+                    }
+                }
+            } else {
+                None
+            };
             for &config in &request.configs {
                 if mb2c_bus::termination_requested() {
                     break 'sweep;
@@ -214,6 +241,15 @@ pub fn run(request: &CompareRequest, mut on_case: impl FnMut(Finished<'_>, &Swee
                         fail(&mut sweep, &mut on_case, site, month, config.name(), anyhow::anyhow!("no models: {why}"));
                         continue;
                     }
+                };
+                let with_policy;
+                let models = if config == Config::Ppo {
+                    // A failed PPO training is reported above, once.
+                    let Some(policy) = &policy else { continue };
+                    with_policy = TrainedModels { policy: Some(policy.clone()), ..models.clone() };
+                    &with_policy
+                } else {
+                    models
                 };
                 match run_case(request, &base, config, models, site, month) {
                     Ok(row) => {
@@ -339,7 +375,7 @@ pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyh
         std::fs::rename(&tmp, &out).with_context(|| format!("cannot rename {} to {}", tmp.display(), out.display()))?;
         paths.push(out);
     }
-    Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from })
+    Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from, policy: None })
 }
 
 /// Markdown: per site and month, one line per configuration with the energy relative to the
@@ -455,7 +491,7 @@ mod tests {
         let base = Scenario::default();
         let (e, s) = (PathBuf::from("e.enn"), PathBuf::from("s.enn"));
         let data = vec![PathBuf::from("collect.mcap")];
-        let models = TrainedModels { ensemble: e.clone(), single: s.clone(), training_data: data.clone() };
+        let models = TrainedModels { ensemble: e.clone(), single: s.clone(), training_data: data.clone(), policy: Some("p.ppo".into()) };
         let kinds: Vec<_> = Config::ALL.iter().map(|c| c.scenario(&base, &models)).collect();
         assert_eq!(kinds[0].controller.kind, ControllerKind::RuleBased);
         assert_eq!((kinds[1].controller.kind, kinds[1].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&s)));
@@ -470,6 +506,8 @@ mod tests {
         assert!(kinds[1..5].iter().all(|k| k.trainer.history == data));
         let band = Config::MbEnnMppiBand.scenario(&base, &models);
         assert_eq!((band.controller.kind, band.reward.comfort_band()), (ControllerKind::Mppi, (BAND_TOLERANCE, 1.0)));
+        let ppo = Config::Ppo.scenario(&base, &models);
+        assert_eq!((ppo.controller.kind, ppo.controller.policy.as_deref(), ppo.model.path.as_ref()), (ControllerKind::Ppo, Some("p.ppo".as_ref()), None));
         for s in &kinds {
             Scenario::from_toml(&s.to_toml(), "<test>").unwrap();
         }
