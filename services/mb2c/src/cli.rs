@@ -159,11 +159,17 @@ enum RecordingsCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// One CSV file per topic, for pandas or a spreadsheet.
+    /// Export a recording: one CSV file per topic (pandas, a spreadsheet), and/or an MCAP file
+    /// with JSON payloads on the simulated clock for Foxglove (layout: docs/foxglove/).
+    #[command(group = clap::ArgGroup::new("format").required(true).multiple(true).args(["csv", "foxglove"]))]
     Export {
         file: PathBuf,
+        /// Directory for the CSV files.
         #[arg(long)]
-        csv: PathBuf,
+        csv: Option<PathBuf>,
+        /// MCAP file to write for Foxglove.
+        #[arg(long)]
+        foxglove: Option<PathBuf>,
     },
 }
 
@@ -333,10 +339,27 @@ fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {
             // Exit 2 when the input was damaged (the repaired copy is written either way).
             Ok(if report.input_complete { 0 } else { 2 })
         }
-        RecordingsCommand::Export { file, csv } => {
-            let written = mb2c_recording::export_csv(&file, &csv)?;
-            for (topic, path, rows) in written {
-                println!("{topic:<12} {rows:>9} rows  {}", path.display());
+        RecordingsCommand::Export { file, csv, foxglove } => {
+            if let Some(csv) = csv {
+                let written = mb2c_recording::export_csv(&file, &csv)?;
+                for (topic, path, rows) in written {
+                    println!("{topic:<12} {rows:>9} rows  {}", path.display());
+                }
+            }
+            if let Some(out) = foxglove {
+                let export = mb2c_recording::export_foxglove(&file, &out)?;
+                for topic in &export.topics {
+                    println!("{:<12} {:>9} messages  {} (json)", topic.topic, topic.messages, topic.type_name);
+                }
+                for (topic, count) in &export.skipped {
+                    println!("{topic:<12} {count:>9} messages  skipped (raw f32, no schema)");
+                }
+                println!(
+                    "wrote {} ({} messages, times on the simulated clock from 1 January {})",
+                    export.path.display(),
+                    export.messages,
+                    export.epoch_year
+                );
             }
             Ok(0)
         }

@@ -1,5 +1,6 @@
-//! MCAP recording of the mb2c bus: writing, reading, recovery of damaged files, CSV export and a
-//! summary for the CLI.
+//! MCAP recording of the mb2c bus: writing, reading, recovery of damaged files, CSV export, a
+//! Foxglove export (JSON payloads on the simulated clock, [`export_foxglove`]) and a summary for
+//! the CLI.
 //!
 //! # File format
 //! - Profile `mb2c`; zstd-compressed chunks of at most 1 MiB; chunk/message/metadata indexes,
@@ -20,6 +21,7 @@
 
 mod csv;
 mod dispatch;
+mod foxglove;
 mod info;
 mod reader;
 mod recover;
@@ -27,6 +29,10 @@ mod writer;
 
 pub use csv::{MAX_ARRAY_COLUMNS, export_csv, flatten_json};
 pub use dispatch::{decode_json, decode_stamp};
+pub use foxglove::{
+    FOXGLOVE_METADATA_NAME, FoxgloveExport, FoxgloveTopic, JSON_ENCODING, admit_null_numbers, export_foxglove,
+    simulated_unix_ns,
+};
 pub use info::{Info, TopicInfo, info};
 pub use reader::{Messages, RawMessage, RawMessages, Recording, RecordingSummary, TopicSummary};
 pub use recover::{RecoveryReport, TopicRecovery, check_and_recover};

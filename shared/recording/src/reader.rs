@@ -118,6 +118,11 @@ impl Recording {
         &self.path
     }
 
+    /// The whole file.
+    pub(crate) fn bytes(&self) -> &[u8] {
+        &self.bytes
+    }
+
     /// All metadata records, in file order.
     pub fn metadata(&self) -> &[mcap::records::Metadata] {
         &self.metadata
