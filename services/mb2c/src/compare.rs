@@ -137,7 +137,7 @@ pub fn run(request: &CompareRequest, mut on_row: impl FnMut(&Row)) -> anyhow::Re
         for &month in &request.months {
             anyhow::ensure!((1..=12).contains(&month), "month {month} is not within 1..=12");
             let mut base = request.base.clone();
-            base.name = format!("{}-{site}-m{month:02}", request.base.name);
+            base.name = format!("{}-{}-m{month:02}", request.base.name, crate::names::site_label(site));
             base.simulator.weather = site.clone();
             base.simulator.start = format!("{month:02}-01");
             base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);

@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mb2c_bus::{Bus, Wake};
 use mb2c_msgs::{BuildingInfo, EpisodeEvent, EpisodeEventKind, EpisodeKpis, Observation};
 use mb2c_scenario::Scenario;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// What `mb2c run` was asked to do.
@@ -32,27 +32,7 @@ pub struct RunOutcome {
     pub aborted: Option<String>,
 }
 
-/// A run id that depends only on the scenario, so that the same scenario and seed give
-/// byte-identical messages (the id is inside every stamp).
-pub fn run_id(scenario: &Scenario) -> String {
-    let weather = Path::new(&scenario.simulator.weather)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| scenario.simulator.weather.clone());
-    let (month, day) = scenario.start_month_day();
-    let raw = format!(
-        "{}-{}-{}{:02}{:02}-{}d-{}-s{}",
-        scenario.name,
-        weather,
-        scenario.simulator.year,
-        month,
-        day,
-        scenario.simulator.days,
-        scenario.controller.kind.name(),
-        scenario.seed
-    );
-    raw.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
-}
+pub use crate::names::run_id;
 
 /// A domain no other run on this machine uses: pid plus a clock-derived suffix.
 pub fn fresh_domain() -> String {
@@ -136,6 +116,7 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         Some(p) => p.clone(),
         None => scenario.recording.dir.join(format!("{run_id}_{}.mcap", utc_stamp())),
     };
+    crate::names::check_file_name(&recording)?;
     if let Some(dir) = recording.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
@@ -152,8 +133,8 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let common = vec![
         "--domain".to_string(),
         domain.clone(),
-        "--run-id".to_string(),
-        run_id.clone(),
+        // `=`: an id is never parsed as an option, whatever it starts with.
+        format!("--run-id={run_id}"),
         "--scenario".to_string(),
         scenario_path.display().to_string(),
     ];

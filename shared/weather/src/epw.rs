@@ -977,6 +977,31 @@ impl Epw {
         Self::from_path(path)
     }
 
+    /// The LOCATION header of a built-in name or an EPW file, from its first line only (for
+    /// labels such as run ids, without reading 8760 hours).
+    pub fn location_of(name_or_path: &str) -> Result<Location, EpwError> {
+        use std::io::BufRead;
+        let io_error = |e: std::io::Error| EpwError {
+            file: name_or_path.to_string(),
+            line: None,
+            field: None,
+            problem: EpwProblem::Io(e.to_string()),
+        };
+        let (source, first_line) = match Self::builtin_file(name_or_path) {
+            Some((file_name, text)) => (file_name.to_string(), text.lines().next().unwrap_or("").to_string()),
+            None => {
+                let file = std::fs::File::open(name_or_path).map_err(io_error)?;
+                let mut line = String::new();
+                std::io::BufReader::new(file).read_line(&mut line).map_err(io_error)?;
+                (name_or_path.to_string(), line)
+            }
+        };
+        let line = first_line.strip_prefix('\u{feff}').unwrap_or(&first_line).trim_end();
+        let ctx = Ctx { file: &source, line: 1 };
+        let fields = header_fields(&ctx, Some(line), HEADER_KEYWORDS[0])?;
+        parse_location(&ctx, &fields)
+    }
+
     /// The name errors use (the file name).
     pub fn source(&self) -> &str {
         &self.source
