@@ -80,4 +80,91 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
     assert!(report.contains("wrote a.enn") && report.contains("held-out newest days"), "{report}");
     train("b.enn");
     assert_eq!(std::fs::read(scratch.path("a.enn")).unwrap(), std::fs::read(scratch.path("b.enn")).unwrap());
+
+    // 6. The Foxglove export of the controlled run: every message JSON that its channel's schema
+    // validates, read with the `mcap` crate alone.
+    foxglove_export_validates(&scratch, &recording);
+
+    // 7. The shadow of the controlled run: the model in use (the run's file, then the retrained
+    // model from its apply step) re-computes the recorded predictions; a candidate is scored.
+    shadow_of_the_run(&scratch, &recording, &model, verdicts[0].is_new_model());
+}
+
+fn foxglove_export_validates(scratch: &Scratch, recording: &Path) {
+    let out = scratch.path("mppi.foxglove.mcap");
+    let args = ["recordings", "export", recording.to_str().unwrap(), "--foxglove", out.to_str().unwrap()];
+    let run = run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(60));
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert!(run.status.success(), "export failed:\n{stdout}\n{}", String::from_utf8_lossy(&run.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    let mut validators = std::collections::HashMap::new();
+    let mut counts = std::collections::BTreeMap::<String, u64>::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let channel = &message.channel;
+        assert_eq!(channel.message_encoding, "json");
+        let schema = channel.schema.as_ref().expect("every exported channel has its schema");
+        let validator = validators.entry(channel.topic.clone()).or_insert_with(|| {
+            let json: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            jsonschema::validator_for(&json).unwrap()
+        });
+        let value: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{e} at {}", e.instance_path)).collect();
+        assert!(errors.is_empty(), "{} seq {}: {errors:?}", channel.topic, message.sequence);
+        // Simulated time: 10 January 1991 00:00 UTC + the step's 15 minutes.
+        if channel.topic == "/obs" {
+            let step = value["stamp"]["step"].as_u64().unwrap();
+            assert_eq!(message.log_time, (663_465_600 + step * 900) * 1_000_000_000);
+        }
+        *counts.entry(channel.topic.clone()).or_default() += 1;
+    }
+    for topic in ["/building", "/obs", "/forecast", "/action", "/plan", "/weights", "/prediction", "/model", "/episode"] {
+        assert!(counts.get(topic).copied().unwrap_or(0) > 0, "{topic} missing from the export: {counts:?}");
+    }
+    assert_eq!(counts["/obs"], 2 * 96 + 1);
+}
+
+fn shadow_of_the_run(scratch: &Scratch, recording: &Path, model: &Path, retrained: bool) {
+    let out = scratch.path("shadow.json");
+    let args = [
+        "shadow",
+        recording.to_str().unwrap(),
+        "--model",
+        "a.enn",
+        "--controller",
+        "mppi",
+        "--day",
+        "1",
+        "--horizon",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let run = run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(300));
+    let stdout = String::from_utf8_lossy(&run.stdout).into_owned();
+    assert!(run.status.success(), "shadow failed:\n{stdout}\n{}", String::from_utf8_lossy(&run.stderr));
+    println!("{stdout}");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let tracks = report["tracks"].as_array().unwrap();
+    assert_eq!(tracks.len(), 2, "the model in use and the candidate");
+    assert_eq!(tracks[0]["label"], "in use");
+    assert_eq!(tracks[0]["origin"], model.strip_prefix(&scratch.0).unwrap_or(model).to_str().unwrap());
+    // Day 1 = steps 96..192; the retrained model (apply step 98) takes over within it.
+    let steps = tracks[0]["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 96);
+    assert_eq!(steps[0]["step"], 96);
+    assert_eq!(steps[0]["model_version"], 1);
+    let version = if retrained { 2 } else { 1 };
+    assert_eq!(steps[2]["model_version"], version, "the retrained model from its apply step on (if it was accepted)");
+    // The shadow's predictions are the predictor's: every recorded prediction of the day.
+    let check = &report["prediction_check"];
+    assert!(check["compared"].as_u64().unwrap() >= 95, "{check}");
+    assert!(check["max_abs_difference"].as_f64().unwrap() < 1e-4, "{check}");
+    for track in tracks {
+        assert_eq!(track["one_step_count"], 96, "{}", track["label"]);
+        assert_eq!(track["horizon_count"], 93, "{}: no 4-step prediction past the run's end", track["label"]);
+        assert!(track["one_step"]["temperature_c"].as_f64().unwrap() > 0.0);
+        assert_eq!(track["actions"]["steps"], 96);
+    }
+    assert!(stdout.contains("in use") && stdout.contains("candidate"), "{stdout}");
 }

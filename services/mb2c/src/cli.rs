@@ -47,6 +47,9 @@ enum Command {
     Train(crate::train::TrainArgs),
     /// The paper's comparison: every configuration over the same months, KPIs side by side.
     Compare(CompareArgs),
+    /// Shadow evaluation: replay a recording into a candidate model (and planner) beside the model
+    /// that was in use; the recorded actions stay what drove the building.
+    Shadow(ShadowArgs),
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -125,6 +128,31 @@ struct CompareArgs {
     out: Option<PathBuf>,
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct ShadowArgs {
+    /// The recording of the run to shadow.
+    recording: PathBuf,
+    /// The candidate model file (`.enn`).
+    #[arg(long)]
+    model: PathBuf,
+    /// The model file the run started with (default: the run scenario's `model.path`); the
+    /// recording's `model` topic supplies the models it changed to.
+    #[arg(long)]
+    in_use: Option<PathBuf>,
+    /// Also shadow this planner (with the run's settings) and compare its actions with the recorded ones.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerArg>,
+    /// Only this simulated day (0 = the first); the whole recording if absent.
+    #[arg(long)]
+    day: Option<u64>,
+    /// Steps of the open-loop prediction.
+    #[arg(long, default_value_t = 20)]
+    horizon: usize,
+    /// The JSON file to write (default: `<recording stem>.shadow.json` beside the recording).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -217,6 +245,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         }
         Command::Train(args) => crate::train::run(args),
         Command::Compare(args) => compare(args),
+        Command::Shadow(args) => shadow(args),
         Command::Recordings { command } => recordings(command),
         Command::Replay { file, domain, topics, speed, linger_s } => {
             anyhow::ensure!(linger_s.is_finite() && linger_s >= 0.0, "--linger-s must be a number of seconds ≥ 0, not {linger_s}");
@@ -320,6 +349,53 @@ fn compare(args: CompareArgs) -> anyhow::Result<i32> {
         std::fs::write(out, &text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
         println!("wrote {}", out.display());
     }
+    Ok(0)
+}
+
+fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
+    use crate::shadow::{Recorded, ShadowModel, ShadowOptions, format_table, shadow};
+    use anyhow::Context;
+    let recorded = Recorded::read(&args.recording)?;
+    let load = |path: &std::path::Path| {
+        mb2c_model::Ensemble::load(path).with_context(|| format!("cannot load the model {}", path.display()))
+    };
+    let mut models = Vec::new();
+    let in_use = args.in_use.clone().or_else(|| {
+        recorded.scenario.uses_learned_model().then(|| recorded.scenario.model.path.clone()).flatten()
+    });
+    if let Some(path) = in_use {
+        let model = load(&path).context("the model in use (give it with --in-use FILE)")?;
+        models.push(ShadowModel {
+            label: "in use".into(),
+            origin: path.display().to_string(),
+            model,
+            version: mb2c_msgs::FILE_MODEL_VERSION,
+            follow_updates: true,
+        });
+    }
+    models.push(ShadowModel {
+        label: "candidate".into(),
+        origin: args.model.display().to_string(),
+        model: load(&args.model)?,
+        version: mb2c_msgs::FILE_MODEL_VERSION,
+        follow_updates: false,
+    });
+    let steps = match args.day {
+        Some(day) => recorded.day_steps(day)?,
+        None => recorded.all_steps(),
+    };
+    let options = ShadowOptions { steps, horizon: args.horizon, controller: args.controller.map(Into::into) };
+    let report = shadow(&recorded, &models, &options)?;
+    print!("{}", format_table(&report));
+    let out = args.out.unwrap_or_else(|| {
+        let stem = args.recording.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let day = args.day.map_or(String::new(), |d| format!(".day{d}"));
+        args.recording.with_file_name(format!("{stem}{day}.shadow.json"))
+    });
+    crate::names::check_file_name(&out)?;
+    let json = serde_json::to_vec_pretty(&report).context("cannot serialise the shadow report")?;
+    std::fs::write(&out, json).with_context(|| format!("cannot write {}", out.display()))?;
+    println!("wrote {}", out.display());
     Ok(0)
 }
 

@@ -6,6 +6,7 @@
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
 //! - [`names`]: run ids and file names from short readable parts.
 //! - [`replay`]: a recording back onto the bus.
+//! - [`shadow`]: `mb2c shadow`, a recorded run replayed into a candidate model and planner.
 //! - [`supervisor`]: child processes, their logs and their exits.
 //! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
@@ -15,5 +16,6 @@ pub mod job;
 pub mod launch;
 pub mod names;
 pub mod replay;
+pub mod shadow;
 pub mod supervisor;
 pub mod train;
