@@ -714,9 +714,10 @@ mod tests {
             assert!(close(*got, want), "{energy:?}");
         }
         assert!(close(track.steps[1].predicted_temperature_c[0], 21.0));
-        // Two steps: T_t + 1.0 against T_{t+2} = 21.5, 21.0, 21.0 (none from step 3: the run ends).
+        // Two steps: T_t + 1.0 = 21.0, 21.5, 22.5 against T_{t+2} = 21.5, 21.0, 21.0 (none from
+        // step 3: the run ends).
         let two: Vec<Option<f64>> = track.steps.iter().map(|s| s.horizon.map(|e| e.temperature_c)).collect();
-        assert!(close(two[0].unwrap(), 0.5) && close(two[1].unwrap(), 0.5) && close(two[2].unwrap(), 0.5), "{two:?}");
+        assert!(close(two[0].unwrap(), 0.5) && close(two[1].unwrap(), 0.5) && close(two[2].unwrap(), 1.5), "{two:?}");
         assert_eq!(two[3], None);
         // The summary is the RMS over the steps.
         let rms = ((0.0 + 0.25 + 1.0 + 0.25) / 4.0f64).sqrt();
