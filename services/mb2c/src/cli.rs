@@ -68,6 +68,9 @@ enum Command {
     /// Learning curves: evaluation reward against environment steps of data, PPO and the
     /// model-based controllers, with parity and convergence points (table + SVG plots).
     LearningCurve(LearningCurveArgs),
+    /// Shadow evaluation: replay a recording into a candidate model (and planner) beside the model
+    /// that was in use; the recorded actions stay what drove the building.
+    Shadow(ShadowArgs),
     /// Inspect, repair and export recordings.
     Recordings {
         #[command(subcommand)]
@@ -190,6 +193,28 @@ struct FrontierArgs {
     /// process is still running the sweep).
     #[arg(long)]
     cached_only: bool,
+struct ShadowArgs {
+    /// The recording of the run to shadow.
+    recording: PathBuf,
+    /// The candidate model file (`.enn`).
+    #[arg(long)]
+    model: PathBuf,
+    /// The model file the run started with (default: the run scenario's `model.path`); the
+    /// recording's `model` topic supplies the models it changed to.
+    #[arg(long)]
+    in_use: Option<PathBuf>,
+    /// Also shadow this planner (with the run's settings) and compare its actions with the recorded ones.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerArg>,
+    /// Only this simulated day (0 = the first); the whole recording if absent.
+    #[arg(long)]
+    day: Option<u64>,
+    /// Steps of the open-loop prediction.
+    #[arg(long, default_value_t = 20)]
+    horizon: usize,
+    /// The JSON file to write (default: `<recording stem>.shadow.json` beside the recording).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -279,11 +304,17 @@ enum RecordingsCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// One CSV file per topic, for pandas or a spreadsheet.
+    /// Export a recording: one CSV file per topic (pandas, a spreadsheet), and/or an MCAP file
+    /// with JSON payloads on the simulated clock for Foxglove (layout: docs/foxglove/).
+    #[command(group = clap::ArgGroup::new("format").required(true).multiple(true).args(["csv", "foxglove"]))]
     Export {
         file: PathBuf,
+        /// Directory for the CSV files.
         #[arg(long)]
-        csv: PathBuf,
+        csv: Option<PathBuf>,
+        /// MCAP file to write for Foxglove.
+        #[arg(long)]
+        foxglove: Option<PathBuf>,
     },
 }
 
@@ -350,6 +381,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Compare(args) => compare(args),
         Command::Frontier(args) => frontier(args),
         Command::LearningCurve(args) => learning_curve(args),
+        Command::Shadow(args) => shadow(args),
         Command::Recordings { command } => recordings(command),
         Command::Report { recordings, baseline, labels, out } => crate::report::run(recordings, baseline, labels, out),
         Command::Replay { file, domain, topics, speed, linger_s } => {
@@ -519,6 +551,8 @@ fn frontier(args: FrontierArgs) -> anyhow::Result<i32> {
     println!("{summary}");
     println!("tables and plots in {}", request.out.display());
     Ok(if result.failures.is_empty() { 0 } else { 1 })
+}
+
 fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
     use crate::learning::{CurveRequest, run};
     let mut base = match &args.scenario {
@@ -567,6 +601,53 @@ fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
     Ok(if failures.is_empty() { 0 } else { 2 })
 }
 
+fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
+    use crate::shadow::{Recorded, ShadowModel, ShadowOptions, format_table, shadow};
+    use anyhow::Context;
+    let recorded = Recorded::read(&args.recording)?;
+    let load = |path: &std::path::Path| {
+        mb2c_model::Ensemble::load(path).with_context(|| format!("cannot load the model {}", path.display()))
+    };
+    let mut models = Vec::new();
+    let in_use = args.in_use.clone().or_else(|| {
+        recorded.scenario.uses_learned_model().then(|| recorded.scenario.model.path.clone()).flatten()
+    });
+    if let Some(path) = in_use {
+        let model = load(&path).context("the model in use (give it with --in-use FILE)")?;
+        models.push(ShadowModel {
+            label: "in use".into(),
+            origin: path.display().to_string(),
+            model,
+            version: mb2c_msgs::FILE_MODEL_VERSION,
+            follow_updates: true,
+        });
+    }
+    models.push(ShadowModel {
+        label: "candidate".into(),
+        origin: args.model.display().to_string(),
+        model: load(&args.model)?,
+        version: mb2c_msgs::FILE_MODEL_VERSION,
+        follow_updates: false,
+    });
+    let steps = match args.day {
+        Some(day) => recorded.day_steps(day)?,
+        None => recorded.all_steps(),
+    };
+    let options = ShadowOptions { steps, horizon: args.horizon, controller: args.controller.map(Into::into) };
+    let report = shadow(&recorded, &models, &options)?;
+    print!("{}", format_table(&report));
+    let out = args.out.unwrap_or_else(|| {
+        let stem = args.recording.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let day = args.day.map_or(String::new(), |d| format!(".day{d}"));
+        args.recording.with_file_name(format!("{stem}{day}.shadow.json"))
+    });
+    crate::names::check_file_name(&out)?;
+    let json = serde_json::to_vec_pretty(&report).context("cannot serialise the shadow report")?;
+    std::fs::write(&out, json).with_context(|| format!("cannot write {}", out.display()))?;
+    println!("wrote {}", out.display());
+    Ok(0)
+}
+
 fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {
     match command {
         RecordingsCommand::Info { file } => {
@@ -583,10 +664,27 @@ fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {
             // Exit 2 when the input was damaged (the repaired copy is written either way).
             Ok(if report.input_complete { 0 } else { 2 })
         }
-        RecordingsCommand::Export { file, csv } => {
-            let written = mb2c_recording::export_csv(&file, &csv)?;
-            for (topic, path, rows) in written {
-                println!("{topic:<12} {rows:>9} rows  {}", path.display());
+        RecordingsCommand::Export { file, csv, foxglove } => {
+            if let Some(csv) = csv {
+                let written = mb2c_recording::export_csv(&file, &csv)?;
+                for (topic, path, rows) in written {
+                    println!("{topic:<12} {rows:>9} rows  {}", path.display());
+                }
+            }
+            if let Some(out) = foxglove {
+                let export = mb2c_recording::export_foxglove(&file, &out)?;
+                for topic in &export.topics {
+                    println!("{:<12} {:>9} messages  {} (json)", topic.topic, topic.messages, topic.type_name);
+                }
+                for (topic, count) in &export.skipped {
+                    println!("{topic:<12} {count:>9} messages  skipped (raw f32, no schema)");
+                }
+                println!(
+                    "wrote {} ({} messages, times on the simulated clock from 1 January {})",
+                    export.path.display(),
+                    export.messages,
+                    export.epoch_year
+                );
             }
             Ok(0)
         }

@@ -268,7 +268,7 @@ pub fn run(request: &CompareRequest, mut on_case: impl FnMut(Finished<'_>, &Swee
 fn month_scenario(request: &CompareRequest, site: &str, month: u32) -> anyhow::Result<Scenario> {
     const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
     let mut base = request.base.clone();
-    base.name = format!("{}-{site}-m{month:02}", request.base.name);
+    base.name = format!("{}-{}-m{month:02}", request.base.name, crate::names::site_label(site));
     base.simulator.weather = site.to_string();
     base.simulator.start = format!("{month:02}-01");
     base.simulator.days = request.days.unwrap_or(DAYS[(month - 1) as usize]);

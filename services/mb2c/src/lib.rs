@@ -9,8 +9,10 @@
 //! - [`launch`]: one run, the services of a scenario as processes in a fresh domain.
 //! - [`lifecycle`]: services that follow their launcher, logs that survive a closed pipe, leftovers removed.
 //! - [`inprocess`]: the same cores in one thread, for tests and quick experiments.
+//! - [`names`]: run ids and file names from short readable parts.
 //! - [`replay`]: a recording back onto the bus.
 //! - [`report`]: `mb2c report`, the HTML report of runs (also written by `run` and `compare`).
+//! - [`shadow`]: `mb2c shadow`, a recorded run replayed into a candidate model and planner.
 //! - [`supervisor`]: child processes, their logs and their exits.
 //! - [`train`]: `mb2c train`, the ensemble from recordings.
 pub mod cli;
@@ -22,9 +24,11 @@ pub mod launch;
 pub mod learning;
 pub mod learning_report;
 pub mod lifecycle;
+pub mod names;
 pub mod ppo_env;
 pub mod ppo_train;
 pub mod replay;
 pub mod report;
+pub mod shadow;
 pub mod supervisor;
 pub mod train;
