@@ -6,8 +6,8 @@
 //! abort or a hang is a bug.
 
 use mb2c_msgs::*;
-use mb2c_simulator::embedded::building::{BUILTIN_BUILDING, BUILTIN_BUILDING_NAME, BUILTIN_SIZING, BUILTIN_SIZING_NAME};
-use mb2c_simulator::embedded::Building;
+use mb2c_building::Building;
+use mb2c_building::building::{BUILTIN_BUILDING, BUILTIN_BUILDING_NAME, BUILTIN_SIZING, BUILTIN_SIZING_NAME};
 use std::path::PathBuf;
 
 /// One parser under test.
@@ -67,8 +67,8 @@ fn run_scenario(input: &[u8]) {
     assert_eq!(again, scenario, "TOML round trip changed the scenario");
     let _ = scenario.start_month_day();
     let _ = scenario.seed_for("mppi");
-    let period = mb2c_simulator::factory::period(&scenario);
-    let _ = mb2c_simulator::embedded::calendar::period_days(&period);
+    let period = mb2c_building::scenario::period(&scenario);
+    let _ = mb2c_building::calendar::period_days(&period);
     let per_day = 96;
     let _ = scenario.trainer.apply_step(u64::from(scenario.simulator.days), per_day);
 }
@@ -104,20 +104,21 @@ fn run_epjson(input: &[u8]) {
 
 // ---- recordings ------------------------------------------------------------------------------
 
-/// A few steps of the embedded simulator under the rule-based fallback: real messages of every
-/// kind the simulator publishes.
+/// A few steps of the embedded building: real messages of every kind the simulator publishes.
 fn simulated_messages() -> (BuildingInfo, Vec<(Observation, Forecast, Action)>) {
     let mut scenario = mb2c_scenario::Scenario::default();
     scenario.simulator.days = 1;
-    let backend = mb2c_simulator::factory::backend(&scenario, "fuzz").expect("the embedded default builds");
-    let info = backend.info().clone();
-    let mut runner = mb2c_simulator::episode::EpisodeRunner::new(backend, 4).expect("an episode starts");
+    let mut sim = mb2c_building::from_scenario(&scenario, "fuzz").expect("the embedded default builds");
+    let info = sim.info().clone();
+    let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
     let mut steps = Vec::new();
     for _ in 0..4 {
-        let obs = runner.observation().clone();
+        let obs = sim.observation().clone();
+        sim.forecast_into(4, &mut forecast);
+        forecast.stamp = obs.stamp.clone();
         let action = Action { stamp: obs.stamp.clone(), setpoints: obs.applied.clone(), controller: "rule-based".into() };
-        steps.push((obs, runner.forecast().clone(), action));
-        runner.advance(None).expect("the fallback step");
+        sim.step(&action.setpoints, false).expect("a step with the applied setpoints");
+        steps.push((obs, forecast.clone(), action));
     }
     (info, steps)
 }
