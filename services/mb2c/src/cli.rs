@@ -449,6 +449,8 @@ fn frontier(args: FrontierArgs) -> anyhow::Result<i32> {
     println!("{summary}");
     println!("tables and plots in {}", request.out.display());
     Ok(if result.failures.is_empty() { 0 } else { 1 })
+}
+
 fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
     use crate::learning::{CurveRequest, run};
     let mut base = match &args.scenario {
