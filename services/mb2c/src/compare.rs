@@ -234,7 +234,7 @@ pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyh
         && dir.is_some_and(|d| trained_models_exist(base, d))
     {
         let models = paths_for(std::slice::from_ref(rec));
-        return Ok(TrainedModels { ensemble: models[0].1.clone(), single: models[1].1.clone(), training_data: vec![rec.clone()] });
+        return Ok(TrainedModels { ensemble: models[0].1.clone(), single: models[1].1.clone(), training_data: vec![rec.clone()], policy: None });
     }
     let partial = recording.as_ref().map(|r| r.with_extension("partial.mcap"));
     let outcome = launch::run(&RunRequest { scenario: collection, recording: partial.clone(), quiet })
