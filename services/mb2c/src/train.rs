@@ -36,6 +36,12 @@ pub struct TrainArgs {
     /// Training seed (initialisations, minibatch order, validation split); default: the scenario's.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Steps of the multi-step (rollout) training loss (1 = the paper's one-step loss).
+    #[arg(long)]
+    pub rollout_steps: Option<usize>,
+    /// Each member trains on its own bootstrap resample of the training rows.
+    #[arg(long)]
+    pub bootstrap: Option<bool>,
     /// Newest days of the data held out for the rollout evaluation.
     #[arg(long, default_value_t = 2)]
     pub validation_days: u32,
@@ -67,6 +73,12 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
     }
     if let Some(s) = args.seed {
         scenario.seed = s;
+    }
+    if let Some(l) = args.rollout_steps {
+        scenario.model.rollout_steps = l;
+    }
+    if let Some(b) = args.bootstrap {
+        scenario.model.bootstrap = b;
     }
     // Overrides go through the same validation as a scenario file.
     let scenario = Scenario::from_toml(&scenario.to_toml(), "the command line")?;

@@ -43,6 +43,8 @@ impl OfflineConfig {
                 seed,
                 early_stopping: None,
                 mode,
+                rollout_steps: model.rollout_steps,
+                bootstrap: model.bootstrap,
             },
             weighting: WeightingConfig { history: model.weight_history, discount: model.weight_discount },
             validation_days: 2,

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"MB2C-ENN";
 /// Bumped on any change of [`ModelPayload`] (bincode is positional).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER_LEN: usize = 28;
 /// Sanity limits on a loaded network (far above any real model).
 const MAX_HIDDEN_LAYERS: usize = 64;

@@ -18,6 +18,7 @@ pub mod ensemble;
 pub mod file;
 pub mod linalg;
 pub mod mlp;
+mod rollout_loss;
 pub mod train;
 pub mod weighting;
 
@@ -26,7 +27,7 @@ pub use ensemble::{Ensemble, ShapeError, TrainingInfo};
 pub use file::{FORMAT_VERSION, ModelFileError, ModelPayload};
 pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
 pub use train::{
-    EarlyStopping, MemberMetrics, TrainConfig, TrainError, TrainProgress, ValidationMetrics, VariableErrors, train,
+    EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainProgress, ValidationMetrics, VariableErrors, train,
 };
 pub use weighting::{EnsembleMode, EnsembleWeighter, WeightingConfig, weights_from_errors};
 
@@ -36,3 +37,5 @@ pub(crate) const SPLIT_STREAM: u64 = 1;
 pub(crate) const INIT_STREAM: u64 = 1 << 32;
 /// Member i's minibatch order uses stream `SHUFFLE_STREAM + i`.
 pub(crate) const SHUFFLE_STREAM: u64 = 2 << 32;
+/// Member i's bootstrap resample uses stream `BOOTSTRAP_STREAM + i`.
+pub(crate) const BOOTSTRAP_STREAM: u64 = 3 << 32;

@@ -162,6 +162,26 @@ impl Mlp {
                 *d = e * scale;
             }
         }
+        self.backward(input, batch, ws, None);
+        loss / batch as f64
+    }
+
+    /// The output rows of the last [`Self::forward`] on `ws` (`batch × output`).
+    pub fn output<'w>(&self, batch: usize, ws: &'w Workspace) -> &'w [f32] {
+        &ws.activations[self.spans.len() - 1][..batch * self.shape.output]
+    }
+
+    /// Where the caller puts dε/dy of the output rows before [`Self::backward`] (`batch × output`).
+    pub fn output_delta_mut<'w>(&self, batch: usize, ws: &'w mut Workspace) -> &'w mut [f32] {
+        assert!(ws.deltas.len() == self.spans.len(), "workspace was made for inference only");
+        &mut ws.deltas[self.spans.len() - 1][..batch * self.shape.output]
+    }
+
+    /// Backward pass of the last [`Self::forward`] of `input` on `ws`, from the output δ in
+    /// [`Self::output_delta_mut`]: writes dε/dθ into `ws.gradient()` and, if asked, dε/dinput
+    /// (`batch × input`) into `input_delta` (what a multi-step loss feeds back through the state).
+    pub fn backward(&self, input: &[f32], batch: usize, ws: &mut Workspace, input_delta: Option<&mut [f32]>) {
+        assert!(ws.deltas.len() == self.spans.len(), "workspace was made for inference only");
         for (l, span) in self.spans.iter().enumerate().rev() {
             let x = if l == 0 { &input[..batch * span.inputs] } else { &ws.activations[l - 1][..batch * span.inputs] };
             let (deltas_below, deltas_here) = ws.deltas.split_at_mut(l);
@@ -182,16 +202,12 @@ impl Mlp {
                     *g += d;
                 }
             }
+            let weights_t = MatRef::transposed(span.weights(&self.params), span.outputs, span.inputs);
             if l > 0 {
                 // δ_below = (δ · Wᵀ) ⊙ relu'(a_below); a ReLU output is positive exactly where its
                 // derivative is 1.
                 let below = &mut deltas_below[l - 1][..batch * span.inputs];
-                matmul(
-                    below,
-                    MatRef::row_major(delta, batch, span.outputs),
-                    MatRef::transposed(span.weights(&self.params), span.outputs, span.inputs),
-                    false,
-                );
+                matmul(below, MatRef::row_major(delta, batch, span.outputs), weights_t, false);
                 for (d, &a) in below.iter_mut().zip(&ws.activations[l - 1][..batch * span.inputs]) {
                     if a <= 0.0 {
                         *d = 0.0;
@@ -199,7 +215,12 @@ impl Mlp {
                 }
             }
         }
-        loss / batch as f64
+        if let Some(out) = input_delta {
+            let span = &self.spans[0];
+            let delta = &ws.deltas[0][..batch * span.outputs];
+            let weights_t = MatRef::transposed(span.weights(&self.params), span.outputs, span.inputs);
+            matmul(&mut out[..batch * span.inputs], MatRef::row_major(delta, batch, span.outputs), weights_t, false);
+        }
     }
 
     fn check(&self, input: &[f32], batch: usize, ws: &Workspace) {

@@ -9,8 +9,10 @@
 use crate::dataset::{Dataset, DatasetError, Normalisation, split_rows};
 use crate::ensemble::{Ensemble, TrainingInfo};
 use crate::mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
+use crate::rollout_loss::{RolloutLoss, Sequences};
 use crate::weighting::EnsembleMode;
-use crate::{INIT_STREAM, SHUFFLE_STREAM};
+use crate::{BOOTSTRAP_STREAM, INIT_STREAM, SHUFFLE_STREAM};
+use rand::Rng;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -27,6 +29,9 @@ pub struct EarlyStopping {
     pub min_relative_improvement: f64,
 }
 
+/// Longest multi-step loss (each step keeps a workspace of activations for the backward pass).
+pub const MAX_ROLLOUT_STEPS: usize = 48;
+
 /// Hyper-parameters of training (defaults: the paper's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -41,6 +46,14 @@ pub struct TrainConfig {
     /// Off by default (the paper trains a fixed 40 epochs).
     pub early_stopping: Option<EarlyStopping>,
     pub mode: EnsembleMode,
+    /// Steps of the multi-step (rollout) loss: each training row starts a rollout of up to this
+    /// many steps through the following rows, the member feeding its own predicted state back in,
+    /// and the loss is ½‖ŝ − s‖² (in Δstate standard deviations) averaged over every step. 1 is
+    /// the paper's one-step loss.
+    pub rollout_steps: usize,
+    /// Each member trains on its own bootstrap resample of the training rows (drawn with
+    /// replacement from its own stream) instead of all of them in another order.
+    pub bootstrap: bool,
 }
 
 impl Default for TrainConfig {
@@ -55,6 +68,8 @@ impl Default for TrainConfig {
             seed: 0,
             early_stopping: None,
             mode: EnsembleMode::Weighted,
+            rollout_steps: 1,
+            bootstrap: false,
         }
     }
 }
@@ -82,6 +97,9 @@ impl TrainConfig {
         }
         if self.epochs == 0 {
             return bad("epochs", "must be at least 1".into());
+        }
+        if !(1..=MAX_ROLLOUT_STEPS).contains(&self.rollout_steps) {
+            return bad("rollout_steps", format!("{} is not within 1..={MAX_ROLLOUT_STEPS}", self.rollout_steps));
         }
         if !(0.0..1.0).contains(&self.validation_fraction) {
             return bad("validation_fraction", format!("{} is not in [0, 1)", self.validation_fraction));
@@ -184,6 +202,10 @@ impl ValidationMetrics {
 
 /// The normalised training and validation matrices, built once and shared by all members.
 struct Prepared {
+    /// Dataset index of each training row (the rows of `train_x`).
+    train_rows: Vec<usize>,
+    /// Every dataset row normalised, for the multi-step loss (only when it is used).
+    sequences: Option<Sequences>,
     input_width: usize,
     output_width: usize,
     train_x: Vec<f32>,
@@ -193,7 +215,7 @@ struct Prepared {
 }
 
 impl Prepared {
-    fn new(data: &Dataset, norm: &Normalisation, train: &[usize], val: &[usize]) -> Self {
+    fn new(data: &Dataset, norm: &Normalisation, train: &[usize], val: &[usize], rollout_steps: usize) -> Self {
         let input_width = data.names().input_dim();
         let output_width = data.names().state_dim();
         let matrix = |rows: &[usize]| {
@@ -207,7 +229,8 @@ impl Prepared {
         };
         let (train_x, train_y) = matrix(train);
         let (val_x, val_y) = matrix(val);
-        Self { input_width, output_width, train_x, train_y, val_x, val_y }
+        let sequences = (rollout_steps > 1).then(|| Sequences::new(data, norm, train));
+        Self { train_rows: train.to_vec(), sequences, input_width, output_width, train_x, train_y, val_x, val_y }
     }
     fn train_rows(&self) -> usize {
         self.train_y.len() / self.output_width
@@ -234,7 +257,7 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &(dyn Fn(&TrainProg
     }
     let (train_rows, val_rows) = split_rows(rows, config.validation_fraction, config.seed);
     let norm = Normalisation::from_rows(data, &train_rows);
-    let prepared = Prepared::new(data, &norm, &train_rows, &val_rows);
+    let prepared = Prepared::new(data, &norm, &train_rows, &val_rows, config.rollout_steps);
     let names = data.names().clone();
     let shape = MlpShape::new(names.input_dim(), config.hidden.clone(), names.state_dim());
     tracing::info!(
@@ -242,6 +265,8 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &(dyn Fn(&TrainProg
         train_rows = train_rows.len(),
         validation_rows = val_rows.len(),
         epochs = config.epochs,
+        rollout_steps = config.rollout_steps,
+        bootstrap = config.bootstrap,
         "training the ensemble"
     );
     // One member per task; rayon runs as many at once as it has threads (one per core), and
@@ -281,7 +306,15 @@ fn train_member(
     let (iw, ow) = (data.input_width, data.output_width);
     let mut batch_x = vec![0.0f32; batch * iw];
     let mut batch_y = vec![0.0f32; batch * ow];
-    let mut order: Vec<usize> = (0..n).collect();
+    // Indices into the training rows: all of them, or the member's bootstrap resample.
+    let mut order: Vec<usize> = if config.bootstrap {
+        let mut bootstrap_rng = ChaCha8Rng::seed_from_u64(config.seed);
+        bootstrap_rng.set_stream(BOOTSTRAP_STREAM + member as u64);
+        (0..n).map(|_| bootstrap_rng.random_range(0..n)).collect()
+    } else {
+        (0..n).collect()
+    };
+    let mut rollout = data.sequences.as_ref().map(|_| (RolloutLoss::new(shape, config.rollout_steps, batch), vec![0usize; batch]));
     let mut best: Option<(f64, Vec<f32>)> = None;
     let mut since_best = 0;
     let mut train_loss = f64::NAN;
@@ -292,12 +325,25 @@ fn train_member(
         let mut rows_seen = 0usize;
         for chunk in order.chunks(batch) {
             let b = chunk.len();
-            for (k, &r) in chunk.iter().enumerate() {
-                batch_x[k * iw..(k + 1) * iw].copy_from_slice(&data.train_x[r * iw..(r + 1) * iw]);
-                batch_y[k * ow..(k + 1) * ow].copy_from_slice(&data.train_y[r * ow..(r + 1) * ow]);
-            }
-            let loss = mlp.forward_backward(&batch_x, &batch_y, b, &mut ws);
-            adam.step(mlp.parameters_mut(), ws.gradient());
+            let loss = match (&mut rollout, &data.sequences) {
+                (Some((rollout, starts)), Some(sequences)) => {
+                    for (s, &k) in starts.iter_mut().zip(chunk) {
+                        *s = data.train_rows[k];
+                    }
+                    let loss = rollout.loss_and_gradient(&mlp, sequences, &starts[..b]);
+                    adam.step(mlp.parameters_mut(), rollout.gradient());
+                    loss
+                }
+                _ => {
+                    for (k, &r) in chunk.iter().enumerate() {
+                        batch_x[k * iw..(k + 1) * iw].copy_from_slice(&data.train_x[r * iw..(r + 1) * iw]);
+                        batch_y[k * ow..(k + 1) * ow].copy_from_slice(&data.train_y[r * ow..(r + 1) * ow]);
+                    }
+                    let loss = mlp.forward_backward(&batch_x, &batch_y, b, &mut ws);
+                    adam.step(mlp.parameters_mut(), ws.gradient());
+                    loss
+                }
+            };
             loss_sum += loss * b as f64;
             rows_seen += b;
         }

@@ -321,3 +321,41 @@ fn early_stopping_stops_and_keeps_the_best_epoch() {
     let kept = model.info().metrics.as_ref().unwrap().members[0].validation_loss;
     assert!((kept - best).abs() <= 1e-6 * best, "kept {kept}, best {best}");
 }
+
+/// One run of the synthetic system: each row's next state is the following row's state.
+fn trajectory(rows: usize, seed: u64) -> Dataset {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut data = Dataset::new(VariableNames::for_zones(&zone_names()));
+    let mut s = random_state(&mut rng);
+    for i in 0..rows {
+        let (a, e) = (random_action(&mut rng), random_environment(&mut rng));
+        let next = step(&s, &a, &e);
+        data.push(i as u64, 900 * i as u64, &s, &a, &e, &next).unwrap();
+        s = next;
+    }
+    data
+}
+
+/// The multi-step loss and the bootstrap are deterministic (thread count included), recorded in
+/// the model file, and a file of the previous format (without them) is refused by name.
+#[test]
+fn rollout_loss_and_bootstrap_are_deterministic_and_kept_in_the_file() {
+    let data = trajectory(800, 8);
+    let config = TrainConfig { rollout_steps: 3, bootstrap: true, ..small_config(2, 3) };
+    let a = train(&data, &config, &|_| {}).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let b = pool.install(|| train(&data, &config, &|_| {}).unwrap());
+    let bytes = a.to_bytes().unwrap();
+    assert!(bytes == b.to_bytes().unwrap(), "retraining with the rollout loss changed the model file");
+    for other in [TrainConfig { rollout_steps: 1, ..config.clone() }, TrainConfig { bootstrap: false, ..config.clone() }] {
+        assert!(train(&data, &other, &|_| {}).unwrap().to_bytes().unwrap() != bytes, "{other:?} trained the same model");
+    }
+    let loaded = mb2c_model::Ensemble::from_bytes(&bytes).unwrap();
+    assert_eq!((loaded.info().config.rollout_steps, loaded.info().config.bootstrap), (3, true));
+    let mut old = bytes.clone();
+    old[8..12].copy_from_slice(&1u32.to_le_bytes());
+    let err = mb2c_model::Ensemble::from_bytes(&old).unwrap_err();
+    assert!(err.to_string().contains("format version 1 is not supported (this build reads version 2)"), "{err}");
+    let bad = TrainConfig { rollout_steps: 0, ..config };
+    assert!(train(&data, &bad, &|_| {}).unwrap_err().to_string().contains("rollout_steps"));
+}

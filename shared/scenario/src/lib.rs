@@ -203,6 +203,9 @@ pub struct MppiSection {
     pub projected_update: bool,
     /// Step-to-step correlation of each sample's perturbation, in [0, 1) (0 = white noise).
     pub noise_correlation: f64,
+    /// Adapt λ at every iteration so that the importance weights have this many effective samples
+    /// (1..=controller.samples); absent: the fixed `lambda`.
+    pub target_ess: Option<f64>,
 }
 
 impl Default for MppiSection {
@@ -210,7 +213,7 @@ impl Default for MppiSection {
         // λ and ρ from a sweep on the embedded building (Chicago, 8–14 January, model trained on
         // the 60 days before; services/planner/README.md): white noise and λ = 1 lost to the
         // rule-based policy on the paper's reward, λ = 0.2 with ρ = 0.9 beat it.
-        Self { sigma_c: 1.0, lambda: 0.2, iterations: 1, projected_update: false, noise_correlation: 0.9 }
+        Self { sigma_c: 1.0, lambda: 0.2, iterations: 1, projected_update: false, noise_correlation: 0.9, target_ess: None }
     }
 }
 
@@ -280,6 +283,10 @@ pub struct ModelSection {
     /// Steps of history in the ensemble weights (C) and its discount (φ).
     pub weight_history: usize,
     pub weight_discount: f64,
+    /// Steps of the multi-step (rollout) training loss (1 = the paper's one-step loss).
+    pub rollout_steps: usize,
+    /// Each member trains on its own bootstrap resample of the training rows.
+    pub bootstrap: bool,
 }
 
 impl Default for ModelSection {
@@ -298,6 +305,10 @@ impl Default for ModelSection {
             weighting: Weighting::Weighted,
             weight_history: 4,
             weight_discount: 0.9,
+            // Two-step loss: 20-step held-out temperature RMSE 0.454 → 0.391 °C over four seeds
+            // (Chicago, the main job's 60-day collection; services/trainer/README.md).
+            rollout_steps: 2,
+            bootstrap: false,
         }
     }
 }
@@ -575,6 +586,11 @@ impl Scenario {
         if !(self.controller.mppi.lambda > 0.0) {
             return Err(invalid("controller.mppi.lambda", "must be positive".into()));
         }
+        if let Some(target) = self.controller.mppi.target_ess
+            && !(target >= 1.0 && target <= self.controller.samples as f64)
+        {
+            return Err(invalid("controller.mppi.target_ess", "must be within 1..=controller.samples".into()));
+        }
         if self.controller.cem.elites == 0 || self.controller.cem.elites > self.controller.samples {
             return Err(invalid("controller.cem.elites", "must be within 1..=controller.samples".into()));
         }
@@ -590,6 +606,9 @@ impl Scenario {
                 "controller.exploration.min_hold_steps",
                 format!("must be within 1..=max_hold_steps ({})", e.max_hold_steps),
             ));
+        }
+        if !(1..=48).contains(&self.model.rollout_steps) {
+            return Err(invalid("model.rollout_steps", "must be within 1..=48".into()));
         }
         if self.model.path.is_none()
             && self.model.training_data.is_empty()
