@@ -82,6 +82,7 @@ pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
         seed: scenario.seed_for("mppi"),
         projected_update: c.mppi.projected_update,
         noise_correlation: c.mppi.noise_correlation,
+        target_ess: c.mppi.target_ess,
         ..MppiConfig::default()
     }
 }

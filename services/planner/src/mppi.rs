@@ -85,7 +85,16 @@ pub struct MppiConfig {
     /// samples "with Brownian motion": correlated perturbations are held for hours, the time
     /// scale on which a zone responds, instead of flickering every 15 minutes.
     pub noise_correlation: f64,
+    /// Adapt λ per iteration so that the effective sample size of the weights is this many samples
+    /// (within [`ESS_TOLERANCE`]); `temperature` is then only the fallback when no λ in
+    /// [`LAMBDA_RANGE`] reaches it. `None`: the fixed `temperature` (the paper).
+    pub target_ess: Option<f64>,
 }
+
+/// Relative tolerance of the adapted λ's effective sample size.
+pub const ESS_TOLERANCE: f64 = 0.05;
+/// The λ an adaptation may choose (cost units).
+pub const LAMBDA_RANGE: (f64, f64) = (1e-6, 1e6);
 
 impl Default for MppiConfig {
     /// The paper's K = 1000, H = 20, with the scenario defaults σ = 1 °C, λ = 0.2, ρ = 0.9, one
@@ -101,6 +110,7 @@ impl Default for MppiConfig {
             seed: 0,
             projected_update: false,
             noise_correlation: 0.9,
+            target_ess: None,
         }
     }
 }
@@ -140,6 +150,11 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
         if !(0.0..1.0).contains(&config.noise_correlation) {
             return Err(PlanError::config("mppi.noise_correlation", format!("{} is not within [0, 1)", config.noise_correlation)));
         }
+        if let Some(target) = config.target_ess
+            && !(target.is_finite() && target >= 1.0 && target <= config.samples as f64)
+        {
+            return Err(PlanError::config("mppi.target_ess", format!("{target} is not within 1..=samples ({})", config.samples)));
+        }
         if 2 * zones > MAX_ACTION {
             return Err(PlanError::config("zones", format!("{zones} zones: at most {} supported", MAX_ACTION / 2)));
         }
@@ -171,11 +186,20 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
         self.mean.values()
     }
 
-    /// Normalised importance weights: ω_k = exp(−(C_k − β)/λ)/η; returns the effective sample size.
-    fn weigh(&mut self, samples: usize) -> f64 {
+    /// Normalised importance weights ω_k = exp(−(C_k − β)/λ)/η with the configured λ, or the λ
+    /// adapted to the target effective sample size; returns (effective sample size, λ).
+    fn weigh(&mut self, samples: usize) -> (f64, f64) {
+        let lambda = match self.config.target_ess {
+            Some(target) => self.adapted_lambda(samples, target),
+            None => self.config.temperature,
+        };
+        (self.weigh_with(samples, lambda), lambda)
+    }
+
+    /// ω_k for λ = `lambda`; returns the effective sample size 1 / Σ ω².
+    fn weigh_with(&mut self, samples: usize, lambda: f64) -> f64 {
         let costs = self.batch.costs();
         let beta = costs.iter().copied().fold(f64::INFINITY, f64::min);
-        let lambda = self.config.temperature;
         let mut eta = 0.0;
         for (w, &c) in self.weights[..samples].iter_mut().zip(costs) {
             // Non-finite costs were mapped to +∞ and get zero weight.
@@ -189,6 +213,38 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
             squares += *w * *w;
         }
         1.0 / squares
+    }
+
+    /// The λ whose weights have `target` effective samples: the effective sample size grows
+    /// monotonically with λ (1 as λ → 0, the finite samples as λ → ∞), so bisect on log λ from
+    /// [`LAMBDA_RANGE`] until it is within [`ESS_TOLERANCE`] of the target. Deterministic (a fixed
+    /// sequence of trials for the same costs) and allocation-free.
+    fn adapted_lambda(&mut self, samples: usize, target: f64) -> f64 {
+        let (mut low, mut high) = (LAMBDA_RANGE.0.ln(), LAMBDA_RANGE.1.ln());
+        let finite = self.batch.costs().iter().filter(|c| c.is_finite()).count() as f64;
+        if finite <= target {
+            // Not reachable (too few valid samples): as flat as the range allows.
+            return LAMBDA_RANGE.1;
+        }
+        let mut best = (f64::INFINITY, self.config.temperature);
+        for _ in 0..60 {
+            let mid = 0.5 * (low + high);
+            let lambda = mid.exp();
+            let ess = self.weigh_with(samples, lambda);
+            let miss = (ess / target - 1.0).abs();
+            if miss < best.0 {
+                best = (miss, lambda);
+            }
+            if miss <= ESS_TOLERANCE {
+                break;
+            }
+            if ess < target {
+                low = mid;
+            } else {
+                high = mid;
+            }
+        }
+        best.1
     }
 
     /// mean_t += Σ_k ω_k ε^k_t, in fixed sample chunks reduced in order. ε^k is the raw noise
@@ -257,7 +313,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         let seed = noise_seed(self.config.seed, input.step);
         let key = NoiseKey::new(seed);
         let problem = Problem::new(input, dims.environment, zones, horizon, samples);
-        let mut ess = 0.0;
+        let (mut ess, mut lambda) = (0.0, self.config.temperature);
         let mut last = None;
         for iteration in 0..self.config.iterations {
             let (mean, sigma) = (&self.mean.values()[..horizon * action], &self.sigma);
@@ -283,7 +339,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
                     });
                 },
             )?;
-            ess = self.weigh(samples);
+            (ess, lambda) = self.weigh(samples);
             self.update(samples, horizon, &bounds, &key, iteration);
             last = Some(evaluation);
         }
@@ -300,6 +356,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         out.iterations = self.config.iterations;
         out.cost = Some(evaluation.cost);
         out.effective_sample_size = ess;
+        out.temperature = Some(lambda);
         out.invalid_samples = evaluation.invalid;
         out.model_version = evaluation.stats.model_version;
         out.noise_seed = seed;

@@ -150,6 +150,9 @@ pub struct PlanOutput {
     pub cost: Option<CostStats>,
     /// MPPI: (Σω)²/Σω² of the last iteration; CEM: the elite count; RS: 1; rule-based: 0.
     pub effective_sample_size: f64,
+    /// MPPI: the temperature λ of the last iteration (the configured one, or the one adapted to
+    /// the target effective sample size); `None` for the other planners.
+    pub temperature: Option<f64>,
     /// Samples of the last iteration whose cost was not finite (given zero weight).
     pub invalid_samples: usize,
     pub model_version: u64,

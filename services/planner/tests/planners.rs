@@ -30,6 +30,7 @@ fn mppi_config(samples: usize, horizon: usize, sigma: f64, temperature: f64, ite
         seed: 42,
         projected_update: false,
         noise_correlation: 0.0,
+        target_ess: None,
     }
 }
 
@@ -275,6 +276,55 @@ fn temperature_controls_the_effective_sample_size() {
     let cold = ess(1e-6);
     assert!(hot > 499.0, "λ → ∞ weighs all samples equally: ESS {hot}");
     assert!(cold < 1.01, "λ → 0 keeps only the best sample: ESS {cold}");
+}
+
+/// MPPI with λ adapted per iteration: the weights have the target effective sample size, and the
+/// λ that gives it is reported.
+#[test]
+fn adapted_lambda_reaches_the_target_effective_sample_size() {
+    let horizon = 5;
+    let system = Linear::two_zone();
+    let cost = system.cost(Q, R);
+    let mut rollout = model(system);
+    let problem = Problem::new(&X0, horizon, 2, SetpointBounds::default());
+    let mut lambdas = Vec::new();
+    for target in [5.0, 50.0, 250.0] {
+        let config = MppiConfig { target_ess: Some(target), ..mppi_config(500, horizon, 0.5, 0.1, 1) };
+        let mut mppi = Mppi::new(config, 2, cost.clone()).unwrap();
+        let out = mppi.plan(&problem.input(0), &mut rollout).unwrap();
+        let ess = out.effective_sample_size;
+        assert!((ess / target - 1.0).abs() <= mb2c_planner::mppi::ESS_TOLERANCE, "target {target}: ESS {ess}");
+        lambdas.push(out.temperature.expect("MPPI reports its λ"));
+    }
+    assert!(lambdas.windows(2).all(|w| w[0] < w[1]), "more effective samples need a larger λ: {lambdas:?}");
+    // The fixed λ is reported as it is.
+    let mut fixed = Mppi::new(mppi_config(500, horizon, 0.5, 0.1, 1), 2, cost.clone()).unwrap();
+    assert_eq!(fixed.plan(&problem.input(0), &mut rollout).unwrap().temperature, Some(0.1));
+    let bad = MppiConfig { target_ess: Some(501.0), ..mppi_config(500, horizon, 0.5, 0.1, 1) };
+    assert!(matches!(Mppi::new(bad, 2, cost), Err(PlanError::Config { .. })));
+}
+
+/// The adapted, several-iteration MPPI gives bit-identical plans for the same seed and step,
+/// whatever the thread count, and another plan for another seed.
+#[test]
+fn adapted_multi_iteration_mppi_is_deterministic() {
+    let horizon = 6;
+    let run = |seed: u64| {
+        let system = Linear::two_zone();
+        let cost = system.cost(Q, R);
+        let mut rollout = model(system);
+        let problem = Problem::new(&X0, horizon, 2, SetpointBounds::default());
+        let config = MppiConfig { target_ess: Some(20.0), seed, ..mppi_config(300, horizon, 0.5, 0.1, 3) };
+        let mut mppi = Mppi::new(config, 2, cost).unwrap();
+        let out = mppi.plan(&problem.input(7), &mut rollout).unwrap();
+        (out.sequence.clone(), out.temperature, out.effective_sample_size)
+    };
+    let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+    let one = pool(1).install(|| run(4));
+    let three = pool(3).install(|| run(4));
+    assert_eq!(one, three);
+    assert_eq!(one, run(4));
+    assert_ne!(one.0, run(5).0);
 }
 
 /// Dynamics that predict NaN for some samples.
