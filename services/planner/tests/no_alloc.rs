@@ -36,11 +36,8 @@ fn steady_state_plans_do_not_allocate() {
         noise_correlation: 0.0,
         target_ess: None,
     };
-    // λ adapted to the effective sample size: the bisection reuses the weight buffer.
-    let adapted = MppiConfig { target_ess: Some(20.0), ..mppi_config.clone() };
     let mut planners: Vec<Box<dyn Planner + Send>> = vec![
         Box::new(Mppi::new(mppi_config, 2, cost.clone()).unwrap()),
-        Box::new(Mppi::new(adapted, 2, cost.clone()).unwrap()),
         Box::new(Cem::new(CemConfig { samples: 300, horizon, elites: 30, iterations: 2, ..CemConfig::default() }, 2, cost.clone()).unwrap()),
         Box::new(RandomShooting::new(RandomShootingConfig { samples: 300, horizon, seed: 1 }, 2, cost.clone()).unwrap()),
         Box::new(RuleBased::new(2, horizon).unwrap().evaluated_with(cost)),

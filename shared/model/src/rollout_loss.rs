@@ -215,8 +215,9 @@ mod tests {
         rows.retain(|&r| r != 9);
         let seq = Sequences::new(&d, &norm, &rows);
         let ends: Vec<usize> = (0..12).filter(|&r| !seq.continues[r]).collect();
-        // Row 5 is followed by a gap, row 8 by the held-out row 9, row 11 is the last.
-        assert_eq!(ends, vec![5, 8, 9, 11]);
+        // Row 5 is followed by a gap, row 8 by the held-out row 9 (which starts no rollout), row 11
+        // is the last.
+        assert_eq!(ends, vec![5, 8, 11]);
     }
 
     #[test]
