@@ -193,6 +193,9 @@ struct FrontierArgs {
     /// process is still running the sweep).
     #[arg(long)]
     cached_only: bool,
+}
+
+#[derive(Debug, clap::Args)]
 struct ShadowArgs {
     /// The recording of the run to shadow.
     recording: PathBuf,
