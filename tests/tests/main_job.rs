@@ -109,7 +109,7 @@ fn foxglove_export_validates(scratch: &Scratch, recording: &Path) {
             jsonschema::validator_for(&json).unwrap()
         });
         let value: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
-        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{e} at {}", e.instance_path)).collect();
+        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{e} at {}", e.instance_path())).collect();
         assert!(errors.is_empty(), "{} seq {}: {errors:?}", channel.topic, message.sequence);
         // Simulated time: 10 January 1991 00:00 UTC + the step's 15 minutes.
         if channel.topic == "/obs" {

@@ -259,6 +259,7 @@ fn message_seeds() -> Vec<Vec<u8>> {
                 model_version: 1,
                 latency: Latency::default(),
                 noise_seed: 7,
+                fallback: None,
             }),
         ),
         tagged(6, enc(&EnsembleWeights { stamp: stamp.clone(), model_version: 1, weights: vec![0.5, 0.5], member_errors: vec![0.1, 0.2] })),
@@ -299,8 +300,7 @@ fn run_message(input: &[u8]) {
             if let Ok(obs) = mb2c_codec::decode::<Observation>(payload) {
                 let zones = obs.zones.len();
                 if (1..1000).contains(&zones) {
-                    let normaliser = mb2c_control::RewardNormaliser::default();
-                    if let Ok(mut kpis) = mb2c_control::KpiAccumulator::new(zones, 900, normaliser, Default::default()) {
+                    if let Ok(mut kpis) = mb2c_control::KpiAccumulator::new(zones, 900, mb2c_control::Reward::PAPER, 0.7) {
                         let _ = kpis.push(&obs);
                         let _ = kpis.finish();
                     }

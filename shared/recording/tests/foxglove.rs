@@ -110,6 +110,7 @@ fn write_recording(path: &Path, nan: bool) {
             model_version: 1,
             latency: Latency { inference_ms: 40.0, selection_ms: 5.0, bus_ms: 0.1, total_ms: 45.1 },
             noise_seed: u64::MAX,
+            fallback: Some("a test reason".into()),
         };
         w.write(&plan, step, t(10 * step + 5), t(10 * step + 5)).unwrap();
         let weights = EnsembleWeights {
@@ -197,7 +198,7 @@ fn decode_and_validate(path: &Path) -> Decoded {
         });
         let value: Value = serde_json::from_slice(&message.data)
             .unwrap_or_else(|e| panic!("{} seq {}: not JSON: {e}", channel.topic, message.sequence));
-        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{} at {}", e, e.instance_path)).collect();
+        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{} at {}", e, e.instance_path())).collect();
         assert!(errors.is_empty(), "{} seq {}: {errors:?}", channel.topic, message.sequence);
         assert_eq!(message.log_time, message.publish_time);
         messages.entry(channel.topic.clone()).or_default().push((message.log_time, value));
