@@ -1,6 +1,6 @@
-//! Run ids and recording names from short parts: an EPW deep in a long directory and a scenario
-//! name that looks like an option still give a run the recorder accepts and a file name within
-//! the file system's 255 bytes.
+//! Run ids and recording names from short parts: an EPW deep in a long directory gives a run the
+//! recorder accepts and a file name within the file system's 255 bytes. (A scenario name that looks
+//! like an option is refused at load: `mb2c-scenario`'s limits test.)
 
 use mb2c_e2e::{Scratch, run_scenario};
 use mb2c_msgs::{BuildingInfo, Observation};
@@ -11,7 +11,7 @@ use std::time::Duration;
 const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
 
 #[test]
-fn an_epw_in_a_long_directory_and_an_option_like_name_record_a_run() {
+fn an_epw_in_a_long_directory_records_a_run() {
     let scratch = Scratch::new("names");
     // Six components of 200 bytes: a path of over 1200 bytes, each component within the limit.
     let mut dir = scratch.0.clone();
@@ -27,7 +27,7 @@ fn an_epw_in_a_long_directory_and_an_option_like_name_record_a_run() {
     let scenario = scratch.write(
         "scenario.toml",
         &format!(
-            "name = \"--run-id\"\nseed = 2\n[simulator]\nweather = \"{}\"\nstart = \"01-10\"\ndays = 1\n\
+            "name = \"run-id\"\nseed = 2\n[simulator]\nweather = \"{}\"\nstart = \"01-10\"\ndays = 1\n\
              [controller]\nkind = \"rule-based\"\n[recording]\ndir = \"recordings\"\n",
             epw.display()
         ),
@@ -37,7 +37,12 @@ fn an_epw_in_a_long_directory_and_an_option_like_name_record_a_run() {
     let out = mb2c_e2e::run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(120));
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(out.status.success(), "mb2c run failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    let files: Vec<_> = std::fs::read_dir(scratch.path("recordings")).unwrap().map(|e| e.unwrap().path()).collect();
+    // The run also writes its report beside the recording: only the recording counts here.
+    let files: Vec<_> = std::fs::read_dir(scratch.path("recordings"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
     assert_eq!(files.len(), 1, "{files:?}");
     let name = files[0].file_name().unwrap().to_string_lossy().into_owned();
     assert!(name.len() <= 255, "{name}");
