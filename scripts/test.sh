@@ -4,7 +4,9 @@
 #
 # 1. EnergyPlus for the `energyplus` backend's tests (scripts/setup-energyplus.sh; skipped when
 #    MB2C_ENERGYPLUS_DIR already names an engine directory),
-# 2. cargo-nextest (`cargo install --locked`), which gives every test a deadline
+# 2. Chromium for the report's browser test (scripts/setup-browser.sh: Debian's package; skipped
+#    when a Chromium is already there),
+# 3. cargo-nextest (`cargo install --locked`), which gives every test a deadline
 #    (.config/nextest.toml); if it cannot be installed, `cargo test` runs the same tests.
 #
 # Extra arguments go to the test runner, e.g. `scripts/test.sh -p mb2c-report`.
@@ -19,6 +21,8 @@ else
     eval "$(scripts/setup-energyplus.sh | tail -n1)"
 fi
 export MB2C_ENERGYPLUS_DIR
+eval "$(scripts/setup-browser.sh | tail -n1)"
+export MB2C_CHROMIUM
 
 if ! cargo nextest --version >/dev/null 2>&1; then
     log "installing cargo-nextest (cargo install --locked cargo-nextest)"

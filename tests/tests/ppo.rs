@@ -14,7 +14,6 @@ use std::time::Duration;
 const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
 
 #[test]
-#[ignore = "after the merge with the building-crate move the PPO training environment gets an empty forecast (\"the forecast has 0 values\"); run with --run-ignored all once ppo_env is fixed (issue 13)"]
 fn a_day_of_a_ppo_policy_through_the_processes() {
     let scratch = Scratch::new("ppo");
     let day = Scenario::from_toml(

@@ -113,7 +113,12 @@ impl BuildingEnv {
     /// The observation of the current step, as the PPO controller builds it from its plan input.
     fn observe(&mut self, out: &mut [f32]) -> Result<(), EnvError> {
         let steps = self.features.forecast_steps();
-        self.sim.forecast_into(steps, &mut self.forecast);
+        // At the window's end no step is left to forecast; the terminal observation there only
+        // bootstraps the value of the truncated episode, so it keeps the last step's forecast
+        // (training never looks into the evaluation period).
+        if !self.sim.is_done() {
+            self.sim.forecast_into(steps, &mut self.forecast);
+        }
         self.buffers.fill(self.layout, self.sim.observation(), &self.forecast, steps)?;
         self.features.write_observation(&self.buffers.state, &self.buffers.forecast_env, out)?;
         Ok(())
