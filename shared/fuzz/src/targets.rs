@@ -35,7 +35,11 @@ pub fn all() -> Vec<Target> {
 }
 
 fn text(input: &[u8]) -> std::borrow::Cow<'_, str> {
-    String::from_utf8_lossy(input)
+    // Most inputs are valid UTF-8: the validating fast path, the lossy copy only when it is not.
+    match std::str::from_utf8(input) {
+        Ok(text) => std::borrow::Cow::Borrowed(text),
+        Err(_) => String::from_utf8_lossy(input),
+    }
 }
 
 // ---- scenario TOML -------------------------------------------------------------------------
