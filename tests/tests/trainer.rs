@@ -58,7 +58,13 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     assert_eq!((first.retraining, first.apply_step), (1, 96 + 96));
     assert!(first.rejected.as_deref().is_some_and(|r| r.contains("too little data")), "{first:?}");
     let update = receive();
-    assert_eq!((update.retraining, update.stamp.step, update.apply_step), (2, 192, 192 + 96));
+    assert_eq!(
+        (update.retraining, update.stamp.step, update.apply_step),
+        (2, 192, 192 + 96),
+        "trainer:\n{}\nsimulator:\n{}",
+        trainer.logs(),
+        simulator.logs()
+    );
     assert_eq!((update.version, update.parent_version), (1, 0));
     assert!(simulator.wait(Duration::from_secs(50)).expect("the episode ends").success(), "{}", simulator.logs());
     assert!(recorder.wait(Duration::from_secs(20)).expect("the recorder stops").success(), "{}", recorder.logs());

@@ -170,11 +170,13 @@ pub struct InSituTrainer {
     /// Scheduled retraining points passed so far.
     snapshots: u64,
     pending: VecDeque<RetrainJob>,
-    running: bool,
+    /// The retraining being trained, if any.
+    running: Option<u64>,
     in_use: Option<Ensemble>,
     in_use_version: u64,
     published: u64,
-    /// Verdicts decided without a training run (too little data, dropped), not yet published.
+    /// Verdicts decided without a training run (too little data, dropped), not yet published, in
+    /// retraining order.
     verdicts: VecDeque<ModelUpdate>,
 }
 
@@ -187,7 +189,7 @@ impl InSituTrainer {
             building,
             snapshots: 0,
             pending: VecDeque::new(),
-            running: false,
+            running: None,
             // The file's model is version 1 to the predictor too; the first retrained one is 2.
             in_use_version: if in_use.is_some() { FILE_MODEL_VERSION } else { 0 },
             in_use,
@@ -209,15 +211,26 @@ impl InSituTrainer {
         self.in_use.as_ref()
     }
     pub fn is_running(&self) -> bool {
-        self.running
+        self.running.is_some()
     }
     pub fn pending(&self) -> usize {
         self.pending.len()
     }
 
-    /// Verdicts decided without training (too little data, a dropped snapshot), to publish now.
+    /// Verdicts decided without training (too little data, a dropped snapshot) that can be
+    /// published now: those of retrainings before the one running or waiting, so that verdicts
+    /// go out in retraining order (the simulator's hold counts on it: a dropped snapshot's verdict
+    /// must not overtake the running retraining's).
     pub fn take_verdicts(&mut self) -> impl Iterator<Item = ModelUpdate> + '_ {
-        self.verdicts.drain(..)
+        let undecided = self.running.or_else(|| self.pending.front().map(|j| j.index));
+        let ready = self.verdicts.iter().take_while(|v| undecided.is_none_or(|u| v.retraining < u)).count();
+        self.verdicts.drain(..ready)
+    }
+
+    /// Queues a verdict decided without training, keeping the queue in retraining order.
+    fn queue_verdict(&mut self, verdict: ModelUpdate) {
+        let at = self.verdicts.iter().position(|v| v.retraining > verdict.retraining).unwrap_or(self.verdicts.len());
+        self.verdicts.insert(at, verdict);
     }
 
     /// Fills the window with recorded history (oldest first) before the run's own observations;
@@ -287,7 +300,7 @@ impl InSituTrainer {
             tracing::info!(index, rows = transitions.len(), "too little data in the window for a retraining yet");
             let reason = format!("too little data: {} transitions, {} needed", transitions.len(), 2 * holdout.max(1));
             let verdict = self.keep(index, apply_step, stamp, reason);
-            self.verdicts.push_back(verdict);
+            self.queue_verdict(verdict);
             return;
         }
         let (training, holdout) = transitions.split_last(holdout);
@@ -298,7 +311,7 @@ impl InSituTrainer {
             tracing::warn!(dropped = dropped.index, "retrainings are slower than the schedule: dropping the oldest waiting snapshot");
             let reason = "dropped: retrainings were slower than the schedule".to_string();
             let verdict = self.keep(dropped.index, dropped.apply_step, dropped.stamp, reason);
-            self.verdicts.push_back(verdict);
+            self.queue_verdict(verdict);
         }
         tracing::info!(index, step = stamp.step, apply_step, rows = training.len(), "retraining due");
         self.pending.push_back(RetrainJob {
@@ -315,19 +328,19 @@ impl InSituTrainer {
 
     /// The next job to run, if none is running (it gets a copy of the model in use now).
     pub fn start_next(&mut self) -> Option<RetrainJob> {
-        if self.running {
+        if self.running.is_some() {
             return None;
         }
         let mut job = self.pending.pop_front()?;
         job.in_use = self.in_use.clone();
-        self.running = true;
+        self.running = Some(job.index);
         Some(job)
     }
 
     /// Applies the acceptance rule to a finished job: its verdict, a new model or the reason
     /// there is none.
     pub fn finish(&mut self, outcome: RetrainOutcome) -> ModelUpdate {
-        self.running = false;
+        self.running = None;
         let (index, apply_step) = (outcome.index, outcome.apply_step);
         let candidate = match outcome.candidate {
             Ok(c) => c,
@@ -456,6 +469,42 @@ mod tests {
         assert_eq!((first.version, first.parent_version), (0, 0));
         assert_eq!((verdicts[1].retraining, verdicts[1].apply_step), (2, 2 * 96 + 4));
         assert!(verdicts[1].is_new_model());
+    }
+
+    #[test]
+    fn verdicts_go_out_in_retraining_order_when_snapshots_are_dropped() {
+        let mut scenario = Scenario::default();
+        scenario.trainer.retrain_every_days = 1;
+        scenario.trainer.window_days = 2;
+        scenario.model = ModelSection { members: 1, hidden: vec![4], epochs: 1, batch_size: 64, ..ModelSection::default() };
+        let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
+        let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
+        // Retraining 2 (the first with enough data) starts and stays running for 8 days, as on a
+        // machine where it is much slower than the schedule: snapshots 3.. wait, then get dropped.
+        let mut order = Vec::new();
+        let mut held = None;
+        for obs in testdata::observations("r", 0, 10 * 96) {
+            trainer.push_observation(obs);
+            order.extend(trainer.take_verdicts().map(|v| (v.retraining, v.rejected)));
+            if held.is_none() {
+                held = trainer.start_next();
+            }
+        }
+        let held = held.expect("retraining 2 started");
+        assert_eq!(held.index, 2);
+        assert!(order.iter().all(|(i, _)| *i < 2), "verdicts overtook the running retraining: {order:?}");
+        let verdict = trainer.finish(run_job(held));
+        order.push((verdict.retraining, verdict.rejected));
+        order.extend(trainer.take_verdicts().map(|v| (v.retraining, v.rejected)));
+        while let Some(job) = trainer.start_next() {
+            let verdict = trainer.finish(run_job(job));
+            order.push((verdict.retraining, verdict.rejected));
+            order.extend(trainer.take_verdicts().map(|v| (v.retraining, v.rejected)));
+        }
+        let indices: Vec<u64> = order.iter().map(|(i, _)| *i).collect();
+        assert_eq!(indices, (1..=indices.len() as u64).collect::<Vec<_>>(), "{order:?}");
+        let dropped = order.iter().filter(|(_, r)| r.as_deref().is_some_and(|r| r.starts_with("dropped"))).count();
+        assert!(dropped >= 4, "snapshots 3.. were dropped while 2 ran: {order:?}");
     }
 
     #[test]

@@ -13,6 +13,7 @@ pub mod dataset;
 pub mod evaluate;
 pub mod insitu;
 pub mod offline;
+pub mod priority;
 pub mod shell;
 
 pub use dataset::{DataError, RecordedData, SkipReport, Transitions, assemble, from_recordings};

@@ -5,7 +5,8 @@
 //! step waits for it); publishes every retraining's verdict on `model` (a new model, or why the
 //! one in use stays), which the simulator waits for at the verdict's `apply_step`. Exits on the
 //! episode's end (a retraining still running then applies after the end and is abandoned) or on
-//! SIGINT/SIGTERM.
+//! SIGINT/SIGTERM. In a run with a learned model in the loop, the retraining's threads run in the
+//! idle scheduling class ([`crate::priority`]).
 
 use crate::dataset::variable_names;
 use crate::insitu::{InSituConfig, InSituTrainer, RetrainOutcome, run_job};
@@ -27,6 +28,13 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let scenario = args.load_scenario()?;
     let span = tracing::info_span!("service", name = SERVICE, run = %args.run_id);
     let _guard = span.enter();
+    // Decisions to protect, and a simulator that holds each verdict's step: the retraining can
+    // wait for idle cores. (Without a learned model in the loop nothing waits for a verdict, and
+    // nothing needs the cores more than the retraining does.)
+    let yield_to_decisions = scenario.retrains_in_situ();
+    if yield_to_decisions {
+        crate::priority::idle_pool();
+    }
 
     let bus = Bus::new(&args.domain, SERVICE)?;
     let building_sub = bus.subscriber::<BuildingInfo>()?;
@@ -106,6 +114,10 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             std::thread::Builder::new()
                 .name(format!("retrain-{}", next.index))
                 .spawn(move || {
+                    if yield_to_decisions {
+                        let applied = crate::priority::yield_to_decisions();
+                        tracing::debug!(priority = applied, "retraining thread");
+                    }
                     let _ = tx.send(run_job(next));
                 })
                 .context("cannot start the retraining thread")?;
