@@ -3,7 +3,7 @@
 # build): MB2C over January (the default job: collect, train, MPPI K = 1000, H = 20 over the
 # predictor, the trainer retraining weekly), then the plan latencies split by whether a
 # retraining was running (same run, same load), with the CPU, the load and the FMA peak beside.
-# Target: p99 <= 1.5 x p50. Usage: scripts/tail-latency.sh [OUT_DIR] [runs=1] [extra `mb2c run` args...]
+# Target: p99 <= 1.5 x p50. Finished cases are kept (a re-run with the same OUT_DIR skips them). Usage: scripts/tail-latency.sh [OUT_DIR] [runs=1] [extra `mb2c run` args...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-$(mktemp -d)}
@@ -17,9 +17,16 @@ exe=target/release/mb2c
   echo "cores: $(nproc)"
   if [ -x ../shared/tools/fma-peak ]; then ../shared/tools/fma-peak || true; fi
 } | tee "$out/machine.txt"
+# Each repetition runs the month twice, interleaved: the trainer as shipped (its retraining in the
+# idle scheduling class) and, for comparison, at normal priority (MB2C_TRAINER_PRIORITY=normal).
 for i in $(seq 1 "$runs"); do
-  echo "load before run $i: $(cat /proc/loadavg)" | tee -a "$out/machine.txt"
-  "$exe" run --quiet --no-baseline --out "$out/month$i.mcap" "$@" > "$out/run$i.txt" 2> "$out/run$i.err"
-  echo "load after run $i: $(cat /proc/loadavg)" | tee -a "$out/machine.txt"
-  target/release/examples/plan_latency "$out/month$i.mcap" | tee "$out/latency$i.txt"
+  for mode in idle normal; do
+    tag="$mode$i"
+    [ -s "$out/latency-$tag.txt" ] && { echo "kept: $out/latency-$tag.txt"; continue; }
+    echo "load before $tag: $(cat /proc/loadavg)" | tee -a "$out/machine.txt"
+    prio=""; [ $mode = normal ] && prio=normal
+    MB2C_TRAINER_PRIORITY=$prio "$exe" run --quiet --no-baseline --out "$out/month-$tag.mcap" "$@" > "$out/run-$tag.txt" 2> "$out/run-$tag.err"
+    echo "load after $tag: $(cat /proc/loadavg)" | tee -a "$out/machine.txt"
+    target/release/examples/plan_latency "$out/month-$tag.mcap" | tee "$out/latency-$tag.txt"
+  done
 done

@@ -31,7 +31,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     // Decisions to protect, and a simulator that holds each verdict's step: the retraining can
     // wait for idle cores. (Without a learned model in the loop nothing waits for a verdict, and
     // nothing needs the cores more than the retraining does.)
-    let yield_to_decisions = scenario.retrains_in_situ();
+    // MB2C_TRAINER_PRIORITY=normal turns it off, for the A/B measurement of scripts/tail-latency.sh.
+    let yield_to_decisions =
+        scenario.retrains_in_situ() && std::env::var("MB2C_TRAINER_PRIORITY").map_or(true, |v| v != "normal");
     if yield_to_decisions {
         crate::priority::idle_pool();
     }
