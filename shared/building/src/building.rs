@@ -534,49 +534,110 @@ impl Building {
     }
 }
 
+/// The whole file, one object family after another. The order matters beyond the data each step
+/// needs: constructions and schedules are numbered in the order they are first referenced.
 fn read(doc: &Document) -> Result<Building, BuildingError> {
     check_object_types(doc)?;
     let building_obj = doc.single("Building");
     let north_axis_deg = building_obj
         .as_ref()
         .map_or(Ok(0.0), |b| b.num_or("north_axis", 0.0))?;
-    let terrain = match building_obj
-        .as_ref()
-        .map_or(Ok(None), |b| b.str_opt("terrain"))?
+    let terrain = read_terrain(doc, building_obj.as_ref())?;
+    let relative = read_geometry_rules(doc)?;
+    let mut schedules = ScheduleSet::default();
+    let (mut zones, frames) = read_zones(doc)?;
+    let place = Placement {
+        relative,
+        north_axis_deg,
+        frames,
+    };
+    // Constructions, read on first use.
+    let mut constructions = Constructions::default();
+    let mut surfaces = read_surfaces(doc, &zones, &place, &mut constructions)?;
+    let windows = read_windows(doc, &mut surfaces, &place, &mut constructions)?;
+    let shades = read_shades(doc, &surfaces, &place, &mut schedules)?;
+    complete_zone_sizes(doc, &mut zones, &surfaces)?;
+
+    // Internal gains and infiltration: lights and equipment per person need the people first.
+    let mut basis = GainBasis {
+        zones: &zones,
+        surfaces: &surfaces,
+        people: &[],
+    };
+    let people = read_people(doc, &basis, &mut schedules)?;
+    basis.people = &people;
+    let lights = read_lights(doc, &basis, &mut schedules)?;
+    let equipment = read_equipment(doc, &basis, &mut schedules)?;
+    let infiltration = read_infiltration(doc, &basis, &mut schedules)?;
+
+    let ground_temperature_c = read_monthly(
+        doc,
+        "Site:GroundTemperature:BuildingSurface",
+        "ground_temperature",
+        18.0,
+    )?;
+    let ground_reflectance =
+        read_monthly(doc, "Site:GroundReflectance", "ground_reflectance", 0.2)?;
+
+    let conditioned: Vec<usize> = zones
+        .iter()
+        .enumerate()
+        .filter(|(_, z)| z.kind == ZoneKind::Conditioned)
+        .map(|(i, _)| i)
+        .collect();
+    if conditioned.is_empty() {
+        return Err(doc.model_error("no conditioned zone (no ZoneControl:Thermostat)"));
+    }
+    let air_loop = read_air_loop(doc, &zones, &conditioned, &mut schedules)?;
+
+    Ok(Building {
+        file: doc.file.clone(),
+        north_axis_deg,
+        terrain,
+        zones,
+        conditioned,
+        surfaces,
+        windows,
+        shades,
+        constructions: constructions.list,
+        construction_names: constructions.names,
+        people,
+        lights,
+        equipment,
+        infiltration,
+        schedules,
+        ground_temperature_c,
+        ground_reflectance,
+        air_loop,
+    })
+}
+
+/// The site terrain of the `Building` object (EnergyPlus's default: suburbs).
+fn read_terrain(doc: &Document, building: Option<&Obj>) -> Result<Terrain, BuildingError> {
+    let (exponent, boundary_layer_m) = match building.map_or(Ok(None), |b| b.str_opt("terrain"))?
     {
-        None => Terrain {
-            exponent: 0.22,
-            boundary_layer_m: 370.0,
-        },
+        None => (0.22, 370.0),
         Some(t) => match t.to_ascii_lowercase().as_str() {
-            "country" => Terrain {
-                exponent: 0.14,
-                boundary_layer_m: 270.0,
-            },
-            "suburbs" => Terrain {
-                exponent: 0.22,
-                boundary_layer_m: 370.0,
-            },
-            "city" => Terrain {
-                exponent: 0.33,
-                boundary_layer_m: 460.0,
-            },
-            "ocean" => Terrain {
-                exponent: 0.10,
-                boundary_layer_m: 210.0,
-            },
-            "urban" => Terrain {
-                exponent: 0.22,
-                boundary_layer_m: 370.0,
-            },
+            "country" => (0.14, 270.0),
+            "suburbs" => (0.22, 370.0),
+            "city" => (0.33, 460.0),
+            "ocean" => (0.10, 210.0),
+            "urban" => (0.22, 370.0),
             other => {
-                let b = building_obj
-                    .as_ref()
+                let b = building
                     .map(|b| b.field_error("terrain", format!("unknown terrain \"{other}\"")));
                 return Err(b.unwrap_or_else(|| doc.model_error("unknown terrain")));
             }
         },
     };
+    Ok(Terrain {
+        exponent,
+        boundary_layer_m,
+    })
+}
+
+/// Checks `GlobalGeometryRules`; true when zone coordinates are relative to each zone's origin.
+fn read_geometry_rules(doc: &Document) -> Result<bool, BuildingError> {
     if let Some(g) = doc.single("GlobalGeometryRules") {
         for (field, expected) in [
             ("starting_vertex_position", "UpperLeftCorner"),
@@ -595,14 +656,40 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             }
         }
     }
-    let relative = doc
+    Ok(doc
         .single("GlobalGeometryRules")
         .map_or(Ok(None), |g| g.str_opt("coordinate_system"))?
-        .is_none_or(|c| c.eq_ignore_ascii_case("Relative"));
+        .is_none_or(|c| c.eq_ignore_ascii_case("Relative")))
+}
 
-    let mut schedules = ScheduleSet::default();
+/// A zone's local coordinate frame.
+struct ZoneFrame {
+    origin: Vec3,
+    rotation_deg: f64,
+}
 
-    // Zones and which of them are conditioned or the return plenum.
+/// How the file's coordinates become world coordinates.
+struct Placement {
+    /// Zone coordinates relative to each zone's frame (else already in building coordinates).
+    relative: bool,
+    north_axis_deg: f64,
+    frames: Vec<ZoneFrame>,
+}
+
+impl Placement {
+    fn to_world(&self, zone: usize, p: Vec3) -> Vec3 {
+        let local = if self.relative {
+            p.rotate_north_axis(-self.frames[zone].rotation_deg)
+                .plus(self.frames[zone].origin)
+        } else {
+            p
+        };
+        local.rotate_north_axis(self.north_axis_deg)
+    }
+}
+
+/// Zones, which of them are conditioned (under a thermostat) or the return plenum, and their frames.
+fn read_zones(doc: &Document) -> Result<(Vec<Zone>, Vec<ZoneFrame>), BuildingError> {
     let thermostat_zones: Vec<String> = doc
         .objects("ZoneControl:Thermostat")
         .map(|t| t.str("zone_or_zonelist_name").map(str::to_string))
@@ -613,10 +700,6 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     };
     if doc.count("AirLoopHVAC:ReturnPlenum") > 1 {
         return Err(doc.model_error("more than one AirLoopHVAC:ReturnPlenum is not supported"));
-    }
-    struct ZoneFrame {
-        origin: Vec3,
-        rotation_deg: f64,
     }
     let mut zones = Vec::new();
     let mut frames = Vec::new();
@@ -653,128 +736,148 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     if zones.is_empty() {
         return Err(doc.model_error("no Zone objects"));
     }
-    let to_world = |zone: usize, p: Vec3| -> Vec3 {
-        let local = if relative {
-            p.rotate_north_axis(-frames[zone].rotation_deg)
-                .plus(frames[zone].origin)
-        } else {
-            p
-        };
-        local.rotate_north_axis(north_axis_deg)
-    };
+    Ok((zones, frames))
+}
 
-    // Constructions, read on first use.
-    let mut constructions: Vec<Construction> = Vec::new();
-    let mut construction_names: Vec<String> = Vec::new();
+/// The polygon of an object's `vertices` array, each vertex mapped by `to_world`.
+fn read_vertices(obj: &Obj, to_world: impl Fn(Vec3) -> Vec3) -> Result<Vec<Vec3>, BuildingError> {
+    let n = obj.array("vertices")?.len();
+    let mut polygon = Vec::with_capacity(n);
+    for i in 0..n {
+        let p = Vec3::new(
+            obj.array_num("vertices", i, "vertex_x_coordinate")?,
+            obj.array_num("vertices", i, "vertex_y_coordinate")?,
+            obj.array_num("vertices", i, "vertex_z_coordinate")?,
+        );
+        polygon.push(to_world(p));
+    }
+    Ok(polygon)
+}
 
-    // Opaque surfaces.
+/// The index of the surface that `obj.field` names.
+fn surface_named(surfaces: &[Surface], obj: &Obj, field: &str) -> Result<usize, BuildingError> {
+    let name = obj.str(field)?;
+    surfaces
+        .iter()
+        .position(|t| t.name.eq_ignore_ascii_case(name))
+        .ok_or_else(|| obj.field_error(field, format!("surface \"{name}\" does not exist")))
+}
+
+/// The opaque surfaces, with the two sides of each interzone partition linked.
+fn read_surfaces(
+    doc: &Document,
+    zones: &[Zone],
+    place: &Placement,
+    constructions: &mut Constructions,
+) -> Result<Vec<Surface>, BuildingError> {
     let mut surfaces = Vec::new();
-    let mut surface_objs = Vec::new();
-    let mut other_side_names = Vec::new();
+    // Each surface's object and, for a partition, the name of its other side.
+    let mut sides = Vec::new();
     for s in doc.objects("BuildingSurface:Detailed") {
-        let zone = zone_of(&zones, &s, "zone_name")?;
-        let surface_type = match s.str("surface_type")?.to_ascii_lowercase().as_str() {
-            "wall" => SurfaceType::Wall,
-            "floor" => SurfaceType::Floor,
-            "ceiling" => SurfaceType::Ceiling,
-            "roof" => SurfaceType::Roof,
-            other => {
-                return Err(
-                    s.field_error("surface_type", format!("unknown surface type \"{other}\""))
-                );
-            }
-        };
-        let construction = construction_of(doc, &s, &mut constructions, &mut construction_names)?;
-        if !matches!(constructions[construction], Construction::Opaque(_)) {
+        let (surface, other) = read_surface(doc, &s, zones, place, constructions)?;
+        surfaces.push(surface);
+        sides.push((s, other));
+    }
+    link_partitions(&mut surfaces, &sides)?;
+    Ok(surfaces)
+}
+
+/// One opaque surface; a partition's boundary stays adiabatic until [`link_partitions`], which
+/// gets the name of its other side.
+fn read_surface<'a>(
+    doc: &Document,
+    s: &Obj<'a>,
+    zones: &[Zone],
+    place: &Placement,
+    constructions: &mut Constructions,
+) -> Result<(Surface, Option<&'a str>), BuildingError> {
+    let zone = zone_of(zones, s, "zone_name")?;
+    let surface_type = match s.str("surface_type")?.to_ascii_lowercase().as_str() {
+        "wall" => SurfaceType::Wall,
+        "floor" => SurfaceType::Floor,
+        "ceiling" => SurfaceType::Ceiling,
+        "roof" => SurfaceType::Roof,
+        other => {
+            return Err(s.field_error("surface_type", format!("unknown surface type \"{other}\"")));
+        }
+    };
+    let construction = constructions.of(doc, s)?;
+    if !matches!(constructions.list[construction], Construction::Opaque(_)) {
+        return Err(s.field_error(
+            "construction_name",
+            "an opaque surface needs an opaque construction",
+        ));
+    }
+    let bc = s.str("outside_boundary_condition")?;
+    let (boundary, other) = match bc.to_ascii_lowercase().as_str() {
+        "outdoors" => (Boundary::Outdoors, None),
+        "ground" => (Boundary::Ground, None),
+        "adiabatic" => (Boundary::Adiabatic, None),
+        "surface" => (
+            Boundary::Adiabatic,
+            Some(s.str("outside_boundary_condition_object")?),
+        ),
+        other => {
             return Err(s.field_error(
-                "construction_name",
-                "an opaque surface needs an opaque construction",
+                "outside_boundary_condition",
+                format!("boundary condition \"{other}\" is not supported"),
             ));
         }
-        let bc = s.str("outside_boundary_condition")?;
-        let (boundary, other) = match bc.to_ascii_lowercase().as_str() {
-            "outdoors" => (Boundary::Outdoors, None),
-            "ground" => (Boundary::Ground, None),
-            "adiabatic" => (Boundary::Adiabatic, None),
-            "surface" => (
-                Boundary::Adiabatic,
-                Some(s.str("outside_boundary_condition_object")?.to_string()),
-            ),
-            other => {
-                return Err(s.field_error(
-                    "outside_boundary_condition",
-                    format!("boundary condition \"{other}\" is not supported"),
-                ));
-            }
-        };
-        let n = s.array("vertices")?.len();
-        if n < 3 {
-            return Err(s.field_error("vertices", "a surface needs at least 3 vertices"));
-        }
-        let mut polygon = Vec::with_capacity(n);
-        for i in 0..n {
-            let p = Vec3::new(
-                s.array_num("vertices", i, "vertex_x_coordinate")?,
-                s.array_num("vertices", i, "vertex_y_coordinate")?,
-                s.array_num("vertices", i, "vertex_z_coordinate")?,
-            );
-            polygon.push(to_world(zone, p));
-        }
-        let area_vec = geometry::area_vector(&polygon);
-        let gross = area_vec.norm();
-        if gross <= 0.0 {
-            return Err(s.field_error("vertices", "the polygon has no area"));
-        }
-        let normal = area_vec.normalized();
-        let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
-        let sun_exposed = s
-            .str_opt("sun_exposure")?
-            .is_some_and(|v| v.eq_ignore_ascii_case("SunExposed"));
-        let wind_exposed = s
-            .str_opt("wind_exposure")?
-            .is_some_and(|v| v.eq_ignore_ascii_case("WindExposed"));
-        surfaces.push(Surface {
-            name: s.name.to_string(),
-            zone,
-            surface_type,
-            construction,
-            boundary,
-            sun_exposed,
-            wind_exposed,
-            centroid: geometry::centroid(&polygon),
-            polygon,
-            gross_area_m2: gross,
-            net_area_m2: gross,
-            normal,
-            tilt_deg,
-            azimuth_deg,
-        });
-        other_side_names.push(other);
-        surface_objs.push(s);
+    };
+    if s.array("vertices")?.len() < 3 {
+        return Err(s.field_error("vertices", "a surface needs at least 3 vertices"));
     }
-    for (i, other) in other_side_names.iter().enumerate() {
+    let polygon = read_vertices(s, |p| place.to_world(zone, p))?;
+    let area_vec = geometry::area_vector(&polygon);
+    let gross = area_vec.norm();
+    if gross <= 0.0 {
+        return Err(s.field_error("vertices", "the polygon has no area"));
+    }
+    let normal = area_vec.normalized();
+    let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
+    let sun_exposed = s
+        .str_opt("sun_exposure")?
+        .is_some_and(|v| v.eq_ignore_ascii_case("SunExposed"));
+    let wind_exposed = s
+        .str_opt("wind_exposure")?
+        .is_some_and(|v| v.eq_ignore_ascii_case("WindExposed"));
+    let surface = Surface {
+        name: s.name.to_string(),
+        zone,
+        surface_type,
+        construction,
+        boundary,
+        sun_exposed,
+        wind_exposed,
+        centroid: geometry::centroid(&polygon),
+        polygon,
+        gross_area_m2: gross,
+        net_area_m2: gross,
+        normal,
+        tilt_deg,
+        azimuth_deg,
+    };
+    Ok((surface, other))
+}
+
+/// Points each partition at its other side, which must point back, lie in another zone and have
+/// the same area.
+fn link_partitions(
+    surfaces: &mut [Surface],
+    sides: &[(Obj, Option<&str>)],
+) -> Result<(), BuildingError> {
+    const FIELD: &str = "outside_boundary_condition_object";
+    for (i, (s, other)) in sides.iter().enumerate() {
         if let Some(name) = other {
-            let s = surface_objs[i];
-            let j = surfaces
-                .iter()
-                .position(|t| t.name.eq_ignore_ascii_case(name))
-                .ok_or_else(|| {
-                    s.field_error(
-                        "outside_boundary_condition_object",
-                        format!("surface \"{name}\" does not exist"),
-                    )
-                })?;
+            let j = surface_named(surfaces, s, FIELD)?;
             if j == i || surfaces[j].zone == surfaces[i].zone {
-                return Err(s.field_error(
-                    "outside_boundary_condition_object",
-                    "must be a surface of another zone",
-                ));
+                return Err(s.field_error(FIELD, "must be a surface of another zone"));
             }
             if (surfaces[j].gross_area_m2 - surfaces[i].gross_area_m2).abs()
                 > 0.01 * surfaces[i].gross_area_m2
             {
                 return Err(s.field_error(
-                    "outside_boundary_condition_object",
+                    FIELD,
                     format!("its area differs from that of \"{name}\""),
                 ));
             }
@@ -785,8 +888,8 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         if let Boundary::Surface(j) = s.boundary
             && surfaces[j].boundary != Boundary::Surface(i)
         {
-            return Err(surface_objs[i].field_error(
-                "outside_boundary_condition_object",
+            return Err(sides[i].0.field_error(
+                FIELD,
                 format!(
                     "\"{}\" does not point back to this surface",
                     surfaces[j].name
@@ -794,85 +897,102 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             ));
         }
     }
+    Ok(())
+}
 
-    // Windows and glass doors.
-    let mut windows = Vec::new();
-    for w in doc.objects("FenestrationSurface:Detailed") {
-        let st = w.str("surface_type")?;
-        if !st.eq_ignore_ascii_case("Window") && !st.eq_ignore_ascii_case("GlassDoor") {
-            return Err(w.field_error(
-                "surface_type",
-                format!("only Window and GlassDoor are supported, found \"{st}\""),
-            ));
-        }
-        let parent_name = w.str("building_surface_name")?;
-        let parent = surfaces
-            .iter()
-            .position(|s| s.name.eq_ignore_ascii_case(parent_name))
-            .ok_or_else(|| {
-                w.field_error(
-                    "building_surface_name",
-                    format!("surface \"{parent_name}\" does not exist"),
-                )
-            })?;
-        if surfaces[parent].boundary != Boundary::Outdoors {
-            return Err(w.field_error(
-                "building_surface_name",
-                "only windows in outdoor surfaces are supported",
-            ));
-        }
-        let construction = construction_of(doc, &w, &mut constructions, &mut construction_names)?;
-        if !matches!(constructions[construction], Construction::Glazing(_)) {
-            return Err(w.field_error("construction_name", "a window needs a glazing construction"));
-        }
-        let n = w.num_or("number_of_vertices", 4.0)? as usize;
-        if !(3..=4).contains(&n) {
-            return Err(w.field_error("number_of_vertices", "must be 3 or 4"));
-        }
-        let zone = surfaces[parent].zone;
-        let mut polygon = Vec::with_capacity(n);
-        for i in 1..=n {
-            let p = Vec3::new(
-                w.num(&format!("vertex_{i}_x_coordinate"))?,
-                w.num(&format!("vertex_{i}_y_coordinate"))?,
-                w.num(&format!("vertex_{i}_z_coordinate"))?,
-            );
-            polygon.push(to_world(zone, p));
-        }
-        let area_vec = geometry::area_vector(&polygon);
-        let normal = area_vec.normalized();
-        if normal.dot(surfaces[parent].normal) < 0.99 {
-            return Err(w.error("the window does not face the same way as its parent surface"));
-        }
-        let multiplier = w.num_or("multiplier", 1.0)?;
-        let area_m2 = area_vec.norm() * multiplier;
-        surfaces[parent].net_area_m2 -= area_m2;
-        if surfaces[parent].net_area_m2 <= 0.0 {
-            return Err(w.error(format!(
-                "the windows of \"{parent_name}\" are larger than the surface"
-            )));
-        }
-        let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
-        let view_factor_to_ground = match w.raw("view_factor_to_ground") {
-            Some(v) if v.is_number() => w.num("view_factor_to_ground")?,
-            _ => (1.0 - tilt_deg.to_radians().cos()) / 2.0,
-        };
-        windows.push(Window {
-            name: w.name.to_string(),
-            parent,
-            zone,
-            construction,
-            area_m2,
-            centroid: geometry::centroid(&polygon),
-            polygon,
-            normal,
-            tilt_deg,
-            azimuth_deg,
-            view_factor_to_ground,
-        });
+/// Windows and glass doors, each taking its area out of its parent surface.
+fn read_windows(
+    doc: &Document,
+    surfaces: &mut [Surface],
+    place: &Placement,
+    constructions: &mut Constructions,
+) -> Result<Vec<Window>, BuildingError> {
+    doc.objects("FenestrationSurface:Detailed")
+        .map(|w| read_window(doc, &w, surfaces, place, constructions))
+        .collect()
+}
+
+fn read_window(
+    doc: &Document,
+    w: &Obj,
+    surfaces: &mut [Surface],
+    place: &Placement,
+    constructions: &mut Constructions,
+) -> Result<Window, BuildingError> {
+    let st = w.str("surface_type")?;
+    if !st.eq_ignore_ascii_case("Window") && !st.eq_ignore_ascii_case("GlassDoor") {
+        return Err(w.field_error(
+            "surface_type",
+            format!("only Window and GlassDoor are supported, found \"{st}\""),
+        ));
     }
+    let parent_name = w.str("building_surface_name")?;
+    let parent = surface_named(surfaces, w, "building_surface_name")?;
+    if surfaces[parent].boundary != Boundary::Outdoors {
+        return Err(w.field_error(
+            "building_surface_name",
+            "only windows in outdoor surfaces are supported",
+        ));
+    }
+    let construction = constructions.of(doc, w)?;
+    if !matches!(constructions.list[construction], Construction::Glazing(_)) {
+        return Err(w.field_error("construction_name", "a window needs a glazing construction"));
+    }
+    let n = w.num_or("number_of_vertices", 4.0)? as usize;
+    if !(3..=4).contains(&n) {
+        return Err(w.field_error("number_of_vertices", "must be 3 or 4"));
+    }
+    let zone = surfaces[parent].zone;
+    let mut polygon = Vec::with_capacity(n);
+    for i in 1..=n {
+        let p = Vec3::new(
+            w.num(&format!("vertex_{i}_x_coordinate"))?,
+            w.num(&format!("vertex_{i}_y_coordinate"))?,
+            w.num(&format!("vertex_{i}_z_coordinate"))?,
+        );
+        polygon.push(place.to_world(zone, p));
+    }
+    let area_vec = geometry::area_vector(&polygon);
+    let normal = area_vec.normalized();
+    if normal.dot(surfaces[parent].normal) < 0.99 {
+        return Err(w.error("the window does not face the same way as its parent surface"));
+    }
+    let multiplier = w.num_or("multiplier", 1.0)?;
+    let area_m2 = area_vec.norm() * multiplier;
+    surfaces[parent].net_area_m2 -= area_m2;
+    if surfaces[parent].net_area_m2 <= 0.0 {
+        return Err(w.error(format!(
+            "the windows of \"{parent_name}\" are larger than the surface"
+        )));
+    }
+    let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
+    let view_factor_to_ground = match w.raw("view_factor_to_ground") {
+        Some(v) if v.is_number() => w.num("view_factor_to_ground")?,
+        _ => (1.0 - tilt_deg.to_radians().cos()) / 2.0,
+    };
+    Ok(Window {
+        name: w.name.to_string(),
+        parent,
+        zone,
+        construction,
+        area_m2,
+        centroid: geometry::centroid(&polygon),
+        polygon,
+        normal,
+        tilt_deg,
+        azimuth_deg,
+        view_factor_to_ground,
+    })
+}
 
-    // Shading surfaces.
+/// Shading surfaces: attached to a zone's surface (zone coordinates), to the building (building
+/// coordinates) or to the site (world coordinates).
+fn read_shades(
+    doc: &Document,
+    surfaces: &[Surface],
+    place: &Placement,
+    schedules: &mut ScheduleSet,
+) -> Result<Vec<Shade>, BuildingError> {
     let mut shades = Vec::new();
     for (ty, attached) in [
         ("Shading:Zone:Detailed", true),
@@ -880,35 +1000,18 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         ("Shading:Site:Detailed", false),
     ] {
         for s in doc.objects(ty) {
-            let n = s.array("vertices")?.len();
+            // A missing vertex list is reported before a bad base surface.
+            s.array("vertices")?;
             let zone = if attached {
-                let base = s.str("base_surface_name")?;
-                let i = surfaces
-                    .iter()
-                    .position(|t| t.name.eq_ignore_ascii_case(base))
-                    .ok_or_else(|| {
-                        s.field_error(
-                            "base_surface_name",
-                            format!("surface \"{base}\" does not exist"),
-                        )
-                    })?;
-                Some(surfaces[i].zone)
+                Some(surfaces[surface_named(surfaces, &s, "base_surface_name")?].zone)
             } else {
                 None
             };
-            let mut polygon = Vec::with_capacity(n);
-            for i in 0..n {
-                let p = Vec3::new(
-                    s.array_num("vertices", i, "vertex_x_coordinate")?,
-                    s.array_num("vertices", i, "vertex_y_coordinate")?,
-                    s.array_num("vertices", i, "vertex_z_coordinate")?,
-                );
-                polygon.push(match zone {
-                    Some(z) => to_world(z, p),
-                    None if ty == "Shading:Site:Detailed" => p,
-                    None => p.rotate_north_axis(north_axis_deg),
-                });
-            }
+            let polygon = read_vertices(&s, |p| match zone {
+                Some(z) => place.to_world(z, p),
+                None if ty == "Shading:Site:Detailed" => p,
+                None => p.rotate_north_axis(place.north_axis_deg),
+            })?;
             let transmittance = schedules.optional(doc, &s, "transmittance_schedule_name")?;
             shades.push(Shade {
                 name: s.name.to_string(),
@@ -917,11 +1020,16 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             });
         }
     }
+    Ok(shades)
+}
 
-    // Zone floor areas and volumes from geometry where the Zone object leaves them out.
-    let zone_objs: Vec<Obj> = doc.objects("Zone").collect();
-    for (zi, z) in zones.iter_mut().enumerate() {
-        let zo = zone_objs[zi];
+/// Zone floor areas and volumes from geometry where the Zone object leaves them out.
+fn complete_zone_sizes(
+    doc: &Document,
+    zones: &mut [Zone],
+    surfaces: &[Surface],
+) -> Result<(), BuildingError> {
+    for ((zi, z), zo) in zones.iter_mut().enumerate().zip(doc.objects("Zone")) {
         if z.floor_area_m2 <= 0.0 {
             z.floor_area_m2 = surfaces
                 .iter()
@@ -951,186 +1059,300 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
             ));
         }
     }
+    Ok(())
+}
 
-    // Internal gains and infiltration.
-    let mut people = Vec::new();
-    for p in doc.objects("People") {
-        let zone = zone_of(&zones, &p, "zone_or_zonelist_or_space_or_spacelist_name")?;
-        let area = zones[zone].floor_area_m2;
-        let design_count = match p
-            .str_opt("number_of_people_calculation_method")?
-            .unwrap_or("People")
-            .to_ascii_lowercase()
-            .as_str()
-        {
-            "people" => p.num("number_of_people")?,
-            "people/area" => p.num("people_per_floor_area")? * area,
-            "area/person" => area / p.num("floor_area_per_person")?,
-            other => {
-                return Err(p.field_error(
-                    "number_of_people_calculation_method",
-                    format!("unknown method \"{other}\""),
-                ));
-            }
-        };
-        let clothing = match p
-            .str_opt("clothing_insulation_calculation_method")?
-            .unwrap_or("ClothingInsulationSchedule")
-            .to_ascii_lowercase()
-            .as_str()
-        {
-            "dynamicclothingmodelashrae55" => Clothing::DynamicAshrae55,
-            "clothinginsulationschedule" => Clothing::Schedule(schedules.resolve(
-                doc,
-                &p,
-                "clothing_insulation_schedule_name",
-            )?),
-            other => {
-                return Err(p.field_error(
-                    "clothing_insulation_calculation_method",
-                    format!("unsupported method \"{other}\""),
-                ));
-            }
-        };
-        let sensible_fraction = match p.raw("sensible_heat_fraction") {
-            Some(v) if v.is_number() => Some(p.num("sensible_heat_fraction")?),
-            _ => None,
-        };
-        people.push(People {
-            name: p.name.to_string(),
-            zone,
-            design_count,
-            schedule: schedules.resolve(doc, &p, "number_of_people_schedule_name")?,
-            activity: schedules.resolve(doc, &p, "activity_level_schedule_name")?,
-            fraction_radiant: p.num_or("fraction_radiant", 0.3)?,
-            sensible_fraction,
-            clothing,
-            air_velocity: schedules.optional(doc, &p, "air_velocity_schedule_name")?,
-            work_efficiency: schedules.optional(doc, &p, "work_efficiency_schedule_name")?,
-        });
-    }
-    let per_area_or_person = |o: &Obj,
-                              zone: usize,
-                              method_field: &str,
-                              level: (&str, &str),
-                              per_area: &str,
-                              per_person: &str|
-     -> Result<f64, BuildingError> {
-        let area = zones[zone].floor_area_m2;
-        let method = o.str_opt(method_field)?.unwrap_or(level.0);
-        if method.eq_ignore_ascii_case(level.0) {
-            o.num(level.1)
-        } else if method.eq_ignore_ascii_case("Watts/Area") {
-            Ok(o.num(per_area)? * area)
-        } else if method.eq_ignore_ascii_case("Watts/Person") {
-            let occupants: f64 = people
+/// What a design level in a gain object's `…_calculation_method` is given per.
+#[derive(Debug, Clone, Copy)]
+enum Per {
+    /// The number itself (per zone).
+    Zone,
+    FloorArea,
+    /// Per design occupant of the zone (the sum of its People objects).
+    Person,
+    /// Floor area per person: the zone's floor area divided by the number.
+    AreaPerPerson,
+    ExteriorArea,
+    ExteriorWallArea,
+    /// Air changes per hour of the zone's volume.
+    AirChangesPerHour,
+}
+
+/// An internal-gain (or infiltration) object type: the field naming how its design level is
+/// given, and each method with the field holding the number and what it is per (the first is
+/// the default). Every such family is read by [`gain_objects`].
+struct GainFamily {
+    object_type: &'static str,
+    method_field: &'static str,
+    methods: &'static [(&'static str, &'static str, Per)],
+}
+
+const PEOPLE: GainFamily = GainFamily {
+    object_type: "People",
+    method_field: "number_of_people_calculation_method",
+    methods: &[
+        ("People", "number_of_people", Per::Zone),
+        ("People/Area", "people_per_floor_area", Per::FloorArea),
+        ("Area/Person", "floor_area_per_person", Per::AreaPerPerson),
+    ],
+};
+
+const LIGHTS: GainFamily = GainFamily {
+    object_type: "Lights",
+    method_field: "design_level_calculation_method",
+    methods: &[
+        ("LightingLevel", "lighting_level", Per::Zone),
+        ("Watts/Area", "watts_per_floor_area", Per::FloorArea),
+        ("Watts/Person", "watts_per_person", Per::Person),
+    ],
+};
+
+const EQUIPMENT: GainFamily = GainFamily {
+    object_type: "ElectricEquipment",
+    method_field: "design_level_calculation_method",
+    methods: &[
+        ("EquipmentLevel", "design_level", Per::Zone),
+        ("Watts/Area", "watts_per_floor_area", Per::FloorArea),
+        ("Watts/Person", "watts_per_person", Per::Person),
+    ],
+};
+
+const INFILTRATION: GainFamily = GainFamily {
+    object_type: "ZoneInfiltration:DesignFlowRate",
+    method_field: "design_flow_rate_calculation_method",
+    methods: &[
+        ("Flow/Zone", "design_flow_rate", Per::Zone),
+        ("Flow/Area", "flow_rate_per_floor_area", Per::FloorArea),
+        (
+            "Flow/ExteriorArea",
+            "flow_rate_per_exterior_surface_area",
+            Per::ExteriorArea,
+        ),
+        (
+            "Flow/ExteriorWallArea",
+            "flow_rate_per_exterior_surface_area",
+            Per::ExteriorWallArea,
+        ),
+        ("AirChanges/Hour", "air_changes_per_hour", Per::AirChangesPerHour),
+    ],
+};
+
+/// What design levels per unit scale with.
+struct GainBasis<'a> {
+    zones: &'a [Zone],
+    surfaces: &'a [Surface],
+    /// Empty while the People objects themselves are read (none of them is per person).
+    people: &'a [People],
+}
+
+impl GainBasis<'_> {
+    /// The design level of `x` given per `per` in zone `zone`.
+    fn level(&self, zone: usize, per: Per, x: f64) -> f64 {
+        let exterior = |walls_only: bool| -> f64 {
+            self.surfaces
                 .iter()
-                .filter(|p| p.zone == zone)
-                .map(|p| p.design_count)
-                .sum();
-            Ok(o.num(per_person)? * occupants)
-        } else {
-            Err(o.field_error(method_field, format!("unknown method \"{method}\"")))
-        }
-    };
-    let mut lights = Vec::new();
-    for l in doc.objects("Lights") {
-        let zone = zone_of(&zones, &l, "zone_or_zonelist_or_space_or_spacelist_name")?;
-        lights.push(Lights {
-            name: l.name.to_string(),
-            zone,
-            design_w: per_area_or_person(
-                &l,
-                zone,
-                "design_level_calculation_method",
-                ("LightingLevel", "lighting_level"),
-                "watts_per_floor_area",
-                "watts_per_person",
-            )?,
-            schedule: schedules.resolve(doc, &l, "schedule_name")?,
-            fraction_radiant: l.num_or("fraction_radiant", 0.0)?,
-            fraction_visible: l.num_or("fraction_visible", 0.0)?,
-            fraction_return_air: l.num_or("return_air_fraction", 0.0)?,
-        });
-        let f = &lights[lights.len() - 1];
-        if f.fraction_radiant + f.fraction_visible + f.fraction_return_air > 1.0 + 1e-9 {
-            return Err(l.error("return-air, radiant and visible fractions add up to more than 1"));
-        }
-    }
-    let mut equipment = Vec::new();
-    for e in doc.objects("ElectricEquipment") {
-        let zone = zone_of(&zones, &e, "zone_or_zonelist_or_space_or_spacelist_name")?;
-        equipment.push(Equipment {
-            name: e.name.to_string(),
-            zone,
-            design_w: per_area_or_person(
-                &e,
-                zone,
-                "design_level_calculation_method",
-                ("EquipmentLevel", "design_level"),
-                "watts_per_floor_area",
-                "watts_per_person",
-            )?,
-            schedule: schedules.resolve(doc, &e, "schedule_name")?,
-            fraction_radiant: e.num_or("fraction_radiant", 0.0)?,
-            fraction_latent: e.num_or("fraction_latent", 0.0)?,
-            fraction_lost: e.num_or("fraction_lost", 0.0)?,
-        });
-        let f = &equipment[equipment.len() - 1];
-        if f.fraction_radiant + f.fraction_latent + f.fraction_lost > 1.0 + 1e-9 {
-            return Err(e.error("latent, radiant and lost fractions add up to more than 1"));
-        }
-    }
-    let mut infiltration = Vec::new();
-    for i in doc.objects("ZoneInfiltration:DesignFlowRate") {
-        let zone = zone_of(&zones, &i, "zone_or_zonelist_or_space_or_spacelist_name")?;
-        let method = i
-            .str_opt("design_flow_rate_calculation_method")?
-            .unwrap_or("Flow/Zone");
-        let exterior_area: f64 = surfaces
-            .iter()
-            .filter(|s| s.zone == zone && s.boundary == Boundary::Outdoors)
-            .map(|s| s.gross_area_m2)
-            .sum();
-        let flow = match method.to_ascii_lowercase().as_str() {
-            "flow/zone" => i.num("design_flow_rate")?,
-            "flow/area" => i.num("flow_rate_per_floor_area")? * zones[zone].floor_area_m2,
-            "flow/exteriorarea" => i.num("flow_rate_per_exterior_surface_area")? * exterior_area,
-            "flow/exteriorwallarea" => {
-                let walls: f64 = surfaces
-                    .iter()
-                    .filter(|s| {
-                        s.zone == zone
-                            && s.boundary == Boundary::Outdoors
-                            && s.surface_type == SurfaceType::Wall
-                    })
-                    .map(|s| s.gross_area_m2)
-                    .sum();
-                i.num("flow_rate_per_exterior_surface_area")? * walls
-            }
-            "airchanges/hour" => i.num("air_changes_per_hour")? * zones[zone].volume_m3 / 3600.0,
-            other => {
-                return Err(i.field_error(
-                    "design_flow_rate_calculation_method",
-                    format!("unknown method \"{other}\""),
-                ));
-            }
+                .filter(|s| {
+                    s.zone == zone
+                        && s.boundary == Boundary::Outdoors
+                        && (!walls_only || s.surface_type == SurfaceType::Wall)
+                })
+                .map(|s| s.gross_area_m2)
+                .sum()
         };
-        infiltration.push(Infiltration {
-            name: i.name.to_string(),
-            zone,
-            design_flow_m3_s: flow,
-            schedule: schedules.resolve(doc, &i, "schedule_name")?,
-            coefficients: [
-                i.num_or("constant_term_coefficient", 1.0)?,
-                i.num_or("temperature_term_coefficient", 0.0)?,
-                i.num_or("velocity_term_coefficient", 0.0)?,
-                i.num_or("velocity_squared_term_coefficient", 0.0)?,
-            ],
-        });
+        let z = &self.zones[zone];
+        match per {
+            Per::Zone => x,
+            Per::FloorArea => x * z.floor_area_m2,
+            Per::Person => {
+                let occupants: f64 = self
+                    .people
+                    .iter()
+                    .filter(|p| p.zone == zone)
+                    .map(|p| p.design_count)
+                    .sum();
+                x * occupants
+            }
+            Per::AreaPerPerson => z.floor_area_m2 / x,
+            Per::ExteriorArea => x * exterior(false),
+            Per::ExteriorWallArea => x * exterior(true),
+            Per::AirChangesPerHour => x * z.volume_m3 / 3600.0,
+        }
     }
+}
 
-    // Ground temperatures and reflectance.
+/// Every object of a gain family in file order, with its zone and design level.
+fn gain_objects<'a>(
+    doc: &'a Document,
+    family: &'a GainFamily,
+    basis: &'a GainBasis<'a>,
+) -> impl Iterator<Item = Result<(Obj<'a>, usize, f64), BuildingError>> + 'a {
+    doc.objects(family.object_type).map(move |o| {
+        let zone = zone_of(basis.zones, &o, "zone_or_zonelist_or_space_or_spacelist_name")?;
+        let method = o
+            .str_opt(family.method_field)?
+            .unwrap_or(family.methods[0].0);
+        let &(_, field, per) = family
+            .methods
+            .iter()
+            .find(|(name, ..)| name.eq_ignore_ascii_case(method))
+            .ok_or_else(|| {
+                o.field_error(family.method_field, format!("unknown method \"{method}\""))
+            })?;
+        Ok((o, zone, basis.level(zone, per, o.num(field)?)))
+    })
+}
+
+/// Three fractions of a gain's heat (default 0; the rest is convective), which must not add up
+/// to more than 1.
+fn read_fractions(
+    o: &Obj,
+    fields: [&str; 3],
+    too_large: &str,
+) -> Result<[f64; 3], BuildingError> {
+    let f = [
+        o.num_or(fields[0], 0.0)?,
+        o.num_or(fields[1], 0.0)?,
+        o.num_or(fields[2], 0.0)?,
+    ];
+    if f[0] + f[1] + f[2] > 1.0 + 1e-9 {
+        return Err(o.error(too_large));
+    }
+    Ok(f)
+}
+
+fn read_people(
+    doc: &Document,
+    basis: &GainBasis,
+    schedules: &mut ScheduleSet,
+) -> Result<Vec<People>, BuildingError> {
+    gain_objects(doc, &PEOPLE, basis)
+        .map(|g| {
+            let (p, zone, design_count) = g?;
+            let clothing = match p
+                .str_opt("clothing_insulation_calculation_method")?
+                .unwrap_or("ClothingInsulationSchedule")
+                .to_ascii_lowercase()
+                .as_str()
+            {
+                "dynamicclothingmodelashrae55" => Clothing::DynamicAshrae55,
+                "clothinginsulationschedule" => Clothing::Schedule(schedules.resolve(
+                    doc,
+                    &p,
+                    "clothing_insulation_schedule_name",
+                )?),
+                other => {
+                    return Err(p.field_error(
+                        "clothing_insulation_calculation_method",
+                        format!("unsupported method \"{other}\""),
+                    ));
+                }
+            };
+            let sensible_fraction = match p.raw("sensible_heat_fraction") {
+                Some(v) if v.is_number() => Some(p.num("sensible_heat_fraction")?),
+                _ => None,
+            };
+            Ok(People {
+                name: p.name.to_string(),
+                zone,
+                design_count,
+                schedule: schedules.resolve(doc, &p, "number_of_people_schedule_name")?,
+                activity: schedules.resolve(doc, &p, "activity_level_schedule_name")?,
+                fraction_radiant: p.num_or("fraction_radiant", 0.3)?,
+                sensible_fraction,
+                clothing,
+                air_velocity: schedules.optional(doc, &p, "air_velocity_schedule_name")?,
+                work_efficiency: schedules.optional(doc, &p, "work_efficiency_schedule_name")?,
+            })
+        })
+        .collect()
+}
+
+fn read_lights(
+    doc: &Document,
+    basis: &GainBasis,
+    schedules: &mut ScheduleSet,
+) -> Result<Vec<Lights>, BuildingError> {
+    gain_objects(doc, &LIGHTS, basis)
+        .map(|g| {
+            let (l, zone, design_w) = g?;
+            let schedule = schedules.resolve(doc, &l, "schedule_name")?;
+            let [fraction_radiant, fraction_visible, fraction_return_air] = read_fractions(
+                &l,
+                ["fraction_radiant", "fraction_visible", "return_air_fraction"],
+                "return-air, radiant and visible fractions add up to more than 1",
+            )?;
+            Ok(Lights {
+                name: l.name.to_string(),
+                zone,
+                design_w,
+                schedule,
+                fraction_radiant,
+                fraction_visible,
+                fraction_return_air,
+            })
+        })
+        .collect()
+}
+
+fn read_equipment(
+    doc: &Document,
+    basis: &GainBasis,
+    schedules: &mut ScheduleSet,
+) -> Result<Vec<Equipment>, BuildingError> {
+    gain_objects(doc, &EQUIPMENT, basis)
+        .map(|g| {
+            let (e, zone, design_w) = g?;
+            let schedule = schedules.resolve(doc, &e, "schedule_name")?;
+            let [fraction_radiant, fraction_latent, fraction_lost] = read_fractions(
+                &e,
+                ["fraction_radiant", "fraction_latent", "fraction_lost"],
+                "latent, radiant and lost fractions add up to more than 1",
+            )?;
+            Ok(Equipment {
+                name: e.name.to_string(),
+                zone,
+                design_w,
+                schedule,
+                fraction_radiant,
+                fraction_latent,
+                fraction_lost,
+            })
+        })
+        .collect()
+}
+
+fn read_infiltration(
+    doc: &Document,
+    basis: &GainBasis,
+    schedules: &mut ScheduleSet,
+) -> Result<Vec<Infiltration>, BuildingError> {
+    gain_objects(doc, &INFILTRATION, basis)
+        .map(|g| {
+            let (i, zone, design_flow_m3_s) = g?;
+            Ok(Infiltration {
+                name: i.name.to_string(),
+                zone,
+                design_flow_m3_s,
+                schedule: schedules.resolve(doc, &i, "schedule_name")?,
+                coefficients: [
+                    i.num_or("constant_term_coefficient", 1.0)?,
+                    i.num_or("temperature_term_coefficient", 0.0)?,
+                    i.num_or("velocity_term_coefficient", 0.0)?,
+                    i.num_or("velocity_squared_term_coefficient", 0.0)?,
+                ],
+            })
+        })
+        .collect()
+}
+
+/// Twelve monthly values `<month>_<suffix>` of a single site object (ground temperatures,
+/// reflectances), `default` where the object or a month is missing.
+fn read_monthly(
+    doc: &Document,
+    object_type: &str,
+    suffix: &str,
+    default: f64,
+) -> Result<[f64; 12], BuildingError> {
     const MONTHS: [&str; 12] = [
         "january",
         "february",
@@ -1145,50 +1367,13 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
         "november",
         "december",
     ];
-    let mut ground_temperature_c = [18.0; 12];
-    if let Some(g) = doc.single("Site:GroundTemperature:BuildingSurface") {
+    let mut values = [default; 12];
+    if let Some(g) = doc.single(object_type) {
         for (m, month) in MONTHS.iter().enumerate() {
-            ground_temperature_c[m] = g.num_or(&format!("{month}_ground_temperature"), 18.0)?;
+            values[m] = g.num_or(&format!("{month}_{suffix}"), default)?;
         }
     }
-    let mut ground_reflectance = [0.2; 12];
-    if let Some(g) = doc.single("Site:GroundReflectance") {
-        for (m, month) in MONTHS.iter().enumerate() {
-            ground_reflectance[m] = g.num_or(&format!("{month}_ground_reflectance"), 0.2)?;
-        }
-    }
-
-    let conditioned: Vec<usize> = zones
-        .iter()
-        .enumerate()
-        .filter(|(_, z)| z.kind == ZoneKind::Conditioned)
-        .map(|(i, _)| i)
-        .collect();
-    if conditioned.is_empty() {
-        return Err(doc.model_error("no conditioned zone (no ZoneControl:Thermostat)"));
-    }
-    let air_loop = read_air_loop(doc, &zones, &conditioned, &mut schedules)?;
-
-    Ok(Building {
-        file: doc.file.clone(),
-        north_axis_deg,
-        terrain,
-        zones,
-        conditioned,
-        surfaces,
-        windows,
-        shades,
-        constructions,
-        construction_names,
-        people,
-        lights,
-        equipment,
-        infiltration,
-        schedules,
-        ground_temperature_c,
-        ground_reflectance,
-        air_loop,
-    })
+    Ok(values)
 }
 
 fn zone_of(zones: &[Zone], obj: &Obj, field: &str) -> Result<usize, BuildingError> {
@@ -1199,23 +1384,28 @@ fn zone_of(zones: &[Zone], obj: &Obj, field: &str) -> Result<usize, BuildingErro
         .ok_or_else(|| obj.field_error(field, format!("zone \"{name}\" does not exist")))
 }
 
-fn construction_of(
-    doc: &Document,
-    obj: &Obj,
-    constructions: &mut Vec<Construction>,
-    names: &mut Vec<String>,
-) -> Result<usize, BuildingError> {
-    let name = obj.str("construction_name")?;
-    if let Some(i) = names.iter().position(|n| n.eq_ignore_ascii_case(name)) {
-        return Ok(i);
+/// The constructions read so far, in the order surfaces and windows first name them.
+#[derive(Default)]
+struct Constructions {
+    list: Vec<Construction>,
+    names: Vec<String>,
+}
+
+impl Constructions {
+    /// The index of the construction `obj` names in `construction_name`, read on first use.
+    fn of(&mut self, doc: &Document, obj: &Obj) -> Result<usize, BuildingError> {
+        let name = obj.str("construction_name")?;
+        if let Some(i) = self.names.iter().position(|n| n.eq_ignore_ascii_case(name)) {
+            return Ok(i);
+        }
+        let c = read_construction(doc, name).map_err(|e| match e {
+            BuildingError::Model { message, .. } => obj.field_error("construction_name", message),
+            other => other,
+        })?;
+        self.list.push(c);
+        self.names.push(name.to_string());
+        Ok(self.list.len() - 1)
     }
-    let c = read_construction(doc, name).map_err(|e| match e {
-        BuildingError::Model { message, .. } => obj.field_error("construction_name", message),
-        other => other,
-    })?;
-    constructions.push(c);
-    names.push(name.to_string());
-    Ok(constructions.len() - 1)
 }
 
 fn check_object_types(doc: &Document) -> Result<(), BuildingError> {
@@ -1305,87 +1495,85 @@ fn read_electric_coil(c: &Obj) -> Result<ElectricCoil, BuildingError> {
     })
 }
 
+/// The fields of one speed of a DX coil: the two-speed coil's high and low speeds and the
+/// single-speed coil name the same quantities differently.
+struct DxSpeedFields {
+    capacity: &'static str,
+    sensible_heat_ratio: &'static str,
+    cop: &'static str,
+    air_flow: &'static str,
+    capacity_ft: &'static str,
+    eir_ft: &'static str,
+    evaporative_effectiveness: &'static str,
+    pump: &'static str,
+}
+
+const DX_HIGH_SPEED: DxSpeedFields = DxSpeedFields {
+    capacity: "high_speed_gross_rated_total_cooling_capacity",
+    sensible_heat_ratio: "high_speed_rated_sensible_heat_ratio",
+    cop: "high_speed_gross_rated_cooling_cop",
+    air_flow: "high_speed_rated_air_flow_rate",
+    capacity_ft: "total_cooling_capacity_function_of_temperature_curve_name",
+    eir_ft: "energy_input_ratio_function_of_temperature_curve_name",
+    evaporative_effectiveness: "high_speed_evaporative_condenser_effectiveness",
+    pump: "high_speed_evaporative_condenser_pump_rated_power_consumption",
+};
+
+const DX_LOW_SPEED: DxSpeedFields = DxSpeedFields {
+    capacity: "low_speed_gross_rated_total_cooling_capacity",
+    sensible_heat_ratio: "low_speed_gross_rated_sensible_heat_ratio",
+    cop: "low_speed_gross_rated_cooling_cop",
+    air_flow: "low_speed_rated_air_flow_rate",
+    capacity_ft: "low_speed_total_cooling_capacity_function_of_temperature_curve_name",
+    eir_ft: "low_speed_energy_input_ratio_function_of_temperature_curve_name",
+    evaporative_effectiveness: "low_speed_evaporative_condenser_effectiveness",
+    pump: "low_speed_evaporative_condenser_pump_rated_power_consumption",
+};
+
+const DX_SINGLE_SPEED: DxSpeedFields = DxSpeedFields {
+    capacity: "gross_rated_total_cooling_capacity",
+    sensible_heat_ratio: "gross_rated_sensible_heat_ratio",
+    cop: "gross_rated_cooling_cop",
+    air_flow: "rated_air_flow_rate",
+    capacity_ft: "total_cooling_capacity_function_of_temperature_curve_name",
+    eir_ft: "energy_input_ratio_function_of_temperature_curve_name",
+    evaporative_effectiveness: "evaporative_condenser_effectiveness",
+    pump: "evaporative_condenser_pump_rated_power_consumption",
+};
+
+fn read_dx_speed(
+    doc: &Document,
+    c: &Obj,
+    f: &DxSpeedFields,
+    evaporative: bool,
+) -> Result<DxSpeed, BuildingError> {
+    let capacity_w = c.sized(f.capacity)?;
+    Ok(DxSpeed {
+        capacity_w,
+        sensible_heat_ratio: c.sized(f.sensible_heat_ratio)?,
+        cop: c.num_or(f.cop, 3.0)?,
+        air_flow_m3_s: c.sized(f.air_flow)?,
+        capacity_ft: read_curve(doc, c, f.capacity_ft)?,
+        eir_ft: read_curve(doc, c, f.eir_ft)?,
+        evaporative_effectiveness: c.num_or(f.evaporative_effectiveness, 0.9)?,
+        // Blank: no pump power (EnergyPlus's default 0); `Autosize`: 0.004266 W per W of capacity.
+        pump_w: match c.raw(f.pump) {
+            _ if !evaporative => 0.0,
+            None => 0.0,
+            Some(_) => c.sized_opt(f.pump)?.unwrap_or(0.004266 * capacity_w),
+        },
+    })
+}
+
 fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoil, BuildingError> {
     let evaporative = c
         .str_opt("condenser_type")?
         .is_some_and(|t| t.eq_ignore_ascii_case("EvaporativelyCooled"));
-    let pump = |field: &str, capacity: f64| -> Result<f64, BuildingError> {
-        // Blank: no pump power (EnergyPlus's default 0); `Autosize`: 0.004266 W per W of capacity.
-        Ok(match c.raw(field) {
-            _ if !evaporative => 0.0,
-            None => 0.0,
-            Some(_) => c.sized_opt(field)?.unwrap_or(0.004266 * capacity),
-        })
-    };
     let (high, low) = if c.object_type == "Coil:Cooling:DX:TwoSpeed" {
-        let cap = c.sized("high_speed_gross_rated_total_cooling_capacity")?;
-        let high = DxSpeed {
-            capacity_w: cap,
-            sensible_heat_ratio: c.sized("high_speed_rated_sensible_heat_ratio")?,
-            cop: c.num_or("high_speed_gross_rated_cooling_cop", 3.0)?,
-            air_flow_m3_s: c.sized("high_speed_rated_air_flow_rate")?,
-            capacity_ft: read_curve(
-                doc,
-                c,
-                "total_cooling_capacity_function_of_temperature_curve_name",
-            )?,
-            eir_ft: read_curve(
-                doc,
-                c,
-                "energy_input_ratio_function_of_temperature_curve_name",
-            )?,
-            evaporative_effectiveness: c
-                .num_or("high_speed_evaporative_condenser_effectiveness", 0.9)?,
-            pump_w: pump(
-                "high_speed_evaporative_condenser_pump_rated_power_consumption",
-                cap,
-            )?,
-        };
-        let lcap = c.sized("low_speed_gross_rated_total_cooling_capacity")?;
-        let low = DxSpeed {
-            capacity_w: lcap,
-            sensible_heat_ratio: c.sized("low_speed_gross_rated_sensible_heat_ratio")?,
-            cop: c.num_or("low_speed_gross_rated_cooling_cop", 3.0)?,
-            air_flow_m3_s: c.sized("low_speed_rated_air_flow_rate")?,
-            capacity_ft: read_curve(
-                doc,
-                c,
-                "low_speed_total_cooling_capacity_function_of_temperature_curve_name",
-            )?,
-            eir_ft: read_curve(
-                doc,
-                c,
-                "low_speed_energy_input_ratio_function_of_temperature_curve_name",
-            )?,
-            evaporative_effectiveness: c
-                .num_or("low_speed_evaporative_condenser_effectiveness", 0.9)?,
-            pump_w: pump(
-                "low_speed_evaporative_condenser_pump_rated_power_consumption",
-                lcap,
-            )?,
-        };
-        (high, Some(low))
+        let high = read_dx_speed(doc, c, &DX_HIGH_SPEED, evaporative)?;
+        (high, Some(read_dx_speed(doc, c, &DX_LOW_SPEED, evaporative)?))
     } else {
-        let cap = c.sized("gross_rated_total_cooling_capacity")?;
-        let high = DxSpeed {
-            capacity_w: cap,
-            sensible_heat_ratio: c.sized("gross_rated_sensible_heat_ratio")?,
-            cop: c.num_or("gross_rated_cooling_cop", 3.0)?,
-            air_flow_m3_s: c.sized("rated_air_flow_rate")?,
-            capacity_ft: read_curve(
-                doc,
-                c,
-                "total_cooling_capacity_function_of_temperature_curve_name",
-            )?,
-            eir_ft: read_curve(
-                doc,
-                c,
-                "energy_input_ratio_function_of_temperature_curve_name",
-            )?,
-            evaporative_effectiveness: c.num_or("evaporative_condenser_effectiveness", 0.9)?,
-            pump_w: pump("evaporative_condenser_pump_rated_power_consumption", cap)?,
-        };
-        (high, None)
+        (read_dx_speed(doc, c, &DX_SINGLE_SPEED, evaporative)?, None)
     };
     for s in std::iter::once(&high).chain(low.as_ref()) {
         if s.capacity_w <= 0.0
@@ -1427,6 +1615,8 @@ fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoi
     })
 }
 
+/// The central VAV system: the components of its main branch, its availability, the supply-air
+/// setpoint and a terminal per conditioned zone.
 fn read_air_loop(
     doc: &Document,
     zones: &[Zone],
@@ -1441,138 +1631,93 @@ fn read_air_loop(
         return Err(doc.model_error("more than one AirLoopHVAC is not supported"));
     }
     let design_supply_flow_m3_s = air.sized("design_supply_air_flow_rate")?;
+    let branch = main_branch(doc, &air)?;
+    let supply = read_supply_components(doc, &branch, schedules)?;
+    let mut fan = supply
+        .fan
+        .ok_or_else(|| branch.error("the main branch has no Fan:VariableVolume"))?;
+    if let Some(availability) = read_loop_availability(doc, &air, schedules)? {
+        // The scheduled manager switches the whole loop; the fan stops with it.
+        fan.availability = Some(availability);
+    }
+    let supply_setpoint = read_supply_setpoint(doc, schedules)?;
+    let terminals = conditioned
+        .iter()
+        .map(|&z| read_terminal(doc, zones, z, schedules))
+        .collect::<Result<_, _>>()?;
+    let return_plenum = zones.iter().position(|z| z.kind == ZoneKind::ReturnPlenum);
+    Ok(AirLoop {
+        name: air.name.to_string(),
+        design_supply_flow_m3_s,
+        fan,
+        cooling_coil: supply.cooling_coil,
+        heating_coil: supply.heating_coil,
+        outdoor_air: supply.outdoor_air,
+        supply_setpoint,
+        terminals,
+        return_plenum,
+    })
+}
 
-    // Supply-side components from the main branch.
-    let branch_list = find_required(doc, &air, "branch_list_name", &["BranchList"])?;
+/// The one branch of the loop's branch list.
+fn main_branch<'a>(doc: &'a Document, air: &Obj) -> Result<Obj<'a>, BuildingError> {
+    let branch_list = find_required(doc, air, "branch_list_name", &["BranchList"])?;
     if branch_list.array("branches")?.len() != 1 {
         return Err(branch_list.field_error("branches", "exactly one (main) branch is supported"));
     }
     let branch_name = branch_list.array_str("branches", 0, "branch_name")?;
-    let branch = doc.find("Branch", branch_name).ok_or_else(|| {
+    doc.find("Branch", branch_name).ok_or_else(|| {
         branch_list.field_error(
             "branches",
             format!("branch \"{branch_name}\" does not exist"),
         )
-    })?;
-    let (mut fan, mut cooling_coil, mut heating_coil, mut outdoor_air) = (None, None, None, None);
+    })
+}
+
+/// What the main branch holds, in any order.
+#[derive(Default)]
+struct SupplyComponents {
+    fan: Option<Fan>,
+    cooling_coil: Option<DxCoil>,
+    heating_coil: Option<ElectricCoil>,
+    outdoor_air: Option<OutdoorAir>,
+}
+
+fn read_supply_components(
+    doc: &Document,
+    branch: &Obj,
+    schedules: &mut ScheduleSet,
+) -> Result<SupplyComponents, BuildingError> {
+    let mut supply = SupplyComponents::default();
     for i in 0..branch.array("components")?.len() {
         let ty = branch.array_str("components", i, "component_object_type")?;
         let name = branch.array_str("components", i, "component_name")?;
-        let missing = || {
-            branch.field_error(
-                &format!("components[{i}]"),
-                format!("{ty} \"{name}\" does not exist"),
-            )
+        let component = || {
+            doc.find(ty, name).ok_or_else(|| {
+                branch.field_error(
+                    &format!("components[{i}]"),
+                    format!("{ty} \"{name}\" does not exist"),
+                )
+            })
         };
         match ty {
             "Fan:VariableVolume" => {
-                let f = doc.find(ty, name).ok_or_else(missing)?;
-                let method = f
-                    .str_opt("fan_power_minimum_flow_rate_input_method")?
-                    .unwrap_or("Fraction");
-                let max_flow = f.sized("maximum_flow_rate")?;
-                let min_fraction = if method.eq_ignore_ascii_case("Fraction") {
-                    f.num_or("fan_power_minimum_flow_fraction", 0.25)?
-                } else {
-                    f.num_or("fan_power_minimum_air_flow_rate", 0.0)? / max_flow
-                };
-                fan = Some(Fan {
-                    name: name.to_string(),
-                    max_flow_m3_s: max_flow,
-                    pressure_rise_pa: f.num("pressure_rise")?,
-                    total_efficiency: f.num_or("fan_total_efficiency", 0.7)?,
-                    motor_efficiency: f.num_or("motor_efficiency", 0.9)?,
-                    motor_in_airstream_fraction: f.num_or("motor_in_airstream_fraction", 1.0)?,
-                    coefficients: [
-                        f.num_or("fan_power_coefficient_1", 0.0)?,
-                        f.num_or("fan_power_coefficient_2", 0.0)?,
-                        f.num_or("fan_power_coefficient_3", 0.0)?,
-                        f.num_or("fan_power_coefficient_4", 0.0)?,
-                        f.num_or("fan_power_coefficient_5", 0.0)?,
-                    ],
-                    min_flow_fraction_for_power: min_fraction,
-                    availability: schedules.optional(doc, &f, "availability_schedule_name")?,
-                });
+                supply.fan = Some(read_fan(doc, &component()?, schedules)?);
             }
             "CoilSystem:Cooling:DX" => {
-                let s = doc.find(ty, name).ok_or_else(missing)?;
                 let coil = find_required(
                     doc,
-                    &s,
+                    &component()?,
                     "cooling_coil_name",
                     &["Coil:Cooling:DX:TwoSpeed", "Coil:Cooling:DX:SingleSpeed"],
                 )?;
-                cooling_coil = Some(read_dx(doc, &coil, schedules)?);
+                supply.cooling_coil = Some(read_dx(doc, &coil, schedules)?);
             }
             "Coil:Heating:Electric" => {
-                heating_coil = Some(read_electric_coil(
-                    &doc.find(ty, name).ok_or_else(missing)?,
-                )?)
+                supply.heating_coil = Some(read_electric_coil(&component()?)?);
             }
             "AirLoopHVAC:OutdoorAirSystem" => {
-                let oas = doc.find(ty, name).ok_or_else(missing)?;
-                let list = find_required(
-                    doc,
-                    &oas,
-                    "controller_list_name",
-                    &["AirLoopHVAC:ControllerList"],
-                )?;
-                let ctrl =
-                    find_required(doc, &list, "controller_1_name", &["Controller:OutdoorAir"])?;
-                let economizer = match ctrl
-                    .str_opt("economizer_control_type")?
-                    .unwrap_or("NoEconomizer")
-                    .to_ascii_lowercase()
-                    .as_str()
-                {
-                    "noeconomizer" => None,
-                    "fixeddrybulb" => {
-                        if let Some(a) = ctrl.str_opt("economizer_control_action_type")?
-                            && !a.eq_ignore_ascii_case("ModulateFlow")
-                        {
-                            return Err(ctrl.field_error(
-                                "economizer_control_action_type",
-                                format!("only ModulateFlow is supported, found \"{a}\""),
-                            ));
-                        }
-                        Some((
-                            ctrl.num_or("economizer_maximum_limit_dry_bulb_temperature", 100.0)?,
-                            ctrl.num_or("economizer_minimum_limit_dry_bulb_temperature", -100.0)?,
-                        ))
-                    }
-                    other => return Err(ctrl.field_error(
-                        "economizer_control_type",
-                        format!(
-                            "economiser \"{other}\" is not supported (FixedDryBulb or NoEconomizer)"
-                        ),
-                    )),
-                };
-                let proportional_minimum = match ctrl
-                    .str_opt("minimum_limit_type")?
-                    .unwrap_or("ProportionalMinimum")
-                    .to_ascii_lowercase()
-                    .as_str()
-                {
-                    "proportionalminimum" => true,
-                    "fixedminimum" => false,
-                    other => {
-                        return Err(ctrl.field_error(
-                            "minimum_limit_type",
-                            format!("unknown type \"{other}\""),
-                        ));
-                    }
-                };
-                outdoor_air = Some(OutdoorAir {
-                    min_flow_m3_s: ctrl.sized("minimum_outdoor_air_flow_rate")?,
-                    max_flow_m3_s: ctrl.sized("maximum_outdoor_air_flow_rate")?,
-                    min_schedule: schedules.optional(
-                        doc,
-                        &ctrl,
-                        "minimum_outdoor_air_schedule_name",
-                    )?,
-                    proportional_minimum,
-                    economizer,
-                });
+                supply.outdoor_air = Some(read_outdoor_air_system(doc, &component()?, schedules)?);
             }
             other => {
                 return Err(branch.field_error(
@@ -1582,32 +1727,145 @@ fn read_air_loop(
             }
         }
     }
-    let mut fan = fan.ok_or_else(|| branch.error("the main branch has no Fan:VariableVolume"))?;
-    if let Some(m) = air.str_opt("availability_manager_list_name")?
-        && let Some(list) = doc.find("AvailabilityManagerAssignmentList", m)
+    Ok(supply)
+}
+
+fn read_fan(doc: &Document, f: &Obj, schedules: &mut ScheduleSet) -> Result<Fan, BuildingError> {
+    let method = f
+        .str_opt("fan_power_minimum_flow_rate_input_method")?
+        .unwrap_or("Fraction");
+    let max_flow = f.sized("maximum_flow_rate")?;
+    let min_fraction = if method.eq_ignore_ascii_case("Fraction") {
+        f.num_or("fan_power_minimum_flow_fraction", 0.25)?
+    } else {
+        f.num_or("fan_power_minimum_air_flow_rate", 0.0)? / max_flow
+    };
+    Ok(Fan {
+        name: f.name.to_string(),
+        max_flow_m3_s: max_flow,
+        pressure_rise_pa: f.num("pressure_rise")?,
+        total_efficiency: f.num_or("fan_total_efficiency", 0.7)?,
+        motor_efficiency: f.num_or("motor_efficiency", 0.9)?,
+        motor_in_airstream_fraction: f.num_or("motor_in_airstream_fraction", 1.0)?,
+        coefficients: [
+            f.num_or("fan_power_coefficient_1", 0.0)?,
+            f.num_or("fan_power_coefficient_2", 0.0)?,
+            f.num_or("fan_power_coefficient_3", 0.0)?,
+            f.num_or("fan_power_coefficient_4", 0.0)?,
+            f.num_or("fan_power_coefficient_5", 0.0)?,
+        ],
+        min_flow_fraction_for_power: min_fraction,
+        availability: schedules.optional(doc, f, "availability_schedule_name")?,
+    })
+}
+
+/// The outdoor-air system through its controller: minimum and maximum flows, the minimum's
+/// kind and schedule, and the economiser.
+fn read_outdoor_air_system(
+    doc: &Document,
+    oas: &Obj,
+    schedules: &mut ScheduleSet,
+) -> Result<OutdoorAir, BuildingError> {
+    let list = find_required(
+        doc,
+        oas,
+        "controller_list_name",
+        &["AirLoopHVAC:ControllerList"],
+    )?;
+    let ctrl = find_required(doc, &list, "controller_1_name", &["Controller:OutdoorAir"])?;
+    let economizer = read_economizer(&ctrl)?;
+    let proportional_minimum = match ctrl
+        .str_opt("minimum_limit_type")?
+        .unwrap_or("ProportionalMinimum")
+        .to_ascii_lowercase()
+        .as_str()
     {
-        let n = list.array("managers")?.len();
-        for i in 0..n {
-            let ty = list.array_str("managers", i, "availability_manager_object_type")?;
-            let name = list.array_str("managers", i, "availability_manager_name")?;
-            if !ty.eq_ignore_ascii_case("AvailabilityManager:Scheduled") {
-                return Err(list.field_error(
-                    &format!("managers[{i}]"),
-                    format!("availability manager \"{ty}\" is not supported"),
+        "proportionalminimum" => true,
+        "fixedminimum" => false,
+        other => {
+            return Err(ctrl.field_error(
+                "minimum_limit_type",
+                format!("unknown type \"{other}\""),
+            ));
+        }
+    };
+    Ok(OutdoorAir {
+        min_flow_m3_s: ctrl.sized("minimum_outdoor_air_flow_rate")?,
+        max_flow_m3_s: ctrl.sized("maximum_outdoor_air_flow_rate")?,
+        min_schedule: schedules.optional(doc, &ctrl, "minimum_outdoor_air_schedule_name")?,
+        proportional_minimum,
+        economizer,
+    })
+}
+
+/// The fixed dry-bulb economiser's (maximum, minimum) outdoor limits, or none.
+fn read_economizer(ctrl: &Obj) -> Result<Option<(f64, f64)>, BuildingError> {
+    match ctrl
+        .str_opt("economizer_control_type")?
+        .unwrap_or("NoEconomizer")
+        .to_ascii_lowercase()
+        .as_str()
+    {
+        "noeconomizer" => Ok(None),
+        "fixeddrybulb" => {
+            if let Some(a) = ctrl.str_opt("economizer_control_action_type")?
+                && !a.eq_ignore_ascii_case("ModulateFlow")
+            {
+                return Err(ctrl.field_error(
+                    "economizer_control_action_type",
+                    format!("only ModulateFlow is supported, found \"{a}\""),
                 ));
             }
-            let am = doc.find(ty, name).ok_or_else(|| {
-                list.field_error(
-                    &format!("managers[{i}]"),
-                    format!("\"{name}\" does not exist"),
-                )
-            })?;
-            // The scheduled manager switches the whole loop; the fan stops with it.
-            fan.availability = Some(schedules.resolve(doc, &am, "schedule_name")?);
+            Ok(Some((
+                ctrl.num_or("economizer_maximum_limit_dry_bulb_temperature", 100.0)?,
+                ctrl.num_or("economizer_minimum_limit_dry_bulb_temperature", -100.0)?,
+            )))
         }
+        other => Err(ctrl.field_error(
+            "economizer_control_type",
+            format!("economiser \"{other}\" is not supported (FixedDryBulb or NoEconomizer)"),
+        )),
     }
+}
 
-    let supply_setpoint = if let Some(w) = doc.single("SetpointManager:Warmest") {
+/// The schedule of the loop's scheduled availability manager, if it has one (the last, if several).
+fn read_loop_availability(
+    doc: &Document,
+    air: &Obj,
+    schedules: &mut ScheduleSet,
+) -> Result<Option<ScheduleId>, BuildingError> {
+    let Some(m) = air.str_opt("availability_manager_list_name")? else {
+        return Ok(None);
+    };
+    let Some(list) = doc.find("AvailabilityManagerAssignmentList", m) else {
+        return Ok(None);
+    };
+    let mut availability = None;
+    for i in 0..list.array("managers")?.len() {
+        let ty = list.array_str("managers", i, "availability_manager_object_type")?;
+        let name = list.array_str("managers", i, "availability_manager_name")?;
+        if !ty.eq_ignore_ascii_case("AvailabilityManager:Scheduled") {
+            return Err(list.field_error(
+                &format!("managers[{i}]"),
+                format!("availability manager \"{ty}\" is not supported"),
+            ));
+        }
+        let am = doc.find(ty, name).ok_or_else(|| {
+            list.field_error(
+                &format!("managers[{i}]"),
+                format!("\"{name}\" does not exist"),
+            )
+        })?;
+        availability = Some(schedules.resolve(doc, &am, "schedule_name")?);
+    }
+    Ok(availability)
+}
+
+fn read_supply_setpoint(
+    doc: &Document,
+    schedules: &mut ScheduleSet,
+) -> Result<SupplySetpoint, BuildingError> {
+    if let Some(w) = doc.single("SetpointManager:Warmest") {
         if let Some(s) = w.str_opt("strategy")?
             && !s.eq_ignore_ascii_case("MaximumTemperature")
         {
@@ -1616,157 +1874,161 @@ fn read_air_loop(
                 format!("only MaximumTemperature is supported, found \"{s}\""),
             ));
         }
-        SupplySetpoint::Warmest {
+        Ok(SupplySetpoint::Warmest {
             min_c: w.num_or("minimum_setpoint_temperature", 12.0)?,
             max_c: w.num_or("maximum_setpoint_temperature", 18.0)?,
-        }
+        })
     } else if let Some(s) = doc.single("SetpointManager:Scheduled") {
-        SupplySetpoint::Scheduled(schedules.resolve(doc, &s, "schedule_name")?)
+        Ok(SupplySetpoint::Scheduled(schedules.resolve(doc, &s, "schedule_name")?))
     } else {
-        return Err(doc.model_error("no supply-air temperature setpoint manager (SetpointManager:Warmest or SetpointManager:Scheduled)"));
-    };
-
-    // Terminals of the conditioned zones.
-    let mut terminals = Vec::with_capacity(conditioned.len());
-    for &z in conditioned {
-        let zname = &zones[z].name;
-        let conn = doc
-            .objects("ZoneHVAC:EquipmentConnections")
-            .find(|c| {
-                c.str("zone_name")
-                    .is_ok_and(|n| n.eq_ignore_ascii_case(zname))
-            })
-            .ok_or_else(|| {
-                doc.model_error(format!(
-                    "conditioned zone \"{zname}\" has no ZoneHVAC:EquipmentConnections"
-                ))
-            })?;
-        let list = find_required(
-            doc,
-            &conn,
-            "zone_conditioning_equipment_list_name",
-            &["ZoneHVAC:EquipmentList"],
-        )?;
-        if list.array("equipment")?.len() != 1 {
-            return Err(list.field_error(
-                "equipment",
-                "exactly one piece of equipment (the air distribution unit) is supported",
-            ));
-        }
-        let ty = list.array_str("equipment", 0, "zone_equipment_object_type")?;
-        let name = list.array_str("equipment", 0, "zone_equipment_name")?;
-        if !ty.eq_ignore_ascii_case("ZoneHVAC:AirDistributionUnit") {
-            return Err(list.field_error(
-                "equipment[0]",
-                format!("equipment type \"{ty}\" is not supported"),
-            ));
-        }
-        let adu = doc.find(ty, name).ok_or_else(|| {
-            list.field_error("equipment[0]", format!("\"{name}\" does not exist"))
-        })?;
-        let tty = adu.str("air_terminal_object_type")?;
-        if !tty.eq_ignore_ascii_case("AirTerminal:SingleDuct:VAV:Reheat") {
-            return Err(adu.field_error(
-                "air_terminal_object_type",
-                format!("terminal type \"{tty}\" is not supported"),
-            ));
-        }
-        let t = find_required(
-            doc,
-            &adu,
-            "air_terminal_name",
-            &["AirTerminal:SingleDuct:VAV:Reheat"],
-        )?;
-        let method = t
-            .str_opt("zone_minimum_air_flow_input_method")?
-            .unwrap_or("Constant");
-        let max_flow_m3_s = t.sized("maximum_air_flow_rate")?;
-        let min_flow_fraction = match method.to_ascii_lowercase().as_str() {
-            "constant" => t.sized("constant_minimum_air_flow_fraction")?,
-            "fixedflowrate" => t.sized("fixed_minimum_air_flow_rate")? / max_flow_m3_s,
-            other => {
-                return Err(t.field_error(
-                    "zone_minimum_air_flow_input_method",
-                    format!("method \"{other}\" is not supported"),
-                ));
-            }
-        };
-        let rty = t.str("reheat_coil_object_type")?;
-        if !rty.eq_ignore_ascii_case("Coil:Heating:Electric") {
-            return Err(t.field_error(
-                "reheat_coil_object_type",
-                format!("reheat coil \"{rty}\" is not supported (Coil:Heating:Electric)"),
-            ));
-        }
-        let reheat = read_electric_coil(&find_required(
-            doc,
-            &t,
-            "reheat_coil_name",
-            &["Coil:Heating:Electric"],
-        )?)?;
-        let outdoor_air = match t.str_opt("design_specification_outdoor_air_object_name")? {
-            None => None,
-            Some(_) => {
-                let o = find_required(
-                    doc,
-                    &t,
-                    "design_specification_outdoor_air_object_name",
-                    &["DesignSpecification:OutdoorAir"],
-                )?;
-                let method = o.str_opt("outdoor_air_method")?.unwrap_or("Flow/Person");
-                let (pp, pa, pz) = (
-                    o.num_or("outdoor_air_flow_per_person", 0.00944)?,
-                    o.num_or("outdoor_air_flow_per_zone_floor_area", 0.0)?,
-                    o.num_or("outdoor_air_flow_per_zone", 0.0)?,
-                );
-                let (pp, pa, pz, sum) = match method.to_ascii_lowercase().as_str() {
-                    "sum" => (pp, pa, pz, true),
-                    "maximum" => (pp, pa, pz, false),
-                    "flow/person" => (pp, 0.0, 0.0, true),
-                    "flow/area" => (0.0, pa, 0.0, true),
-                    "flow/zone" => (0.0, 0.0, pz, true),
-                    other => {
-                        return Err(o.field_error(
-                            "outdoor_air_method",
-                            format!("method \"{other}\" is not supported"),
-                        ));
-                    }
-                };
-                Some(OutdoorAirSpec {
-                    per_person_m3_s: pp,
-                    per_area_m3_s_m2: pa,
-                    per_zone_m3_s: pz,
-                    sum,
-                    schedule: schedules.optional(doc, &o, "outdoor_air_schedule_name")?,
-                })
-            }
-        };
-        if max_flow_m3_s <= 0.0 || !(0.0..=1.0).contains(&min_flow_fraction) {
-            return Err(
-                t.error("maximum flow must be positive and the minimum flow fraction within 0–1")
-            );
-        }
-        terminals.push(Terminal {
-            name: t.name.to_string(),
-            zone: z,
-            max_flow_m3_s,
-            min_flow_fraction,
-            reheat,
-            outdoor_air,
-            availability: schedules.optional(doc, &t, "availability_schedule_name")?,
-        });
+        Err(doc.model_error("no supply-air temperature setpoint manager (SetpointManager:Warmest or SetpointManager:Scheduled)"))
     }
-    let return_plenum = zones.iter().position(|z| z.kind == ZoneKind::ReturnPlenum);
-    Ok(AirLoop {
-        name: air.name.to_string(),
-        design_supply_flow_m3_s,
-        fan,
-        cooling_coil,
-        heating_coil,
+}
+
+/// The VAV reheat terminal of conditioned zone `z`, found through its equipment connections,
+/// equipment list and air distribution unit.
+fn read_terminal(
+    doc: &Document,
+    zones: &[Zone],
+    z: usize,
+    schedules: &mut ScheduleSet,
+) -> Result<Terminal, BuildingError> {
+    let t = terminal_object(doc, &zones[z].name)?;
+    let method = t
+        .str_opt("zone_minimum_air_flow_input_method")?
+        .unwrap_or("Constant");
+    let max_flow_m3_s = t.sized("maximum_air_flow_rate")?;
+    let min_flow_fraction = match method.to_ascii_lowercase().as_str() {
+        "constant" => t.sized("constant_minimum_air_flow_fraction")?,
+        "fixedflowrate" => t.sized("fixed_minimum_air_flow_rate")? / max_flow_m3_s,
+        other => {
+            return Err(t.field_error(
+                "zone_minimum_air_flow_input_method",
+                format!("method \"{other}\" is not supported"),
+            ));
+        }
+    };
+    let rty = t.str("reheat_coil_object_type")?;
+    if !rty.eq_ignore_ascii_case("Coil:Heating:Electric") {
+        return Err(t.field_error(
+            "reheat_coil_object_type",
+            format!("reheat coil \"{rty}\" is not supported (Coil:Heating:Electric)"),
+        ));
+    }
+    let reheat = read_electric_coil(&find_required(
+        doc,
+        &t,
+        "reheat_coil_name",
+        &["Coil:Heating:Electric"],
+    )?)?;
+    let outdoor_air = match t.str_opt("design_specification_outdoor_air_object_name")? {
+        None => None,
+        Some(_) => Some(read_outdoor_air_spec(doc, &t, schedules)?),
+    };
+    if max_flow_m3_s <= 0.0 || !(0.0..=1.0).contains(&min_flow_fraction) {
+        return Err(
+            t.error("maximum flow must be positive and the minimum flow fraction within 0–1")
+        );
+    }
+    Ok(Terminal {
+        name: t.name.to_string(),
+        zone: z,
+        max_flow_m3_s,
+        min_flow_fraction,
+        reheat,
         outdoor_air,
-        supply_setpoint,
-        terminals,
-        return_plenum,
+        availability: schedules.optional(doc, &t, "availability_schedule_name")?,
+    })
+}
+
+/// The `AirTerminal:SingleDuct:VAV:Reheat` serving the zone named `zname`.
+fn terminal_object<'a>(doc: &'a Document, zname: &str) -> Result<Obj<'a>, BuildingError> {
+    let conn = doc
+        .objects("ZoneHVAC:EquipmentConnections")
+        .find(|c| {
+            c.str("zone_name")
+                .is_ok_and(|n| n.eq_ignore_ascii_case(zname))
+        })
+        .ok_or_else(|| {
+            doc.model_error(format!(
+                "conditioned zone \"{zname}\" has no ZoneHVAC:EquipmentConnections"
+            ))
+        })?;
+    let list = find_required(
+        doc,
+        &conn,
+        "zone_conditioning_equipment_list_name",
+        &["ZoneHVAC:EquipmentList"],
+    )?;
+    if list.array("equipment")?.len() != 1 {
+        return Err(list.field_error(
+            "equipment",
+            "exactly one piece of equipment (the air distribution unit) is supported",
+        ));
+    }
+    let ty = list.array_str("equipment", 0, "zone_equipment_object_type")?;
+    let name = list.array_str("equipment", 0, "zone_equipment_name")?;
+    if !ty.eq_ignore_ascii_case("ZoneHVAC:AirDistributionUnit") {
+        return Err(list.field_error(
+            "equipment[0]",
+            format!("equipment type \"{ty}\" is not supported"),
+        ));
+    }
+    let adu = doc.find(ty, name).ok_or_else(|| {
+        list.field_error("equipment[0]", format!("\"{name}\" does not exist"))
+    })?;
+    let tty = adu.str("air_terminal_object_type")?;
+    if !tty.eq_ignore_ascii_case("AirTerminal:SingleDuct:VAV:Reheat") {
+        return Err(adu.field_error(
+            "air_terminal_object_type",
+            format!("terminal type \"{tty}\" is not supported"),
+        ));
+    }
+    find_required(
+        doc,
+        &adu,
+        "air_terminal_name",
+        &["AirTerminal:SingleDuct:VAV:Reheat"],
+    )
+}
+
+/// The outdoor air terminal `t` must deliver (`DesignSpecification:OutdoorAir`).
+fn read_outdoor_air_spec(
+    doc: &Document,
+    t: &Obj,
+    schedules: &mut ScheduleSet,
+) -> Result<OutdoorAirSpec, BuildingError> {
+    let o = find_required(
+        doc,
+        t,
+        "design_specification_outdoor_air_object_name",
+        &["DesignSpecification:OutdoorAir"],
+    )?;
+    let method = o.str_opt("outdoor_air_method")?.unwrap_or("Flow/Person");
+    let (pp, pa, pz) = (
+        o.num_or("outdoor_air_flow_per_person", 0.00944)?,
+        o.num_or("outdoor_air_flow_per_zone_floor_area", 0.0)?,
+        o.num_or("outdoor_air_flow_per_zone", 0.0)?,
+    );
+    let (pp, pa, pz, sum) = match method.to_ascii_lowercase().as_str() {
+        "sum" => (pp, pa, pz, true),
+        "maximum" => (pp, pa, pz, false),
+        "flow/person" => (pp, 0.0, 0.0, true),
+        "flow/area" => (0.0, pa, 0.0, true),
+        "flow/zone" => (0.0, 0.0, pz, true),
+        other => {
+            return Err(o.field_error(
+                "outdoor_air_method",
+                format!("method \"{other}\" is not supported"),
+            ));
+        }
+    };
+    Ok(OutdoorAirSpec {
+        per_person_m3_s: pp,
+        per_area_m3_s_m2: pa,
+        per_zone_m3_s: pz,
+        sum,
+        schedule: schedules.optional(doc, &o, "outdoor_air_schedule_name")?,
     })
 }
 
