@@ -35,6 +35,7 @@ mod period;
 pub mod reference;
 pub mod scenario;
 pub mod schedules;
+mod setup;
 pub mod solar_gains;
 mod step;
 pub mod zone;
@@ -46,14 +47,13 @@ use mb2c_comfort::{ComfortError, PmvInputs, PmvResult, pmv_ppd};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{
     BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints,
-    Stamp, ZoneInfo, ZoneState,
 };
 use mb2c_weather::{Epw, WeatherSample};
 
 pub use period::{Period, SimError};
 pub use scenario::{ScenarioError, from_scenario};
 pub use building::{Building, BuildingSource};
-use building::{Clothing, ZoneKind};
+use building::Clothing;
 use calendar::{PeriodError, SimDay};
 use epjson::BuildingError;
 pub use hvac::CentralTotals;
@@ -318,308 +318,12 @@ impl EmbeddedSimulator {
         building: Building,
         config: EmbeddedConfig,
     ) -> Result<Self, EmbeddedError> {
-        let cfg_err = |m: String| EmbeddedError::Config(m);
-        if config.step_seconds == 0 || 86_400 % config.step_seconds != 0 {
-            return Err(cfg_err(format!(
-                "step_seconds {} must divide a day",
-                config.step_seconds
-            )));
-        }
-        if config.substeps == 0 {
-            return Err(cfg_err("substeps must be at least 1".into()));
-        }
-        if !config.initial_temperature_c.is_finite() {
-            return Err(cfg_err("initial_temperature_c must be finite".into()));
-        }
-        if let Some(l) = &config.late_stay {
-            l.validate().map_err(cfg_err)?;
-        }
-        config
-            .warmup_policy
-            .check(&config.bounds)
-            .map_err(|e| cfg_err(format!("the warm-up policy violates the bounds: {e}")))?;
-        let days = calendar::period_days(&config.period)?;
-        let step_s = f64::from(config.step_seconds);
-        let steps_per_day = (86_400 / config.step_seconds) as usize;
-        let warmup_days: Vec<SimDay> = match config.warmup {
-            WarmupMode::RepeatFirstDay => vec![days[0]; config.warmup_days as usize],
-            WarmupMode::PrecedingDays => {
-                let mut v = Vec::with_capacity(config.warmup_days as usize);
-                let mut d = days[0];
-                for _ in 0..config.warmup_days {
-                    d = d.previous(config.period.start_year);
-                    v.push(d);
-                }
-                v.reverse();
-                v
-            }
-        };
-
-        let net = Network::build(&building)?;
-        let elevation_m = config.weather.location().elevation_m;
-        let air = AirSystem::new(&building, elevation_m)?;
-        let solar = SolarModel::new(&building, &net, elevation_m);
-
-        // Sub-step length: within the stability limit of the mass nodes, for the windiest hour.
-        let max_wind = config
-            .weather
-            .hours()
-            .iter()
-            .map(|h| h.wind_speed_m_s)
-            .fold(0.0, f64::max);
-        let max_film = net
-            .exteriors
-            .iter()
-            .map(|e| {
-                e.roughness
-                    .simple_combined(building.terrain.wind_at(max_wind, e.height_m))
-            })
-            .fold(0.0, f64::max);
-        let dt = step_s / f64::from(config.substeps);
-        let limit = net.max_stable_substep(max_film);
-        if dt > limit {
-            return Err(cfg_err(format!(
-                "a sub-step of {dt:.0} s exceeds the stability limit of the construction mass nodes ({limit:.0} s); use at least {} sub-steps",
-                (step_s / limit).ceil()
-            )));
-        }
-        let lag = net.partition_lag_gain();
-        if lag >= 0.9 {
-            return Err(cfg_err(format!(
-                "a massless partition couples its zones too strongly for the lagged scheme (gain {lag:.2})"
-            )));
-        }
-
-        let nz = net.zones.len();
-        let reference_w = 0.008;
-        let p_site = psy::standard_pressure_pa(elevation_m);
-        let rho = psy::density_kg_m3(p_site, 20.0, reference_w);
-        let air_capacity: Vec<f64> = net
-            .zones
-            .iter()
-            .map(|z| rho * z.volume_m3 * psy::specific_heat_j_kg_k(reference_w))
-            .collect();
-        let air_mass: Vec<f64> = net
-            .zones
-            .iter()
-            .map(|z| rho * z.volume_m3 / (1.0 + reference_w))
-            .collect();
-        let by_zone = |zones: Vec<usize>| {
-            let mut v = vec![Vec::new(); nz];
-            for (i, z) in zones.into_iter().enumerate() {
-                v[z].push(i);
-            }
-            v
-        };
-        let zone_people = by_zone(building.people.iter().map(|p| p.zone).collect());
-        let zone_lights = by_zone(building.lights.iter().map(|l| l.zone).collect());
-        let zone_equipment = by_zone(building.equipment.iter().map(|e| e.zone).collect());
-        let zone_infiltration = by_zone(building.infiltration.iter().map(|i| i.zone).collect());
-        let mut long_wave_share = vec![0.0; net.faces.len()];
-        for z in &net.zones {
-            let total: f64 = net.faces[z.faces.clone()]
-                .iter()
-                .map(|f| f.area * f.emissivity)
-                .sum();
-            for i in z.faces.clone() {
-                long_wave_share[i] = net.faces[i].area * net.faces[i].emissivity / total;
-            }
-        }
-        let zone_centroid_height: Vec<f64> = (0..nz)
-            .map(|z| {
-                let (lo, hi) = building
-                    .surfaces
-                    .iter()
-                    .filter(|s| s.zone == z)
-                    .flat_map(|s| &s.polygon)
-                    .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                        (lo.min(p.z), hi.max(p.z))
-                    });
-                if lo <= hi { 0.5 * (lo + hi) } else { 0.0 }
-            })
-            .collect();
-        let zone_wind_factor = zone_centroid_height
-            .iter()
-            .map(|&h| building.terrain.wind_at(1.0, h))
-            .collect();
-        let exterior_wind_factor = net
-            .exteriors
-            .iter()
-            .map(|e| {
-                if e.wind_exposed {
-                    building.terrain.wind_at(1.0, e.height_m)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let conditioned = building.conditioned.clone();
-        let refresh_after_primary = conditioned
-            .iter()
-            .map(|&z| {
-                net.zones[z]
-                    .faces
-                    .clone()
-                    .any(|i| match net.faces[i].behind {
-                        zone::Behind::Secondary { other } => {
-                            net.zones[net.faces[other].zone].kind == ZoneKind::Conditioned
-                        }
-                        _ => false,
-                    })
-            })
-            .collect();
-        let plenum = building.air_loop.return_plenum;
-
-        let mut late = vec![None; days.len() * conditioned.len()];
-        if let Some(l) = &config.late_stay {
-            for (d, day) in days.iter().enumerate() {
-                for (ci, &z) in conditioned.iter().enumerate() {
-                    late[d * conditioned.len() + ci] =
-                        occupancy::late_window(&building, z, day, l, config.seed, step_s / 60.0);
-                }
-            }
-        }
-
-        let stem = building
-            .file
-            .trim_end_matches(".epJSON")
-            .trim_end_matches(".epjson")
-            .to_string();
-        let info = BuildingInfo {
-            stamp: Stamp {
-                run_id: config.run_id.clone(),
-                step: 0,
-                sim_time_s: 0,
-            },
-            backend: "embedded".into(),
-            building: stem,
-            weather: config.weather.location().city.clone(),
-            zones: conditioned
-                .iter()
-                .map(|&z| ZoneInfo {
-                    name: building.zones[z].name.clone(),
-                    floor_area_m2: building.zones[z].floor_area_m2,
-                    volume_m3: building.zones[z].volume_m3,
-                    design_occupants: building.design_occupants(z),
-                })
-                .collect(),
-            bounds: config.bounds,
-            step_seconds: config.step_seconds,
-            episode_steps: (days.len() * steps_per_day) as u64,
-            start_year: config.period.start_year,
-            start_month: config.period.start_month,
-            start_day: config.period.start_day,
-        };
-        let nc = conditioned.len();
-        let model = Model {
-            net,
-            air,
-            solar,
-            weather: config.weather,
-            days,
-            warmup_days,
-            late,
-            late_stay: config.late_stay,
-            info,
-            bounds: config.bounds,
-            hvac: config.hvac,
-            step_s,
-            steps_per_day,
-            substeps: config.substeps as usize,
-            air_capacity,
-            air_mass,
-            zone_people,
-            zone_lights,
-            zone_equipment,
-            zone_infiltration,
-            long_wave_share,
-            zone_wind_factor,
-            exterior_wind_factor,
-            refresh_after_primary,
-            conditioned,
-            plenum,
-            building,
-        };
-        let t0 = config.initial_temperature_c;
-        let first = model.weather.sample(hour_of_year(&model.days[0], 0.0));
-        let w0 =
-            psy::humidity_ratio_from_dew_point(first.dew_point_c, first.pressure_pa).max(0.002);
-        let min_flows: f64 = model.air.terminals.iter().map(|t| t.min_flow_kg_s).sum();
-        let state = State {
-            th: model.net.new_thermal(t0),
-            w: vec![w0; nz],
-            step: 0,
-            flows: model
-                .air
-                .terminals
-                .iter()
-                .map(|t| t.min_flow_kg_s)
-                .collect(),
-            total_flow: min_flows,
-            outdoor_fraction: 0.1,
-            mixed_c: t0,
-            mixed_w: w0,
-            clothing: 1.0,
-            clothing_day: i64::MIN,
-        };
-        let work = Work {
-            sc: model.net.new_scratch(),
-            inp: model.net.new_inputs(),
-            solar: model.solar.new_scratch(&model.net),
-            flux: Vec::with_capacity(model.net.node_capacity.len()),
-            balances: vec![AirBalance::default(); nc],
-            loads: vec![0.0; nc],
-            temps: vec![0.0; nc],
-            occupants: vec![0.0; nc],
-            occupied: vec![false; nc],
-            latent: vec![0.0; nz],
-            results: vec![TerminalResult::default(); nc],
-            oa_schedule: vec![1.0; nc],
-            reheat_capacity: vec![0.0; nc],
-            heating_j: vec![0.0; nc],
-            cooling_j: vec![0.0; nc],
-            t_sum: vec![0.0; nz],
-            w_sum: vec![0.0; nz],
-            totals: CentralTotals::default(),
-            balance: EnergyBalance::default(),
-            face_flux_j: vec![0.0; model.net.faces.len()],
-            pmv_inputs: vec![
-                PmvInputs {
-                    air_temperature_c: t0,
-                    mean_radiant_temperature_c: t0,
-                    air_speed_m_s: 0.1,
-                    relative_humidity_pct: 50.0,
-                    metabolic_rate_met: 1.0,
-                    clothing_clo: 1.0,
-                    external_work_met: 0.0
-                };
-                nc
-            ],
-            mean_radiant: vec![t0; nc],
-            comfort_rejected: None,
-            sample: None,
-            setpoints: Setpoints::uniform(nc, 0.0, 0.0),
-            env: EnvironmentStep {
-                environment: Environment::default(),
-                occupied: vec![false; nc],
-            },
-        };
-        let obs = Observation {
-            stamp: Stamp {
-                run_id: config.run_id,
-                step: 0,
-                sim_time_s: 0,
-            },
-            zones: vec![ZoneState::default(); nc],
-            environment: EnvironmentStep {
-                environment: Environment::default(),
-                occupied: vec![false; nc],
-            },
-            occupants: vec![0.0; nc],
-            hvac_electricity_kwh: 0.0,
-            applied: Setpoints::uniform(nc, 0.0, 0.0),
-            fallback: false,
-        };
+        setup::check_config(&config)?;
+        let (t0, run_id) = (config.initial_temperature_c, config.run_id.clone());
+        let model = Model::new(building, config)?;
+        let state = State::initial(&model, t0);
+        let work = Work::new(&model, t0);
+        let obs = setup::initial_observation(run_id, model.conditioned.len());
         let mut sim = Self {
             model: Arc::new(model),
             state,
