@@ -4,7 +4,7 @@
 //! # Topology
 //! - Each zone has an **air node** (capacity ρ·c_p·V) and a massless **radiant star node** that
 //!   exchanges long-wave radiation with every inside face of the zone (Walton's mean-radiant-
-//!   temperature network, h_r = 4σT³ linearised at 20 °C; see [`Network::build`]). The star
+//!   temperature network, h_r = 4σT³ linearised at 20 °C; see `star_conductances`). The star
 //!   replaces EnergyPlus's surface-to-surface exchange (ScriptF with approximate view factors).
 //! - Each inside surface (walls, floors, ceilings, windows) is a massless **face** node, coupled to
 //!   the air by convection (EnergyPlus's "Simple" interior coefficients, whose value depends on
@@ -32,8 +32,8 @@
 //!
 //! Every flux is applied with the same value on both sides, so the energy balance closes to rounding.
 
-use super::building::{Boundary, Building, SurfaceType, ZoneKind};
-use super::constructions::{Construction, Roughness};
+use super::building::{Boundary, Building, Surface, SurfaceType, Window, ZoneKind};
+use super::constructions::{Construction, Opaque, Roughness};
 use super::epjson::BuildingError;
 
 /// Linearised interior long-wave coefficient per unit emissivity, 4σT³ at 20 °C (W/m²K).
@@ -120,7 +120,7 @@ pub struct Face {
     pub zone: usize,
     pub area: f64,
     pub emissivity: f64,
-    /// Long-wave conductance to the zone's star node (W/K), see [`Network::build`].
+    /// Long-wave conductance to the zone's star node (W/K), see `star_conductances`.
     pub g_rad: f64,
     /// Outward normal of the surface (world frame), for grouping coplanar faces.
     pub normal: super::geometry::Vec3,
@@ -265,131 +265,167 @@ pub struct Thermal {
 
 impl Network {
     pub fn build(b: &Building) -> Result<Self, BuildingError> {
-        let model_error = |m: String| BuildingError::Model {
-            file: b.file.clone(),
-            message: m,
-        };
-        let mut faces: Vec<Face> = Vec::new();
-        let mut exteriors: Vec<Exterior> = Vec::new();
-        let mut chains: Vec<Chain> = Vec::new();
-        let mut node_capacity = Vec::new();
-        let mut g_internal = Vec::new();
-
+        let mut a = Assembly::default();
         // Faces grouped by zone: for each zone, its opaque surfaces then its windows.
         let mut face_of_surface = vec![usize::MAX; b.surfaces.len()];
         let mut zones = Vec::with_capacity(b.zones.len());
         for (zi, z) in b.zones.iter().enumerate() {
             if z.multiplier != 1.0 {
-                return Err(model_error(format!(
-                    "zone \"{}\": zone multipliers are not supported",
-                    z.name
-                )));
+                return Err(model_error(
+                    b,
+                    format!("zone \"{}\": zone multipliers are not supported", z.name),
+                ));
             }
-            let start = faces.len();
-            for (si, s) in b.surfaces.iter().enumerate().filter(|(_, s)| s.zone == zi) {
-                let Construction::Opaque(c) = &b.constructions[s.construction] else {
-                    unreachable!("checked when reading")
-                };
-                face_of_surface[si] = faces.len();
-                faces.push(Face {
-                    name: s.name.clone(),
-                    zone: zi,
-                    area: s.net_area_m2,
-                    emissivity: c.inside.thermal_absorptance,
-                    g_rad: 0.0,
-                    normal: s.normal,
-                    conv: ConvClass::of(s.normal.z),
-                    behind: Behind::Adiabatic,
-                    k: 0.0,
-                    solar_absorptance: c.inside.solar_absorptance,
-                    window: None,
-                    is_floor: s.surface_type == SurfaceType::Floor,
-                });
-            }
-            for (wi, w) in b.windows.iter().enumerate().filter(|(_, w)| w.zone == zi) {
-                let Construction::Glazing(g) = &b.constructions[w.construction] else {
-                    unreachable!("checked when reading")
-                };
-                let parent = &b.surfaces[w.parent];
-                exteriors.push(Exterior {
-                    name: w.name.clone(),
-                    area: w.area_m2,
-                    roughness: Roughness::VerySmooth,
-                    height_m: w.centroid.z,
-                    wind_exposed: parent.wind_exposed,
-                    sun_exposed: parent.sun_exposed,
-                    solar_absorptance: 0.0,
-                    tilt_deg: w.tilt_deg,
-                    azimuth_deg: w.azimuth_deg,
-                    surface: None,
-                    window: Some(wi),
-                });
-                faces.push(Face {
-                    name: w.name.clone(),
-                    zone: zi,
-                    area: w.area_m2,
-                    emissivity: g.inside_emissivity,
-                    g_rad: 0.0,
-                    normal: w.normal,
-                    conv: ConvClass::of(w.normal.z),
-                    behind: Behind::Outdoor {
-                        exterior: exteriors.len() - 1,
-                    },
-                    k: w.area_m2 / g.resistance,
-                    // Interior short wave reaching a window is either absorbed in it or lost outdoors.
-                    solar_absorptance: g.diffuse_back_absorptance + g.diffuse_transmittance,
-                    window: Some(wi),
-                    is_floor: false,
-                });
-            }
-            // Star conductances that reproduce the grey-body exchange of the zone (Walton's MRT
-            // network): the surface resistance (1 − ε)/(A·ε) in series with a space resistance
-            // that lets each face see the rest of the enclosure in proportion to area — except the
-            // faces coplanar with it, which it cannot see (as EnergyPlus's approximate view factors).
-            let total_area: f64 = faces[start..].iter().map(|f| f.area).sum();
-            for i in start..faces.len() {
-                let coplanar: f64 = faces[start..]
-                    .iter()
-                    .filter(|f| f.normal.dot(faces[i].normal) > 0.985)
-                    .map(|f| f.area)
-                    .sum();
-                let (a, e) = (faces[i].area, faces[i].emissivity.clamp(0.01, 1.0));
-                let space = (1.0 - coplanar / total_area).max(0.05);
-                faces[i].g_rad = a * H_RADIATIVE / ((1.0 - e) / e + space);
-            }
-            zones.push(ZoneAir {
-                name: z.name.clone(),
-                kind: z.kind,
-                volume_m3: z.volume_m3,
-                floor_area_m2: z.floor_area_m2,
-                faces: start..faces.len(),
+            zones.push(a.add_zone(b, zi, &mut face_of_surface));
+        }
+        let solve_order = solve_order(b, &zones);
+        a.connect_surfaces(b, &face_of_surface, &solve_order)?;
+        Ok(a.finish(zones, solve_order))
+    }
+}
+
+fn model_error(b: &Building, message: String) -> BuildingError {
+    BuildingError::Model {
+        file: b.file.clone(),
+        message,
+    }
+}
+
+/// Zones in the order a sub-step solves them: conditioned, the plenum, then the rest.
+fn solve_order(b: &Building, zones: &[ZoneAir]) -> Vec<usize> {
+    let mut solve_order: Vec<usize> = b.conditioned.clone();
+    for kind in [ZoneKind::ReturnPlenum, ZoneKind::Unconditioned] {
+        solve_order.extend(
+            zones
+                .iter()
+                .enumerate()
+                .filter(|(_, z)| z.kind == kind)
+                .map(|(i, _)| i),
+        );
+    }
+    solve_order
+}
+
+/// Star conductances of one zone's faces that reproduce the grey-body exchange of the zone
+/// (Walton's MRT network): the surface resistance (1 − ε)/(A·ε) in series with a space
+/// resistance that lets each face see the rest of the enclosure in proportion to area — except
+/// the faces coplanar with it, which it cannot see (as EnergyPlus's approximate view factors).
+fn star_conductances(faces: &mut [Face]) {
+    let total_area: f64 = faces.iter().map(|f| f.area).sum();
+    for i in 0..faces.len() {
+        let coplanar: f64 = faces
+            .iter()
+            .filter(|f| f.normal.dot(faces[i].normal) > 0.985)
+            .map(|f| f.area)
+            .sum();
+        let (a, e) = (faces[i].area, faces[i].emissivity.clamp(0.01, 1.0));
+        let space = (1.0 - coplanar / total_area).max(0.05);
+        faces[i].g_rad = a * H_RADIATIVE / ((1.0 - e) / e + space);
+    }
+}
+
+/// The network as it is put together: each zone's faces (and the windows' exteriors), then what
+/// lies behind every opaque surface.
+#[derive(Default)]
+struct Assembly {
+    faces: Vec<Face>,
+    exteriors: Vec<Exterior>,
+    chains: Vec<Chain>,
+    node_capacity: Vec<f64>,
+    g_internal: Vec<f64>,
+}
+
+impl Assembly {
+    /// Zone `zi`'s faces, its opaque surfaces then its windows, with their star conductances.
+    fn add_zone(&mut self, b: &Building, zi: usize, face_of_surface: &mut [usize]) -> ZoneAir {
+        let start = self.faces.len();
+        for (si, s) in b.surfaces.iter().enumerate().filter(|(_, s)| s.zone == zi) {
+            let Construction::Opaque(c) = &b.constructions[s.construction] else {
+                unreachable!("checked when reading")
+            };
+            face_of_surface[si] = self.faces.len();
+            self.faces.push(Face {
+                name: s.name.clone(),
+                zone: zi,
+                area: s.net_area_m2,
+                emissivity: c.inside.thermal_absorptance,
+                g_rad: 0.0,
+                normal: s.normal,
+                conv: ConvClass::of(s.normal.z),
+                behind: Behind::Adiabatic,
+                k: 0.0,
+                solar_absorptance: c.inside.solar_absorptance,
+                window: None,
+                is_floor: s.surface_type == SurfaceType::Floor,
             });
         }
+        for (wi, w) in b.windows.iter().enumerate().filter(|(_, w)| w.zone == zi) {
+            self.add_window(b, zi, wi, w);
+        }
+        star_conductances(&mut self.faces[start..]);
+        let z = &b.zones[zi];
+        ZoneAir {
+            name: z.name.clone(),
+            kind: z.kind,
+            volume_m3: z.volume_m3,
+            floor_area_m2: z.floor_area_m2,
+            faces: start..self.faces.len(),
+        }
+    }
 
-        // Solve order: conditioned zones, the plenum, then the rest.
-        let mut solve_order: Vec<usize> = b.conditioned.clone();
-        solve_order.extend(
-            zones
-                .iter()
-                .enumerate()
-                .filter(|(_, z)| z.kind == ZoneKind::ReturnPlenum)
-                .map(|(i, _)| i),
-        );
-        solve_order.extend(
-            zones
-                .iter()
-                .enumerate()
-                .filter(|(_, z)| z.kind == ZoneKind::Unconditioned)
-                .map(|(i, _)| i),
-        );
+    /// A window: an exterior element outside and a face inside, with the glazing between.
+    fn add_window(&mut self, b: &Building, zi: usize, wi: usize, w: &Window) {
+        let Construction::Glazing(g) = &b.constructions[w.construction] else {
+            unreachable!("checked when reading")
+        };
+        let parent = &b.surfaces[w.parent];
+        self.exteriors.push(Exterior {
+            name: w.name.clone(),
+            area: w.area_m2,
+            roughness: Roughness::VerySmooth,
+            height_m: w.centroid.z,
+            wind_exposed: parent.wind_exposed,
+            sun_exposed: parent.sun_exposed,
+            solar_absorptance: 0.0,
+            tilt_deg: w.tilt_deg,
+            azimuth_deg: w.azimuth_deg,
+            surface: None,
+            window: Some(wi),
+        });
+        self.faces.push(Face {
+            name: w.name.clone(),
+            zone: zi,
+            area: w.area_m2,
+            emissivity: g.inside_emissivity,
+            g_rad: 0.0,
+            normal: w.normal,
+            conv: ConvClass::of(w.normal.z),
+            behind: Behind::Outdoor {
+                exterior: self.exteriors.len() - 1,
+            },
+            k: w.area_m2 / g.resistance,
+            // Interior short wave reaching a window is either absorbed in it or lost outdoors.
+            solar_absorptance: g.diffuse_back_absorptance + g.diffuse_transmittance,
+            window: Some(wi),
+            is_floor: false,
+        });
+    }
+
+    /// What lies behind each opaque surface's face: a chain of mass nodes, or directly the
+    /// outdoors, the ground or the other side of a massless partition. Each partition is handled
+    /// once, from its first side in file order.
+    fn connect_surfaces(
+        &mut self,
+        b: &Building,
+        face_of_surface: &[usize],
+        solve_order: &[usize],
+    ) -> Result<(), BuildingError> {
         let rank = |z: usize| {
             solve_order
                 .iter()
                 .position(|&o| o == z)
                 .unwrap_or(usize::MAX)
         };
-
-        // Chains and what lies behind each face.
         let mut done = vec![false; b.surfaces.len()];
         for (si, s) in b.surfaces.iter().enumerate() {
             if done[si] {
@@ -401,8 +437,8 @@ impl Network {
             };
             let area = s.net_area_m2;
             let fi = face_of_surface[si];
-            let exterior = if s.boundary == Boundary::Outdoors {
-                exteriors.push(Exterior {
+            let exterior = (s.boundary == Boundary::Outdoors).then(|| {
+                self.exteriors.push(Exterior {
                     name: s.name.clone(),
                     area,
                     roughness: c.outside.roughness,
@@ -415,30 +451,12 @@ impl Network {
                     surface: Some(si),
                     window: None,
                 });
-                Some(exteriors.len() - 1)
-            } else {
-                None
-            };
+                self.exteriors.len() - 1
+            });
             let other_face = match s.boundary {
                 Boundary::Surface(j) => {
                     done[j] = true;
-                    let Construction::Opaque(cj) = &b.constructions[b.surfaces[j].construction]
-                    else {
-                        unreachable!("checked when reading")
-                    };
-                    if cj.name != c.name
-                        && cj
-                            .layers
-                            .iter()
-                            .rev()
-                            .map(|l| &l.material)
-                            .ne(c.layers.iter().map(|l| &l.material))
-                    {
-                        return Err(model_error(format!(
-                            "surfaces \"{}\" and \"{}\" are two sides of one partition but their constructions are not mirror images",
-                            s.name, b.surfaces[j].name
-                        )));
-                    }
+                    check_mirrored(b, si, j)?;
                     Some(face_of_surface[j])
                 }
                 _ => None,
@@ -447,60 +465,81 @@ impl Network {
                 let k = area / c.resistance;
                 match (s.boundary, exterior, other_face) {
                     (Boundary::Outdoors, Some(e), _) => {
-                        faces[fi].behind = Behind::Outdoor { exterior: e }
+                        self.faces[fi].behind = Behind::Outdoor { exterior: e }
                     }
-                    (Boundary::Ground, ..) => faces[fi].behind = Behind::Ground,
+                    (Boundary::Ground, ..) => self.faces[fi].behind = Behind::Ground,
                     (Boundary::Surface(_), _, Some(fj)) => {
                         // The side solved first computes the flux; the other receives it.
-                        let (p, q) = if rank(faces[fi].zone) <= rank(faces[fj].zone) {
+                        let (p, q) = if rank(self.faces[fi].zone) <= rank(self.faces[fj].zone) {
                             (fi, fj)
                         } else {
                             (fj, fi)
                         };
-                        faces[p].behind = Behind::Primary { other: q };
-                        faces[q].behind = Behind::Secondary { other: p };
-                        faces[q].k = k;
+                        self.faces[p].behind = Behind::Primary { other: q };
+                        self.faces[q].behind = Behind::Secondary { other: p };
+                        self.faces[q].k = k;
                     }
-                    _ => faces[fi].behind = Behind::Adiabatic,
+                    _ => self.faces[fi].behind = Behind::Adiabatic,
                 }
-                faces[fi].k = k;
-                continue;
+                self.faces[fi].k = k;
+            } else {
+                self.add_chain(c, s, area, fi, exterior, other_face);
             }
-            // With mass: nodes outside → inside; the inner face is this surface's face.
-            let first = node_capacity.len();
-            let len = c.node_capacity.len();
-            node_capacity.extend(c.node_capacity.iter().map(|cap| cap * area));
-            let g_offset = g_internal.len();
-            g_internal.extend(c.node_resistance[1..len].iter().map(|r| area / r));
-            let g_outer = area / c.node_resistance[0];
-            let g_inner = area / c.node_resistance[len];
-            let outer = match (s.boundary, exterior, other_face) {
-                (Boundary::Outdoors, Some(e), _) => Outer::Exterior {
-                    exterior: e,
-                    g: g_outer,
-                },
-                (Boundary::Ground, ..) => Outer::Ground { g: g_outer },
-                (Boundary::Surface(_), _, Some(fj)) => {
-                    faces[fj].behind = Behind::Node(first);
-                    faces[fj].k = g_outer;
-                    Outer::Face {
-                        face: fj,
-                        g: g_outer,
-                    }
-                }
-                _ => Outer::Adiabatic,
-            };
-            faces[fi].behind = Behind::Node(first + len - 1);
-            faces[fi].k = g_inner;
-            chains.push(Chain {
-                first,
-                len,
-                g_offset,
-                inner_face: fi,
-                g_inner,
-                outer,
-            });
         }
+        Ok(())
+    }
+
+    /// A construction with mass: its nodes outside → inside, the inner face this surface's face,
+    /// the outer end the exterior, the ground or the other zone's face.
+    fn add_chain(
+        &mut self,
+        c: &Opaque,
+        s: &Surface,
+        area: f64,
+        fi: usize,
+        exterior: Option<usize>,
+        other_face: Option<usize>,
+    ) {
+        let first = self.node_capacity.len();
+        let len = c.node_capacity.len();
+        self.node_capacity
+            .extend(c.node_capacity.iter().map(|cap| cap * area));
+        let g_offset = self.g_internal.len();
+        self.g_internal
+            .extend(c.node_resistance[1..len].iter().map(|r| area / r));
+        let g_outer = area / c.node_resistance[0];
+        let g_inner = area / c.node_resistance[len];
+        let outer = match (s.boundary, exterior, other_face) {
+            (Boundary::Outdoors, Some(e), _) => Outer::Exterior {
+                exterior: e,
+                g: g_outer,
+            },
+            (Boundary::Ground, ..) => Outer::Ground { g: g_outer },
+            (Boundary::Surface(_), _, Some(fj)) => {
+                self.faces[fj].behind = Behind::Node(first);
+                self.faces[fj].k = g_outer;
+                Outer::Face {
+                    face: fj,
+                    g: g_outer,
+                }
+            }
+            _ => Outer::Adiabatic,
+        };
+        self.faces[fi].behind = Behind::Node(first + len - 1);
+        self.faces[fi].k = g_inner;
+        self.chains.push(Chain {
+            first,
+            len,
+            g_offset,
+            inner_face: fi,
+            g_inner,
+            outer,
+        });
+    }
+
+    /// The network, with the hot-path copies the sub-steps read.
+    fn finish(self, zones: Vec<ZoneAir>, solve_order: Vec<usize>) -> Network {
+        let faces = self.faces;
         let face_g = faces.iter().map(|f| f.g_rad).collect();
         let face_fed_by = faces
             .iter()
@@ -529,13 +568,13 @@ impl Network {
             .filter(|(_, f)| f.behind == Behind::Ground)
             .map(|(i, _)| i)
             .collect();
-        let inv_capacity = node_capacity.iter().map(|c| 1.0 / c).collect();
+        let inv_capacity = self.node_capacity.iter().map(|c| 1.0 / c).collect();
         let mut links = Vec::new();
         let (mut inner_ends, mut exterior_ends, mut ground_ends, mut face_ends) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for ch in &chains {
+        for ch in &self.chains {
             for k in 0..ch.len - 1 {
-                links.push((ch.first + k, ch.first + k + 1, g_internal[ch.g_offset + k]));
+                links.push((ch.first + k, ch.first + k + 1, self.g_internal[ch.g_offset + k]));
             }
             inner_ends.push((ch.first + ch.len - 1, ch.inner_face));
             match ch.outer {
@@ -545,13 +584,13 @@ impl Network {
                 Outer::Adiabatic => {}
             }
         }
-        Ok(Self {
+        Network {
             zones,
             faces,
-            exteriors,
-            chains,
-            node_capacity,
-            g_internal,
+            exteriors: self.exteriors,
+            chains: self.chains,
+            node_capacity: self.node_capacity,
+            g_internal: self.g_internal,
             solve_order,
             face_g,
             face_fed_by,
@@ -563,9 +602,38 @@ impl Network {
             exterior_ends,
             ground_ends,
             face_ends,
-        })
+        }
     }
+}
 
+/// The two sides `si`, `j` of a partition must have the same construction or mirror images.
+fn check_mirrored(b: &Building, si: usize, j: usize) -> Result<(), BuildingError> {
+    let (s, t) = (&b.surfaces[si], &b.surfaces[j]);
+    let (Construction::Opaque(c), Construction::Opaque(cj)) =
+        (&b.constructions[s.construction], &b.constructions[t.construction])
+    else {
+        unreachable!("checked when reading")
+    };
+    if cj.name != c.name
+        && cj
+            .layers
+            .iter()
+            .rev()
+            .map(|l| &l.material)
+            .ne(c.layers.iter().map(|l| &l.material))
+    {
+        return Err(model_error(
+            b,
+            format!(
+                "surfaces \"{}\" and \"{}\" are two sides of one partition but their constructions are not mirror images",
+                s.name, t.name
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl Network {
     /// The longest sub-step (s) that keeps every explicit mass node non-oscillating, for exterior
     /// films up to `max_film` W/m²K (the strongest wind of the weather file).
     pub fn max_stable_substep(&self, max_film: f64) -> f64 {
