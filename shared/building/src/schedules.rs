@@ -163,121 +163,165 @@ fn field_text(v: &Value) -> Option<String> {
 
 fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
     let data = s.array("data")?;
-    let mut blocks: Vec<Through> = Vec::new();
-    let mut pending_until: Option<u16> = None;
-    let mut covered: u16 = 0; // day types matched by earlier rules of the current block
+    let mut parser = CompactParser::default();
     for (i, item) in data.iter().enumerate() {
         let where_ = format!("data[{i}]");
         let raw = item
             .as_object()
             .and_then(|m| m.get("field"))
             .ok_or_else(|| s.field_error(&where_, "expected {\"field\": …}"))?;
-        if let Some(until) = pending_until.take() {
-            let value = match raw {
-                Value::Number(n) => n.as_f64(),
-                Value::String(t) => t.trim().parse::<f64>().ok(),
-                _ => None,
-            }
-            .ok_or_else(|| {
-                s.field_error(
-                    &where_,
-                    format!("expected the value for \"Until\", found {raw}"),
-                )
-            })?;
-            let rule = blocks
-                .last_mut()
-                .and_then(|b| b.rules.last_mut())
-                .ok_or_else(|| s.field_error(&where_, "\"Until\" before \"For\""))?;
-            if let Some(&(prev, _)) = rule.intervals.last()
-                && until <= prev
-            {
-                return Err(s.field_error(&where_, "\"Until\" times must increase"));
-            }
-            rule.intervals.push((until, value));
-            continue;
+        parser.field(s, &where_, raw)?;
+    }
+    if parser.pending_until.is_some() {
+        return Err(s.field_error("data", "ends with \"Until\" but no value"));
+    }
+    check_compact(s, &parser.blocks)?;
+    Ok(Schedule {
+        name: s.name.to_string(),
+        blocks: parser.blocks,
+    })
+}
+
+/// A `Schedule:Compact` being read field by field.
+#[derive(Default)]
+struct CompactParser {
+    blocks: Vec<Through>,
+    /// An `Until` time waiting for its value (the next field).
+    pending_until: Option<u16>,
+    /// Day types matched by earlier rules of the current block.
+    covered: u16,
+}
+
+impl CompactParser {
+    /// One field of `data`; `where_` names it in errors.
+    fn field(&mut self, s: &Obj, where_: &str, raw: &Value) -> Result<(), BuildingError> {
+        if let Some(until) = self.pending_until.take() {
+            return self.value(s, where_, raw, until);
         }
         let text = field_text(raw)
-            .ok_or_else(|| s.field_error(&where_, format!("expected text, found {raw}")))?;
+            .ok_or_else(|| s.field_error(where_, format!("expected text, found {raw}")))?;
         let lower = text.to_ascii_lowercase();
         if let Some(rest) = lower.strip_prefix("through:") {
             let (m, d) = parse_date(rest.trim())
-                .ok_or_else(|| s.field_error(&where_, format!("bad date in \"{text}\"")))?;
-            if let Some(prev) = blocks.last()
+                .ok_or_else(|| s.field_error(where_, format!("bad date in \"{text}\"")))?;
+            if let Some(prev) = self.blocks.last()
                 && prev.rules.is_empty()
             {
-                return Err(s.field_error(&where_, "a \"Through\" block has no \"For\" rule"));
+                return Err(s.field_error(where_, "a \"Through\" block has no \"For\" rule"));
             }
-            blocks.push(Through {
+            self.blocks.push(Through {
                 end_day_of_year: day_of_year(m, d),
                 rules: Vec::new(),
             });
-            covered = 0;
+            self.covered = 0;
         } else if let Some(rest) = lower.strip_prefix("for:") {
-            let mut mask = 0u16;
-            for word in rest
-                .split(|c: char| c.is_whitespace() || c == ',')
-                .filter(|w| !w.is_empty())
-            {
-                mask |= match word {
-                    "sunday" => 1,
-                    "monday" => 1 << 1,
-                    "tuesday" => 1 << 2,
-                    "wednesday" => 1 << 3,
-                    "thursday" => 1 << 4,
-                    "friday" => 1 << 5,
-                    "saturday" => 1 << 6,
-                    "weekdays" => WEEKDAYS,
-                    "weekends" => WEEKENDS,
-                    "holiday" | "holidays" => HOLIDAY,
-                    "summerdesignday" => SUMMER_DESIGN,
-                    "winterdesignday" => WINTER_DESIGN,
-                    "customday1" => CUSTOM1,
-                    "customday2" => CUSTOM2,
-                    "alldays" => ALL,
-                    "allotherdays" => ALL & !covered,
-                    other => {
-                        return Err(s.field_error(&where_, format!("unknown day type \"{other}\"")));
-                    }
-                };
-            }
-            let block = blocks
-                .last_mut()
-                .ok_or_else(|| s.field_error(&where_, "\"For\" before \"Through\""))?;
-            // A day type claimed by an earlier rule keeps that rule (first match wins).
-            block.rules.push(DayRule {
-                mask: mask & !covered,
-                intervals: Vec::new(),
-            });
-            covered |= mask;
+            self.for_rule(s, where_, rest)?;
         } else if let Some(rest) = lower.strip_prefix("interpolate:") {
             if rest.trim() != "no" {
                 return Err(s.field_error(
-                    &where_,
+                    where_,
                     format!("only \"Interpolate: No\" is supported, found \"{text}\""),
                 ));
             }
         } else if let Some(rest) = lower.strip_prefix("until:") {
-            pending_until = Some(
+            self.pending_until = Some(
                 parse_time(rest.trim())
-                    .ok_or_else(|| s.field_error(&where_, format!("bad time in \"{text}\"")))?,
+                    .ok_or_else(|| s.field_error(where_, format!("bad time in \"{text}\"")))?,
             );
         } else {
             return Err(s.field_error(
-                &where_,
+                where_,
                 format!("unexpected \"{text}\" (expected Through:, For:, Until: or a value)"),
             ));
         }
+        Ok(())
     }
-    if pending_until.is_some() {
-        return Err(s.field_error("data", "ends with \"Until\" but no value"));
+
+    /// The value of an `Until` interval of the current rule.
+    fn value(&mut self, s: &Obj, where_: &str, raw: &Value, until: u16) -> Result<(), BuildingError> {
+        let value = match raw {
+            Value::Number(n) => n.as_f64(),
+            Value::String(t) => t.trim().parse::<f64>().ok(),
+            _ => None,
+        }
+        .ok_or_else(|| {
+            s.field_error(
+                where_,
+                format!("expected the value for \"Until\", found {raw}"),
+            )
+        })?;
+        let rule = self
+            .blocks
+            .last_mut()
+            .and_then(|b| b.rules.last_mut())
+            .ok_or_else(|| s.field_error(where_, "\"Until\" before \"For\""))?;
+        if let Some(&(prev, _)) = rule.intervals.last()
+            && until <= prev
+        {
+            return Err(s.field_error(where_, "\"Until\" times must increase"));
+        }
+        rule.intervals.push((until, value));
+        Ok(())
     }
+
+    /// A `For:` rule of the current block, for the day types listed in `days` (lower case).
+    fn for_rule(&mut self, s: &Obj, where_: &str, days: &str) -> Result<(), BuildingError> {
+        let mut mask = 0u16;
+        for word in days
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|w| !w.is_empty())
+        {
+            mask |= day_types(word, self.covered)
+                .ok_or_else(|| s.field_error(where_, format!("unknown day type \"{word}\"")))?;
+        }
+        let block = self
+            .blocks
+            .last_mut()
+            .ok_or_else(|| s.field_error(where_, "\"For\" before \"Through\""))?;
+        // A day type claimed by an earlier rule keeps that rule (first match wins).
+        block.rules.push(DayRule {
+            mask: mask & !self.covered,
+            intervals: Vec::new(),
+        });
+        self.covered |= mask;
+        Ok(())
+    }
+}
+
+/// The day-type bits of one (lower-case) word of a `For:` field; `covered` is what earlier rules
+/// of the block claimed (for `AllOtherDays`).
+fn day_types(word: &str, covered: u16) -> Option<u16> {
+    Some(match word {
+        "sunday" => 1,
+        "monday" => 1 << 1,
+        "tuesday" => 1 << 2,
+        "wednesday" => 1 << 3,
+        "thursday" => 1 << 4,
+        "friday" => 1 << 5,
+        "saturday" => 1 << 6,
+        "weekdays" => WEEKDAYS,
+        "weekends" => WEEKENDS,
+        "holiday" | "holidays" => HOLIDAY,
+        "summerdesignday" => SUMMER_DESIGN,
+        "winterdesignday" => WINTER_DESIGN,
+        "customday1" => CUSTOM1,
+        "customday2" => CUSTOM2,
+        "alldays" => ALL,
+        "allotherdays" => ALL & !covered,
+        _ => return None,
+    })
+}
+
+/// A complete schedule: the last block ends on 12/31, every rule at 24:00, and every block
+/// covers each day of the week.
+fn check_compact(s: &Obj, blocks: &[Through]) -> Result<(), BuildingError> {
     let last = blocks
         .last()
         .ok_or_else(|| s.field_error("data", "no \"Through\" block"))?;
     if last.end_day_of_year != 365 {
         return Err(s.field_error("data", "the last \"Through\" block must end on 12/31"));
     }
-    for b in &blocks {
+    for b in blocks {
         for r in &b.rules {
             match r.intervals.last() {
                 Some(&(1440, _)) => {}
@@ -296,10 +340,7 @@ fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
             ));
         }
     }
-    Ok(Schedule {
-        name: s.name.to_string(),
-        blocks,
-    })
+    Ok(())
 }
 
 fn parse_date(s: &str) -> Option<(u32, u32)> {
