@@ -22,7 +22,7 @@ use super::calendar::SimDay;
 use super::constructions::Construction;
 use super::geometry::{self, PlaneFrame, Vec3};
 use super::schedules::{ScheduleId, ScheduleSet};
-use super::zone::{Network, StepInputs};
+use super::zone::{Exterior, Network, StepInputs, ZoneAir};
 use mb2c_weather::solar::PerezSky;
 use mb2c_weather::{SunPosition, SurfaceIrradiance, WeatherSample};
 
@@ -109,105 +109,17 @@ impl SolarModel {
                 transmittance: s.transmittance,
             })
             .collect();
-        let mut receivers = Vec::with_capacity(net.exteriors.len());
-        for e in &net.exteriors {
-            let polygon = match (e.surface, e.window) {
-                (Some(s), _) => &b.surfaces[s].polygon,
-                (None, Some(w)) => &b.windows[w].polygon,
-                _ => unreachable!("an exterior is a surface or a window"),
-            };
-            let frame = PlaneFrame::new(polygon);
-            // A shade can only shadow this plane if some of it lies in front of it.
-            let candidates: Vec<usize> = shades
-                .iter()
-                .enumerate()
-                .filter(|(_, s)| {
-                    s.polygon
-                        .iter()
-                        .any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6)
-                })
-                .map(|(i, _)| i)
-                .collect();
-            if candidates.is_empty() {
-                receivers.push(None);
-                continue;
-            }
-            let holes = match e.surface {
-                Some(s) => net
-                    .exteriors
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, x)| x.window.is_some_and(|w| b.windows[w].parent == s))
-                    .map(|(i, _)| i)
-                    .collect(),
-                None => Vec::new(),
-            };
-            let mut r = Receiver {
-                frame,
-                shades: candidates,
-                holes,
-                iso_ratio: 1.0,
-                horizon_ratio: 1.0,
-            };
-            (r.iso_ratio, r.horizon_ratio) = diffuse_view_ratios(&r, &shades);
-            receivers.push(Some(r));
-        }
-        let mut windows = Vec::new();
-        for f in &net.faces {
-            if let (Some(w), super::zone::Behind::Outdoor { exterior }) = (f.window, f.behind) {
-                // Vertical glass: EnergyPlus's "Simple" 3.076 W/m²K convection against its radiation.
-                let hc = 3.076 * f.area;
-                let hr = f.g_rad;
-                windows.push(WindowOptics {
-                    exterior,
-                    zone: f.zone,
-                    glazing: b.windows[w].construction,
-                    convective_share: hc / (hc + hr),
-                });
-            }
-        }
-        let mut interior = Vec::with_capacity(net.zones.len());
-        for z in &net.zones {
-            let floor_area: f64 = net.faces[z.faces.clone()]
-                .iter()
-                .filter(|f| f.is_floor)
-                .map(|f| f.area)
-                .sum();
-            let floors = z
-                .faces
-                .clone()
-                .filter(|&i| net.faces[i].is_floor)
-                .map(|i| {
-                    (
-                        i,
-                        net.faces[i].area / floor_area,
-                        net.faces[i].solar_absorptance,
-                    )
-                })
-                .collect();
-            let total: f64 = net.faces[z.faces.clone()]
-                .iter()
-                .map(|f| f.area * f.solar_absorptance)
-                .sum();
-            let diffuse = z
-                .faces
-                .clone()
-                .map(|i| {
-                    let f = &net.faces[i];
-                    let mut share = f.area * f.solar_absorptance / total;
-                    // A window keeps only what it absorbs; what it transmits leaves the building.
-                    if let Some(w) = f.window
-                        && let Construction::Glazing(g) =
-                            &b.constructions[b.windows[w].construction]
-                    {
-                        share *= g.diffuse_back_absorptance
-                            / (g.diffuse_back_absorptance + g.diffuse_transmittance);
-                    }
-                    (i, share)
-                })
-                .collect();
-            interior.push(InteriorDistribution { floors, diffuse });
-        }
+        let receivers = net
+            .exteriors
+            .iter()
+            .map(|e| receiver(b, net, e, &shades))
+            .collect();
+        let windows = window_optics(b, net);
+        let interior = net
+            .zones
+            .iter()
+            .map(|z| interior_distribution(b, net, z))
+            .collect();
         let normals = net
             .exteriors
             .iter()
@@ -268,6 +180,45 @@ impl SolarModel {
             .map_or(0.0, |id| schedules.value(id, day, minute).clamp(0.0, 1.0))
     }
 
+    /// Each receiver's shaded area this step into `sc.shaded` (none unless `beam`): once per
+    /// step, as walls and the windows in them share shades.
+    #[allow(clippy::too_many_arguments)]
+    fn shadows(
+        &self,
+        net: &Network,
+        schedules: &ScheduleSet,
+        beam: bool,
+        sun_vec: Vec3,
+        day: &SimDay,
+        minute: f64,
+        sc: &mut SolarScratch,
+    ) {
+        for e in 0..net.exteriors.len() {
+            sc.shaded[e] = 0.0;
+            if let Some(r) = &self.receivers[e]
+                && beam
+            {
+                let (mut proj, mut a, mut bb, mut outline) = (
+                    std::mem::take(&mut sc.proj),
+                    std::mem::take(&mut sc.clip_a),
+                    std::mem::take(&mut sc.clip_b),
+                    std::mem::take(&mut sc.outline),
+                );
+                sc.shaded[e] = shaded_area(
+                    r,
+                    &self.shades,
+                    sun_vec,
+                    |s| self.shade_transmittance(s, schedules, day, minute),
+                    &mut proj,
+                    &mut a,
+                    &mut bb,
+                    &mut outline,
+                );
+                (sc.proj, sc.clip_a, sc.clip_b, sc.outline) = (proj, a, bb, outline);
+            }
+        }
+    }
+
     /// Fills the solar terms of `inp` (outer absorbed solar per exterior, face and star sources,
     /// convective gains) for one step. Adds to `face_source`, `star_source` and `convective`.
     #[allow(clippy::too_many_arguments)]
@@ -291,32 +242,7 @@ impl SolarModel {
         let sun_vec = Vec3::new(sun.direction[0], sun.direction[1], sun.direction[2]);
         sc.transmitted.iter_mut().for_each(|t| *t = 0.0);
         sc.absorbed_total = 0.0;
-        // Each receiver's shadow once per step (walls and the windows in them share shades).
-        for e in 0..net.exteriors.len() {
-            sc.shaded[e] = 0.0;
-            if let Some(r) = &self.receivers[e]
-                && sun.is_up()
-                && dni > 0.0
-            {
-                let (mut proj, mut a, mut bb, mut outline) = (
-                    std::mem::take(&mut sc.proj),
-                    std::mem::take(&mut sc.clip_a),
-                    std::mem::take(&mut sc.clip_b),
-                    std::mem::take(&mut sc.outline),
-                );
-                sc.shaded[e] = shaded_area(
-                    r,
-                    &self.shades,
-                    sun_vec,
-                    |s| self.shade_transmittance(s, schedules, day, minute),
-                    &mut proj,
-                    &mut a,
-                    &mut bb,
-                    &mut outline,
-                );
-                (sc.proj, sc.clip_a, sc.clip_b, sc.outline) = (proj, a, bb, outline);
-            }
-        }
+        self.shadows(net, schedules, sun.is_up() && dni > 0.0, sun_vec, day, minute, sc);
         // Irradiance on every exterior element.
         for (ei, e) in net.exteriors.iter().enumerate() {
             inp.outer_solar[ei] = 0.0;
@@ -438,6 +364,110 @@ impl SolarModel {
         }
         absorbed
     }
+}
+
+/// The shading data of exterior element `e`, or none if no shade lies in front of its plane.
+fn receiver(b: &Building, net: &Network, e: &Exterior, shades: &[ShadePoly]) -> Option<Receiver> {
+    let polygon = match (e.surface, e.window) {
+        (Some(s), _) => &b.surfaces[s].polygon,
+        (None, Some(w)) => &b.windows[w].polygon,
+        _ => unreachable!("an exterior is a surface or a window"),
+    };
+    let frame = PlaneFrame::new(polygon);
+    // A shade can only shadow this plane if some of it lies in front of it.
+    let candidates: Vec<usize> = shades
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| {
+            s.polygon
+                .iter()
+                .any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6)
+        })
+        .map(|(i, _)| i)
+        .collect();
+    if candidates.is_empty() {
+        return None;
+    }
+    let holes = match e.surface {
+        Some(s) => net
+            .exteriors
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.window.is_some_and(|w| b.windows[w].parent == s))
+            .map(|(i, _)| i)
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut r = Receiver {
+        frame,
+        shades: candidates,
+        holes,
+        iso_ratio: 1.0,
+        horizon_ratio: 1.0,
+    };
+    (r.iso_ratio, r.horizon_ratio) = diffuse_view_ratios(&r, shades);
+    Some(r)
+}
+
+/// How each window face turns incident solar into gains.
+fn window_optics(b: &Building, net: &Network) -> Vec<WindowOptics> {
+    let mut windows = Vec::new();
+    for f in &net.faces {
+        if let (Some(w), super::zone::Behind::Outdoor { exterior }) = (f.window, f.behind) {
+            // Vertical glass: EnergyPlus's "Simple" 3.076 W/m²K convection against its radiation.
+            let hc = 3.076 * f.area;
+            let hr = f.g_rad;
+            windows.push(WindowOptics {
+                exterior,
+                zone: f.zone,
+                glazing: b.windows[w].construction,
+                convective_share: hc / (hc + hr),
+            });
+        }
+    }
+    windows
+}
+
+/// Where the light entering zone `z` lands: beam on the floors, diffuse on every face.
+fn interior_distribution(b: &Building, net: &Network, z: &ZoneAir) -> InteriorDistribution {
+    let floor_area: f64 = net.faces[z.faces.clone()]
+        .iter()
+        .filter(|f| f.is_floor)
+        .map(|f| f.area)
+        .sum();
+    let floors = z
+        .faces
+        .clone()
+        .filter(|&i| net.faces[i].is_floor)
+        .map(|i| {
+            (
+                i,
+                net.faces[i].area / floor_area,
+                net.faces[i].solar_absorptance,
+            )
+        })
+        .collect();
+    let total: f64 = net.faces[z.faces.clone()]
+        .iter()
+        .map(|f| f.area * f.solar_absorptance)
+        .sum();
+    let diffuse = z
+        .faces
+        .clone()
+        .map(|i| {
+            let f = &net.faces[i];
+            let mut share = f.area * f.solar_absorptance / total;
+            // A window keeps only what it absorbs; what it transmits leaves the building.
+            if let Some(w) = f.window
+                && let Construction::Glazing(g) = &b.constructions[b.windows[w].construction]
+            {
+                share *= g.diffuse_back_absorptance
+                    / (g.diffuse_back_absorptance + g.diffuse_transmittance);
+            }
+            (i, share)
+        })
+        .collect();
+    InteriorDistribution { floors, diffuse }
 }
 
 /// Area (m²) of receiver `r` shaded by the shades, for the sun direction `sun` (buffers passed in so
