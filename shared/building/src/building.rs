@@ -688,7 +688,7 @@ impl Placement {
     }
 }
 
-/// Zones, which of them are conditioned (under a thermostat) or the return plenum, and their frames.
+/// Zones, which are conditioned (under a thermostat) or the return plenum, and their frames.
 fn read_zones(doc: &Document) -> Result<(Vec<Zone>, Vec<ZoneFrame>), BuildingError> {
     let thermostat_zones: Vec<String> = doc
         .objects("ZoneControl:Thermostat")

@@ -238,7 +238,13 @@ impl CompactParser {
     }
 
     /// The value of an `Until` interval of the current rule.
-    fn value(&mut self, s: &Obj, where_: &str, raw: &Value, until: u16) -> Result<(), BuildingError> {
+    fn value(
+        &mut self,
+        s: &Obj,
+        where_: &str,
+        raw: &Value,
+        until: u16,
+    ) -> Result<(), BuildingError> {
         let value = match raw {
             Value::Number(n) => n.as_f64(),
             Value::String(t) => t.trim().parse::<f64>().ok(),

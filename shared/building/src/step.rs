@@ -391,7 +391,13 @@ impl Model {
     /// One sub-step: the conditioned zones, then the plenum and the other zones, the mass nodes
     /// with the energy balance, humidity, and the sub-step's share of the step's means and
     /// electricity.
-    fn substep(&self, st: &mut State, work: &mut Work, c: &StepConditions, bal: &mut EnergyBalance) {
+    fn substep(
+        &self,
+        st: &mut State,
+        work: &mut Work,
+        c: &StepConditions,
+        bal: &mut EnergyBalance,
+    ) {
         let (net, dt) = (&self.net, c.dt);
         net.prepare_faces(&st.th, &work.inp, &mut work.sc);
         let (central, total_flow) = if c.hvac_on {
@@ -488,7 +494,13 @@ impl Model {
 
     /// Each conditioned zone's terminal under its thermostat at the central supply temperature;
     /// returns the total flow (kg/s).
-    fn terminals(&self, st: &mut State, work: &mut Work, c: &StepConditions, central: &Central) -> f64 {
+    fn terminals(
+        &self,
+        st: &mut State,
+        work: &mut Work,
+        c: &StepConditions,
+        central: &Central,
+    ) -> f64 {
         let (net, dt) = (&self.net, c.dt);
         let mut total_flow = 0.0;
         for (ci, &z) in self.conditioned.iter().enumerate() {
@@ -548,7 +560,8 @@ impl Model {
     fn other_zones(&self, st: &mut State, work: &mut Work, c: &StepConditions) {
         let net = &self.net;
         for &z in &net.solve_order[self.conditioned.len()..] {
-            let mut bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, c.dt, self.air_capacity[z]);
+            let mut bl =
+                net.aggregate(z, &st.th, &work.inp, &mut work.sc, c.dt, self.air_capacity[z]);
             if Some(z) == self.plenum && c.hvac_on {
                 for (ci, &cz) in self.conditioned.iter().enumerate() {
                     let mc = st.flows[ci] * psy::specific_heat_j_kg_k(st.w[cz]);
@@ -570,7 +583,8 @@ impl Model {
         for (ci, &z) in self.conditioned.iter().enumerate() {
             let cp = psy::specific_heat_j_kg_k(st.w[z]);
             let r = &work.results[ci];
-            hvac_w += r.sensible_w + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
+            hvac_w += r.sensible_w
+                + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
         }
         hvac_w
     }
