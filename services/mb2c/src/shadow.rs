@@ -31,10 +31,10 @@
 //! day other than the first differs from the run's planner for its first few steps.
 
 use anyhow::{Context, bail};
-use mb2c_bus::RolloutHeader;
 use mb2c_model::Ensemble;
 use mb2c_msgs::{
-    Action, BuildingInfo, Forecast, Layout, Message, ModelUpdate, Observation, Prediction, Setpoints,
+    Action, BuildingInfo, Forecast, Layout, Message, ModelUpdate, Observation, Prediction, RolloutHeader,
+    Setpoints,
 };
 use mb2c_planner::controllers::ControlCore;
 use mb2c_planner::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};

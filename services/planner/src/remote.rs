@@ -11,7 +11,8 @@
 //! The server's compute time between its receive and its send is not bus time.
 
 use crate::rollout::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
-use mb2c_bus::{BatchClient, BatchConfig, Bus, BusError, RolloutHeader, RolloutLayout, now_ns, qos, rollout_status};
+use mb2c_bus::{BatchClient, BatchConfig, Bus, BusError, now_ns, qos};
+use mb2c_msgs::{RolloutHeader, RolloutLayout, rollout_status};
 use std::time::Duration;
 
 /// The predictor's rollouts through a [`BatchClient`].

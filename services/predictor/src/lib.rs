@@ -21,12 +21,14 @@
 pub mod order;
 pub mod shell;
 
-use mb2c_bus::{RolloutHeader, RolloutLayout, rollout_status};
 use mb2c_model::{
     Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames,
     WeightingConfig,
 };
-use mb2c_msgs::{Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction};
+use mb2c_msgs::{
+    Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction, RolloutHeader,
+    RolloutLayout, rollout_status,
+};
 use mb2c_scenario::{Scenario, Weighting};
 
 /// How the members are weighted.

@@ -24,13 +24,11 @@
 use crate::order::{Output, StepCounts, StepOrder};
 use crate::{PredictorCore, PredictorSettings, load_model};
 use anyhow::{Context, bail};
-use mb2c_bus::{
-    BatchConfig, BatchRequest, BatchServer, Bus, RolloutLayout, Wake, now_ns, qos, rollout_status,
-};
+use mb2c_bus::{BatchConfig, BatchRequest, BatchServer, Bus, Wake, now_ns, qos};
 use mb2c_model::Ensemble;
 use mb2c_msgs::{
     Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Layout,
-    ModelUpdate, Observation, Prediction,
+    ModelUpdate, Observation, Prediction, RolloutLayout, rollout_status,
 };
 use mb2c_scenario::{Scenario, ServiceArgs};
 use std::sync::mpsc;

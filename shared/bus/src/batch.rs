@@ -1,7 +1,7 @@
 //! Batched `[f32]` request-response for the planner↔predictor rollouts.
 //!
 //! One iceoryx2 request-response service `<name>` with `[f32]` payloads and a [`RolloutHeader`]
-//! on both directions, plus two event services, `<name>/request` (the client notifies after
+//! on both directions (the wire types are in `mb2c_msgs::rollout`), plus two event services, `<name>/request` (the client notifies after
 //! sending, the server waits) and `<name>/response` (the server notifies after responding or when
 //! it comes up, the client waits). Requests are written straight into the loaned request slice
 //! and responses read in place: no copy, no serialisation. Segments are allocated once for the
@@ -19,6 +19,8 @@ use crate::pubsub::{
 };
 use crate::qos;
 use crate::{Bus, BusError, Deadline, Ipc, Result, service_name};
+use mb2c_msgs::rollout::{ROLLOUT_SCHEMA_VERSION, ROLLOUT_TYPE_NAME};
+use mb2c_msgs::{RolloutHeader, RolloutLayout};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
@@ -37,132 +39,10 @@ use iceoryx2::service::builder::request_response::{
 use std::mem::MaybeUninit;
 use std::time::Duration;
 
-/// `type` attribute of batch services.
-pub const ROLLOUT_TYPE_NAME: &str = "mb2c_bus::Rollout";
-/// Bumped whenever [`RolloutHeader`] or [`RolloutLayout`] changes.
-pub const ROLLOUT_SCHEMA_VERSION: u16 = 2;
 const F32_CODEC: &str = "f32le";
 
 /// Event id the server sends on `<name>/response` when it comes up (responses use the default 0).
 const SERVER_READY_EVENT: usize = 1;
-
-/// Header of rollout requests and responses. The response echoes `request_id`, `step`,
-/// `iteration` and the dimensions, and sets `model_version` to the model that produced it.
-#[repr(C)]
-#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("mb2c_bus::RolloutHeader")]
-pub struct RolloutHeader {
-    /// Unique per client, set by [`BatchClient`]; echoed by the server.
-    pub request_id: u64,
-    /// Control step the rollout is planned for.
-    pub step: u64,
-    /// Request: the model the planner expects (0 = any); response: the model used.
-    pub model_version: u64,
-    /// Sender's wall clock at send (ns since the epoch), set by the bus; gives the bus latency.
-    pub send_time_ns: u64,
-    /// MPPI/CEM iteration within the step.
-    pub iteration: u32,
-    /// K: number of sampled action sequences.
-    pub samples: u32,
-    /// H: steps per sequence.
-    pub horizon: u32,
-    pub state_dim: u32,
-    pub action_dim: u32,
-    pub env_dim: u32,
-    /// Response: 0 = ok, anything else = the server could not compute it (payload is empty); see
-    /// [`rollout_status`].
-    pub status: u32,
-    pub flags: u32,
-    /// Response: the server's wall clock when it took the request (ns since the epoch; 0 = not
-    /// measured). With the two `send_time_ns` it splits the round trip into bus time and compute.
-    pub receive_time_ns: u64,
-}
-
-/// Values of [`RolloutHeader::status`], shared by the predictor (which sets them) and the planner
-/// (which reports them).
-pub mod rollout_status {
-    pub const OK: u32 = 0;
-    /// The dimensions in the header do not match the payload or the server's model.
-    pub const BAD_REQUEST: u32 = 1;
-    /// The batch exceeds what the server's buffers were sized for.
-    pub const CAPACITY: u32 = 2;
-    /// The server has no model loaded yet.
-    pub const NO_MODEL: u32 = 3;
-    /// The model failed while computing the rollout.
-    pub const FAILED: u32 = 4;
-    /// The model predicted NaN or infinite states.
-    pub const NON_FINITE: u32 = 5;
-
-    /// A short description of a status value, for error messages.
-    pub fn describe(status: u32) -> &'static str {
-        match status {
-            OK => "ok",
-            BAD_REQUEST => "the request's dimensions do not fit the payload or the model",
-            CAPACITY => "the batch exceeds the server's buffers",
-            NO_MODEL => "no model is loaded",
-            FAILED => "the model failed",
-            NON_FINITE => "the model predicted non-finite states (NaN or infinity)",
-            _ => "unknown status",
-        }
-    }
-}
-
-impl RolloutHeader {
-    pub fn layout(&self) -> RolloutLayout {
-        RolloutLayout {
-            samples: self.samples as usize,
-            horizon: self.horizon as usize,
-            state_dim: self.state_dim as usize,
-            action_dim: self.action_dim as usize,
-            env_dim: self.env_dim as usize,
-        }
-    }
-}
-
-/// Where things are in the flat `[f32]` payloads (all row-major):
-/// - request: initial state `[S]`, then the environment forecast `[H][E]`, then the action
-///   samples `[K][H][A]`;
-/// - response: predicted states `[K][H][S]` (state after applying step h's action).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RolloutLayout {
-    pub samples: usize,
-    pub horizon: usize,
-    pub state_dim: usize,
-    pub action_dim: usize,
-    pub env_dim: usize,
-}
-
-impl RolloutLayout {
-    pub fn request_len(&self) -> usize {
-        self.state_dim + self.horizon * self.env_dim + self.samples * self.horizon * self.action_dim
-    }
-    pub fn response_len(&self) -> usize {
-        self.samples * self.horizon * self.state_dim
-    }
-    /// (initial state, environment, actions) of a request payload.
-    pub fn split_request<'a>(
-        &self,
-        payload: &'a [f32],
-    ) -> Option<(&'a [f32], &'a [f32], &'a [f32])> {
-        if payload.len() != self.request_len() {
-            return None;
-        }
-        let (state, rest) = payload.split_at(self.state_dim);
-        let (env, actions) = rest.split_at(self.horizon * self.env_dim);
-        Some((state, env, actions))
-    }
-    pub fn split_request_mut<'a>(
-        &self,
-        payload: &'a mut [f32],
-    ) -> Option<(&'a mut [f32], &'a mut [f32], &'a mut [f32])> {
-        if payload.len() != self.request_len() {
-            return None;
-        }
-        let (state, rest) = payload.split_at_mut(self.state_dim);
-        let (env, actions) = rest.split_at_mut(self.horizon * self.env_dim);
-        Some((state, env, actions))
-    }
-}
 
 /// Largest payloads, in f32 values. Both sides should use the same numbers (the client's request
 /// segment and the server's response segment are sized from them, once).

@@ -15,8 +15,8 @@
 //!   shared memory).
 //! - [`Waiter`]: an iceoryx2 WaitSet over several subscribers / batch ports with a deadline; tells
 //!   which sources are readable.
-//! - [`BatchClient`] / [`BatchServer`]: request-response over `[f32]` with a [`RolloutHeader`],
-//!   for the planner↔predictor rollouts. Requests and responses are written and read in place.
+//! - [`BatchClient`] / [`BatchServer`]: request-response over `[f32]` with a
+//!   [`RolloutHeader`](mb2c_msgs::rollout::RolloutHeader), for the planner↔predictor rollouts. Requests and responses are written and read in place.
 //! - [`qos`]: every QoS number, in one place, used identically by every process.
 //! - [`cleanup_domain`]: removes dead nodes' resources (and, when nobody is alive in the domain,
 //!   every stale service) of a domain.
@@ -26,7 +26,8 @@
 //! `schema_version` = `M::SCHEMA_VERSION`; every opener requires them, so two processes that
 //! disagree on a message type fail at connect time with [`BusError::AttributeMismatch`], which
 //! names the topic and both sides' values. The batch service carries `type` =
-//! [`ROLLOUT_TYPE_NAME`], `codec` = `f32le` and `schema_version` = [`ROLLOUT_SCHEMA_VERSION`].
+//! [`ROLLOUT_TYPE_NAME`](mb2c_msgs::rollout::ROLLOUT_TYPE_NAME), `codec` = `f32le` and
+//! `schema_version` = [`ROLLOUT_SCHEMA_VERSION`](mb2c_msgs::rollout::ROLLOUT_SCHEMA_VERSION).
 //!
 //! # Connections (an iceoryx2 property to know)
 //! A subscriber attaches to a publisher that appeared after it only when it next receives, checks
@@ -57,9 +58,8 @@ mod signals;
 mod wait;
 
 pub use batch::{
-    BatchClient, BatchConfig, BatchRequest, BatchResponse, BatchServer, ROLLOUT_SCHEMA_VERSION,
-    ROLLOUT_TYPE_NAME, RequestLoan, RequestLoanUninit, ResponseLoan, ResponseLoanUninit,
-    RolloutHeader, RolloutLayout, rollout_status,
+    BatchClient, BatchConfig, BatchRequest, BatchResponse, BatchServer, RequestLoan,
+    RequestLoanUninit, ResponseLoan, ResponseLoanUninit,
 };
 pub use pubsub::{
     MsgHeader, Publisher, RawPublisher, RawSample, RawSubscriber, RawTopic, Subscriber, now_ns,

@@ -16,7 +16,9 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 pub mod layout;
+pub mod rollout;
 pub use layout::{ENVIRONMENT_VARIABLES, Layout, ZONE_STATE_VARIABLES};
+pub use rollout::{RolloutHeader, RolloutLayout, rollout_status};
 
 /// Identifies a message in a run: which run, which control step, which simulated instant.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, Default, Serialize, Deserialize, JsonSchema)]
