@@ -191,10 +191,10 @@ pub fn dataset(building: &mb2c_msgs::BuildingInfo, observations: &[mb2c_msgs::Ob
     let mut env = vec![0.0; layout.environment_dim()];
     for pair in observations.windows(2) {
         let (now, then) = (&pair[0], &pair[1]);
-        layout.write_state_f64(&now.zones, &mut state);
-        layout.write_state_f64(&then.zones, &mut next);
-        layout.write_action_f64(&then.applied, &mut action);
-        layout.write_environment_f64(&then.environment, &mut env);
+        layout.write_state(&now.zones, &mut state);
+        layout.write_state(&then.zones, &mut next);
+        layout.write_action(&then.applied, &mut action);
+        layout.write_environment(&then.environment, &mut env);
         data.push(now.stamp.step, now.stamp.sim_time_s, &f32s(state.clone()), &f32s(action.clone()), &f32s(env.clone()), &f32s(next.clone()))
             .unwrap();
     }

@@ -438,13 +438,12 @@ struct HorizonBuffers {
     horizon: usize,
     request: Vec<f32>,
     out: Vec<f32>,
-    scratch: Vec<f64>,
 }
 
 impl HorizonBuffers {
     fn new(layout: Layout, horizon: usize) -> Self {
         let (s, a, e) = (layout.state_dim(), layout.action_dim(), layout.environment_dim());
-        Self { layout, horizon, request: vec![0.0; s + horizon * (e + a)], out: vec![0.0; horizon * s], scratch: Vec::new() }
+        Self { layout, horizon, request: vec![0.0; s + horizon * (e + a)], out: vec![0.0; horizon * s] }
     }
 
     /// The prediction of obs `step + horizon` from obs `step` through the applied actions and
@@ -466,17 +465,10 @@ impl HorizonBuffers {
         }
         let (state, rest) = self.request.split_at_mut(s);
         let (environment, actions) = rest.split_at_mut(h * e);
-        self.scratch.resize(s.max(a), 0.0);
-        l.write_state_f64(&later[0].zones, &mut self.scratch[..s]);
-        state.iter_mut().zip(&self.scratch).for_each(|(o, &v)| *o = v as f32);
+        l.write_state(&later[0].zones, state);
         for (k, next) in later[1..].iter().enumerate() {
-            let row = &mut environment[k * e..(k + 1) * e];
-            let weather = mb2c_msgs::layout::environment_values(&next.environment.environment);
-            let (w, occupancy) = row.split_at_mut(weather.len());
-            w.iter_mut().zip(weather).for_each(|(o, v)| *o = v as f32);
-            occupancy.iter_mut().zip(&next.environment.occupied).for_each(|(o, &x)| *o = if x { 1.0 } else { 0.0 });
-            l.write_action_f64(&next.applied, &mut self.scratch[..a]);
-            actions[k * a..(k + 1) * a].iter_mut().zip(&self.scratch).for_each(|(o, &v)| *o = v as f32);
+            l.write_environment(&next.environment, &mut environment[k * e..(k + 1) * e]);
+            l.write_action(&next.applied, &mut actions[k * a..(k + 1) * a]);
         }
         let header = rollout_header(l, 1, h, step);
         core.serve(&header, &self.request, &mut self.out).map_err(|e| anyhow::anyhow!("step {step}: {e}"))?;

@@ -28,7 +28,7 @@ use rayon::prelude::*;
 
 use crate::rollout::{RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
 use mb2c_building::{EmbeddedSimulator, Snapshot};
-use mb2c_msgs::layout::{ACTION_VARIABLES, ZONE_STATE_VARIABLES, zone_state_values};
+use mb2c_msgs::layout::{ZONE_STATE_VARIABLES, zone_state_values};
 use mb2c_msgs::{BuildingInfo, Layout, Observation, Setpoints};
 use mb2c_scenario::{BackendKind, Scenario};
 
@@ -174,9 +174,8 @@ impl GroundTruthRollouts {
     /// The twin's state vector in the layout's order, as the planner's input buffers hold it.
     fn refresh_state(&mut self) {
         self.state.clear();
-        for zone in &self.twin.observation().zones {
-            self.state.extend(zone_state_values(zone).iter().map(|&v| v as f32));
-        }
+        self.state.resize(self.layout.state_dim(), 0.0);
+        self.layout.write_state(&self.twin.observation().zones, &mut self.state);
     }
 
     fn ensure_workers(&mut self, n: usize) {
@@ -193,6 +192,7 @@ impl Worker {
         &mut self,
         snapshot: &Snapshot,
         first: usize,
+        layout: Layout,
         dims: RolloutDims,
         horizon: usize,
         actions: &[f32],
@@ -203,19 +203,11 @@ impl Worker {
             self.sim.restore(snapshot).map_err(|e| RolloutError::Model(e.to_string()))?;
             let steps = sequence.chunks_exact(dims.action).zip(trajectory.chunks_exact_mut(dims.state));
             for (t, (action, state)) in steps.enumerate() {
-                // The layout's action order: zone-major, heating then cooling.
-                for (z, pair) in action.chunks_exact(ACTION_VARIABLES.len()).enumerate() {
-                    self.setpoints.heating_c[z] = f64::from(pair[0]);
-                    self.setpoints.cooling_c[z] = f64::from(pair[1]);
-                }
+                layout.read_action_into(action, &mut self.setpoints);
                 let obs = self.sim.step(&self.setpoints, false).map_err(|e| {
                     RolloutError::Model(format!("ground-truth rollout of sample {}, horizon step {t}: {e}", first + i))
                 })?;
-                for (zone, out) in obs.zones.iter().zip(state.chunks_exact_mut(ZONE_STATE_VARIABLES.len())) {
-                    for (o, v) in out.iter_mut().zip(zone_state_values(zone)) {
-                        *o = v as f32;
-                    }
-                }
+                layout.write_state(&obs.zones, state);
             }
         }
         Ok(())
@@ -259,14 +251,14 @@ impl RolloutModel for GroundTruthRollouts {
         self.ensure_workers(rayon::current_num_threads());
         let (actions, predicted) = self.buffers.prepare(request, dims, io);
         let per_worker = samples.div_ceil(self.workers.len().min(samples));
-        let snapshot = &self.snapshot;
+        let (snapshot, layout) = (&self.snapshot, self.layout);
         self.workers
             .par_iter_mut()
             .zip(actions.par_chunks(per_worker * horizon * dims.action))
             .zip(predicted.par_chunks_mut(per_worker * horizon * dims.state))
             .enumerate()
             .try_for_each(|(w, ((worker, actions), predicted))| {
-                worker.roll(snapshot, w * per_worker, dims, horizon, actions, predicted)
+                worker.roll(snapshot, w * per_worker, layout, dims, horizon, actions, predicted)
             })?;
         io.read_predictions(predicted);
         Ok(RolloutStats::default())

@@ -65,14 +65,13 @@ impl PlanInputBuffers {
             return Err(PlanError::input("observation.zones", format!("{} zones, expected {zones}", obs.zones.len())));
         }
         self.state.clear();
-        for zone in &obs.zones {
-            self.state.extend(mb2c_msgs::layout::zone_state_values(zone).iter().map(|&v| v as f32));
-        }
+        self.state.resize(layout.state_dim(), 0.0);
+        layout.write_state(&obs.zones, &mut self.state);
         let steps = &forecast.steps[..forecast.steps.len().min(horizon)];
         self.forecast_env.clear();
         self.occupied.clear();
         for (t, step) in steps.iter().enumerate() {
-            push_environment(step, zones, t, &mut self.forecast_env, &mut self.occupied)?;
+            push_environment(step, layout, t, &mut self.forecast_env, &mut self.occupied)?;
         }
         Ok(())
     }
@@ -92,21 +91,21 @@ impl PlanInputBuffers {
 
 fn push_environment(
     step: &EnvironmentStep,
-    zones: usize,
+    layout: Layout,
     t: usize,
     env: &mut Vec<f32>,
     occupied: &mut Vec<bool>,
 ) -> Result<(), PlanError> {
+    let zones = layout.zones;
     if step.occupied.len() != zones {
         return Err(PlanError::input(
             "forecast.steps[].occupied",
             format!("step {t} has {} occupancy flags, expected {zones}", step.occupied.len()),
         ));
     }
-    let weather = mb2c_msgs::layout::environment_values(&step.environment);
-    debug_assert_eq!(weather.len(), ENVIRONMENT_VARIABLES.len());
-    env.extend(weather.iter().map(|&v| v as f32));
-    env.extend(step.occupied.iter().map(|&o| if o { 1.0f32 } else { 0.0 }));
+    let start = env.len();
+    env.resize(start + layout.environment_dim(), 0.0);
+    layout.write_environment(step, &mut env[start..]);
     occupied.extend_from_slice(&step.occupied);
     Ok(())
 }

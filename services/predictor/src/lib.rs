@@ -286,7 +286,7 @@ impl PredictorCore {
             self.version = version;
             self.weighter = weighter_for(&self.model, &self.settings);
         }
-        write_state(&obs.zones, &mut self.next_state);
+        self.layout.write_state(&obs.zones, &mut self.next_state);
         let s = self.layout.state_dim();
         let scored = match &self.observed {
             Some(prev) if prev.step + 1 == step && step > 0 => {
@@ -300,8 +300,8 @@ impl PredictorCore {
                         field: "obs.applied / obs.environment.occupied",
                     });
                 }
-                write_action(&obs.applied, &mut self.action);
-                write_environment(&obs.environment, &mut self.environment);
+                self.layout.write_action(&obs.applied, &mut self.action);
+                self.layout.write_environment(&obs.environment, &mut self.environment);
                 self.member_predictions
                     .resize(self.model.member_count() * s, 0.0);
                 self.model
@@ -388,8 +388,8 @@ impl PredictorCore {
                 field: "action.setpoints / forecast.steps[0].occupied",
             });
         }
-        write_action(&action.setpoints, &mut self.action);
-        write_environment(env, &mut self.environment);
+        self.layout.write_action(&action.setpoints, &mut self.action);
+        self.layout.write_environment(env, &mut self.environment);
         let s = self.layout.state_dim();
         self.member_predictions
             .resize(self.model.member_count() * s, 0.0);
@@ -548,42 +548,6 @@ fn weighter_for(model: &Ensemble, settings: &PredictorSettings) -> EnsembleWeigh
         settings.mode
     };
     EnsembleWeighter::new(mode, model.member_count(), settings.weighting)
-}
-
-fn write_state(zones: &[mb2c_msgs::ZoneState], out: &mut [f32]) {
-    for (zone, chunk) in zones
-        .iter()
-        .zip(out.chunks_exact_mut(mb2c_msgs::ZONE_STATE_VARIABLES.len()))
-    {
-        for (o, v) in chunk
-            .iter_mut()
-            .zip(mb2c_msgs::layout::zone_state_values(zone))
-        {
-            *o = v as f32;
-        }
-    }
-}
-
-fn write_action(setpoints: &mb2c_msgs::Setpoints, out: &mut [f32]) {
-    for ((pair, &h), &c) in out
-        .chunks_exact_mut(2)
-        .zip(&setpoints.heating_c)
-        .zip(&setpoints.cooling_c)
-    {
-        pair[0] = h as f32;
-        pair[1] = c as f32;
-    }
-}
-
-fn write_environment(step: &mb2c_msgs::EnvironmentStep, out: &mut [f32]) {
-    let weather = mb2c_msgs::layout::environment_values(&step.environment);
-    let (w, occupancy) = out.split_at_mut(weather.len());
-    for (o, v) in w.iter_mut().zip(weather) {
-        *o = v as f32;
-    }
-    for (o, &occupied) in occupancy.iter_mut().zip(&step.occupied) {
-        *o = if occupied { 1.0 } else { 0.0 };
-    }
 }
 
 #[cfg(test)]

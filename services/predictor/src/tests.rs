@@ -131,9 +131,9 @@ fn trajectory(truth: &mut Ensemble, zones: usize, steps: u64, seed: u64) -> Vec<
             rng.random_range(23.0..26.0),
         );
         let mut action = vec![0.0f32; layout.action_dim()];
-        write_action(&setpoints, &mut action);
+        layout.write_action(&setpoints, &mut action);
         let env = env_step(&mut rng, zones);
-        write_environment(&env, &mut env_row);
+        layout.write_environment(&env, &mut env_row);
         truth
             .predict_into(&state, &action, &env_row, &mut next)
             .unwrap();
@@ -232,11 +232,11 @@ fn the_prediction_is_the_ensembles_and_scores_the_next_step() {
     assert_eq!(prediction.stamp.step, 0);
     let layout = Layout::new(zones);
     let mut state = vec![0.0f32; layout.state_dim()];
-    write_state(&step0.zones, &mut state);
+    layout.write_state(&step0.zones, &mut state);
     let mut a = vec![0.0f32; layout.action_dim()];
-    write_action(&action.setpoints, &mut a);
+    layout.write_action(&action.setpoints, &mut a);
     let mut e = vec![0.0f32; layout.environment_dim()];
-    write_environment(&forecast.steps[0], &mut e);
+    layout.write_environment(&forecast.steps[0], &mut e);
     let members = reference.predict_members(&state, &a, &e).unwrap();
     let mut combined = vec![0.0f32; layout.state_dim()];
     reference
@@ -253,7 +253,7 @@ fn the_prediction_is_the_ensembles_and_scores_the_next_step() {
     // Member 0 is the truth: its published prediction is what step 1 then reports.
     let s = layout.state_dim();
     let mut actual = vec![0.0f32; s];
-    write_state(&observations[1].zones, &mut actual);
+    layout.write_state(&observations[1].zones, &mut actual);
     for (p, y) in members[..s].iter().zip(&actual) {
         assert!((p - y).abs() < 1e-4, "{p} vs {y}");
     }

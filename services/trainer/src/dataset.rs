@@ -215,10 +215,10 @@ pub fn assemble<'a>(building: &BuildingInfo, observations: impl IntoIterator<Ite
                 close(&data, &mut segment_start, &mut segments);
                 continue;
             }
-            layout.write_state_f64(&p.zones, &mut state);
-            layout.write_state_f64(&obs.zones, &mut next);
-            layout.write_action_f64(&obs.applied, &mut action);
-            layout.write_environment_f64(&obs.environment, &mut env);
+            layout.write_state(&p.zones, &mut state);
+            layout.write_state(&obs.zones, &mut next);
+            layout.write_action(&obs.applied, &mut action);
+            layout.write_environment(&obs.environment, &mut env);
             for (dst, src) in [(&mut s32, &state), (&mut n32, &next), (&mut a32, &action), (&mut e32, &env)] {
                 for (d, &v) in dst.iter_mut().zip(src.iter()) {
                     *d = v as f32;
@@ -349,16 +349,16 @@ mod tests {
             assert_eq!(t.data.step(row), now.stamp.step);
             assert_eq!(t.data.sim_time_s(row), now.stamp.sim_time_s);
             let mut v = vec![0.0; layout.state_dim()];
-            layout.write_state_f64(&now.zones, &mut v);
+            layout.write_state(&now.zones, &mut v);
             assert!(t.data.state(row).iter().zip(&v).all(|(a, b)| *a == *b as f32));
-            layout.write_state_f64(&next.zones, &mut v);
+            layout.write_state(&next.zones, &mut v);
             assert!(t.data.next_state(row).iter().zip(&v).all(|(a, b)| *a == *b as f32));
             // a_t and e_t come from observation t + 1.
             let mut a = vec![0.0; layout.action_dim()];
-            layout.write_action_f64(&next.applied, &mut a);
+            layout.write_action(&next.applied, &mut a);
             assert!(t.data.action(row).iter().zip(&a).all(|(x, y)| *x == *y as f32));
             let mut e = vec![0.0; layout.environment_dim()];
-            layout.write_environment_f64(&next.environment, &mut e);
+            layout.write_environment(&next.environment, &mut e);
             assert!(t.data.environment(row).iter().zip(&e).all(|(x, y)| *x == *y as f32));
         }
     }

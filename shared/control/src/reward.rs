@@ -295,7 +295,7 @@ mod tests {
         // The flat f32 form agrees.
         let layout = Layout::new(2);
         let mut state = vec![0.0f64; layout.state_dim()];
-        layout.write_state_f64(&zones, &mut state);
+        layout.write_state(&zones, &mut state);
         let state32: Vec<f32> = state.iter().map(|&x| x as f32).collect();
         assert!((RewardF32::new(&paper).step(&state32, &[true, false]) - -1.8).abs() < 1e-6);
         // Other weights: ρ = 1 / 1 → −(0.25 + 0.25) − (0.5 + 0.5) = −1.5.

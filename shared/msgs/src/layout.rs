@@ -68,51 +68,96 @@ impl Layout {
         zone_names.iter().flat_map(|z| ACTION_VARIABLES.iter().map(move |v| format!("{z}/{v}"))).collect()
     }
 
-    /// Writes the zone states into an f64 slice (length `state_dim`).
-    pub fn write_state_f64(&self, zones: &[ZoneState], out: &mut [f64]) {
+    /// Writes the zone states into `out` (length `state_dim`), zone-major.
+    pub fn write_state<T: FlatValue>(&self, zones: &[ZoneState], out: &mut [T]) {
         for (zone, chunk) in zones.iter().zip(out.chunks_exact_mut(ZONE_STATE_VARIABLES.len())) {
-            chunk.copy_from_slice(&zone_state_values(zone));
+            for (o, v) in chunk.iter_mut().zip(zone_state_values(zone)) {
+                *o = T::from_f64(v);
+            }
         }
     }
 
     /// Reads zone states back from a state vector.
-    pub fn read_state_f64(&self, state: &[f64]) -> Vec<ZoneState> {
+    pub fn read_state<T: FlatValue>(&self, state: &[T]) -> Vec<ZoneState> {
         state
             .chunks_exact(ZONE_STATE_VARIABLES.len())
             .map(|c| ZoneState {
-                air_temperature_c: c[0],
-                relative_humidity_pct: c[1],
-                pmv: c[2],
-                heating_kwh: c[3],
-                cooling_kwh: c[4],
+                air_temperature_c: c[0].to_f64(),
+                relative_humidity_pct: c[1].to_f64(),
+                pmv: c[2].to_f64(),
+                heating_kwh: c[3].to_f64(),
+                cooling_kwh: c[4].to_f64(),
             })
             .collect()
     }
 
     /// Writes environment + occupancy into `out` (length `environment_dim`).
-    pub fn write_environment_f64(&self, step: &EnvironmentStep, out: &mut [f64]) {
+    pub fn write_environment<T: FlatValue>(&self, step: &EnvironmentStep, out: &mut [T]) {
         let (weather, occupancy) = out.split_at_mut(ENVIRONMENT_VARIABLES.len());
-        weather.copy_from_slice(&environment_values(&step.environment));
+        for (o, v) in weather.iter_mut().zip(environment_values(&step.environment)) {
+            *o = T::from_f64(v);
+        }
         for (o, &occupied) in occupancy.iter_mut().zip(&step.occupied) {
-            *o = if occupied { 1.0 } else { 0.0 };
+            *o = T::from_f64(if occupied { 1.0 } else { 0.0 });
         }
     }
 
     /// Writes the setpoints into `out` (length `action_dim`), zone-major (heating, cooling).
-    pub fn write_action_f64(&self, setpoints: &Setpoints, out: &mut [f64]) {
-        for (zone, chunk) in out.chunks_exact_mut(2).enumerate() {
-            chunk[0] = setpoints.heating_c[zone];
-            chunk[1] = setpoints.cooling_c[zone];
+    pub fn write_action<T: FlatValue>(&self, setpoints: &Setpoints, out: &mut [T]) {
+        let pairs = out.chunks_exact_mut(ACTION_VARIABLES.len()).zip(&setpoints.heating_c).zip(&setpoints.cooling_c);
+        for ((pair, &heating), &cooling) in pairs {
+            pair[0] = T::from_f64(heating);
+            pair[1] = T::from_f64(cooling);
         }
     }
 
     /// Reads setpoints back from an action vector.
-    pub fn read_action_f64(&self, action: &[f64]) -> Setpoints {
-        Setpoints {
-            heating_c: action.chunks_exact(2).map(|c| c[0]).collect(),
-            cooling_c: action.chunks_exact(2).map(|c| c[1]).collect(),
+    pub fn read_action<T: FlatValue>(&self, action: &[T]) -> Setpoints {
+        let zones = action.len() / ACTION_VARIABLES.len();
+        let mut setpoints = Setpoints { heating_c: vec![0.0; zones], cooling_c: vec![0.0; zones] };
+        self.read_action_into(action, &mut setpoints);
+        setpoints
+    }
+
+    /// Reads an action vector into existing setpoints (allocation-free; as many zones as both have).
+    pub fn read_action_into<T: FlatValue>(&self, action: &[T], setpoints: &mut Setpoints) {
+        let pairs = action.chunks_exact(ACTION_VARIABLES.len()).zip(&mut setpoints.heating_c).zip(&mut setpoints.cooling_c);
+        for ((pair, heating), cooling) in pairs {
+            *heating = pair[0].to_f64();
+            *cooling = pair[1].to_f64();
         }
     }
+}
+
+/// The number types of flat vectors: f64 (training data, the reward, the exports) and f32 (the
+/// model's, the planner's and the rollout service's buffers). Values are converted with `as`.
+pub trait FlatValue: Copy + private::Sealed {
+    fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl FlatValue for f64 {
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl FlatValue for f32 {
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+mod private {
+    pub trait Sealed {}
+    impl Sealed for f64 {}
+    impl Sealed for f32 {}
 }
 
 pub fn zone_state_values(zone: &ZoneState) -> [f64; 5] {
@@ -155,12 +200,42 @@ mod tests {
             ZoneState { air_temperature_c: 23.0, relative_humidity_pct: 45.0, pmv: 0.2, heating_kwh: 0.0, cooling_kwh: 2.0 },
         ];
         let mut v = vec![0.0; l.state_dim()];
-        l.write_state_f64(&zones, &mut v);
-        assert_eq!(l.read_state_f64(&v), zones);
+        l.write_state(&zones, &mut v);
+        assert_eq!(l.read_state(&v), zones);
         let sp = Setpoints { heating_c: vec![20.0, 21.0], cooling_c: vec![24.0, 25.0] };
         let mut a = vec![0.0; l.action_dim()];
-        l.write_action_f64(&sp, &mut a);
+        l.write_action(&sp, &mut a);
         assert_eq!(a, vec![20.0, 24.0, 21.0, 25.0]);
-        assert_eq!(l.read_action_f64(&a), sp);
+        assert_eq!(l.read_action(&a), sp);
+    }
+
+    #[test]
+    fn f32_vectors_are_the_f64_ones_rounded() {
+        let l = Layout::new(2);
+        let zones = vec![
+            ZoneState { air_temperature_c: 21.1, relative_humidity_pct: 40.3, pmv: -0.3, heating_kwh: 1.7, cooling_kwh: 0.0 },
+            ZoneState { air_temperature_c: 23.9, relative_humidity_pct: 45.1, pmv: 0.2, heating_kwh: 0.0, cooling_kwh: 2.1 },
+        ];
+        let step = EnvironmentStep {
+            environment: Environment { outdoor_temperature_c: -3.3, wind_direction_deg: 271.7, ..Default::default() },
+            occupied: vec![true, false],
+        };
+        let sp = Setpoints { heating_c: vec![20.1, 21.3], cooling_c: vec![24.7, 25.9] };
+        let rounded = |v: &[f64]| v.iter().map(|&v| v as f32).collect::<Vec<f32>>();
+        let (mut s64, mut e64, mut a64) = (vec![0.0f64; 10], vec![0.0f64; 9], vec![0.0f64; 4]);
+        let (mut s32, mut e32, mut a32) = (vec![0.0f32; 10], vec![0.0f32; 9], vec![0.0f32; 4]);
+        l.write_state(&zones, &mut s64);
+        l.write_state(&zones, &mut s32);
+        l.write_environment(&step, &mut e64);
+        l.write_environment(&step, &mut e32);
+        l.write_action(&sp, &mut a64);
+        l.write_action(&sp, &mut a32);
+        assert_eq!(s32, rounded(&s64));
+        assert_eq!(e32, rounded(&e64));
+        assert_eq!(a32, rounded(&a64));
+        assert_eq!(&e64[7..], &[1.0, 0.0]);
+        let mut back = Setpoints::uniform(2, 0.0, 0.0);
+        l.read_action_into(&a32, &mut back);
+        assert_eq!(back.heating_c, vec![f64::from(20.1f32), f64::from(21.3f32)]);
     }
 }
