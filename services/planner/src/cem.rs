@@ -34,8 +34,8 @@ impl Default for CemConfig {
     /// K = 1000 and H = 20 like MPPI, with the scenario defaults of 5 iterations and 100 elites.
     fn default() -> Self {
         Self {
-            samples: 1000,
-            horizon: 20,
+            samples: mb2c_scenario::DEFAULT_SAMPLES,
+            horizon: mb2c_scenario::DEFAULT_HORIZON,
             elites: 100,
             iterations: 5,
             initial_std: NoiseStd::Uniform(1.0),

@@ -101,8 +101,8 @@ impl Default for MppiConfig {
     /// iteration.
     fn default() -> Self {
         Self {
-            samples: 1000,
-            horizon: 20,
+            samples: mb2c_scenario::DEFAULT_SAMPLES,
+            horizon: mb2c_scenario::DEFAULT_HORIZON,
             noise_std: NoiseStd::Uniform(1.0),
             temperature: 0.2,
             iterations: 1,

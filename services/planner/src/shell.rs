@@ -190,8 +190,8 @@ fn rollout_model(
             let dims = RolloutDims::for_layout(Layout::new(info.zones.len()));
             // A rollout answered after the simulator's action deadline is of no use.
             let timeout = Duration::from_millis(scenario.simulator.action_deadline_ms);
-            let c = &scenario.controller;
-            let remote = RemoteRollouts::connect(bus, dims, c.samples, c.horizon, timeout)?;
+            let batch = scenario.controller.rollout_batch();
+            let remote = RemoteRollouts::connect(bus, dims, batch.samples, batch.horizon, timeout)?;
             if !remote.wait_for_server(startup)? {
                 bail!("no predictor serves rollouts within {} ms (start `mb2c service predictor` first)", startup.as_millis());
             }

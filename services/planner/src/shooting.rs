@@ -21,7 +21,7 @@ pub struct RandomShootingConfig {
 
 impl Default for RandomShootingConfig {
     fn default() -> Self {
-        Self { samples: 1000, horizon: 20, seed: 0 }
+        Self { samples: mb2c_scenario::DEFAULT_SAMPLES, horizon: mb2c_scenario::DEFAULT_HORIZON, seed: 0 }
     }
 }
 

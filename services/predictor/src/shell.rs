@@ -38,9 +38,10 @@ pub const SERVICE: &str = "predictor";
 
 /// The batch server's capacity for a scenario: K × H of the controller for `layout`'s building.
 pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
+    let batch = scenario.controller.rollout_batch();
     BatchConfig::for_layout(&RolloutLayout {
-        samples: scenario.controller.samples,
-        horizon: scenario.controller.horizon,
+        samples: batch.samples,
+        horizon: batch.horizon,
         state_dim: layout.state_dim(),
         action_dim: layout.action_dim(),
         env_dim: layout.environment_dim(),
@@ -111,8 +112,8 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     };
     crate::check_model(&first, &origin, version, &info)?;
     let settings = PredictorSettings::from_scenario(&scenario);
-    let mut core =
-        PredictorCore::new(&info, settings, first, version, scenario.controller.samples)?;
+    let max_samples = scenario.controller.rollout_batch().samples;
+    let mut core = PredictorCore::new(&info, settings, first, version, max_samples)?;
     tracing::info!(
         members = core.member_count(),
         version,

@@ -23,7 +23,7 @@
 
 use crate::dataset::{Transitions, assemble};
 use crate::evaluate::{Combination, Evaluation, evaluate, scaled_one_step_error};
-use crate::offline::{DEFAULT_HORIZON, OfflineConfig};
+use crate::offline::OfflineConfig;
 use mb2c_model::{Ensemble, TrainConfig, WeightingConfig, train};
 use mb2c_msgs::{BuildingInfo, FILE_MODEL_VERSION, ModelUpdate, Observation, Stamp};
 use mb2c_scenario::{Scenario, TrainerSection};
@@ -124,7 +124,7 @@ pub fn run_job(mut job: RetrainJob) -> RetrainOutcome {
         Ok(v) => v,
         Err(e) => return failed(&job, format!("scoring the candidate: {e}")),
     };
-    let candidate_evaluation = evaluate(&mut candidate, &job.holdout, DEFAULT_HORIZON, candidate_combination).ok();
+    let candidate_evaluation = evaluate(&mut candidate, &job.holdout, mb2c_scenario::DEFAULT_HORIZON, candidate_combination).ok();
     let m = candidate.member_count();
     // Published models start from uniform weights; the predictor sets its own.
     let _ = candidate.set_member_weights(&vec![1.0; m]);

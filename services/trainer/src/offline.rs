@@ -7,9 +7,6 @@ use mb2c_model::{AdamConfig, Ensemble, EnsembleMode, TrainConfig, TrainError, Tr
 use mb2c_scenario::{ModelSection, Weighting};
 use std::fmt::Write as _;
 
-/// The paper's open-loop horizon (the planner's H = 20).
-pub const DEFAULT_HORIZON: usize = 20;
-
 /// Everything offline training needs besides the data.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OfflineConfig {
@@ -48,7 +45,7 @@ impl OfflineConfig {
             },
             weighting: WeightingConfig { history: model.weight_history, discount: model.weight_discount },
             validation_days: 2,
-            horizon: DEFAULT_HORIZON,
+            horizon: mb2c_scenario::DEFAULT_HORIZON,
         }
     }
 }

@@ -170,6 +170,19 @@ pub enum RolloutSource {
     GroundTruth,
 }
 
+/// The paper's K: action sequences sampled per planner iteration (every sampling planner's default).
+pub const DEFAULT_SAMPLES: usize = 1000;
+/// The paper's H: steps of each sequence, 5 hours of 15-minute steps (also the trainer's
+/// open-loop evaluation horizon).
+pub const DEFAULT_HORIZON: usize = 20;
+
+/// K × H: the largest rollout batch of one planner call, from [`ControllerSection::rollout_batch`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RolloutBatch {
+    pub samples: usize,
+    pub horizon: usize,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSection {
@@ -189,13 +202,21 @@ impl Default for ControllerSection {
         Self {
             kind: ControllerKind::Mppi,
             rollouts: RolloutSource::Learned,
-            samples: 1000,
-            horizon: 20,
+            samples: DEFAULT_SAMPLES,
+            horizon: DEFAULT_HORIZON,
             policy: None,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
         }
+    }
+}
+
+impl ControllerSection {
+    /// The rollout batch the planner's request buffers and the predictor's response and model
+    /// buffers are both sized for: every sampling planner sends at most K samples of H steps.
+    pub fn rollout_batch(&self) -> RolloutBatch {
+        RolloutBatch { samples: self.samples, horizon: self.horizon }
     }
 }
 
