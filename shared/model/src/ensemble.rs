@@ -5,35 +5,14 @@
 //! statistics of the training data. In a rollout every member steps from the same, combined
 //! state, as in the paper.
 
-use crate::dataset::{DataRange, Dataset, LayoutMismatch, Normalisation, VariableNames};
+use crate::dataset::{Dataset, LayoutMismatch, Normalisation, VariableNames};
+use crate::info::{TrainingInfo, VariableErrors};
 use crate::mlp::{Mlp, MlpShape, Workspace};
-use crate::train::{TrainConfig, ValidationMetrics, VariableErrors};
-use crate::weighting::EnsembleMode;
-use serde::{Deserialize, Serialize};
+use crate::weighting::{EnsembleMode, ShapeError};
 
 /// Below this many samples per core a rollout runs on the calling thread alone: splitting would
 /// cost more in hand-over than it saves.
 const MIN_SAMPLES_PER_PART: usize = 32;
-
-/// How and on what an ensemble was trained (kept in the model file).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrainingInfo {
-    pub config: TrainConfig,
-    /// Rows and times of the whole dataset (training and validation).
-    pub data_range: Option<DataRange>,
-    pub train_rows: u64,
-    pub validation_rows: u64,
-    pub metrics: Option<ValidationMetrics>,
-}
-
-/// A call's arguments do not fit the model's dimensions.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum ShapeError {
-    #[error("{what} has {found} values, expected {expected}")]
-    Length { what: &'static str, found: usize, expected: usize },
-    #[error("ensemble weights: {0}")]
-    Weights(String),
-}
 
 fn check_len(what: &'static str, values: &[f32], expected: usize) -> Result<(), ShapeError> {
     if values.len() == expected { Ok(()) } else { Err(ShapeError::Length { what, found: values.len(), expected }) }

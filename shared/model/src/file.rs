@@ -14,7 +14,8 @@
 
 use mb2c_hash::fnv1a;
 use crate::dataset::{LayoutMismatch, Normalisation, VariableNames};
-use crate::ensemble::{Ensemble, TrainingInfo};
+use crate::ensemble::Ensemble;
+use crate::info::TrainingInfo;
 use crate::mlp::{Mlp, MlpShape};
 use crate::weighting::EnsembleMode;
 use serde::{Deserialize, Serialize};

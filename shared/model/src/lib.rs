@@ -5,6 +5,7 @@
 //!   buffers in a [`Workspace`] allocated once.
 //! - [`Dataset`]: transitions (s, a, e, s') with variable names and step indices; [`Normalisation`]
 //!   from the training split.
+//! - [`info`]: what a model records of its training (configuration, data, validation metrics).
 //! - [`train()`]: the paper's training (Adam, batch 512, 40 epochs, ½‖Δs − f‖²), members in parallel,
 //!   bit-identical for the same data and seed.
 //! - [`Ensemble`]: per-member and combined one-step predictions, batched rollouts split across the
@@ -16,6 +17,7 @@
 pub mod dataset;
 pub mod ensemble;
 pub mod file;
+pub mod info;
 pub mod linalg;
 pub mod mlp;
 mod rollout_loss;
@@ -23,13 +25,14 @@ pub mod train;
 pub mod weighting;
 
 pub use dataset::{DataRange, Dataset, DatasetError, LayoutMismatch, Normalisation, VariableNames, split_rows};
-pub use ensemble::{Ensemble, ShapeError, TrainingInfo};
+pub use ensemble::Ensemble;
 pub use file::{FORMAT_VERSION, FrameError, ModelFileError, ModelPayload, frame, unframe};
 pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
-pub use train::{
-    EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainProgress, ValidationMetrics, VariableErrors, train,
+pub use info::{
+    EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo, ValidationMetrics, VariableErrors,
 };
-pub use weighting::{EnsembleMode, EnsembleWeighter, WeightingConfig, weights_from_errors};
+pub use train::{TrainProgress, train};
+pub use weighting::{EnsembleMode, EnsembleWeighter, ShapeError, WeightingConfig, weights_from_errors};
 
 // ChaCha8 streams of the training seed, one purpose each, so that no two draw the same numbers.
 pub(crate) const SPLIT_STREAM: u64 = 1;

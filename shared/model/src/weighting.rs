@@ -17,8 +17,16 @@
 //! error is not finite (a NaN prediction) gets weight 0 and the others are weighted among
 //! themselves; all non-finite → uniform.
 
-use crate::ShapeError;
 use serde::{Deserialize, Serialize};
+
+/// A call's arguments do not fit the model's dimensions.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ShapeError {
+    #[error("{what} has {found} values, expected {expected}")]
+    Length { what: &'static str, found: usize, expected: usize },
+    #[error("ensemble weights: {0}")]
+    Weights(String),
+}
 
 /// How the members' predictions are combined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
