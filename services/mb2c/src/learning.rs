@@ -151,8 +151,7 @@ fn month_scenario(base: &Scenario, site: &str, month: u32) -> anyhow::Result<Sce
 
 /// FNV-1a of a text, hex (cache keys).
 fn fingerprint(text: &str) -> String {
-    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
-    format!("{h:016x}")
+    format!("{:016x}", mb2c_hash::fnv1a(text.as_bytes()))
 }
 
 fn case_key(request: &CurveRequest, case: &Case) -> String {

@@ -39,7 +39,7 @@ pub fn slug(text: &str, max: usize, fallback: &str) -> String {
         return trimmed.to_string();
     }
     // FNV-1a: stable across builds and platforms (std's hasher is not).
-    let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
+    let hash = mb2c_hash::fnv1a(text.as_bytes());
     let head = trimmed[..max - 9].trim_end_matches(['-', '_']);
     format!("{head}-{:08x}", hash as u32)
 }

@@ -27,9 +27,9 @@ pub fn building(name: &str) -> BuildingInfo {
     }
 }
 
+/// A uniform number in [0, 1) for (step, salt).
 fn hash(step: u64, salt: u64) -> f64 {
-    let mut z = step.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ salt.wrapping_mul(0xd1b5_4a32_d192_ed03);
-    z = (z ^ (z >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    let z = mb2c_hash::splitmix64(step ^ mb2c_hash::splitmix64(salt));
     (z >> 11) as f64 / (1u64 << 53) as f64
 }
 

@@ -123,12 +123,8 @@ fn install_panic_hook() {
     }));
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
-}
-
 fn save(dir: &Path, kind: &str, input: &[u8], why: &str) -> PathBuf {
-    let path = dir.join(format!("{kind}-{:016x}.bin", fnv1a(input)));
+    let path = dir.join(format!("{kind}-{:016x}.bin", mb2c_hash::fnv1a(input)));
     let _ = std::fs::write(&path, input);
     let _ = std::fs::write(path.with_extension("txt"), why);
     path
@@ -156,7 +152,7 @@ pub fn run_target(target: &targets::Target, campaign: &Campaign) -> std::io::Res
             }
         }
     })?;
-    let mut mutator = mutate::Mutator::new(campaign.seed ^ fnv1a(target.name.as_bytes()), target.text);
+    let mut mutator = mutate::Mutator::new(campaign.seed ^ mb2c_hash::fnv1a(target.name.as_bytes()), target.text);
     let started = Instant::now();
     let mut input = Vec::new();
     while report.inputs < campaign.inputs {

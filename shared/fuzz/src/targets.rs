@@ -212,21 +212,10 @@ fn model_payload_seeds() -> Vec<Vec<u8>> {
     model_seeds().into_iter().map(|file| file[MODEL_HEADER_LEN..].to_vec()).collect()
 }
 
-/// FNV-1a 64 as the model file's header uses it.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
-}
-
 /// A mutated payload behind a valid header (length and checksum), so that the mutations reach the
 /// payload's decoding and consistency checks instead of stopping at the checksum.
 fn run_model_payload(body: &[u8]) {
-    let mut file = Vec::with_capacity(MODEL_HEADER_LEN + body.len());
-    file.extend_from_slice(b"MB2C-ENN");
-    file.extend_from_slice(&mb2c_model::FORMAT_VERSION.to_le_bytes());
-    file.extend_from_slice(&(body.len() as u64).to_le_bytes());
-    file.extend_from_slice(&fnv1a(body).to_le_bytes());
-    file.extend_from_slice(body);
-    run_model_file(&file);
+    run_model_file(&mb2c_model::frame(mb2c_model::file::MAGIC, mb2c_model::FORMAT_VERSION, body));
 }
 
 // ---- bus messages ----------------------------------------------------------------------------

@@ -212,8 +212,7 @@ fn round2(x: f64) -> f64 {
 
 /// FNV-1a of the scenario file: the cache key of a run (the scenario fixes the run).
 pub fn scenario_hash(scenario: &Scenario) -> String {
-    let hash = scenario.to_toml().bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
-    format!("{hash:016x}")
+    format!("{:016x}", mb2c_hash::fnv1a(scenario.to_toml().as_bytes()))
 }
 
 /// The data a site-month's learned models are trained on depends on the period, building,
