@@ -5,7 +5,6 @@ use crate::reader::Recording;
 use crate::{BINCODE_ENCODING, RecordingError, Result, io_err};
 use serde_json::Value;
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Arrays longer than this become a single `<path>.len` column (a model file's bytes would
@@ -49,12 +48,17 @@ pub fn flatten_json(value: &Value, out: &mut Vec<(String, String)>) {
     walk(value, &mut path, out);
 }
 
-fn csv_cell(s: &str) -> std::borrow::Cow<'_, str> {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\"")).into()
-    } else {
-        s.into()
-    }
+/// The CSV dialect of the export: the `csv` crate's defaults, spelled out because the export's
+/// bytes are compared across builds (`scripts/compare-recordings.sh`): ',' between fields, '\n'
+/// after each record, and a field quoted only when it contains ',', '"', '\r' or '\n' (inner
+/// quotes doubled).
+fn csv_writer<W: std::io::Write>(out: W) -> ::csv::Writer<W> {
+    ::csv::WriterBuilder::new()
+        .delimiter(b',')
+        .terminator(::csv::Terminator::Any(b'\n'))
+        .quote_style(::csv::QuoteStyle::Necessary)
+        .double_quote(true)
+        .from_writer(out)
 }
 
 /// Writes `<dir>/<topic>.csv` for every bincode topic of the recording that has messages.
@@ -90,13 +94,10 @@ pub fn export_csv(
         // Pass 2: the rows.
         let file_path = dir.join(format!("{}.csv", topic.topic.replace('/', "_")));
         let file = std::fs::File::create(&file_path).map_err(io_err(&file_path))?;
-        let mut out = std::io::BufWriter::new(file);
-        let header: Vec<_> = ["log_time_ns", "publish_time_ns", "sequence"]
-            .into_iter()
-            .map(Into::into)
-            .chain(columns.iter().map(|c| csv_cell(c)))
-            .collect();
-        writeln!(out, "{}", header.join(",")).map_err(io_err(&file_path))?;
+        let csv_err = |e: ::csv::Error| io_err(&file_path)(e.into());
+        let mut out = csv_writer(file);
+        let header = ["log_time_ns", "publish_time_ns", "sequence"].into_iter().chain(columns.iter().map(String::as_str));
+        out.write_record(header).map_err(csv_err)?;
         let mut row = vec![String::new(); columns.len()];
         let mut rows = 0u64;
         for message in recording.raw_messages(&[&topic.topic])? {
@@ -106,16 +107,9 @@ pub fn export_csv(
             for (column, value) in cells.drain(..) {
                 row[index[&column]] = value;
             }
-            write!(
-                out,
-                "{},{},{}",
-                message.log_time, message.publish_time, message.sequence
-            )
-            .map_err(io_err(&file_path))?;
-            for cell in &row {
-                write!(out, ",{}", csv_cell(cell)).map_err(io_err(&file_path))?;
-            }
-            writeln!(out).map_err(io_err(&file_path))?;
+            let times = [message.log_time, message.publish_time, u64::from(message.sequence)].map(|n| n.to_string());
+            let record = times.iter().map(String::as_str).chain(row.iter().map(String::as_str));
+            out.write_record(record).map_err(csv_err)?;
             rows += 1;
         }
         out.flush().map_err(io_err(&file_path))?;
@@ -152,4 +146,20 @@ fn flatten_message(
     };
     flatten_json(&value, cells);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fields_are_quoted_only_when_they_must_be() {
+        // The quoting of the hand-written writer this replaced, byte for byte.
+        let mut out = super::csv_writer(Vec::new());
+        out.write_record(["plain", "a,b", "say \"hi\"", "", "two\nlines", "cr\r", "12.5"]).unwrap();
+        out.write_record([""; 7]).unwrap();
+        let bytes = out.into_inner().unwrap();
+        assert_eq!(
+            String::from_utf8(bytes).unwrap(),
+            "plain,\"a,b\",\"say \"\"hi\"\"\",,\"two\nlines\",\"cr\r\",12.5\n,,,,,,\n"
+        );
+    }
 }
