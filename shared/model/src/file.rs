@@ -25,23 +25,15 @@ pub const MAGIC: [u8; 8] = *b"MB2C-ENN";
 /// Bumped on any change of [`ModelPayload`] (bincode is positional).
 pub const FORMAT_VERSION: u32 = 2;
 const HEADER_LEN: usize = 28;
-/// Sanity limits on a loaded network (far above any real model).
-const MAX_HIDDEN_LAYERS: usize = 64;
-const MAX_WIDTH: usize = 1 << 16;
+/// Sanity limits on a loaded network (far above any real model); policy files use them too.
+pub const MAX_HIDDEN_LAYERS: usize = 64;
+pub const MAX_WIDTH: usize = 1 << 16;
 
 /// Why a model file could not be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelFileError {
-    #[error("{len} bytes are too short for a model file (the header alone is {HEADER_LEN})")]
-    TooShort { len: usize },
-    #[error("not an mb2c model file: the first bytes are {found:?}, expected {MAGIC:?}")]
-    BadMagic { found: [u8; 8] },
-    #[error("model file format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
-    UnsupportedVersion { found: u32 },
-    #[error("model file is truncated or padded: the header announces {expected} payload bytes, {found} follow")]
-    Length { expected: u64, found: usize },
-    #[error("model file is corrupted: payload checksum {found:#018x}, header says {expected:#018x}")]
-    Checksum { expected: u64, found: u64 },
+    #[error("not a readable mb2c model file: {0}")]
+    Frame(#[from] FrameError),
     #[error("model file payload does not decode: {0}")]
     Decode(#[source] mb2c_codec::CodecError),
     #[error("cannot encode the model: {0}")]
@@ -76,8 +68,8 @@ pub struct ModelPayload {
     pub members: Vec<Vec<f32>>,
 }
 
-
-/// Why a framed file's header refused it (the header of [`frame`]).
+/// Why a framed file's header refused it (the header of [`frame`]): model and policy files
+/// (`mb2c-ppo`) both report it as their `Frame` error.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum FrameError {
     #[error("{len} bytes are too short (the header alone is {HEADER_LEN})")]
@@ -90,18 +82,6 @@ pub enum FrameError {
     Length { expected: u64, found: usize },
     #[error("corrupted: payload checksum {found:#018x}, header says {expected:#018x}")]
     Checksum { expected: u64, found: u64 },
-}
-
-impl From<FrameError> for ModelFileError {
-    fn from(e: FrameError) -> Self {
-        match e {
-            FrameError::TooShort { len } => Self::TooShort { len },
-            FrameError::BadMagic { found, .. } => Self::BadMagic { found },
-            FrameError::UnsupportedVersion { found, .. } => Self::UnsupportedVersion { found },
-            FrameError::Length { expected, found } => Self::Length { expected, found },
-            FrameError::Checksum { expected, found } => Self::Checksum { expected, found },
-        }
-    }
 }
 
 /// The file layout above around any payload: `magic`, `version`, length, FNV-1a checksum, body.

@@ -242,44 +242,32 @@ fn model_files_round_trip_and_refuse_damage() {
     std::fs::remove_dir_all(&dir).unwrap();
 
     use mb2c_model::Ensemble as E;
-    assert!(matches!(E::from_bytes(&bytes[..10]), Err(ModelFileError::TooShort { len: 10 })));
-    assert!(matches!(E::from_bytes(&bytes[..bytes.len() - 1]), Err(ModelFileError::Length { .. })));
+    use mb2c_model::FrameError as F;
+    assert!(matches!(E::from_bytes(&bytes[..10]), Err(ModelFileError::Frame(F::TooShort { len: 10 }))));
+    assert!(matches!(E::from_bytes(&bytes[..bytes.len() - 1]), Err(ModelFileError::Frame(F::Length { .. }))));
     let mut flipped = bytes.clone();
     flipped[bytes.len() / 2] ^= 0x10;
-    assert!(matches!(E::from_bytes(&flipped), Err(ModelFileError::Checksum { .. })));
+    assert!(matches!(E::from_bytes(&flipped), Err(ModelFileError::Frame(F::Checksum { .. }))));
     let mut foreign = bytes.clone();
     foreign[0] = b'X';
-    assert!(matches!(E::from_bytes(&foreign), Err(ModelFileError::BadMagic { .. })));
+    assert!(matches!(E::from_bytes(&foreign), Err(ModelFileError::Frame(F::BadMagic { .. }))));
     let mut future = bytes.clone();
     future[8] = 99;
-    assert!(matches!(E::from_bytes(&future), Err(ModelFileError::UnsupportedVersion { found: 99 })));
+    assert!(matches!(E::from_bytes(&future), Err(ModelFileError::Frame(F::UnsupportedVersion { found: 99, .. }))));
+    // Framed bodies: a valid header (length and checksum) in front of a crafted payload.
+    let framed = |body: &[u8]| mb2c_model::frame(mb2c_model::file::MAGIC, mb2c_model::FORMAT_VERSION, body);
     // A payload that decodes but lies about its shapes is refused before any prediction.
     let mut payload: mb2c_model::ModelPayload = mb2c_codec::decode(&bytes[28..]).unwrap();
     payload.members[1].pop();
-    let body = mb2c_codec::encode(&payload).unwrap();
-    let mut lying = bytes[..28].to_vec();
-    lying[12..20].copy_from_slice(&(body.len() as u64).to_le_bytes());
-    let checksum = body.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
-    lying[20..28].copy_from_slice(&checksum.to_le_bytes());
-    lying.extend_from_slice(&body);
+    let lying = framed(&mb2c_codec::encode(&payload).unwrap());
     let err = E::from_bytes(&lying).unwrap_err();
     assert!(err.to_string().contains("member 1 has"), "{err}");
     let mut payload: mb2c_model::ModelPayload = mb2c_codec::decode(&bytes[28..]).unwrap();
     payload.shape.hidden = vec![usize::MAX / 2, 3];
-    let body = mb2c_codec::encode(&payload).unwrap();
-    let mut huge = bytes[..28].to_vec();
-    huge[12..20].copy_from_slice(&(body.len() as u64).to_le_bytes());
-    let checksum = body.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
-    huge[20..28].copy_from_slice(&checksum.to_le_bytes());
-    huge.extend_from_slice(&body);
+    let huge = framed(&mb2c_codec::encode(&payload).unwrap());
     assert!(matches!(E::from_bytes(&huge), Err(ModelFileError::Inconsistent(_))));
     // Garbage after a valid header: decode error, not a panic.
-    let mut garbage = bytes[..28].to_vec();
-    let junk = vec![0xffu8; 64];
-    garbage[12..20].copy_from_slice(&64u64.to_le_bytes());
-    let checksum = junk.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
-    garbage[20..28].copy_from_slice(&checksum.to_le_bytes());
-    garbage.extend_from_slice(&junk);
+    let garbage = framed(&[0xffu8; 64]);
     assert!(matches!(E::from_bytes(&garbage), Err(ModelFileError::Decode(_))));
 
     // Another building: a clear layout error.

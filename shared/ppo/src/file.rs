@@ -5,6 +5,7 @@
 use crate::building::{PolicyLayout, setpoints_from_action};
 use crate::config::PpoConfig;
 use crate::normalise::RunningMeanStd;
+use mb2c_model::file::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
 use mb2c_model::{FrameError, Mlp, MlpShape, Workspace};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -12,8 +13,6 @@ use std::path::{Path, PathBuf};
 pub const MAGIC: [u8; 8] = *b"MB2C-PPO";
 /// Bumped on any change of [`PolicyPayload`] (bincode is positional).
 pub const FORMAT_VERSION: u32 = 1;
-const MAX_HIDDEN_LAYERS: usize = 64;
-const MAX_WIDTH: usize = 1 << 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyFileError {
