@@ -70,27 +70,10 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let mut prediction_pub = bus.publisher::<Prediction>()?;
     let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
 
-    // The first model: the file, or the first `model` message. Its variables give the zone
-    // count the server is sized for (checked against `building` below).
-    let (bytes, origin, version) = match &scenario.model.path {
-        Some(path) => {
-            let bytes = std::fs::read(path)
-                .with_context(|| format!("cannot read the model file {}", path.display()))?;
-            (bytes, path.display().to_string(), 1)
-        }
-        None => match model_sub.receive_timeout(startup) {
-            Ok(Some(update)) => (
-                update.model_file,
-                format!("`model` message version {}", update.version),
-                update.version,
-            ),
-            Ok(None) => bail!(
-                "no model.path in the scenario and no `model` message within {} ms",
-                startup.as_millis()
-            ),
-            Err(e) if e.is_termination() => return Ok(()),
-            Err(e) => return Err(e.into()),
-        },
+    // The first model's variables give the zone count the server is sized for (checked against
+    // `building` below).
+    let Some((bytes, origin, version)) = first_model(&scenario, &model_sub, startup)? else {
+        return Ok(());
     };
     let first =
         Ensemble::from_bytes(&bytes).with_context(|| format!("cannot load the model {origin}"))?;
@@ -121,25 +104,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         "serving rollouts"
     );
 
-    // Model updates are decoded off the serving thread: a large file must not delay a decision.
-    let (to_loader, loader_in) = mpsc::channel::<ModelUpdate>();
-    let (loader_out, from_loader) = mpsc::channel::<Loaded>();
-    let loader_info = info.clone();
-    let loader = std::thread::Builder::new()
-        .name("model-loader".into())
-        .spawn(move || {
-            for update in loader_in {
-                let origin = format!("`model` message version {}", update.version);
-                let result = load_model(&update.model_file, &origin, update.version, &loader_info)
-                    .map_err(|e| e.to_string());
-                if loader_out.send((update.version, update.apply_step, result)).is_err() {
-                    return;
-                }
-            }
-        })
-        .context("cannot start the model loader thread")?;
-    let mut loads = Loads { to_loader, from_loader, pending: Vec::new() };
-
+    let (mut loads, loader) = start_loader(&info)?;
     let mut order = StepOrder::new();
     let mut publish = |output: Output| -> anyhow::Result<()> {
         match output {
@@ -158,7 +123,8 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         &episode_sub,
         &server,
     ])?;
-    let result = loop {
+    let turn = Turn { episode: &episode_sub, server: &server, inputs: &inputs };
+    loop {
         // Poll the loader often while it works (its answers do not wake the waiter).
         let timeout = if !loads.pending.is_empty() {
             Duration::from_millis(20)
@@ -166,14 +132,91 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             Duration::from_secs(1)
         };
         match set.wait(timeout)? {
-            Wake::TerminationRequested => break Ok(()),
+            Wake::TerminationRequested => break,
             Wake::Timeout | Wake::Ready(_) => {}
         }
+        if turn.take(&mut core, &mut order, &mut loads, &mut publish)? {
+            break;
+        }
+    }
+    let Loads { to_loader, .. } = loads;
+    drop(to_loader);
+    let _ = loader.join();
+    Ok(())
+}
+
+/// The bytes, origin (for messages) and version of the model to start with: `model.path`, or the
+/// first `model` message. `None` when termination was requested while waiting for it.
+fn first_model(
+    scenario: &Scenario,
+    model_sub: &mb2c_bus::Subscriber<ModelUpdate>,
+    startup: Duration,
+) -> anyhow::Result<Option<(Vec<u8>, String, u64)>> {
+    if let Some(path) = &scenario.model.path {
+        let bytes = std::fs::read(path)
+            .with_context(|| format!("cannot read the model file {}", path.display()))?;
+        return Ok(Some((bytes, path.display().to_string(), 1)));
+    }
+    match model_sub.receive_timeout(startup) {
+        Ok(Some(update)) => Ok(Some((
+            update.model_file,
+            format!("`model` message version {}", update.version),
+            update.version,
+        ))),
+        Ok(None) => bail!(
+            "no model.path in the scenario and no `model` message within {} ms",
+            startup.as_millis()
+        ),
+        Err(e) if e.is_termination() => Ok(None),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Starts the thread that decodes model updates off the serving thread (a large file must not
+/// delay a decision), checking each against `info`'s building.
+fn start_loader(info: &BuildingInfo) -> anyhow::Result<(Loads, std::thread::JoinHandle<()>)> {
+    let (to_loader, loader_in) = mpsc::channel::<ModelUpdate>();
+    let (loader_out, from_loader) = mpsc::channel::<Loaded>();
+    let loader_info = info.clone();
+    let loader = std::thread::Builder::new()
+        .name("model-loader".into())
+        .spawn(move || {
+            for update in loader_in {
+                let origin = format!("`model` message version {}", update.version);
+                let result = load_model(&update.model_file, &origin, update.version, &loader_info)
+                    .map_err(|e| e.to_string());
+                if loader_out.send((update.version, update.apply_step, result)).is_err() {
+                    return;
+                }
+            }
+        })
+        .context("cannot start the model loader thread")?;
+    Ok((Loads { to_loader, from_loader, pending: Vec::new() }, loader))
+}
+
+/// What one turn of the serving loop reads: the episode's events, the rollout requests and the
+/// inputs of [`take_inputs`].
+struct Turn<'a> {
+    episode: &'a mb2c_bus::Subscriber<EpisodeEvent>,
+    server: &'a BatchServer,
+    inputs: &'a Inputs<'a>,
+}
+
+impl Turn<'_> {
+    /// Handles what is waiting after a wake-up; true once the episode is over (everything it
+    /// still owed a message for handled).
+    fn take(
+        &self,
+        core: &mut PredictorCore,
+        order: &mut StepOrder,
+        loads: &mut Loads,
+        publish: &mut impl FnMut(Output) -> anyhow::Result<()>,
+    ) -> anyhow::Result<bool> {
         // The end first: the simulator publishes it after its last observation, and the planner
         // its last action before that observation, so once the end is seen everything the
         // episode still owes a message for is already waiting below and gets handled.
         let mut over = false;
-        while let Some(event) = episode_sub.try_receive()? {
+        while let Some(event) = self.episode.try_receive()? {
             if matches!(
                 event.kind,
                 EpisodeEventKind::End | EpisodeEventKind::Aborted
@@ -182,34 +225,31 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
                 over = true;
             }
         }
-        take_inputs(&inputs, &mut core, &mut order, &mut loads, &mut publish)?;
+        take_inputs(self.inputs, core, order, loads, publish)?;
         if over {
             report(&order.counts());
-            break Ok(());
+            return Ok(true);
         }
         // One request per turn, then the subscriptions again: a planner that keeps requesting
         // must not starve the observations (every step's weights must go out), and handling
         // what already arrived takes microseconds against a rollout's milliseconds. More
         // requests waiting make the next wait return at once.
-        if let Some(request) = server.try_receive()? {
+        if let Some(request) = self.server.try_receive()? {
             // The request for step t must be served with the weights (and the model) of
             // observation t, whatever the thread timing: that observation was published before
             // the planner could ask, but may have arrived after the drain above (the simulator
             // stepped while this turn handled the previous action). Take it now.
             let step = request.header().step;
             if order.last_observed().is_none_or(|seen| seen < step) {
-                take_inputs(&inputs, &mut core, &mut order, &mut loads, &mut publish)?;
+                take_inputs(self.inputs, core, order, loads, publish)?;
                 if order.last_observed().is_none_or(|seen| seen < step) {
                     tracing::warn!(step, observed = ?order.last_observed(), "rollout request before its step's observation: served with the weights in use");
                 }
             }
-            serve_one(&mut core, &server, &request)?;
+            serve_one(core, self.server, &request)?;
         }
-    };
-    let Loads { to_loader, .. } = loads;
-    drop(to_loader);
-    let _ = loader.join();
-    result
+        Ok(false)
+    }
 }
 
 /// The subscriptions whose messages go through [`StepOrder`] (and the model updates).
