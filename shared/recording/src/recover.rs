@@ -104,18 +104,24 @@ pub fn check_and_recover(
     let mut file = File::open(input).map_err(io_err(input))?;
     let input_bytes = file.metadata().map_err(io_err(input))?.len();
     let out_file = File::create(output).map_err(io_err(output))?;
-    let mut writer = mcap::WriteOptions::new()
+    let writer = mcap::WriteOptions::new()
         .profile(crate::PROFILE)
         .compression(Some(mcap::Compression::Zstd))
         .compression_threads(0)
         .create(BufWriter::new(out_file))
         .map_err(mcap_err(output))?;
 
-    let mut report = RecoveryReport {
-        input: input.into(),
-        output: output.into(),
-        input_bytes,
-        ..Default::default()
+    let mut salvage = Salvage {
+        writer,
+        schemas: HashMap::new(),
+        channels: HashMap::new(),
+        footer_seen: false,
+        report: RecoveryReport {
+            input: input.into(),
+            output: output.into(),
+            input_bytes,
+            ..Default::default()
+        },
     };
     // A partial chunk must not yield anything: validate each chunk before reading from it.
     let options = LinearReaderOptions::default()
@@ -123,24 +129,21 @@ pub fn check_and_recover(
         .with_prevalidate_chunk_crcs(true)
         .with_record_length_limit(1 << 30);
     let mut reader = LinearReader::new_with_options(options);
-    let mut schemas: HashMap<u16, u16> = HashMap::new();
-    let mut channels: HashMap<u16, (u16, String)> = HashMap::new();
     let mut consumed: u64 = 0;
     let mut at_eof = false;
-    let mut footer_seen = false;
 
     while let Some(event) = reader.next_event() {
         let event = match event {
             Ok(event) => event,
             Err(e) => {
-                report.stopped_early = Some(format!("unreadable record: {e}"));
+                salvage.report.stopped_early = Some(format!("unreadable record: {e}"));
                 break;
             }
         };
         match event {
             LinearReadEvent::ReadRequest(n) => {
                 if at_eof {
-                    report.stopped_early = Some("the file ends inside a record (truncated)".into());
+                    salvage.report.stopped_early = Some("the file ends inside a record (truncated)".into());
                     break;
                 }
                 let buf = reader.insert(n);
@@ -153,83 +156,17 @@ pub fn check_and_recover(
                 let record = match mcap::parse_record(opcode, data) {
                     Ok(record) => record,
                     Err(e) => {
-                        report.stopped_early = Some(format!(
+                        salvage.report.stopped_early = Some(format!(
                             "record with opcode {opcode:#04x} does not parse: {e}"
                         ));
                         break;
                     }
                 };
-                let written: mcap::McapResult<()> = (|| {
-                    match record {
-                        Record::Schema { header, data } => {
-                            let id = writer.add_schema(&header.name, &header.encoding, &data)?;
-                            schemas.insert(header.id, id);
-                        }
-                        Record::Channel(channel) => {
-                            // Schema 0 = no schema; an unknown schema id means the schema record was lost.
-                            let schema_id = if channel.schema_id == 0 {
-                                Some(0)
-                            } else {
-                                schemas.get(&channel.schema_id).copied()
-                            };
-                            if let Some(schema_id) = schema_id {
-                                let id = writer.add_channel(
-                                    schema_id,
-                                    &channel.topic,
-                                    &channel.message_encoding,
-                                    &channel.metadata,
-                                )?;
-                                channels.insert(
-                                    channel.id,
-                                    (id, channel.topic.trim_start_matches('/').to_string()),
-                                );
-                            }
-                        }
-                        Record::Message { header, data } => {
-                            if let Some((id, topic)) = channels.get(&header.channel_id) {
-                                writer.write_to_known_channel(
-                                    &mcap::records::MessageHeader {
-                                        channel_id: *id,
-                                        ..header
-                                    },
-                                    &data,
-                                )?;
-                                report.messages += 1;
-                                let t = report.per_topic.entry(topic.clone()).or_default();
-                                if t.messages == 0 {
-                                    t.first_log_time = header.log_time;
-                                }
-                                t.messages += 1;
-                                t.first_log_time = t.first_log_time.min(header.log_time);
-                                t.last_log_time = t.last_log_time.max(header.log_time);
-                                report.intact_until_log_time =
-                                    report.intact_until_log_time.max(header.log_time);
-                            }
-                        }
-                        Record::Metadata(metadata) => {
-                            writer.write_metadata(&metadata)?;
-                            report.metadata_records += 1;
-                        }
-                        Record::Attachment { header, data, .. } => {
-                            writer.attach(&mcap::Attachment {
-                                log_time: header.log_time,
-                                create_time: header.create_time,
-                                name: header.name,
-                                media_type: header.media_type,
-                                data: Cow::Borrowed(&data),
-                            })?;
-                            report.attachments += 1;
-                        }
-                        Record::Footer(_) => footer_seen = true,
-                        // Indexes, statistics and summary records are regenerated by the writer.
-                        _ => {}
-                    }
-                    Ok(())
-                })();
-                written.map_err(mcap_err(output))?;
+                salvage.record(record).map_err(mcap_err(output))?;
             }
         }
     }
+    let Salvage { mut writer, mut report, footer_seen, .. } = salvage;
     report.bytes_read = consumed;
     if !footer_seen && report.stopped_early.is_none() {
         report.stopped_early =
@@ -245,6 +182,91 @@ pub fn check_and_recover(
     drop(writer);
     tracing::info!(input = %input.display(), output = %output.display(), messages = report.messages, "recovered recording");
     Ok(report)
+}
+
+/// The recovered file being written, with the input's schema and channel ids mapped to the
+/// output's, and what was recovered so far.
+struct Salvage {
+    writer: mcap::Writer<BufWriter<File>>,
+    /// Input schema id → output schema id.
+    schemas: HashMap<u16, u16>,
+    /// Input channel id → (output channel id, topic without the leading '/').
+    channels: HashMap<u16, (u16, String)>,
+    footer_seen: bool,
+    report: RecoveryReport,
+}
+
+impl Salvage {
+    /// Copies one record of the input (indexes, statistics and summary records are skipped: the
+    /// writer regenerates them).
+    fn record(&mut self, record: Record<'_>) -> mcap::McapResult<()> {
+        let (writer, report) = (&mut self.writer, &mut self.report);
+        match record {
+            Record::Schema { header, data } => {
+                let id = writer.add_schema(&header.name, &header.encoding, &data)?;
+                self.schemas.insert(header.id, id);
+            }
+            Record::Channel(channel) => {
+                // Schema 0 = no schema; an unknown schema id means the schema record was lost.
+                let schema_id = if channel.schema_id == 0 {
+                    Some(0)
+                } else {
+                    self.schemas.get(&channel.schema_id).copied()
+                };
+                if let Some(schema_id) = schema_id {
+                    let id = writer.add_channel(
+                        schema_id,
+                        &channel.topic,
+                        &channel.message_encoding,
+                        &channel.metadata,
+                    )?;
+                    self.channels.insert(
+                        channel.id,
+                        (id, channel.topic.trim_start_matches('/').to_string()),
+                    );
+                }
+            }
+            Record::Message { header, data } => {
+                if let Some((id, topic)) = self.channels.get(&header.channel_id) {
+                    writer.write_to_known_channel(
+                        &mcap::records::MessageHeader {
+                            channel_id: *id,
+                            ..header
+                        },
+                        &data,
+                    )?;
+                    report.messages += 1;
+                    let t = report.per_topic.entry(topic.clone()).or_default();
+                    if t.messages == 0 {
+                        t.first_log_time = header.log_time;
+                    }
+                    t.messages += 1;
+                    t.first_log_time = t.first_log_time.min(header.log_time);
+                    t.last_log_time = t.last_log_time.max(header.log_time);
+                    report.intact_until_log_time =
+                        report.intact_until_log_time.max(header.log_time);
+                }
+            }
+            Record::Metadata(metadata) => {
+                writer.write_metadata(&metadata)?;
+                report.metadata_records += 1;
+            }
+            Record::Attachment { header, data, .. } => {
+                writer.attach(&mcap::Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name,
+                    media_type: header.media_type,
+                    data: Cow::Borrowed(&data),
+                })?;
+                report.attachments += 1;
+            }
+            Record::Footer(_) => self.footer_seen = true,
+            // Indexes, statistics and summary records are regenerated by the writer.
+            _ => {}
+        }
+        Ok(())
+    }
 }
 
 /// The checks that make a finished file "complete" beyond what recovery needs: a strict linear
