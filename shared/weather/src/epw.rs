@@ -766,6 +766,134 @@ fn month_day(day_of_year: u32) -> (u32, u32) {
     (12, 31)
 }
 
+/// The data rows after the header: exactly [`HOURS_PER_YEAR`] of them, dated in order.
+fn parse_rows<'a>(source: &str, lines: impl Iterator<Item = &'a str>) -> Result<Vec<RawRow>, EpwError> {
+    let ctx = |line: usize| Ctx { file: source, line };
+    let mut rows: Vec<RawRow> = Vec::with_capacity(HOURS_PER_YEAR);
+    let mut blank_line: Option<usize> = None;
+    for (offset, line) in lines.enumerate() {
+        let line_number = HEADER_LINES + 1 + offset;
+        if line.trim().is_empty() {
+            blank_line.get_or_insert(line_number);
+            continue;
+        }
+        let here = ctx(line_number);
+        if let Some(blank) = blank_line {
+            return Err(ctx(blank).error(None, EpwProblem::Unsupported("an empty line among the data rows".into())));
+        }
+        if rows.len() == HOURS_PER_YEAR {
+            return Err(here.error(None, EpwProblem::RowCount { found: HOURS_PER_YEAR + 1 }));
+        }
+        let day_of_year = (rows.len() / 24) as u32 + 1;
+        let (month, day) = month_day(day_of_year);
+        let hour = (rows.len() % 24) as u32 + 1;
+        rows.push(parse_row(&here, line, (month, day, hour))?);
+    }
+    if rows.len() != HOURS_PER_YEAR {
+        return Err(EpwError {
+            file: source.to_string(),
+            line: None,
+            field: None,
+            problem: EpwProblem::RowCount { found: rows.len() },
+        });
+    }
+    Ok(rows)
+}
+
+/// Bit i set: field i of the row has a value (`present`) or has none (`!present`).
+fn field_mask(row: &RawRow, present: bool) -> u64 {
+    row.values.iter().enumerate().filter(|(_, v)| v.is_some() == present).fold(0u64, |mask, (i, _)| mask | (1 << i))
+}
+
+/// Fills the missing values as [`Epw::parse`] documents, in that order; the counts of the fields
+/// that had any (each also logged).
+fn fill_missing(source: &str, location: &Location, rows: &mut [RawRow]) -> Result<Vec<FillCount>, EpwError> {
+    let mut filled = Vec::new();
+    let mut record = |index: usize, hours: usize| {
+        if hours > 0 {
+            tracing::warn!(file = source, field = FIELD_NAMES[index], hours, "filled missing weather values");
+            filled.push(FillCount { field: FIELD_NAMES[index], hours });
+        }
+    };
+    for &index in &INTERPOLATED_FIELDS {
+        let hours = fill_by_interpolation(source, rows, index, index == field::WIND_DIRECTION)?;
+        record(index, hours);
+    }
+    for index in [field::DIRECT_NORMAL, field::DIFFUSE_HORIZONTAL] {
+        let mut hours = 0;
+        for row in rows.iter_mut().filter(|r| r.values[index].is_none()) {
+            row.values[index] = Some(0.0);
+            hours += 1;
+        }
+        record(index, hours);
+    }
+    let mut hours = 0;
+    for (i, row) in rows.iter_mut().enumerate() {
+        if row.values[field::GLOBAL_HORIZONTAL].is_none() {
+            let sun = solar::sun_position(location, (i / 24) as u32 + 1, (i % 24) as f64 + 0.5);
+            let dni = row.values[field::DIRECT_NORMAL].unwrap_or_default();
+            let dhi = row.values[field::DIFFUSE_HORIZONTAL].unwrap_or_default();
+            row.values[field::GLOBAL_HORIZONTAL] = Some(dhi + dni * sun.cos_zenith.max(0.0));
+            hours += 1;
+        }
+    }
+    record(field::GLOBAL_HORIZONTAL, hours);
+    let mut hours = 0;
+    for row in rows.iter_mut().filter(|r| r.values[field::HORIZONTAL_INFRARED].is_none()) {
+        let v = &row.values;
+        let ir = horizontal_infrared_clark_allen(
+            v[field::DRY_BULB].unwrap_or_default(),
+            v[field::DEW_POINT].unwrap_or_default(),
+            v[field::OPAQUE_SKY_COVER].unwrap_or_default(),
+        );
+        row.values[field::HORIZONTAL_INFRARED] = Some(ir);
+        hours += 1;
+    }
+    record(field::HORIZONTAL_INFRARED, hours);
+    Ok(filled)
+}
+
+/// Hour `i` of the year from its filled row; `missing`: the fields it had no value for.
+fn weather_hour(i: usize, row: &RawRow, missing: u64) -> WeatherHour {
+    let v = &row.values;
+    let required = |index: usize| v[index].unwrap_or_default();
+    let (month, day) = month_day((i / 24) as u32 + 1);
+    WeatherHour {
+        year: row.year,
+        month,
+        day,
+        hour: (i % 24) as u32 + 1,
+        dry_bulb_c: required(field::DRY_BULB),
+        dew_point_c: required(field::DEW_POINT),
+        relative_humidity_pct: required(field::RELATIVE_HUMIDITY),
+        pressure_pa: required(field::PRESSURE),
+        extraterrestrial_horizontal_wh_m2: v[field::EXTRATERRESTRIAL_HORIZONTAL],
+        extraterrestrial_direct_normal_wh_m2: v[field::EXTRATERRESTRIAL_DIRECT_NORMAL],
+        horizontal_infrared_wh_m2: required(field::HORIZONTAL_INFRARED),
+        global_horizontal_wh_m2: required(field::GLOBAL_HORIZONTAL),
+        direct_normal_wh_m2: required(field::DIRECT_NORMAL),
+        diffuse_horizontal_wh_m2: required(field::DIFFUSE_HORIZONTAL),
+        global_horizontal_illuminance_lux: v[field::GLOBAL_HORIZONTAL_ILLUMINANCE],
+        direct_normal_illuminance_lux: v[field::DIRECT_NORMAL_ILLUMINANCE],
+        diffuse_horizontal_illuminance_lux: v[field::DIFFUSE_HORIZONTAL_ILLUMINANCE],
+        zenith_luminance_cd_m2: v[field::ZENITH_LUMINANCE],
+        wind_direction_deg: required(field::WIND_DIRECTION),
+        wind_speed_m_s: required(field::WIND_SPEED),
+        total_sky_cover_tenths: required(field::TOTAL_SKY_COVER),
+        opaque_sky_cover_tenths: required(field::OPAQUE_SKY_COVER),
+        visibility_km: v[field::VISIBILITY],
+        ceiling_height_m: v[field::CEILING_HEIGHT],
+        precipitable_water_mm: v[field::PRECIPITABLE_WATER],
+        aerosol_optical_depth: v[field::AEROSOL_OPTICAL_DEPTH],
+        snow_depth_cm: v[field::SNOW_DEPTH],
+        days_since_last_snowfall: v[field::DAYS_SINCE_LAST_SNOWFALL],
+        albedo: v[field::ALBEDO],
+        liquid_precipitation_depth_mm: v[field::LIQUID_PRECIPITATION_DEPTH],
+        liquid_precipitation_quantity_h: v[field::LIQUID_PRECIPITATION_QUANTITY],
+        filled_mask: missing & field_mask(row, true),
+    }
+}
+
 impl Epw {
     /// Parses an EPW file's text; `source` names it in error messages (usually the file name).
     ///
@@ -803,130 +931,10 @@ impl Epw {
         let comments = [comment(&header[5]), comment(&header[6])];
         let start_weekday = parse_data_periods(&ctx(8), &header[7])?;
 
-        let mut rows: Vec<RawRow> = Vec::with_capacity(HOURS_PER_YEAR);
-        let mut blank_line: Option<usize> = None;
-        for (offset, line) in lines.enumerate() {
-            let line_number = HEADER_LINES + 1 + offset;
-            if line.trim().is_empty() {
-                blank_line.get_or_insert(line_number);
-                continue;
-            }
-            let here = ctx(line_number);
-            if let Some(blank) = blank_line {
-                return Err(ctx(blank).error(None, EpwProblem::Unsupported("an empty line among the data rows".into())));
-            }
-            if rows.len() == HOURS_PER_YEAR {
-                return Err(here.error(None, EpwProblem::RowCount { found: HOURS_PER_YEAR + 1 }));
-            }
-            let day_of_year = (rows.len() / 24) as u32 + 1;
-            let (month, day) = month_day(day_of_year);
-            let hour = (rows.len() % 24) as u32 + 1;
-            rows.push(parse_row(&here, line, (month, day, hour))?);
-        }
-        if rows.len() != HOURS_PER_YEAR {
-            return Err(EpwError {
-                file: source.to_string(),
-                line: None,
-                field: None,
-                problem: EpwProblem::RowCount { found: rows.len() },
-            });
-        }
-
-        let mut filled = Vec::new();
-        let mut record = |index: usize, hours: usize| {
-            if hours > 0 {
-                tracing::warn!(file = source, field = FIELD_NAMES[index], hours, "filled missing weather values");
-                filled.push(FillCount { field: FIELD_NAMES[index], hours });
-            }
-        };
-        let was_missing: Vec<u64> = rows
-            .iter()
-            .map(|r| {
-                r.values.iter().enumerate().filter(|(_, v)| v.is_none()).fold(0u64, |mask, (i, _)| mask | (1 << i))
-            })
-            .collect();
-        for &index in &INTERPOLATED_FIELDS {
-            let hours = fill_by_interpolation(source, &mut rows, index, index == field::WIND_DIRECTION)?;
-            record(index, hours);
-        }
-        for index in [field::DIRECT_NORMAL, field::DIFFUSE_HORIZONTAL] {
-            let mut hours = 0;
-            for row in rows.iter_mut().filter(|r| r.values[index].is_none()) {
-                row.values[index] = Some(0.0);
-                hours += 1;
-            }
-            record(index, hours);
-        }
-        let mut hours = 0;
-        for (i, row) in rows.iter_mut().enumerate() {
-            if row.values[field::GLOBAL_HORIZONTAL].is_none() {
-                let sun = solar::sun_position(&location, (i / 24) as u32 + 1, (i % 24) as f64 + 0.5);
-                let dni = row.values[field::DIRECT_NORMAL].unwrap_or_default();
-                let dhi = row.values[field::DIFFUSE_HORIZONTAL].unwrap_or_default();
-                row.values[field::GLOBAL_HORIZONTAL] = Some(dhi + dni * sun.cos_zenith.max(0.0));
-                hours += 1;
-            }
-        }
-        record(field::GLOBAL_HORIZONTAL, hours);
-        let mut hours = 0;
-        for row in rows.iter_mut().filter(|r| r.values[field::HORIZONTAL_INFRARED].is_none()) {
-            let v = &row.values;
-            let ir = horizontal_infrared_clark_allen(
-                v[field::DRY_BULB].unwrap_or_default(),
-                v[field::DEW_POINT].unwrap_or_default(),
-                v[field::OPAQUE_SKY_COVER].unwrap_or_default(),
-            );
-            row.values[field::HORIZONTAL_INFRARED] = Some(ir);
-            hours += 1;
-        }
-        record(field::HORIZONTAL_INFRARED, hours);
-
-        let hours = rows
-            .iter()
-            .zip(&was_missing)
-            .enumerate()
-            .map(|(i, (row, &missing))| {
-                let v = &row.values;
-                let required = |index: usize| v[index].unwrap_or_default();
-                let (month, day) = month_day((i / 24) as u32 + 1);
-                let now_present =
-                    v.iter().enumerate().filter(|(_, x)| x.is_some()).fold(0u64, |m, (i, _)| m | (1 << i));
-                WeatherHour {
-                    year: row.year,
-                    month,
-                    day,
-                    hour: (i % 24) as u32 + 1,
-                    dry_bulb_c: required(field::DRY_BULB),
-                    dew_point_c: required(field::DEW_POINT),
-                    relative_humidity_pct: required(field::RELATIVE_HUMIDITY),
-                    pressure_pa: required(field::PRESSURE),
-                    extraterrestrial_horizontal_wh_m2: v[field::EXTRATERRESTRIAL_HORIZONTAL],
-                    extraterrestrial_direct_normal_wh_m2: v[field::EXTRATERRESTRIAL_DIRECT_NORMAL],
-                    horizontal_infrared_wh_m2: required(field::HORIZONTAL_INFRARED),
-                    global_horizontal_wh_m2: required(field::GLOBAL_HORIZONTAL),
-                    direct_normal_wh_m2: required(field::DIRECT_NORMAL),
-                    diffuse_horizontal_wh_m2: required(field::DIFFUSE_HORIZONTAL),
-                    global_horizontal_illuminance_lux: v[field::GLOBAL_HORIZONTAL_ILLUMINANCE],
-                    direct_normal_illuminance_lux: v[field::DIRECT_NORMAL_ILLUMINANCE],
-                    diffuse_horizontal_illuminance_lux: v[field::DIFFUSE_HORIZONTAL_ILLUMINANCE],
-                    zenith_luminance_cd_m2: v[field::ZENITH_LUMINANCE],
-                    wind_direction_deg: required(field::WIND_DIRECTION),
-                    wind_speed_m_s: required(field::WIND_SPEED),
-                    total_sky_cover_tenths: required(field::TOTAL_SKY_COVER),
-                    opaque_sky_cover_tenths: required(field::OPAQUE_SKY_COVER),
-                    visibility_km: v[field::VISIBILITY],
-                    ceiling_height_m: v[field::CEILING_HEIGHT],
-                    precipitable_water_mm: v[field::PRECIPITABLE_WATER],
-                    aerosol_optical_depth: v[field::AEROSOL_OPTICAL_DEPTH],
-                    snow_depth_cm: v[field::SNOW_DEPTH],
-                    days_since_last_snowfall: v[field::DAYS_SINCE_LAST_SNOWFALL],
-                    albedo: v[field::ALBEDO],
-                    liquid_precipitation_depth_mm: v[field::LIQUID_PRECIPITATION_DEPTH],
-                    liquid_precipitation_quantity_h: v[field::LIQUID_PRECIPITATION_QUANTITY],
-                    filled_mask: missing & now_present,
-                }
-            })
-            .collect();
+        let mut rows = parse_rows(source, lines)?;
+        let was_missing: Vec<u64> = rows.iter().map(|r| field_mask(r, false)).collect();
+        let filled = fill_missing(source, &location, &mut rows)?;
+        let hours = rows.iter().zip(&was_missing).enumerate().map(|(i, (row, &missing))| weather_hour(i, row, missing)).collect();
         Ok(Self {
             source: source.to_string(),
             location,
