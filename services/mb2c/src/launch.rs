@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mb2c_bus::{Bus, Wake};
 use mb2c_msgs::{BuildingInfo, EpisodeEvent, EpisodeEventKind, EpisodeKpis, Observation};
 use mb2c_scenario::Scenario;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// What `mb2c run` was asked to do.
@@ -127,14 +127,7 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let scenario_path = work_dir.join("scenario.toml");
     std::fs::write(&scenario_path, scenario.to_toml())
         .with_context(|| format!("cannot write {}", scenario_path.display()))?;
-    let recording = match &request.recording {
-        Some(p) => p.clone(),
-        None => scenario.recording.dir.join(format!("{run_id}_{}.mcap", utc_stamp())),
-    };
-    crate::names::check_file_name(&recording)?;
-    if let Some(dir) = recording.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    }
+    let recording = recording_path(request, &run_id)?;
     let span = tracing::info_span!("run", run = %run_id, domain = %domain);
     let _guard = span.enter();
 
@@ -154,25 +147,8 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         scenario_path.display().to_string(),
     ];
     let mut supervisor = Supervisor::new()?;
-    let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
-    let steps = u64::from(scenario.simulator.days) * 96;
-    let progress = if request.quiet { ProgressBar::hidden() } else { ProgressBar::new(steps) };
-    progress.set_style(
-        ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    progress.set_message(run_id.clone());
-
-    for service in services_for(scenario) {
-        let mut args = common.clone();
-        if service == "recorder" {
-            args.extend(["--out".to_string(), recording.display().to_string()]);
-        }
-        let pid = supervisor.spawn(service, &args).with_context(|| format!("cannot start service {service}"))?;
-        tracing::info!("started service {service} pid={pid}");
-        wait_ready(&mut supervisor, service, startup, &progress)?;
-    }
+    let progress = progress_bar(request, &run_id);
+    start_services(&mut supervisor, scenario, &common, &recording, &progress)?;
 
     let mut kpis = None;
     let mut aborted = None;
@@ -233,6 +209,55 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         (None, None) => bail!("the simulator ended without reporting KPIs"),
     };
     Ok(RunOutcome { run_id, domain, recording, kpis, zone_names, aborted })
+}
+
+/// Where the run records to (`request.recording`, or a stamped name in the scenario's recording
+/// directory), its directory created.
+fn recording_path(request: &RunRequest, run_id: &str) -> anyhow::Result<PathBuf> {
+    let recording = match &request.recording {
+        Some(p) => p.clone(),
+        None => request.scenario.recording.dir.join(format!("{run_id}_{}.mcap", utc_stamp())),
+    };
+    crate::names::check_file_name(&recording)?;
+    if let Some(dir) = recording.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    Ok(recording)
+}
+
+/// The run's progress over its steps (hidden when quiet).
+fn progress_bar(request: &RunRequest, run_id: &str) -> ProgressBar {
+    let steps = u64::from(request.scenario.simulator.days) * 96;
+    let progress = if request.quiet { ProgressBar::hidden() } else { ProgressBar::new(steps) };
+    progress.set_style(
+        ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    progress.set_message(run_id.to_string());
+    progress
+}
+
+/// Starts the scenario's services in order, each with the `common` arguments (the recorder also
+/// with the recording's path), waiting until each is ready before the next.
+fn start_services(
+    supervisor: &mut Supervisor,
+    scenario: &Scenario,
+    common: &[String],
+    recording: &Path,
+    progress: &ProgressBar,
+) -> anyhow::Result<()> {
+    let startup = Duration::from_millis(scenario.run.startup_timeout_ms);
+    for service in services_for(scenario) {
+        let mut args = common.to_vec();
+        if service == "recorder" {
+            args.extend(["--out".to_string(), recording.display().to_string()]);
+        }
+        let pid = supervisor.spawn(service, &args).with_context(|| format!("cannot start service {service}"))?;
+        tracing::info!("started service {service} pid={pid}");
+        wait_ready(supervisor, service, startup, progress)?;
+    }
+    Ok(())
 }
 
 /// Removes a run's shared memory and temporary directory when dropped.
