@@ -8,15 +8,9 @@
 # also works.
 set -euo pipefail
 
-log() { printf 'setup-browser: %s\n' "$*" >&2; }
-die() { printf 'setup-browser: error: %s\n' "$*" >&2; exit 1; }
-
-as_root() {
-    if [ "$(id -u)" -eq 0 ]; then "$@"
-    elif command -v sudo >/dev/null 2>&1; then sudo "$@"
-    else die "need root (or sudo) to run: $*"
-    fi
-}
+setup_name=setup-browser
+# shellcheck source=lib/setup-common.sh
+. "$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/lib/setup-common.sh"
 
 find_chromium() {
     if [ -n "${MB2C_CHROMIUM:-}" ] && [ -x "$MB2C_CHROMIUM" ]; then echo "$MB2C_CHROMIUM"; return 0; fi

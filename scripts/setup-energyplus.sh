@@ -21,15 +21,9 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="${MB2C_VENV:-$root/.venv}"
 python="${PYTHON:-python3}"
 
-log() { printf 'setup-energyplus: %s\n' "$*" >&2; }
-die() { printf 'setup-energyplus: error: %s\n' "$*" >&2; exit 1; }
-
-as_root() {
-    if [ "$(id -u)" -eq 0 ]; then "$@"
-    elif command -v sudo >/dev/null 2>&1; then sudo "$@"
-    else die "need root (or sudo) to run: $*"
-    fi
-}
+setup_name=setup-energyplus
+# shellcheck source=lib/setup-common.sh
+. "$root/scripts/lib/setup-common.sh"
 
 # 1. libX11: the official build's energyplus and libenergyplusapi.so link libX11.so.6.
 have_libx11() {
