@@ -34,7 +34,12 @@ const MAX_HORIZON: usize = 40;
 const READY: &str = "decision-latency-server-ready";
 
 fn building() -> BuildingInfo {
-    BuildingInfo { backend: "bench".into(), building: "5ZoneAutoDXVAV".into(), weather: "bench".into(), ..mb2c_testkit::building("bench", ZONES) }
+    BuildingInfo {
+        backend: "bench".into(),
+        building: "5ZoneAutoDXVAV".into(),
+        weather: "bench".into(),
+        ..mb2c_testkit::building("bench", ZONES)
+    }
 }
 
 /// Xavier-initialised members with statistics of plausible rows: a rollout's cost does not
@@ -77,28 +82,15 @@ fn observe_two_steps(core: &mut PredictorCore) -> anyhow::Result<Vec<f64>> {
 fn serve(domain: &str, model_path: &str, steady_weights: bool) -> anyhow::Result<()> {
     let model = Ensemble::load(std::path::Path::new(model_path))?;
     let bus = Bus::new(domain, "predictor")?;
-    let server = bus.batch_server(
-        qos::ROLLOUT_SERVICE,
-        batch_config(dims(), MAX_SAMPLES, MAX_HORIZON),
-    )?;
-    let mut core = PredictorCore::new(
-        &building(),
-        PredictorSettings::default(),
-        model,
-        1,
-        MAX_SAMPLES,
-    )?;
+    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(dims(), MAX_SAMPLES, MAX_HORIZON))?;
+    let mut core = PredictorCore::new(&building(), PredictorSettings::default(), model, 1, MAX_SAMPLES)?;
     if steady_weights {
         let weights = observe_two_steps(&mut core)?;
         eprintln!("predictor: steady-state weights {weights:.3?}");
     }
     std::thread::spawn(|| {
         let mut sink = String::new();
-        while std::io::stdin()
-            .read_line(&mut sink)
-            .map(|n| n > 0)
-            .unwrap_or(false)
-        {}
+        while std::io::stdin().read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {}
         mb2c_bus::request_termination();
     });
     println!("{READY}");
@@ -123,12 +115,7 @@ struct Stats {
 fn stats(mut v: Vec<f64>) -> Stats {
     v.sort_by(f64::total_cmp);
     let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-    Stats {
-        p50: at(0.5),
-        p99: at(0.99),
-        min: v[0],
-        max: v[v.len() - 1],
-    }
+    Stats { p50: at(0.5), p99: at(0.99), min: v[0], max: v[v.len() - 1] }
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -160,14 +147,11 @@ fn measure(
     let d = dims();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let state: Vec<f32> = (0..d.state).map(|_| rng.random_range(0.0..30.0)).collect();
-    let env: Vec<f32> = (0..horizon * d.environment)
-        .map(|_| rng.random_range(0.0..30.0))
-        .collect();
+    let env: Vec<f32> = (0..horizon * d.environment).map(|_| rng.random_range(0.0..30.0)).collect();
     let occupied: Vec<bool> = (0..horizon * ZONES).map(|i| i % 3 != 0).collect();
     let origin = Instant::now();
     let clock = move || origin.elapsed().as_nanos() as u64;
-    let (mut total, mut model, mut selection, mut bus, mut share) =
-        (vec![], vec![], vec![], vec![], vec![]);
+    let (mut total, mut model, mut selection, mut bus, mut share) = (vec![], vec![], vec![], vec![], vec![]);
     for step in 0..(decisions + 3) as u64 {
         let input = PlanInput {
             step,
@@ -215,10 +199,7 @@ fn main() -> anyhow::Result<()> {
         return serve(&args[i + 1], &args[i + 2], args.iter().any(|a| a == "--steady-weights"));
     }
     let value = |flag: &str| {
-        args.iter()
-            .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1))
-            .and_then(|v| v.parse::<usize>().ok())
+        args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).and_then(|v| v.parse::<usize>().ok())
     };
     let decisions = value("--decisions").unwrap_or(40);
     let only_default = args.iter().any(|a| a == "--only-default");
@@ -233,11 +214,7 @@ fn main() -> anyhow::Result<()> {
 
     let steady_weights = args.iter().any(|a| a == "--steady-weights");
     let mut child = Command::new(std::env::current_exe()?)
-        .args([
-            "--serve",
-            &domain,
-            model_path.to_str().expect("a UTF-8 temp path"),
-        ])
+        .args(["--serve", &domain, model_path.to_str().expect("a UTF-8 temp path")])
         .args(steady_weights.then_some("--steady-weights"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
@@ -250,17 +227,8 @@ fn main() -> anyhow::Result<()> {
     }
     let result = (|| -> anyhow::Result<()> {
         let bus = Bus::new(&domain, "planner")?;
-        let mut remote = RemoteRollouts::connect(
-            &bus,
-            dims(),
-            MAX_SAMPLES,
-            MAX_HORIZON,
-            Duration::from_secs(30),
-        )?;
-        anyhow::ensure!(
-            remote.wait_for_server(Duration::from_secs(10))?,
-            "no predictor server"
-        );
+        let mut remote = RemoteRollouts::connect(&bus, dims(), MAX_SAMPLES, MAX_HORIZON, Duration::from_secs(30))?;
+        anyhow::ensure!(remote.wait_for_server(Duration::from_secs(10))?, "no predictor server");
         // The steady state's zero weight skips one member (see `observe_two_steps`).
         let evaluated = if steady_weights { MEMBERS - 1 } else { MEMBERS };
         println!(
@@ -281,11 +249,7 @@ fn main() -> anyhow::Result<()> {
             return Ok(());
         }
         for k in [10, 100, 1000, 10_000] {
-            let n = if k >= 10_000 {
-                decisions.div_ceil(4)
-            } else {
-                decisions
-            };
+            let n = if k >= 10_000 { decisions.div_ceil(4) } else { decisions };
             measure(&mut remote, k, 20, n, multiply_adds, evaluated)?;
         }
         for h in [5, 10, 20, 40] {

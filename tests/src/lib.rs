@@ -20,7 +20,11 @@ pub struct Scratch(pub PathBuf);
 
 impl Scratch {
     pub fn new(tag: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("mb2c-e2e-{tag}-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed)));
+        let dir = std::env::temp_dir().join(format!(
+            "mb2c-e2e-{tag}-{}-{}",
+            std::process::id(),
+            COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("scratch dir");
         Self(dir)
@@ -66,7 +70,13 @@ pub fn run_mb2c(exe: &Path, args: &[&str], cwd: &Path, deadline: Duration) -> Ou
 
 /// Runs `mb2c run <scenario> --out <recording> --quiet` in the scratch directory, asserts that it
 /// succeeded (printing both streams if not), and returns (stdout, stderr).
-pub fn run_scenario(exe: &Path, scratch: &Scratch, scenario: &Path, recording: &Path, deadline: Duration) -> (String, String) {
+pub fn run_scenario(
+    exe: &Path,
+    scratch: &Scratch,
+    scenario: &Path,
+    recording: &Path,
+    deadline: Duration,
+) -> (String, String) {
     let args = ["run", scenario.to_str().unwrap(), "--out", recording.to_str().unwrap(), "--quiet"];
     let out = run_mb2c(exe, &args, &scratch.0, deadline);
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -195,8 +205,15 @@ pub fn dataset(building: &mb2c_msgs::BuildingInfo, observations: &[mb2c_msgs::Ob
         layout.write_state(&then.zones, &mut next);
         layout.write_action(&then.applied, &mut action);
         layout.write_environment(&then.environment, &mut env);
-        data.push(now.stamp.step, now.stamp.sim_time_s, &f32s(state.clone()), &f32s(action.clone()), &f32s(env.clone()), &f32s(next.clone()))
-            .unwrap();
+        data.push(
+            now.stamp.step,
+            now.stamp.sim_time_s,
+            &f32s(state.clone()),
+            &f32s(action.clone()),
+            &f32s(env.clone()),
+            &f32s(next.clone()),
+        )
+        .unwrap();
     }
     data
 }
@@ -204,7 +221,8 @@ pub fn dataset(building: &mb2c_msgs::BuildingInfo, observations: &[mb2c_msgs::Ob
 /// A small ensemble trained with `config` on a day (8 January, Chicago) of rule-based data from
 /// the in-process simulator, saved in `scratch`; its path.
 pub fn small_model(scratch: &Scratch, config: &mb2c_model::TrainConfig) -> PathBuf {
-    let text = "name = \"collect\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-08\"\ndays = 1\n";
+    let text =
+        "name = \"collect\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-08\"\ndays = 1\n";
     let collect = mb2c_scenario::Scenario::from_toml(text, "<test>").unwrap();
     let run = mb2c::inprocess::run(&collect, "collect").unwrap();
     let model = mb2c_model::train(&dataset(&run.building, &run.observations), config, &|_| {}).unwrap();

@@ -14,7 +14,8 @@ const READY: Duration = Duration::from_secs(60);
 fn a_malformed_scenario_is_a_clear_error_naming_the_key() {
     let scratch = Scratch::new("bad-scenario");
     let path = scratch.write("bad.toml", "seed = 4\n\n[controller]\nkind = \"mppi\"\nhorizn = 20\n");
-    let out = run_mb2c(Path::new(EXE), &["run", path.to_str().unwrap(), "--quiet"], &scratch.0, Duration::from_secs(30));
+    let out =
+        run_mb2c(Path::new(EXE), &["run", path.to_str().unwrap(), "--quiet"], &scratch.0, Duration::from_secs(30));
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("horizn"), "{stderr}");
@@ -74,7 +75,8 @@ fn start_run(scratch: &Scratch, tag: &str, days: u32, deadline_ms: u64) -> Run {
 #[test]
 fn a_killed_planner_leaves_the_simulator_on_the_fallback() {
     let scratch = Scratch::new("killed-planner");
-    let Run { domain, recording, obs, mut recorder, mut planner, mut simulator, _bus } = start_run(&scratch, "kp", 2, 30);
+    let Run { domain, recording, obs, mut recorder, mut planner, mut simulator, _bus } =
+        start_run(&scratch, "kp", 2, 30);
 
     wait_for_step(&obs, 40, Duration::from_secs(60));
     signal(planner.pid(), libc::SIGKILL);

@@ -43,7 +43,11 @@ fn a_frontier_of_two_short_runs_is_tabulated_plotted_and_cached() {
     let run = |a: Vec<String>| {
         let refs: Vec<&str> = a.iter().map(String::as_str).collect();
         let out = run_mb2c(Path::new(EXE), &refs, &scratch.0, Duration::from_secs(300));
-        (out.status, String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+        (
+            out.status,
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
     };
 
     // The GT-MPPI case has an invalid ρ: it fails, is reported, and the two rule-based runs stand.
@@ -63,17 +67,25 @@ fn a_frontier_of_two_short_runs_is_tabulated_plotted_and_cached() {
     let delta: f64 = row.split('|').nth(4).unwrap().trim().trim_end_matches(" %").parse().unwrap();
     assert!(delta > 0.0, "{row}");
     let svg = std::fs::read_to_string(scratch.path("work/report/frontier-embedded-chicago-m01.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("rule-based frontier") && svg.contains("violation rate"), "{svg:.300}");
+    assert!(
+        svg.starts_with("<svg") && svg.contains("rule-based frontier") && svg.contains("violation rate"),
+        "{svg:.300}"
+    );
     let summary = std::fs::read_to_string(scratch.path("work/report/frontier-embedded.md")).unwrap();
     assert!(summary.contains("Sweep wall time"), "{summary}");
 
     // Each recording says what it optimised and against which baseline: the scenario in its metadata.
     let raised = std::fs::read_dir(scratch.path("work/recordings"))
         .unwrap()
-        .map(|e| mb2c_recording::Recording::open(e.unwrap().path()).unwrap().run_metadata().unwrap().unwrap().scenario_toml)
+        .map(|e| {
+            mb2c_recording::Recording::open(e.unwrap().path()).unwrap().run_metadata().unwrap().unwrap().scenario_toml
+        })
         .find(|toml| toml.contains("occupied_heating_c = 21.6"));
     let raised = raised.expect("a recording of the raised heating setpoint");
-    assert!(raised.contains("[reward]") && raised.contains("rho_occupied = 4.0") && raised.contains("pmv_limit = 0.7"), "{raised}");
+    assert!(
+        raised.contains("[reward]") && raised.contains("rho_occupied = 4.0") && raised.contains("pmv_limit = 0.7"),
+        "{raised}"
+    );
 
     // A re-run runs nothing new.
     let (status, stdout, stderr) = run(args("rule-based", "rho:4"));

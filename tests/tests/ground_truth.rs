@@ -23,7 +23,8 @@ fn a_day_of_mppi_over_ground_truth_rollouts_through_the_processes() {
     .unwrap();
     let scenario_path = scratch.write("ground-truth.toml", &scenario.to_toml());
     let recording = scratch.path("ground-truth.mcap");
-    let (_, stderr) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
+    let (_, stderr) =
+        mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
     assert!(!stderr.contains("predictor"), "ground-truth rollouts start no predictor:\n{stderr}");
 
     let rec = Recording::open(&recording).unwrap();

@@ -67,7 +67,8 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
 
     // 5. `mb2c train` on the same recording: held-out report, and the same file from the same seed.
     let train = |out: &str| {
-        let args = ["train", "--from", collected[0].to_str().unwrap(), "--out", out, "--members", "2", "--hidden", "16"];
+        let args =
+            ["train", "--from", collected[0].to_str().unwrap(), "--out", out, "--members", "2", "--hidden", "16"];
         let more = ["--epochs", "3", "--batch", "64", "--seed", "3", "--validation-days", "1", "--quiet"];
         let args: Vec<&str> = args.iter().chain(&more).copied().collect();
         let out = run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(120));
@@ -109,7 +110,8 @@ fn foxglove_export_validates(scratch: &Scratch, recording: &Path) {
             jsonschema::validator_for(&json).unwrap()
         });
         let value: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
-        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{e} at {}", e.instance_path())).collect();
+        let errors: Vec<String> =
+            validator.iter_errors(&value).map(|e| format!("{e} at {}", e.instance_path())).collect();
         assert!(errors.is_empty(), "{} seq {}: {errors:?}", channel.topic, message.sequence);
         // Simulated time: 10 January 1991 00:00 UTC + the step's 15 minutes.
         if channel.topic == "/obs" {
@@ -118,7 +120,8 @@ fn foxglove_export_validates(scratch: &Scratch, recording: &Path) {
         }
         *counts.entry(channel.topic.clone()).or_default() += 1;
     }
-    for topic in ["/building", "/obs", "/forecast", "/action", "/plan", "/weights", "/prediction", "/model", "/episode"] {
+    for topic in ["/building", "/obs", "/forecast", "/action", "/plan", "/weights", "/prediction", "/model", "/episode"]
+    {
         assert!(counts.get(topic).copied().unwrap_or(0) > 0, "{topic} missing from the export: {counts:?}");
     }
     assert_eq!(counts["/obs"], 2 * 96 + 1);

@@ -64,7 +64,8 @@ fn a_model_predicting_nan_leaves_each_step_on_the_fallback() {
         validation_rows: 0,
         metrics: None,
     };
-    let model = mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info).unwrap();
+    let model =
+        mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info).unwrap();
     let path = scratch.path("nan.enn");
     model.save(&path).unwrap();
     let scenario = mppi_scenario(
@@ -154,12 +155,20 @@ fn two_mppi_runs_with_in_situ_retraining_record_the_same_messages() {
     };
     let (a, b) = (run("a.mcap"), run("b.mcap"));
     let rec = Recording::open(&a).unwrap();
-    assert!(read_all::<Observation>(&rec).iter().all(|o| !o.fallback), "a step fell back: the comparison would test timing");
+    assert!(
+        read_all::<Observation>(&rec).iter().all(|o| !o.fallback),
+        "a step fell back: the comparison would test timing"
+    );
     let models = read_all::<mb2c_msgs::ModelUpdate>(&rec);
-    assert!(models.iter().any(|m| m.is_new_model()), "no retrained model was swapped in: {:?}", models.iter().map(|m| &m.rejected).collect::<Vec<_>>());
+    assert!(
+        models.iter().any(|m| m.is_new_model()),
+        "no retrained model was swapped in: {:?}",
+        models.iter().map(|m| &m.rejected).collect::<Vec<_>>()
+    );
     let (a, b) = (content(&a), content(&b));
     for topic in mb2c_msgs::MESSAGE_TOPICS {
-        let pick = |v: &[(String, Vec<u8>)]| v.iter().filter(|m| m.0 == *topic).map(|m| m.1.clone()).collect::<Vec<_>>();
+        let pick =
+            |v: &[(String, Vec<u8>)]| v.iter().filter(|m| m.0 == *topic).map(|m| m.1.clone()).collect::<Vec<_>>();
         let (x, y) = (pick(&a), pick(&b));
         assert_eq!(x.len(), y.len(), "topic {topic}: message counts differ");
         if let Some(i) = x.iter().zip(&y).position(|(p, q)| p != q) {

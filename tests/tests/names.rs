@@ -19,7 +19,8 @@ fn an_epw_in_a_long_directory_records_a_run() {
         dir.push(format!("{i}{}", "weather-files-of-the-project-".repeat(7)));
     }
     std::fs::create_dir_all(&dir).unwrap();
-    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/weather/USA_IL_Chicago-OHare.Intl.AP.725300_TMY3.epw");
+    let source =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/weather/USA_IL_Chicago-OHare.Intl.AP.725300_TMY3.epw");
     let epw = dir.join(format!("{}.epw", "USA_IL_Chicago-OHare.Intl.AP.725300_TMY3-a-copy-with-a-long-name".repeat(3)));
     std::fs::copy(&source, &epw).unwrap();
     assert!(epw.as_os_str().len() > 1200);

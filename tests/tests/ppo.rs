@@ -38,7 +38,8 @@ fn a_day_of_a_ppo_policy_through_the_processes() {
     let scenario = ppo_train::ppo_scenario(&day, &policy).unwrap();
     let scenario_path = scratch.write("ppo.toml", &scenario.to_toml());
     let recording = scratch.path("ppo.mcap");
-    let (stdout, stderr) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
+    let (stdout, stderr) =
+        mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
     assert!(!stderr.contains("predictor"), "a PPO policy needs no predictor:\n{stderr}");
 
     let rec = Recording::open(&recording).unwrap();

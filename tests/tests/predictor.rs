@@ -16,7 +16,8 @@ const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
 fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     let scratch = Scratch::new("predictor");
     // A day of rule-based data from the in-process simulator, and a small two-member ensemble.
-    let config = TrainConfig { members: 2, hidden: vec![32, 32], epochs: 4, batch_size: 32, seed: 3, ..TrainConfig::default() };
+    let config =
+        TrainConfig { members: 2, hidden: vec![32, 32], epochs: 4, batch_size: 32, seed: 3, ..TrainConfig::default() };
     let model_path = mb2c_e2e::small_model(&scratch, &config);
 
     let text = format!(
@@ -30,7 +31,8 @@ fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     );
     let scenario_path = scratch.write("mppi.toml", &text);
     let recording = scratch.path("mppi.mcap");
-    let (_, stderr) = mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(300));
+    let (_, stderr) =
+        mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(300));
 
     let rec = Recording::open(&recording).unwrap();
     let building = mb2c_e2e::read_all::<BuildingInfo>(&rec).pop().unwrap();
@@ -45,7 +47,10 @@ fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     assert_eq!(actions.len(), steps);
     for a in &actions {
         assert_eq!(a.controller, "mppi");
-        building.bounds.validate(&a.setpoints, building.zones.len()).unwrap_or_else(|e| panic!("step {}: {e}", a.stamp.step));
+        building
+            .bounds
+            .validate(&a.setpoints, building.zones.len())
+            .unwrap_or_else(|e| panic!("step {}: {e}", a.stamp.step));
     }
     assert_eq!(plans.len(), steps);
     assert!(plans.iter().all(|p| p.model_version == 1 && p.samples == 64 && p.latency.bus_ms > 0.0), "{:?}", plans[0]);
@@ -55,14 +60,24 @@ fn mppi_over_the_predictor_controls_a_day_without_fallback() {
     // `prediction` per action that came in time (here all: steps 0..=95), in step order. It
     // handles everything it received before it stops at the episode's end.
     let published = |steps: Vec<u64>| format!("steps {steps:?}\nlauncher stderr:\n{stderr}");
-    assert_eq!(weights.len(), observations.len(), "weights of {}", published(weights.iter().map(|w| w.stamp.step).collect()));
+    assert_eq!(
+        weights.len(),
+        observations.len(),
+        "weights of {}",
+        published(weights.iter().map(|w| w.stamp.step).collect())
+    );
     for (i, w) in weights.iter().enumerate() {
         assert_eq!(w.stamp.step, i as u64);
         assert_eq!(w.weights.len(), 2);
         assert!((w.weights.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{w:?}");
     }
     assert!(weights.last().unwrap().member_errors.iter().all(|&e| e > 0.0 && e.is_finite()));
-    assert_eq!(predictions.len(), actions.len(), "predictions of {}", published(predictions.iter().map(|p| p.stamp.step).collect()));
+    assert_eq!(
+        predictions.len(),
+        actions.len(),
+        "predictions of {}",
+        published(predictions.iter().map(|p| p.stamp.step).collect())
+    );
     for (i, p) in predictions.iter().enumerate() {
         assert_eq!(p.stamp.step, i as u64);
     }

@@ -57,7 +57,8 @@ impl Launcher {
             self.log.push(line.clone());
             if let Some(rest) = line.split(&marker).nth(1) {
                 let pid = rest.split_whitespace().next().and_then(|p| p.parse().ok()).unwrap();
-                let domain = line.split("domain=").nth(1).unwrap().split(|c: char| c == '}' || c == ' ').next().unwrap();
+                let domain =
+                    line.split("domain=").nth(1).unwrap().split(|c: char| c == '}' || c == ' ').next().unwrap();
                 return (pid, domain.to_string());
             }
         }
@@ -78,7 +79,11 @@ impl Launcher {
 /// True while `pid` runs (a zombie nobody reaped counts as gone).
 fn running(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(stat) => stat.rsplit(')').next().and_then(|rest| rest.split_whitespace().next()).is_some_and(|state| state != "Z" && state != "X"),
+        Ok(stat) => stat
+            .rsplit(')')
+            .next()
+            .and_then(|rest| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X"),
         Err(_) => false,
     }
 }
@@ -101,10 +106,8 @@ fn a_killed_launcher_leaves_no_service_and_a_finished_recording() {
     let scenario = rule_based(&scratch, 365, 2000);
     let recording = scratch.path("run.mcap");
     let mut launcher = Launcher::start(&scratch, &scenario, &recording);
-    let pids: Vec<(String, u32)> = ["recorder", "planner", "simulator"]
-        .iter()
-        .map(|s| (s.to_string(), launcher.wait_for_start(s).0))
-        .collect();
+    let pids: Vec<(String, u32)> =
+        ["recorder", "planner", "simulator"].iter().map(|s| (s.to_string(), launcher.wait_for_start(s).0)).collect();
     std::thread::sleep(Duration::from_millis(500));
     signal(launcher.child.id(), libc::SIGKILL);
     let killed = Instant::now();
@@ -197,7 +200,12 @@ fn a_killed_recorder_loses_at_most_two_seconds() {
     drop(obs);
 
     let repaired = scratch.path("repaired.mcap");
-    let out = run_mb2c(exe, &["recordings", "check", recording.to_str().unwrap(), "--out", repaired.to_str().unwrap()], &scratch.0, Duration::from_secs(60));
+    let out = run_mb2c(
+        exe,
+        &["recordings", "check", recording.to_str().unwrap(), "--out", repaired.to_str().unwrap()],
+        &scratch.0,
+        Duration::from_secs(60),
+    );
     assert!(repaired.exists(), "{}", String::from_utf8_lossy(&out.stderr));
     let rec = Recording::open(&repaired).unwrap();
     let newest = rec.raw_messages(&[]).unwrap().map(|m| m.unwrap().log_time).max().expect("messages recovered");
@@ -243,7 +251,20 @@ fn a_sweep_goes_on_after_a_failing_case_and_writes_the_finished_rows() {
     let out_file = scratch.path("compare.md");
     let out = run_mb2c(
         Path::new(EXE),
-        &["compare", "--weather", "missing.epw,chicago", "--months", "1", "--configs", "rule-based", "--days", "1", "--quiet", "--out", out_file.to_str().unwrap()],
+        &[
+            "compare",
+            "--weather",
+            "missing.epw,chicago",
+            "--months",
+            "1",
+            "--configs",
+            "rule-based",
+            "--days",
+            "1",
+            "--quiet",
+            "--out",
+            out_file.to_str().unwrap(),
+        ],
         &scratch.0,
         Duration::from_secs(120),
     );

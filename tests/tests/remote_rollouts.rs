@@ -17,13 +17,8 @@ use std::time::Duration;
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
 fn domain() -> String {
-    format!(
-        "pred_remote_{}_{}_",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    )
+    format!("pred_remote_{}_{}_", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed))
 }
-
 
 fn building(zones: usize) -> BuildingInfo {
     mb2c_testkit::building("embedded", zones)
@@ -34,37 +29,24 @@ fn ensemble(zones: usize, members: usize) -> Ensemble {
 }
 
 /// Serves rollouts of `model` on `domain` until `stop` is set; reports readiness on `ready`.
-fn spawn_server(
-    domain: String,
-    model: Ensemble,
-    zones: usize,
-    stop: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<()> {
+fn spawn_server(domain: String, model: Ensemble, zones: usize, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<()> {
     let (ready_tx, ready_rx) = mpsc::channel();
     let handle = std::thread::spawn(move || {
         let bus = Bus::new(&domain, "predictor").unwrap();
         let dims = RolloutDims::for_layout(Layout::new(zones));
-        let server = bus
-            .batch_server(qos::ROLLOUT_SERVICE, batch_config(dims, 64, 8))
-            .unwrap();
-        let mut core =
-            PredictorCore::new(&building(zones), PredictorSettings::default(), model, 9, 64)
-                .unwrap();
+        let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(dims, 64, 8)).unwrap();
+        let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 9, 64).unwrap();
         ready_tx.send(()).unwrap();
         while !stop.load(Ordering::Relaxed) {
             match server.receive_timeout(Duration::from_millis(50)) {
-                Ok(Some(request)) => {
-                    mb2c_predictor::shell::serve_one(&mut core, &server, &request).unwrap()
-                }
+                Ok(Some(request)) => mb2c_predictor::shell::serve_one(&mut core, &server, &request).unwrap(),
                 Ok(None) => {}
                 Err(BusError::TerminationRequested) => return,
                 Err(e) => panic!("{e}"),
             }
         }
     });
-    ready_rx
-        .recv_timeout(Duration::from_secs(20))
-        .expect("server up");
+    ready_rx.recv_timeout(Duration::from_secs(20)).expect("server up");
     handle
 }
 
@@ -84,33 +66,16 @@ fn remote_rollouts_equal_the_in_process_ensemble() {
 
     let (samples, horizon) = (40, 6);
     let mut rng = ChaCha8Rng::seed_from_u64(8);
-    let state: Vec<f32> = (0..dims.state)
-        .map(|_| rng.random_range(0.0..30.0))
-        .collect();
-    let env: Vec<f32> = (0..horizon * dims.environment)
-        .map(|_| rng.random_range(0.0..30.0))
-        .collect();
-    let actions: Vec<f32> = (0..samples * horizon * dims.action)
-        .map(|_| rng.random_range(18.0..27.0))
-        .collect();
+    let state: Vec<f32> = (0..dims.state).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..horizon * dims.environment).map(|_| rng.random_range(0.0..30.0)).collect();
+    let actions: Vec<f32> = (0..samples * horizon * dims.action).map(|_| rng.random_range(18.0..27.0)).collect();
     let mut expected = vec![0.0f32; samples * horizon * dims.state];
-    reference
-        .rollout_into(&state, &env, &actions, samples, horizon, &mut expected)
-        .unwrap();
+    reference.rollout_into(&state, &env, &actions, samples, horizon, &mut expected).unwrap();
 
     for iteration in 0..3 {
-        let request = RolloutRequest {
-            initial_state: &state,
-            environment: &env,
-            samples,
-            horizon,
-            step: 4,
-            iteration,
-        };
+        let request = RolloutRequest { initial_state: &state, environment: &env, samples, horizon, step: 4, iteration };
         let mut predicted = vec![f32::NAN; expected.len()];
-        let stats = remote
-            .rollout_copy(&request, &actions, &mut predicted)
-            .unwrap();
+        let stats = remote.rollout_copy(&request, &actions, &mut predicted).unwrap();
         assert_eq!(predicted, expected, "iteration {iteration}");
         assert_eq!(stats.model_version, 9);
         let bus_ns = stats.bus_ns.expect("the bus time is measured");
@@ -118,40 +83,17 @@ fn remote_rollouts_equal_the_in_process_ensemble() {
     }
 
     // Beyond the client's capacity: refused before anything is sent.
-    let big = RolloutRequest {
-        initial_state: &state,
-        environment: &env,
-        samples: 65,
-        horizon,
-        step: 4,
-        iteration: 0,
-    };
+    let big = RolloutRequest { initial_state: &state, environment: &env, samples: 65, horizon, step: 4, iteration: 0 };
     let err = remote
-        .rollout_copy(
-            &big,
-            &vec![20.0; 65 * horizon * dims.action],
-            &mut vec![0.0; 65 * horizon * dims.state],
-        )
+        .rollout_copy(&big, &vec![20.0; 65 * horizon * dims.action], &mut vec![0.0; 65 * horizon * dims.state])
         .unwrap_err();
-    assert!(
-        matches!(err, RolloutError::Capacity { samples: 65, .. }),
-        "{err}"
-    );
+    assert!(matches!(err, RolloutError::Capacity { samples: 65, .. }), "{err}");
 
     stop.store(true, Ordering::Relaxed);
     server.join().unwrap();
     // No server any more: an error naming it, not a hang.
-    let request = RolloutRequest {
-        initial_state: &state,
-        environment: &env,
-        samples,
-        horizon,
-        step: 5,
-        iteration: 0,
-    };
-    let err = remote
-        .rollout_copy(&request, &actions, &mut expected)
-        .unwrap_err();
+    let request = RolloutRequest { initial_state: &state, environment: &env, samples, horizon, step: 5, iteration: 0 };
+    let err = remote.rollout_copy(&request, &actions, &mut expected).unwrap_err();
     assert!(matches!(err, RolloutError::Model(_)), "{err}");
     drop(remote);
     drop(bus);
@@ -171,14 +113,7 @@ fn a_request_the_predictor_cannot_serve_comes_back_as_an_error_status() {
     let (samples, horizon) = (4, 2);
     let state = vec![20.0f32; dims.state];
     let env = vec![1.0f32; horizon * dims.environment];
-    let request = RolloutRequest {
-        initial_state: &state,
-        environment: &env,
-        samples,
-        horizon,
-        step: 0,
-        iteration: 0,
-    };
+    let request = RolloutRequest { initial_state: &state, environment: &env, samples, horizon, step: 0, iteration: 0 };
     let err = remote
         .rollout_copy(
             &request,
@@ -187,10 +122,7 @@ fn a_request_the_predictor_cannot_serve_comes_back_as_an_error_status() {
         )
         .unwrap_err()
         .to_string();
-    assert!(
-        err.contains("status 1") && err.contains("dimensions"),
-        "{err}"
-    );
+    assert!(err.contains("status 1") && err.contains("dimensions"), "{err}");
     stop.store(true, Ordering::Relaxed);
     server.join().unwrap();
     drop(remote);

@@ -44,7 +44,16 @@ fn a_replayed_recording_records_the_same_messages() {
     let mut recorder = Service::start(
         Path::new(EXE),
         "recorder",
-        &["--domain", &domain, "--run-id", "copy", "--scenario", scenario.to_str().unwrap(), "--out", copy.to_str().unwrap()],
+        &[
+            "--domain",
+            &domain,
+            "--run-id",
+            "copy",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--out",
+            copy.to_str().unwrap(),
+        ],
         Duration::from_secs(60),
     );
     let out = run_mb2c(

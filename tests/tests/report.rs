@@ -30,14 +30,19 @@ fn run_writes_a_self_contained_report_with_every_plot() {
         assert!(!html.contains(needle), "the report contains {needle:?}");
     }
 
-    let mut ids: Vec<String> = (0..5).flat_map(|z| [format!("zone-{z}-temperature"), format!("zone-{z}-pmv")]).collect();
-    ids.extend(["energy-heating", "energy-cooling", "energy-electricity", "weather-temperature", "weather-sun"].map(String::from));
+    let mut ids: Vec<String> =
+        (0..5).flat_map(|z| [format!("zone-{z}-temperature"), format!("zone-{z}-pmv")]).collect();
+    ids.extend(
+        ["energy-heating", "energy-cooling", "energy-electricity", "weather-temperature", "weather-sun"]
+            .map(String::from),
+    );
     ids.extend(["planner-latency-0", "fallback"].map(String::from));
     assert_eq!(html.matches("<figure class=\"plot\"").count(), ids.len(), "one figure each, no more");
     for id in &ids {
         let f = figure(&html, id);
         assert!(f.contains("<svg") && f.contains("</svg>"), "{id} has no SVG");
-        let marks: usize = f.split("data-marks=\"").nth(1).and_then(|s| s.split('"').next()).and_then(|n| n.parse().ok()).unwrap();
+        let marks: usize =
+            f.split("data-marks=\"").nth(1).and_then(|s| s.split('"').next()).and_then(|n| n.parse().ok()).unwrap();
         assert!(marks >= 1, "{id} has no data");
         // Data lines are polylines in a series colour (the axes are black, the grid #E1E1E1); bars
         // are rectangles (besides the background).
@@ -45,10 +50,17 @@ fn run_writes_a_self_contained_report_with_every_plot() {
             .split("<polyline")
             .skip(1)
             .filter(|p| !p.contains("stroke=\"#000000\"") && !p.contains("stroke=\"#E1E1E1\""))
-            .filter(|p| p.split("points=\"").nth(1).is_some_and(|pts| pts.trim_start().split(' ').filter(|x| x.contains(',')).count() >= 2))
+            .filter(|p| {
+                p.split("points=\"")
+                    .nth(1)
+                    .is_some_and(|pts| pts.trim_start().split(' ').filter(|x| x.contains(',')).count() >= 2)
+            })
             .count();
         let rects = f.matches("<rect").count();
-        assert!(data_lines + rects.saturating_sub(1) >= marks, "{id}: {data_lines} lines, {rects} rects for {marks} marks");
+        assert!(
+            data_lines + rects.saturating_sub(1) >= marks,
+            "{id}: {data_lines} lines, {rects} rects for {marks} marks"
+        );
     }
     // Two days of daily bars.
     assert!(figure(&html, "energy-heating").matches("<rect").count() >= 3);
@@ -57,7 +69,12 @@ fn run_writes_a_self_contained_report_with_every_plot() {
     assert!(html.contains("<td>HVAC electricity (kWh)</td>"));
 
     let again = scratch.path("again.html");
-    let out = run_mb2c(Path::new(EXE), &["report", "rb.mcap", "--out", again.to_str().unwrap()], &scratch.0, Duration::from_secs(60));
+    let out = run_mb2c(
+        Path::new(EXE),
+        &["report", "rb.mcap", "--out", again.to_str().unwrap()],
+        &scratch.0,
+        Duration::from_secs(60),
+    );
     assert!(out.status.success(), "mb2c report failed: {}", String::from_utf8_lossy(&out.stderr));
     assert!(std::fs::read_to_string(&again).unwrap() == html, "mb2c report and mb2c run wrote different pages");
     let missing = run_mb2c(Path::new(EXE), &["report", "missing.mcap"], &scratch.0, Duration::from_secs(60));

@@ -35,7 +35,9 @@ fn launch(profile: &Path) -> Browser {
     // As the machine's probe found: without the background-networking flags Chromium keeps
     // trying hosts this closed network refuses; as root it needs --no-sandbox.
     let args: Vec<&OsStr> =
-        ["--disable-gpu", "--disable-quic", "--disable-component-update", "--no-default-browser-check"].map(OsStr::new).to_vec();
+        ["--disable-gpu", "--disable-quic", "--disable-component-update", "--no-default-browser-check"]
+            .map(OsStr::new)
+            .to_vec();
     let options = LaunchOptions::default_builder()
         .path(Some(chromium()))
         .headless(true)
@@ -136,7 +138,19 @@ fn mppi_day_report(scratch: &Scratch) -> PathBuf {
     let deadline = Duration::from_secs(240);
     let explore = run_mb2c(
         Path::new(EXE),
-        &["run", "--controller", "exploration", "--start", "01-04", "--days", "4", "--no-baseline", "--quiet", "--out", "explore.mcap"],
+        &[
+            "run",
+            "--controller",
+            "exploration",
+            "--start",
+            "01-04",
+            "--days",
+            "4",
+            "--no-baseline",
+            "--quiet",
+            "--out",
+            "explore.mcap",
+        ],
         &scratch.0,
         deadline,
     );
@@ -147,7 +161,12 @@ fn mppi_day_report(scratch: &Scratch) -> PathBuf {
          [controller]\nkind = \"mppi\"\nsamples = 100\nhorizon = 12\n\
          [model]\nmembers = 3\nhidden = [16]\nepochs = 10\n[trainer]\nretrain_every_days = 0\n",
     );
-    let run = run_mb2c(Path::new(EXE), &["run", "mppi.toml", "--train-from", "explore.mcap", "--quiet", "--out", "mppi.mcap"], &scratch.0, deadline);
+    let run = run_mb2c(
+        Path::new(EXE),
+        &["run", "mppi.toml", "--train-from", "explore.mcap", "--quiet", "--out", "mppi.mcap"],
+        &scratch.0,
+        deadline,
+    );
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(run.status.success(), "mppi: {stdout}\n{}", String::from_utf8_lossy(&run.stderr));
     assert!(stdout.lines().any(|l| l.starts_with("report: ") && l.contains("mppi.html")), "{stdout}");
@@ -161,9 +180,15 @@ fn the_report_renders_in_headless_chromium_without_errors() {
     let browser = launch(&scratch.path("profile"));
 
     // The checks can fail: a page with a console error, and an empty page.
-    let noisy = scratch.write("noisy.html", "<!DOCTYPE html><html><body><p>x</p><script>console.error('on purpose')</script></body></html>");
+    let noisy = scratch.write(
+        "noisy.html",
+        "<!DOCTYPE html><html><body><p>x</p><script>console.error('on purpose')</script></body></html>",
+    );
     let (tab, complaints) = open(&browser, &noisy);
-    assert!(complaints.0.lock().unwrap().iter().any(|c| c.contains("on purpose")), "the console listener heard nothing");
+    assert!(
+        complaints.0.lock().unwrap().iter().any(|c| c.contains("on purpose")),
+        "the console listener heard nothing"
+    );
     tab.close(true).unwrap();
     let blank = scratch.write("blank.html", "<!DOCTYPE html><html><body></body></html>");
     let (tab, _) = open(&browser, &blank);
@@ -175,7 +200,16 @@ fn the_report_renders_in_headless_chromium_without_errors() {
     assert!(complaints.is_empty(), "the report complained: {complaints:#?}");
     let figures = figures(&tab);
     let ids: Vec<&str> = figures.iter().map(|f| f.id.as_str()).collect();
-    for expected in ["zone-0-temperature", "zone-4-pmv", "energy-electricity", "weather-sun", "ensemble-weights", "planner-latency-0", "planner-ess", "fallback"] {
+    for expected in [
+        "zone-0-temperature",
+        "zone-4-pmv",
+        "energy-electricity",
+        "weather-sun",
+        "ensemble-weights",
+        "planner-latency-0",
+        "planner-ess",
+        "fallback",
+    ] {
         assert!(ids.iter().any(|id| id.starts_with(expected)), "no figure {expected} in {ids:?}");
     }
     for f in &figures {

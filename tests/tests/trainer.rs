@@ -49,10 +49,9 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     // four more days follow (a retraining still running at the episode end is abandoned, and on a
     // loaded machine one simulated day can pass faster than a retraining).
     let receive = || {
-        models
-            .receive_timeout(Duration::from_secs(50))
-            .unwrap()
-            .unwrap_or_else(|| panic!("no verdict within 50 s; trainer:\n{}\nsimulator:\n{}", trainer.logs(), simulator.logs()))
+        models.receive_timeout(Duration::from_secs(50)).unwrap().unwrap_or_else(|| {
+            panic!("no verdict within 50 s; trainer:\n{}\nsimulator:\n{}", trainer.logs(), simulator.logs())
+        })
     };
     let first = receive();
     assert_eq!((first.retraining, first.apply_step), (1, 96 + 96));
@@ -68,7 +67,11 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     assert_eq!((update.version, update.parent_version), (1, 0));
     assert!(simulator.wait(Duration::from_secs(50)).expect("the episode ends").success(), "{}", simulator.logs());
     assert!(recorder.wait(Duration::from_secs(20)).expect("the recorder stops").success(), "{}", recorder.logs());
-    assert!(trainer.wait(Duration::from_secs(20)).expect("the trainer stops after the episode").success(), "{}", trainer.logs());
+    assert!(
+        trainer.wait(Duration::from_secs(20)).expect("the trainer stops after the episode").success(),
+        "{}",
+        trainer.logs()
+    );
     drop(models);
 
     let rec = Recording::open(&recording).unwrap();
@@ -153,7 +156,8 @@ fn retrained_models_take_over_at_the_same_step_in_every_run() {
     let (a, b) = (content(&a), content(&b));
     assert_eq!(a.len(), b.len());
     for topic in mb2c_msgs::MESSAGE_TOPICS.iter().filter(|t| **t != "plan") {
-        let pick = |v: &[(String, Vec<u8>)]| v.iter().filter(|m| m.0 == *topic).map(|m| m.1.clone()).collect::<Vec<_>>();
+        let pick =
+            |v: &[(String, Vec<u8>)]| v.iter().filter(|m| m.0 == *topic).map(|m| m.1.clone()).collect::<Vec<_>>();
         assert!(pick(&a) == pick(&b), "topic {topic} differs between two runs of the scenario");
     }
 }

@@ -10,7 +10,8 @@ use std::time::Instant;
 
 fn main() {
     let rollouts: usize = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(5);
-    let month = Scenario::from_toml("[simulator]\nweather = \"fresno\"\nstart = \"01-01\"\ndays = 31\n", "<bench>").unwrap();
+    let month =
+        Scenario::from_toml("[simulator]\nweather = \"fresno\"\nstart = \"01-01\"\ndays = 31\n", "<bench>").unwrap();
     let window = training_scenario(&month, 60).unwrap();
     let config = PpoConfig { seed: 1, ..PpoConfig::default() };
     let (envs, _) = building_envs(&window, config.n_envs, 7).unwrap();

@@ -36,8 +36,10 @@ fn line(name: &str, mut ms: Vec<f64>) -> String {
 fn main() -> anyhow::Result<()> {
     let path = std::env::args().nth(1).ok_or_else(|| anyhow::anyhow!("usage: plan_latency RECORDING.mcap"))?;
     let rec = Recording::open(std::path::Path::new(&path))?;
-    let obs_time: std::collections::HashMap<u64, u64> =
-        rec.messages::<Observation>()?.map(|m| m.map(|(raw, o)| (o.stamp.step, raw.log_time))).collect::<Result<_, _>>()?;
+    let obs_time: std::collections::HashMap<u64, u64> = rec
+        .messages::<Observation>()?
+        .map(|m| m.map(|(raw, o)| (o.stamp.step, raw.log_time)))
+        .collect::<Result<_, _>>()?;
     let mut windows = Vec::new();
     for m in rec.messages::<ModelUpdate>()? {
         let (raw, update) = m?;

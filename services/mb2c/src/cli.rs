@@ -5,7 +5,11 @@ use mb2c_scenario::{ControllerKind, Scenario, ServiceArgs};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "mb2c", version, about = "Model-based multi-zone building control (MB2C): run, record, replay, retrain")]
+#[command(
+    name = "mb2c",
+    version,
+    about = "Model-based multi-zone building control (MB2C): run, record, replay, retrain"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -388,7 +392,10 @@ fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Recordings { command } => recordings(command),
         Command::Report { recordings, baseline, labels, out } => crate::report::run(recordings, baseline, labels, out),
         Command::Replay { file, domain, topics, speed, linger_s } => {
-            anyhow::ensure!(linger_s.is_finite() && linger_s >= 0.0, "--linger-s must be a number of seconds ≥ 0, not {linger_s}");
+            anyhow::ensure!(
+                linger_s.is_finite() && linger_s >= 0.0,
+                "--linger-s must be a number of seconds ≥ 0, not {linger_s}"
+            );
             let linger = std::time::Duration::from_secs_f64(linger_s);
             let request = crate::replay::ReplayRequest { file: &file, domain: &domain, topics, speed, linger };
             let report = crate::replay::replay(&request)?;
@@ -477,8 +484,11 @@ fn compare(args: CompareArgs) -> anyhow::Result<i32> {
         None => Scenario::default(),
     };
     let configs = if args.configs.is_empty() { Config::ALL.to_vec() } else { args.configs };
-    let request = CompareRequest { base, sites: args.weather, months: args.months, days: args.days, configs, quiet: args.quiet };
-    let tables = |sweep: &Sweep| format!("{}{}{}", summary_table(&sweep.rows), zone_tables(&sweep.rows), failure_list(&sweep.failures));
+    let request =
+        CompareRequest { base, sites: args.weather, months: args.months, days: args.days, configs, quiet: args.quiet };
+    let tables = |sweep: &Sweep| {
+        format!("{}{}{}", summary_table(&sweep.rows), zone_tables(&sweep.rows), failure_list(&sweep.failures))
+    };
     if let Some(dir) = args.out.as_ref().and_then(|o| o.parent()).filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
     }
@@ -494,9 +504,10 @@ fn compare(args: CompareArgs) -> anyhow::Result<i32> {
                 row.kpis.reward,
                 row.wall_s
             ),
-            Finished::Failed(f) => {
-                crate::lifecycle::print_err(&format!("{} month {:02}, {} failed (going on with the others): {}", f.site, f.month, f.case, f.error))
-            }
+            Finished::Failed(f) => crate::lifecycle::print_err(&format!(
+                "{} month {:02}, {} failed (going on with the others): {}",
+                f.site, f.month, f.case, f.error
+            )),
         }
         if let Some(out) = &args.out
             && let Err(e) = std::fs::write(out, tables(sweep))
@@ -513,7 +524,9 @@ fn compare(args: CompareArgs) -> anyhow::Result<i32> {
     }
     for (name, recordings, labels, baseline) in crate::compare::report_groups(&sweep.rows) {
         let out = match &args.out {
-            Some(md) => md.with_file_name(format!("{}-{name}.html", md.file_stem().unwrap_or_default().to_string_lossy())),
+            Some(md) => {
+                md.with_file_name(format!("{}-{name}.html", md.file_stem().unwrap_or_default().to_string_lossy()))
+            }
             None => request.base.recording.dir.join(format!("{}-{name}.compare.html", request.base.name)),
         };
         crate::report::write_after_run(&recordings, &labels, baseline, &out);
@@ -612,9 +625,10 @@ fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
         mb2c_model::Ensemble::load(path).with_context(|| format!("cannot load the model {}", path.display()))
     };
     let mut models = Vec::new();
-    let in_use = args.in_use.clone().or_else(|| {
-        recorded.scenario.uses_learned_model().then(|| recorded.scenario.model.path.clone()).flatten()
-    });
+    let in_use = args
+        .in_use
+        .clone()
+        .or_else(|| recorded.scenario.uses_learned_model().then(|| recorded.scenario.model.path.clone()).flatten());
     if let Some(path) = in_use {
         let model = load(&path).context("the model in use (give it with --in-use FILE)")?;
         models.push(ShadowModel {

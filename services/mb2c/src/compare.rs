@@ -183,7 +183,12 @@ pub fn run(request: &CompareRequest, mut on_case: impl FnMut(Finished<'_>, &Swee
         anyhow::ensure!((1..=12).contains(&month), "month {month} is not within 1..=12");
     }
     let mut sweep = Sweep::default();
-    let fail = |sweep: &mut Sweep, on_case: &mut dyn FnMut(Finished<'_>, &Sweep), site: &str, month: u32, case: &str, error: anyhow::Error| {
+    let fail = |sweep: &mut Sweep,
+                on_case: &mut dyn FnMut(Finished<'_>, &Sweep),
+                site: &str,
+                month: u32,
+                case: &str,
+                error: anyhow::Error| {
         let failure = Failure { site: site.to_string(), month, case: case.to_string(), error: format!("{error:#}") };
         sweep.failures.push(failure);
         on_case(Finished::Failed(sweep.failures.last().expect("just pushed")), sweep);
@@ -202,7 +207,9 @@ pub fn run(request: &CompareRequest, mut on_case: impl FnMut(Finished<'_>, &Swee
             let mut base = base;
             let models = if learned || fitted {
                 train_models(&base, request.quiet)
-                    .and_then(|models| crate::job::fit_reward_normaliser(&mut base, &models.training_data).map(|()| models))
+                    .and_then(|models| {
+                        crate::job::fit_reward_normaliser(&mut base, &models.training_data).map(|()| models)
+                    })
                     .map_err(|e| format!("{e:#}"))
             } else {
                 Ok(TrainedModels::default())
@@ -276,7 +283,14 @@ fn month_scenario(request: &CompareRequest, site: &str, month: u32) -> anyhow::R
 }
 
 /// One configuration's run over one site and month.
-fn run_case(request: &CompareRequest, base: &Scenario, config: Config, models: &TrainedModels, site: &str, month: u32) -> anyhow::Result<Row> {
+fn run_case(
+    request: &CompareRequest,
+    base: &Scenario,
+    config: Config,
+    models: &TrainedModels,
+    site: &str,
+    month: u32,
+) -> anyhow::Result<Row> {
     let scenario = config.scenario(base, models);
     println!("{site} month {month:02}: {} ({})", config.name(), launch::run_id(&scenario));
     let started = std::time::Instant::now();
@@ -349,7 +363,12 @@ pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyh
         && dir.is_some_and(|d| trained_models_exist(base, d))
     {
         let models = paths_for(std::slice::from_ref(rec));
-        return Ok(TrainedModels { ensemble: models[0].1.clone(), single: models[1].1.clone(), training_data: vec![rec.clone()], policy: None });
+        return Ok(TrainedModels {
+            ensemble: models[0].1.clone(),
+            single: models[1].1.clone(),
+            training_data: vec![rec.clone()],
+            policy: None,
+        });
     }
     let partial = recording.as_ref().map(|r| r.with_extension("partial.mcap"));
     let outcome = launch::run(&RunRequest { scenario: collection, recording: partial.clone(), quiet })
@@ -389,9 +408,13 @@ pub fn summary_table(rows: &[Row]) -> String {
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let thermal = |k: &EpisodeKpis| k.building.heating_kwh + k.building.cooling_kwh;
     for row in rows {
-        let baseline = rows.iter().find(|r| r.site == row.site && r.month == row.month && r.config == Config::RuleBased);
+        let baseline =
+            rows.iter().find(|r| r.site == row.site && r.month == row.month && r.config == Config::RuleBased);
         let delta = |f: &dyn Fn(&EpisodeKpis) -> f64| {
-            baseline.map_or_else(|| "–".to_string(), |b| format!("{:+.2} %", 100.0 * (f(&row.kpis) - f(&b.kpis)) / f(&b.kpis)))
+            baseline.map_or_else(
+                || "–".to_string(),
+                |b| format!("{:+.2} %", 100.0 * (f(&row.kpis) - f(&b.kpis)) / f(&b.kpis)),
+            )
         };
         let k = &row.kpis;
         let _ = writeln!(
@@ -491,11 +514,22 @@ mod tests {
         let base = Scenario::default();
         let (e, s) = (PathBuf::from("e.enn"), PathBuf::from("s.enn"));
         let data = vec![PathBuf::from("collect.mcap")];
-        let models = TrainedModels { ensemble: e.clone(), single: s.clone(), training_data: data.clone(), policy: Some("p.ppo".into()) };
+        let models = TrainedModels {
+            ensemble: e.clone(),
+            single: s.clone(),
+            training_data: data.clone(),
+            policy: Some("p.ppo".into()),
+        };
         let kinds: Vec<_> = Config::ALL.iter().map(|c| c.scenario(&base, &models)).collect();
         assert_eq!(kinds[0].controller.kind, ControllerKind::RuleBased);
-        assert_eq!((kinds[1].controller.kind, kinds[1].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&s)));
-        assert_eq!((kinds[2].controller.kind, kinds[2].model.path.as_ref()), (ControllerKind::RandomShooting, Some(&e)));
+        assert_eq!(
+            (kinds[1].controller.kind, kinds[1].model.path.as_ref()),
+            (ControllerKind::RandomShooting, Some(&s))
+        );
+        assert_eq!(
+            (kinds[2].controller.kind, kinds[2].model.path.as_ref()),
+            (ControllerKind::RandomShooting, Some(&e))
+        );
         let cem = &kinds[3].controller;
         assert_eq!(cem.kind, ControllerKind::Cem);
         assert_eq!(cem.samples * cem.cem.iterations as usize, base.controller.samples, "equal rollout budget");
@@ -507,7 +541,10 @@ mod tests {
         let band = Config::MbEnnMppiBand.scenario(&base, &models);
         assert_eq!((band.controller.kind, band.reward.comfort_band()), (ControllerKind::Mppi, (BAND_TOLERANCE, 1.0)));
         let ppo = Config::Ppo.scenario(&base, &models);
-        assert_eq!((ppo.controller.kind, ppo.controller.policy.as_deref(), ppo.model.path.as_ref()), (ControllerKind::Ppo, Some("p.ppo".as_ref()), None));
+        assert_eq!(
+            (ppo.controller.kind, ppo.controller.policy.as_deref(), ppo.model.path.as_ref()),
+            (ControllerKind::Ppo, Some("p.ppo".as_ref()), None)
+        );
         for s in &kinds {
             Scenario::from_toml(&s.to_toml(), "<test>").unwrap();
         }

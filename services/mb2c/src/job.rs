@@ -9,8 +9,8 @@
 
 use crate::launch::{self, RunOutcome, RunRequest};
 use anyhow::Context;
-use mb2c_msgs::EpisodeKpis;
 use mb2c_control::RewardNormaliser;
+use mb2c_msgs::EpisodeKpis;
 use mb2c_scenario::{ControllerKind, NormaliserKind, RolloutSource, Scenario};
 use mb2c_trainer::offline::OfflineConfig;
 use std::path::{Path, PathBuf};
@@ -67,16 +67,25 @@ pub fn run(scenario: &Scenario, recording: Option<PathBuf>, quiet: bool) -> anyh
 
     // A fitted normaliser is fitted on the data the model learnt from, written into the scenario
     // (so the services and the recording see the numbers used); the baseline shares it.
-    let fit_on = if scenario.trainer.history.is_empty() { scenario.model.training_data.clone() } else { scenario.trainer.history.clone() };
+    let fit_on = if scenario.trainer.history.is_empty() {
+        scenario.model.training_data.clone()
+    } else {
+        scenario.trainer.history.clone()
+    };
     fit_reward_normaliser(&mut scenario, &fit_on)?;
     let baseline_recording = recording.as_deref().map(baseline_path);
     let controlled = launch::run(&RunRequest { scenario: scenario.clone(), recording, quiet })?;
-    let baseline = if scenario.run.baseline && scenario.controller.kind != ControllerKind::RuleBased && controlled.aborted.is_none()
+    let baseline = if scenario.run.baseline
+        && scenario.controller.kind != ControllerKind::RuleBased
+        && controlled.aborted.is_none()
     {
         let mut rule = scenario.clone();
         rule.controller.kind = ControllerKind::RuleBased;
         println!("baseline: the rule-based controller over the same period");
-        Some(launch::run(&RunRequest { scenario: rule, recording: baseline_recording, quiet }).context("the rule-based baseline")?)
+        Some(
+            launch::run(&RunRequest { scenario: rule, recording: baseline_recording, quiet })
+                .context("the rule-based baseline")?,
+        )
     } else {
         None
     };
@@ -94,11 +103,17 @@ pub(crate) fn fit_reward_normaliser(scenario: &mut Scenario, from: &[PathBuf]) -
         !from.is_empty(),
         "reward.normaliser = \"fitted\" needs data to fit on: model.training_data, trainer.history, or no model.path (then the data is collected first)"
     );
-    let (_, observations, _) = mb2c_trainer::dataset::read_observations(from).context("reading the data to fit the reward normaliser on")?;
+    let (_, observations, _) =
+        mb2c_trainer::dataset::read_observations(from).context("reading the data to fit the reward normaliser on")?;
     let fitted = RewardNormaliser::fit(&observations).context("fitting the reward normaliser")?;
     r.pmv_range = Some([fitted.pmv_abs.0, fitted.pmv_abs.1]);
     r.energy_range_kwh = Some([fitted.energy_kwh.0, fitted.energy_kwh.1]);
-    println!("reward normaliser fitted on {} observations: |PMV| {:?}, zone energy {:?} kWh", observations.len(), fitted.pmv_abs, fitted.energy_kwh);
+    println!(
+        "reward normaliser fitted on {} observations: |PMV| {:?}, zone energy {:?} kWh",
+        observations.len(),
+        fitted.pmv_abs,
+        fitted.energy_kwh
+    );
     Ok(())
 }
 

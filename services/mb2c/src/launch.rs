@@ -86,16 +86,14 @@ pub fn services_for(scenario: &Scenario) -> Vec<&'static str> {
 pub fn check_model_source(scenario: &Scenario) -> anyhow::Result<()> {
     let c = &scenario.controller;
     if c.kind.needs_model() && c.rollouts == mb2c_scenario::RolloutSource::Learned && scenario.model.path.is_none() {
-        bail!(
-            "controller `{}`: model-based controllers need model.path (train one with mb2c train)",
-            c.kind.name()
-        );
+        bail!("controller `{}`: model-based controllers need model.path (train one with mb2c train)", c.kind.name());
     }
     // A policy file that cannot be read is named before anything starts (the planner checks it
     // against the building again once the simulator has described it).
     if c.kind == mb2c_scenario::ControllerKind::Ppo {
         let path = c.policy.as_deref().context("controller `ppo` needs controller.policy")?;
-        let bytes = std::fs::read(path).with_context(|| format!("controller.policy: cannot read {}", path.display()))?;
+        let bytes =
+            std::fs::read(path).with_context(|| format!("controller.policy: cannot read {}", path.display()))?;
         mb2c_ppo::PolicyFile::from_bytes(&bytes).with_context(|| format!("controller.policy {}", path.display()))?;
     }
     // The planner's twin is an embedded simulator: it can only be the ground truth of one.
@@ -336,7 +334,12 @@ fn handle_child_event(event: ChildEvent, episode_over: bool, progress: &Progress
     Ok(())
 }
 
-fn wait_ready(supervisor: &mut Supervisor, service: &str, timeout: Duration, progress: &ProgressBar) -> anyhow::Result<()> {
+fn wait_ready(
+    supervisor: &mut Supervisor,
+    service: &str,
+    timeout: Duration,
+    progress: &ProgressBar,
+) -> anyhow::Result<()> {
     let until = Instant::now() + timeout;
     loop {
         let left = until.saturating_duration_since(Instant::now());
@@ -389,7 +392,11 @@ mod tests {
         s.controller.kind = mb2c_scenario::ControllerKind::RuleBased;
         assert!(!services_for(&s).contains(&"predictor"));
         assert!(check_model_source(&s).is_ok(), "rule-based control needs no model");
-        for kind in [mb2c_scenario::ControllerKind::Mppi, mb2c_scenario::ControllerKind::Cem, mb2c_scenario::ControllerKind::RandomShooting] {
+        for kind in [
+            mb2c_scenario::ControllerKind::Mppi,
+            mb2c_scenario::ControllerKind::Cem,
+            mb2c_scenario::ControllerKind::RandomShooting,
+        ] {
             s.controller.kind = kind;
             let services = services_for(&s);
             let at = |name: &str| services.iter().position(|x| *x == name);

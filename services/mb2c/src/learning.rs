@@ -112,7 +112,9 @@ impl Case {
         match self {
             Case::RuleBased { site } => format!("{site}: rule-based"),
             Case::Ppo { site } => format!("{site}: PPO"),
-            Case::ModelBased { site, method, data, days } => format!("{site}: {} on {days} days of {} data", method.name(), data.name()),
+            Case::ModelBased { site, method, data, days } => {
+                format!("{site}: {} on {days} days of {} data", method.name(), data.name())
+            }
         }
     }
 }
@@ -236,13 +238,22 @@ fn run_case(request: &CurveRequest, case: &Case, key: &str) -> anyhow::Result<Ca
             s.controller.kind = ControllerKind::RuleBased;
             s.model.path = None;
             let kpis = run_services(s)?;
-            Ok(CaseResult { key: key.to_string(), points: vec![point(site, "rule-based", "", 0, kpis)], steps_per_s: None })
+            Ok(CaseResult {
+                key: key.to_string(),
+                points: vec![point(site, "rule-based", "", 0, kpis)],
+                steps_per_s: None,
+            })
         }
         Case::Ppo { site } => {
             let s = month_scenario(&request.base, site, request.month)?;
             let policy = request.cache.join(format!("{key}.ppo"));
             let outcome = ppo_train::train(&s, &request.ppo, &policy, request.quiet, |e| {
-                println!("  PPO {:>8} steps: reward {:.1}, violations {:.2} %", e.steps, e.kpis.reward, 100.0 * e.kpis.building.violation_rate);
+                println!(
+                    "  PPO {:>8} steps: reward {:.1}, violations {:.2} %",
+                    e.steps,
+                    e.kpis.reward,
+                    100.0 * e.kpis.building.violation_rate
+                );
             })?;
             // The final policy once more through the real processes, recorded like every run; it
             // must agree with the in-process evaluation.
@@ -270,7 +281,11 @@ fn run_case(request: &CurveRequest, case: &Case, key: &str) -> anyhow::Result<Ca
             scenario.trainer.history.clear();
             let kpis = run_services(scenario)?;
             let steps = u64::from(*days) * 96;
-            Ok(CaseResult { key: key.to_string(), points: vec![point(site, method.name(), data.name(), steps, kpis)], steps_per_s: None })
+            Ok(CaseResult {
+                key: key.to_string(),
+                points: vec![point(site, method.name(), data.name(), steps, kpis)],
+                steps_per_s: None,
+            })
         }
     }
 }
@@ -278,7 +293,8 @@ fn run_case(request: &CurveRequest, case: &Case, key: &str) -> anyhow::Result<Ca
 /// One run through the services; its KPIs.
 fn run_services(scenario: Scenario) -> anyhow::Result<EpisodeKpis> {
     let name = scenario.name.clone();
-    let outcome = launch::run(&RunRequest { scenario, recording: None, quiet: true }).with_context(|| format!("run {name}"))?;
+    let outcome =
+        launch::run(&RunRequest { scenario, recording: None, quiet: true }).with_context(|| format!("run {name}"))?;
     if let Some(why) = outcome.aborted {
         anyhow::bail!("run {name} was cut short: {why}");
     }
@@ -287,7 +303,13 @@ fn run_services(scenario: Scenario) -> anyhow::Result<EpisodeKpis> {
 
 /// `days` of `data` collected just before `month`'s period and the model `method` plans over,
 /// trained on all of them (no days held out). Reuses a model file already in `model.dir`.
-fn collect_and_train(month: &Scenario, data: DataKind, days: u32, method: Method, quiet: bool) -> anyhow::Result<TrainedModels> {
+fn collect_and_train(
+    month: &Scenario,
+    data: DataKind,
+    days: u32,
+    method: Method,
+    quiet: bool,
+) -> anyhow::Result<TrainedModels> {
     let mut s = month.clone();
     s.model.collect_days = days;
     let mut collection = crate::job::collection_scenario(&s)?;

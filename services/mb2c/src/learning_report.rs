@@ -15,14 +15,18 @@ pub struct Series<'a> {
 
 /// The series of `site`, rule-based excluded, in a fixed order (PPO, then the model-based ones).
 pub fn series<'a>(points: &'a [Point], site: &str) -> Vec<Series<'a>> {
-    let mut keys: Vec<(&str, &str)> =
-        points.iter().filter(|p| p.site == site && p.method != "rule-based").map(|p| (p.method.as_str(), p.data.as_str())).collect();
+    let mut keys: Vec<(&str, &str)> = points
+        .iter()
+        .filter(|p| p.site == site && p.method != "rule-based")
+        .map(|p| (p.method.as_str(), p.data.as_str()))
+        .collect();
     keys.sort();
     keys.dedup();
     keys.sort_by_key(|(m, _)| *m != "PPO");
     keys.into_iter()
         .map(|(method, data)| {
-            let mut pts: Vec<&Point> = points.iter().filter(|p| p.site == site && p.method == method && p.data == data).collect();
+            let mut pts: Vec<&Point> =
+                points.iter().filter(|p| p.site == site && p.method == method && p.data == data).collect();
             pts.sort_by_key(|p| p.steps);
             Series { method, data, points: pts }
         })
@@ -105,10 +109,14 @@ pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String,
             k.building.pmv_hours
         );
         let all = series(points, site);
-        let _ = writeln!(out, "| method | data | points | best reward (steps) | last reward | parity point | convergence point |");
+        let _ = writeln!(
+            out,
+            "| method | data | points | best reward (steps) | last reward | parity point | convergence point |"
+        );
         let _ = writeln!(out, "|---|---|---|---|---|---|---|");
         for s in &all {
-            let best = s.points.iter().max_by(|a, b| a.kpis.reward.total_cmp(&b.kpis.reward)).expect("a series has points");
+            let best =
+                s.points.iter().max_by(|a, b| a.kpis.reward.total_cmp(&b.kpis.reward)).expect("a series has points");
             let last = s.points.last().expect("a series has points");
             let _ = writeln!(
                 out,
@@ -140,7 +148,10 @@ pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String,
                 }
             }
         }
-        let _ = writeln!(out, "\n| method | data | steps | days | reward | Δ reward vs rule-based | HVAC el. kWh | viol. % | PMV·h |");
+        let _ = writeln!(
+            out,
+            "\n| method | data | steps | days | reward | Δ reward vs rule-based | HVAC el. kWh | viol. % | PMV·h |"
+        );
         let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
         for s in &all {
             for p in &s.points {
@@ -163,7 +174,10 @@ pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String,
         let _ = writeln!(out);
     }
     for (site, sps) in throughput {
-        let _ = writeln!(out, "PPO training throughput ({site}): {sps:.0} environment steps/s (training and evaluations included).\n");
+        let _ = writeln!(
+            out,
+            "PPO training throughput ({site}): {sps:.0} environment steps/s (training and evaluations included).\n"
+        );
     }
     if !failures.is_empty() {
         let _ = writeln!(out, "## Failed cases (skipped)\n");
@@ -186,12 +200,16 @@ pub fn plot(points: &[Point], site: &str, month: u32, path: &Path) -> anyhow::Re
     }
     let (lo, hi) = rewards.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &r| (l.min(r), h.max(r)));
     let margin = ((hi - lo) * 0.08).max(1.0);
-    let max_steps = all.iter().flat_map(|s| s.points.iter().map(|p| p.steps)).max().unwrap_or(1_000_000).max(10_000) as f64;
+    let max_steps =
+        all.iter().flat_map(|s| s.points.iter().map(|p| p.steps)).max().unwrap_or(1_000_000).max(10_000) as f64;
     let root = SVGBackend::new(path, (960, 560)).into_drawing_area();
     let draw = |e: &dyn std::fmt::Display| anyhow::anyhow!("plotting {}: {e}", path.display());
     root.fill(&WHITE).map_err(|e| draw(&e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{site}, month {month:02}: evaluation reward against environment steps of data"), ("sans-serif", 20))
+        .caption(
+            format!("{site}, month {month:02}: evaluation reward against environment steps of data"),
+            ("sans-serif", 20),
+        )
         .margin(12)
         .x_label_area_size(44)
         .y_label_area_size(64)

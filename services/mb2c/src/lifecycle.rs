@@ -81,13 +81,15 @@ fn shm_domain(name: &str) -> Option<String> {
     let bytes = name.as_bytes();
     (0..bytes.len().saturating_sub(41)).find_map(|i| {
         let hex = &bytes[i + 1..i + 41];
-        (bytes[i] == b'_' && bytes.get(i + 41) == Some(&b'_') && hex.iter().all(u8::is_ascii_hexdigit)).then(|| name[..=i].to_string())
+        (bytes[i] == b'_' && bytes.get(i + 41) == Some(&b'_') && hex.iter().all(u8::is_ascii_hexdigit))
+            .then(|| name[..=i].to_string())
     })
 }
 
 fn alive(pid: libc::pid_t) -> bool {
     // SAFETY: kill(2) with signal 0 only checks that the process exists.
-    pid > 0 && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
+    pid > 0
+        && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
 }
 
 /// Everything one run leaves: its shared memory and its temporary directory. Nothing is removed
@@ -118,7 +120,8 @@ pub fn clean_stale_runs() -> Vec<String> {
         domains.extend(entries.flatten().filter_map(|e| e.file_name().into_string().ok()));
     }
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        domains.extend(entries.flatten().filter_map(|e| e.file_name().into_string().ok()).filter_map(|n| shm_domain(&n)));
+        domains
+            .extend(entries.flatten().filter_map(|e| e.file_name().into_string().ok()).filter_map(|n| shm_domain(&n)));
     }
     domains.sort();
     domains.dedup();

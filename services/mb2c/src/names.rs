@@ -130,7 +130,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mb2c-names-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let epw = dir.join("USA_XX_Some.Very.Long.Station.Name.000000_TMY3.epw");
-        std::fs::write(&epw, "LOCATION,Springfield Muni Ap,IL,USA,TMY3,724390,39.85,-89.68,-6.0,179.0\nDESIGN CONDITIONS\n").unwrap();
+        std::fs::write(
+            &epw,
+            "LOCATION,Springfield Muni Ap,IL,USA,TMY3,724390,39.85,-89.68,-6.0,179.0\nDESIGN CONDITIONS\n",
+        )
+        .unwrap();
         assert_eq!(site_label(&epw.display().to_string()), "springfield-muni-ap");
         // Unreadable: the file stem, cut.
         let missing = dir.join(format!("{}.epw", "z".repeat(200)));

@@ -9,13 +9,13 @@
 //! exactly as the KPIs compute it: the scenario's `[reward]` (`mb2c_control::reward::Reward`, the paper's by default).
 
 use anyhow::Context;
+use mb2c_building::{EmbeddedSimulator, Snapshot};
 use mb2c_control::RuleBased;
 use mb2c_control::reward::Reward;
 use mb2c_msgs::{Forecast, Layout, Setpoints};
 use mb2c_planner::PlanInputBuffers;
 use mb2c_ppo::{Env, EnvError, EpisodeEnd, FeatureLayout, PolicyLayout, Transition, setpoints_from_action};
 use mb2c_scenario::Scenario;
-use mb2c_building::{EmbeddedSimulator, Snapshot};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -48,7 +48,11 @@ pub fn training_scenario(evaluation: &Scenario, train_days: u32) -> anyhow::Resu
 
 /// `n` environments over `window`'s period with episodes of `episode_days`, and the layout a
 /// policy trained on them has.
-pub fn building_envs(window: &Scenario, n: usize, episode_days: u32) -> anyhow::Result<(Vec<BuildingEnv>, PolicyLayout)> {
+pub fn building_envs(
+    window: &Scenario,
+    n: usize,
+    episode_days: u32,
+) -> anyhow::Result<(Vec<BuildingEnv>, PolicyLayout)> {
     let mut sim = mb2c_building::from_scenario(window, &crate::launch::run_id(window))?;
     let info = sim.info().clone();
     anyhow::ensure!(

@@ -64,10 +64,16 @@ pub fn train(
     let window = training_scenario(evaluation, run.train_days)?;
     let (envs, layout) = building_envs(&window, run.config.n_envs, run.episode_days)?;
     let mut envs = VecEnv::new(envs, run.config.seed).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut ppo = Ppo::new(run.config.clone(), envs.observation_dim(), envs.action_dim()).map_err(|e| anyhow::anyhow!(e))?;
+    let mut ppo =
+        Ppo::new(run.config.clone(), envs.observation_dim(), envs.action_dim()).map_err(|e| anyhow::anyhow!(e))?;
     let trained_on = format!(
         "{} {} {}, {} days from {}-{}",
-        window.simulator.weather, window.simulator.building, window.simulator.year, window.simulator.days, window.simulator.year, window.simulator.start
+        window.simulator.weather,
+        window.simulator.building,
+        window.simulator.year,
+        window.simulator.days,
+        window.simulator.year,
+        window.simulator.start
     );
     let bar = progress(quiet, run.steps);
     let started = std::time::Instant::now();
@@ -85,7 +91,12 @@ pub fn train(
             bar.set_position(stats.steps);
             bar.set_message(format!("eval reward {:.0}", e.kpis.reward));
         }
-        tracing::info!(steps = e.steps, reward = e.kpis.reward, violation = e.kpis.building.violation_rate, "ppo evaluation");
+        tracing::info!(
+            steps = e.steps,
+            reward = e.kpis.reward,
+            violation = e.kpis.building.violation_rate,
+            "ppo evaluation"
+        );
         point(&e);
         evaluations.push(e);
         Ok(())
@@ -96,13 +107,19 @@ pub fn train(
         bar.finish_and_clear();
     }
     let wall = started.elapsed().as_secs_f64();
-    Ok(PpoOutcome { policy: policy_path.to_path_buf(), evaluations, train_wall_s: wall, steps_per_s: ppo.steps() as f64 / wall })
+    Ok(PpoOutcome {
+        policy: policy_path.to_path_buf(),
+        evaluations,
+        train_wall_s: wall,
+        steps_per_s: ppo.steps() as f64 / wall,
+    })
 }
 
 /// KPIs of the policy in `policy` over `evaluation`'s period (in process, the planner's core).
 pub fn evaluate_policy(evaluation: &Scenario, policy: &Path) -> anyhow::Result<EpisodeKpis> {
     let scenario = ppo_scenario(evaluation, policy)?;
-    let run = crate::inprocess::run(&scenario, &crate::launch::run_id(&scenario)).context("evaluating the PPO policy")?;
+    let run =
+        crate::inprocess::run(&scenario, &crate::launch::run_id(&scenario)).context("evaluating the PPO policy")?;
     Ok(run.kpis)
 }
 

@@ -88,7 +88,10 @@ pub fn replay(request: &ReplayRequest<'_>) -> anyhow::Result<ReplayReport> {
         if bus.termination_requested() {
             bail!("interrupted");
         }
-        publisher.publish_bytes(&message.data, MsgHeader { seq: u64::from(message.sequence), publish_time_ns: message.publish_time })?;
+        publisher.publish_bytes(
+            &message.data,
+            MsgHeader { seq: u64::from(message.sequence), publish_time_ns: message.publish_time },
+        )?;
         *report.published.entry(message.topic().to_string()).or_default() += 1;
     }
     report.elapsed = start.elapsed();
@@ -99,7 +102,11 @@ pub fn replay(request: &ReplayRequest<'_>) -> anyhow::Result<ReplayReport> {
             break;
         }
         if Instant::now() >= until {
-            tracing::warn!(subscribers = left, linger_ms = request.linger.as_millis() as u64, "subscribers remain after the linger: they may miss messages");
+            tracing::warn!(
+                subscribers = left,
+                linger_ms = request.linger.as_millis() as u64,
+                "subscribers remain after the linger: they may miss messages"
+            );
             report.subscribers_left = left;
             break;
         }

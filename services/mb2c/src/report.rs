@@ -31,7 +31,12 @@ pub fn path_beside(recording: &Path) -> PathBuf {
 }
 
 /// `mb2c report REC… [--baseline REC]`: the baseline may be one of the recordings or another file.
-pub fn run(mut recordings: Vec<PathBuf>, baseline: Option<PathBuf>, labels: Vec<String>, out: Option<PathBuf>) -> anyhow::Result<i32> {
+pub fn run(
+    mut recordings: Vec<PathBuf>,
+    baseline: Option<PathBuf>,
+    labels: Vec<String>,
+    out: Option<PathBuf>,
+) -> anyhow::Result<i32> {
     anyhow::ensure!(!recordings.is_empty(), "give at least one recording");
     let baseline = baseline.map(|b| match recordings.iter().position(|r| r == &b) {
         Some(i) => i,

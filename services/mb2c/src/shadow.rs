@@ -33,8 +33,7 @@
 use anyhow::{Context, bail};
 use mb2c_model::Ensemble;
 use mb2c_msgs::{
-    Action, BuildingInfo, Forecast, Layout, Message, ModelUpdate, Observation, Prediction, RolloutHeader,
-    Setpoints,
+    Action, BuildingInfo, Forecast, Layout, Message, ModelUpdate, Observation, Prediction, RolloutHeader, Setpoints,
 };
 use mb2c_planner::controllers::ControlCore;
 use mb2c_planner::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
@@ -114,7 +113,10 @@ impl Recorded {
         let last = *self.observations.keys().next_back().expect("checked on read");
         let start = day * per_day;
         if start >= last {
-            bail!("the recording has {} whole or partial days (steps 0–{last}); day {day} is not in it", last.div_ceil(per_day));
+            bail!(
+                "the recording has {} whole or partial days (steps 0–{last}); day {day} is not in it",
+                last.div_ceil(per_day)
+            );
         }
         Ok(start..(start + per_day).min(last))
     }
@@ -178,7 +180,11 @@ impl ErrorSums {
     }
     fn rms(&self) -> Errors {
         let n = self.count.max(1) as f64;
-        Errors { temperature_c: (self.temperature / n).sqrt(), pmv: (self.pmv / n).sqrt(), energy_kwh: (self.energy / n).sqrt() }
+        Errors {
+            temperature_c: (self.temperature / n).sqrt(),
+            pmv: (self.pmv / n).sqrt(),
+            energy_kwh: (self.energy / n).sqrt(),
+        }
     }
 }
 
@@ -286,8 +292,8 @@ pub fn shadow(recorded: &Recorded, models: &[ShadowModel], options: &ShadowOptio
     let mut tracks = Vec::new();
     let mut prediction_check = None;
     for model in models {
-        let (track, check) =
-            run_track(recorded, model, options).with_context(|| format!("shadow of the {} model {}", model.label, model.origin))?;
+        let (track, check) = run_track(recorded, model, options)
+            .with_context(|| format!("shadow of the {} model {}", model.label, model.origin))?;
         tracks.push(track);
         if model.follow_updates {
             prediction_check = Some(check);
@@ -326,7 +332,11 @@ fn planner_scenario(recorded: &Recorded, controller: ControllerKind, horizon: us
     Ok(Scenario::from_toml(&scenario.to_toml(), "the shadow planner's scenario")?)
 }
 
-fn run_track(recorded: &Recorded, model: &ShadowModel, options: &ShadowOptions) -> anyhow::Result<(Track, PredictionCheck)> {
+fn run_track(
+    recorded: &Recorded,
+    model: &ShadowModel,
+    options: &ShadowOptions,
+) -> anyhow::Result<(Track, PredictionCheck)> {
     let settings = PredictorSettings::from_scenario(&recorded.scenario);
     let samples = recorded.scenario.controller.samples;
     let core = PredictorCore::new(&recorded.building, settings, model.model.clone(), model.version, samples)?;
@@ -414,7 +424,12 @@ fn predict_applied(core: &mut PredictorCore, obs: &Observation, next: &Observati
 }
 
 /// Re-computes the recorded prediction of `step` (if it was made by the version in use now).
-fn compare_recorded(core: &mut PredictorCore, recorded: &Recorded, step: u64, check: &mut PredictionCheck) -> anyhow::Result<()> {
+fn compare_recorded(
+    core: &mut PredictorCore,
+    recorded: &Recorded,
+    step: u64,
+    check: &mut PredictionCheck,
+) -> anyhow::Result<()> {
     let (Some(prediction), Some(forecast), Some(action)) =
         (recorded.predictions.get(&step), recorded.forecasts.get(&step), recorded.actions.get(&step))
     else {
@@ -570,8 +585,17 @@ pub fn format_table(report: &ShadowReport) -> String {
     );
     out.push_str(&format!(
         "{:<10} {:>9} | {:>9} {:>7} {:>10} | {:>9} {:>7} {:>10} | {}\n",
-        "model", "versions", "1-step °C", "PMV", "energy kWh", format!("{}-step °C", report.horizon), "PMV", "energy kWh",
-        report.controller.as_deref().map_or("actions: –".to_string(), |c| format!("{c} actions vs recorded: same steps, mean |Δheat|, |Δcool| (K)"))
+        "model",
+        "versions",
+        "1-step °C",
+        "PMV",
+        "energy kWh",
+        format!("{}-step °C", report.horizon),
+        "PMV",
+        "energy kWh",
+        report.controller.as_deref().map_or("actions: –".to_string(), |c| format!(
+            "{c} actions vs recorded: same steps, mean |Δheat|, |Δcool| (K)"
+        ))
     ));
     for track in &report.tracks {
         let mut versions: Vec<u64> = track.steps.iter().map(|s| s.model_version).collect();
@@ -622,8 +646,13 @@ mod tests {
             delta_mean: delta.to_vec(),
             delta_std: vec![1.0; s],
         };
-        let info =
-            TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+        let info = TrainingInfo {
+            config: TrainConfig::default(),
+            data_range: None,
+            train_rows: 0,
+            validation_rows: 0,
+            metrics: None,
+        };
         Ensemble::new(names, shape, normalisation, vec![member], EnsembleMode::SingleNetwork, info).unwrap()
     }
 
@@ -656,9 +685,8 @@ mod tests {
         let mut building = mb2c_testkit::building("embedded", 1);
         building.episode_steps = 4;
         let observations = (0..5).map(|t| (t, observation(t))).collect();
-        let forecasts = (0..4)
-            .map(|t| (t, Forecast { stamp: stamp(t), steps: vec![observation(t + 1).environment; 2] }))
-            .collect();
+        let forecasts =
+            (0..4).map(|t| (t, Forecast { stamp: stamp(t), steps: vec![observation(t + 1).environment; 2] })).collect();
         let actions = (0..4)
             .map(|t| {
                 let (h, c) = if t + 1 >= 2 { (21.1, 23.3) } else { (18.3, 26.7) };
@@ -740,7 +768,12 @@ mod tests {
             let version = if t >= 2 { 2 } else { 1 };
             let delta = if version == 1 { [0.5, 0.0, 0.0, 0.0, 0.0] } else { [0.0, 0.0, 0.1, 0.2, 0.0] };
             state.iter_mut().zip(delta).for_each(|(s, d)| *s += d);
-            let prediction = Prediction { stamp: stamp(t), model_version: version, predicted_state: state, member_predictions: Vec::new() };
+            let prediction = Prediction {
+                stamp: stamp(t),
+                model_version: version,
+                predicted_state: state,
+                member_predictions: Vec::new(),
+            };
             recorded.predictions.insert(t, prediction);
         }
         let in_use = model("in use", constant_delta_model([0.5, 0.0, 0.0, 0.0, 0.0]), true);

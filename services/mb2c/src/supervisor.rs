@@ -16,10 +16,18 @@ use std::time::{Duration, Instant};
 /// What happened to a child.
 #[derive(Debug)]
 pub enum ChildEvent {
-    Exited { service: String, status: ExitStatus },
+    Exited {
+        service: String,
+        status: ExitStatus,
+    },
     /// The service printed [`mb2c_scenario::READY_LINE`]: all its ports exist.
-    Ready { service: String },
-    Log { service: String, line: String },
+    Ready {
+        service: String,
+    },
+    Log {
+        service: String,
+        line: String,
+    },
 }
 
 /// Human-readable exit status: "exit code 3", "signal 9 (SIGKILL)".

@@ -9,9 +9,9 @@ use crate::cost::Cost;
 use crate::noise::NoiseStd;
 use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes, project_sequence};
 use crate::policy::BasePolicy;
-use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
 use crate::warm::{MeanSequence, WarmStart};
+use mb2c_control::RuleBased as CampusRule;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct CemConfig {
@@ -177,7 +177,8 @@ impl<C: Cost, P: BasePolicy> Planner for Cem<C, P> {
             let evaluation =
                 self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence| {
                     let mut rng = key.rng(iteration, k);
-                    for ((out, m), s) in sequence.chunks_exact_mut(2).zip(mean.chunks_exact(2)).zip(std.chunks_exact(2)) {
+                    for ((out, m), s) in sequence.chunks_exact_mut(2).zip(mean.chunks_exact(2)).zip(std.chunks_exact(2))
+                    {
                         let heating = m[0] + s[0] * rng.sample::<f64, _>(StandardNormal);
                         let cooling = m[1] + s[1] * rng.sample::<f64, _>(StandardNormal);
                         let (heating, cooling) = bounds.project(heating, cooling);

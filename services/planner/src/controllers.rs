@@ -43,7 +43,8 @@ pub fn build(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<Box<dyn
         )?),
         ControllerKind::Cem => Box::new(Cem::new(cem_config(scenario), zones, reward_cost(scenario)?)?),
         ControllerKind::Ppo => {
-            let path = scenario.controller.policy.as_deref().ok_or_else(|| anyhow::anyhow!("controller.policy is missing"))?;
+            let path =
+                scenario.controller.policy.as_deref().ok_or_else(|| anyhow::anyhow!("controller.policy is missing"))?;
             Box::new(PpoPlanner::load(path, info, horizon)?)
         }
     })
@@ -64,7 +65,9 @@ pub fn exploration_config(scenario: &Scenario) -> ExplorationConfig {
 /// The scenario's `[baseline]` rule-based policy, checked against the building's setpoint bounds.
 fn baseline(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<CampusRule> {
     let policy = CampusRule::from_scenario(&scenario.baseline);
-    policy.check(&info.bounds).map_err(|e| anyhow::anyhow!("[baseline] outside the building's setpoint bounds: {e}"))?;
+    policy
+        .check(&info.bounds)
+        .map_err(|e| anyhow::anyhow!("[baseline] outside the building's setpoint bounds: {e}"))?;
     Ok(policy)
 }
 
@@ -158,7 +161,12 @@ impl ControlCore {
 
     /// Plans the step of `forecast` (whose observation is `obs`) and returns the action to send
     /// and the planner's output (for the `plan` message).
-    pub fn decide(&mut self, obs: &Observation, forecast: &Forecast, clock: Option<Clock<'_>>) -> anyhow::Result<(Action, &PlanOutput)> {
+    pub fn decide(
+        &mut self,
+        obs: &Observation,
+        forecast: &Forecast,
+        clock: Option<Clock<'_>>,
+    ) -> anyhow::Result<(Action, &PlanOutput)> {
         anyhow::ensure!(
             obs.stamp.step == forecast.stamp.step,
             "observation of step {} paired with the forecast of step {}",

@@ -3,7 +3,9 @@
 
 use mb2c_model::{Ensemble, ShapeError};
 
-use crate::rollout::{RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
+use crate::rollout::{
+    RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats,
+};
 
 /// An [`Ensemble`] with the two buffers a rollout call lends out (grown to the largest request
 /// seen, then reused).
@@ -20,11 +22,7 @@ impl EnsembleRollout {
     pub fn new(mut ensemble: Ensemble, version: u64, max_samples: usize, max_horizon: usize) -> Self {
         ensemble.prepare_rollouts(max_samples);
         let dims = dims_of(&ensemble);
-        Self {
-            buffers: RolloutBuffers::for_steps(max_samples * max_horizon, dims),
-            ensemble,
-            version,
-        }
+        Self { buffers: RolloutBuffers::for_steps(max_samples * max_horizon, dims), ensemble, version }
     }
     pub fn ensemble(&self) -> &Ensemble {
         &self.ensemble
@@ -66,7 +64,14 @@ impl RolloutModel for EnsembleRollout {
         request.check(dims)?;
         let (actions, predicted) = self.buffers.prepare(request, dims, io);
         self.ensemble
-            .rollout_into(request.initial_state, request.environment, actions, request.samples, request.horizon, predicted)
+            .rollout_into(
+                request.initial_state,
+                request.environment,
+                actions,
+                request.samples,
+                request.horizon,
+                predicted,
+            )
             .map_err(shape_error)?;
         io.read_predictions(predicted);
         Ok(RolloutStats { model_version: self.version, bus_ns: None })
@@ -93,8 +98,13 @@ mod tests {
             delta_mean: vec![0.0; states],
             delta_std: vec![1.0; states],
         };
-        let info =
-            TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+        let info = TrainingInfo {
+            config: TrainConfig::default(),
+            data_range: None,
+            train_rows: 0,
+            validation_rows: 0,
+            metrics: None,
+        };
         Ensemble::new(names, shape, normalisation, members, EnsembleMode::Uniform, info).unwrap()
     }
 

@@ -45,7 +45,11 @@ impl Planner for Exploration {
         let horizon = check_input(input, model.dims(), self.zones, self.horizon)?;
         let zones = self.zones;
         for (t, row) in self.sequence[..horizon * 2 * zones].chunks_exact_mut(2 * zones).enumerate() {
-            self.explorer.decide(input.step + t as u64, &input.occupied[t * zones..(t + 1) * zones], &mut self.step_setpoints);
+            self.explorer.decide(
+                input.step + t as u64,
+                &input.occupied[t * zones..(t + 1) * zones],
+                &mut self.step_setpoints,
+            );
             for (pair, (&h, &c)) in
                 row.chunks_exact_mut(2).zip(self.step_setpoints.heating_c.iter().zip(&self.step_setpoints.cooling_c))
             {
@@ -90,15 +94,8 @@ mod tests {
         let mut expected = Setpoints::default();
         for step in 0..200u64 {
             let occupied: Vec<bool> = (0..horizon * zones).map(|i| (step as usize + i / zones) % 96 >= 32).collect();
-            let input = PlanInput {
-                step,
-                state: &state,
-                forecast_env: &env,
-                occupied: &occupied,
-                bounds,
-                zones,
-                clock: None,
-            };
+            let input =
+                PlanInput { step, state: &state, forecast_env: &env, occupied: &occupied, bounds, zones, clock: None };
             let out = planner.plan(&input, &mut model).unwrap();
             for t in 0..horizon {
                 explorer.decide(step + t as u64, &occupied[t * zones..(t + 1) * zones], &mut expected);

@@ -26,7 +26,9 @@
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 
-use crate::rollout::{RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
+use crate::rollout::{
+    RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats,
+};
 use mb2c_building::{EmbeddedSimulator, Snapshot};
 use mb2c_msgs::layout::{ZONE_STATE_VARIABLES, zone_state_values};
 use mb2c_msgs::{BuildingInfo, Layout, Observation, Setpoints};

@@ -54,9 +54,7 @@ pub use exploration::Exploration;
 pub use ground_truth::GroundTruthRollouts;
 pub use mppi::{Mppi, MppiConfig};
 pub use noise::NoiseStd;
-pub use plan::{
-    Clock, CostStats, PlanError, PlanInput, PlanInputBuffers, PlanOutput, Planner, Timing, check_bounds,
-};
+pub use plan::{Clock, CostStats, PlanError, PlanInput, PlanInputBuffers, PlanOutput, Planner, Timing, check_bounds};
 pub use policy::BasePolicy;
 pub use ppo::PpoPlanner;
 pub use rollout::{

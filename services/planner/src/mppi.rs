@@ -34,9 +34,9 @@ use crate::cost::Cost;
 use crate::noise::NoiseStd;
 use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes, project_sequence};
 use crate::policy::BasePolicy;
-use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
 use crate::warm::{MeanSequence, WarmStart};
+use mb2c_control::RuleBased as CampusRule;
 
 /// Largest action vector the correlated noise supports (its recursion state lives on the stack).
 const MAX_ACTION: usize = 64;
@@ -46,7 +46,15 @@ const MAX_ACTION: usize = 64;
 /// ρ = 0 is white noise). Calls `f(i, ε)` for i over the `horizon × action` values in order.
 /// Sampling and the raw-noise update both draw through here, so they see the same ε.
 #[inline]
-fn perturbation(key: &NoiseKey, iteration: u32, k: usize, sigma: &[f64], rho: f64, len: usize, mut f: impl FnMut(usize, f64)) {
+fn perturbation(
+    key: &NoiseKey,
+    iteration: u32,
+    k: usize,
+    sigma: &[f64],
+    rho: f64,
+    len: usize,
+    mut f: impl FnMut(usize, f64),
+) {
     let mut rng = key.rng(iteration, k);
     let action = sigma.len();
     let mut previous = [0.0f64; MAX_ACTION];
@@ -142,18 +150,27 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
     pub fn with_policy(config: MppiConfig, zones: usize, cost: C, policy: P) -> Result<Self, PlanError> {
         check_sizes(zones, ("mppi.horizon", config.horizon), Some(("mppi.samples", config.samples)))?;
         if !(config.temperature.is_finite() && config.temperature > 0.0) {
-            return Err(PlanError::config("mppi.temperature", format!("{} is not a positive number", config.temperature)));
+            return Err(PlanError::config(
+                "mppi.temperature",
+                format!("{} is not a positive number", config.temperature),
+            ));
         }
         if config.iterations == 0 {
             return Err(PlanError::config("mppi.iterations", "at least one iteration"));
         }
         if !(0.0..1.0).contains(&config.noise_correlation) {
-            return Err(PlanError::config("mppi.noise_correlation", format!("{} is not within [0, 1)", config.noise_correlation)));
+            return Err(PlanError::config(
+                "mppi.noise_correlation",
+                format!("{} is not within [0, 1)", config.noise_correlation),
+            ));
         }
         if let Some(target) = config.target_ess
             && !(target.is_finite() && target >= 1.0 && target <= config.samples as f64)
         {
-            return Err(PlanError::config("mppi.target_ess", format!("{target} is not within 1..=samples ({})", config.samples)));
+            return Err(PlanError::config(
+                "mppi.target_ess",
+                format!("{target} is not within 1..=samples ({})", config.samples),
+            ));
         }
         if 2 * zones > MAX_ACTION {
             return Err(PlanError::config("zones", format!("{zones} zones: at most {} supported", MAX_ACTION / 2)));
@@ -318,13 +335,8 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         for iteration in 0..self.config.iterations {
             let (mean, sigma) = (&self.mean.values()[..horizon * action], &self.sigma);
             let rho = self.config.noise_correlation;
-            let evaluation = self.batch.evaluate(
-                model,
-                &self.cost,
-                &problem,
-                iteration,
-                &mut watch,
-                |k, sequence| {
+            let evaluation =
+                self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence| {
                     // Perturb, then project each (heating, cooling) pair once both are drawn.
                     let mut heating = 0.0;
                     perturbation(&key, iteration, k, sigma, rho, sequence.len(), |i, e| {
@@ -337,8 +349,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
                             sequence[i] = c as f32;
                         }
                     });
-                },
-            )?;
+                })?;
             (ess, lambda) = self.weigh(samples);
             self.update(samples, horizon, &bounds, &key, iteration);
             last = Some(evaluation);

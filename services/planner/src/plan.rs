@@ -252,7 +252,9 @@ pub enum PlanError {
     Cost(String),
     #[error("rollout failed in iteration {iteration}: {source}")]
     Rollout { iteration: u32, source: RolloutError },
-    #[error("iteration {iteration}: all {samples} sampled trajectories have a non-finite cost (the model predicted NaN or infinity)")]
+    #[error(
+        "iteration {iteration}: all {samples} sampled trajectories have a non-finite cost (the model predicted NaN or infinity)"
+    )]
     AllSamplesInvalid { iteration: u32, samples: usize },
     #[error("the planned action violates the bounds: {0}")]
     Infeasible(#[from] SetpointError),
@@ -305,10 +307,16 @@ pub fn check_bounds(b: &SetpointBounds) -> Result<(), PlanError> {
         return Err(PlanError::Bounds(format!("every limit must be finite: {b:?}")));
     }
     if b.heating_min_c > b.heating_max_c {
-        return Err(PlanError::Bounds(format!("heating_min_c {} > heating_max_c {}", b.heating_min_c, b.heating_max_c)));
+        return Err(PlanError::Bounds(format!(
+            "heating_min_c {} > heating_max_c {}",
+            b.heating_min_c, b.heating_max_c
+        )));
     }
     if b.cooling_min_c > b.cooling_max_c {
-        return Err(PlanError::Bounds(format!("cooling_min_c {} > cooling_max_c {}", b.cooling_min_c, b.cooling_max_c)));
+        return Err(PlanError::Bounds(format!(
+            "cooling_min_c {} > cooling_max_c {}",
+            b.cooling_min_c, b.cooling_max_c
+        )));
     }
     if b.min_deadband_k < 0.0 {
         return Err(PlanError::Bounds(format!("min_deadband_k {} is negative", b.min_deadband_k)));
@@ -333,12 +341,16 @@ pub(crate) fn check_input(
     if input.zones != zones {
         return Err(PlanError::input("zones", format!("{} zones, the planner was built for {zones}", input.zones)));
     }
-    let expected = RolloutDims { state: dims.state, action: 2 * zones, environment: ENVIRONMENT_VARIABLES.len() + zones };
+    let expected =
+        RolloutDims { state: dims.state, action: 2 * zones, environment: ENVIRONMENT_VARIABLES.len() + zones };
     if dims.action != expected.action || dims.environment != expected.environment {
         return Err(PlanError::ModelDims { expected, got: dims });
     }
     if input.state.len() != dims.state {
-        return Err(PlanError::input("state", format!("{} values, the model's state has {}", input.state.len(), dims.state)));
+        return Err(PlanError::input(
+            "state",
+            format!("{} values, the model's state has {}", input.state.len(), dims.state),
+        ));
     }
     if let Some(i) = input.state.iter().position(|v| !v.is_finite()) {
         return Err(PlanError::input("state", format!("value {i} is {}", input.state[i])));

@@ -52,7 +52,10 @@ impl Planner for PpoPlanner {
     fn plan(&mut self, input: &PlanInput<'_>, _model: &mut dyn RolloutModel) -> Result<&PlanOutput, PlanError> {
         let watch = Stopwatch::start(input.clock);
         if input.zones != self.zones {
-            return Err(PlanError::input("zones", format!("{} zones, the policy was trained for {}", input.zones, self.zones)));
+            return Err(PlanError::input(
+                "zones",
+                format!("{} zones, the policy was trained for {}", input.zones, self.zones),
+            ));
         }
         if let Some(i) = input.state.iter().position(|v| !v.is_finite()) {
             return Err(PlanError::input("state", format!("value {i} is {}", input.state[i])));

@@ -50,13 +50,25 @@ fn layout(dims: RolloutDims, samples: usize, horizon: usize) -> RolloutLayout {
 impl RemoteRollouts {
     /// A client of the domain's rollout service, with buffers for up to `max_samples ×
     /// max_horizon` per request; each call waits at most `timeout` for its response.
-    pub fn connect(bus: &Bus, dims: RolloutDims, max_samples: usize, max_horizon: usize, timeout: Duration) -> Result<Self, BusError> {
+    pub fn connect(
+        bus: &Bus,
+        dims: RolloutDims,
+        max_samples: usize,
+        max_horizon: usize,
+        timeout: Duration,
+    ) -> Result<Self, BusError> {
         let client = bus.batch_client(qos::ROLLOUT_SERVICE, batch_config(dims, max_samples, max_horizon))?;
         Ok(Self::new(client, dims, max_samples, max_horizon, timeout))
     }
 
     /// Over an existing client (its request segment must fit `max_samples × max_horizon`).
-    pub fn new(client: BatchClient, dims: RolloutDims, max_samples: usize, max_horizon: usize, timeout: Duration) -> Self {
+    pub fn new(
+        client: BatchClient,
+        dims: RolloutDims,
+        max_samples: usize,
+        max_horizon: usize,
+        timeout: Duration,
+    ) -> Self {
         Self { client, dims, max_samples, max_horizon, timeout, expected_version: 0 }
     }
 
@@ -88,7 +100,12 @@ impl RolloutModel for RemoteRollouts {
         request.check(self.dims)?;
         let (samples, horizon) = (request.samples, request.horizon);
         if samples > self.max_samples || horizon > self.max_horizon {
-            return Err(RolloutError::Capacity { samples, horizon, max_samples: self.max_samples, max_horizon: self.max_horizon });
+            return Err(RolloutError::Capacity {
+                samples,
+                horizon,
+                max_samples: self.max_samples,
+                max_horizon: self.max_horizon,
+            });
         }
         if self.client.in_flight() {
             // The answer to an earlier request that timed out: it is of no use any more.
@@ -106,7 +123,8 @@ impl RolloutModel for RemoteRollouts {
             env_dim: self.dims.environment as u32,
             ..RolloutHeader::default()
         };
-        let mut loan = self.client.loan_request(header, layout.request_len()).map_err(bus_err("cannot loan a rollout request"))?;
+        let mut loan =
+            self.client.loan_request(header, layout.request_len()).map_err(bus_err("cannot loan a rollout request"))?;
         {
             let (state, env, actions) = layout
                 .split_request_mut(loan.payload_mut())
@@ -145,7 +163,11 @@ impl RolloutModel for RemoteRollouts {
         }
         let predicted = response.data();
         if predicted.len() != layout.response_len() {
-            return Err(RolloutError::Length { what: "predicted states from the predictor", expected: layout.response_len(), got: predicted.len() });
+            return Err(RolloutError::Length {
+                what: "predicted states from the predictor",
+                expected: layout.response_len(),
+                got: predicted.len(),
+            });
         }
         io.read_predictions(predicted);
         drop(response);

@@ -105,7 +105,9 @@ pub enum RolloutError {
     Length { what: &'static str, expected: usize, got: usize },
     #[error("rollout requested with {samples} samples and a horizon of {horizon}: both must be at least 1")]
     Empty { samples: usize, horizon: usize },
-    #[error("rollout of {samples} samples × {horizon} steps exceeds the model's capacity of {max_samples} × {max_horizon}")]
+    #[error(
+        "rollout of {samples} samples × {horizon} steps exceeds the model's capacity of {max_samples} × {max_horizon}"
+    )]
     Capacity { samples: usize, horizon: usize, max_samples: usize, max_horizon: usize },
     /// The model broke the call protocol (did not write the actions or return the predictions).
     #[error("rollout model broke the protocol: {0}")]
@@ -305,7 +307,12 @@ impl RolloutBuffers {
 
     /// Sized for a checked `request`, with its actions copied in from `io`: (actions, the
     /// trajectories to fill in).
-    pub fn prepare(&mut self, request: &RolloutRequest<'_>, dims: RolloutDims, io: &mut dyn RolloutIo) -> (&[f32], &mut [f32]) {
+    pub fn prepare(
+        &mut self,
+        request: &RolloutRequest<'_>,
+        dims: RolloutDims,
+        io: &mut dyn RolloutIo,
+    ) -> (&[f32], &mut [f32]) {
         let (n_actions, n_states) = (request.action_len(dims), request.predicted_len(dims));
         if self.actions.len() < n_actions {
             self.actions.resize(n_actions, 0.0);
@@ -385,7 +392,11 @@ impl RolloutModel for NoModel {
     fn dims(&self) -> RolloutDims {
         self.dims
     }
-    fn rollout(&mut self, _request: &RolloutRequest<'_>, _io: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError> {
+    fn rollout(
+        &mut self,
+        _request: &RolloutRequest<'_>,
+        _io: &mut dyn RolloutIo,
+    ) -> Result<RolloutStats, RolloutError> {
         Err(RolloutError::Model("no dynamics model is configured for this controller".into()))
     }
 }
@@ -421,7 +432,11 @@ mod tests {
         let mut model = DynamicsRollout::new(Accumulate);
         let mut predicted = [0.0; 12];
         let stats = model
-            .rollout_copy(&request(&[0.0, 5.0], &[0.5, 0.0, 0.0], 2, 3), &[1.0, 2.0, 3.0, 10.0, 20.0, 30.0], &mut predicted)
+            .rollout_copy(
+                &request(&[0.0, 5.0], &[0.5, 0.0, 0.0], 2, 3),
+                &[1.0, 2.0, 3.0, 10.0, 20.0, 30.0],
+                &mut predicted,
+            )
             .unwrap();
         assert_eq!(stats.model_version, 7);
         assert_eq!(predicted, [1.5, 6.0, 3.5, 7.0, 6.5, 8.0, 10.5, 6.0, 30.5, 7.0, 60.5, 8.0]);

@@ -5,8 +5,8 @@ use crate::batch::{Problem, SampleBatch};
 use crate::cost::Cost;
 use crate::plan::{PlanError, PlanInput, PlanOutput, Planner, Stopwatch, check_input, check_sizes};
 use crate::policy::BasePolicy;
-use mb2c_control::RuleBased as CampusRule;
 use crate::rollout::RolloutModel;
+use mb2c_control::RuleBased as CampusRule;
 
 /// Applies the base policy to each forecast step. The model is called only if an evaluation
 /// cost was given (to report the predicted cost of the rule-based sequence on equal terms with

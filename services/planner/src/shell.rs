@@ -5,8 +5,8 @@
 //! ends, or cleanly on SIGINT/SIGTERM.
 
 use crate::controllers::{self, ControlCore};
-use crate::plan::PlanOutput;
 use crate::ground_truth::GroundTruthRollouts;
+use crate::plan::PlanOutput;
 use crate::remote::RemoteRollouts;
 use crate::rollout::{RolloutDims, RolloutModel};
 use anyhow::{Context, bail};
@@ -193,7 +193,10 @@ fn rollout_model(
             let batch = scenario.controller.rollout_batch();
             let remote = RemoteRollouts::connect(bus, dims, batch.samples, batch.horizon, timeout)?;
             if !remote.wait_for_server(startup)? {
-                bail!("no predictor serves rollouts within {} ms (start `mb2c service predictor` first)", startup.as_millis());
+                bail!(
+                    "no predictor serves rollouts within {} ms (start `mb2c service predictor` first)",
+                    startup.as_millis()
+                );
             }
             Ok(Some(Box::new(remote)))
         }

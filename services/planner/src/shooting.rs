@@ -36,7 +36,11 @@ pub struct RandomShooting<C> {
 
 impl<C: Cost> RandomShooting<C> {
     pub fn new(config: RandomShootingConfig, zones: usize, cost: C) -> Result<Self, PlanError> {
-        check_sizes(zones, ("random_shooting.horizon", config.horizon), Some(("random_shooting.samples", config.samples)))?;
+        check_sizes(
+            zones,
+            ("random_shooting.horizon", config.horizon),
+            Some(("random_shooting.samples", config.samples)),
+        )?;
         let action = 2 * zones;
         Ok(Self {
             batch: SampleBatch::new(config.samples, config.horizon, action),

@@ -5,14 +5,11 @@
 
 mod common;
 
-
 use common::{Linear, Problem, model};
 use mb2c_msgs::SetpointBounds;
 use mb2c_planner::{
     Cem, CemConfig, Mppi, MppiConfig, NoiseStd, Planner, RandomShooting, RandomShootingConfig, RuleBased, WarmStart,
 };
-
-
 
 #[global_allocator]
 static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
@@ -41,8 +38,17 @@ fn steady_state_plans_do_not_allocate() {
     let mut planners: Vec<Box<dyn Planner + Send>> = vec![
         Box::new(Mppi::new(mppi_config, 2, cost.clone()).unwrap()),
         Box::new(Mppi::new(adapted, 2, cost.clone()).unwrap()),
-        Box::new(Cem::new(CemConfig { samples: 300, horizon, elites: 30, iterations: 2, ..CemConfig::default() }, 2, cost.clone()).unwrap()),
-        Box::new(RandomShooting::new(RandomShootingConfig { samples: 300, horizon, seed: 1 }, 2, cost.clone()).unwrap()),
+        Box::new(
+            Cem::new(
+                CemConfig { samples: 300, horizon, elites: 30, iterations: 2, ..CemConfig::default() },
+                2,
+                cost.clone(),
+            )
+            .unwrap(),
+        ),
+        Box::new(
+            RandomShooting::new(RandomShootingConfig { samples: 300, horizon, seed: 1 }, 2, cost.clone()).unwrap(),
+        ),
         Box::new(RuleBased::new(2, horizon).unwrap().evaluated_with(cost)),
     ];
     // Run inside the pool, so that the parallel loops use the workers' own queues rather than

@@ -7,12 +7,12 @@ use std::cell::Cell;
 use std::sync::atomic::Ordering;
 
 use common::{Linear, Problem, max_abs_diff, model};
-use mb2c_msgs::{SetpointBounds, Setpoints, Stamp};
 use mb2c_control::Reward;
+use mb2c_msgs::{SetpointBounds, Setpoints, Stamp};
 use mb2c_planner::{
-    BatchDynamics, RewardCost, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoModel, NoiseStd, PlanError, PlanOutput,
-    Planner, QuadraticCost, RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, RolloutIo, RolloutModel,
-    RolloutRequest, RolloutStats, RuleBased, StepView, WarmStart,
+    BatchDynamics, Cem, CemConfig, DynamicsRollout, Mppi, MppiConfig, NoModel, NoiseStd, PlanError, PlanOutput,
+    Planner, QuadraticCost, RandomShooting, RandomShootingConfig, RewardCost, RolloutDims, RolloutError, RolloutIo,
+    RolloutModel, RolloutRequest, RolloutStats, RuleBased, StepView, WarmStart,
 };
 
 const Q: f64 = 1.0;
@@ -169,8 +169,20 @@ fn random_shooting_approaches_the_optimum_as_samples_grow() {
 fn awkward_bounds() -> [SetpointBounds; 3] {
     [
         SetpointBounds::default(),
-        SetpointBounds { heating_min_c: 19.0, heating_max_c: 23.5, cooling_min_c: 21.0, cooling_max_c: 24.0, min_deadband_k: 1.0 },
-        SetpointBounds { heating_min_c: 20.0, heating_max_c: 21.0, cooling_min_c: 20.5, cooling_max_c: 21.5, min_deadband_k: 0.5 },
+        SetpointBounds {
+            heating_min_c: 19.0,
+            heating_max_c: 23.5,
+            cooling_min_c: 21.0,
+            cooling_max_c: 24.0,
+            min_deadband_k: 1.0,
+        },
+        SetpointBounds {
+            heating_min_c: 20.0,
+            heating_max_c: 21.0,
+            cooling_min_c: 20.5,
+            cooling_max_c: 21.5,
+            min_deadband_k: 0.5,
+        },
     ]
 }
 
@@ -206,7 +218,8 @@ fn no_sample_and_no_plan_ever_leaves_the_bounds() {
                 ..CemConfig::default()
             };
             let mut cem = Cem::new(cem_config, 2, cost.clone()).unwrap();
-            let mut rs = RandomShooting::new(RandomShootingConfig { samples: 64, horizon, seed }, 2, cost.clone()).unwrap();
+            let mut rs =
+                RandomShooting::new(RandomShootingConfig { samples: 64, horizon, seed }, 2, cost.clone()).unwrap();
             for step in 0..3 {
                 let input = problem.input(step);
                 check_sequence(mppi.plan(&input, &mut rollout).unwrap(), &bounds);
@@ -579,9 +592,7 @@ fn mppi_on_the_papers_reward_heats_occupied_zones_and_sets_back_empty_ones() {
     assert!(out.setpoints.heating_c[0] > 21.8, "{:?}", out.setpoints);
     assert!(out.setpoints.heating_c[1] < 18.8, "{:?}", out.setpoints);
     let rule_cost = {
-        let mut rule = RuleBased::new(zones, horizon)
-            .unwrap()
-            .evaluated_with(RewardCost::new(&Reward::PAPER).unwrap());
+        let mut rule = RuleBased::new(zones, horizon).unwrap().evaluated_with(RewardCost::new(&Reward::PAPER).unwrap());
         rule.plan(&input, &mut rollout).unwrap().cost.unwrap().min
     };
     assert!(out.cost.unwrap().min < rule_cost, "MPPI {:?} vs rule-based {rule_cost}", out.cost);
@@ -625,4 +636,3 @@ fn mppi_stays_on_a_cheapest_bound_with_flat_weights() {
     assert!(raw < floor + 0.1, "raw-noise update: mean heating setpoint {raw}");
     assert!(projected > raw + 0.2, "projected update {projected} should show the bias (raw {raw})");
 }
-

@@ -22,12 +22,11 @@ pub mod order;
 pub mod shell;
 
 use mb2c_model::{
-    Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames,
-    WeightingConfig,
+    Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames, WeightingConfig,
 };
 use mb2c_msgs::{
-    Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction, RolloutHeader,
-    RolloutLayout, rollout_status,
+    Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction, RolloutHeader, RolloutLayout,
+    rollout_status,
 };
 use mb2c_scenario::{Scenario, Weighting};
 
@@ -59,10 +58,7 @@ impl PredictorSettings {
 
 impl Default for PredictorSettings {
     fn default() -> Self {
-        Self {
-            mode: EnsembleMode::Weighted,
-            weighting: WeightingConfig::default(),
-        }
+        Self { mode: EnsembleMode::Weighted, weighting: WeightingConfig::default() }
     }
 }
 
@@ -85,10 +81,7 @@ pub enum PredictorError {
         source: Box<LayoutMismatch>,
     },
     #[error("{message}: {field}")]
-    Message {
-        message: String,
-        field: &'static str,
-    },
+    Message { message: String, field: &'static str },
 }
 
 /// A rollout request that cannot be served, with the status answered to the client.
@@ -106,37 +99,22 @@ impl ServeError {
 }
 
 /// Reads a model file's bytes and checks that it fits `info`'s building.
-pub fn load_model(
-    bytes: &[u8],
-    origin: &str,
-    version: u64,
-    info: &BuildingInfo,
-) -> Result<Ensemble, PredictorError> {
-    let model = Ensemble::from_bytes(bytes).map_err(|source| PredictorError::ModelFile {
-        origin: origin.into(),
-        source,
-    })?;
+pub fn load_model(bytes: &[u8], origin: &str, version: u64, info: &BuildingInfo) -> Result<Ensemble, PredictorError> {
+    let model =
+        Ensemble::from_bytes(bytes).map_err(|source| PredictorError::ModelFile { origin: origin.into(), source })?;
     check_model(&model, origin, version, info)?;
     Ok(model)
 }
 
 /// Errors if `model` was trained for other variables than `info`'s building has.
-pub fn check_model(
-    model: &Ensemble,
-    origin: &str,
-    version: u64,
-    info: &BuildingInfo,
-) -> Result<(), PredictorError> {
+pub fn check_model(model: &Ensemble, origin: &str, version: u64, info: &BuildingInfo) -> Result<(), PredictorError> {
     let expected = expected_names(info);
-    model
-        .names()
-        .check_matches(&expected)
-        .map_err(|source| PredictorError::Layout {
-            origin: origin.into(),
-            version,
-            building: info.building.clone(),
-            source: Box::new(source),
-        })
+    model.names().check_matches(&expected).map_err(|source| PredictorError::Layout {
+        origin: origin.into(),
+        version,
+        building: info.building.clone(),
+        source: Box::new(source),
+    })
 }
 
 fn expected_names(info: &BuildingInfo) -> VariableNames {
@@ -290,9 +268,7 @@ impl PredictorCore {
         let s = self.layout.state_dim();
         let scored = match &self.observed {
             Some(prev) if prev.step + 1 == step && step > 0 => {
-                if obs.applied.zones() != self.layout.zones
-                    || obs.environment.occupied.len() != self.layout.zones
-                {
+                if obs.applied.zones() != self.layout.zones || obs.environment.occupied.len() != self.layout.zones {
                     return Err(PredictorError::Message {
                         message: format!(
                             "observation of step {step} has setpoints or occupancy for the wrong number of zones"
@@ -302,29 +278,13 @@ impl PredictorCore {
                 }
                 self.layout.write_action(&obs.applied, &mut self.action);
                 self.layout.write_environment(&obs.environment, &mut self.environment);
-                self.member_predictions
-                    .resize(self.model.member_count() * s, 0.0);
+                self.member_predictions.resize(self.model.member_count() * s, 0.0);
                 self.model
-                    .predict_members_into(
-                        &prev.state,
-                        &self.action,
-                        &self.environment,
-                        &mut self.member_predictions,
-                    )
-                    .map_err(|e| PredictorError::Message {
-                        message: format!("step {step}: {e}"),
-                        field: "model",
-                    })?;
+                    .predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions)
+                    .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "model" })?;
                 self.weighter
-                    .record_prediction(
-                        &self.member_predictions,
-                        &self.next_state,
-                        self.model.delta_std(),
-                    )
-                    .map_err(|e| PredictorError::Message {
-                        message: format!("step {step}: {e}"),
-                        field: "weights",
-                    })?;
+                    .record_prediction(&self.member_predictions, &self.next_state, self.model.delta_std())
+                    .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "weights" })?;
                 true
             }
             _ => false,
@@ -337,12 +297,7 @@ impl PredictorCore {
                 o.step = step;
                 o.state.copy_from_slice(&self.next_state);
             }
-            None => {
-                self.observed = Some(Observed {
-                    step,
-                    state: self.next_state.clone(),
-                })
-            }
+            None => self.observed = Some(Observed { step, state: self.next_state.clone() }),
         }
         Ok(EnsembleWeights {
             stamp: obs.stamp.clone(),
@@ -355,21 +310,14 @@ impl PredictorCore {
     /// The one-step prediction of s_{t+1} from the last observation s_t, the planner's action for
     /// step t and the environment of step t (`forecast.steps[0]`). `None` if the last
     /// observation is not of step t (the action came too late).
-    pub fn predict(
-        &mut self,
-        forecast: &Forecast,
-        action: &Action,
-    ) -> Result<Option<Prediction>, PredictorError> {
+    pub fn predict(&mut self, forecast: &Forecast, action: &Action) -> Result<Option<Prediction>, PredictorError> {
         let step = action.stamp.step;
         let Some(prev) = self.observed.as_ref().filter(|o| o.step == step) else {
             return Ok(None);
         };
         if forecast.stamp.step != step {
             return Err(PredictorError::Message {
-                message: format!(
-                    "forecast of step {} paired with the action of step {step}",
-                    forecast.stamp.step
-                ),
+                message: format!("forecast of step {} paired with the action of step {step}", forecast.stamp.step),
                 field: "forecast.stamp.step",
             });
         }
@@ -379,65 +327,37 @@ impl PredictorCore {
                 field: "forecast.steps",
             });
         };
-        if action.setpoints.zones() != self.layout.zones || env.occupied.len() != self.layout.zones
-        {
+        if action.setpoints.zones() != self.layout.zones || env.occupied.len() != self.layout.zones {
             return Err(PredictorError::Message {
-                message: format!(
-                    "step {step}: setpoints or occupancy for the wrong number of zones"
-                ),
+                message: format!("step {step}: setpoints or occupancy for the wrong number of zones"),
                 field: "action.setpoints / forecast.steps[0].occupied",
             });
         }
         self.layout.write_action(&action.setpoints, &mut self.action);
         self.layout.write_environment(env, &mut self.environment);
         let s = self.layout.state_dim();
-        self.member_predictions
-            .resize(self.model.member_count() * s, 0.0);
+        self.member_predictions.resize(self.model.member_count() * s, 0.0);
         let model_err = |e: mb2c_model::ShapeError| PredictorError::Message {
             message: format!("step {step}: {e}"),
             field: "model",
         };
         self.model
-            .predict_members_into(
-                &prev.state,
-                &self.action,
-                &self.environment,
-                &mut self.member_predictions,
-            )
+            .predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions)
             .map_err(model_err)?;
-        self.model
-            .predict_into(
-                &prev.state,
-                &self.action,
-                &self.environment,
-                &mut self.combined,
-            )
-            .map_err(model_err)?;
+        self.model.predict_into(&prev.state, &self.action, &self.environment, &mut self.combined).map_err(model_err)?;
         Ok(Some(Prediction {
             stamp: forecast.stamp.clone(),
             model_version: self.version,
             predicted_state: self.combined.iter().map(|&v| f64::from(v)).collect(),
-            member_predictions: self
-                .member_predictions
-                .iter()
-                .map(|&v| f64::from(v))
-                .collect(),
+            member_predictions: self.member_predictions.iter().map(|&v| f64::from(v)).collect(),
         }))
     }
 
     /// Checks a rollout request's header against its payload length, the model and the
     /// capacity; returns its layout.
-    pub fn check_request(
-        &self,
-        header: &RolloutHeader,
-        payload_len: usize,
-    ) -> Result<RolloutLayout, ServeError> {
+    pub fn check_request(&self, header: &RolloutHeader, payload_len: usize) -> Result<RolloutLayout, ServeError> {
         let layout = header.layout();
-        let (s, a, e) = (
-            self.model.state_dim(),
-            self.model.action_dim(),
-            self.model.environment_dim(),
-        );
+        let (s, a, e) = (self.model.state_dim(), self.model.action_dim(), self.model.environment_dim());
         if (layout.state_dim, layout.action_dim, layout.env_dim) != (s, a, e) {
             return Err(ServeError::new(
                 rollout_status::BAD_REQUEST,
@@ -469,23 +389,14 @@ impl PredictorCore {
             ));
         }
         if header.model_version != 0 && header.model_version != self.version {
-            tracing::debug!(
-                wanted = header.model_version,
-                serving = self.version,
-                "request for another model version"
-            );
+            tracing::debug!(wanted = header.model_version, serving = self.version, "request for another model version");
         }
         Ok(layout)
     }
 
     /// Serves one request: runs the rollout straight into `out` (the loaned response payload,
     /// `samples × horizon × S`). No allocation once the buffers fit the batch.
-    pub fn serve(
-        &mut self,
-        header: &RolloutHeader,
-        request: &[f32],
-        out: &mut [f32],
-    ) -> Result<(), ServeError> {
+    pub fn serve(&mut self, header: &RolloutHeader, request: &[f32], out: &mut [f32]) -> Result<(), ServeError> {
         let layout = self.check_request(header, request.len())?;
         if out.len() != layout.response_len() {
             return Err(ServeError::new(
@@ -498,26 +409,17 @@ impl PredictorCore {
                 ),
             ));
         }
-        let (state, env, actions) = layout.split_request(request).ok_or_else(|| {
-            ServeError::new(rollout_status::BAD_REQUEST, "payload does not split".into())
-        })?;
+        let (state, env, actions) = layout
+            .split_request(request)
+            .ok_or_else(|| ServeError::new(rollout_status::BAD_REQUEST, "payload does not split".into()))?;
         if layout.samples > self.max_samples {
             // Still served (the engine grows its buffers), but the sizing was wrong: say so once.
-            tracing::warn!(
-                samples = layout.samples,
-                prepared = self.max_samples,
-                "rollout larger than prepared for"
-            );
+            tracing::warn!(samples = layout.samples, prepared = self.max_samples, "rollout larger than prepared for");
             self.max_samples = layout.samples;
         }
         self.model
             .rollout_into(state, env, actions, layout.samples, layout.horizon, out)
-            .map_err(|e| {
-                ServeError::new(
-                    rollout_status::FAILED,
-                    format!("request {}: {e}", header.request_id),
-                )
-            })?;
+            .map_err(|e| ServeError::new(rollout_status::FAILED, format!("request {}: {e}", header.request_id)))?;
         // A broken model (or weights) must not reach the planner as numbers: say so here.
         if let Some(at) = out.iter().position(|v| !v.is_finite()) {
             let s = layout.state_dim;
@@ -542,11 +444,7 @@ impl PredictorCore {
 }
 
 fn weighter_for(model: &Ensemble, settings: &PredictorSettings) -> EnsembleWeighter {
-    let mode = if model.mode() == EnsembleMode::SingleNetwork {
-        EnsembleMode::SingleNetwork
-    } else {
-        settings.mode
-    };
+    let mode = if model.mode() == EnsembleMode::SingleNetwork { EnsembleMode::SingleNetwork } else { settings.mode };
     EnsembleWeighter::new(mode, model.member_count(), settings.weighting)
 }
 

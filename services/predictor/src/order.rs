@@ -96,11 +96,7 @@ impl StepOrder {
     ) -> Result<(), E> {
         self.counts.actions += 1;
         let step = action.stamp.step;
-        while self
-            .pending_obs
-            .front()
-            .is_some_and(|o| o.stamp.step <= step)
-        {
+        while self.pending_obs.front().is_some_and(|o| o.stamp.step <= step) {
             let obs = self.pending_obs.pop_front().expect("checked");
             self.observe(core, &obs, publish)?;
         }
@@ -156,12 +152,7 @@ impl StepOrder {
             // A lost or reordered observation: the core then only records the state (no score).
             let missing = if step > last { step - last - 1 } else { 1 };
             self.counts.observation_gaps += missing;
-            tracing::warn!(
-                after = last,
-                step,
-                gaps = self.counts.observation_gaps,
-                "observations are not consecutive"
-            );
+            tracing::warn!(after = last, step, gaps = self.counts.observation_gaps, "observations are not consecutive");
         }
         self.last_observed = Some(step);
         // Forecasts of earlier steps can only serve actions that are now too late.

@@ -27,8 +27,8 @@ use anyhow::{Context, bail};
 use mb2c_bus::{BatchConfig, BatchRequest, BatchServer, Bus, Wake, now_ns, qos};
 use mb2c_model::Ensemble;
 use mb2c_msgs::{
-    Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Layout,
-    ModelUpdate, Observation, Prediction, RolloutLayout, rollout_status,
+    Action, BuildingInfo, EnsembleWeights, EpisodeEvent, EpisodeEventKind, Forecast, Layout, ModelUpdate, Observation,
+    Prediction, RolloutLayout, rollout_status,
 };
 use mb2c_scenario::{Scenario, ServiceArgs};
 use std::sync::mpsc;
@@ -75,21 +75,14 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let Some((bytes, origin, version)) = first_model(&scenario, &model_sub, startup)? else {
         return Ok(());
     };
-    let first =
-        Ensemble::from_bytes(&bytes).with_context(|| format!("cannot load the model {origin}"))?;
+    let first = Ensemble::from_bytes(&bytes).with_context(|| format!("cannot load the model {origin}"))?;
     let zones = first.action_dim() / 2;
-    let server = bus.batch_server(
-        qos::ROLLOUT_SERVICE,
-        batch_config(&scenario, Layout::new(zones)),
-    )?;
+    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(&scenario, Layout::new(zones)))?;
     mb2c_scenario::announce_ready(SERVICE);
 
     let info = match building_sub.receive_timeout(startup) {
         Ok(Some(info)) => info,
-        Ok(None) => bail!(
-            "no `building` message from the simulator within {} ms",
-            startup.as_millis()
-        ),
+        Ok(None) => bail!("no `building` message from the simulator within {} ms", startup.as_millis()),
         Err(e) if e.is_termination() => return Ok(()),
         Err(e) => return Err(e.into()),
     };
@@ -97,12 +90,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     let settings = PredictorSettings::from_scenario(&scenario);
     let max_samples = scenario.controller.rollout_batch().samples;
     let mut core = PredictorCore::new(&info, settings, first, version, max_samples)?;
-    tracing::info!(
-        members = core.member_count(),
-        version,
-        zones = info.zones.len(),
-        "serving rollouts"
-    );
+    tracing::info!(members = core.member_count(), version, zones = info.zones.len(), "serving rollouts");
 
     let (mut loads, loader) = start_loader(&info)?;
     let mut order = StepOrder::new();
@@ -115,22 +103,11 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     };
     let inputs = Inputs { obs: &obs_sub, forecast: &forecast_sub, action: &action_sub, model: &model_sub };
     let waiter = bus.waiter()?;
-    let mut set = waiter.attach(&[
-        &obs_sub,
-        &forecast_sub,
-        &action_sub,
-        &model_sub,
-        &episode_sub,
-        &server,
-    ])?;
+    let mut set = waiter.attach(&[&obs_sub, &forecast_sub, &action_sub, &model_sub, &episode_sub, &server])?;
     let turn = Turn { episode: &episode_sub, server: &server, inputs: &inputs };
     loop {
         // Poll the loader often while it works (its answers do not wake the waiter).
-        let timeout = if !loads.pending.is_empty() {
-            Duration::from_millis(20)
-        } else {
-            Duration::from_secs(1)
-        };
+        let timeout = if !loads.pending.is_empty() { Duration::from_millis(20) } else { Duration::from_secs(1) };
         match set.wait(timeout)? {
             Wake::TerminationRequested => break,
             Wake::Timeout | Wake::Ready(_) => {}
@@ -153,20 +130,14 @@ fn first_model(
     startup: Duration,
 ) -> anyhow::Result<Option<(Vec<u8>, String, u64)>> {
     if let Some(path) = &scenario.model.path {
-        let bytes = std::fs::read(path)
-            .with_context(|| format!("cannot read the model file {}", path.display()))?;
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read the model file {}", path.display()))?;
         return Ok(Some((bytes, path.display().to_string(), 1)));
     }
     match model_sub.receive_timeout(startup) {
-        Ok(Some(update)) => Ok(Some((
-            update.model_file,
-            format!("`model` message version {}", update.version),
-            update.version,
-        ))),
-        Ok(None) => bail!(
-            "no model.path in the scenario and no `model` message within {} ms",
-            startup.as_millis()
-        ),
+        Ok(Some(update)) => {
+            Ok(Some((update.model_file, format!("`model` message version {}", update.version), update.version)))
+        }
+        Ok(None) => bail!("no model.path in the scenario and no `model` message within {} ms", startup.as_millis()),
         Err(e) if e.is_termination() => Ok(None),
         Err(e) => Err(e.into()),
     }
@@ -183,8 +154,8 @@ fn start_loader(info: &BuildingInfo) -> anyhow::Result<(Loads, std::thread::Join
         .spawn(move || {
             for update in loader_in {
                 let origin = format!("`model` message version {}", update.version);
-                let result = load_model(&update.model_file, &origin, update.version, &loader_info)
-                    .map_err(|e| e.to_string());
+                let result =
+                    load_model(&update.model_file, &origin, update.version, &loader_info).map_err(|e| e.to_string());
                 if loader_out.send((update.version, update.apply_step, result)).is_err() {
                     return;
                 }
@@ -217,10 +188,7 @@ impl Turn<'_> {
         // episode still owes a message for is already waiting below and gets handled.
         let mut over = false;
         while let Some(event) = self.episode.try_receive()? {
-            if matches!(
-                event.kind,
-                EpisodeEventKind::End | EpisodeEventKind::Aborted
-            ) {
+            if matches!(event.kind, EpisodeEventKind::End | EpisodeEventKind::Aborted) {
                 tracing::info!(kind = ?event.kind, "episode over");
                 over = true;
             }
@@ -316,9 +284,7 @@ fn receive_models(
             tracing::info!(retraining = update.retraining, %reason, "no new model from this retraining");
             continue;
         }
-        if update.version == core.model_version()
-            || core.staged_version() == Some(update.version)
-        {
+        if update.version == core.model_version() || core.staged_version() == Some(update.version) {
             continue;
         }
         tracing::info!(
@@ -328,9 +294,7 @@ fn receive_models(
             "model update received"
         );
         loads_pending.push(update.apply_step);
-        to_loader
-            .send(update)
-            .context("the model loader thread stopped")?;
+        to_loader.send(update).context("the model loader thread stopped")?;
     }
     Ok(())
 }
@@ -340,9 +304,9 @@ fn stage_loaded(core: &mut PredictorCore, loads_pending: &mut Vec<u64>, (version
     if let Some(i) = loads_pending.iter().position(|&a| a == apply_step) {
         loads_pending.remove(i);
     }
-    let staged = loaded.map_err(|e| e.to_string()).and_then(|model| {
-        core.stage(model, version, apply_step, "`model` message").map_err(|e| e.to_string())
-    });
+    let staged = loaded
+        .map_err(|e| e.to_string())
+        .and_then(|model| core.stage(model, version, apply_step, "`model` message").map_err(|e| e.to_string()));
     match staged {
         Ok(()) => tracing::info!(version, apply_step, "model staged for its step"),
         Err(e) => tracing::error!(version, error = %e, "model update refused; keeping the current model"),
@@ -358,20 +322,13 @@ fn report(counts: &StepCounts) {
             "every step's weights and prediction published"
         );
     } else {
-        tracing::warn!(
-            ?counts,
-            "steps without weights or prediction (see the warnings above)"
-        );
+        tracing::warn!(?counts, "steps without weights or prediction (see the warnings above)");
     }
 }
 
 /// Answers one request: the rollout written straight into the loaned response, or an error
 /// status. Only a failing bus is an error of the service; a bad request is the client's.
-pub fn serve_one(
-    core: &mut PredictorCore,
-    server: &BatchServer,
-    request: &BatchRequest<'_>,
-) -> anyhow::Result<()> {
+pub fn serve_one(core: &mut PredictorCore, server: &BatchServer, request: &BatchRequest<'_>) -> anyhow::Result<()> {
     let received_ns = now_ns();
     let header = *request.header();
     let layout = match core.check_request(&header, request.data().len()) {

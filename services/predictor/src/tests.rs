@@ -1,8 +1,6 @@
 use super::*;
 use mb2c_model::{Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo};
-use mb2c_msgs::{
-    Environment, EnvironmentStep, Setpoints, Stamp, ZoneState,
-};
+use mb2c_msgs::{Environment, EnvironmentStep, Setpoints, Stamp, ZoneState};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -19,13 +17,7 @@ fn members(names: &VariableNames, count: usize, seed: u64) -> (MlpShape, Normali
 }
 
 fn info() -> TrainingInfo {
-    TrainingInfo {
-        config: TrainConfig::default(),
-        data_range: None,
-        train_rows: 0,
-        validation_rows: 0,
-        metrics: None,
-    }
+    TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None }
 }
 
 pub(crate) fn ensemble(zones: usize, count: usize, seed: u64) -> Ensemble {
@@ -50,15 +42,8 @@ fn ensemble_with_a_bad_member(zones: usize) -> (Ensemble, Ensemble) {
     }
     members.push(close);
     members.push(bad);
-    let truth_model = Ensemble::new(
-        names.clone(),
-        shape.clone(),
-        norm.clone(),
-        vec![truth],
-        EnsembleMode::Weighted,
-        info(),
-    )
-    .unwrap();
+    let truth_model =
+        Ensemble::new(names.clone(), shape.clone(), norm.clone(), vec![truth], EnsembleMode::Weighted, info()).unwrap();
     let model = Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info()).unwrap();
     (model, truth_model)
 }
@@ -95,11 +80,7 @@ fn env_step(rng: &mut ChaCha8Rng, zones: usize) -> EnvironmentStep {
 fn observation(step: u64, state: &[f32], env: EnvironmentStep, applied: Setpoints) -> Observation {
     let zones = state.len() / 5;
     Observation {
-        stamp: Stamp {
-            run_id: "t".into(),
-            step,
-            sim_time_s: step * 900,
-        },
+        stamp: Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
         zones: zone_states(state),
         environment: env,
         occupants: vec![0.0; zones],
@@ -113,30 +94,17 @@ fn observation(step: u64, state: &[f32], env: EnvironmentStep, applied: Setpoint
 fn trajectory(truth: &mut Ensemble, zones: usize, steps: u64, seed: u64) -> Vec<Observation> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let layout = Layout::new(zones);
-    let mut state: Vec<f32> = (0..layout.state_dim())
-        .map(|_| rng.random_range(0.0..30.0))
-        .collect();
-    let mut out = vec![observation(
-        0,
-        &state,
-        env_step(&mut rng, zones),
-        Setpoints::uniform(zones, 21.0, 24.0),
-    )];
+    let mut state: Vec<f32> = (0..layout.state_dim()).map(|_| rng.random_range(0.0..30.0)).collect();
+    let mut out = vec![observation(0, &state, env_step(&mut rng, zones), Setpoints::uniform(zones, 21.0, 24.0))];
     let mut env_row = vec![0.0f32; layout.environment_dim()];
     let mut next = vec![0.0f32; layout.state_dim()];
     for step in 1..=steps {
-        let setpoints = Setpoints::uniform(
-            zones,
-            rng.random_range(18.5..21.5),
-            rng.random_range(23.0..26.0),
-        );
+        let setpoints = Setpoints::uniform(zones, rng.random_range(18.5..21.5), rng.random_range(23.0..26.0));
         let mut action = vec![0.0f32; layout.action_dim()];
         layout.write_action(&setpoints, &mut action);
         let env = env_step(&mut rng, zones);
         layout.write_environment(&env, &mut env_row);
-        truth
-            .predict_into(&state, &action, &env_row, &mut next)
-            .unwrap();
+        truth.predict_into(&state, &action, &env_row, &mut next).unwrap();
         state.copy_from_slice(&next);
         out.push(observation(step, &state, env, setpoints));
     }
@@ -147,13 +115,8 @@ fn trajectory(truth: &mut Ensemble, zones: usize, steps: u64, seed: u64) -> Vec<
 fn a_deliberately_bad_member_loses_its_weight() {
     let zones = 2;
     let (model, mut truth) = ensemble_with_a_bad_member(zones);
-    let mut core =
-        PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 8).unwrap();
-    assert_eq!(
-        core.weights(),
-        &[1.0 / 3.0; 3],
-        "uniform before any history"
-    );
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 8).unwrap();
+    assert_eq!(core.weights(), &[1.0 / 3.0; 3], "uniform before any history");
     let observations = trajectory(&mut truth, zones, 6, 9);
     let first = core.observe(&observations[0]).unwrap();
     assert_eq!(first.weights, vec![1.0 / 3.0; 3]);
@@ -163,38 +126,21 @@ fn a_deliberately_bad_member_loses_its_weight() {
         last = core.observe(obs).unwrap();
         assert_eq!(last.stamp.step, obs.stamp.step);
         let e = &last.member_errors;
-        assert!(
-            e[0] < 1e-6 && e[0] < e[1] && e[1] < e[2],
-            "errors follow the members' quality: {e:?}"
-        );
+        assert!(e[0] < 1e-6 && e[0] < e[1] && e[1] < e[2], "errors follow the members' quality: {e:?}");
     }
     let w = &last.weights;
     assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-    assert!(
-        w[0] > w[1] && w[2] == 0.0,
-        "the exact member weighs most, the bad one nothing: {w:?}"
-    );
+    assert!(w[0] > w[1] && w[2] == 0.0, "the exact member weighs most, the bad one nothing: {w:?}");
     // The ensemble's combined predictions use them.
-    let used: Vec<f64> = core
-        .model()
-        .member_weights()
-        .iter()
-        .map(|&v| f64::from(v))
-        .collect();
-    assert!(
-        used.iter().zip(w).all(|(a, b)| (a - b).abs() < 1e-6),
-        "{used:?} vs {w:?}"
-    );
+    let used: Vec<f64> = core.model().member_weights().iter().map(|&v| f64::from(v)).collect();
+    assert!(used.iter().zip(w).all(|(a, b)| (a - b).abs() < 1e-6), "{used:?} vs {w:?}");
 }
 
 #[test]
 fn uniform_mode_reports_errors_but_keeps_equal_weights() {
     let zones = 2;
     let (model, mut truth) = ensemble_with_a_bad_member(zones);
-    let settings = PredictorSettings {
-        mode: EnsembleMode::Uniform,
-        ..PredictorSettings::default()
-    };
+    let settings = PredictorSettings { mode: EnsembleMode::Uniform, ..PredictorSettings::default() };
     let mut core = PredictorCore::new(&building(zones), settings, model, 1, 8).unwrap();
     let mut last = None;
     for obs in &trajectory(&mut truth, zones, 3, 4) {
@@ -210,24 +156,14 @@ fn the_prediction_is_the_ensembles_and_scores_the_next_step() {
     let zones = 2;
     let (model, mut truth) = ensemble_with_a_bad_member(zones);
     let mut reference = model.clone();
-    let mut core =
-        PredictorCore::new(&building(zones), PredictorSettings::default(), model, 7, 8).unwrap();
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 7, 8).unwrap();
     let observations = trajectory(&mut truth, zones, 1, 5);
     core.observe(&observations[0]).unwrap();
     let step0 = &observations[0];
-    let forecast = Forecast {
-        stamp: step0.stamp.clone(),
-        steps: vec![observations[1].environment.clone()],
-    };
-    let action = Action {
-        stamp: step0.stamp.clone(),
-        setpoints: observations[1].applied.clone(),
-        controller: "mppi".into(),
-    };
-    let prediction = core
-        .predict(&forecast, &action)
-        .unwrap()
-        .expect("action of the observed step");
+    let forecast = Forecast { stamp: step0.stamp.clone(), steps: vec![observations[1].environment.clone()] };
+    let action =
+        Action { stamp: step0.stamp.clone(), setpoints: observations[1].applied.clone(), controller: "mppi".into() };
+    let prediction = core.predict(&forecast, &action).unwrap().expect("action of the observed step");
     assert_eq!(prediction.model_version, 7);
     assert_eq!(prediction.stamp.step, 0);
     let layout = Layout::new(zones);
@@ -239,17 +175,9 @@ fn the_prediction_is_the_ensembles_and_scores_the_next_step() {
     layout.write_environment(&forecast.steps[0], &mut e);
     let members = reference.predict_members(&state, &a, &e).unwrap();
     let mut combined = vec![0.0f32; layout.state_dim()];
-    reference
-        .predict_into(&state, &a, &e, &mut combined)
-        .unwrap();
-    assert_eq!(
-        prediction.member_predictions,
-        members.iter().map(|&v| f64::from(v)).collect::<Vec<_>>()
-    );
-    assert_eq!(
-        prediction.predicted_state,
-        combined.iter().map(|&v| f64::from(v)).collect::<Vec<_>>()
-    );
+    reference.predict_into(&state, &a, &e, &mut combined).unwrap();
+    assert_eq!(prediction.member_predictions, members.iter().map(|&v| f64::from(v)).collect::<Vec<_>>());
+    assert_eq!(prediction.predicted_state, combined.iter().map(|&v| f64::from(v)).collect::<Vec<_>>());
     // Member 0 is the truth: its published prediction is what step 1 then reports.
     let s = layout.state_dim();
     let mut actual = vec![0.0f32; s];
@@ -258,77 +186,36 @@ fn the_prediction_is_the_ensembles_and_scores_the_next_step() {
         assert!((p - y).abs() < 1e-4, "{p} vs {y}");
     }
     // An action for a step that is not the last observed one gets no prediction.
-    let late = Action {
-        stamp: Stamp {
-            step: 5,
-            ..step0.stamp.clone()
-        },
-        ..action
-    };
+    let late = Action { stamp: Stamp { step: 5, ..step0.stamp.clone() }, ..action };
     assert!(core.predict(&forecast, &late).unwrap().is_none());
 }
 
 #[test]
 fn a_model_for_another_building_is_refused_with_a_clear_error() {
     let four = ensemble(4, 2, 1);
-    let err = PredictorCore::new(
-        &building(5),
-        PredictorSettings::default(),
-        four.clone(),
-        3,
-        8,
-    )
-    .unwrap_err()
-    .to_string();
+    let err =
+        PredictorCore::new(&building(5), PredictorSettings::default(), four.clone(), 3, 8).unwrap_err().to_string();
     assert!(err.contains("does not fit building `test`"), "{err}");
-    assert!(
-        err.contains("20 state variables") && err.contains("25"),
-        "{err}"
-    );
+    assert!(err.contains("20 state variables") && err.contains("25"), "{err}");
     assert!(err.contains("version 3"), "{err}");
 
     // Same zone count, other zone names.
     let mut renamed = building(5);
     renamed.zones[2].name = "ATTIC".into();
-    let err = PredictorCore::new(
-        &renamed,
-        PredictorSettings::default(),
-        ensemble(5, 2, 1),
-        1,
-        8,
-    )
-    .unwrap_err()
-    .to_string();
+    let err =
+        PredictorCore::new(&renamed, PredictorSettings::default(), ensemble(5, 2, 1), 1, 8).unwrap_err().to_string();
     assert!(err.contains("SPACE3-1") && err.contains("ATTIC"), "{err}");
 
     // A hot swap to such a model is refused and the current model stays.
-    let mut core = PredictorCore::new(
-        &building(5),
-        PredictorSettings::default(),
-        ensemble(5, 2, 1),
-        1,
-        8,
-    )
-    .unwrap();
-    let err = core
-        .stage(four, 2, 0, "`model` message")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("`model` message") && err.contains("state variables"),
-        "{err}"
-    );
+    let mut core = PredictorCore::new(&building(5), PredictorSettings::default(), ensemble(5, 2, 1), 1, 8).unwrap();
+    let err = core.stage(four, 2, 0, "`model` message").unwrap_err().to_string();
+    assert!(err.contains("`model` message") && err.contains("state variables"), "{err}");
     assert_eq!(core.staged_version(), None);
     assert_eq!(core.model_version(), 1);
 
     // Bytes that are not a model file name their origin.
-    let err = load_model(b"definitely not a model", "models/x.enn", 1, &building(5))
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("models/x.enn") && err.contains("too short"),
-        "{err}"
-    );
+    let err = load_model(b"definitely not a model", "models/x.enn", 1, &building(5)).unwrap_err().to_string();
+    assert!(err.contains("models/x.enn") && err.contains("too short"), "{err}");
 }
 
 fn header_for(layout: &RolloutLayout) -> RolloutHeader {
@@ -348,14 +235,9 @@ pub(crate) fn random_request(layout: &RolloutLayout, seed: u64) -> Vec<f32> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut request = vec![0.0f32; layout.request_len()];
     let (state, env, actions) = layout.split_request_mut(&mut request).unwrap();
-    state
-        .iter_mut()
-        .for_each(|v| *v = rng.random_range(0.0..30.0));
-    env.iter_mut()
-        .for_each(|v| *v = rng.random_range(0.0..30.0));
-    actions
-        .iter_mut()
-        .for_each(|v| *v = rng.random_range(18.0..27.0));
+    state.iter_mut().for_each(|v| *v = rng.random_range(0.0..30.0));
+    env.iter_mut().for_each(|v| *v = rng.random_range(0.0..30.0));
+    actions.iter_mut().for_each(|v| *v = rng.random_range(18.0..27.0));
     request
 }
 
@@ -364,14 +246,7 @@ fn a_served_rollout_equals_the_in_process_one() {
     let zones = 2;
     let model = ensemble(zones, 3, 11);
     let mut reference = model.clone();
-    let mut core = PredictorCore::new(
-        &building(zones),
-        PredictorSettings::default(),
-        model,
-        4,
-        100,
-    )
-    .unwrap();
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 4, 100).unwrap();
     let l = Layout::new(zones);
     let layout = RolloutLayout {
         samples: 100,
@@ -382,34 +257,18 @@ fn a_served_rollout_equals_the_in_process_one() {
     };
     let request = random_request(&layout, 2);
     let mut served = vec![f32::NAN; layout.response_len()];
-    core.serve(&header_for(&layout), &request, &mut served)
-        .unwrap();
+    core.serve(&header_for(&layout), &request, &mut served).unwrap();
     let (state, env, actions) = layout.split_request(&request).unwrap();
     let mut expected = vec![0.0f32; layout.response_len()];
-    reference
-        .rollout_into(
-            state,
-            env,
-            actions,
-            layout.samples,
-            layout.horizon,
-            &mut expected,
-        )
-        .unwrap();
+    reference.rollout_into(state, env, actions, layout.samples, layout.horizon, &mut expected).unwrap();
     assert_eq!(served, expected);
 }
 
 #[test]
 fn bad_requests_get_an_error_status_not_a_panic() {
     let zones = 2;
-    let mut core = PredictorCore::new(
-        &building(zones),
-        PredictorSettings::default(),
-        ensemble(zones, 2, 1),
-        1,
-        10,
-    )
-    .unwrap();
+    let mut core =
+        PredictorCore::new(&building(zones), PredictorSettings::default(), ensemble(zones, 2, 1), 1, 10).unwrap();
     let l = Layout::new(zones);
     let layout = RolloutLayout {
         samples: 4,
@@ -427,22 +286,15 @@ fn bad_requests_get_an_error_status_not_a_panic() {
     assert_eq!(e.status, rollout_status::BAD_REQUEST);
     assert!(e.message.contains("do not match the model"), "{e}");
 
-    let e = core
-        .serve(&header_for(&layout), &request[1..], &mut out)
-        .unwrap_err();
+    let e = core.serve(&header_for(&layout), &request[1..], &mut out).unwrap_err();
     assert_eq!(e.status, rollout_status::BAD_REQUEST);
     assert!(e.message.contains("payload has"), "{e}");
 
     let mut empty = header_for(&layout);
     empty.samples = 0;
-    assert_eq!(
-        core.serve(&empty, &[], &mut []).unwrap_err().status,
-        rollout_status::BAD_REQUEST
-    );
+    assert_eq!(core.serve(&empty, &[], &mut []).unwrap_err().status, rollout_status::BAD_REQUEST);
 
-    let e = core
-        .serve(&header_for(&layout), &request, &mut out[1..])
-        .unwrap_err();
+    let e = core.serve(&header_for(&layout), &request, &mut out[1..]).unwrap_err();
     assert_eq!(e.status, rollout_status::CAPACITY);
 }
 
@@ -452,8 +304,7 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
     let (old, mut truth) = ensemble_with_a_bad_member(zones);
     let new = ensemble(zones, 2, 21);
     let (mut old_ref, mut new_ref) = (old.clone(), new.clone());
-    let mut core =
-        PredictorCore::new(&building(zones), PredictorSettings::default(), old, 1, 16).unwrap();
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), old, 1, 16).unwrap();
     let observations = trajectory(&mut truth, zones, 4, 8);
     // Staged for step 3: the observations of steps 0–2 are still handled by the old model.
     core.stage(new.clone(), 2, 3, "test").unwrap();
@@ -461,11 +312,7 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
         assert_eq!(core.observe(obs).unwrap().model_version, 1);
     }
     assert_eq!(core.staged_version(), Some(2));
-    assert_eq!(
-        core.weights()[2],
-        0.0,
-        "history built up with the old members"
-    );
+    assert_eq!(core.weights()[2], 0.0, "history built up with the old members");
     old_ref.set_member_weights(core.weights()).unwrap();
 
     let l = Layout::new(zones);
@@ -480,15 +327,7 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
     let (state, env, actions) = layout.split_request(&request).unwrap();
     let rollout = |m: &mut Ensemble| {
         let mut out = vec![0.0f32; layout.response_len()];
-        m.rollout_into(
-            state,
-            env,
-            actions,
-            layout.samples,
-            layout.horizon,
-            &mut out,
-        )
-        .unwrap();
+        m.rollout_into(state, env, actions, layout.samples, layout.horizon, &mut out).unwrap();
         out
     };
     let (expect_old, expect_new) = (rollout(&mut old_ref), rollout(&mut new_ref));
@@ -496,8 +335,7 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
 
     // Until the observation of step 3 every request is still served by the old model.
     let mut out = vec![0.0f32; layout.response_len()];
-    core.serve(&header_for(&layout), &request, &mut out)
-        .unwrap();
+    core.serve(&header_for(&layout), &request, &mut out).unwrap();
     assert_eq!(out, expect_old);
     assert_eq!(core.model_version(), 1);
 
@@ -505,16 +343,12 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
     let weights = core.observe(&observations[3]).unwrap();
     assert_eq!(weights.model_version, 2);
     assert_eq!(weights.weights.len(), 2);
-    assert!(
-        weights.member_errors.iter().all(|&e| e > 0.0),
-        "one step of the new members' errors: {weights:?}"
-    );
+    assert!(weights.member_errors.iter().all(|&e| e > 0.0), "one step of the new members' errors: {weights:?}");
     assert_eq!(core.model_version(), 2);
     assert_eq!(core.staged_version(), None);
     new_ref.set_member_weights(&weights.weights).unwrap();
     let expect_new = rollout(&mut new_ref);
-    core.serve(&header_for(&layout), &request, &mut out)
-        .unwrap();
+    core.serve(&header_for(&layout), &request, &mut out).unwrap();
     assert_eq!(out, expect_new);
     // The next step goes on without a gap.
     let next = core.observe(&observations[4]).unwrap();
@@ -530,15 +364,8 @@ fn forecasts_and_actions(observations: &[Observation]) -> (Vec<Forecast>, Vec<Ac
         .map(|pair| {
             let stamp = pair[0].stamp.clone();
             (
-                Forecast {
-                    stamp: stamp.clone(),
-                    steps: vec![pair[1].environment.clone()],
-                },
-                Action {
-                    stamp,
-                    setpoints: pair[1].applied.clone(),
-                    controller: "mppi".into(),
-                },
+                Forecast { stamp: stamp.clone(), steps: vec![pair[1].environment.clone()] },
+                Action { stamp, setpoints: pair[1].applied.clone(), controller: "mppi".into() },
             )
         })
         .unzip()
@@ -552,34 +379,19 @@ fn a_backlog_of_steps_gives_every_weights_and_prediction_once_in_step_order() {
     let observations = trajectory(&mut truth, zones, 20, 8);
     let (forecasts, actions) = forecasts_and_actions(&observations);
     // The reference: one step at a time, as an idle predictor sees them.
-    let mut reference = PredictorCore::new(
-        &building(zones),
-        PredictorSettings::default(),
-        model.clone(),
-        1,
-        8,
-    )
-    .unwrap();
+    let mut reference =
+        PredictorCore::new(&building(zones), PredictorSettings::default(), model.clone(), 1, 8).unwrap();
     let mut expected = Vec::new();
     for (t, obs) in observations.iter().enumerate() {
         expected.push(Output::Weights(reference.observe(obs).unwrap()));
         if let (Some(f), Some(a)) = (forecasts.get(t), actions.get(t)) {
-            expected.push(Output::Prediction(
-                reference.predict(f, a).unwrap().unwrap(),
-            ));
+            expected.push(Output::Prediction(reference.predict(f, a).unwrap().unwrap()));
         }
     }
     // A predictor descheduled for the whole episode finds every message waiting at once, topic
     // by topic; one that wakes every few steps finds bursts. Both publish the same, in order.
     for burst in [observations.len(), 3, 1] {
-        let mut core = PredictorCore::new(
-            &building(zones),
-            PredictorSettings::default(),
-            model.clone(),
-            1,
-            8,
-        )
-        .unwrap();
+        let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model.clone(), 1, 8).unwrap();
         let mut order = StepOrder::new();
         let mut published = Vec::new();
         let mut publish = |o: Output| -> Result<(), ()> {
@@ -588,9 +400,7 @@ fn a_backlog_of_steps_gives_every_weights_and_prediction_once_in_step_order() {
         };
         for start in (0..observations.len()).step_by(burst) {
             let end = (start + burst).min(observations.len());
-            observations[start..end]
-                .iter()
-                .for_each(|o| order.observation(o.clone()));
+            observations[start..end].iter().for_each(|o| order.observation(o.clone()));
             forecasts[start.min(forecasts.len())..end.min(forecasts.len())]
                 .iter()
                 .for_each(|f| order.forecast(f.clone()));
@@ -613,8 +423,7 @@ fn a_missing_observation_or_forecast_is_counted_as_a_gap() {
     let (model, mut truth) = ensemble_with_a_bad_member(zones);
     let observations = trajectory(&mut truth, zones, 6, 2);
     let (forecasts, actions) = forecasts_and_actions(&observations);
-    let mut core =
-        PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 8).unwrap();
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 8).unwrap();
     let mut order = StepOrder::new();
     let mut steps = Vec::new();
     let mut publish = |o: Output| -> Result<(), ()> {
@@ -644,18 +453,7 @@ fn a_missing_observation_or_forecast_is_counted_as_a_gap() {
     assert_eq!(counts.predictions_missed, 2, "{counts:?}");
     assert_eq!(
         steps,
-        [
-            ('w', 0),
-            ('p', 0),
-            ('w', 1),
-            ('w', 2),
-            ('p', 2),
-            ('w', 4),
-            ('p', 4),
-            ('w', 5),
-            ('p', 5),
-            ('w', 6)
-        ],
+        [('w', 0), ('p', 0), ('w', 1), ('w', 2), ('p', 2), ('w', 4), ('p', 4), ('w', 5), ('p', 5), ('w', 6)],
         "{counts:?}"
     );
 }

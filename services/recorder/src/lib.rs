@@ -41,8 +41,7 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
 
     let bus = Bus::new(&args.domain, SERVICE)?;
     let topics = all_topics();
-    let subscribers: Vec<RawSubscriber> =
-        topics.iter().map(|t| bus.raw_subscriber(*t)).collect::<Result<_, _>>()?;
+    let subscribers: Vec<RawSubscriber> = topics.iter().map(|t| bus.raw_subscriber(*t)).collect::<Result<_, _>>()?;
     let metadata = RunMetadata {
         run_id: args.run_id.clone(),
         seed: scenario.seed,
@@ -52,8 +51,8 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
         crate_versions: crate_versions(),
         extra: Default::default(),
     };
-    let writer =
-        RecordingWriter::create(out, &metadata).with_context(|| format!("cannot create recording {}", out.display()))?;
+    let writer = RecordingWriter::create(out, &metadata)
+        .with_context(|| format!("cannot create recording {}", out.display()))?;
     // Disk stalls must never stall the bus: the file is written on its own thread.
     let mut writer = BackgroundWriter::spawn(writer, 4096)?;
     mb2c_scenario::announce_ready(SERVICE);
@@ -97,7 +96,10 @@ pub fn run(args: &ServiceArgs, out: &Path) -> anyhow::Result<()> {
             if seen {
                 tracing::warn!("termination requested: the episode's end is recorded, finishing the recording");
             } else {
-                tracing::warn!(wait_ms = ABORT_WAIT.as_millis() as u64, "termination requested: no episode end came, finishing the recording");
+                tracing::warn!(
+                    wait_ms = ABORT_WAIT.as_millis() as u64,
+                    "termination requested: no episode end came, finishing the recording"
+                );
             }
             break;
         }

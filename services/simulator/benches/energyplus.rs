@@ -14,7 +14,9 @@ use std::time::Instant;
 
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{Forecast, Setpoints};
-use mb2c_simulator::energyplus::{DEFAULT_SPIN_ITERATIONS, EnergyPlusBackend, EnergyPlusConfig, RUN_INPUT_FILE, locate_engine};
+use mb2c_simulator::energyplus::{
+    DEFAULT_SPIN_ITERATIONS, EnergyPlusBackend, EnergyPlusConfig, RUN_INPUT_FILE, locate_engine,
+};
 use mb2c_simulator::{Backend, Period};
 
 fn repo(path: &str) -> PathBuf {
@@ -150,7 +152,10 @@ fn main() {
         std::hint::spin_loop();
     }
     let spin_ns = t.elapsed().as_secs_f64() * 1e3;
-    println!("one spin iteration: {spin_ns:.1} ns (default {DEFAULT_SPIN_ITERATIONS} ≈ {:.0} µs)", spin_ns * f64::from(DEFAULT_SPIN_ITERATIONS) / 1e3);
+    println!(
+        "one spin iteration: {spin_ns:.1} ns (default {DEFAULT_SPIN_ITERATIONS} ≈ {:.0} µs)",
+        spin_ns * f64::from(DEFAULT_SPIN_ITERATIONS) / 1e3
+    );
     println!("EnergyPlus, {steps} steps (1991-{month:02}, {}), {rounds} rounds: median [min–max]", weather.display());
     let line = |name: &str, v: &[Sample]| {
         let (w, w0, w1) = stats(v.iter().map(|s| s.wall_s));

@@ -112,7 +112,12 @@ pub struct EnergyPlusConfig {
 }
 
 impl EnergyPlusConfig {
-    pub fn new(building: impl Into<PathBuf>, weather: impl Into<PathBuf>, period: Period, output_dir: impl Into<PathBuf>) -> Self {
+    pub fn new(
+        building: impl Into<PathBuf>,
+        weather: impl Into<PathBuf>,
+        period: Period,
+        output_dir: impl Into<PathBuf>,
+    ) -> Self {
         Self {
             building: building.into(),
             weather: weather.into(),
@@ -203,7 +208,8 @@ impl EnergyPlusBackend {
         let api = api::load(&engine.dir)?;
         let engine_version = api.version();
         let building = input::Building::load(&config.building)?;
-        let calendar = calendar::Calendar::new(&config.period, building.steps_per_hour).map_err(EnergyPlusError::Period)?;
+        let calendar =
+            calendar::Calendar::new(&config.period, building.steps_per_hour).map_err(EnergyPlusError::Period)?;
         let forecast = forecast::ForecastTable::build(&building, &calendar, &config.weather)?;
         let zones = building.zones.len();
 
@@ -364,7 +370,9 @@ impl EnergyPlusBackend {
         let steps = self.steps;
         match self.end.clone() {
             Some(RunEnd::Completed) => Ok(RunSummary { output_dir: self.output_dir.clone(), steps, completed: true }),
-            Some(RunEnd::Stopped { .. }) => Ok(RunSummary { output_dir: self.output_dir.clone(), steps, completed: false }),
+            Some(RunEnd::Stopped { .. }) => {
+                Ok(RunSummary { output_dir: self.output_dir.clone(), steps, completed: false })
+            }
             Some(RunEnd::Failed(m)) => Err(EnergyPlusError::Run(m)),
             None => Err(EnergyPlusError::Run("the EnergyPlus thread ended without a report".into())),
         }

@@ -42,7 +42,8 @@ impl EpisodeRunner {
     /// The scenario's: KPIs score its `[reward]`, the fallback is its `[baseline]` (checked against
     /// the building's setpoint bounds), forecasts are `simulator.forecast_steps` long.
     pub fn for_scenario(backend: Box<dyn Backend>, scenario: &Scenario) -> Result<Self, SimError> {
-        let reward = Reward::from_scenario(&scenario.reward).map_err(|e| SimError::Backend(format!("[reward]: {e}")))?;
+        let reward =
+            Reward::from_scenario(&scenario.reward).map_err(|e| SimError::Backend(format!("[reward]: {e}")))?;
         let fallback = RuleBased::from_scenario(&scenario.baseline);
         fallback
             .check(&backend.info().bounds)
@@ -121,7 +122,8 @@ impl EpisodeRunner {
             }
         }
         self.kpis.push(self.backend.observation()).map_err(|e| SimError::Backend(format!("KPIs: {e}")))?;
-        let mut forecast = std::mem::replace(&mut self.forecast, Forecast { stamp: Default::default(), steps: Vec::new() });
+        let mut forecast =
+            std::mem::replace(&mut self.forecast, Forecast { stamp: Default::default(), steps: Vec::new() });
         forecast.stamp = self.backend.observation().stamp.clone();
         self.backend.forecast_into(self.forecast_steps, &mut forecast);
         self.forecast = forecast;

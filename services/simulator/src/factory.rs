@@ -17,9 +17,11 @@ pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Back
         BackendKind::Embedded => Ok(Box::new(mb2c_building::from_scenario(scenario, run_id)?)),
         BackendKind::Energyplus => {
             // EnergyPlus reads files: write the built-in ones into the run's own directory.
-            let dir = std::env::temp_dir()
-                .join("mb2c-energyplus")
-                .join(format!("{run_id}-{}-{}", std::process::id(), unique_suffix()));
+            let dir = std::env::temp_dir().join("mb2c-energyplus").join(format!(
+                "{run_id}-{}-{}",
+                std::process::id(),
+                unique_suffix()
+            ));
             let inputs = dir.join("inputs");
             std::fs::create_dir_all(&inputs).with_context(|| format!("cannot create {}", inputs.display()))?;
             let building = if builtin_building {
@@ -46,5 +48,6 @@ pub fn backend(scenario: &Scenario, run_id: &str) -> anyhow::Result<Box<dyn Back
 }
 
 fn unique_suffix() -> u128 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0) % 1_000_000_000
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0)
+        % 1_000_000_000
 }

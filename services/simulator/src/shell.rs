@@ -97,7 +97,11 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
             None => {}
             Some(FallbackReason::NoAction) => {
                 fallbacks += 1;
-                tracing::warn!(step, deadline_ms = deadline.as_millis() as u64, "no action before the deadline: rule-based fallback applied");
+                tracing::warn!(
+                    step,
+                    deadline_ms = deadline.as_millis() as u64,
+                    "no action before the deadline: rule-based fallback applied"
+                );
             }
             Some(FallbackReason::Rejected(why)) => {
                 fallbacks += 1;
@@ -130,7 +134,11 @@ fn abort(episode_pub: &mut mb2c_bus::Publisher<EpisodeEvent>, runner: &EpisodeRu
 
 /// Waits for the trainer's verdict on retraining `index` (earlier ones are passed over); `false`
 /// if it does not come within `deadline`.
-fn wait_for_verdict(sub: &mut mb2c_bus::Subscriber<ModelUpdate>, index: u64, deadline: Duration) -> Result<bool, BusError> {
+fn wait_for_verdict(
+    sub: &mut mb2c_bus::Subscriber<ModelUpdate>,
+    index: u64,
+    deadline: Duration,
+) -> Result<bool, BusError> {
     let until = Instant::now() + deadline;
     let started = Instant::now();
     loop {

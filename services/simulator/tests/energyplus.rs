@@ -42,7 +42,10 @@ fn two_january_days_match_energyplus_own_output() {
         let stamp = eso.stamps[k];
         assert_eq!(obs.stamp.step, k as u64 + 1);
         assert_eq!(obs.stamp.sim_time_s, (k as u64 + 1) * 900);
-        assert_eq!((stamp.day, stamp.hour, stamp.end_minute), (1 + k as u32 / 96, 1 + (k as u32 % 96) / 4, 15 * (1 + k as u32 % 4)));
+        assert_eq!(
+            (stamp.day, stamp.hour, stamp.end_minute),
+            (1 + k as u32 / 96, 1 + (k as u32 % 96) / 4, 15 * (1 + k as u32 % 4))
+        );
         for (z, zone) in zones.iter().enumerate() {
             let state = &obs.zones[z];
             let at = |what: &str| format!("step {k}, {zone}, {what}");
@@ -51,9 +54,19 @@ fn two_january_days_match_energyplus_own_output() {
             assert!(close(state.heating_kwh, heat, 1e-9), "{}: {} vs {heat}", at("heating"), state.heating_kwh);
             assert!(close(state.cooling_kwh, cool, 1e-9), "{}: {} vs {cool}", at("cooling"), state.cooling_kwh);
             let t = series(zone, "Zone Air Temperature")[k];
-            assert!(close(state.air_temperature_c, t, 1e-9), "{}: {} vs {t}", at("air temperature"), state.air_temperature_c);
+            assert!(
+                close(state.air_temperature_c, t, 1e-9),
+                "{}: {} vs {t}",
+                at("air temperature"),
+                state.air_temperature_c
+            );
             let rh = series(zone, "Zone Air Relative Humidity")[k];
-            assert!(close(state.relative_humidity_pct, rh, 1e-9), "{}: {} vs {rh}", at("humidity"), state.relative_humidity_pct);
+            assert!(
+                close(state.relative_humidity_pct, rh, 1e-9),
+                "{}: {} vs {rh}",
+                at("humidity"),
+                state.relative_humidity_pct
+            );
             let count = series(zone, "Zone People Occupant Count")[k];
             assert_eq!(obs.occupants[z], count, "{}", at("occupants"));
             assert_eq!(obs.environment.occupied[z], count > 0.0, "{}", at("occupied"));
@@ -63,8 +76,18 @@ fn two_january_days_match_energyplus_own_output() {
             // The setpoints EnergyPlus used are those commanded for this step.
             let used_h = series(zone, "Zone Thermostat Heating Setpoint Temperature")[k];
             let used_c = series(zone, "Zone Thermostat Cooling Setpoint Temperature")[k];
-            assert!((used_h - obs.applied.heating_c[z]).abs() < 1e-9, "{}: {used_h} vs {}", at("heating setpoint"), obs.applied.heating_c[z]);
-            assert!((used_c - obs.applied.cooling_c[z]).abs() < 1e-9, "{}: {used_c} vs {}", at("cooling setpoint"), obs.applied.cooling_c[z]);
+            assert!(
+                (used_h - obs.applied.heating_c[z]).abs() < 1e-9,
+                "{}: {used_h} vs {}",
+                at("heating setpoint"),
+                obs.applied.heating_c[z]
+            );
+            assert!(
+                (used_c - obs.applied.cooling_c[z]).abs() < 1e-9,
+                "{}: {used_c} vs {}",
+                at("cooling setpoint"),
+                obs.applied.cooling_c[z]
+            );
             // … and the rule-based decision on the forecast occupancy of that step.
             let decided = RuleBased::default().setpoints(run.forecasts[k][0].occupied[z]);
             assert_eq!((obs.applied.heating_c[z], obs.applied.cooling_c[z]), decided, "{}", at("decision"));
@@ -88,7 +111,11 @@ fn two_january_days_match_energyplus_own_output() {
             assert!(close(value, want, 1e-9), "step {k}, {name}: {value} vs {want}");
         }
         let meter = series("", "Electricity:HVAC")[k] / JOULES_PER_KWH;
-        assert!(close(obs.hvac_electricity_kwh, meter, 1e-9), "step {k}, HVAC electricity: {} vs {meter}", obs.hvac_electricity_kwh);
+        assert!(
+            close(obs.hvac_electricity_kwh, meter, 1e-9),
+            "step {k}, HVAC electricity: {} vs {meter}",
+            obs.hvac_electricity_kwh
+        );
     }
     // Two winter days under the rule: real heating, occupied working hours on the weekdays.
     assert!(heating > 50.0 && cooling > 0.0, "heating {heating} kWh, cooling {cooling} kWh");
@@ -100,7 +127,10 @@ fn the_forecast_weather_is_what_energyplus_then_reports() {
     if !energyplus_available() {
         return;
     }
-    let run = run_policy(config(FRESNO, Period { start_year: 1991, start_month: 7, start_day: 1, days: 3 }, "forecast"), RuleBased::default());
+    let run = run_policy(
+        config(FRESNO, Period { start_year: 1991, start_month: 7, start_day: 1, days: 3 }, "forecast"),
+        RuleBased::default(),
+    );
     let mut worst = [0.0f64; 7];
     for (k, forecast) in run.forecasts.iter().enumerate() {
         for (h, step) in forecast.iter().enumerate() {
@@ -121,11 +151,15 @@ fn the_forecast_weather_is_what_energyplus_then_reports() {
             }
         }
     }
-    eprintln!("largest forecast − EnergyPlus differences (T, RH, diffuse, direct, altitude, wind speed, direction): {worst:?}");
+    eprintln!(
+        "largest forecast − EnergyPlus differences (T, RH, diffuse, direct, altitude, wind speed, direction): {worst:?}"
+    );
     // Interpolated dry bulb, humidity and wind exactly as EnergyPlus; the sun within 0.25° (EnergyPlus
     // uses a daily declination and equation of time), so radiation may differ at a sunrise step.
     let limits = [1e-9, 1e-9, 2.0, 5.0, 0.25, 1e-9, 1e-9];
-    for ((name, w), limit) in ["T", "RH", "diffuse", "direct", "altitude", "wind speed", "wind direction"].iter().zip(worst).zip(limits) {
+    for ((name, w), limit) in
+        ["T", "RH", "diffuse", "direct", "altitude", "wind speed", "wind direction"].iter().zip(worst).zip(limits)
+    {
         assert!(w <= limit, "forecast {name} differs from EnergyPlus by up to {w} (allowed {limit})");
     }
 }
@@ -155,8 +189,12 @@ fn invalid_setpoints_are_rejected_without_advancing_and_an_early_stop_is_clean()
     if !energyplus_available() {
         return;
     }
-    let mut backend =
-        EnergyPlusBackend::new(config(CHICAGO, Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 }, "edges")).unwrap();
+    let mut backend = EnergyPlusBackend::new(config(
+        CHICAGO,
+        Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 },
+        "edges",
+    ))
+    .unwrap();
     assert_eq!(backend.info().backend, "energyplus");
     assert_eq!(backend.info().episode_steps, 96);
     assert!(backend.output_dir().join(RUN_INPUT_FILE).is_file());
@@ -181,8 +219,12 @@ fn invalid_setpoints_are_rejected_without_advancing_and_an_early_stop_is_clean()
     assert!(!summary.completed);
     assert_eq!(summary.steps, 10);
     // Dropping a backend mid-run stops EnergyPlus and joins its thread as well.
-    let mut dropped =
-        EnergyPlusBackend::new(config(CHICAGO, Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 }, "drop")).unwrap();
+    let mut dropped = EnergyPlusBackend::new(config(
+        CHICAGO,
+        Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 },
+        "drop",
+    ))
+    .unwrap();
     dropped.step(&Setpoints::uniform(5, 20.0, 24.0), false).unwrap();
     drop(dropped);
 }
@@ -192,8 +234,12 @@ fn the_episode_ends_and_refuses_further_steps() {
     if !energyplus_available() {
         return;
     }
-    let mut backend =
-        EnergyPlusBackend::new(config(FRESNO, Period { start_year: 1991, start_month: 12, start_day: 31, days: 1 }, "end")).unwrap();
+    let mut backend = EnergyPlusBackend::new(config(
+        FRESNO,
+        Period { start_year: 1991, start_month: 12, start_day: 31, days: 1 },
+        "end",
+    ))
+    .unwrap();
     let sp = Setpoints::uniform(5, 20.0, 24.0);
     while !backend.is_done() {
         backend.step(&sp, false).unwrap();
@@ -203,8 +249,12 @@ fn the_episode_ends_and_refuses_further_steps() {
     assert!(matches!(backend.step(&sp, false), Err(SimError::EpisodeOver { steps: 96 })));
     // Its EnergyPlus needs nothing more from this thread: the next episode may start here
     // while this backend is still held (it waits for the first run to write its files).
-    let next = EnergyPlusBackend::new(config(FRESNO, Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 }, "next"))
-        .unwrap();
+    let next = EnergyPlusBackend::new(config(
+        FRESNO,
+        Period { start_year: 1991, start_month: 1, start_day: 1, days: 1 },
+        "next",
+    ))
+    .unwrap();
     assert_eq!(next.steps_taken(), 0);
     assert!(backend.finish().unwrap().completed);
     assert!(!next.finish().unwrap().completed);

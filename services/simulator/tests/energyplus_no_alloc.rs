@@ -8,14 +8,11 @@
 
 mod energyplus_common;
 
-
 use energyplus_common::*;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{Forecast, Setpoints};
 use mb2c_simulator::energyplus::EnergyPlusBackend;
 use mb2c_simulator::{Backend, Period};
-
-
 
 #[global_allocator]
 static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;

@@ -7,11 +7,11 @@
 mod energyplus_common;
 
 use energyplus_common::*;
+use mb2c_building::reference::{self, Policy, ReferenceRun, tolerance};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::EpisodeKpis;
 use mb2c_simulator::Period;
 use mb2c_simulator::energyplus::WarmupPolicy;
-use mb2c_building::reference::{self, Policy, ReferenceRun, tolerance};
 
 fn energy_ok(got: f64, want: f64) -> bool {
     (got - want).abs() <= tolerance::ENERGY_RELATIVE * want.abs() + tolerance::ENERGY_ABSOLUTE_KWH

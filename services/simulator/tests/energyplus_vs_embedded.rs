@@ -33,8 +33,20 @@ fn both_backends_describe_the_same_building() {
     assert_eq!(e.zones.len(), m.zones.len());
     for (a, b) in e.zones.iter().zip(&m.zones) {
         assert_eq!(a.name, b.name);
-        assert!((a.floor_area_m2 - b.floor_area_m2).abs() < 1e-9 * b.floor_area_m2, "{}: area {} vs {}", a.name, a.floor_area_m2, b.floor_area_m2);
-        assert!((a.volume_m3 - b.volume_m3).abs() < 1e-9 * b.volume_m3, "{}: volume {} vs {}", a.name, a.volume_m3, b.volume_m3);
+        assert!(
+            (a.floor_area_m2 - b.floor_area_m2).abs() < 1e-9 * b.floor_area_m2,
+            "{}: area {} vs {}",
+            a.name,
+            a.floor_area_m2,
+            b.floor_area_m2
+        );
+        assert!(
+            (a.volume_m3 - b.volume_m3).abs() < 1e-9 * b.volume_m3,
+            "{}: volume {} vs {}",
+            a.name,
+            a.volume_m3,
+            b.volume_m3
+        );
         assert_eq!(a.design_occupants, b.design_occupants, "{}", a.name);
     }
     assert_eq!(e.bounds, m.bounds);
@@ -43,7 +55,10 @@ fn both_backends_describe_the_same_building() {
     assert_eq!((e.start_year, e.start_month, e.start_day), (m.start_year, m.start_month, m.start_day));
     // Same observation shape.
     let (oe, om) = (eplus.observation(), embedded.observation());
-    assert_eq!((oe.zones.len(), oe.environment.occupied.len(), oe.occupants.len()), (om.zones.len(), om.environment.occupied.len(), om.occupants.len()));
+    assert_eq!(
+        (oe.zones.len(), oe.environment.occupied.len(), oe.occupants.len()),
+        (om.zones.len(), om.environment.occupied.len(), om.occupants.len())
+    );
     // Same occupancy ahead (the embedded model without its optional late stays follows the schedule).
     let (fe, fm) = (eplus.forecast(e.episode_steps as usize), embedded.forecast(m.episode_steps as usize));
     assert_eq!(fe.steps.len(), fm.steps.len());

@@ -9,11 +9,11 @@
 //! `--timing` also times the paper's training (M = 5, 2 × 200, 40 epochs) on two months and on a
 //! year of simulated data.
 
+use mb2c_building::Period;
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
 use mb2c_control::{Exploration, ExplorationConfig, RuleBased};
 use mb2c_model::{EnsembleMode, TrainConfig, WeightingConfig, train};
 use mb2c_msgs::{BuildingInfo, Forecast, Observation, Setpoints, Stamp};
-use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
-use mb2c_building::Period;
 use mb2c_trainer::dataset::{Transitions, assemble};
 use mb2c_trainer::evaluate::{Combination, Evaluation, evaluate};
 use mb2c_weather::Epw;
@@ -27,7 +27,12 @@ enum Policy {
     Explore(u64),
 }
 
-fn simulate(weather: &Epw, period: Period, policy: Policy, run_id: &str) -> AnyResult<(BuildingInfo, Vec<Observation>)> {
+fn simulate(
+    weather: &Epw,
+    period: Period,
+    policy: Policy,
+    run_id: &str,
+) -> AnyResult<(BuildingInfo, Vec<Observation>)> {
     let mut config = EmbeddedConfig::new(weather.clone(), period);
     config.run_id = run_id.into();
     let mut sim = EmbeddedSimulator::new(config)?;
@@ -75,7 +80,9 @@ struct Row {
 
 fn table(title: &str, rows: &[Row]) {
     println!("\n### {title}\n");
-    println!("| trained on | model | 1-step T °C | 1-step PMV | 1-step energy kWh | 20-step T °C | 20-step PMV | 20-step energy kWh |");
+    println!(
+        "| trained on | model | 1-step T °C | 1-step PMV | 1-step energy kWh | 20-step T °C | 20-step PMV | 20-step energy kWh |"
+    );
     println!("|---|---|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let (o, f) = (r.evaluation.one_step, r.evaluation.rollout_final);
@@ -136,29 +143,60 @@ fn main() -> AnyResult<()> {
     for (label, data) in [("Jan 1991 (1 month)", &jan), ("Nov 1990 – Jan 1991 (3 months)", &nov_jan)] {
         let mut e = timed_train(data, &ensemble, &format!("M = 5 on {label}"))?;
         assert_eq!(e.mode(), EnsembleMode::Weighted);
-        rows.push(Row { training: label, model: "weighted ensemble (M = 5)", evaluation: evaluate(&mut e, &feb_rule, horizon, Combination::Weighted(weighting))? });
+        rows.push(Row {
+            training: label,
+            model: "weighted ensemble (M = 5)",
+            evaluation: evaluate(&mut e, &feb_rule, horizon, Combination::Weighted(weighting))?,
+        });
         early(rows.last().expect("just pushed"));
-        rows.push(Row { training: label, model: "uniform ensemble (M = 5)", evaluation: evaluate(&mut e, &feb_rule, horizon, Combination::Uniform)? });
+        rows.push(Row {
+            training: label,
+            model: "uniform ensemble (M = 5)",
+            evaluation: evaluate(&mut e, &feb_rule, horizon, Combination::Uniform)?,
+        });
         early(rows.last().expect("just pushed"));
         if label.starts_with("Jan") {
-            explore_rows.push(Row { training: "Jan rule-based", model: "Feb rule-based days", evaluation: evaluate(&mut e, &feb_rule, horizon, Combination::Weighted(weighting))? });
+            explore_rows.push(Row {
+                training: "Jan rule-based",
+                model: "Feb rule-based days",
+                evaluation: evaluate(&mut e, &feb_rule, horizon, Combination::Weighted(weighting))?,
+            });
             early(explore_rows.last().expect("just pushed"));
-            explore_rows.push(Row { training: "Jan rule-based", model: "Feb exploration days", evaluation: evaluate(&mut e, &feb_explore, horizon, Combination::Weighted(weighting))? });
+            explore_rows.push(Row {
+                training: "Jan rule-based",
+                model: "Feb exploration days",
+                evaluation: evaluate(&mut e, &feb_explore, horizon, Combination::Weighted(weighting))?,
+            });
             early(explore_rows.last().expect("just pushed"));
         }
         let mut s = timed_train(data, &single, &format!("M = 1 on {label}"))?;
-        rows.push(Row { training: label, model: "single network (M = 1)", evaluation: evaluate(&mut s, &feb_rule, horizon, Combination::Uniform)? });
+        rows.push(Row {
+            training: label,
+            model: "single network (M = 1)",
+            evaluation: evaluate(&mut s, &feb_rule, horizon, Combination::Uniform)?,
+        });
         early(rows.last().expect("just pushed"));
     }
     let mut x = timed_train(&jan_explore, &ensemble, "M = 5 on Jan exploration")?;
-    explore_rows.push(Row { training: "Jan exploration", model: "Feb rule-based days", evaluation: evaluate(&mut x, &feb_rule, horizon, Combination::Weighted(weighting))? });
+    explore_rows.push(Row {
+        training: "Jan exploration",
+        model: "Feb rule-based days",
+        evaluation: evaluate(&mut x, &feb_rule, horizon, Combination::Weighted(weighting))?,
+    });
     early(explore_rows.last().expect("just pushed"));
-    explore_rows.push(Row { training: "Jan exploration", model: "Feb exploration days", evaluation: evaluate(&mut x, &feb_explore, horizon, Combination::Weighted(weighting))? });
+    explore_rows.push(Row {
+        training: "Jan exploration",
+        model: "Feb exploration days",
+        evaluation: evaluate(&mut x, &feb_explore, horizon, Combination::Weighted(weighting))?,
+    });
     early(explore_rows.last().expect("just pushed"));
 
     table("Held-out 1–14 Feb 1991 (rule-based), Chicago, embedded simulator: RMSE", &rows);
     table("Exploration: weighted ensemble (M = 5), trained on one month, RMSE on 1–14 Feb 1991", &explore_rows);
-    println!("\n({} one-step rows and {} {horizon}-step rollouts per evaluation)", rows[0].evaluation.rows, rows[0].evaluation.rollouts);
+    println!(
+        "\n({} one-step rows and {} {horizon}-step rollouts per evaluation)",
+        rows[0].evaluation.rows, rows[0].evaluation.rollouts
+    );
     Ok(())
 }
 

@@ -184,7 +184,9 @@ fn main() -> AnyResult<()> {
         training.len(),
         held_out.len()
     );
-    println!("| seed | train s | 1-step T °C | 1-step PMV | 1-step E kWh | 20-step T °C | 20-step PMV | 20-step E kWh | mean 1–20 T °C |");
+    println!(
+        "| seed | train s | 1-step T °C | 1-step PMV | 1-step E kWh | 20-step T °C | 20-step PMV | 20-step E kWh | mean 1–20 T °C |"
+    );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut finals = Vec::new();
     for &seed in &args.seeds {

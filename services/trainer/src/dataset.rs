@@ -143,9 +143,11 @@ pub fn variable_names(building: &BuildingInfo) -> VariableNames {
     VariableNames::for_zones(&zones)
 }
 
-
 /// Pairs observations into transitions (see the module docs).
-pub fn assemble<'a>(building: &BuildingInfo, observations: impl IntoIterator<Item = &'a Observation>) -> (Transitions, SkipReport) {
+pub fn assemble<'a>(
+    building: &BuildingInfo,
+    observations: impl IntoIterator<Item = &'a Observation>,
+) -> (Transitions, SkipReport) {
     let names = variable_names(building);
     let layout = Layout::new(building.zones.len());
     let mut skipped = SkipReport::default();
@@ -201,12 +203,12 @@ pub fn assemble<'a>(building: &BuildingInfo, observations: impl IntoIterator<Ite
             let width_problem = if p.zones.len() != zones || obs.zones.len() != zones {
                 Some(format!("step {step}: {} / {} zone states for {zones} zones", p.zones.len(), obs.zones.len()))
             } else if obs.applied.heating_c.len() != zones || obs.applied.cooling_c.len() != zones {
-                Some(format!("step {step}: applied setpoints for {} zones, the building has {zones}", obs.applied.zones()))
-            } else if obs.environment.occupied.len() != zones {
                 Some(format!(
-                    "step {step}: {} occupancy flags for {zones} zones",
-                    obs.environment.occupied.len()
+                    "step {step}: applied setpoints for {} zones, the building has {zones}",
+                    obs.applied.zones()
                 ))
+            } else if obs.environment.occupied.len() != zones {
+                Some(format!("step {step}: {} occupancy flags for {zones} zones", obs.environment.occupied.len()))
             } else {
                 None
             };
@@ -308,8 +310,9 @@ pub fn read_observations(paths: &[PathBuf]) -> Result<(BuildingInfo, Vec<Observa
 
 /// Why recorded history cannot seed a run's training window.
 pub fn history_mismatch(history: &BuildingInfo, live: &BuildingInfo) -> Option<String> {
-    (!same_building(history, live))
-        .then(|| format!("the history's building is {}, this run's is {}", describe_building(history), describe_building(live)))
+    (!same_building(history, live)).then(|| {
+        format!("the history's building is {}, this run's is {}", describe_building(history), describe_building(live))
+    })
 }
 
 #[cfg(test)]

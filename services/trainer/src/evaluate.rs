@@ -9,8 +9,8 @@
 
 use crate::dataset::Transitions;
 use mb2c_model::{Ensemble, EnsembleMode, EnsembleWeighter, ShapeError, WeightingConfig};
-use mb2c_msgs::layout::state_index;
 use mb2c_msgs::ZONE_STATE_VARIABLES;
+use mb2c_msgs::layout::state_index;
 
 /// How the members are combined during an evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,7 +111,12 @@ impl Evaluation {
 
 /// One-step and `horizon`-step errors of `ensemble` on `data` (see the module docs). The
 /// ensemble's member weights are left as the last row set them.
-pub fn evaluate(ensemble: &mut Ensemble, data: &Transitions, horizon: usize, combination: Combination) -> Result<Evaluation, ShapeError> {
+pub fn evaluate(
+    ensemble: &mut Ensemble,
+    data: &Transitions,
+    horizon: usize,
+    combination: Combination,
+) -> Result<Evaluation, ShapeError> {
     let d = &data.data;
     let (s, a, e) = (ensemble.state_dim(), ensemble.action_dim(), ensemble.environment_dim());
     let m = ensemble.member_count();

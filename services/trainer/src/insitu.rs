@@ -124,7 +124,8 @@ pub fn run_job(mut job: RetrainJob) -> RetrainOutcome {
         Ok(v) => v,
         Err(e) => return failed(&job, format!("scoring the candidate: {e}")),
     };
-    let candidate_evaluation = evaluate(&mut candidate, &job.holdout, mb2c_scenario::DEFAULT_HORIZON, candidate_combination).ok();
+    let candidate_evaluation =
+        evaluate(&mut candidate, &job.holdout, mb2c_scenario::DEFAULT_HORIZON, candidate_combination).ok();
     let m = candidate.member_count();
     // Published models start from uniform weights; the predictor sets its own.
     let _ = candidate.set_member_weights(&vec![1.0; m]);
@@ -308,7 +309,10 @@ impl InSituTrainer {
         if self.pending.len() >= self.config.max_pending
             && let Some(dropped) = self.pending.pop_front()
         {
-            tracing::warn!(dropped = dropped.index, "retrainings are slower than the schedule: dropping the oldest waiting snapshot");
+            tracing::warn!(
+                dropped = dropped.index,
+                "retrainings are slower than the schedule: dropping the oldest waiting snapshot"
+            );
             let reason = "dropped: retrainings were slower than the schedule".to_string();
             let verdict = self.keep(dropped.index, dropped.apply_step, dropped.stamp, reason);
             self.queue_verdict(verdict);
@@ -456,7 +460,8 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 1;
         scenario.trainer.apply_after_steps = 4;
-        scenario.model = ModelSection { members: 1, hidden: vec![8], epochs: 1, batch_size: 64, ..ModelSection::default() };
+        scenario.model =
+            ModelSection { members: 1, hidden: vec![8], epochs: 1, batch_size: 64, ..ModelSection::default() };
         let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
         let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
         let verdicts = drive(&mut trainer, 2);
@@ -476,7 +481,8 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 1;
         scenario.trainer.window_days = 2;
-        scenario.model = ModelSection { members: 1, hidden: vec![4], epochs: 1, batch_size: 64, ..ModelSection::default() };
+        scenario.model =
+            ModelSection { members: 1, hidden: vec![4], epochs: 1, batch_size: 64, ..ModelSection::default() };
         let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
         let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
         // Retraining 2 (the first with enough data) starts and stays running for 8 days, as on a

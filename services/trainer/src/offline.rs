@@ -53,7 +53,9 @@ impl OfflineConfig {
 /// Why offline training failed.
 #[derive(Debug, thiserror::Error)]
 pub enum OfflineError {
-    #[error("{rows} transitions leave none to train on after holding out the newest {held_out} ({days} days); use fewer --validation-days or more data")]
+    #[error(
+        "{rows} transitions leave none to train on after holding out the newest {held_out} ({days} days); use fewer --validation-days or more data"
+    )]
     NothingToTrain { rows: usize, held_out: usize, days: u32 },
     #[error(transparent)]
     Train(#[from] TrainError),
@@ -169,7 +171,8 @@ mod tests {
     }
 
     fn small(epochs: usize) -> OfflineConfig {
-        let model = ModelSection { members: 2, hidden: vec![32, 32], epochs, batch_size: 64, ..ModelSection::default() };
+        let model =
+            ModelSection { members: 2, hidden: vec![32, 32], epochs, batch_size: 64, ..ModelSection::default() };
         let mut config = OfflineConfig::from_model_section(&model, 3);
         config.validation_days = 1;
         config
@@ -202,7 +205,8 @@ mod tests {
         assert!(l.rollout_final.temperature_c < b.rollout_final.temperature_c, "{l:?} vs {b:?}");
         assert_eq!(l.rows, 96);
         assert_eq!(l.rollouts, 96 - 20 + 1);
-        let (vb, vl) = (brief.ensemble.info().metrics.as_ref().unwrap(), long.ensemble.info().metrics.as_ref().unwrap());
+        let (vb, vl) =
+            (brief.ensemble.info().metrics.as_ref().unwrap(), long.ensemble.info().metrics.as_ref().unwrap());
         assert!(vl.ensemble_loss < vb.ensemble_loss);
         // The report names every member and the held-out part.
         let report = format_report(&long);

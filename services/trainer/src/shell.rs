@@ -99,7 +99,9 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         }
         if over {
             if job.is_some() {
-                tracing::info!("episode over during a retraining (it would apply after the end): its result is discarded");
+                tracing::info!(
+                    "episode over during a retraining (it would apply after the end): its result is discarded"
+                );
             }
             tracing::info!(published = trainer.as_ref().map_or(0, |t| t.published()), "episode over: trainer stops");
             return Ok(());
@@ -160,7 +162,11 @@ fn publish_verdict(verdict: &ModelUpdate, model_pub: &mut mb2c_bus::Publisher<Mo
 }
 
 /// The newest `keep` observations of `trainer.history`, checked to be of this building.
-fn load_history(scenario: &mb2c_scenario::Scenario, info: &BuildingInfo, keep: usize) -> anyhow::Result<Vec<Observation>> {
+fn load_history(
+    scenario: &mb2c_scenario::Scenario,
+    info: &BuildingInfo,
+    keep: usize,
+) -> anyhow::Result<Vec<Observation>> {
     let paths = &scenario.trainer.history;
     if paths.is_empty() {
         return Ok(Vec::new());
@@ -172,7 +178,12 @@ fn load_history(scenario: &mb2c_scenario::Scenario, info: &BuildingInfo, keep: u
     }
     let total = observations.len();
     observations.drain(..total.saturating_sub(keep));
-    tracing::info!(files = paths.len(), observations = observations.len(), of = total, "training window seeded with the history");
+    tracing::info!(
+        files = paths.len(),
+        observations = observations.len(),
+        of = total,
+        "training window seeded with the history"
+    );
     Ok(observations)
 }
 

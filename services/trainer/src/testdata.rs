@@ -55,14 +55,19 @@ fn weather(step: u64) -> Environment {
 fn heating_setpoint(step: u64, zone: usize) -> f64 {
     let base = if occupied(step) { 21.0 } else { 18.5 };
     let window = step / 8;
-    if hash(window, zone as u64 + 1) < 0.4 { (base + 3.0 * (hash(window, zone as u64 + 7) - 0.5)).clamp(18.3, 22.2) } else { base }
+    if hash(window, zone as u64 + 1) < 0.4 {
+        (base + 3.0 * (hash(window, zone as u64 + 7) - 0.5)).clamp(18.3, 22.2)
+    } else {
+        base
+    }
 }
 
 /// `steps + 1` observations (steps 0 … steps) of run `run_id` starting at `first_step`.
 pub fn observations(run_id: &str, first_step: u64, steps: u64) -> Vec<Observation> {
     let mut t = [19.0f64, 20.0];
     let mut out = Vec::with_capacity(steps as usize + 1);
-    let mut last_env = EnvironmentStep { environment: weather(first_step), occupied: vec![occupied(first_step); ZONES] };
+    let mut last_env =
+        EnvironmentStep { environment: weather(first_step), occupied: vec![occupied(first_step); ZONES] };
     let mut applied = Setpoints::uniform(ZONES, 0.0, 0.0);
     let mut energy = [0.0f64; ZONES];
     for k in 0..=steps {
@@ -94,7 +99,9 @@ pub fn observations(run_id: &str, first_step: u64, steps: u64) -> Vec<Observatio
             let power_kw = (3.0 * (h - t[z])).clamp(0.0, 6.0);
             energy[z] = power_kw * 0.25;
             let gains = if env.occupied[z] { 0.15 } else { 0.0 } + 0.0008 * env.environment.diffuse_solar_w_m2;
-            t[z] += 0.06 * (env.environment.outdoor_temperature_c - t[z]) + 0.12 * power_kw + gains
+            t[z] += 0.06 * (env.environment.outdoor_temperature_c - t[z])
+                + 0.12 * power_kw
+                + gains
                 + 0.05 * (t[1 - z] - t[z]);
         }
         last_env = env;

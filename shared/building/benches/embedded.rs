@@ -11,23 +11,16 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use mb2c_building::Period;
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{Forecast, Setpoints, Stamp};
-use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
-use mb2c_building::Period;
 use mb2c_weather::Epw;
 
-fn rule_step(
-    sim: &mut EmbeddedSimulator,
-    rule: &RuleBased,
-    forecast: &mut Forecast,
-    setpoints: &mut Setpoints,
-) {
+fn rule_step(sim: &mut EmbeddedSimulator, rule: &RuleBased, forecast: &mut Forecast, setpoints: &mut Setpoints) {
     sim.forecast_into(1, forecast);
-    rule.decide_from_forecast(forecast, setpoints)
-        .expect("a forecast step exists before the end");
-    sim.step(setpoints, false)
-        .expect("rule-based setpoints are valid");
+    rule.decide_from_forecast(forecast, setpoints).expect("a forecast step exists before the end");
+    sim.step(setpoints, false).expect("rule-based setpoints are valid");
 }
 
 fn benches(c: &mut Criterion) {
@@ -35,14 +28,9 @@ fn benches(c: &mut Criterion) {
     let rule = RuleBased::default();
     let mut group = c.benchmark_group("embedded");
 
-    let mut sim =
-        EmbeddedSimulator::new(EmbeddedConfig::new(weather.clone(), Period::month(1991, 1)))
-            .expect("builds");
+    let mut sim = EmbeddedSimulator::new(EmbeddedConfig::new(weather.clone(), Period::month(1991, 1))).expect("builds");
     let start = sim.snapshot();
-    let mut forecast = Forecast {
-        stamp: Stamp::default(),
-        steps: Vec::new(),
-    };
+    let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
     let mut setpoints = Setpoints::uniform(5, 21.1, 23.3);
     group.bench_function("step", |b| {
         b.iter(|| {
@@ -54,19 +42,11 @@ fn benches(c: &mut Criterion) {
         })
     });
 
-    group
-        .sample_size(10)
-        .measurement_time(Duration::from_secs(20));
+    group.sample_size(10).measurement_time(Duration::from_secs(20));
     group.bench_function("year", |b| {
         b.iter(|| {
-            let period = Period {
-                start_year: 1991,
-                start_month: 1,
-                start_day: 1,
-                days: 365,
-            };
-            let mut sim = EmbeddedSimulator::new(EmbeddedConfig::new(weather.clone(), period))
-                .expect("builds");
+            let period = Period { start_year: 1991, start_month: 1, start_day: 1, days: 365 };
+            let mut sim = EmbeddedSimulator::new(EmbeddedConfig::new(weather.clone(), period)).expect("builds");
             while !sim.is_done() {
                 rule_step(&mut sim, &rule, &mut forecast, &mut setpoints);
             }

@@ -5,14 +5,14 @@
 
 use std::time::Instant;
 
+use mb2c_building::Period;
+use mb2c_building::reference::{self, Policy, ReferenceRun};
+use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::Reward;
 use mb2c_control::kpi::PMV_LIMIT;
+use mb2c_control::reward::Reward;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Setpoints, Stamp};
-use mb2c_building::Period;
-use mb2c_building::{EmbeddedConfig, EmbeddedSimulator};
-use mb2c_building::reference::{self, Policy, ReferenceRun};
 use mb2c_weather::Epw;
 
 fn run(
@@ -29,18 +29,10 @@ fn run(
     let started = Instant::now();
     let mut sim = EmbeddedSimulator::new(config)?;
     let zones = sim.info().zones.len();
-    let mut kpis = KpiAccumulator::new(
-        zones,
-        sim.info().step_seconds,
-        Reward::PAPER,
-        PMV_LIMIT,
-    )?;
+    let mut kpis = KpiAccumulator::new(zones, sim.info().step_seconds, Reward::PAPER, PMV_LIMIT)?;
     kpis.push(sim.observation())?;
     let rule = RuleBased::default();
-    let mut forecast = Forecast {
-        stamp: Stamp::default(),
-        steps: Vec::new(),
-    };
+    let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
     let mut setpoints = Setpoints::uniform(zones, 21.1, 23.3);
     while !sim.is_done() {
         match policy {
@@ -66,17 +58,11 @@ fn pct(model: f64, reference: f64) -> String {
 
 fn report(r: &ReferenceRun, k: &EpisodeKpis, wall_s: f64) {
     println!("\n## {} ({:.2} s wall)", r.name, wall_s);
-    println!(
-        "| zone | heating kWh (E+) | cooling kWh (E+) | mean occ. T °C | PMV mean | PMV std | violations |"
-    );
+    println!("| zone | heating kWh (E+) | cooling kWh (E+) | mean occ. T °C | PMV mean | PMV std | violations |");
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for (i, z) in k.zones.iter().enumerate() {
-        let h = r
-            .heating_kwh_per_zone
-            .map_or(String::from("–"), |v| format!("{:.1}", v[i]));
-        let c = r
-            .cooling_kwh_per_zone
-            .map_or(String::from("–"), |v| format!("{:.1}", v[i]));
+        let h = r.heating_kwh_per_zone.map_or(String::from("–"), |v| format!("{:.1}", v[i]));
+        let c = r.cooling_kwh_per_zone.map_or(String::from("–"), |v| format!("{:.1}", v[i]));
         println!(
             "| {} | {:.1} ({h}) | {:.1} ({c}) | {:.2} | {:+.3} | {:.3} | {:.1} % |",
             reference::ZONES[i],
@@ -119,19 +105,11 @@ fn report(r: &ReferenceRun, k: &EpisodeKpis, wall_s: f64) {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let substeps = match args.iter().position(|a| a == "--substeps") {
-        Some(i) => Some(
-            args.get(i + 1)
-                .ok_or("--substeps needs a number")?
-                .parse::<u32>()?,
-        ),
+        Some(i) => Some(args.get(i + 1).ok_or("--substeps needs a number")?.parse::<u32>()?),
         None => None,
     };
     for r in &reference::ENERGYPLUS_RULE_BASED {
-        let city = if r.weather_file == reference::CHICAGO_WEATHER {
-            "chicago"
-        } else {
-            "fresno"
-        };
+        let city = if r.weather_file == reference::CHICAGO_WEATHER { "chicago" } else { "fresno" };
         let (k, wall) = run(city, r.month, r.policy, substeps)?;
         report(r, &k, wall);
     }

@@ -14,12 +14,10 @@ use super::schedules::{ScheduleId, ScheduleSet};
 use std::path::Path;
 
 /// The built-in building file (the reference building of the project).
-pub const BUILTIN_BUILDING: &str =
-    include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
+pub const BUILTIN_BUILDING: &str = include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2.epJSON");
 pub const BUILTIN_BUILDING_NAME: &str = "5ZoneAutoDXVAV_25.2.epJSON";
 /// Its hard-sized companion (sizing values of the autosized fields).
-pub const BUILTIN_SIZING: &str =
-    include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON");
+pub const BUILTIN_SIZING: &str = include_str!("../../../data/energyplus/5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON");
 pub const BUILTIN_SIZING_NAME: &str = "5ZoneAutoDXVAV_25.2_hardsized_nosizing.epJSON";
 
 /// Where the building comes from.
@@ -29,16 +27,9 @@ pub enum BuildingSource {
     #[default]
     Builtin,
     /// A building file on disk and, optionally, a hard-sized companion for its autosized fields.
-    Files {
-        building: std::path::PathBuf,
-        sizing: Option<std::path::PathBuf>,
-    },
+    Files { building: std::path::PathBuf, sizing: Option<std::path::PathBuf> },
     /// Building (and sizing) text in memory, with names for error messages.
-    Text {
-        name: String,
-        text: String,
-        sizing: Option<(String, String)>,
-    },
+    Text { name: String, text: String, sizing: Option<(String, String)> },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -179,19 +170,9 @@ pub struct Infiltration {
 /// A performance curve; inputs are clamped to the curve's limits, as in EnergyPlus.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Curve {
-    Quadratic {
-        c: [f64; 3],
-        x: (f64, f64),
-    },
-    Cubic {
-        c: [f64; 4],
-        x: (f64, f64),
-    },
-    Biquadratic {
-        c: [f64; 6],
-        x: (f64, f64),
-        y: (f64, f64),
-    },
+    Quadratic { c: [f64; 3], x: (f64, f64) },
+    Cubic { c: [f64; 4], x: (f64, f64) },
+    Biquadratic { c: [f64; 6], x: (f64, f64), y: (f64, f64) },
 }
 
 impl Curve {
@@ -205,11 +186,7 @@ impl Curve {
                 let x = x.clamp(*lo, *hi);
                 c[0] + x * (c[1] + x * (c[2] + x * c[3]))
             }
-            Self::Biquadratic {
-                c,
-                x: (xl, xh),
-                y: (yl, yh),
-            } => {
+            Self::Biquadratic { c, x: (xl, xh), y: (yl, yh) } => {
                 let x = x.clamp(*xl, *xh);
                 let y = y.clamp(*yl, *yh);
                 c[0] + c[1] * x + c[2] * x * x + c[3] * y + c[4] * y * y + c[5] * x * y
@@ -462,11 +439,7 @@ const KNOWN_TYPES: &[&str] = &[
 impl Building {
     /// The built-in 5-zone office.
     pub fn builtin() -> Result<Self, BuildingError> {
-        Self::from_text(
-            BUILTIN_BUILDING_NAME,
-            BUILTIN_BUILDING,
-            Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)),
-        )
+        Self::from_text(BUILTIN_BUILDING_NAME, BUILTIN_BUILDING, Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)))
     }
 
     pub fn load(source: &BuildingSource) -> Result<Self, BuildingError> {
@@ -474,63 +447,41 @@ impl Building {
             BuildingSource::Builtin => Self::builtin(),
             BuildingSource::Files { building, sizing } => {
                 let read = |p: &Path| {
-                    std::fs::read_to_string(p).map_err(|e| BuildingError::Io {
-                        file: p.display().to_string(),
-                        message: e.to_string(),
-                    })
+                    std::fs::read_to_string(p)
+                        .map_err(|e| BuildingError::Io { file: p.display().to_string(), message: e.to_string() })
                 };
                 let text = read(building)?;
                 let sizing_text = match sizing {
                     Some(p) => Some((p.display().to_string(), read(p)?)),
                     None => None,
                 };
-                let name = building.file_name().map_or_else(
-                    || building.display().to_string(),
-                    |n| n.to_string_lossy().into_owned(),
-                );
-                Self::from_text(
-                    &name,
-                    &text,
-                    sizing_text.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
-                )
+                let name = building
+                    .file_name()
+                    .map_or_else(|| building.display().to_string(), |n| n.to_string_lossy().into_owned());
+                Self::from_text(&name, &text, sizing_text.as_ref().map(|(n, t)| (n.as_str(), t.as_str())))
             }
-            BuildingSource::Text { name, text, sizing } => Self::from_text(
-                name,
-                text,
-                sizing.as_ref().map(|(n, t)| (n.as_str(), t.as_str())),
-            ),
+            BuildingSource::Text { name, text, sizing } => {
+                Self::from_text(name, text, sizing.as_ref().map(|(n, t)| (n.as_str(), t.as_str())))
+            }
         }
     }
 
-    pub fn from_text(
-        file: &str,
-        text: &str,
-        sizing: Option<(&str, &str)>,
-    ) -> Result<Self, BuildingError> {
+    pub fn from_text(file: &str, text: &str, sizing: Option<(&str, &str)>) -> Result<Self, BuildingError> {
         let doc = Document::parse(file, text, sizing)?;
         read(&doc)
     }
 
     pub fn conditioned_names(&self) -> Vec<String> {
-        self.conditioned
-            .iter()
-            .map(|&z| self.zones[z].name.clone())
-            .collect()
+        self.conditioned.iter().map(|&z| self.zones[z].name.clone()).collect()
     }
 
     pub fn zone_index(&self, name: &str) -> Option<usize> {
-        self.zones
-            .iter()
-            .position(|z| z.name.eq_ignore_ascii_case(name))
+        self.zones.iter().position(|z| z.name.eq_ignore_ascii_case(name))
     }
 
     /// Design occupants of a zone (sum of its People objects).
     pub fn design_occupants(&self, zone: usize) -> f64 {
-        self.people
-            .iter()
-            .filter(|p| p.zone == zone)
-            .map(|p| p.design_count)
-            .sum()
+        self.people.iter().filter(|p| p.zone == zone).map(|p| p.design_count).sum()
     }
 }
 
@@ -539,18 +490,12 @@ impl Building {
 fn read(doc: &Document) -> Result<Building, BuildingError> {
     check_object_types(doc)?;
     let building_obj = doc.single("Building");
-    let north_axis_deg = building_obj
-        .as_ref()
-        .map_or(Ok(0.0), |b| b.num_or("north_axis", 0.0))?;
+    let north_axis_deg = building_obj.as_ref().map_or(Ok(0.0), |b| b.num_or("north_axis", 0.0))?;
     let terrain = read_terrain(doc, building_obj.as_ref())?;
     let relative = read_geometry_rules(doc)?;
     let mut schedules = ScheduleSet::default();
     let (mut zones, frames) = read_zones(doc)?;
-    let place = Placement {
-        relative,
-        north_axis_deg,
-        frames,
-    };
+    let place = Placement { relative, north_axis_deg, frames };
     // Constructions, read on first use.
     let mut constructions = Constructions::default();
     let mut surfaces = read_surfaces(doc, &zones, &place, &mut constructions)?;
@@ -559,32 +504,18 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
     complete_zone_sizes(doc, &mut zones, &surfaces)?;
 
     // Internal gains and infiltration: lights and equipment per person need the people first.
-    let mut basis = GainBasis {
-        zones: &zones,
-        surfaces: &surfaces,
-        people: &[],
-    };
+    let mut basis = GainBasis { zones: &zones, surfaces: &surfaces, people: &[] };
     let people = read_people(doc, &basis, &mut schedules)?;
     basis.people = &people;
     let lights = read_lights(doc, &basis, &mut schedules)?;
     let equipment = read_equipment(doc, &basis, &mut schedules)?;
     let infiltration = read_infiltration(doc, &basis, &mut schedules)?;
 
-    let ground_temperature_c = read_monthly(
-        doc,
-        "Site:GroundTemperature:BuildingSurface",
-        "ground_temperature",
-        18.0,
-    )?;
-    let ground_reflectance =
-        read_monthly(doc, "Site:GroundReflectance", "ground_reflectance", 0.2)?;
+    let ground_temperature_c = read_monthly(doc, "Site:GroundTemperature:BuildingSurface", "ground_temperature", 18.0)?;
+    let ground_reflectance = read_monthly(doc, "Site:GroundReflectance", "ground_reflectance", 0.2)?;
 
-    let conditioned: Vec<usize> = zones
-        .iter()
-        .enumerate()
-        .filter(|(_, z)| z.kind == ZoneKind::Conditioned)
-        .map(|(i, _)| i)
-        .collect();
+    let conditioned: Vec<usize> =
+        zones.iter().enumerate().filter(|(_, z)| z.kind == ZoneKind::Conditioned).map(|(i, _)| i).collect();
     if conditioned.is_empty() {
         return Err(doc.model_error("no conditioned zone (no ZoneControl:Thermostat)"));
     }
@@ -614,8 +545,7 @@ fn read(doc: &Document) -> Result<Building, BuildingError> {
 
 /// The site terrain of the `Building` object (EnergyPlus's default: suburbs).
 fn read_terrain(doc: &Document, building: Option<&Obj>) -> Result<Terrain, BuildingError> {
-    let (exponent, boundary_layer_m) = match building.map_or(Ok(None), |b| b.str_opt("terrain"))?
-    {
+    let (exponent, boundary_layer_m) = match building.map_or(Ok(None), |b| b.str_opt("terrain"))? {
         None => (0.22, 370.0),
         Some(t) => match t.to_ascii_lowercase().as_str() {
             "country" => (0.14, 270.0),
@@ -624,34 +554,26 @@ fn read_terrain(doc: &Document, building: Option<&Obj>) -> Result<Terrain, Build
             "ocean" => (0.10, 210.0),
             "urban" => (0.22, 370.0),
             other => {
-                let b = building
-                    .map(|b| b.field_error("terrain", format!("unknown terrain \"{other}\"")));
+                let b = building.map(|b| b.field_error("terrain", format!("unknown terrain \"{other}\"")));
                 return Err(b.unwrap_or_else(|| doc.model_error("unknown terrain")));
             }
         },
     };
-    Ok(Terrain {
-        exponent,
-        boundary_layer_m,
-    })
+    Ok(Terrain { exponent, boundary_layer_m })
 }
 
 /// Checks `GlobalGeometryRules`; true when zone coordinates are relative to each zone's origin.
 fn read_geometry_rules(doc: &Document) -> Result<bool, BuildingError> {
     if let Some(g) = doc.single("GlobalGeometryRules") {
-        for (field, expected) in [
-            ("starting_vertex_position", "UpperLeftCorner"),
-            ("vertex_entry_direction", "Counterclockwise"),
-        ] {
+        for (field, expected) in
+            [("starting_vertex_position", "UpperLeftCorner"), ("vertex_entry_direction", "Counterclockwise")]
+        {
             if let Some(v) = g.str_opt(field)?
                 && !v.eq_ignore_ascii_case(expected)
             {
                 // The vertex order only matters for the outward normal, which must be counter-clockwise.
                 if field == "vertex_entry_direction" {
-                    return Err(g.field_error(
-                        field,
-                        format!("only {expected} is supported, found \"{v}\""),
-                    ));
+                    return Err(g.field_error(field, format!("only {expected} is supported, found \"{v}\"")));
                 }
             }
         }
@@ -679,8 +601,7 @@ struct Placement {
 impl Placement {
     fn to_world(&self, zone: usize, p: Vec3) -> Vec3 {
         let local = if self.relative {
-            p.rotate_north_axis(-self.frames[zone].rotation_deg)
-                .plus(self.frames[zone].origin)
+            p.rotate_north_axis(-self.frames[zone].rotation_deg).plus(self.frames[zone].origin)
         } else {
             p
         };
@@ -704,25 +625,15 @@ fn read_zones(doc: &Document) -> Result<(Vec<Zone>, Vec<ZoneFrame>), BuildingErr
     let mut zones = Vec::new();
     let mut frames = Vec::new();
     for z in doc.objects("Zone") {
-        let kind = if thermostat_zones
-            .iter()
-            .any(|t| t.eq_ignore_ascii_case(z.name))
-        {
+        let kind = if thermostat_zones.iter().any(|t| t.eq_ignore_ascii_case(z.name)) {
             ZoneKind::Conditioned
-        } else if plenum_zone
-            .as_deref()
-            .is_some_and(|p| p.eq_ignore_ascii_case(z.name))
-        {
+        } else if plenum_zone.as_deref().is_some_and(|p| p.eq_ignore_ascii_case(z.name)) {
             ZoneKind::ReturnPlenum
         } else {
             ZoneKind::Unconditioned
         };
         frames.push(ZoneFrame {
-            origin: Vec3::new(
-                z.num_or("x_origin", 0.0)?,
-                z.num_or("y_origin", 0.0)?,
-                z.num_or("z_origin", 0.0)?,
-            ),
+            origin: Vec3::new(z.num_or("x_origin", 0.0)?, z.num_or("y_origin", 0.0)?, z.num_or("z_origin", 0.0)?),
             rotation_deg: z.num_or("direction_of_relative_north", 0.0)?,
         });
         zones.push(Zone {
@@ -803,20 +714,14 @@ fn read_surface<'a>(
     };
     let construction = constructions.of(doc, s)?;
     if !matches!(constructions.list[construction], Construction::Opaque(_)) {
-        return Err(s.field_error(
-            "construction_name",
-            "an opaque surface needs an opaque construction",
-        ));
+        return Err(s.field_error("construction_name", "an opaque surface needs an opaque construction"));
     }
     let bc = s.str("outside_boundary_condition")?;
     let (boundary, other) = match bc.to_ascii_lowercase().as_str() {
         "outdoors" => (Boundary::Outdoors, None),
         "ground" => (Boundary::Ground, None),
         "adiabatic" => (Boundary::Adiabatic, None),
-        "surface" => (
-            Boundary::Adiabatic,
-            Some(s.str("outside_boundary_condition_object")?),
-        ),
+        "surface" => (Boundary::Adiabatic, Some(s.str("outside_boundary_condition_object")?)),
         other => {
             return Err(s.field_error(
                 "outside_boundary_condition",
@@ -835,12 +740,8 @@ fn read_surface<'a>(
     }
     let normal = area_vec.normalized();
     let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
-    let sun_exposed = s
-        .str_opt("sun_exposure")?
-        .is_some_and(|v| v.eq_ignore_ascii_case("SunExposed"));
-    let wind_exposed = s
-        .str_opt("wind_exposure")?
-        .is_some_and(|v| v.eq_ignore_ascii_case("WindExposed"));
+    let sun_exposed = s.str_opt("sun_exposure")?.is_some_and(|v| v.eq_ignore_ascii_case("SunExposed"));
+    let wind_exposed = s.str_opt("wind_exposure")?.is_some_and(|v| v.eq_ignore_ascii_case("WindExposed"));
     let surface = Surface {
         name: s.name.to_string(),
         zone,
@@ -862,10 +763,7 @@ fn read_surface<'a>(
 
 /// Points each partition at its other side, which must point back, lie in another zone and have
 /// the same area.
-fn link_partitions(
-    surfaces: &mut [Surface],
-    sides: &[(Obj, Option<&str>)],
-) -> Result<(), BuildingError> {
+fn link_partitions(surfaces: &mut [Surface], sides: &[(Obj, Option<&str>)]) -> Result<(), BuildingError> {
     const FIELD: &str = "outside_boundary_condition_object";
     for (i, (s, other)) in sides.iter().enumerate() {
         if let Some(name) = other {
@@ -873,13 +771,8 @@ fn link_partitions(
             if j == i || surfaces[j].zone == surfaces[i].zone {
                 return Err(s.field_error(FIELD, "must be a surface of another zone"));
             }
-            if (surfaces[j].gross_area_m2 - surfaces[i].gross_area_m2).abs()
-                > 0.01 * surfaces[i].gross_area_m2
-            {
-                return Err(s.field_error(
-                    FIELD,
-                    format!("its area differs from that of \"{name}\""),
-                ));
+            if (surfaces[j].gross_area_m2 - surfaces[i].gross_area_m2).abs() > 0.01 * surfaces[i].gross_area_m2 {
+                return Err(s.field_error(FIELD, format!("its area differs from that of \"{name}\"")));
             }
             surfaces[i].boundary = Boundary::Surface(j);
         }
@@ -888,13 +781,9 @@ fn link_partitions(
         if let Boundary::Surface(j) = s.boundary
             && surfaces[j].boundary != Boundary::Surface(i)
         {
-            return Err(sides[i].0.field_error(
-                FIELD,
-                format!(
-                    "\"{}\" does not point back to this surface",
-                    surfaces[j].name
-                ),
-            ));
+            return Err(sides[i]
+                .0
+                .field_error(FIELD, format!("\"{}\" does not point back to this surface", surfaces[j].name)));
         }
     }
     Ok(())
@@ -907,9 +796,7 @@ fn read_windows(
     place: &Placement,
     constructions: &mut Constructions,
 ) -> Result<Vec<Window>, BuildingError> {
-    doc.objects("FenestrationSurface:Detailed")
-        .map(|w| read_window(doc, &w, surfaces, place, constructions))
-        .collect()
+    doc.objects("FenestrationSurface:Detailed").map(|w| read_window(doc, &w, surfaces, place, constructions)).collect()
 }
 
 fn read_window(
@@ -921,18 +808,12 @@ fn read_window(
 ) -> Result<Window, BuildingError> {
     let st = w.str("surface_type")?;
     if !st.eq_ignore_ascii_case("Window") && !st.eq_ignore_ascii_case("GlassDoor") {
-        return Err(w.field_error(
-            "surface_type",
-            format!("only Window and GlassDoor are supported, found \"{st}\""),
-        ));
+        return Err(w.field_error("surface_type", format!("only Window and GlassDoor are supported, found \"{st}\"")));
     }
     let parent_name = w.str("building_surface_name")?;
     let parent = surface_named(surfaces, w, "building_surface_name")?;
     if surfaces[parent].boundary != Boundary::Outdoors {
-        return Err(w.field_error(
-            "building_surface_name",
-            "only windows in outdoor surfaces are supported",
-        ));
+        return Err(w.field_error("building_surface_name", "only windows in outdoor surfaces are supported"));
     }
     let construction = constructions.of(doc, w)?;
     if !matches!(constructions.list[construction], Construction::Glazing(_)) {
@@ -961,9 +842,7 @@ fn read_window(
     let area_m2 = area_vec.norm() * multiplier;
     surfaces[parent].net_area_m2 -= area_m2;
     if surfaces[parent].net_area_m2 <= 0.0 {
-        return Err(w.error(format!(
-            "the windows of \"{parent_name}\" are larger than the surface"
-        )));
+        return Err(w.error(format!("the windows of \"{parent_name}\" are larger than the surface")));
     }
     let (tilt_deg, azimuth_deg) = geometry::tilt_azimuth(normal);
     let view_factor_to_ground = match w.raw("view_factor_to_ground") {
@@ -994,41 +873,28 @@ fn read_shades(
     schedules: &mut ScheduleSet,
 ) -> Result<Vec<Shade>, BuildingError> {
     let mut shades = Vec::new();
-    for (ty, attached) in [
-        ("Shading:Zone:Detailed", true),
-        ("Shading:Building:Detailed", false),
-        ("Shading:Site:Detailed", false),
-    ] {
+    for (ty, attached) in
+        [("Shading:Zone:Detailed", true), ("Shading:Building:Detailed", false), ("Shading:Site:Detailed", false)]
+    {
         for s in doc.objects(ty) {
             // A missing vertex list is reported before a bad base surface.
             s.array("vertices")?;
-            let zone = if attached {
-                Some(surfaces[surface_named(surfaces, &s, "base_surface_name")?].zone)
-            } else {
-                None
-            };
+            let zone =
+                if attached { Some(surfaces[surface_named(surfaces, &s, "base_surface_name")?].zone) } else { None };
             let polygon = read_vertices(&s, |p| match zone {
                 Some(z) => place.to_world(z, p),
                 None if ty == "Shading:Site:Detailed" => p,
                 None => p.rotate_north_axis(place.north_axis_deg),
             })?;
             let transmittance = schedules.optional(doc, &s, "transmittance_schedule_name")?;
-            shades.push(Shade {
-                name: s.name.to_string(),
-                polygon,
-                transmittance,
-            });
+            shades.push(Shade { name: s.name.to_string(), polygon, transmittance });
         }
     }
     Ok(shades)
 }
 
 /// Zone floor areas and volumes from geometry where the Zone object leaves them out.
-fn complete_zone_sizes(
-    doc: &Document,
-    zones: &mut [Zone],
-    surfaces: &[Surface],
-) -> Result<(), BuildingError> {
+fn complete_zone_sizes(doc: &Document, zones: &mut [Zone], surfaces: &[Surface]) -> Result<(), BuildingError> {
     for ((zi, z), zo) in zones.iter_mut().enumerate().zip(doc.objects("Zone")) {
         if z.floor_area_m2 <= 0.0 {
             z.floor_area_m2 = surfaces
@@ -1046,17 +912,13 @@ fn complete_zone_sizes(
                     .iter()
                     .filter(|s| s.zone == zi)
                     .flat_map(|s| &s.polygon)
-                    .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                        (lo.min(p.z), hi.max(p.z))
-                    });
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
                 hi - lo
             };
             z.volume_m3 = z.floor_area_m2 * height;
         }
         if z.floor_area_m2 <= 0.0 || z.volume_m3 <= 0.0 {
-            return Err(zo.error(
-                "has no floor area or volume (no floor surfaces and no floor_area/volume field)",
-            ));
+            return Err(zo.error("has no floor area or volume (no floor surfaces and no floor_area/volume field)"));
         }
     }
     Ok(())
@@ -1123,16 +985,8 @@ const INFILTRATION: GainFamily = GainFamily {
     methods: &[
         ("Flow/Zone", "design_flow_rate", Per::Zone),
         ("Flow/Area", "flow_rate_per_floor_area", Per::FloorArea),
-        (
-            "Flow/ExteriorArea",
-            "flow_rate_per_exterior_surface_area",
-            Per::ExteriorArea,
-        ),
-        (
-            "Flow/ExteriorWallArea",
-            "flow_rate_per_exterior_surface_area",
-            Per::ExteriorWallArea,
-        ),
+        ("Flow/ExteriorArea", "flow_rate_per_exterior_surface_area", Per::ExteriorArea),
+        ("Flow/ExteriorWallArea", "flow_rate_per_exterior_surface_area", Per::ExteriorWallArea),
         ("AirChanges/Hour", "air_changes_per_hour", Per::AirChangesPerHour),
     ],
 };
@@ -1164,12 +1018,7 @@ impl GainBasis<'_> {
             Per::Zone => x,
             Per::FloorArea => x * z.floor_area_m2,
             Per::Person => {
-                let occupants: f64 = self
-                    .people
-                    .iter()
-                    .filter(|p| p.zone == zone)
-                    .map(|p| p.design_count)
-                    .sum();
+                let occupants: f64 = self.people.iter().filter(|p| p.zone == zone).map(|p| p.design_count).sum();
                 x * occupants
             }
             Per::AreaPerPerson => z.floor_area_m2 / x,
@@ -1188,43 +1037,27 @@ fn gain_objects<'a>(
 ) -> impl Iterator<Item = Result<(Obj<'a>, usize, f64), BuildingError>> + 'a {
     doc.objects(family.object_type).map(move |o| {
         let zone = zone_of(basis.zones, &o, "zone_or_zonelist_or_space_or_spacelist_name")?;
-        let method = o
-            .str_opt(family.method_field)?
-            .unwrap_or(family.methods[0].0);
+        let method = o.str_opt(family.method_field)?.unwrap_or(family.methods[0].0);
         let &(_, field, per) = family
             .methods
             .iter()
             .find(|(name, ..)| name.eq_ignore_ascii_case(method))
-            .ok_or_else(|| {
-                o.field_error(family.method_field, format!("unknown method \"{method}\""))
-            })?;
+            .ok_or_else(|| o.field_error(family.method_field, format!("unknown method \"{method}\"")))?;
         Ok((o, zone, basis.level(zone, per, o.num(field)?)))
     })
 }
 
 /// Three fractions of a gain's heat (default 0; the rest is convective), which must not add up
 /// to more than 1.
-fn read_fractions(
-    o: &Obj,
-    fields: [&str; 3],
-    too_large: &str,
-) -> Result<[f64; 3], BuildingError> {
-    let f = [
-        o.num_or(fields[0], 0.0)?,
-        o.num_or(fields[1], 0.0)?,
-        o.num_or(fields[2], 0.0)?,
-    ];
+fn read_fractions(o: &Obj, fields: [&str; 3], too_large: &str) -> Result<[f64; 3], BuildingError> {
+    let f = [o.num_or(fields[0], 0.0)?, o.num_or(fields[1], 0.0)?, o.num_or(fields[2], 0.0)?];
     if f[0] + f[1] + f[2] > 1.0 + 1e-9 {
         return Err(o.error(too_large));
     }
     Ok(f)
 }
 
-fn read_people(
-    doc: &Document,
-    basis: &GainBasis,
-    schedules: &mut ScheduleSet,
-) -> Result<Vec<People>, BuildingError> {
+fn read_people(doc: &Document, basis: &GainBasis, schedules: &mut ScheduleSet) -> Result<Vec<People>, BuildingError> {
     gain_objects(doc, &PEOPLE, basis)
         .map(|g| {
             let (p, zone, design_count) = g?;
@@ -1235,11 +1068,9 @@ fn read_people(
                 .as_str()
             {
                 "dynamicclothingmodelashrae55" => Clothing::DynamicAshrae55,
-                "clothinginsulationschedule" => Clothing::Schedule(schedules.resolve(
-                    doc,
-                    &p,
-                    "clothing_insulation_schedule_name",
-                )?),
+                "clothinginsulationschedule" => {
+                    Clothing::Schedule(schedules.resolve(doc, &p, "clothing_insulation_schedule_name")?)
+                }
                 other => {
                     return Err(p.field_error(
                         "clothing_insulation_calculation_method",
@@ -1267,11 +1098,7 @@ fn read_people(
         .collect()
 }
 
-fn read_lights(
-    doc: &Document,
-    basis: &GainBasis,
-    schedules: &mut ScheduleSet,
-) -> Result<Vec<Lights>, BuildingError> {
+fn read_lights(doc: &Document, basis: &GainBasis, schedules: &mut ScheduleSet) -> Result<Vec<Lights>, BuildingError> {
     gain_objects(doc, &LIGHTS, basis)
         .map(|g| {
             let (l, zone, design_w) = g?;
@@ -1347,12 +1174,7 @@ fn read_infiltration(
 
 /// Twelve monthly values `<month>_<suffix>` of a single site object (ground temperatures,
 /// reflectances), `default` where the object or a month is missing.
-fn read_monthly(
-    doc: &Document,
-    object_type: &str,
-    suffix: &str,
-    default: f64,
-) -> Result<[f64; 12], BuildingError> {
+fn read_monthly(doc: &Document, object_type: &str, suffix: &str, default: f64) -> Result<[f64; 12], BuildingError> {
     const MONTHS: [&str; 12] = [
         "january",
         "february",
@@ -1410,17 +1232,12 @@ impl Constructions {
 
 fn check_object_types(doc: &Document) -> Result<(), BuildingError> {
     // Reject what the model cannot represent rather than simulating a different building.
-    let unknown: Vec<&str> = doc
-        .object_types()
-        .filter(|t| !KNOWN_TYPES.iter().any(|k| k.eq_ignore_ascii_case(t)))
-        .collect();
+    let unknown: Vec<&str> =
+        doc.object_types().filter(|t| !KNOWN_TYPES.iter().any(|k| k.eq_ignore_ascii_case(t))).collect();
     if unknown.is_empty() {
         Ok(())
     } else {
-        Err(doc.model_error(format!(
-            "object types the embedded model does not represent: {}",
-            unknown.join(", ")
-        )))
+        Err(doc.model_error(format!("object types the embedded model does not represent: {}", unknown.join(", "))))
     }
 }
 
@@ -1431,21 +1248,14 @@ fn find_required<'a>(
     types: &[&'a str],
 ) -> Result<Obj<'a>, BuildingError> {
     let name = referrer.str(field)?;
-    types.iter().find_map(|t| doc.find(t, name)).ok_or_else(|| {
-        referrer.field_error(
-            field,
-            format!("\"{name}\" is not a {} in the file", types.join(" or ")),
-        )
-    })
+    types
+        .iter()
+        .find_map(|t| doc.find(t, name))
+        .ok_or_else(|| referrer.field_error(field, format!("\"{name}\" is not a {} in the file", types.join(" or "))))
 }
 
 fn read_curve(doc: &Document, referrer: &Obj, field: &str) -> Result<Curve, BuildingError> {
-    let c = find_required(
-        doc,
-        referrer,
-        field,
-        &["Curve:Biquadratic", "Curve:Cubic", "Curve:Quadratic"],
-    )?;
+    let c = find_required(doc, referrer, field, &["Curve:Biquadratic", "Curve:Cubic", "Curve:Quadratic"])?;
     let range = |lo: &str, hi: &str| -> Result<(f64, f64), BuildingError> {
         Ok((c.num_or(lo, f64::MIN)?, c.num_or(hi, f64::MAX)?))
     };
@@ -1472,11 +1282,7 @@ fn read_curve(doc: &Document, referrer: &Obj, field: &str) -> Result<Curve, Buil
             x: range("minimum_value_of_x", "maximum_value_of_x")?,
         },
         _ => Curve::Quadratic {
-            c: [
-                c.num("coefficient1_constant")?,
-                c.num_or("coefficient2_x", 0.0)?,
-                c.num_or("coefficient3_x_2", 0.0)?,
-            ],
+            c: [c.num("coefficient1_constant")?, c.num_or("coefficient2_x", 0.0)?, c.num_or("coefficient3_x_2", 0.0)?],
             x: range("minimum_value_of_x", "maximum_value_of_x")?,
         },
     })
@@ -1488,11 +1294,7 @@ fn read_electric_coil(c: &Obj) -> Result<ElectricCoil, BuildingError> {
     if efficiency <= 0.0 || capacity_w < 0.0 {
         return Err(c.error("efficiency must be positive and capacity non-negative"));
     }
-    Ok(ElectricCoil {
-        name: c.name.to_string(),
-        capacity_w,
-        efficiency,
-    })
+    Ok(ElectricCoil { name: c.name.to_string(), capacity_w, efficiency })
 }
 
 /// The fields of one speed of a DX coil: the two-speed coil's high and low speeds and the
@@ -1541,12 +1343,7 @@ const DX_SINGLE_SPEED: DxSpeedFields = DxSpeedFields {
     pump: "evaporative_condenser_pump_rated_power_consumption",
 };
 
-fn read_dx_speed(
-    doc: &Document,
-    c: &Obj,
-    f: &DxSpeedFields,
-    evaporative: bool,
-) -> Result<DxSpeed, BuildingError> {
+fn read_dx_speed(doc: &Document, c: &Obj, f: &DxSpeedFields, evaporative: bool) -> Result<DxSpeed, BuildingError> {
     let capacity_w = c.sized(f.capacity)?;
     Ok(DxSpeed {
         capacity_w,
@@ -1566,9 +1363,7 @@ fn read_dx_speed(
 }
 
 fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoil, BuildingError> {
-    let evaporative = c
-        .str_opt("condenser_type")?
-        .is_some_and(|t| t.eq_ignore_ascii_case("EvaporativelyCooled"));
+    let evaporative = c.str_opt("condenser_type")?.is_some_and(|t| t.eq_ignore_ascii_case("EvaporativelyCooled"));
     let (high, low) = if c.object_type == "Coil:Cooling:DX:TwoSpeed" {
         let high = read_dx_speed(doc, c, &DX_HIGH_SPEED, evaporative)?;
         (high, Some(read_dx_speed(doc, c, &DX_LOW_SPEED, evaporative)?))
@@ -1581,36 +1376,22 @@ fn read_dx(doc: &Document, c: &Obj, schedules: &mut ScheduleSet) -> Result<DxCoi
             || s.air_flow_m3_s <= 0.0
             || !(0.5..=1.0).contains(&s.sensible_heat_ratio)
         {
-            return Err(c.error("rated capacity, COP and air flow must be positive and the sensible heat ratio within 0.5–1"));
+            return Err(
+                c.error("rated capacity, COP and air flow must be positive and the sensible heat ratio within 0.5–1")
+            );
         }
     }
     Ok(DxCoil {
         name: c.name.to_string(),
         high,
         low,
-        capacity_fff: read_curve(
-            doc,
-            c,
-            "total_cooling_capacity_function_of_flow_fraction_curve_name",
-        )?,
-        eir_fff: read_curve(
-            doc,
-            c,
-            "energy_input_ratio_function_of_flow_fraction_curve_name",
-        )?,
+        capacity_fff: read_curve(doc, c, "total_cooling_capacity_function_of_flow_fraction_curve_name")?,
+        eir_fff: read_curve(doc, c, "energy_input_ratio_function_of_flow_fraction_curve_name")?,
         part_load: read_curve(doc, c, "part_load_fraction_correlation_curve_name")?,
         evaporative_condenser: evaporative,
-        basin_heater_w_per_k: if evaporative {
-            c.num_or("basin_heater_capacity", 0.0)?
-        } else {
-            0.0
-        },
+        basin_heater_w_per_k: if evaporative { c.num_or("basin_heater_capacity", 0.0)? } else { 0.0 },
         basin_heater_setpoint_c: c.num_or("basin_heater_setpoint_temperature", 2.0)?,
-        basin_heater_schedule: schedules.optional(
-            doc,
-            c,
-            "basin_heater_operating_schedule_name",
-        )?,
+        basin_heater_schedule: schedules.optional(doc, c, "basin_heater_operating_schedule_name")?,
         availability: schedules.optional(doc, c, "availability_schedule_name")?,
     })
 }
@@ -1624,27 +1405,22 @@ fn read_air_loop(
     schedules: &mut ScheduleSet,
 ) -> Result<AirLoop, BuildingError> {
     let mut loops = doc.objects("AirLoopHVAC");
-    let air = loops.next().ok_or_else(|| {
-        doc.model_error("no AirLoopHVAC: the embedded model needs the central VAV system")
-    })?;
+    let air = loops
+        .next()
+        .ok_or_else(|| doc.model_error("no AirLoopHVAC: the embedded model needs the central VAV system"))?;
     if loops.next().is_some() {
         return Err(doc.model_error("more than one AirLoopHVAC is not supported"));
     }
     let design_supply_flow_m3_s = air.sized("design_supply_air_flow_rate")?;
     let branch = main_branch(doc, &air)?;
     let supply = read_supply_components(doc, &branch, schedules)?;
-    let mut fan = supply
-        .fan
-        .ok_or_else(|| branch.error("the main branch has no Fan:VariableVolume"))?;
+    let mut fan = supply.fan.ok_or_else(|| branch.error("the main branch has no Fan:VariableVolume"))?;
     if let Some(availability) = read_loop_availability(doc, &air, schedules)? {
         // The scheduled manager switches the whole loop; the fan stops with it.
         fan.availability = Some(availability);
     }
     let supply_setpoint = read_supply_setpoint(doc, schedules)?;
-    let terminals = conditioned
-        .iter()
-        .map(|&z| read_terminal(doc, zones, z, schedules))
-        .collect::<Result<_, _>>()?;
+    let terminals = conditioned.iter().map(|&z| read_terminal(doc, zones, z, schedules)).collect::<Result<_, _>>()?;
     let return_plenum = zones.iter().position(|z| z.kind == ZoneKind::ReturnPlenum);
     Ok(AirLoop {
         name: air.name.to_string(),
@@ -1666,12 +1442,8 @@ fn main_branch<'a>(doc: &'a Document, air: &Obj) -> Result<Obj<'a>, BuildingErro
         return Err(branch_list.field_error("branches", "exactly one (main) branch is supported"));
     }
     let branch_name = branch_list.array_str("branches", 0, "branch_name")?;
-    doc.find("Branch", branch_name).ok_or_else(|| {
-        branch_list.field_error(
-            "branches",
-            format!("branch \"{branch_name}\" does not exist"),
-        )
-    })
+    doc.find("Branch", branch_name)
+        .ok_or_else(|| branch_list.field_error("branches", format!("branch \"{branch_name}\" does not exist")))
 }
 
 /// What the main branch holds, in any order.
@@ -1694,10 +1466,7 @@ fn read_supply_components(
         let name = branch.array_str("components", i, "component_name")?;
         let component = || {
             doc.find(ty, name).ok_or_else(|| {
-                branch.field_error(
-                    &format!("components[{i}]"),
-                    format!("{ty} \"{name}\" does not exist"),
-                )
+                branch.field_error(&format!("components[{i}]"), format!("{ty} \"{name}\" does not exist"))
             })
         };
         match ty {
@@ -1720,10 +1489,8 @@ fn read_supply_components(
                 supply.outdoor_air = Some(read_outdoor_air_system(doc, &component()?, schedules)?);
             }
             other => {
-                return Err(branch.field_error(
-                    &format!("components[{i}]"),
-                    format!("component type \"{other}\" is not supported"),
-                ));
+                return Err(branch
+                    .field_error(&format!("components[{i}]"), format!("component type \"{other}\" is not supported")));
             }
         }
     }
@@ -1731,9 +1498,7 @@ fn read_supply_components(
 }
 
 fn read_fan(doc: &Document, f: &Obj, schedules: &mut ScheduleSet) -> Result<Fan, BuildingError> {
-    let method = f
-        .str_opt("fan_power_minimum_flow_rate_input_method")?
-        .unwrap_or("Fraction");
+    let method = f.str_opt("fan_power_minimum_flow_rate_input_method")?.unwrap_or("Fraction");
     let max_flow = f.sized("maximum_flow_rate")?;
     let min_fraction = if method.eq_ignore_ascii_case("Fraction") {
         f.num_or("fan_power_minimum_flow_fraction", 0.25)?
@@ -1766,29 +1531,17 @@ fn read_outdoor_air_system(
     oas: &Obj,
     schedules: &mut ScheduleSet,
 ) -> Result<OutdoorAir, BuildingError> {
-    let list = find_required(
-        doc,
-        oas,
-        "controller_list_name",
-        &["AirLoopHVAC:ControllerList"],
-    )?;
+    let list = find_required(doc, oas, "controller_list_name", &["AirLoopHVAC:ControllerList"])?;
     let ctrl = find_required(doc, &list, "controller_1_name", &["Controller:OutdoorAir"])?;
     let economizer = read_economizer(&ctrl)?;
-    let proportional_minimum = match ctrl
-        .str_opt("minimum_limit_type")?
-        .unwrap_or("ProportionalMinimum")
-        .to_ascii_lowercase()
-        .as_str()
-    {
-        "proportionalminimum" => true,
-        "fixedminimum" => false,
-        other => {
-            return Err(ctrl.field_error(
-                "minimum_limit_type",
-                format!("unknown type \"{other}\""),
-            ));
-        }
-    };
+    let proportional_minimum =
+        match ctrl.str_opt("minimum_limit_type")?.unwrap_or("ProportionalMinimum").to_ascii_lowercase().as_str() {
+            "proportionalminimum" => true,
+            "fixedminimum" => false,
+            other => {
+                return Err(ctrl.field_error("minimum_limit_type", format!("unknown type \"{other}\"")));
+            }
+        };
     Ok(OutdoorAir {
         min_flow_m3_s: ctrl.sized("minimum_outdoor_air_flow_rate")?,
         max_flow_m3_s: ctrl.sized("maximum_outdoor_air_flow_rate")?,
@@ -1800,12 +1553,7 @@ fn read_outdoor_air_system(
 
 /// The fixed dry-bulb economiser's (maximum, minimum) outdoor limits, or none.
 fn read_economizer(ctrl: &Obj) -> Result<Option<(f64, f64)>, BuildingError> {
-    match ctrl
-        .str_opt("economizer_control_type")?
-        .unwrap_or("NoEconomizer")
-        .to_ascii_lowercase()
-        .as_str()
-    {
+    match ctrl.str_opt("economizer_control_type")?.unwrap_or("NoEconomizer").to_ascii_lowercase().as_str() {
         "noeconomizer" => Ok(None),
         "fixeddrybulb" => {
             if let Some(a) = ctrl.str_opt("economizer_control_action_type")?
@@ -1845,34 +1593,24 @@ fn read_loop_availability(
         let ty = list.array_str("managers", i, "availability_manager_object_type")?;
         let name = list.array_str("managers", i, "availability_manager_name")?;
         if !ty.eq_ignore_ascii_case("AvailabilityManager:Scheduled") {
-            return Err(list.field_error(
-                &format!("managers[{i}]"),
-                format!("availability manager \"{ty}\" is not supported"),
-            ));
+            return Err(
+                list.field_error(&format!("managers[{i}]"), format!("availability manager \"{ty}\" is not supported"))
+            );
         }
-        let am = doc.find(ty, name).ok_or_else(|| {
-            list.field_error(
-                &format!("managers[{i}]"),
-                format!("\"{name}\" does not exist"),
-            )
-        })?;
+        let am = doc
+            .find(ty, name)
+            .ok_or_else(|| list.field_error(&format!("managers[{i}]"), format!("\"{name}\" does not exist")))?;
         availability = Some(schedules.resolve(doc, &am, "schedule_name")?);
     }
     Ok(availability)
 }
 
-fn read_supply_setpoint(
-    doc: &Document,
-    schedules: &mut ScheduleSet,
-) -> Result<SupplySetpoint, BuildingError> {
+fn read_supply_setpoint(doc: &Document, schedules: &mut ScheduleSet) -> Result<SupplySetpoint, BuildingError> {
     if let Some(w) = doc.single("SetpointManager:Warmest") {
         if let Some(s) = w.str_opt("strategy")?
             && !s.eq_ignore_ascii_case("MaximumTemperature")
         {
-            return Err(w.field_error(
-                "strategy",
-                format!("only MaximumTemperature is supported, found \"{s}\""),
-            ));
+            return Err(w.field_error("strategy", format!("only MaximumTemperature is supported, found \"{s}\"")));
         }
         Ok(SupplySetpoint::Warmest {
             min_c: w.num_or("minimum_setpoint_temperature", 12.0)?,
@@ -1881,7 +1619,9 @@ fn read_supply_setpoint(
     } else if let Some(s) = doc.single("SetpointManager:Scheduled") {
         Ok(SupplySetpoint::Scheduled(schedules.resolve(doc, &s, "schedule_name")?))
     } else {
-        Err(doc.model_error("no supply-air temperature setpoint manager (SetpointManager:Warmest or SetpointManager:Scheduled)"))
+        Err(doc.model_error(
+            "no supply-air temperature setpoint manager (SetpointManager:Warmest or SetpointManager:Scheduled)",
+        ))
     }
 }
 
@@ -1894,18 +1634,15 @@ fn read_terminal(
     schedules: &mut ScheduleSet,
 ) -> Result<Terminal, BuildingError> {
     let t = terminal_object(doc, &zones[z].name)?;
-    let method = t
-        .str_opt("zone_minimum_air_flow_input_method")?
-        .unwrap_or("Constant");
+    let method = t.str_opt("zone_minimum_air_flow_input_method")?.unwrap_or("Constant");
     let max_flow_m3_s = t.sized("maximum_air_flow_rate")?;
     let min_flow_fraction = match method.to_ascii_lowercase().as_str() {
         "constant" => t.sized("constant_minimum_air_flow_fraction")?,
         "fixedflowrate" => t.sized("fixed_minimum_air_flow_rate")? / max_flow_m3_s,
         other => {
-            return Err(t.field_error(
-                "zone_minimum_air_flow_input_method",
-                format!("method \"{other}\" is not supported"),
-            ));
+            return Err(
+                t.field_error("zone_minimum_air_flow_input_method", format!("method \"{other}\" is not supported"))
+            );
         }
     };
     let rty = t.str("reheat_coil_object_type")?;
@@ -1915,20 +1652,13 @@ fn read_terminal(
             format!("reheat coil \"{rty}\" is not supported (Coil:Heating:Electric)"),
         ));
     }
-    let reheat = read_electric_coil(&find_required(
-        doc,
-        &t,
-        "reheat_coil_name",
-        &["Coil:Heating:Electric"],
-    )?)?;
+    let reheat = read_electric_coil(&find_required(doc, &t, "reheat_coil_name", &["Coil:Heating:Electric"])?)?;
     let outdoor_air = match t.str_opt("design_specification_outdoor_air_object_name")? {
         None => None,
         Some(_) => Some(read_outdoor_air_spec(doc, &t, schedules)?),
     };
     if max_flow_m3_s <= 0.0 || !(0.0..=1.0).contains(&min_flow_fraction) {
-        return Err(
-            t.error("maximum flow must be positive and the minimum flow fraction within 0–1")
-        );
+        return Err(t.error("maximum flow must be positive and the minimum flow fraction within 0–1"));
     }
     Ok(Terminal {
         name: t.name.to_string(),
@@ -1945,51 +1675,26 @@ fn read_terminal(
 fn terminal_object<'a>(doc: &'a Document, zname: &str) -> Result<Obj<'a>, BuildingError> {
     let conn = doc
         .objects("ZoneHVAC:EquipmentConnections")
-        .find(|c| {
-            c.str("zone_name")
-                .is_ok_and(|n| n.eq_ignore_ascii_case(zname))
-        })
-        .ok_or_else(|| {
-            doc.model_error(format!(
-                "conditioned zone \"{zname}\" has no ZoneHVAC:EquipmentConnections"
-            ))
-        })?;
-    let list = find_required(
-        doc,
-        &conn,
-        "zone_conditioning_equipment_list_name",
-        &["ZoneHVAC:EquipmentList"],
-    )?;
+        .find(|c| c.str("zone_name").is_ok_and(|n| n.eq_ignore_ascii_case(zname)))
+        .ok_or_else(|| doc.model_error(format!("conditioned zone \"{zname}\" has no ZoneHVAC:EquipmentConnections")))?;
+    let list = find_required(doc, &conn, "zone_conditioning_equipment_list_name", &["ZoneHVAC:EquipmentList"])?;
     if list.array("equipment")?.len() != 1 {
-        return Err(list.field_error(
-            "equipment",
-            "exactly one piece of equipment (the air distribution unit) is supported",
-        ));
+        return Err(
+            list.field_error("equipment", "exactly one piece of equipment (the air distribution unit) is supported")
+        );
     }
     let ty = list.array_str("equipment", 0, "zone_equipment_object_type")?;
     let name = list.array_str("equipment", 0, "zone_equipment_name")?;
     if !ty.eq_ignore_ascii_case("ZoneHVAC:AirDistributionUnit") {
-        return Err(list.field_error(
-            "equipment[0]",
-            format!("equipment type \"{ty}\" is not supported"),
-        ));
+        return Err(list.field_error("equipment[0]", format!("equipment type \"{ty}\" is not supported")));
     }
-    let adu = doc.find(ty, name).ok_or_else(|| {
-        list.field_error("equipment[0]", format!("\"{name}\" does not exist"))
-    })?;
+    let adu =
+        doc.find(ty, name).ok_or_else(|| list.field_error("equipment[0]", format!("\"{name}\" does not exist")))?;
     let tty = adu.str("air_terminal_object_type")?;
     if !tty.eq_ignore_ascii_case("AirTerminal:SingleDuct:VAV:Reheat") {
-        return Err(adu.field_error(
-            "air_terminal_object_type",
-            format!("terminal type \"{tty}\" is not supported"),
-        ));
+        return Err(adu.field_error("air_terminal_object_type", format!("terminal type \"{tty}\" is not supported")));
     }
-    find_required(
-        doc,
-        &adu,
-        "air_terminal_name",
-        &["AirTerminal:SingleDuct:VAV:Reheat"],
-    )
+    find_required(doc, &adu, "air_terminal_name", &["AirTerminal:SingleDuct:VAV:Reheat"])
 }
 
 /// The outdoor air terminal `t` must deliver (`DesignSpecification:OutdoorAir`).
@@ -1998,12 +1703,7 @@ fn read_outdoor_air_spec(
     t: &Obj,
     schedules: &mut ScheduleSet,
 ) -> Result<OutdoorAirSpec, BuildingError> {
-    let o = find_required(
-        doc,
-        t,
-        "design_specification_outdoor_air_object_name",
-        &["DesignSpecification:OutdoorAir"],
-    )?;
+    let o = find_required(doc, t, "design_specification_outdoor_air_object_name", &["DesignSpecification:OutdoorAir"])?;
     let method = o.str_opt("outdoor_air_method")?.unwrap_or("Flow/Person");
     let (pp, pa, pz) = (
         o.num_or("outdoor_air_flow_per_person", 0.00944)?,
@@ -2017,10 +1717,7 @@ fn read_outdoor_air_spec(
         "flow/area" => (0.0, pa, 0.0, true),
         "flow/zone" => (0.0, 0.0, pz, true),
         other => {
-            return Err(o.field_error(
-                "outdoor_air_method",
-                format!("method \"{other}\" is not supported"),
-            ));
+            return Err(o.field_error("outdoor_air_method", format!("method \"{other}\" is not supported")));
         }
     };
     Ok(OutdoorAirSpec {
@@ -2039,18 +1736,11 @@ mod tests {
     #[test]
     fn the_builtin_building_has_five_controlled_zones_and_a_plenum() {
         let b = Building::builtin().unwrap();
-        assert_eq!(
-            b.conditioned_names(),
-            ["SPACE1-1", "SPACE2-1", "SPACE3-1", "SPACE4-1", "SPACE5-1"]
-        );
+        assert_eq!(b.conditioned_names(), ["SPACE1-1", "SPACE2-1", "SPACE3-1", "SPACE4-1", "SPACE5-1"]);
         let plenum = b.air_loop.return_plenum.unwrap();
         assert_eq!(b.zones[plenum].name, "PLENUM-1");
         // Floor areas as EnergyPlus reports them (Zone Information, eplusout.eio).
-        let areas: Vec<f64> = b
-            .conditioned
-            .iter()
-            .map(|&z| b.zones[z].floor_area_m2)
-            .collect();
+        let areas: Vec<f64> = b.conditioned.iter().map(|&z| b.zones[z].floor_area_m2).collect();
         for (a, e) in areas.iter().zip([99.16, 42.74, 96.48, 42.74, 182.49]) {
             assert!((a - e).abs() < 0.02, "{areas:?}");
         }
@@ -2071,10 +1761,7 @@ mod tests {
         assert!((s("BACK-1").azimuth_deg - 30.0).abs() < 1e-6);
         assert!((s("TOP-1").tilt_deg).abs() < 1e-6);
         assert!((s("F1-1").tilt_deg - 180.0).abs() < 1e-6);
-        assert_eq!(
-            s("SB12").boundary,
-            Boundary::Surface(b.surfaces.iter().position(|t| t.name == "SB21").unwrap())
-        );
+        assert_eq!(s("SB12").boundary, Boundary::Surface(b.surfaces.iter().position(|t| t.name == "SB21").unwrap()));
         assert_eq!(s("F1-1").boundary, Boundary::Ground);
         let wf = b.windows.iter().find(|w| w.name == "WF-1").unwrap();
         assert!((wf.area_m2 - 16.56).abs() < 0.01);
@@ -2088,13 +1775,7 @@ mod tests {
         assert!((a.terminals[0].max_flow_m3_s - 0.60755).abs() < 1e-9);
         assert!((a.terminals[0].reheat.capacity_w - 5666.7959).abs() < 1e-6);
         assert_eq!(a.terminals[0].min_flow_fraction, 0.1);
-        assert_eq!(
-            a.supply_setpoint,
-            SupplySetpoint::Warmest {
-                min_c: 12.0,
-                max_c: 18.0
-            }
-        );
+        assert_eq!(a.supply_setpoint, SupplySetpoint::Warmest { min_c: 12.0, max_c: 18.0 });
         let oa = a.outdoor_air.as_ref().unwrap();
         assert!((oa.min_flow_m3_s - 0.48095).abs() < 1e-9);
         assert_eq!(oa.economizer, Some((19.0, 4.0)));
@@ -2102,50 +1783,30 @@ mod tests {
         assert!((dx.high.capacity_w - 60839.98214).abs() < 1e-6);
         assert!(dx.low.is_some() && dx.evaporative_condenser);
         // Without the sizing file the autosized fields are errors that name the field.
-        let e = Building::from_text("a.epJSON", BUILTIN_BUILDING, None)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("a.epJSON") && e.contains("autosized") && e.contains("`"),
-            "{e}"
-        );
+        let e = Building::from_text("a.epJSON", BUILTIN_BUILDING, None).unwrap_err().to_string();
+        assert!(e.contains("a.epJSON") && e.contains("autosized") && e.contains("`"), "{e}");
     }
 
     #[test]
     fn unknown_objects_and_bad_references_are_errors() {
         let mut v: serde_json::Value = serde_json::from_str(BUILTIN_BUILDING).unwrap();
         v["ZoneMixing"] = serde_json::json!({"M": {}});
-        let e = Building::from_text(
-            "m.epJSON",
-            &v.to_string(),
-            Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)),
-        )
-        .unwrap_err()
-        .to_string();
+        let e = Building::from_text("m.epJSON", &v.to_string(), Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("ZoneMixing"), "{e}");
         let mut v: serde_json::Value = serde_json::from_str(BUILTIN_BUILDING).unwrap();
-        v["BuildingSurface:Detailed"]["FRONT-1"]["construction_name"] =
-            serde_json::json!("NO-SUCH");
-        let e = Building::from_text(
-            "m.epJSON",
-            &v.to_string(),
-            Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)),
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("FRONT-1") && e.contains("construction_name") && e.contains("NO-SUCH"),
-            "{e}"
-        );
+        v["BuildingSurface:Detailed"]["FRONT-1"]["construction_name"] = serde_json::json!("NO-SUCH");
+        let e = Building::from_text("m.epJSON", &v.to_string(), Some((BUILTIN_SIZING_NAME, BUILTIN_SIZING)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("FRONT-1") && e.contains("construction_name") && e.contains("NO-SUCH"), "{e}");
     }
 
     #[test]
     fn wind_profile_matches_energyplus() {
         // EnergyPlus: FRONT-1 (centroid 1.2 m, City terrain) sees 0.2227 × the station wind speed.
-        let t = Terrain {
-            exponent: 0.33,
-            boundary_layer_m: 460.0,
-        };
+        let t = Terrain { exponent: 0.33, boundary_layer_m: 460.0 };
         assert!((t.wind_at(1.0, 1.2) - 0.2227).abs() < 5e-4);
     }
 }

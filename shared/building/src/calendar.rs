@@ -65,8 +65,7 @@ impl SimDay {
             day,
             day_of_year: day_of_year(month, day),
             weekday: weekday(year, month, day),
-            days_since_year_start: days_from_civil(year, month, day)
-                - days_from_civil(first_year, 1, 1),
+            days_since_year_start: days_from_civil(year, month, day) - days_from_civil(first_year, 1, 1),
         }
     }
 
@@ -107,9 +106,7 @@ impl SimDay {
 pub enum PeriodError {
     #[error("period start month {0} is not in 1..=12")]
     Month(u32),
-    #[error(
-        "period start day {day} does not exist in month {month} (29 February is skipped with TMY weather)"
-    )]
+    #[error("period start day {day} does not exist in month {month} (29 February is skipped with TMY weather)")]
     Day { month: u32, day: u32 },
     #[error("period length must be at least one day")]
     Empty,
@@ -121,10 +118,7 @@ pub fn period_days(p: &Period) -> Result<Vec<SimDay>, PeriodError> {
         return Err(PeriodError::Month(p.start_month));
     }
     if p.start_day == 0 || p.start_day > DAYS_IN_MONTH[(p.start_month - 1) as usize] {
-        return Err(PeriodError::Day {
-            month: p.start_month,
-            day: p.start_day,
-        });
+        return Err(PeriodError::Day { month: p.start_month, day: p.start_day });
     }
     if p.days == 0 {
         return Err(PeriodError::Empty);
@@ -152,49 +146,15 @@ mod tests {
 
     #[test]
     fn periods_skip_the_leap_day_and_span_years() {
-        let days = period_days(&Period {
-            start_year: 1992,
-            start_month: 2,
-            start_day: 28,
-            days: 3,
-        })
-        .unwrap();
+        let days = period_days(&Period { start_year: 1992, start_month: 2, start_day: 28, days: 3 }).unwrap();
         assert_eq!((days[1].month, days[1].day), (3, 1));
-        assert_eq!(
-            days[1].days_since_year_start - days[0].days_since_year_start,
-            2
-        );
-        let years = period_days(&Period {
-            start_year: 1991,
-            start_month: 1,
-            start_day: 1,
-            days: 365 * 3,
-        })
-        .unwrap();
-        assert_eq!(
-            years.last().map(|d| (d.year, d.month, d.day)),
-            Some((1993, 12, 31))
-        );
+        assert_eq!(days[1].days_since_year_start - days[0].days_since_year_start, 2);
+        let years = period_days(&Period { start_year: 1991, start_month: 1, start_day: 1, days: 365 * 3 }).unwrap();
+        assert_eq!(years.last().map(|d| (d.year, d.month, d.day)), Some((1993, 12, 31)));
         assert_eq!(month_day(365), (12, 31));
         assert_eq!(day_of_year(3, 1), 60);
-        assert!(
-            period_days(&Period {
-                start_year: 1991,
-                start_month: 2,
-                start_day: 29,
-                days: 1
-            })
-            .is_err()
-        );
-        assert!(
-            period_days(&Period {
-                start_year: 1991,
-                start_month: 13,
-                start_day: 1,
-                days: 1
-            })
-            .is_err()
-        );
+        assert!(period_days(&Period { start_year: 1991, start_month: 2, start_day: 29, days: 1 }).is_err());
+        assert!(period_days(&Period { start_year: 1991, start_month: 13, start_day: 1, days: 1 }).is_err());
         let d = SimDay::new(1991, 1991, 1, 1);
         assert_eq!(d.previous(1991).next(1991), d);
     }

@@ -142,30 +142,10 @@ impl Gas {
     /// (conductivity a + bT, viscosity a + bT, specific heat a + bT, molar mass), ISO 15099 / EnergyPlus.
     fn props(self) -> ([f64; 2], [f64; 2], [f64; 2], f64) {
         match self {
-            Self::Air => (
-                [2.873e-3, 7.760e-5],
-                [3.723e-6, 4.94e-8],
-                [1002.737, 1.2324e-2],
-                28.97,
-            ),
-            Self::Argon => (
-                [2.285e-3, 5.149e-5],
-                [3.379e-6, 6.451e-8],
-                [521.9285, 0.0],
-                39.948,
-            ),
-            Self::Krypton => (
-                [9.443e-4, 2.826e-5],
-                [2.213e-6, 7.777e-8],
-                [248.0907, 0.0],
-                83.8,
-            ),
-            Self::Xenon => (
-                [4.538e-4, 1.723e-5],
-                [1.069e-6, 7.414e-8],
-                [158.3397, 0.0],
-                131.3,
-            ),
+            Self::Air => ([2.873e-3, 7.760e-5], [3.723e-6, 4.94e-8], [1002.737, 1.2324e-2], 28.97),
+            Self::Argon => ([2.285e-3, 5.149e-5], [3.379e-6, 6.451e-8], [521.9285, 0.0], 39.948),
+            Self::Krypton => ([9.443e-4, 2.826e-5], [2.213e-6, 7.777e-8], [248.0907, 0.0], 83.8),
+            Self::Xenon => ([4.538e-4, 1.723e-5], [1.069e-6, 7.414e-8], [158.3397, 0.0], 131.3),
         }
     }
 
@@ -259,11 +239,9 @@ fn construction_layers<'a>(c: &Obj<'a>) -> Result<Vec<&'a str>, BuildingError> {
 
 /// Reads the construction `name` from the document.
 pub fn read_construction(doc: &Document, name: &str) -> Result<Construction, BuildingError> {
-    let c = doc.find("Construction", name).ok_or_else(|| {
-        doc.model_error(format!(
-            "construction \"{name}\" is referenced but not defined"
-        ))
-    })?;
+    let c = doc
+        .find("Construction", name)
+        .ok_or_else(|| doc.model_error(format!("construction \"{name}\" is referenced but not defined")))?;
     let layers = construction_layers(&c)?;
     let glazing_layers = layers.iter().filter(|l| is_window_material(doc, l)).count();
     if glazing_layers == layers.len() {
@@ -276,20 +254,17 @@ pub fn read_construction(doc: &Document, name: &str) -> Result<Construction, Bui
 }
 
 fn is_window_material(doc: &Document, name: &str) -> bool {
-    [
-        "WindowMaterial:Glazing",
-        "WindowMaterial:Gas",
-        "WindowMaterial:SimpleGlazingSystem",
-    ]
-    .iter()
-    .any(|t| doc.find(t, name).is_some())
+    ["WindowMaterial:Glazing", "WindowMaterial:Gas", "WindowMaterial:SimpleGlazingSystem"]
+        .iter()
+        .any(|t| doc.find(t, name).is_some())
 }
 
 fn face_of(o: &Obj) -> Result<Face, BuildingError> {
     let roughness = match o.str_opt("roughness")? {
         None => Roughness::MediumRough,
-        Some(r) => Roughness::parse(r)
-            .ok_or_else(|| o.field_error("roughness", format!("unknown roughness \"{r}\"")))?,
+        Some(r) => {
+            Roughness::parse(r).ok_or_else(|| o.field_error("roughness", format!("unknown roughness \"{r}\"")))?
+        }
     };
     Ok(Face {
         solar_absorptance: o.num_or("solar_absorptance", 0.7)?,
@@ -302,20 +277,14 @@ fn read_opaque(doc: &Document, c: &Obj, names: &[&str]) -> Result<Opaque, Buildi
     let mut layers = Vec::with_capacity(names.len());
     let mut faces = Vec::with_capacity(names.len());
     for (i, &lname) in names.iter().enumerate() {
-        let field = if i == 0 {
-            "outside_layer".to_string()
-        } else {
-            format!("layer_{}", i + 1)
-        };
+        let field = if i == 0 { "outside_layer".to_string() } else { format!("layer_{}", i + 1) };
         if let Some(m) = doc.find("Material", lname) {
             let thickness = m.num("thickness")?;
             let k = m.num("conductivity")?;
             let rho = m.num("density")?;
             let cp = m.num("specific_heat")?;
             if thickness <= 0.0 || k <= 0.0 || rho <= 0.0 || cp <= 0.0 {
-                return Err(
-                    m.error("thickness, conductivity, density and specific heat must be positive")
-                );
+                return Err(m.error("thickness, conductivity, density and specific heat must be positive"));
             }
             layers.push(Layer {
                 material: m.name.to_string(),
@@ -329,37 +298,24 @@ fn read_opaque(doc: &Document, c: &Obj, names: &[&str]) -> Result<Opaque, Buildi
             if r <= 0.0 {
                 return Err(m.field_error("thermal_resistance", "must be positive"));
             }
-            layers.push(Layer {
-                material: m.name.to_string(),
-                resistance: r,
-                capacity: 0.0,
-                thickness: 0.0,
-            });
+            layers.push(Layer { material: m.name.to_string(), resistance: r, capacity: 0.0, thickness: 0.0 });
             faces.push(Some(face_of(&m)?));
         } else if let Some(m) = doc.find("Material:AirGap", lname) {
             let r = m.num("thermal_resistance")?;
             if r <= 0.0 {
                 return Err(m.field_error("thermal_resistance", "must be positive"));
             }
-            layers.push(Layer {
-                material: m.name.to_string(),
-                resistance: r,
-                capacity: 0.0,
-                thickness: 0.0,
-            });
+            layers.push(Layer { material: m.name.to_string(), resistance: r, capacity: 0.0, thickness: 0.0 });
             faces.push(None);
         } else {
             return Err(c.field_error(
                 &field,
-                format!(
-                    "material \"{lname}\" is not a Material, Material:NoMass or Material:AirGap"
-                ),
+                format!("material \"{lname}\" is not a Material, Material:NoMass or Material:AirGap"),
             ));
         }
     }
     let outside = faces[0].ok_or_else(|| c.error("an air gap cannot be the outside layer"))?;
-    let inside =
-        faces[faces.len() - 1].ok_or_else(|| c.error("an air gap cannot be the inside layer"))?;
+    let inside = faces[faces.len() - 1].ok_or_else(|| c.error("an air gap cannot be the inside layer"))?;
     let resistance: f64 = layers.iter().map(|l| l.resistance).sum();
     let capacity: f64 = layers.iter().map(|l| l.capacity).sum();
     let (node_capacity, node_resistance) = discretise(&layers);
@@ -411,18 +367,14 @@ fn read_glazing(doc: &Document, c: &Obj, names: &[&str]) -> Result<Glazing, Buil
         let expect_pane = i % 2 == 0;
         if let Some(g) = doc.find("WindowMaterial:Glazing", lname) {
             if !expect_pane {
-                return Err(c.error(format!(
-                    "layer {} (\"{lname}\") should be a gas between two panes",
-                    i + 1
-                )));
+                return Err(c.error(format!("layer {} (\"{lname}\") should be a gas between two panes", i + 1)));
             }
             if let Some(t) = g.str_opt("optical_data_type")?
                 && !t.eq_ignore_ascii_case("SpectralAverage")
             {
-                return Err(g.field_error(
-                    "optical_data_type",
-                    format!("only SpectralAverage is supported, found \"{t}\""),
-                ));
+                return Err(
+                    g.field_error("optical_data_type", format!("only SpectralAverage is supported, found \"{t}\""))
+                );
             }
             let tau0 = g.num("solar_transmittance_at_normal_incidence")?;
             let rho_front0 = g.num("front_side_solar_reflectance_at_normal_incidence")?;
@@ -441,10 +393,7 @@ fn read_glazing(doc: &Document, c: &Obj, names: &[&str]) -> Result<Glazing, Buil
             });
         } else if let Some(g) = doc.find("WindowMaterial:Gas", lname) {
             if expect_pane {
-                return Err(c.error(format!(
-                    "layer {} (\"{lname}\") should be a glass pane",
-                    i + 1
-                )));
+                return Err(c.error(format!("layer {} (\"{lname}\") should be a glass pane", i + 1)));
             }
             let gas = match g.str("gas_type")?.to_ascii_lowercase().as_str() {
                 "air" => Gas::Air,
@@ -457,9 +406,9 @@ fn read_glazing(doc: &Document, c: &Obj, names: &[&str]) -> Result<Glazing, Buil
             };
             gases.push((gas, g.num("thickness")?));
         } else {
-            return Err(c.error(format!(
-                "window layer \"{lname}\" is not a WindowMaterial:Glazing or WindowMaterial:Gas"
-            )));
+            return Err(
+                c.error(format!("window layer \"{lname}\" is not a WindowMaterial:Glazing or WindowMaterial:Gas"))
+            );
         }
     }
     if panes.len() != gases.len() + 1 {
@@ -472,13 +421,8 @@ fn read_glazing(doc: &Document, c: &Obj, names: &[&str]) -> Result<Glazing, Buil
 /// transmittance and reflectance (EnergyPlus `TransAndReflAtPhi`).
 fn slab_parameters(tau0: f64, rho0: f64) -> (f64, f64) {
     let beta = tau0 * tau0 - rho0 * rho0 + 2.0 * rho0 + 1.0;
-    let r =
-        (beta - (beta * beta - 4.0 * (2.0 - rho0) * rho0).max(0.0).sqrt()) / (2.0 * (2.0 - rho0));
-    let x = if r > 0.0 && tau0 > 0.0 {
-        ((rho0 - r) / (r * tau0)).clamp(1e-9, 1.0)
-    } else {
-        1.0
-    };
+    let r = (beta - (beta * beta - 4.0 * (2.0 - rho0) * rho0).max(0.0).sqrt()) / (2.0 * (2.0 - rho0));
+    let x = if r > 0.0 && tau0 > 0.0 { ((rho0 - r) / (r * tau0)).clamp(1e-9, 1.0) } else { 1.0 };
     (r, x)
 }
 
@@ -497,10 +441,7 @@ fn slab_at(tau0: f64, rho0: f64, phi: f64) -> (f64, f64) {
     let rp = ((n * c - cos_t) / (n * c + cos_t)).powi(2);
     let slab = |r: f64| {
         let d = 1.0 - r * r * x * x;
-        (
-            (1.0 - r) * (1.0 - r) * x / d,
-            r + r * (1.0 - r) * (1.0 - r) * x * x / d,
-        )
+        ((1.0 - r) * (1.0 - r) * x / d, r + r * (1.0 - r) * (1.0 - r) * x * x / d)
     };
     let (ts, rs_) = slab(rs);
     let (tp, rp_) = slab(rp);
@@ -525,19 +466,14 @@ fn stack_at(panes: &[Pane], phi: f64, absorbed: &mut [f64]) -> f64 {
             rho_b: b.rho_b + b.tau * b.tau * a.rho_b / d,
         }
     };
-    let identity = Optics {
-        tau: 1.0,
-        rho_f: 0.0,
-        rho_b: 0.0,
-    };
+    let identity = Optics { tau: 1.0, rho_f: 0.0, rho_b: 0.0 };
     let total = optics.iter().copied().fold(identity, combine);
     for j in 0..panes.len() {
         let outer = optics[..j].iter().copied().fold(identity, combine);
         let inner = optics[j + 1..].iter().copied().fold(identity, combine);
         let with_j = combine(optics[j], inner);
         let forward = outer.tau / (1.0 - outer.rho_b * with_j.rho_f);
-        let backward =
-            forward * optics[j].tau * inner.rho_f / (1.0 - optics[j].rho_b * inner.rho_f);
+        let backward = forward * optics[j].tau * inner.rho_f / (1.0 - optics[j].rho_b * inner.rho_f);
         let a_f = 1.0 - optics[j].tau - optics[j].rho_f;
         let a_b = 1.0 - optics[j].tau - optics[j].rho_b;
         absorbed[j] = forward * a_f + backward * a_b;
@@ -559,9 +495,7 @@ fn glazing_system(name: &str, panes: &[Pane], gases: &[(Gas, f64)]) -> Glazing {
         gas.gap_conductance(d, t_mean_k, dt, 1.0) + h_rad
     };
     let glass_r: f64 = panes.iter().map(|p| p.thickness / p.conductivity).sum();
-    let gaps_r: f64 = (0..gases.len())
-        .map(|i| 1.0 / gap_conductance(i, 278.15, 15.0))
-        .sum();
+    let gaps_r: f64 = (0..gases.len()).map(|i| 1.0 / gap_conductance(i, 278.15, 15.0)).sum();
     let resistance = glass_r + gaps_r;
 
     // NFRC winter: outdoor −18 °C, exterior combined film 26 W/m²K; indoor 21 °C.
@@ -589,39 +523,20 @@ fn glazing_system(name: &str, panes: &[Pane], gases: &[(Gas, f64)]) -> Glazing {
     for k in 0..ANGLES {
         // 90° is grazing: transmittance 0 by definition; evaluate just short of it.
         let deg = (k as f64 * ANGLE_STEP_DEG).min(89.9);
-        transmittance[k] = if k == ANGLES - 1 {
-            0.0
-        } else {
-            stack_at(panes, deg.to_radians(), &mut absorbed)
-        };
-        inward_absorbed[k] = if k == ANGLES - 1 {
-            0.0
-        } else {
-            absorbed.iter().zip(&inward).map(|(a, n)| a * n).sum()
-        };
+        transmittance[k] = if k == ANGLES - 1 { 0.0 } else { stack_at(panes, deg.to_radians(), &mut absorbed) };
+        inward_absorbed[k] = if k == ANGLES - 1 { 0.0 } else { absorbed.iter().zip(&inward).map(|(a, n)| a * n).sum() };
     }
     // Hemispherical averages: ∫ f(φ) 2 sinφ cosφ dφ, midpoint rule over 90 one-degree bands.
     let (mut tdif, mut adif) = (0.0, 0.0);
     let (mut rb_dif, mut ab_dif) = (0.0, 0.0);
-    let reversed: Vec<Pane> = panes
-        .iter()
-        .rev()
-        .map(|p| Pane {
-            rho_front0: p.rho_back0,
-            rho_back0: p.rho_front0,
-            ..*p
-        })
-        .collect();
+    let reversed: Vec<Pane> =
+        panes.iter().rev().map(|p| Pane { rho_front0: p.rho_back0, rho_back0: p.rho_front0, ..*p }).collect();
     let mut absorbed_back = vec![0.0; panes.len()];
     for i in 0..90 {
         let phi = (i as f64 + 0.5).to_radians();
         let w = 2.0 * phi.sin() * phi.cos() * 1f64.to_radians();
         tdif += w * stack_at(panes, phi, &mut absorbed);
-        adif += w * absorbed
-            .iter()
-            .zip(&inward)
-            .map(|(a, n)| a * n)
-            .sum::<f64>();
+        adif += w * absorbed.iter().zip(&inward).map(|(a, n)| a * n).sum::<f64>();
         let tb = stack_at(&reversed, phi, &mut absorbed_back);
         let ab: f64 = absorbed_back.iter().sum();
         ab_dif += w * ab;
@@ -706,31 +621,16 @@ mod tests {
     // summary (tabular report "Envelope Summary") for this building file.
     #[test]
     fn opaque_u_values_match_energyplus() {
-        for (name, u) in [
-            ("WALL-1", 0.408),
-            ("ROOF-1", 0.282),
-            ("FLOOR-SLAB-1", 2.249),
-            ("INT-WALL-1", 2.811),
-            ("CLNG-1", 1.533),
-        ] {
+        for (name, u) in
+            [("WALL-1", 0.408), ("ROOF-1", 0.282), ("FLOOR-SLAB-1", 2.249), ("INT-WALL-1", 2.811), ("CLNG-1", 1.533)]
+        {
             let c = opaque(name);
-            assert!(
-                (c.u_value() - u).abs() < 0.001,
-                "{name}: {} vs {u}",
-                c.u_value()
-            );
+            assert!((c.u_value() - u).abs() < 0.001, "{name}: {} vs {u}", c.u_value());
             let r_nodes: f64 = c.node_resistance.iter().sum();
-            assert!(
-                (r_nodes - c.resistance).abs() < 1e-12,
-                "{name}: node resistances must add up"
-            );
+            assert!((r_nodes - c.resistance).abs() < 1e-12, "{name}: node resistances must add up");
             let c_nodes: f64 = c.node_capacity.iter().sum();
-            let c_massive: f64 = c
-                .layers
-                .iter()
-                .filter(|l| l.capacity >= MIN_LAYER_CAPACITY_J_M2K)
-                .map(|l| l.capacity)
-                .sum();
+            let c_massive: f64 =
+                c.layers.iter().filter(|l| l.capacity >= MIN_LAYER_CAPACITY_J_M2K).map(|l| l.capacity).sum();
             assert!((c_nodes - c_massive).abs() < 1e-6);
         }
         assert!(opaque("CLNG-1").is_massless());
@@ -743,20 +643,12 @@ mod tests {
     fn glazing_matches_energyplus_u_factor_and_shgc() {
         // EnergyPlus: Dbl Clr 3mm/13mm Air U 2.720, SHGC 0.764; Sgl Grey 3mm U 5.894, SHGC 0.716.
         let d = glazing("Dbl Clr 3mm/13mm Air");
-        assert!(
-            (d.u_factor_nfrc - 2.720).abs() < 0.15,
-            "double U {}",
-            d.u_factor_nfrc
-        );
+        assert!((d.u_factor_nfrc - 2.720).abs() < 0.15, "double U {}", d.u_factor_nfrc);
         assert!((d.shgc - 0.764).abs() < 0.02, "double SHGC {}", d.shgc);
         // Normal transmittance of two 0.837 panes with ρ = 0.075: 0.837² / (1 − 0.075²).
         assert!((d.transmittance[0] - 0.837f64.powi(2) / (1.0 - 0.075f64.powi(2))).abs() < 1e-3);
         let s = glazing("Sgl Grey 3mm");
-        assert!(
-            (s.u_factor_nfrc - 5.894).abs() < 0.3,
-            "single U {}",
-            s.u_factor_nfrc
-        );
+        assert!((s.u_factor_nfrc - 5.894).abs() < 0.3, "single U {}", s.u_factor_nfrc);
         assert!((s.shgc - 0.716).abs() < 0.02, "single SHGC {}", s.shgc);
         assert!((s.transmittance[0] - 0.626).abs() < 1e-3);
     }
@@ -770,10 +662,7 @@ mod tests {
         // Clear glass keeps most of its transmittance to ~50° and falls steeply after 60°.
         assert!(d.transmittance[5] / d.transmittance[0] > 0.9);
         assert!(d.transmittance[8] / d.transmittance[0] < 0.6);
-        assert!(
-            d.diffuse_transmittance < d.transmittance[0]
-                && d.diffuse_transmittance > 0.5 * d.transmittance[0]
-        );
+        assert!(d.diffuse_transmittance < d.transmittance[0] && d.diffuse_transmittance > 0.5 * d.transmittance[0]);
         assert_eq!(d.at(&d.transmittance, 1.0), d.transmittance[0]);
         assert_eq!(d.at(&d.transmittance, -0.2), 0.0);
     }
@@ -782,24 +671,13 @@ mod tests {
     fn slab_parameters_reproduce_the_normal_data() {
         let (tau0, rho0) = (0.837, 0.075);
         let (t, r) = slab_at(tau0, rho0, 0.0);
-        assert!(
-            (t - tau0).abs() < 1e-9 && (r - rho0).abs() < 1e-9,
-            "{t} {r}"
-        );
+        assert!((t - tau0).abs() < 1e-9 && (r - rho0).abs() < 1e-9, "{t} {r}");
     }
 
     #[test]
     fn a_missing_material_is_named() {
-        let d = Document::parse(
-            "x",
-            r#"{"Construction": {"C": {"outside_layer": "NOPE"}}}"#,
-            None,
-        )
-        .unwrap();
+        let d = Document::parse("x", r#"{"Construction": {"C": {"outside_layer": "NOPE"}}}"#, None).unwrap();
         let e = read_construction(&d, "C").unwrap_err().to_string();
-        assert!(
-            e.contains("Construction \"C\"") && e.contains("NOPE") && e.contains("outside_layer"),
-            "{e}"
-        );
+        assert!(e.contains("Construction \"C\"") && e.contains("NOPE") && e.contains("outside_layer"), "{e}");
     }
 }

@@ -13,29 +13,15 @@ pub enum BuildingError {
     #[error("{file}: cannot read: {message}")]
     Io { file: String, message: String },
     #[error("{file}: invalid JSON at line {line}, column {column}: {message}")]
-    Json {
-        file: String,
-        line: usize,
-        column: usize,
-        message: String,
-    },
+    Json { file: String, line: usize, column: usize, message: String },
     #[error("{file}: {object_type} \"{object}\", field `{field}`: {message}")]
-    Field {
-        file: String,
-        object_type: String,
-        object: String,
-        field: String,
-        message: String,
-    },
+    Field { file: String, object_type: String, object: String, field: String, message: String },
     #[error("{file}: {object_type} \"{object}\": {message}")]
-    Object {
-        file: String,
-        object_type: String,
-        object: String,
-        message: String,
-    },
+    Object { file: String, object_type: String, object: String, message: String },
     /// A number outside what the field can physically be (see [`LIMITS`]); `at` is `file:line`.
-    #[error("{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}")]
+    #[error(
+        "{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}"
+    )]
     Range {
         at: String,
         object_type: String,
@@ -147,29 +133,17 @@ pub struct Document {
 }
 
 impl Document {
-    pub fn parse(
-        file: &str,
-        text: &str,
-        sizing: Option<(&str, &str)>,
-    ) -> Result<Self, BuildingError> {
+    pub fn parse(file: &str, text: &str, sizing: Option<(&str, &str)>) -> Result<Self, BuildingError> {
         let root = parse_root(file, text)?;
         let sizing = match sizing {
             Some((sfile, stext)) => Some((sfile.to_string(), parse_root(sfile, stext)?, stext.to_string())),
             None => None,
         };
-        Ok(Self {
-            file: file.to_string(),
-            text: text.to_string(),
-            root,
-            sizing,
-        })
+        Ok(Self { file: file.to_string(), text: text.to_string(), root, sizing })
     }
 
     pub fn model_error(&self, message: impl Into<String>) -> BuildingError {
-        BuildingError::Model {
-            file: self.file.clone(),
-            message: message.into(),
-        }
+        BuildingError::Model { file: self.file.clone(), message: message.into() }
     }
 
     /// Every object of `object_type`, in file order.
@@ -179,12 +153,7 @@ impl Document {
             .and_then(Value::as_object)
             .into_iter()
             .flat_map(move |m| m.iter())
-            .map(move |(name, v)| Obj {
-                doc: self,
-                object_type,
-                name,
-                fields: v.as_object(),
-            })
+            .map(move |(name, v)| Obj { doc: self, object_type, name, fields: v.as_object() })
     }
 
     /// The object types present, in file order.
@@ -193,16 +162,12 @@ impl Document {
     }
 
     pub fn count(&self, object_type: &str) -> usize {
-        self.root
-            .get(object_type)
-            .and_then(Value::as_object)
-            .map_or(0, Map::len)
+        self.root.get(object_type).and_then(Value::as_object).map_or(0, Map::len)
     }
 
     /// The object of that type and name (names compare case-insensitively, as in EnergyPlus).
     pub fn find<'a>(&'a self, object_type: &'a str, name: &str) -> Option<Obj<'a>> {
-        self.objects(object_type)
-            .find(|o| o.name.eq_ignore_ascii_case(name))
+        self.objects(object_type).find(|o| o.name.eq_ignore_ascii_case(name))
     }
 
     /// The single object of a type (e.g. `Building`), if present.
@@ -213,11 +178,7 @@ impl Document {
     fn sizing_value(&self, object_type: &str, name: &str, field: &str) -> Option<(&str, &Value)> {
         let (file, root, _) = self.sizing.as_ref()?;
         let objs = root.get(object_type)?.as_object()?;
-        let obj = objs
-            .iter()
-            .find(|(n, _)| n.eq_ignore_ascii_case(name))?
-            .1
-            .as_object()?;
+        let obj = objs.iter().find(|(n, _)| n.eq_ignore_ascii_case(name))?.1.as_object()?;
         obj.get(field).map(|v| (file.as_str(), v))
     }
 }
@@ -231,10 +192,7 @@ fn parse_root(file: &str, text: &str) -> Result<Map<String, Value>, BuildingErro
     })?;
     match v {
         Value::Object(m) => Ok(m),
-        _ => Err(BuildingError::Model {
-            file: file.to_string(),
-            message: "the top level is not a JSON object".into(),
-        }),
+        _ => Err(BuildingError::Model { file: file.to_string(), message: "the top level is not a JSON object".into() }),
     }
 }
 
@@ -298,7 +256,10 @@ impl<'a> Obj<'a> {
                 Some((file, sv)) if !is_auto(sv) => sv
                     .as_f64()
                     .ok_or_else(|| {
-                        self.field_error(field, format!("is autosized and the sizing file {file} has a non-number for it: {sv}"))
+                        self.field_error(
+                            field,
+                            format!("is autosized and the sizing file {file} has a non-number for it: {sv}"),
+                        )
                     })
                     .and_then(|x| self.in_sizing_range(field, x)),
                 Some((file, _)) => Err(self.field_error(field, format!("is autosized in the sizing file {file} too"))),
@@ -315,12 +276,10 @@ impl<'a> Obj<'a> {
     pub fn sized_opt(&self, field: &str) -> Result<Option<f64>, BuildingError> {
         match self.raw(field) {
             None => Ok(None),
-            Some(v) if is_auto(v) => {
-                match self.doc.sizing_value(self.object_type, self.name, field) {
-                    Some((_, sv)) if !is_auto(sv) => sv.as_f64().map(|x| self.in_sizing_range(field, x)).transpose(),
-                    _ => Ok(None),
-                }
-            }
+            Some(v) if is_auto(v) => match self.doc.sizing_value(self.object_type, self.name, field) {
+                Some((_, sv)) if !is_auto(sv) => sv.as_f64().map(|x| self.in_sizing_range(field, x)).transpose(),
+                _ => Ok(None),
+            },
             Some(v) => self.as_num(field, v).map(Some),
         }
     }
@@ -410,12 +369,7 @@ impl<'a> Obj<'a> {
         }
     }
 
-    pub fn array_str(
-        &self,
-        field: &str,
-        index: usize,
-        key: &str,
-    ) -> Result<&'a str, BuildingError> {
+    pub fn array_str(&self, field: &str, index: usize, key: &str) -> Result<&'a str, BuildingError> {
         let item = self.array(field)?.get(index).and_then(Value::as_object);
         let where_ = format!("{field}[{index}].{key}");
         match item.and_then(|m| m.get(key)) {
@@ -436,13 +390,16 @@ mod tests {
 
     #[test]
     fn errors_name_file_object_and_field() {
-        let doc = Document::parse("b.epJSON", r#"{"Fan:VariableVolume": {"F": {"pressure_rise": "abc", "maximum_flow_rate": "Autosize"}}}"#, None).unwrap();
+        let doc = Document::parse(
+            "b.epJSON",
+            r#"{"Fan:VariableVolume": {"F": {"pressure_rise": "abc", "maximum_flow_rate": "Autosize"}}}"#,
+            None,
+        )
+        .unwrap();
         let fan = doc.find("Fan:VariableVolume", "f").unwrap();
         let e = fan.num("pressure_rise").unwrap_err().to_string();
         assert!(
-            e.contains("b.epJSON")
-                && e.contains("Fan:VariableVolume \"F\"")
-                && e.contains("`pressure_rise`"),
+            e.contains("b.epJSON") && e.contains("Fan:VariableVolume \"F\"") && e.contains("`pressure_rise`"),
             "{e}"
         );
         let e = fan.sized("maximum_flow_rate").unwrap_err().to_string();
@@ -456,19 +413,10 @@ mod tests {
         let doc = Document::parse(
             "a",
             r#"{"Fan:VariableVolume": {"F": {"maximum_flow_rate": "Autosize"}}}"#,
-            Some((
-                "s",
-                r#"{"Fan:VariableVolume": {"F": {"maximum_flow_rate": 2.5}}}"#,
-            )),
+            Some(("s", r#"{"Fan:VariableVolume": {"F": {"maximum_flow_rate": 2.5}}}"#)),
         )
         .unwrap();
-        assert_eq!(
-            doc.find("Fan:VariableVolume", "F")
-                .unwrap()
-                .sized("maximum_flow_rate")
-                .unwrap(),
-            2.5
-        );
+        assert_eq!(doc.find("Fan:VariableVolume", "F").unwrap().sized("maximum_flow_rate").unwrap(), 2.5);
     }
 
     #[test]

@@ -30,11 +30,7 @@ impl Vec3 {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
     pub fn cross(self, o: Self) -> Self {
-        Self::new(
-            self.y * o.z - self.z * o.y,
-            self.z * o.x - self.x * o.z,
-            self.x * o.y - self.y * o.x,
-        )
+        Self::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
     }
     pub fn norm(self) -> f64 {
         self.dot(self).sqrt()
@@ -85,11 +81,7 @@ pub fn centroid(poly: &[Vec3]) -> Vec3 {
 pub fn tilt_azimuth(normal: Vec3) -> (f64, f64) {
     let tilt = normal.z.clamp(-1.0, 1.0).acos().to_degrees();
     let horizontal = (normal.x * normal.x + normal.y * normal.y).sqrt();
-    let azimuth = if horizontal < 1e-9 {
-        0.0
-    } else {
-        normal.x.atan2(normal.y).to_degrees().rem_euclid(360.0)
-    };
+    let azimuth = if horizontal < 1e-9 { 0.0 } else { normal.x.atan2(normal.y).to_degrees().rem_euclid(360.0) };
     (tilt, azimuth)
 }
 
@@ -120,14 +112,7 @@ impl PlaneFrame {
             })
             .collect();
         let area = polygon_area_2d(&outline).abs();
-        Self {
-            origin,
-            u,
-            v,
-            normal,
-            outline,
-            area,
-        }
+        Self { origin, u, v, normal, outline, area }
     }
 
     /// Projects `points` onto this plane along direction `sun` (unit vector towards the sun),
@@ -166,12 +151,7 @@ pub fn polygon_area_2d(poly: &[[f64; 2]]) -> f64 {
 
 /// Sutherland–Hodgman: clips `subject` by the convex polygon `clip` (counter-clockwise), using
 /// `scratch` and `out` as buffers so that the per-step shading calculation allocates nothing.
-pub fn clip_convex(
-    subject: &[[f64; 2]],
-    clip: &[[f64; 2]],
-    scratch: &mut Vec<[f64; 2]>,
-    out: &mut Vec<[f64; 2]>,
-) {
+pub fn clip_convex(subject: &[[f64; 2]], clip: &[[f64; 2]], scratch: &mut Vec<[f64; 2]>, out: &mut Vec<[f64; 2]>) {
     out.clear();
     out.extend_from_slice(subject);
     for (i, a) in clip.iter().enumerate() {
@@ -181,8 +161,7 @@ pub fn clip_convex(
         if scratch.is_empty() {
             return;
         }
-        let inside =
-            |p: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0;
+        let inside = |p: [f64; 2]| (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0.0;
         for (j, &p) in scratch.iter().enumerate() {
             let q = scratch[(j + 1) % scratch.len()];
             let (pi, qi) = (inside(p), inside(q));
@@ -216,12 +195,7 @@ mod tests {
 
     fn rect_south() -> Vec<Vec3> {
         // FRONT-1 of the 5-zone building: upper-left corner first, counter-clockwise seen from outside.
-        vec![
-            Vec3::new(0.0, 0.0, 2.4),
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(30.5, 0.0, 0.0),
-            Vec3::new(30.5, 0.0, 2.4),
-        ]
+        vec![Vec3::new(0.0, 0.0, 2.4), Vec3::new(0.0, 0.0, 0.0), Vec3::new(30.5, 0.0, 0.0), Vec3::new(30.5, 0.0, 2.4)]
     }
 
     #[test]
@@ -265,12 +239,8 @@ mod tests {
     #[test]
     fn an_overhang_shades_the_top_of_a_window_with_the_sun_high_in_the_south() {
         // Window 1 m wide, 1 m tall (z 1..2) in the plane y = 0 facing −y; overhang 1 m deep at z = 2.
-        let window = [
-            Vec3::new(0.0, 0.0, 2.0),
-            Vec3::new(0.0, 0.0, 1.0),
-            Vec3::new(1.0, 0.0, 1.0),
-            Vec3::new(1.0, 0.0, 2.0),
-        ];
+        let window =
+            [Vec3::new(0.0, 0.0, 2.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 2.0)];
         let frame = PlaneFrame::new(&window);
         let overhang = [
             Vec3::new(-5.0, -1.0, 2.0),

@@ -96,12 +96,7 @@ pub fn thermostat(
         q = ((bal.a + m * cp) * heating_c - bal.r - m * cp * supply_c).clamp(0.0, reheat_capacity);
         t = solve(m, q);
     }
-    TerminalResult {
-        flow_kg_s: m,
-        reheat_w: q,
-        air_c: t,
-        sensible_w: m * cp * (supply_c - t) + q,
-    }
+    TerminalResult { flow_kg_s: m, reheat_w: q, air_c: t, sensible_w: m * cp * (supply_c - t) + q }
 }
 
 /// The load (W, positive = heating) that would hold the zone at the nearer setpoint, 0 in the
@@ -203,17 +198,13 @@ impl AirSystem {
         let dx = match &desc.cooling_coil {
             None => None,
             Some(c) => {
-                let high = dx_speed(&c.high, std_density).map_err(|m| BuildingError::Model {
-                    file: b.file.clone(),
-                    message: format!("{}: {m}", c.name),
-                })?;
+                let high = dx_speed(&c.high, std_density)
+                    .map_err(|m| BuildingError::Model { file: b.file.clone(), message: format!("{}: {m}", c.name) })?;
                 let low = match &c.low {
-                    Some(l) => {
-                        Some(dx_speed(l, std_density).map_err(|m| BuildingError::Model {
-                            file: b.file.clone(),
-                            message: format!("{}: {m}", c.name),
-                        })?)
-                    }
+                    Some(l) => Some(dx_speed(l, std_density).map_err(|m| BuildingError::Model {
+                        file: b.file.clone(),
+                        message: format!("{}: {m}", c.name),
+                    })?),
                     None => None,
                 };
                 Some((c.clone(), high, low))
@@ -236,11 +227,7 @@ impl AirSystem {
         let Some(spec) = &t.outdoor_air else {
             return t.min_flow_kg_s;
         };
-        let (a, b, c) = (
-            spec.per_person_m3_s * occupants,
-            spec.per_area_m3_s_m2 * t.floor_area_m2,
-            spec.per_zone_m3_s,
-        );
+        let (a, b, c) = (spec.per_person_m3_s * occupants, spec.per_area_m3_s_m2 * t.floor_area_m2, spec.per_zone_m3_s);
         let v = if spec.sum { a + b + c } else { a.max(b).max(c) } * oa_schedule;
         if oa_fraction <= 1e-9 || v <= 0.0 {
             return t.min_flow_kg_s;
@@ -249,13 +236,7 @@ impl AirSystem {
     }
 
     /// `SetpointManager:Warmest`: from each zone's load and current temperature.
-    pub fn supply_setpoint(
-        &self,
-        loads: &[f64],
-        zone_temps: &[f64],
-        cp: f64,
-        scheduled_c: f64,
-    ) -> f64 {
+    pub fn supply_setpoint(&self, loads: &[f64], zone_temps: &[f64], cp: f64, scheduled_c: f64) -> f64 {
         match self.desc.supply_setpoint {
             SupplySetpoint::Scheduled(_) => scheduled_c,
             SupplySetpoint::Warmest { min_c, max_c } => {
@@ -267,11 +248,7 @@ impl AirSystem {
                         set = set.min(zone_temps[i] + loads[i] / (cp * t.max_flow_kg_s));
                     }
                 }
-                if cooling < 1.0 {
-                    max_c
-                } else {
-                    set.clamp(min_c, max_c)
-                }
+                if cooling < 1.0 { max_c } else { set.clamp(min_c, max_c) }
             }
         }
     }
@@ -303,28 +280,19 @@ impl AirSystem {
     ) -> Option<DxConditions> {
         let (coil, high, low) = self.dx.as_ref()?;
         let inlet_wb = wet_bulb(inlet_c, inlet_w, pressure_pa);
-        let outdoor_wb = if coil.evaporative_condenser {
-            wet_bulb(outdoor_c, outdoor_w, pressure_pa)
-        } else {
-            outdoor_c
-        };
+        let outdoor_wb =
+            if coil.evaporative_condenser { wet_bulb(outdoor_c, outdoor_w, pressure_pa) } else { outdoor_c };
         let perf = |s: &DxSpeedModel| {
             let condenser = if coil.evaporative_condenser {
                 outdoor_wb + (1.0 - s.rated.evaporative_effectiveness) * (outdoor_c - outdoor_wb)
             } else {
                 outdoor_c
             };
-            let ff = if flow_kg_s > 0.0 {
-                flow_kg_s / s.rated_flow_kg_s
-            } else {
-                1.0
-            };
-            let capacity_w = (s.rated.capacity_w
-                * s.rated.capacity_ft.eval(inlet_wb, condenser)
-                * coil.capacity_fff.eval(ff, 0.0))
-            .max(1.0);
-            let eir =
-                s.rated.eir_ft.eval(inlet_wb, condenser) * coil.eir_fff.eval(ff, 0.0) / s.rated.cop;
+            let ff = if flow_kg_s > 0.0 { flow_kg_s / s.rated_flow_kg_s } else { 1.0 };
+            let capacity_w =
+                (s.rated.capacity_w * s.rated.capacity_ft.eval(inlet_wb, condenser) * coil.capacity_fff.eval(ff, 0.0))
+                    .max(1.0);
+            let eir = s.rated.eir_ft.eval(inlet_wb, condenser) * coil.eir_fff.eval(ff, 0.0) / s.rated.cop;
             SpeedPerformance {
                 capacity_w,
                 power_w: capacity_w * eir.max(0.0),
@@ -332,19 +300,13 @@ impl AirSystem {
                 bypass_a0: s.bypass_a0,
             }
         };
-        let basin_w = if coil.evaporative_condenser
-            && basin_schedule > 0.0
-            && outdoor_c < coil.basin_heater_setpoint_c
+        let basin_w = if coil.evaporative_condenser && basin_schedule > 0.0 && outdoor_c < coil.basin_heater_setpoint_c
         {
             coil.basin_heater_w_per_k * (coil.basin_heater_setpoint_c - outdoor_c)
         } else {
             0.0
         };
-        Some(DxConditions {
-            high: perf(high),
-            low: low.as_ref().map(perf),
-            basin_w,
-        })
+        Some(DxConditions { high: perf(high), low: low.as_ref().map(perf), basin_w })
     }
 
     /// The central system for a sub-step: supply air from return air (`return_c`, `return_w`) and
@@ -365,13 +327,8 @@ impl AirSystem {
         let cp = psy::specific_heat_j_kg_k(return_w);
         let fan = &self.desc.fan;
         // Shaft power always ends up in the air; motor losses only for the share in the airstream.
-        let to_air =
-            fan.motor_efficiency + (1.0 - fan.motor_efficiency) * fan.motor_in_airstream_fraction;
-        let fan_rise_k = if flow_kg_s > 0.0 {
-            self.fan_power(flow_kg_s) * to_air / (flow_kg_s * cp)
-        } else {
-            0.0
-        };
+        let to_air = fan.motor_efficiency + (1.0 - fan.motor_efficiency) * fan.motor_in_airstream_fraction;
+        let fan_rise_k = if flow_kg_s > 0.0 { self.fan_power(flow_kg_s) * to_air / (flow_kg_s * cp) } else { 0.0 };
         let mixed_setpoint = setpoint_c - fan_rise_k;
         let outdoor_fraction = match &self.desc.outdoor_air {
             None => 0.0,
@@ -382,8 +339,7 @@ impl AirSystem {
                     oa.min_flow_m3_s * min_oa_schedule * self.std_density / flow_kg_s
                 }
                 .clamp(0.0, 1.0);
-                let max_frac =
-                    (oa.max_flow_m3_s * self.std_density / flow_kg_s).clamp(min_frac, 1.0);
+                let max_frac = (oa.max_flow_m3_s * self.std_density / flow_kg_s).clamp(min_frac, 1.0);
                 match oa.economizer {
                     Some((high, low))
                         if outdoor_c < high
@@ -391,8 +347,7 @@ impl AirSystem {
                             && return_c - outdoor_c > 1e-3
                             && return_c > mixed_setpoint =>
                     {
-                        ((return_c - mixed_setpoint) / (return_c - outdoor_c))
-                            .clamp(min_frac, max_frac)
+                        ((return_c - mixed_setpoint) / (return_c - outdoor_c)).clamp(min_frac, max_frac)
                     }
                     _ => min_frac,
                 }
@@ -407,24 +362,14 @@ impl AirSystem {
             if let Some(h) = &self.desc.heating_coil {
                 let need = flow_kg_s * cp * (mixed_setpoint - mixed_c);
                 let q = need.min(h.capacity_w);
-                coil_c = if flow_kg_s > 0.0 {
-                    mixed_c + q / (flow_kg_s * cp)
-                } else {
-                    mixed_setpoint
-                };
+                coil_c = if flow_kg_s > 0.0 { mixed_c + q / (flow_kg_s * cp) } else { mixed_setpoint };
             }
         } else if mixed_c > mixed_setpoint
             && flow_kg_s > 0.0
             && let Some(d) = dx
         {
-            (coil_c, coil_w, dx_electric_w) = dx_cycle(
-                self.dx.as_ref().map(|x| &x.0),
-                d,
-                flow_kg_s,
-                mixed_c,
-                mixed_w,
-                mixed_setpoint,
-            );
+            (coil_c, coil_w, dx_electric_w) =
+                dx_cycle(self.dx.as_ref().map(|x| &x.0), d, flow_kg_s, mixed_c, mixed_w, mixed_setpoint);
         }
         Central {
             setpoint_c,
@@ -449,17 +394,11 @@ impl AirSystem {
         totals.fan_j += self.fan_power(flow_kg_s) * dt;
         if c.coil_c > c.mixed_c {
             let cp = psy::specific_heat_j_kg_k(c.mixed_w);
-            let eff = self
-                .desc
-                .heating_coil
-                .as_ref()
-                .map_or(1.0, |h| h.efficiency);
+            let eff = self.desc.heating_coil.as_ref().map_or(1.0, |h| h.efficiency);
             totals.heating_coil_j += flow_kg_s * cp * (c.coil_c - c.mixed_c) * dt / eff;
         } else if c.coil_c < c.mixed_c {
-            totals.dx_load_j += flow_kg_s
-                * (psy::enthalpy_j_kg(c.mixed_c, c.mixed_w)
-                    - psy::enthalpy_j_kg(c.coil_c, c.coil_w))
-                * dt;
+            totals.dx_load_j +=
+                flow_kg_s * (psy::enthalpy_j_kg(c.mixed_c, c.mixed_w) - psy::enthalpy_j_kg(c.coil_c, c.coil_w)) * dt;
         }
     }
 }
@@ -474,15 +413,8 @@ fn full_load_outlet(s: &SpeedPerformance, flow: f64, t_in: f64, w_in: f64) -> (f
     let h_adp = (h_out - bf * h_in) / (1.0 - bf);
     let t_adp = saturation_temperature(h_adp);
     let w_adp = psy::humidity_ratio_from_dew_point(t_adp, psy::STANDARD_PRESSURE_PA);
-    let w_out = if w_adp < w_in {
-        bf * w_in + (1.0 - bf) * w_adp
-    } else {
-        w_in
-    };
-    (
-        (h_out - 2.50094e6 * w_out) / (1.00484e3 + 1.85895e3 * w_out),
-        w_out,
-    )
+    let w_out = if w_adp < w_in { bf * w_in + (1.0 - bf) * w_adp } else { w_in };
+    ((h_out - 2.50094e6 * w_out) / (1.00484e3 + 1.85895e3 * w_out), w_out)
 }
 
 /// Outlet of a DX coil holding `target_c` (EnergyPlus's cycling and speed-ratio control): the coil
@@ -504,11 +436,7 @@ fn dx_cycle(
         }
         let plr = ((t_in - target_c) / (t_in - t_full)).clamp(0.0, 1.0);
         let rtf = (plr / plf(plr)).min(1.0);
-        Some((
-            target_c,
-            plr * w_full + (1.0 - plr) * w_in,
-            rtf * (s.power_w + s.pump_w) + (1.0 - rtf) * d.basin_w,
-        ))
+        Some((target_c, plr * w_full + (1.0 - plr) * w_in, rtf * (s.power_w + s.pump_w) + (1.0 - rtf) * d.basin_w))
     };
     let first = d.low.as_ref().unwrap_or(&d.high);
     if let Some(r) = cycling(first) {
@@ -564,7 +492,9 @@ fn dx_speed(s: &DxSpeed, std_density: f64) -> Result<DxSpeedModel, String> {
     let t_out = t_in - s.sensible_heat_ratio * s.capacity_w / (m * psy::specific_heat_j_kg_k(w_in));
     let w_out = (h_out - 1.00484e3 * t_out) / (2.50094e6 + 1.85895e3 * t_out);
     if w_out >= w_in || w_out <= 0.0 {
-        return Err("the rated capacity, sensible heat ratio and air flow give no dehumidification at rating conditions".into());
+        return Err(
+            "the rated capacity, sensible heat ratio and air flow give no dehumidification at rating conditions".into(),
+        );
     }
     // Apparatus dew point: where the inlet–outlet line meets saturation (bisection on temperature).
     let slope = (w_out - w_in) / (t_out - t_in);
@@ -572,20 +502,12 @@ fn dx_speed(s: &DxSpeed, std_density: f64) -> Result<DxSpeedModel, String> {
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
         let line = w_in + slope * (mid - t_in);
-        if psy::humidity_ratio_from_dew_point(mid, p) > line {
-            hi = mid
-        } else {
-            lo = mid
-        }
+        if psy::humidity_ratio_from_dew_point(mid, p) > line { hi = mid } else { lo = mid }
     }
     let t_adp = 0.5 * (lo + hi);
     let h_adp = psy::enthalpy_j_kg(t_adp, psy::humidity_ratio_from_dew_point(t_adp, p));
     let bf = ((h_out - h_adp) / (h_in - h_adp)).clamp(1e-3, 0.999);
-    Ok(DxSpeedModel {
-        rated: s.clone(),
-        rated_flow_kg_s: m,
-        bypass_a0: -bf.ln() * m,
-    })
+    Ok(DxSpeedModel { rated: s.clone(), rated_flow_kg_s: m, bypass_a0: -bf.ln() * m })
 }
 
 /// Humidity ratio from dry bulb and thermodynamic wet bulb (ASHRAE Fundamentals 2009 ch. 1 eq. 35).
@@ -632,63 +554,17 @@ mod tests {
     fn thermostat_holds_the_band() {
         let cp = 1005.0;
         // Free-floating at 30 °C: cooling airflow holds 24 °C.
-        let r = thermostat(
-            balance(30.0, 500.0),
-            cp,
-            13.0,
-            0.05,
-            0.7,
-            5000.0,
-            21.0,
-            24.0,
-        );
-        assert!(
-            (r.air_c - 24.0).abs() < 1e-9
-                && r.flow_kg_s > 0.05
-                && r.flow_kg_s < 0.7
-                && r.reheat_w == 0.0
-        );
+        let r = thermostat(balance(30.0, 500.0), cp, 13.0, 0.05, 0.7, 5000.0, 21.0, 24.0);
+        assert!((r.air_c - 24.0).abs() < 1e-9 && r.flow_kg_s > 0.05 && r.flow_kg_s < 0.7 && r.reheat_w == 0.0);
         assert!(r.sensible_w < 0.0);
         // Free-floating at 10 °C: reheat at minimum flow holds 21 °C.
-        let r = thermostat(
-            balance(10.0, 500.0),
-            cp,
-            13.0,
-            0.05,
-            0.7,
-            50_000.0,
-            21.0,
-            24.0,
-        );
-        assert!(
-            (r.air_c - 21.0).abs() < 1e-9
-                && r.flow_kg_s == 0.05
-                && r.reheat_w > 0.0
-                && r.sensible_w > 0.0
-        );
+        let r = thermostat(balance(10.0, 500.0), cp, 13.0, 0.05, 0.7, 50_000.0, 21.0, 24.0);
+        assert!((r.air_c - 21.0).abs() < 1e-9 && r.flow_kg_s == 0.05 && r.reheat_w > 0.0 && r.sensible_w > 0.0);
         // Not enough reheat: the zone falls below the setpoint.
-        let r = thermostat(
-            balance(10.0, 500.0),
-            cp,
-            13.0,
-            0.05,
-            0.7,
-            1000.0,
-            21.0,
-            24.0,
-        );
+        let r = thermostat(balance(10.0, 500.0), cp, 13.0, 0.05, 0.7, 1000.0, 21.0, 24.0);
         assert!(r.air_c < 21.0 && r.reheat_w == 1000.0);
         // In the deadband: minimum flow, no reheat.
-        let r = thermostat(
-            balance(22.0, 500.0),
-            cp,
-            13.0,
-            0.05,
-            0.7,
-            5000.0,
-            21.0,
-            24.0,
-        );
+        let r = thermostat(balance(22.0, 500.0), cp, 13.0, 0.05, 0.7, 5000.0, 21.0, 24.0);
         assert!(r.flow_kg_s == 0.05 && r.reheat_w == 0.0 && r.air_c > 21.0 && r.air_c < 22.0);
         assert_eq!(zone_load(balance(22.5, 500.0), 21.0, 24.0), 0.0);
         assert!(zone_load(balance(30.0, 500.0), 21.0, 24.0) < 0.0);
@@ -700,19 +576,10 @@ mod tests {
         let w = w_from_wet_bulb(26.6667, 19.4444, p);
         assert!((w - 0.01107).abs() < 2e-4, "{w}");
         assert!((wet_bulb(26.6667, w, p) - 19.4444).abs() < 1e-3);
-        for (t, rh) in [
-            (-10.0, 80.0),
-            (0.0, 30.0),
-            (35.0, 20.0),
-            (30.0, 90.0),
-            (20.0, 100.0),
-        ] {
+        for (t, rh) in [(-10.0, 80.0), (0.0, 30.0), (35.0, 20.0), (30.0, 90.0), (20.0, 100.0)] {
             let w = psy::humidity_ratio_from_relative_humidity(t, rh, p);
             let wb = wet_bulb(t, w, p);
-            assert!(
-                (w_from_wet_bulb(t, wb, p) - w).abs() < 2e-6 && wb <= t + 1e-9,
-                "{t} {rh}: {wb}"
-            );
+            assert!((w_from_wet_bulb(t, wb, p) - w).abs() < 2e-6 && wb <= t + 1e-9, "{t} {rh}: {wb}");
         }
     }
 
@@ -721,32 +588,21 @@ mod tests {
         let b = Building::builtin().unwrap();
         let sys = AirSystem::new(&b, 201.0).unwrap();
         // EnergyPlus StdRhoAir at 201 m: 1.1759 kg/m³ (eplusout.eio).
-        assert!(
-            (sys.std_density - 1.1759).abs() < 5e-4,
-            "{}",
-            sys.std_density
-        );
+        assert!((sys.std_density - 1.1759).abs() < 5e-4, "{}", sys.std_density);
         let (_, high, _) = sys.dx.as_ref().unwrap();
         let bf = (-high.bypass_a0 / high.rated_flow_kg_s).exp();
         assert!(bf > 0.02 && bf < 0.3, "rated bypass factor {bf}");
         // At a summer inlet the coil dehumidifies while holding the supply temperature; electricity
         // follows the load.
         let p = psy::STANDARD_PRESSURE_PA;
-        let d = sys
-            .dx_conditions(26.0, 0.012, 32.0, 0.012, p, 1.0, 1.0)
-            .unwrap();
+        let d = sys.dx_conditions(26.0, 0.012, 32.0, 0.012, p, 1.0, 1.0).unwrap();
         let (t, w, power) = dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.012, 13.0);
         assert!((t - 13.0).abs() < 1e-9 && w < 0.012 && w > 0.006, "{t} {w}");
         let (_, _, half) = dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.012, 20.0);
         assert!(half > 0.0 && half < power, "{half} {power}");
         // Dry inlet air leaves with its humidity.
-        let d = sys
-            .dx_conditions(26.0, 0.003, 32.0, 0.003, p, 1.0, 1.0)
-            .unwrap();
-        assert_eq!(
-            dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.003, 20.0).1,
-            0.003
-        );
+        let d = sys.dx_conditions(26.0, 0.003, 32.0, 0.003, p, 1.0, 1.0).unwrap();
+        assert_eq!(dx_cycle(b.air_loop.cooling_coil.as_ref(), &d, 1.0, 26.0, 0.003, 20.0).1, 0.003);
         let _ = high;
         // Full flow: 2.957 m³/s × 600 Pa / 0.7 × part-load curve at 1.
         let full = sys.fan_power(sys.fan_max_flow_kg_s);

@@ -45,20 +45,18 @@ use std::sync::Arc;
 use mb2c_comfort::psychrometrics as psy;
 use mb2c_comfort::{ComfortError, PmvInputs, PmvResult, pmv_ppd};
 use mb2c_control::rule_based::RuleBased;
-use mb2c_msgs::{
-    BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints,
-};
+use mb2c_msgs::{BuildingInfo, Environment, EnvironmentStep, Forecast, Observation, SetpointBounds, Setpoints};
 use mb2c_weather::{Epw, WeatherSample};
 
-pub use period::{Period, SimError};
-pub use scenario::{ScenarioError, from_scenario};
-pub use building::{Building, BuildingSource};
 use building::Clothing;
+pub use building::{Building, BuildingSource};
 use calendar::{PeriodError, SimDay};
 use epjson::BuildingError;
 pub use hvac::CentralTotals;
 use hvac::{AirSystem, TerminalResult};
 pub use occupancy::LateStay;
+pub use period::{Period, SimError};
+pub use scenario::{ScenarioError, from_scenario};
 use solar_gains::{SolarModel, SolarScratch};
 use zone::{AirBalance, Network, Scratch, StepInputs, Thermal};
 
@@ -179,11 +177,7 @@ impl EnergyBalance {
         ]
         .iter()
         .fold(0.0f64, |m, x| m.max(x.abs()));
-        if scale > 0.0 {
-            self.residual().abs() / scale
-        } else {
-            0.0
-        }
+        if scale > 0.0 { self.residual().abs() / scale } else { 0.0 }
     }
 }
 
@@ -314,22 +308,14 @@ impl EmbeddedSimulator {
     }
 
     /// As [`EmbeddedSimulator::new`] with an already-read building (`config.building` is ignored).
-    pub fn with_building(
-        building: Building,
-        config: EmbeddedConfig,
-    ) -> Result<Self, EmbeddedError> {
+    pub fn with_building(building: Building, config: EmbeddedConfig) -> Result<Self, EmbeddedError> {
         setup::check_config(&config)?;
         let (t0, run_id) = (config.initial_temperature_c, config.run_id.clone());
         let model = Model::new(building, config)?;
         let state = State::initial(&model, t0);
         let work = Work::new(&model, t0);
         let obs = setup::initial_observation(run_id, model.conditioned.len());
-        let mut sim = Self {
-            model: Arc::new(model),
-            state,
-            work,
-            obs,
-        };
+        let mut sim = Self { model: Arc::new(model), state, work, obs };
         sim.warm_up();
         Ok(sim)
     }
@@ -363,14 +349,8 @@ impl EmbeddedSimulator {
         }
         self.obs.hvac_electricity_kwh = 0.0;
         self.obs.occupants.iter_mut().for_each(|o| *o = 0.0);
-        self.obs
-            .applied
-            .heating_c
-            .copy_from_slice(&self.work.setpoints.heating_c);
-        self.obs
-            .applied
-            .cooling_c
-            .copy_from_slice(&self.work.setpoints.cooling_c);
+        self.obs.applied.heating_c.copy_from_slice(&self.work.setpoints.heating_c);
+        self.obs.applied.cooling_c.copy_from_slice(&self.work.setpoints.cooling_c);
         self.obs.stamp.step = 0;
         self.obs.stamp.sim_time_s = self.sim_time_s(0);
     }
@@ -405,12 +385,7 @@ impl EmbeddedSimulator {
             .zip(&self.work.mean_radiant)
             .map(|(inputs, &mrt)| {
                 let (pmv, ppd) = pmv_ppd(inputs).map_or((f64::NAN, f64::NAN), |r| (r.pmv, r.ppd));
-                ZoneComfort {
-                    pmv,
-                    ppd,
-                    mean_radiant_c: mrt,
-                    clothing_clo: inputs.clothing_clo,
-                }
+                ZoneComfort { pmv, ppd, mean_radiant_c: mrt, clothing_clo: inputs.clothing_clo }
             })
             .collect()
     }
@@ -418,10 +393,7 @@ impl EmbeddedSimulator {
     /// Solar transmitted through each zone's windows in the last step (W, beam + diffuse), in
     /// conditioned-zone order.
     pub fn transmitted_solar_w(&self) -> impl Iterator<Item = f64> + '_ {
-        self.model
-            .conditioned
-            .iter()
-            .map(|&z| self.work.solar.transmitted[z])
+        self.model.conditioned.iter().map(|&z| self.work.solar.transmitted[z])
     }
 
     /// Heat conducted from each inside face (in [`Network::faces`] order) into the construction
@@ -437,19 +409,14 @@ impl EmbeddedSimulator {
 
     /// Saves the full dynamic state.
     pub fn snapshot(&self) -> Snapshot {
-        Snapshot {
-            state: self.state.clone(),
-            obs: self.obs.clone(),
-        }
+        Snapshot { state: self.state.clone(), obs: self.obs.clone() }
     }
 
     /// Restores a state saved by [`EmbeddedSimulator::snapshot`] of this simulator or a clone of it
     /// (reusing this simulator's buffers: no allocation). A snapshot of another building is refused.
     pub fn restore(&mut self, s: &Snapshot) -> Result<(), SimError> {
         if !same_shape(&s.state, &s.obs, &self.state, &self.obs) {
-            return Err(SimError::Backend(
-                "the snapshot was taken from a simulator of another building".into(),
-            ));
+            return Err(SimError::Backend("the snapshot was taken from a simulator of another building".into()));
         }
         copy_state(&mut self.state, &s.state);
         copy_observation(&mut self.obs, &s.obs);
@@ -460,9 +427,7 @@ impl EmbeddedSimulator {
     /// reusing its buffers (no allocation; [`EmbeddedSimulator::snapshot`] allocates a new one).
     pub fn snapshot_into(&self, out: &mut Snapshot) -> Result<(), SimError> {
         if !same_shape(&out.state, &out.obs, &self.state, &self.obs) {
-            return Err(SimError::Backend(
-                "the snapshot was taken from a simulator of another building".into(),
-            ));
+            return Err(SimError::Backend("the snapshot was taken from a simulator of another building".into()));
         }
         copy_state(&mut out.state, &self.state);
         copy_observation(&mut out.obs, &self.obs);
@@ -473,11 +438,7 @@ impl EmbeddedSimulator {
         let m = &self.model;
         let spd = m.steps_per_day as u64;
         let (d, k) = ((step / spd) as usize, step % spd);
-        let day = if d < m.days.len() {
-            m.days[d]
-        } else {
-            m.days[m.days.len() - 1].next(m.info.start_year)
-        };
+        let day = if d < m.days.len() { m.days[d] } else { m.days[m.days.len() - 1].next(m.info.start_year) };
         let day_offset = (day.days_since_year_start.max(0)) as u64;
         day_offset * 86_400 + k * m.step_s as u64
     }
@@ -489,14 +450,7 @@ impl EmbeddedSimulator {
         let nc = m.conditioned.len();
         for (ci, &z) in m.conditioned.iter().enumerate() {
             let window = day_index.and_then(|d| m.late.get(d * nc + ci).copied().flatten());
-            let n = occupancy::occupants(
-                &m.building,
-                &m.zone_people[z],
-                day,
-                minute,
-                window,
-                m.late_stay.as_ref(),
-            );
+            let n = occupancy::occupants(&m.building, &m.zone_people[z], day, minute, window, m.late_stay.as_ref());
             self.work.occupants[ci] = n;
             self.work.occupied[ci] = n > 0.0;
         }
@@ -509,23 +463,15 @@ impl EmbeddedSimulator {
         let (d, k) = ((step / spd) as usize, (step % spd) as usize);
         let d = d.min(m.days.len() - 1);
         let day = &m.days[d];
-        let sample = m
-            .weather
-            .sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        let sample = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
         out.environment = environment(&sample);
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
         let nc = m.conditioned.len();
         out.occupied.resize(nc, false);
         for (ci, &z) in m.conditioned.iter().enumerate() {
             let window = m.late.get(d * nc + ci).copied().flatten();
-            out.occupied[ci] = occupancy::occupants(
-                &m.building,
-                &m.zone_people[z],
-                day,
-                minute,
-                window,
-                m.late_stay.as_ref(),
-            ) > 0.0;
+            out.occupied[ci] =
+                occupancy::occupants(&m.building, &m.zone_people[z], day, minute, window, m.late_stay.as_ref()) > 0.0;
         }
     }
 
@@ -537,11 +483,7 @@ impl EmbeddedSimulator {
         let minute = (k as f64 + 0.5) * m.step_s / 60.0;
         let p = match (initial, self.work.sample) {
             (false, Some(s)) => s.pressure_pa,
-            _ => {
-                m.weather
-                    .sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s))
-                    .pressure_pa
-            }
+            _ => m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s)).pressure_pa,
         };
         let n = m.substeps as f64;
         for (ci, &z) in m.conditioned.iter().enumerate() {
@@ -552,19 +494,13 @@ impl EmbeddedSimulator {
             };
             let rh = psy::relative_humidity_from_humidity_ratio(t, w, p).clamp(0.0, 100.0);
             let mrt = m.net.mean_radiant(z, &self.state.th);
-            let (mut met, mut air_speed, mut work_met, mut clo) =
-                (1.0, 0.1, 0.0, self.state.clothing);
+            let (mut met, mut air_speed, mut work_met, mut clo) = (1.0, 0.1, 0.0, self.state.clothing);
             if let Some(&pi) = m.zone_people[z].first() {
                 let pe = &b.people[pi];
                 // EnergyPlus's Fanger model takes W/person over a DuBois body surface area of 1.8 m².
                 met = b.schedules.value(pe.activity, day, minute) / BODY_SURFACE_AREA_M2 / 58.15;
-                air_speed = pe
-                    .air_velocity
-                    .map_or(0.1, |s| b.schedules.value(s, day, minute));
-                work_met = pe
-                    .work_efficiency
-                    .map_or(0.0, |s| b.schedules.value(s, day, minute))
-                    * met;
+                air_speed = pe.air_velocity.map_or(0.1, |s| b.schedules.value(s, day, minute));
+                work_met = pe.work_efficiency.map_or(0.0, |s| b.schedules.value(s, day, minute)) * met;
                 if let Clothing::Schedule(s) = pe.clothing {
                     clo = b.schedules.value(s, day, minute);
                 }
@@ -584,10 +520,17 @@ impl EmbeddedSimulator {
             let pmv = if self.work.occupied[ci] {
                 // Never 0 for a rejected PMV: 0 reads as perfect comfort. NaN marks it
                 // undefined, and the step fails naming the zone and the reason.
-                pmv_ppd(&inputs).unwrap_or_else(|e| {
-                    self.work.comfort_rejected.get_or_insert((ci, e));
-                    PmvResult { pmv: f64::NAN, ppd: f64::NAN, clothing_surface_temperature_c: f64::NAN, iterations: 0 }
-                }).pmv
+                pmv_ppd(&inputs)
+                    .unwrap_or_else(|e| {
+                        self.work.comfort_rejected.get_or_insert((ci, e));
+                        PmvResult {
+                            pmv: f64::NAN,
+                            ppd: f64::NAN,
+                            clothing_surface_temperature_c: f64::NAN,
+                            iterations: 0,
+                        }
+                    })
+                    .pmv
             } else {
                 0.0
             };
@@ -642,17 +585,11 @@ fn copy_observation(to: &mut Observation, from: &Observation) {
     to.stamp.sim_time_s = from.stamp.sim_time_s;
     to.zones.clone_from_slice(&from.zones);
     to.environment.environment = from.environment.environment;
-    to.environment
-        .occupied
-        .clone_from_slice(&from.environment.occupied);
+    to.environment.occupied.clone_from_slice(&from.environment.occupied);
     to.occupants.clone_from_slice(&from.occupants);
     to.hvac_electricity_kwh = from.hvac_electricity_kwh;
-    to.applied
-        .heating_c
-        .clone_from_slice(&from.applied.heating_c);
-    to.applied
-        .cooling_c
-        .clone_from_slice(&from.applied.cooling_c);
+    to.applied.heating_c.clone_from_slice(&from.applied.heating_c);
+    to.applied.cooling_c.clone_from_slice(&from.applied.cooling_c);
     to.fallback = from.fallback;
 }
 
@@ -704,18 +641,13 @@ impl EmbeddedSimulator {
     pub fn step(&mut self, setpoints: &Setpoints, fallback: bool) -> Result<&Observation, SimError> {
         let total = self.model.info.episode_steps;
         if self.state.step >= total {
-            return Err(SimError::EpisodeOver {
-                steps: self.state.step,
-            });
+            return Err(SimError::EpisodeOver { steps: self.state.step });
         }
         let zones = self.model.conditioned.len();
         self.model
             .bounds
             .validate(setpoints, zones)
-            .map_err(|source| SimError::Setpoints {
-                step: self.state.step,
-                source,
-            })?;
+            .map_err(|source| SimError::Setpoints { step: self.state.step, source })?;
         let spd = self.model.steps_per_day as u64;
         let d = (self.state.step / spd) as usize;
         let k = (self.state.step % spd) as usize;
@@ -724,24 +656,12 @@ impl EmbeddedSimulator {
         self.write_observation_state(&day, k, false);
         let sample = match self.work.sample {
             Some(s) => s,
-            None => self
-                .model
-                .weather
-                .sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s)),
+            None => self.model.weather.sample(hour_of_year(&day, (k as f64 + 0.5) * self.model.step_s)),
         };
         self.obs.environment.environment = environment(&sample);
-        self.obs
-            .environment
-            .occupied
-            .copy_from_slice(&self.work.occupied);
-        self.obs
-            .applied
-            .heating_c
-            .copy_from_slice(&setpoints.heating_c);
-        self.obs
-            .applied
-            .cooling_c
-            .copy_from_slice(&setpoints.cooling_c);
+        self.obs.environment.occupied.copy_from_slice(&self.work.occupied);
+        self.obs.applied.heating_c.copy_from_slice(&setpoints.heating_c);
+        self.obs.applied.cooling_c.copy_from_slice(&setpoints.cooling_c);
         self.obs.fallback = fallback;
         self.state.step += 1;
         self.obs.stamp.step = self.state.step;

@@ -28,33 +28,20 @@ pub struct LateStay {
 
 impl Default for LateStay {
     fn default() -> Self {
-        Self {
-            probability: 0.2,
-            max_hours: 3.0,
-            occupant_fraction: 0.1,
-        }
+        Self { probability: 0.2, max_hours: 3.0, occupant_fraction: 0.1 }
     }
 }
 
 impl LateStay {
     pub fn validate(&self) -> Result<(), String> {
         if !(0.0..=1.0).contains(&self.probability) {
-            return Err(format!(
-                "late-stay probability {} is not within 0–1",
-                self.probability
-            ));
+            return Err(format!("late-stay probability {} is not within 0–1", self.probability));
         }
         if !(self.max_hours > 0.0 && self.max_hours <= 12.0) {
-            return Err(format!(
-                "late-stay max_hours {} is not within (0, 12]",
-                self.max_hours
-            ));
+            return Err(format!("late-stay max_hours {} is not within (0, 12]", self.max_hours));
         }
         if !(self.occupant_fraction > 0.0 && self.occupant_fraction <= 1.0) {
-            return Err(format!(
-                "late-stay occupant_fraction {} is not within (0, 1]",
-                self.occupant_fraction
-            ));
+            return Err(format!("late-stay occupant_fraction {} is not within (0, 1]", self.occupant_fraction));
         }
         Ok(())
     }
@@ -67,9 +54,7 @@ fn scheduled_end(b: &Building, people: &[&People], day: &SimDay, step_minutes: f
         .rev()
         .find(|&k| {
             let m = (k as f64 + 0.5) * step_minutes;
-            people
-                .iter()
-                .any(|p| b.schedules.value(p.schedule, day, m) > 0.0)
+            people.iter().any(|p| b.schedules.value(p.schedule, day, m) > 0.0)
         })
         .map(|k| (k + 1) as f64 * step_minutes)
 }
@@ -85,8 +70,9 @@ pub fn late_window(
 ) -> Option<(f64, f64)> {
     let people: Vec<&People> = b.people.iter().filter(|p| p.zone == zone).collect();
     let end = scheduled_end(b, &people, day, step_minutes)?;
-    let key = splitmix64(seed
-        ^ splitmix64((day.days_since_year_start as u64).wrapping_mul(0x1000_0001) ^ splitmix64(zone as u64 + 1)));
+    let key = splitmix64(
+        seed ^ splitmix64((day.days_since_year_start as u64).wrapping_mul(0x1000_0001) ^ splitmix64(zone as u64 + 1)),
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(key);
     if rng.random::<f64>() >= late.probability {
         return None;
@@ -109,12 +95,7 @@ pub fn occupants(
 ) -> f64 {
     let scheduled: f64 = people
         .iter()
-        .map(|&i| {
-            b.people[i].design_count
-                * b.schedules
-                    .value(b.people[i].schedule, day, minute)
-                    .max(0.0)
-        })
+        .map(|&i| b.people[i].design_count * b.schedules.value(b.people[i].schedule, day, minute).max(0.0))
         .sum();
     match (window, late) {
         (Some((start, end)), Some(l)) if minute >= start && minute < end => {
@@ -153,28 +134,13 @@ mod tests {
     fn late_stays_are_seeded_and_follow_the_schedule() {
         let b = Building::builtin().unwrap();
         let z = b.conditioned[0];
-        let late = LateStay {
-            probability: 0.5,
-            max_hours: 2.0,
-            occupant_fraction: 0.2,
-        };
-        let weekdays: Vec<SimDay> = (1..=31)
-            .map(|d| SimDay::new(1991, 1991, 1, d))
-            .filter(|d| (1..=5).contains(&d.weekday))
-            .collect();
-        let draws: Vec<_> = weekdays
-            .iter()
-            .map(|d| late_window(&b, z, d, &late, 7, 15.0))
-            .collect();
-        let again: Vec<_> = weekdays
-            .iter()
-            .map(|d| late_window(&b, z, d, &late, 7, 15.0))
-            .collect();
+        let late = LateStay { probability: 0.5, max_hours: 2.0, occupant_fraction: 0.2 };
+        let weekdays: Vec<SimDay> =
+            (1..=31).map(|d| SimDay::new(1991, 1991, 1, d)).filter(|d| (1..=5).contains(&d.weekday)).collect();
+        let draws: Vec<_> = weekdays.iter().map(|d| late_window(&b, z, d, &late, 7, 15.0)).collect();
+        let again: Vec<_> = weekdays.iter().map(|d| late_window(&b, z, d, &late, 7, 15.0)).collect();
         assert_eq!(draws, again);
-        let other: Vec<_> = weekdays
-            .iter()
-            .map(|d| late_window(&b, z, d, &late, 8, 15.0))
-            .collect();
+        let other: Vec<_> = weekdays.iter().map(|d| late_window(&b, z, d, &late, 8, 15.0)).collect();
         assert_ne!(draws, other);
         let n = draws.iter().flatten().count();
         assert!(n > 3 && n < weekdays.len() - 3, "{n} of {}", weekdays.len());
@@ -184,39 +150,13 @@ mod tests {
         }
         // Weekends have no scheduled occupancy, so nobody stays late.
         let sunday = SimDay::new(1991, 1991, 1, 6);
-        assert_eq!(
-            late_window(
-                &b,
-                z,
-                &sunday,
-                &LateStay {
-                    probability: 1.0,
-                    ..late
-                },
-                7,
-                15.0
-            ),
-            None
-        );
+        assert_eq!(late_window(&b, z, &sunday, &LateStay { probability: 1.0, ..late }, 7, 15.0), None);
         let (s, _) = draws.iter().flatten().next().copied().unwrap();
         let day = weekdays[draws.iter().position(Option::is_some).unwrap()];
-        let people: Vec<usize> = (0..b.people.len())
-            .filter(|&i| b.people[i].zone == z)
-            .collect();
-        assert_eq!(
-            occupants(&b, &people, &day, s + 1.0, Some((s, s + 15.0)), Some(&late)),
-            0.2 * 11.0
-        );
+        let people: Vec<usize> = (0..b.people.len()).filter(|&i| b.people[i].zone == z).collect();
+        assert_eq!(occupants(&b, &people, &day, s + 1.0, Some((s, s + 15.0)), Some(&late)), 0.2 * 11.0);
         assert_eq!(occupants(&b, &people, &day, s + 1.0, None, None), 0.0);
         assert_eq!(occupants(&b, &people, &day, 10.0 * 60.0, None, None), 11.0);
-        assert!(
-            late.validate().is_ok()
-                && LateStay {
-                    probability: 2.0,
-                    ..late
-                }
-                .validate()
-                .is_err()
-        );
+        assert!(late.validate().is_ok() && LateStay { probability: 2.0, ..late }.validate().is_err());
     }
 }

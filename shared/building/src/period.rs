@@ -32,7 +32,9 @@ pub enum SimError {
     /// physically impossible inputs): its PMV is undefined. The observation says NaN, never 0
     /// (which would read as perfect comfort), and the episode cannot go on: every consumer (KPIs,
     /// reward, planner, training data) treats a non-finite value as an error.
-    #[error("step {step}: zone {zone} is occupied in conditions the comfort model rejects ({reason}); its PMV is undefined")]
+    #[error(
+        "step {step}: zone {zone} is occupied in conditions the comfort model rejects ({reason}); its PMV is undefined"
+    )]
     Comfort { step: u64, zone: String, reason: String },
     #[error("{0}")]
     Backend(String),

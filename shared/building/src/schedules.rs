@@ -53,18 +53,9 @@ pub struct ScheduleSet {
 
 impl ScheduleSet {
     /// Resolves (and parses on first use) the schedule `name`, referenced from `obj.field`.
-    pub fn resolve(
-        &mut self,
-        doc: &Document,
-        obj: &Obj,
-        field: &str,
-    ) -> Result<ScheduleId, BuildingError> {
+    pub fn resolve(&mut self, doc: &Document, obj: &Obj, field: &str) -> Result<ScheduleId, BuildingError> {
         let name = obj.str(field)?;
-        if let Some(i) = self
-            .schedules
-            .iter()
-            .position(|s| s.name.eq_ignore_ascii_case(name))
-        {
+        if let Some(i) = self.schedules.iter().position(|s| s.name.eq_ignore_ascii_case(name)) {
             return Ok(ScheduleId(i));
         }
         let schedule = if let Some(s) = doc.find("Schedule:Compact", name) {
@@ -75,35 +66,21 @@ impl ScheduleSet {
                 name: s.name.to_string(),
                 blocks: vec![Through {
                     end_day_of_year: 365,
-                    rules: vec![DayRule {
-                        mask: ALL,
-                        intervals: vec![(1440, v)],
-                    }],
+                    rules: vec![DayRule { mask: ALL, intervals: vec![(1440, v)] }],
                 }],
             }
         } else {
             return Err(obj.field_error(
                 field,
-                format!(
-                    "schedule \"{name}\" is not a Schedule:Compact or Schedule:Constant in the file"
-                ),
+                format!("schedule \"{name}\" is not a Schedule:Compact or Schedule:Constant in the file"),
             ));
         };
         self.schedules.push(schedule);
         Ok(ScheduleId(self.schedules.len() - 1))
     }
 
-    pub fn optional(
-        &mut self,
-        doc: &Document,
-        obj: &Obj,
-        field: &str,
-    ) -> Result<Option<ScheduleId>, BuildingError> {
-        if obj.str_opt(field)?.is_some() {
-            self.resolve(doc, obj, field).map(Some)
-        } else {
-            Ok(None)
-        }
+    pub fn optional(&mut self, doc: &Document, obj: &Obj, field: &str) -> Result<Option<ScheduleId>, BuildingError> {
+        if obj.str_opt(field)?.is_some() { self.resolve(doc, obj, field).map(Some) } else { Ok(None) }
     }
 
     pub fn get(&self, id: ScheduleId) -> &Schedule {
@@ -176,10 +153,7 @@ fn parse_compact(s: &Obj) -> Result<Schedule, BuildingError> {
         return Err(s.field_error("data", "ends with \"Until\" but no value"));
     }
     check_compact(s, &parser.blocks)?;
-    Ok(Schedule {
-        name: s.name.to_string(),
-        blocks: parser.blocks,
-    })
+    Ok(Schedule { name: s.name.to_string(), blocks: parser.blocks })
 }
 
 /// A `Schedule:Compact` being read field by field.
@@ -198,64 +172,43 @@ impl CompactParser {
         if let Some(until) = self.pending_until.take() {
             return self.value(s, where_, raw, until);
         }
-        let text = field_text(raw)
-            .ok_or_else(|| s.field_error(where_, format!("expected text, found {raw}")))?;
+        let text = field_text(raw).ok_or_else(|| s.field_error(where_, format!("expected text, found {raw}")))?;
         let lower = text.to_ascii_lowercase();
         if let Some(rest) = lower.strip_prefix("through:") {
-            let (m, d) = parse_date(rest.trim())
-                .ok_or_else(|| s.field_error(where_, format!("bad date in \"{text}\"")))?;
+            let (m, d) =
+                parse_date(rest.trim()).ok_or_else(|| s.field_error(where_, format!("bad date in \"{text}\"")))?;
             if let Some(prev) = self.blocks.last()
                 && prev.rules.is_empty()
             {
                 return Err(s.field_error(where_, "a \"Through\" block has no \"For\" rule"));
             }
-            self.blocks.push(Through {
-                end_day_of_year: day_of_year(m, d),
-                rules: Vec::new(),
-            });
+            self.blocks.push(Through { end_day_of_year: day_of_year(m, d), rules: Vec::new() });
             self.covered = 0;
         } else if let Some(rest) = lower.strip_prefix("for:") {
             self.for_rule(s, where_, rest)?;
         } else if let Some(rest) = lower.strip_prefix("interpolate:") {
             if rest.trim() != "no" {
-                return Err(s.field_error(
-                    where_,
-                    format!("only \"Interpolate: No\" is supported, found \"{text}\""),
-                ));
+                return Err(s.field_error(where_, format!("only \"Interpolate: No\" is supported, found \"{text}\"")));
             }
         } else if let Some(rest) = lower.strip_prefix("until:") {
-            self.pending_until = Some(
-                parse_time(rest.trim())
-                    .ok_or_else(|| s.field_error(where_, format!("bad time in \"{text}\"")))?,
-            );
+            self.pending_until =
+                Some(parse_time(rest.trim()).ok_or_else(|| s.field_error(where_, format!("bad time in \"{text}\"")))?);
         } else {
-            return Err(s.field_error(
-                where_,
-                format!("unexpected \"{text}\" (expected Through:, For:, Until: or a value)"),
-            ));
+            return Err(
+                s.field_error(where_, format!("unexpected \"{text}\" (expected Through:, For:, Until: or a value)"))
+            );
         }
         Ok(())
     }
 
     /// The value of an `Until` interval of the current rule.
-    fn value(
-        &mut self,
-        s: &Obj,
-        where_: &str,
-        raw: &Value,
-        until: u16,
-    ) -> Result<(), BuildingError> {
+    fn value(&mut self, s: &Obj, where_: &str, raw: &Value, until: u16) -> Result<(), BuildingError> {
         let value = match raw {
             Value::Number(n) => n.as_f64(),
             Value::String(t) => t.trim().parse::<f64>().ok(),
             _ => None,
         }
-        .ok_or_else(|| {
-            s.field_error(
-                where_,
-                format!("expected the value for \"Until\", found {raw}"),
-            )
-        })?;
+        .ok_or_else(|| s.field_error(where_, format!("expected the value for \"Until\", found {raw}")))?;
         let rule = self
             .blocks
             .last_mut()
@@ -273,22 +226,13 @@ impl CompactParser {
     /// A `For:` rule of the current block, for the day types listed in `days` (lower case).
     fn for_rule(&mut self, s: &Obj, where_: &str, days: &str) -> Result<(), BuildingError> {
         let mut mask = 0u16;
-        for word in days
-            .split(|c: char| c.is_whitespace() || c == ',')
-            .filter(|w| !w.is_empty())
-        {
+        for word in days.split(|c: char| c.is_whitespace() || c == ',').filter(|w| !w.is_empty()) {
             mask |= day_types(word, self.covered)
                 .ok_or_else(|| s.field_error(where_, format!("unknown day type \"{word}\"")))?;
         }
-        let block = self
-            .blocks
-            .last_mut()
-            .ok_or_else(|| s.field_error(where_, "\"For\" before \"Through\""))?;
+        let block = self.blocks.last_mut().ok_or_else(|| s.field_error(where_, "\"For\" before \"Through\""))?;
         // A day type claimed by an earlier rule keeps that rule (first match wins).
-        block.rules.push(DayRule {
-            mask: mask & !self.covered,
-            intervals: Vec::new(),
-        });
+        block.rules.push(DayRule { mask: mask & !self.covered, intervals: Vec::new() });
         self.covered |= mask;
         Ok(())
     }
@@ -321,9 +265,7 @@ fn day_types(word: &str, covered: u16) -> Option<u16> {
 /// A complete schedule: the last block ends on 12/31, every rule at 24:00, and every block
 /// covers each day of the week.
 fn check_compact(s: &Obj, blocks: &[Through]) -> Result<(), BuildingError> {
-    let last = blocks
-        .last()
-        .ok_or_else(|| s.field_error("data", "no \"Through\" block"))?;
+    let last = blocks.last().ok_or_else(|| s.field_error("data", "no \"Through\" block"))?;
     if last.end_day_of_year != 365 {
         return Err(s.field_error("data", "the last \"Through\" block must end on 12/31"));
     }
@@ -332,18 +274,12 @@ fn check_compact(s: &Obj, blocks: &[Through]) -> Result<(), BuildingError> {
             match r.intervals.last() {
                 Some(&(1440, _)) => {}
                 _ => {
-                    return Err(
-                        s.field_error("data", "every \"For\" rule must end with \"Until: 24:00\"")
-                    );
+                    return Err(s.field_error("data", "every \"For\" rule must end with \"Until: 24:00\""));
                 }
             }
         }
-        if b.rules.iter().fold(0, |m, r| m | r.mask) & (WEEKDAYS | WEEKENDS) != WEEKDAYS | WEEKENDS
-        {
-            return Err(s.field_error(
-                "data",
-                "a \"Through\" block does not cover every day of the week",
-            ));
+        if b.rules.iter().fold(0, |m, r| m | r.mask) & (WEEKDAYS | WEEKENDS) != WEEKDAYS | WEEKENDS {
+            return Err(s.field_error("data", "a \"Through\" block does not cover every day of the week"));
         }
     }
     Ok(())
@@ -352,8 +288,7 @@ fn check_compact(s: &Obj, blocks: &[Through]) -> Result<(), BuildingError> {
 fn parse_date(s: &str) -> Option<(u32, u32)> {
     let (m, d) = s.split_once('/')?;
     let (m, d): (u32, u32) = (m.trim().parse().ok()?, d.trim().parse().ok()?);
-    ((1..=12).contains(&m) && d >= 1 && d <= super::calendar::DAYS_IN_MONTH[(m - 1) as usize])
-        .then_some((m, d))
+    ((1..=12).contains(&m) && d >= 1 && d <= super::calendar::DAYS_IN_MONTH[(m - 1) as usize]).then_some((m, d))
 }
 
 fn parse_time(s: &str) -> Option<u16> {
@@ -389,11 +324,7 @@ mod tests {
         let tuesday = SimDay::new(1991, 1991, 1, 1);
         let saturday = SimDay::new(1991, 1991, 1, 5);
         assert_eq!(saturday.weekday, 6);
-        let occupied = |day: &SimDay| {
-            (0..96)
-                .filter(|k| set.value(id, day, *k as f64 * 15.0 + 7.5) > 0.0)
-                .count()
-        };
+        let occupied = |day: &SimDay| (0..96).filter(|k| set.value(id, day, *k as f64 * 15.0 + 7.5) > 0.0).count();
         assert_eq!(occupied(&tuesday), 52);
         assert_eq!(occupied(&saturday), 0);
         assert_eq!(set.value(id, &tuesday, 7.0 * 60.0 + 50.0), 0.0);
@@ -414,16 +345,9 @@ mod tests {
         .unwrap();
         let mut set = ScheduleSet::default();
         let e = set
-            .resolve(
-                &doc,
-                &doc.find("People", "P").unwrap(),
-                "number_of_people_schedule_name",
-            )
+            .resolve(&doc, &doc.find("People", "P").unwrap(), "number_of_people_schedule_name")
             .unwrap_err()
             .to_string();
-        assert!(
-            e.contains("Schedule:Compact \"S\"") && e.contains("every day of the week"),
-            "{e}"
-        );
+        assert!(e.contains("Schedule:Compact \"S\"") && e.contains("every day of the week"), "{e}");
     }
 }

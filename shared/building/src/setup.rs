@@ -4,10 +4,7 @@
 
 use mb2c_comfort::PmvInputs;
 use mb2c_comfort::psychrometrics as psy;
-use mb2c_msgs::{
-    BuildingInfo, Environment, EnvironmentStep, Observation, Setpoints, Stamp, ZoneInfo,
-    ZoneState,
-};
+use mb2c_msgs::{BuildingInfo, Environment, EnvironmentStep, Observation, Setpoints, Stamp, ZoneInfo, ZoneState};
 use mb2c_weather::Epw;
 
 use super::building::{Building, ZoneKind};
@@ -15,19 +12,13 @@ use super::calendar::{self, SimDay};
 use super::hvac::{AirSystem, CentralTotals, TerminalResult};
 use super::solar_gains::SolarModel;
 use super::zone::{self, AirBalance, Network};
-use super::{
-    EmbeddedConfig, EmbeddedError, EnergyBalance, Model, State, WarmupMode, Work, hour_of_year,
-    occupancy,
-};
+use super::{EmbeddedConfig, EmbeddedError, EnergyBalance, Model, State, WarmupMode, Work, hour_of_year, occupancy};
 
 /// The configuration's own consistency (before anything is built).
 pub(super) fn check_config(config: &EmbeddedConfig) -> Result<(), EmbeddedError> {
     let cfg_err = EmbeddedError::Config;
     if config.step_seconds == 0 || 86_400 % config.step_seconds != 0 {
-        return Err(cfg_err(format!(
-            "step_seconds {} must divide a day",
-            config.step_seconds
-        )));
+        return Err(cfg_err(format!("step_seconds {} must divide a day", config.step_seconds)));
     }
     if config.substeps == 0 {
         return Err(cfg_err("substeps must be at least 1".into()));
@@ -70,18 +61,11 @@ fn check_substep(
     step_s: f64,
     substeps: u32,
 ) -> Result<(), EmbeddedError> {
-    let max_wind = weather
-        .hours()
-        .iter()
-        .map(|h| h.wind_speed_m_s)
-        .fold(0.0, f64::max);
+    let max_wind = weather.hours().iter().map(|h| h.wind_speed_m_s).fold(0.0, f64::max);
     let max_film = net
         .exteriors
         .iter()
-        .map(|e| {
-            e.roughness
-                .simple_combined(building.terrain.wind_at(max_wind, e.height_m))
-        })
+        .map(|e| e.roughness.simple_combined(building.terrain.wind_at(max_wind, e.height_m)))
         .fold(0.0, f64::max);
     let dt = step_s / f64::from(substeps);
     let limit = net.max_stable_substep(max_film);
@@ -113,10 +97,7 @@ fn by_zone(nz: usize, zones: impl Iterator<Item = usize>) -> Vec<Vec<usize>> {
 fn long_wave_shares(net: &Network) -> Vec<f64> {
     let mut share = vec![0.0; net.faces.len()];
     for z in &net.zones {
-        let total: f64 = net.faces[z.faces.clone()]
-            .iter()
-            .map(|f| f.area * f.emissivity)
-            .sum();
+        let total: f64 = net.faces[z.faces.clone()].iter().map(|f| f.area * f.emissivity).sum();
         for i in z.faces.clone() {
             share[i] = net.faces[i].area * net.faces[i].emissivity / total;
         }
@@ -133,9 +114,7 @@ fn zone_wind_factors(building: &Building, nz: usize) -> Vec<f64> {
                 .iter()
                 .filter(|s| s.zone == z)
                 .flat_map(|s| &s.polygon)
-                .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                    (lo.min(p.z), hi.max(p.z))
-                });
+                .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
             let height = if lo <= hi { 0.5 * (lo + hi) } else { 0.0 };
             building.terrain.wind_at(1.0, height)
         })
@@ -144,16 +123,7 @@ fn zone_wind_factors(building: &Building, nz: usize) -> Vec<f64> {
 
 /// Local wind factor at each exterior element (for its film); 0 where it is not wind-exposed.
 fn exterior_wind_factors(building: &Building, net: &Network) -> Vec<f64> {
-    net.exteriors
-        .iter()
-        .map(|e| {
-            if e.wind_exposed {
-                building.terrain.wind_at(1.0, e.height_m)
-            } else {
-                0.0
-            }
-        })
-        .collect()
+    net.exteriors.iter().map(|e| if e.wind_exposed { building.terrain.wind_at(1.0, e.height_m) } else { 0.0 }).collect()
 }
 
 /// Per conditioned zone: whether a massless partition from another conditioned zone feeds it.
@@ -161,15 +131,10 @@ fn refresh_after_primary(net: &Network, conditioned: &[usize]) -> Vec<bool> {
     conditioned
         .iter()
         .map(|&z| {
-            net.zones[z]
-                .faces
-                .clone()
-                .any(|i| match net.faces[i].behind {
-                    zone::Behind::Secondary { other } => {
-                        net.zones[net.faces[other].zone].kind == ZoneKind::Conditioned
-                    }
-                    _ => false,
-                })
+            net.zones[z].faces.clone().any(|i| match net.faces[i].behind {
+                zone::Behind::Secondary { other } => net.zones[net.faces[other].zone].kind == ZoneKind::Conditioned,
+                _ => false,
+            })
         })
         .collect()
 }
@@ -200,17 +165,9 @@ fn building_info(
     conditioned: &[usize],
     episode_steps: usize,
 ) -> BuildingInfo {
-    let stem = building
-        .file
-        .trim_end_matches(".epJSON")
-        .trim_end_matches(".epjson")
-        .to_string();
+    let stem = building.file.trim_end_matches(".epJSON").trim_end_matches(".epjson").to_string();
     BuildingInfo {
-        stamp: Stamp {
-            run_id: config.run_id.clone(),
-            step: 0,
-            sim_time_s: 0,
-        },
+        stamp: Stamp { run_id: config.run_id.clone(), step: 0, sim_time_s: 0 },
         backend: "embedded".into(),
         building: stem,
         weather: config.weather.location().city.clone(),
@@ -252,16 +209,9 @@ impl Model {
         let reference_w = 0.008;
         let p_site = psy::standard_pressure_pa(elevation_m);
         let rho = psy::density_kg_m3(p_site, 20.0, reference_w);
-        let air_capacity = net
-            .zones
-            .iter()
-            .map(|z| rho * z.volume_m3 * psy::specific_heat_j_kg_k(reference_w))
-            .collect();
-        let air_mass = net
-            .zones
-            .iter()
-            .map(|z| rho * z.volume_m3 / (1.0 + reference_w))
-            .collect();
+        let air_capacity =
+            net.zones.iter().map(|z| rho * z.volume_m3 * psy::specific_heat_j_kg_k(reference_w)).collect();
+        let air_mass = net.zones.iter().map(|z| rho * z.volume_m3 / (1.0 + reference_w)).collect();
 
         let conditioned = building.conditioned.clone();
         let late = late_windows(&building, &days, &conditioned, &config, step_s);
@@ -302,19 +252,13 @@ impl State {
     /// Every node at `t0`, the air at the episode's first outdoor humidity, minimum flows.
     pub(super) fn initial(model: &Model, t0: f64) -> Self {
         let first = model.weather.sample(hour_of_year(&model.days[0], 0.0));
-        let w0 =
-            psy::humidity_ratio_from_dew_point(first.dew_point_c, first.pressure_pa).max(0.002);
+        let w0 = psy::humidity_ratio_from_dew_point(first.dew_point_c, first.pressure_pa).max(0.002);
         let min_flows: f64 = model.air.terminals.iter().map(|t| t.min_flow_kg_s).sum();
         Self {
             th: model.net.new_thermal(t0),
             w: vec![w0; model.net.zones.len()],
             step: 0,
-            flows: model
-                .air
-                .terminals
-                .iter()
-                .map(|t| t.min_flow_kg_s)
-                .collect(),
+            flows: model.air.terminals.iter().map(|t| t.min_flow_kg_s).collect(),
             total_flow: min_flows,
             outdoor_fraction: 0.1,
             mixed_c: t0,
@@ -367,10 +311,7 @@ impl Work {
             comfort_rejected: None,
             sample: None,
             setpoints: Setpoints::uniform(nc, 0.0, 0.0),
-            env: EnvironmentStep {
-                environment: Environment::default(),
-                occupied: vec![false; nc],
-            },
+            env: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
         }
     }
 }
@@ -378,16 +319,9 @@ impl Work {
 /// The observation before the warm-up, sized for `nc` conditioned zones.
 pub(super) fn initial_observation(run_id: String, nc: usize) -> Observation {
     Observation {
-        stamp: Stamp {
-            run_id,
-            step: 0,
-            sim_time_s: 0,
-        },
+        stamp: Stamp { run_id, step: 0, sim_time_s: 0 },
         zones: vec![ZoneState::default(); nc],
-        environment: EnvironmentStep {
-            environment: Environment::default(),
-            occupied: vec![false; nc],
-        },
+        environment: EnvironmentStep { environment: Environment::default(), occupied: vec![false; nc] },
         occupants: vec![0.0; nc],
         hvac_electricity_kwh: 0.0,
         applied: Setpoints::uniform(nc, 0.0, 0.0),

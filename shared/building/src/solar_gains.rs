@@ -101,25 +101,11 @@ pub struct SolarSummary {
 
 impl SolarModel {
     pub fn new(b: &Building, net: &Network, elevation_m: f64) -> Self {
-        let shades: Vec<ShadePoly> = b
-            .shades
-            .iter()
-            .map(|s| ShadePoly {
-                polygon: s.polygon.clone(),
-                transmittance: s.transmittance,
-            })
-            .collect();
-        let receivers = net
-            .exteriors
-            .iter()
-            .map(|e| receiver(b, net, e, &shades))
-            .collect();
+        let shades: Vec<ShadePoly> =
+            b.shades.iter().map(|s| ShadePoly { polygon: s.polygon.clone(), transmittance: s.transmittance }).collect();
+        let receivers = net.exteriors.iter().map(|e| receiver(b, net, e, &shades)).collect();
         let windows = window_optics(b, net);
-        let interior = net
-            .zones
-            .iter()
-            .map(|z| interior_distribution(b, net, z))
-            .collect();
+        let interior = net.zones.iter().map(|z| interior_distribution(b, net, z)).collect();
         let normals = net
             .exteriors
             .iter()
@@ -137,15 +123,7 @@ impl SolarModel {
                 None => (1.0 - e.tilt_deg.to_radians().cos()) / 2.0,
             })
             .collect();
-        Self {
-            shades,
-            receivers,
-            windows,
-            interior,
-            normals,
-            ground_view,
-            elevation_m,
-        }
+        Self { shades, receivers, windows, interior, normals, ground_view, elevation_m }
     }
 
     pub fn new_scratch(&self, net: &Network) -> SolarScratch {
@@ -168,16 +146,8 @@ impl SolarModel {
         (1.0 - own / area).clamp(0.0, 1.0)
     }
 
-    fn shade_transmittance(
-        &self,
-        s: usize,
-        schedules: &ScheduleSet,
-        day: &SimDay,
-        minute: f64,
-    ) -> f64 {
-        self.shades[s]
-            .transmittance
-            .map_or(0.0, |id| schedules.value(id, day, minute).clamp(0.0, 1.0))
+    fn shade_transmittance(&self, s: usize, schedules: &ScheduleSet, day: &SimDay, minute: f64) -> f64 {
+        self.shades[s].transmittance.map_or(0.0, |id| schedules.value(id, day, minute).clamp(0.0, 1.0))
     }
 
     /// Each receiver's shaded area this step into `sc.shaded` (none unless `beam`): once per
@@ -252,26 +222,16 @@ impl SolarModel {
             }
             // Beam and ground terms from the precomputed orientation; the Perez sky from mb2c-weather.
             let cos_i = self.normals[ei].dot(sun_vec);
-            let beam = if sun.is_up() {
-                dni * cos_i.max(0.0)
-            } else {
-                0.0
-            };
+            let beam = if sun.is_up() { dni * cos_i.max(0.0) } else { 0.0 };
             let irr = SurfaceIrradiance {
                 beam_w_m2: beam,
                 sky_diffuse_w_m2: sky.sky_diffuse(cos_i, e.tilt_deg),
                 ground_diffuse_w_m2: ghi * albedo * self.ground_view[ei],
                 total: 0.0,
             };
-            let lit = if irr.beam_w_m2 > 0.0 {
-                self.sunlit(net, ei, sc)
-            } else {
-                1.0
-            };
+            let lit = if irr.beam_w_m2 > 0.0 { self.sunlit(net, ei, sc) } else { 1.0 };
             sc.sunlit[ei] = lit;
-            let (iso_r, hor_r) = self.receivers[ei]
-                .as_ref()
-                .map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));
+            let (iso_r, hor_r) = self.receivers[ei].as_ref().map_or((1.0, 1.0), |r| (r.iso_ratio, r.horizon_ratio));
             let sky_diffuse = if iso_r < 1.0 || hor_r < 1.0 {
                 let (sin_t, cos_t) = e.tilt_deg.to_radians().sin_cos();
                 let iso = dhi * (1.0 + cos_t) / 2.0 * (1.0 - sky.f1);
@@ -298,11 +258,7 @@ impl SolarModel {
                 );
             }
         }
-        SolarSummary {
-            altitude_deg: sun.altitude_deg,
-            direct_normal_w_m2: dni,
-            diffuse_horizontal_w_m2: dhi,
-        }
+        SolarSummary { altitude_deg: sun.altitude_deg, direct_normal_w_m2: dni, diffuse_horizontal_w_m2: dhi }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -329,8 +285,7 @@ impl SolarModel {
         let area = e.area;
         let t_beam = area * beam * g.at(&g.transmittance, cos_i);
         let t_diffuse = area * diffuse * g.diffuse_transmittance;
-        let inward =
-            area * (beam * g.at(&g.inward_absorbed, cos_i) + diffuse * g.diffuse_inward_absorbed);
+        let inward = area * (beam * g.at(&g.inward_absorbed, cos_i) + diffuse * g.diffuse_inward_absorbed);
         let z = opt.zone;
         inp.convective[z] += inward * opt.convective_share;
         inp.star_source[z] += inward * (1.0 - opt.convective_share);
@@ -378,11 +333,7 @@ fn receiver(b: &Building, net: &Network, e: &Exterior, shades: &[ShadePoly]) -> 
     let candidates: Vec<usize> = shades
         .iter()
         .enumerate()
-        .filter(|(_, s)| {
-            s.polygon
-                .iter()
-                .any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6)
-        })
+        .filter(|(_, s)| s.polygon.iter().any(|p| p.minus(frame.origin).dot(frame.normal) > 1e-6))
         .map(|(i, _)| i)
         .collect();
     if candidates.is_empty() {
@@ -398,13 +349,7 @@ fn receiver(b: &Building, net: &Network, e: &Exterior, shades: &[ShadePoly]) -> 
             .collect(),
         None => Vec::new(),
     };
-    let mut r = Receiver {
-        frame,
-        shades: candidates,
-        holes,
-        iso_ratio: 1.0,
-        horizon_ratio: 1.0,
-    };
+    let mut r = Receiver { frame, shades: candidates, holes, iso_ratio: 1.0, horizon_ratio: 1.0 };
     (r.iso_ratio, r.horizon_ratio) = diffuse_view_ratios(&r, shades);
     Some(r)
 }
@@ -430,27 +375,14 @@ fn window_optics(b: &Building, net: &Network) -> Vec<WindowOptics> {
 
 /// Where the light entering zone `z` lands: beam on the floors, diffuse on every face.
 fn interior_distribution(b: &Building, net: &Network, z: &ZoneAir) -> InteriorDistribution {
-    let floor_area: f64 = net.faces[z.faces.clone()]
-        .iter()
-        .filter(|f| f.is_floor)
-        .map(|f| f.area)
-        .sum();
+    let floor_area: f64 = net.faces[z.faces.clone()].iter().filter(|f| f.is_floor).map(|f| f.area).sum();
     let floors = z
         .faces
         .clone()
         .filter(|&i| net.faces[i].is_floor)
-        .map(|i| {
-            (
-                i,
-                net.faces[i].area / floor_area,
-                net.faces[i].solar_absorptance,
-            )
-        })
+        .map(|i| (i, net.faces[i].area / floor_area, net.faces[i].solar_absorptance))
         .collect();
-    let total: f64 = net.faces[z.faces.clone()]
-        .iter()
-        .map(|f| f.area * f.solar_absorptance)
-        .sum();
+    let total: f64 = net.faces[z.faces.clone()].iter().map(|f| f.area * f.solar_absorptance).sum();
     let diffuse = z
         .faces
         .clone()
@@ -461,8 +393,7 @@ fn interior_distribution(b: &Building, net: &Network, z: &ZoneAir) -> InteriorDi
             if let Some(w) = f.window
                 && let Construction::Glazing(g) = &b.constructions[b.windows[w].construction]
             {
-                share *= g.diffuse_back_absorptance
-                    / (g.diffuse_back_absorptance + g.diffuse_transmittance);
+                share *= g.diffuse_back_absorptance / (g.diffuse_back_absorptance + g.diffuse_transmittance);
             }
             (i, share)
         })
@@ -520,17 +451,7 @@ fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
             }
             // Solid-angle weight of the band (cos altitude) times the cosine on the surface.
             let w = alt.to_radians().cos() * cos_i;
-            let lit = 1.0
-                - shaded_area(
-                    r,
-                    shades,
-                    d,
-                    opaque,
-                    &mut proj,
-                    &mut a,
-                    &mut b,
-                    &mut outline,
-                ) / r.frame.area;
+            let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut proj, &mut a, &mut b, &mut outline) / r.frame.area;
             iso_num += w * lit;
             iso_den += w;
         }
@@ -542,30 +463,9 @@ fn diffuse_view_ratios(r: &Receiver, shades: &[ShadePoly]) -> (f64, f64) {
         if cos_i <= 0.0 {
             continue;
         }
-        let lit = 1.0
-            - shaded_area(
-                r,
-                shades,
-                d,
-                opaque,
-                &mut proj,
-                &mut a,
-                &mut b,
-                &mut outline,
-            ) / r.frame.area;
+        let lit = 1.0 - shaded_area(r, shades, d, opaque, &mut proj, &mut a, &mut b, &mut outline) / r.frame.area;
         hor_num += cos_i * lit;
         hor_den += cos_i;
     }
-    (
-        if iso_den > 0.0 {
-            iso_num / iso_den
-        } else {
-            1.0
-        },
-        if hor_den > 0.0 {
-            hor_num / hor_den
-        } else {
-            1.0
-        },
-    )
+    (if iso_den > 0.0 { iso_num / iso_den } else { 1.0 }, if hor_den > 0.0 { hor_num / hor_den } else { 1.0 })
 }

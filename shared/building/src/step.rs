@@ -95,13 +95,8 @@ impl EmbeddedSimulator {
     ) {
         let model = Arc::clone(&self.model);
         let m = &*model;
-        let at = At {
-            day,
-            minute: (k as f64 + 0.5) * m.step_s / 60.0,
-        };
-        let w = m
-            .weather
-            .sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
+        let at = At { day, minute: (k as f64 + 0.5) * m.step_s / 60.0 };
+        let w = m.weather.sample(hour_of_year(day, (k as f64 + 0.5) * m.step_s));
         self.work.sample = Some(w);
         let out = Outdoor::of(&w);
         self.occupancy_into(day, day_index, k);
@@ -142,10 +137,8 @@ impl EmbeddedSimulator {
         // 4. Accounting.
         bal.stored_j = m.stored_heat(&st.th) - stored_before;
         work.balance = bal;
-        let electric_j = work.totals.fan_j
-            + work.totals.heating_coil_j
-            + work.totals.reheat_electric_j
-            + work.totals.dx_j;
+        let electric_j =
+            work.totals.fan_j + work.totals.heating_coil_j + work.totals.reheat_electric_j + work.totals.dx_j;
         self.obs.hvac_electricity_kwh = electric_j / 3.6e6;
         m.update_clothing(st, day);
     }
@@ -160,12 +153,7 @@ impl Model {
     /// Whether the air system runs this step (the mode, and the fan's availability schedule).
     fn hvac_on(&self, at: At) -> bool {
         self.hvac == HvacMode::Normal
-            && self
-                .building
-                .air_loop
-                .fan
-                .availability
-                .is_none_or(|s| self.schedule(s, at) > 0.0)
+            && self.building.air_loop.fan.availability.is_none_or(|s| self.schedule(s, at) > 0.0)
     }
 
     /// Outdoor and ground temperatures, exterior films, and the solar terms of the step's inputs
@@ -176,28 +164,18 @@ impl Model {
         inp.outdoor_c = w.dry_bulb_c;
         inp.ground_c = b.ground_temperature_c[(at.day.month - 1) as usize];
         for (ei, e) in net.exteriors.iter().enumerate() {
-            inp.film[ei] = e.area
-                * e.roughness
-                    .simple_combined(w.wind_speed_m_s * self.exterior_wind_factor[ei]);
+            inp.film[ei] = e.area * e.roughness.simple_combined(w.wind_speed_m_s * self.exterior_wind_factor[ei]);
         }
         inp.face_source.iter_mut().for_each(|x| *x = 0.0);
         inp.star_source.iter_mut().for_each(|x| *x = 0.0);
         inp.convective.iter_mut().for_each(|x| *x = 0.0);
-        self.solar
-            .apply(b, net, &b.schedules, w, at.day, at.minute, inp, &mut work.solar);
+        self.solar.apply(b, net, &b.schedules, w, at.day, at.minute, inp, &mut work.solar);
     }
 
     /// Each zone's internal gains (into its faces, air and moisture) and infiltration conductance.
     /// Returns the sensible internal gains and the part of them the return air carries to the
     /// plenum (W).
-    fn internal_gains(
-        &self,
-        st: &State,
-        work: &mut Work,
-        out: &Outdoor,
-        at: At,
-        hvac_on: bool,
-    ) -> (f64, f64) {
+    fn internal_gains(&self, st: &State, work: &mut Work, out: &Outdoor, at: At, hvac_on: bool) -> (f64, f64) {
         let net = &self.net;
         let mut internal_w = 0.0;
         let mut return_air_w = 0.0;
@@ -219,34 +197,21 @@ impl Model {
             inp.convective[z] += heat.convective;
             internal_w += heat.radiant + heat.convective + short_wave_absorbed;
             work.latent[z] = heat.latent / moisture::vaporisation_enthalpy(t_air);
-            inp.infiltration[z] =
-                self.infiltration_flow(z, t_air, out, at) * out.density * out.cp;
+            inp.infiltration[z] = self.infiltration_flow(z, t_air, out, at) * out.density * out.cp;
         }
         (internal_w + return_air_w, return_air_w)
     }
 
     /// People: a conditioned zone's occupants of the step (shared by its People objects by design
     /// count), elsewhere the schedules; sensible heat by EnergyPlus's fraction unless given.
-    fn people_heat(
-        &self,
-        z: usize,
-        ci: Option<usize>,
-        t_air: f64,
-        occupants: &[f64],
-        at: At,
-        heat: &mut ZoneHeat,
-    ) {
+    fn people_heat(&self, z: usize, ci: Option<usize>, t_air: f64, occupants: &[f64], at: At, heat: &mut ZoneHeat) {
         let b = &self.building;
         for &i in &self.zone_people[z] {
             let pe = &b.people[i];
             let count = match ci {
                 Some(ci) => {
                     occupants[ci] * pe.design_count
-                        / self.zone_people[z]
-                            .iter()
-                            .map(|&j| b.people[j].design_count)
-                            .sum::<f64>()
-                            .max(1e-12)
+                        / self.zone_people[z].iter().map(|&j| b.people[j].design_count).sum::<f64>().max(1e-12)
                 }
                 None => pe.design_count * self.schedule(pe.schedule, at),
             };
@@ -266,14 +231,7 @@ impl Model {
 
     /// Lights: radiant, visible and return-air shares (the last into `return_air_w` when
     /// `to_plenum`, else convective), the rest convective.
-    fn lights_heat(
-        &self,
-        z: usize,
-        to_plenum: bool,
-        at: At,
-        heat: &mut ZoneHeat,
-        return_air_w: &mut f64,
-    ) {
+    fn lights_heat(&self, z: usize, to_plenum: bool, at: At, heat: &mut ZoneHeat, return_air_w: &mut f64) {
         for &i in &self.zone_lights[z] {
             let l = &self.building.lights[i];
             let power = l.design_w * self.schedule(l.schedule, at);
@@ -285,8 +243,7 @@ impl Model {
             } else {
                 heat.convective += ret;
             }
-            heat.convective +=
-                power * (1.0 - l.fraction_radiant - l.fraction_visible - l.fraction_return_air);
+            heat.convective += power * (1.0 - l.fraction_radiant - l.fraction_visible - l.fraction_return_air);
         }
     }
 
@@ -297,8 +254,7 @@ impl Model {
             let power = e.design_w * self.schedule(e.schedule, at);
             heat.radiant += power * e.fraction_radiant;
             heat.latent += power * e.fraction_latent;
-            heat.convective +=
-                power * (1.0 - e.fraction_radiant - e.fraction_latent - e.fraction_lost);
+            heat.convective += power * (1.0 - e.fraction_radiant - e.fraction_latent - e.fraction_lost);
         }
     }
 
@@ -312,8 +268,7 @@ impl Model {
             let c = inf.coefficients;
             flow += inf.design_flow_m3_s
                 * self.schedule(inf.schedule, at)
-                * (c[0] + c[1] * (t_air - out.dry_bulb_c).abs() + c[2] * v + c[3] * v * v)
-                    .max(0.0);
+                * (c[0] + c[1] * (t_air - out.dry_bulb_c).abs() + c[2] * v + c[3] * v * v).max(0.0);
         }
         flow
     }
@@ -323,30 +278,16 @@ impl Model {
     fn air_system_inputs(&self, st: &State, work: &mut Work, at: At, c: &mut StepConditions) {
         let b = &self.building;
         let oa = b.air_loop.outdoor_air.as_ref();
-        c.min_oa_schedule = oa
-            .and_then(|o| o.min_schedule)
-            .map_or(1.0, |s| self.schedule(s, at));
+        c.min_oa_schedule = oa.and_then(|o| o.min_schedule).map_or(1.0, |s| self.schedule(s, at));
         for (ci, term) in self.air.terminals.iter().enumerate() {
-            work.oa_schedule[ci] = term
-                .outdoor_air
-                .as_ref()
-                .and_then(|s| s.schedule)
-                .map_or(1.0, |s| self.schedule(s, at));
-            let available = b.air_loop.terminals[ci]
-                .availability
-                .is_none_or(|s| self.schedule(s, at) > 0.0);
-            work.reheat_capacity[ci] = if available {
-                term.reheat_capacity_w
-            } else {
-                0.0
-            };
+            work.oa_schedule[ci] =
+                term.outdoor_air.as_ref().and_then(|s| s.schedule).map_or(1.0, |s| self.schedule(s, at));
+            let available = b.air_loop.terminals[ci].availability.is_none_or(|s| self.schedule(s, at) > 0.0);
+            work.reheat_capacity[ci] = if available { term.reheat_capacity_w } else { 0.0 };
         }
         let coil = b.air_loop.cooling_coil.as_ref();
-        let dx_available =
-            coil.is_some_and(|c| c.availability.is_none_or(|s| self.schedule(s, at) > 0.0));
-        let basin_schedule = coil
-            .and_then(|c| c.basin_heater_schedule)
-            .map_or(1.0, |s| self.schedule(s, at));
+        let dx_available = coil.is_some_and(|c| c.availability.is_none_or(|s| self.schedule(s, at) > 0.0));
+        let basin_schedule = coil.and_then(|c| c.basin_heater_schedule).map_or(1.0, |s| self.schedule(s, at));
         c.dx = if c.hvac_on && dx_available {
             self.air.dx_conditions(
                 st.mixed_c,
@@ -380,24 +321,13 @@ impl Model {
 
     /// Sensible heat stored in the mass nodes and the zone air (J, from 0 °C).
     fn stored_heat(&self, th: &Thermal) -> f64 {
-        self.net.stored_in_mass(th)
-            + th.air
-                .iter()
-                .zip(&self.air_capacity)
-                .map(|(t, c)| t * c)
-                .sum::<f64>()
+        self.net.stored_in_mass(th) + th.air.iter().zip(&self.air_capacity).map(|(t, c)| t * c).sum::<f64>()
     }
 
     /// One sub-step: the conditioned zones, then the plenum and the other zones, the mass nodes
     /// with the energy balance, humidity, and the sub-step's share of the step's means and
     /// electricity.
-    fn substep(
-        &self,
-        st: &mut State,
-        work: &mut Work,
-        c: &StepConditions,
-        bal: &mut EnergyBalance,
-    ) {
+    fn substep(&self, st: &mut State, work: &mut Work, c: &StepConditions, bal: &mut EnergyBalance) {
         let (net, dt) = (&self.net, c.dt);
         net.prepare_faces(&st.th, &work.inp, &mut work.sc);
         let (central, total_flow) = if c.hvac_on {
@@ -408,8 +338,7 @@ impl Model {
         };
         self.other_zones(st, work, c);
         let hvac_w = if c.hvac_on { self.supply_heat(st, work) } else { 0.0 };
-        let (to_outdoors, to_ground) =
-            net.step_mass(&mut st.th, &work.inp, &work.sc, dt, &mut work.flux);
+        let (to_outdoors, to_ground) = net.step_mass(&mut st.th, &work.inp, &work.sc, dt, &mut work.flux);
         for (acc, q) in work.face_flux_j.iter_mut().zip(&work.sc.q_behind) {
             *acc += q * dt;
         }
@@ -440,12 +369,7 @@ impl Model {
     /// With the air system on: the zones' loads set the supply-air temperature, the central
     /// system conditions the mixed air, and each terminal under its thermostat serves its zone.
     /// Returns the central system's state and the total supply flow (kg/s).
-    fn conditioned_zones_served(
-        &self,
-        st: &mut State,
-        work: &mut Work,
-        c: &StepConditions,
-    ) -> (Central, f64) {
+    fn conditioned_zones_served(&self, st: &mut State, work: &mut Work, c: &StepConditions) -> (Central, f64) {
         let net = &self.net;
         for (ci, &z) in self.conditioned.iter().enumerate() {
             let bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, c.dt, self.air_capacity[z]);
@@ -454,9 +378,7 @@ impl Model {
             work.temps[ci] = st.th.air[z];
         }
         let cp_mean = psy::specific_heat_j_kg_k(st.w[self.conditioned[0]]);
-        let setpoint =
-            self.air
-                .supply_setpoint(&work.loads, &work.temps, cp_mean, c.scheduled_supply);
+        let setpoint = self.air.supply_setpoint(&work.loads, &work.temps, cp_mean, c.scheduled_supply);
         let (ret_c, ret_w) = self.return_air(st);
         let central = self.air.central(
             setpoint,
@@ -483,34 +405,19 @@ impl Model {
                     ww += st.flows[ci] * st.w[z];
                     f += st.flows[ci];
                 }
-                if f > 0.0 {
-                    (tw / f, ww / f)
-                } else {
-                    (st.th.air[self.conditioned[0]], st.w[self.conditioned[0]])
-                }
+                if f > 0.0 { (tw / f, ww / f) } else { (st.th.air[self.conditioned[0]], st.w[self.conditioned[0]]) }
             }
         }
     }
 
     /// Each conditioned zone's terminal under its thermostat at the central supply temperature;
     /// returns the total flow (kg/s).
-    fn terminals(
-        &self,
-        st: &mut State,
-        work: &mut Work,
-        c: &StepConditions,
-        central: &Central,
-    ) -> f64 {
+    fn terminals(&self, st: &mut State, work: &mut Work, c: &StepConditions, central: &Central) -> f64 {
         let (net, dt) = (&self.net, c.dt);
         let mut total_flow = 0.0;
         for (ci, &z) in self.conditioned.iter().enumerate() {
             let term = &self.air.terminals[ci];
-            let min_flow = self.air.min_flow(
-                ci,
-                work.occupants[ci],
-                work.oa_schedule[ci],
-                st.outdoor_fraction,
-            );
+            let min_flow = self.air.min_flow(ci, work.occupants[ci], work.oa_schedule[ci], st.outdoor_fraction);
             let bl = if self.refresh_after_primary[ci] {
                 net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, self.air_capacity[z])
             } else {
@@ -548,10 +455,7 @@ impl Model {
         for (ci, &z) in self.conditioned.iter().enumerate() {
             let bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, dt, self.air_capacity[z]);
             net.finish_zone(z, bl.r / bl.a, &mut st.th, &mut work.sc);
-            work.results[ci] = TerminalResult {
-                air_c: bl.r / bl.a,
-                ..TerminalResult::default()
-            };
+            work.results[ci] = TerminalResult { air_c: bl.r / bl.a, ..TerminalResult::default() };
             st.flows[ci] = 0.0;
         }
     }
@@ -560,8 +464,7 @@ impl Model {
     fn other_zones(&self, st: &mut State, work: &mut Work, c: &StepConditions) {
         let net = &self.net;
         for &z in &net.solve_order[self.conditioned.len()..] {
-            let mut bl =
-                net.aggregate(z, &st.th, &work.inp, &mut work.sc, c.dt, self.air_capacity[z]);
+            let mut bl = net.aggregate(z, &st.th, &work.inp, &mut work.sc, c.dt, self.air_capacity[z]);
             if Some(z) == self.plenum && c.hvac_on {
                 for (ci, &cz) in self.conditioned.iter().enumerate() {
                     let mc = st.flows[ci] * psy::specific_heat_j_kg_k(st.w[cz]);
@@ -583,8 +486,7 @@ impl Model {
         for (ci, &z) in self.conditioned.iter().enumerate() {
             let cp = psy::specific_heat_j_kg_k(st.w[z]);
             let r = &work.results[ci];
-            hvac_w += r.sensible_w
-                + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
+            hvac_w += r.sensible_w + r.flow_kg_s * cp * (st.th.air[z] - t_ret.unwrap_or(st.th.air[z]));
         }
         hvac_w
     }
@@ -595,32 +497,13 @@ impl Model {
         let inf_kg = |z: usize| work.inp.infiltration[z] / c.out.cp;
         let w_o = c.out.humidity_ratio;
         for (ci, &z) in self.conditioned.iter().enumerate() {
-            let supply = if c.hvac_on {
-                (st.flows[ci], central.supply_w)
-            } else {
-                (0.0, 0.0)
-            };
-            st.w[z] = moisture::step(
-                st.w[z],
-                self.air_mass[z],
-                c.dt,
-                [supply, (inf_kg(z), w_o)],
-                work.latent[z],
-            );
+            let supply = if c.hvac_on { (st.flows[ci], central.supply_w) } else { (0.0, 0.0) };
+            st.w[z] = moisture::step(st.w[z], self.air_mass[z], c.dt, [supply, (inf_kg(z), w_o)], work.latent[z]);
         }
         for &z in &self.net.solve_order[self.conditioned.len()..] {
-            let returns: f64 = if Some(z) == self.plenum && c.hvac_on {
-                st.flows.iter().sum()
-            } else {
-                0.0
-            };
+            let returns: f64 = if Some(z) == self.plenum && c.hvac_on { st.flows.iter().sum() } else { 0.0 };
             let return_w = if returns > 0.0 {
-                self.conditioned
-                    .iter()
-                    .enumerate()
-                    .map(|(ci, &cz)| st.flows[ci] * st.w[cz])
-                    .sum::<f64>()
-                    / returns
+                self.conditioned.iter().enumerate().map(|(ci, &cz)| st.flows[ci] * st.w[cz]).sum::<f64>() / returns
             } else {
                 0.0
             };

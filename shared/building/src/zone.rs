@@ -54,15 +54,9 @@ impl ConvClass {
     fn of(cos_tilt: f64) -> Self {
         let a = cos_tilt.abs();
         if a >= 0.9239 {
-            Self::Inclined {
-                cos_tilt,
-                horizontal: true,
-            }
+            Self::Inclined { cos_tilt, horizontal: true }
         } else if a > 0.3827 {
-            Self::Inclined {
-                cos_tilt,
-                horizontal: false,
-            }
+            Self::Inclined { cos_tilt, horizontal: false }
         } else {
             Self::Vertical
         }
@@ -75,10 +69,7 @@ impl ConvClass {
     pub fn coefficient(self, dt: f64) -> f64 {
         match self {
             Self::Vertical => 3.076,
-            Self::Inclined {
-                cos_tilt,
-                horizontal,
-            } => {
+            Self::Inclined { cos_tilt, horizontal } => {
                 let p = -dt * cos_tilt;
                 match (horizontal, p < 0.0, p > 0.0) {
                     (true, true, _) => 0.948,
@@ -271,10 +262,7 @@ impl Network {
         let mut zones = Vec::with_capacity(b.zones.len());
         for (zi, z) in b.zones.iter().enumerate() {
             if z.multiplier != 1.0 {
-                return Err(model_error(
-                    b,
-                    format!("zone \"{}\": zone multipliers are not supported", z.name),
-                ));
+                return Err(model_error(b, format!("zone \"{}\": zone multipliers are not supported", z.name)));
             }
             zones.push(a.add_zone(b, zi, &mut face_of_surface));
         }
@@ -285,23 +273,14 @@ impl Network {
 }
 
 fn model_error(b: &Building, message: String) -> BuildingError {
-    BuildingError::Model {
-        file: b.file.clone(),
-        message,
-    }
+    BuildingError::Model { file: b.file.clone(), message }
 }
 
 /// Zones in the order a sub-step solves them: conditioned, the plenum, then the rest.
 fn solve_order(b: &Building, zones: &[ZoneAir]) -> Vec<usize> {
     let mut solve_order: Vec<usize> = b.conditioned.clone();
     for kind in [ZoneKind::ReturnPlenum, ZoneKind::Unconditioned] {
-        solve_order.extend(
-            zones
-                .iter()
-                .enumerate()
-                .filter(|(_, z)| z.kind == kind)
-                .map(|(i, _)| i),
-        );
+        solve_order.extend(zones.iter().enumerate().filter(|(_, z)| z.kind == kind).map(|(i, _)| i));
     }
     solve_order
 }
@@ -313,11 +292,7 @@ fn solve_order(b: &Building, zones: &[ZoneAir]) -> Vec<usize> {
 fn star_conductances(faces: &mut [Face]) {
     let total_area: f64 = faces.iter().map(|f| f.area).sum();
     for i in 0..faces.len() {
-        let coplanar: f64 = faces
-            .iter()
-            .filter(|f| f.normal.dot(faces[i].normal) > 0.985)
-            .map(|f| f.area)
-            .sum();
+        let coplanar: f64 = faces.iter().filter(|f| f.normal.dot(faces[i].normal) > 0.985).map(|f| f.area).sum();
         let (a, e) = (faces[i].area, faces[i].emissivity.clamp(0.01, 1.0));
         let space = (1.0 - coplanar / total_area).max(0.05);
         faces[i].g_rad = a * H_RADIATIVE / ((1.0 - e) / e + space);
@@ -375,9 +350,7 @@ impl Assembly {
 
     /// A window: an exterior element outside and a face inside, with the glazing between.
     fn add_window(&mut self, b: &Building, zi: usize, wi: usize, w: &Window) {
-        let Construction::Glazing(g) = &b.constructions[w.construction] else {
-            unreachable!("checked when reading")
-        };
+        let Construction::Glazing(g) = &b.constructions[w.construction] else { unreachable!("checked when reading") };
         let parent = &b.surfaces[w.parent];
         self.exteriors.push(Exterior {
             name: w.name.clone(),
@@ -400,9 +373,7 @@ impl Assembly {
             g_rad: 0.0,
             normal: w.normal,
             conv: ConvClass::of(w.normal.z),
-            behind: Behind::Outdoor {
-                exterior: self.exteriors.len() - 1,
-            },
+            behind: Behind::Outdoor { exterior: self.exteriors.len() - 1 },
             k: w.area_m2 / g.resistance,
             // Interior short wave reaching a window is either absorbed in it or lost outdoors.
             solar_absorptance: g.diffuse_back_absorptance + g.diffuse_transmittance,
@@ -420,12 +391,7 @@ impl Assembly {
         face_of_surface: &[usize],
         solve_order: &[usize],
     ) -> Result<(), BuildingError> {
-        let rank = |z: usize| {
-            solve_order
-                .iter()
-                .position(|&o| o == z)
-                .unwrap_or(usize::MAX)
-        };
+        let rank = |z: usize| solve_order.iter().position(|&o| o == z).unwrap_or(usize::MAX);
         let mut done = vec![false; b.surfaces.len()];
         for (si, s) in b.surfaces.iter().enumerate() {
             if done[si] {
@@ -464,17 +430,12 @@ impl Assembly {
             if c.is_massless() {
                 let k = area / c.resistance;
                 match (s.boundary, exterior, other_face) {
-                    (Boundary::Outdoors, Some(e), _) => {
-                        self.faces[fi].behind = Behind::Outdoor { exterior: e }
-                    }
+                    (Boundary::Outdoors, Some(e), _) => self.faces[fi].behind = Behind::Outdoor { exterior: e },
                     (Boundary::Ground, ..) => self.faces[fi].behind = Behind::Ground,
                     (Boundary::Surface(_), _, Some(fj)) => {
                         // The side solved first computes the flux; the other receives it.
-                        let (p, q) = if rank(self.faces[fi].zone) <= rank(self.faces[fj].zone) {
-                            (fi, fj)
-                        } else {
-                            (fj, fi)
-                        };
+                        let (p, q) =
+                            if rank(self.faces[fi].zone) <= rank(self.faces[fj].zone) { (fi, fj) } else { (fj, fi) };
                         self.faces[p].behind = Behind::Primary { other: q };
                         self.faces[q].behind = Behind::Secondary { other: p };
                         self.faces[q].k = k;
@@ -502,72 +463,39 @@ impl Assembly {
     ) {
         let first = self.node_capacity.len();
         let len = c.node_capacity.len();
-        self.node_capacity
-            .extend(c.node_capacity.iter().map(|cap| cap * area));
+        self.node_capacity.extend(c.node_capacity.iter().map(|cap| cap * area));
         let g_offset = self.g_internal.len();
-        self.g_internal
-            .extend(c.node_resistance[1..len].iter().map(|r| area / r));
+        self.g_internal.extend(c.node_resistance[1..len].iter().map(|r| area / r));
         let g_outer = area / c.node_resistance[0];
         let g_inner = area / c.node_resistance[len];
         let outer = match (s.boundary, exterior, other_face) {
-            (Boundary::Outdoors, Some(e), _) => Outer::Exterior {
-                exterior: e,
-                g: g_outer,
-            },
+            (Boundary::Outdoors, Some(e), _) => Outer::Exterior { exterior: e, g: g_outer },
             (Boundary::Ground, ..) => Outer::Ground { g: g_outer },
             (Boundary::Surface(_), _, Some(fj)) => {
                 self.faces[fj].behind = Behind::Node(first);
                 self.faces[fj].k = g_outer;
-                Outer::Face {
-                    face: fj,
-                    g: g_outer,
-                }
+                Outer::Face { face: fj, g: g_outer }
             }
             _ => Outer::Adiabatic,
         };
         self.faces[fi].behind = Behind::Node(first + len - 1);
         self.faces[fi].k = g_inner;
-        self.chains.push(Chain {
-            first,
-            len,
-            g_offset,
-            inner_face: fi,
-            g_inner,
-            outer,
-        });
+        self.chains.push(Chain { first, len, g_offset, inner_face: fi, g_inner, outer });
     }
 
     /// The network, with the hot-path copies the sub-steps read.
     fn finish(self, zones: Vec<ZoneAir>, solve_order: Vec<usize>) -> Network {
         let faces = self.faces;
         let face_g = faces.iter().map(|f| f.g_rad).collect();
-        let face_fed_by = faces
-            .iter()
-            .map(|f| {
-                if let Behind::Secondary { other } = f.behind {
-                    other
-                } else {
-                    usize::MAX
-                }
-            })
-            .collect();
+        let face_fed_by =
+            faces.iter().map(|f| if let Behind::Secondary { other } = f.behind { other } else { usize::MAX }).collect();
         let outdoor_faces = faces
             .iter()
             .enumerate()
-            .filter_map(|(i, f)| {
-                if let Behind::Outdoor { exterior } = f.behind {
-                    Some((i, exterior))
-                } else {
-                    None
-                }
-            })
+            .filter_map(|(i, f)| if let Behind::Outdoor { exterior } = f.behind { Some((i, exterior)) } else { None })
             .collect();
-        let ground_faces = faces
-            .iter()
-            .enumerate()
-            .filter(|(_, f)| f.behind == Behind::Ground)
-            .map(|(i, _)| i)
-            .collect();
+        let ground_faces =
+            faces.iter().enumerate().filter(|(_, f)| f.behind == Behind::Ground).map(|(i, _)| i).collect();
         let inv_capacity = self.node_capacity.iter().map(|c| 1.0 / c).collect();
         let mut links = Vec::new();
         let (mut inner_ends, mut exterior_ends, mut ground_ends, mut face_ends) =
@@ -614,14 +542,7 @@ fn check_mirrored(b: &Building, si: usize, j: usize) -> Result<(), BuildingError
     else {
         unreachable!("checked when reading")
     };
-    if cj.name != c.name
-        && cj
-            .layers
-            .iter()
-            .rev()
-            .map(|l| &l.material)
-            .ne(c.layers.iter().map(|l| &l.material))
-    {
+    if cj.name != c.name && cj.layers.iter().rev().map(|l| &l.material).ne(c.layers.iter().map(|l| &l.material)) {
         return Err(model_error(
             b,
             format!(
@@ -761,16 +682,9 @@ impl Network {
         let e_out = &mut sc.e[range.clone()];
         let alpha_out = &mut sc.alpha[range.clone()];
         let beta_out = &mut sc.beta[range];
-        let (source, fed_by, behind_k, behind_t, hc, g) = (
-            &source[..n],
-            &fed_by[..n],
-            &behind_k[..n],
-            &behind_t[..n],
-            &hc[..n],
-            &g[..n],
-        );
-        let (e_out, alpha_out, beta_out) =
-            (&mut e_out[..n], &mut alpha_out[..n], &mut beta_out[..n]);
+        let (source, fed_by, behind_k, behind_t, hc, g) =
+            (&source[..n], &fed_by[..n], &behind_k[..n], &behind_t[..n], &hc[..n], &g[..n]);
+        let (e_out, alpha_out, beta_out) = (&mut e_out[..n], &mut alpha_out[..n], &mut beta_out[..n]);
         let (mut sum_g, mut sgb, mut sge, mut sga) = (0.0, 0.0, 0.0, 0.0);
         let (mut sum_hc, mut she, mut sha, mut shb) = (0.0, 0.0, 0.0, 0.0);
         for j in 0..n {
@@ -795,21 +709,14 @@ impl Network {
             shb += h * beta;
         }
         let denom = sum_g - sgb;
-        let (s0, s1) = if denom > 1e-12 {
-            ((sge + inp.star_source[z]) / denom, sga / denom)
-        } else {
-            (0.0, 1.0)
-        };
+        let (s0, s1) = if denom > 1e-12 { ((sge + inp.star_source[z]) / denom, sga / denom) } else { (0.0, 1.0) };
         sc.s0[z] = s0;
         sc.s1[z] = s1;
         let a0 = she + shb * s0;
         let a1 = sha + shb * s1 - sum_hc;
         let c = air_capacity / dt;
         let g_inf = inp.infiltration[z];
-        AirBalance {
-            a: c - a1 + g_inf,
-            r: c * th.air[z] + a0 + g_inf * inp.outdoor_c + inp.convective[z],
-        }
+        AirBalance { a: c - a1 + g_inf, r: c * th.air[z] + a0 + g_inf * inp.outdoor_c + inp.convective[z] }
     }
 
     /// Sub-step part 3: with the zone's new air temperature, sets its star and face temperatures and
@@ -822,11 +729,7 @@ impl Network {
         let n = range.len();
         let face = &mut th.face[range.clone()][..n];
         let q = &mut sc.q_behind[range.clone()][..n];
-        let (e, alpha, beta) = (
-            &sc.e[range.clone()][..n],
-            &sc.alpha[range.clone()][..n],
-            &sc.beta[range.clone()][..n],
-        );
+        let (e, alpha, beta) = (&sc.e[range.clone()][..n], &sc.alpha[range.clone()][..n], &sc.beta[range.clone()][..n]);
         let (k, b) = (&sc.behind_k[range.clone()][..n], &sc.behind_t[range][..n]);
         for j in 0..n {
             let t = e[j] + alpha[j] * t_air + beta[j] * star;
@@ -864,8 +767,7 @@ impl Network {
         let (mut to_outdoors, mut to_ground) = (0.0, 0.0);
         for &(node, exterior, g) in &self.exterior_ends {
             let film = inp.film[exterior];
-            let t_surface =
-                (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[node]) / (film + g);
+            let t_surface = (film * inp.outdoor_c + inp.outer_solar[exterior] + g * nodes[node]) / (film + g);
             f[node] += g * (t_surface - nodes[node]);
             to_outdoors += film * (t_surface - inp.outdoor_c);
         }
@@ -906,10 +808,6 @@ impl Network {
 
     /// Stored sensible heat relative to 0 °C of mass nodes (J).
     pub fn stored_in_mass(&self, th: &Thermal) -> f64 {
-        self.node_capacity
-            .iter()
-            .zip(&th.node)
-            .map(|(c, t)| c * t)
-            .sum()
+        self.node_capacity.iter().zip(&th.node).map(|(c, t)| c * t).sum()
     }
 }

@@ -1,16 +1,14 @@
 //! The embedded building model: physics that behaves, the interface contract, determinism, and
 //! the calibration against EnergyPlus (the same rule-based policy on the same building).
 
+use mb2c_building::reference::{self, Policy};
+use mb2c_building::{BuildingSource, EmbeddedConfig, EmbeddedError, EmbeddedSimulator, HvacMode, LateStay};
+use mb2c_building::{Period, SimError};
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::Reward;
 use mb2c_control::kpi::PMV_LIMIT;
+use mb2c_control::reward::Reward;
 use mb2c_control::rule_based::RuleBased;
 use mb2c_msgs::{EpisodeKpis, Forecast, Layout, Observation, SetpointError, Setpoints, Stamp};
-use mb2c_building::{
-    BuildingSource, EmbeddedConfig, EmbeddedError, EmbeddedSimulator, HvacMode, LateStay,
-};
-use mb2c_building::reference::{self, Policy};
-use mb2c_building::{Period, SimError};
 use mb2c_weather::Epw;
 
 fn weather(city: &str) -> Epw {
@@ -18,12 +16,7 @@ fn weather(city: &str) -> Epw {
 }
 
 fn days(start_month: u32, start_day: u32, days: u32) -> Period {
-    Period {
-        start_year: 1991,
-        start_month,
-        start_day,
-        days,
-    }
+    Period { start_year: 1991, start_month, start_day, days }
 }
 
 fn sim(city: &str, period: Period) -> EmbeddedSimulator {
@@ -34,15 +27,11 @@ fn sim(city: &str, period: Period) -> EmbeddedSimulator {
 /// `each` after every step.
 fn run_rule_based(sim: &mut EmbeddedSimulator, mut each: impl FnMut(&EmbeddedSimulator)) {
     let rule = RuleBased::default();
-    let mut forecast = Forecast {
-        stamp: Stamp::default(),
-        steps: Vec::new(),
-    };
+    let mut forecast = Forecast { stamp: Stamp::default(), steps: Vec::new() };
     let mut setpoints = Setpoints::uniform(sim.info().zones.len(), 21.1, 23.3);
     while !sim.is_done() {
         sim.forecast_into(1, &mut forecast);
-        rule.decide_from_forecast(&forecast, &mut setpoints)
-            .unwrap();
+        rule.decide_from_forecast(&forecast, &mut setpoints).unwrap();
         sim.step(&setpoints, false).unwrap();
         each(sim);
     }
@@ -69,10 +58,7 @@ fn the_energy_balance_closes_every_step() {
         });
         // Heat in = stored + out: the brief asks for 1 %; the scheme applies every flux to both
         // sides, so it closes to rounding.
-        assert!(
-            worst < 1e-6,
-            "{city} {hvac:?}: worst relative residual {worst:e}"
-        );
+        assert!(worst < 1e-6, "{city} {hvac:?}: worst relative residual {worst:e}");
         assert_eq!(hvac_seen > 0.0, hvac == HvacMode::Normal);
     }
 }
@@ -92,12 +78,7 @@ fn conditioned_temperatures(city: &str, month: u32) -> (f64, f64, f64) {
         }
         // Off means off: no heating, cooling or electricity.
         let o = s.observation();
-        assert!(
-            o.hvac_electricity_kwh == 0.0
-                && o.zones
-                    .iter()
-                    .all(|z| z.heating_kwh == 0.0 && z.cooling_kwh == 0.0)
-        );
+        assert!(o.hvac_electricity_kwh == 0.0 && o.zones.iter().all(|z| z.heating_kwh == 0.0 && z.cooling_kwh == 0.0));
     }
     (sum / n, lo, hi)
 }
@@ -107,15 +88,9 @@ fn with_the_hvac_off_chicago_january_floats_far_below_and_fresno_july_far_above(
     // EnergyPlus, same building with the air loop off: zone means 17.1–20.2 °C, minimum 7.3 °C in
     // Chicago January; 30.4–33.6 °C, maximum 54 °C in Fresno July.
     let (mean, lo, _) = conditioned_temperatures("chicago", 1);
-    assert!(
-        mean < 19.5 && lo < 10.0,
-        "Chicago January: mean {mean:.2} °C, min {lo:.1} °C"
-    );
+    assert!(mean < 19.5 && lo < 10.0, "Chicago January: mean {mean:.2} °C, min {lo:.1} °C");
     let (mean, _, hi) = conditioned_temperatures("fresno", 7);
-    assert!(
-        mean > 30.0 && hi > 40.0,
-        "Fresno July: mean {mean:.2} °C, max {hi:.1} °C"
-    );
+    assert!(mean > 30.0 && hi > 40.0, "Fresno July: mean {mean:.2} °C, max {hi:.1} °C");
 }
 
 #[test]
@@ -129,14 +104,8 @@ fn the_south_zone_gains_more_sun_than_the_north() {
     });
     // EnergyPlus (window transmitted solar, January): SPACE1-1 692.8 kWh, SPACE3-1 218.4 kWh.
     let (south, north) = (gains[0], gains[2]);
-    assert!(
-        south > 2.5 * north,
-        "south {south:.0} kWh, north {north:.0} kWh"
-    );
-    assert!(
-        (south - 692.8).abs() < 0.05 * 692.8 && (north - 218.4).abs() < 0.05 * 218.4,
-        "{gains:?}"
-    );
+    assert!(south > 2.5 * north, "south {south:.0} kWh, north {north:.0} kWh");
+    assert!((south - 692.8).abs() < 0.05 * 692.8 && (north - 218.4).abs() < 0.05 * 218.4, "{gains:?}");
     assert_eq!(gains[4], 0.0, "the core zone has no windows");
 }
 
@@ -150,9 +119,7 @@ fn under_the_rule_based_policy_zones_track_the_setpoint_band_while_occupied() {
             for (z, zone) in o.zones.iter().enumerate() {
                 if o.environment.occupied[z] {
                     let (h, c) = (o.applied.heating_c[z], o.applied.cooling_c[z]);
-                    let outside = (h - zone.air_temperature_c)
-                        .max(zone.air_temperature_c - c)
-                        .max(0.0);
+                    let outside = (h - zone.air_temperature_c).max(zone.air_temperature_c - c).max(0.0);
                     total += 1;
                     inside += u32::from(outside < 0.1);
                     worst = worst.max(outside);
@@ -170,13 +137,7 @@ fn under_the_rule_based_policy_zones_track_the_setpoint_band_while_occupied() {
 
 fn month_kpis(city: &str, month: u32, policy: Policy) -> EpisodeKpis {
     let mut s = sim(city, Period::month(reference::YEAR, month));
-    let mut kpis = KpiAccumulator::new(
-        5,
-        900,
-        Reward::PAPER,
-        PMV_LIMIT,
-    )
-    .unwrap();
+    let mut kpis = KpiAccumulator::new(5, 900, Reward::PAPER, PMV_LIMIT).unwrap();
     kpis.push(s.observation()).unwrap();
     match policy {
         Policy::RuleBased => run_rule_based(&mut s, |s| kpis.push(s.observation()).unwrap()),
@@ -197,11 +158,7 @@ fn month_kpis(city: &str, month: u32, policy: Policy) -> EpisodeKpis {
 fn calibration_against_energyplus_holds() {
     let rel = |model: f64, reference: f64| (model - reference) / reference;
     for r in &reference::ENERGYPLUS_RULE_BASED {
-        let city = if r.weather_file == reference::CHICAGO_WEATHER {
-            "chicago"
-        } else {
-            "fresno"
-        };
+        let city = if r.weather_file == reference::CHICAGO_WEATHER { "chicago" } else { "fresno" };
         let k = month_kpis(city, r.month, r.policy);
         let b = &k.building;
         if r.heating_kwh > 100.0 {
@@ -214,12 +171,7 @@ fn calibration_against_energyplus_holds() {
                 r.heating_kwh
             );
         } else {
-            assert!(
-                b.heating_kwh < 5.0,
-                "{}: heating {:.1} kWh in summer",
-                r.name,
-                b.heating_kwh
-            );
+            assert!(b.heating_kwh < 5.0, "{}: heating {:.1} kWh in summer", r.name, b.heating_kwh);
         }
         // Reached: +5.5 % at most.
         assert!(
@@ -248,20 +200,8 @@ fn calibration_against_energyplus_holds() {
             c.mean_occupied_temperature_c
         );
         // Reached: 0.074 at most, half of which is EnergyPlus's PMV routine itself (README).
-        assert!(
-            (b.pmv_mean - c.pmv_mean).abs() < 0.09,
-            "{}: PMV mean {:.3} vs {:.3}",
-            r.name,
-            b.pmv_mean,
-            c.pmv_mean
-        );
-        assert!(
-            (b.pmv_std - c.pmv_std).abs() < 0.05,
-            "{}: PMV std {:.3} vs {:.3}",
-            r.name,
-            b.pmv_std,
-            c.pmv_std
-        );
+        assert!((b.pmv_mean - c.pmv_mean).abs() < 0.09, "{}: PMV mean {:.3} vs {:.3}", r.name, b.pmv_mean, c.pmv_mean);
+        assert!((b.pmv_std - c.pmv_std).abs() < 0.05, "{}: PMV std {:.3} vs {:.3}", r.name, b.pmv_std, c.pmv_std);
         assert!(
             (b.violation_rate - c.violation_rate).abs() < 0.05,
             "{}: violations {:.3} vs {:.3}",
@@ -270,24 +210,12 @@ fn calibration_against_energyplus_holds() {
             c.violation_rate
         );
         for (per_zone, model, what) in [
-            (
-                r.cooling_kwh_per_zone,
-                k.zones.iter().map(|z| z.cooling_kwh).collect::<Vec<_>>(),
-                "cooling",
-            ),
-            (
-                r.heating_kwh_per_zone,
-                k.zones.iter().map(|z| z.heating_kwh).collect::<Vec<_>>(),
-                "heating",
-            ),
+            (r.cooling_kwh_per_zone, k.zones.iter().map(|z| z.cooling_kwh).collect::<Vec<_>>(), "cooling"),
+            (r.heating_kwh_per_zone, k.zones.iter().map(|z| z.heating_kwh).collect::<Vec<_>>(), "heating"),
         ] {
             for (z, (m, e)) in model.iter().zip(per_zone.into_iter().flatten()).enumerate() {
                 // Zones below 50 kWh a month are compared in absolute terms.
-                let ok = if e >= 50.0 {
-                    rel(*m, e).abs() < 0.2
-                } else {
-                    (m - e).abs() < 10.0
-                };
+                let ok = if e >= 50.0 { rel(*m, e).abs() < 0.2 } else { (m - e).abs() < 10.0 };
                 assert!(ok, "{}: {} zone {z} {m:.1} vs {e:.1}", r.name, what);
             }
         }
@@ -299,11 +227,7 @@ fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
     let config = |seed| {
         let mut c = EmbeddedConfig::new(weather("chicago"), days(1, 7, 4));
         c.seed = seed;
-        c.late_stay = Some(LateStay {
-            probability: 0.5,
-            max_hours: 2.0,
-            occupant_fraction: 0.2,
-        });
+        c.late_stay = Some(LateStay { probability: 0.5, max_hours: 2.0, occupant_fraction: 0.2 });
         c
     };
     let trajectory = |seed| {
@@ -323,17 +247,11 @@ fn the_same_seed_gives_the_same_trajectory_bit_for_bit() {
     }
     // Another seed draws other evenings.
     let c = trajectory(12);
-    assert!(
-        a.iter()
-            .zip(&c)
-            .any(|(x, y)| x.environment.occupied != y.environment.occupied)
-    );
+    assert!(a.iter().zip(&c).any(|(x, y)| x.environment.occupied != y.environment.occupied));
     // Evening stays happen after the scheduled 21:00 end.
     let late = a
         .iter()
-        .filter(|o| {
-            o.environment.occupied.iter().any(|&x| x) && (o.stamp.sim_time_s % 86_400) > 21 * 3600
-        })
+        .filter(|o| o.environment.occupied.iter().any(|&x| x) && (o.stamp.sim_time_s % 86_400) > 21 * 3600)
         .count();
     assert!(late > 0);
 }
@@ -409,15 +327,7 @@ fn episodes_have_the_requested_length_and_calendar() {
     assert_eq!((s.info().start_month, s.info().start_day), (2, 1));
     assert_eq!(s.observation().stamp.sim_time_s, 31 * 86_400);
     // A custom period over the leap day (29 February is skipped, as with TMY weather in EnergyPlus).
-    let mut s = sim(
-        "chicago",
-        Period {
-            start_year: 1992,
-            start_month: 2,
-            start_day: 28,
-            days: 2,
-        },
-    );
+    let mut s = sim("chicago", Period { start_year: 1992, start_month: 2, start_day: 28, days: 2 });
     let sp = Setpoints::uniform(5, 20.0, 24.0);
     for _ in 0..96 {
         s.step(&sp, false).unwrap();
@@ -427,30 +337,14 @@ fn episodes_have_the_requested_length_and_calendar() {
     while !s.is_done() {
         s.step(&sp, false).unwrap();
     }
-    assert!(matches!(
-        s.step(&sp, false),
-        Err(SimError::EpisodeOver { steps: 192 })
-    ));
+    assert!(matches!(s.step(&sp, false), Err(SimError::EpisodeOver { steps: 192 })));
     // Several years.
-    let s = sim(
-        "fresno",
-        Period {
-            start_year: 1991,
-            start_month: 1,
-            start_day: 1,
-            days: 3 * 365,
-        },
-    );
+    let s = sim("fresno", Period { start_year: 1991, start_month: 1, start_day: 1, days: 3 * 365 });
     assert_eq!(s.info().episode_steps, 3 * 365 * 96);
     // Bad periods are errors, not panics.
     let e = EmbeddedSimulator::new(EmbeddedConfig::new(
         weather("chicago"),
-        Period {
-            start_year: 1991,
-            start_month: 2,
-            start_day: 30,
-            days: 1,
-        },
+        Period { start_year: 1991, start_month: 2, start_day: 30, days: 1 },
     ));
     assert!(matches!(e, Err(EmbeddedError::Period(_))), "{e:?}");
 }
@@ -458,10 +352,7 @@ fn episodes_have_the_requested_length_and_calendar() {
 #[test]
 fn the_forecast_is_the_ground_truth_of_the_next_steps() {
     let mut s = sim("chicago", days(1, 30, 2));
-    let mut f = Forecast {
-        stamp: Stamp::default(),
-        steps: Vec::new(),
-    };
+    let mut f = Forecast { stamp: Stamp::default(), steps: Vec::new() };
     let sp = Setpoints::uniform(5, 20.0, 24.0);
     s.forecast_into(20, &mut f);
     // Step 0 reports the environment of the step about to start.
@@ -473,10 +364,7 @@ fn the_forecast_is_the_ground_truth_of_the_next_steps() {
         s.step(&sp, false).unwrap();
         assert_eq!(s.observation().environment, upcoming[0]);
         s.forecast_into(20, &mut f);
-        assert_eq!(
-            &f.steps[..f.steps.len().min(19)],
-            &upcoming[1..f.steps.len().min(19) + 1]
-        );
+        assert_eq!(&f.steps[..f.steps.len().min(19)], &upcoming[1..f.steps.len().min(19) + 1]);
     }
     // Shorter near the end of the episode.
     while s.steps_taken() < 190 {
@@ -492,18 +380,9 @@ fn the_observation_has_the_papers_layout_and_masks_pmv_in_empty_zones() {
     let info = s.info().clone();
     assert_eq!(info.backend, "embedded");
     assert_eq!(info.building, "5ZoneAutoDXVAV_25.2");
-    assert_eq!(
-        info.zones
-            .iter()
-            .map(|z| z.name.as_str())
-            .collect::<Vec<_>>(),
-        reference::ZONES
-    );
+    assert_eq!(info.zones.iter().map(|z| z.name.as_str()).collect::<Vec<_>>(), reference::ZONES);
     assert_eq!(Layout::new(info.zones.len()).observation_dim(), 37);
-    assert_eq!(
-        info.zones.iter().map(|z| z.design_occupants).sum::<f64>(),
-        52.0
-    );
+    assert_eq!(info.zones.iter().map(|z| z.design_occupants).sum::<f64>(), 52.0);
     let mut saw_occupied = false;
     run_rule_based(&mut s, |s| {
         let o = s.observation();
@@ -526,10 +405,7 @@ fn the_observation_has_the_papers_layout_and_masks_pmv_in_empty_zones() {
 #[test]
 fn a_missing_building_file_is_a_clear_error() {
     let mut cfg = EmbeddedConfig::new(weather("chicago"), days(1, 1, 1));
-    cfg.building = BuildingSource::Files {
-        building: "/nonexistent/b.epJSON".into(),
-        sizing: None,
-    };
+    cfg.building = BuildingSource::Files { building: "/nonexistent/b.epJSON".into(), sizing: None };
     let e = EmbeddedSimulator::new(cfg).unwrap_err().to_string();
     assert!(e.contains("/nonexistent/b.epJSON"), "{e}");
 }

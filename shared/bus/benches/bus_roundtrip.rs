@@ -20,23 +20,9 @@ const BATCH_FLOATS: usize = 2 * 1024 * 1024 / 4;
 
 fn observation(step: u64) -> Observation {
     Observation {
-        stamp: Stamp {
-            run_id: "bench".into(),
-            step,
-            sim_time_s: step * 900,
-        },
-        zones: vec![
-            ZoneState {
-                air_temperature_c: 21.0,
-                relative_humidity_pct: 40.0,
-                ..Default::default()
-            };
-            5
-        ],
-        environment: EnvironmentStep {
-            environment: Environment::default(),
-            occupied: vec![true; 5],
-        },
+        stamp: Stamp { run_id: "bench".into(), step, sim_time_s: step * 900 },
+        zones: vec![ZoneState { air_temperature_c: 21.0, relative_humidity_pct: 40.0, ..Default::default() }; 5],
+        environment: EnvironmentStep { environment: Environment::default(), occupied: vec![true; 5] },
         occupants: vec![3.0; 5],
         hvac_electricity_kwh: 1.0,
         applied: Setpoints::uniform(5, 21.1, 23.3),
@@ -44,28 +30,15 @@ fn observation(step: u64) -> Observation {
     }
 }
 
-const REQ: RawTopic = RawTopic {
-    topic: "bench/request",
-    type_name: "bench::Bytes",
-    schema_version: 1,
-};
-const RESP: RawTopic = RawTopic {
-    topic: "bench/response",
-    type_name: "bench::Bytes",
-    schema_version: 1,
-};
+const REQ: RawTopic = RawTopic { topic: "bench/request", type_name: "bench::Bytes", schema_version: 1 };
+const RESP: RawTopic = RawTopic { topic: "bench/response", type_name: "bench::Bytes", schema_version: 1 };
 
 fn peer(domain: &str, case: &str) {
     let bus = Bus::new(domain, "echo").expect("peer bus");
     let mut ready = bus.publisher::<EpisodeEvent>().unwrap();
     let announce = |ready: &mut Publisher<EpisodeEvent>| {
         ready
-            .publish(&EpisodeEvent {
-                stamp: Stamp::default(),
-                kind: EpisodeEventKind::Start,
-                kpis: None,
-                reason: None,
-            })
+            .publish(&EpisodeEvent { stamp: Stamp::default(), kind: EpisodeEventKind::Start, kpis: None, reason: None })
             .unwrap();
     };
     match case {
@@ -74,11 +47,7 @@ fn peer(domain: &str, case: &str) {
             let mut action = bus.publisher::<Action>().unwrap();
             announce(&mut ready);
             while let Ok(Some(o)) = obs.receive_timeout(TIMEOUT) {
-                let a = Action {
-                    stamp: o.stamp,
-                    setpoints: o.applied,
-                    controller: "echo".into(),
-                };
+                let a = Action { stamp: o.stamp, setpoints: o.applied, controller: "echo".into() };
                 action.publish(&a).unwrap();
             }
         }
@@ -87,10 +56,7 @@ fn peer(domain: &str, case: &str) {
             let server = bus
                 .batch_server(
                     "bench/rollout",
-                    BatchConfig {
-                        max_request_floats: BATCH_FLOATS,
-                        max_response_floats: BATCH_FLOATS,
-                    },
+                    BatchConfig { max_request_floats: BATCH_FLOATS, max_response_floats: BATCH_FLOATS },
                 )
                 .unwrap();
             announce(&mut ready);
@@ -101,11 +67,7 @@ fn peer(domain: &str, case: &str) {
                     response.send().unwrap();
                 } else {
                     let response = request.loan_response_uninit(request.data().len()).unwrap();
-                    response
-                        .write_from_slice(request.data())
-                        .unwrap()
-                        .send()
-                        .unwrap();
+                    response.write_from_slice(request.data()).unwrap().send().unwrap();
                 }
             }
         }
@@ -114,9 +76,7 @@ fn peer(domain: &str, case: &str) {
             let mut responses = bus.raw_publisher(RESP).unwrap();
             announce(&mut ready);
             while let Ok(Some(sample)) = requests.receive_timeout(TIMEOUT) {
-                responses
-                    .publish_bytes(sample.bytes(), sample.header())
-                    .unwrap();
+                responses.publish_bytes(sample.bytes(), sample.header()).unwrap();
             }
         }
         other => panic!("unknown case {other}"),
@@ -151,9 +111,7 @@ impl Stats {
 fn run_case(case: &str, iterations: usize, warmup: usize) {
     let domain = format!("bench{}_{case}_", std::process::id());
     let _ = cleanup_domain(&domain);
-    let mut stats = Stats {
-        samples: Vec::with_capacity(iterations),
-    };
+    let mut stats = Stats { samples: Vec::with_capacity(iterations) };
     let mut child;
     let extra;
     // Every port of the driver lives in this block, so that the domain can be cleaned after it.
@@ -184,10 +142,7 @@ fn run_case(case: &str, iterations: usize, warmup: usize) {
             }
             "batch_2mb_rr" | "batch_2mb_rr_uninit" => {
                 let zeroed = case == "batch_2mb_rr";
-                let config = BatchConfig {
-                    max_request_floats: BATCH_FLOATS,
-                    max_response_floats: BATCH_FLOATS,
-                };
+                let config = BatchConfig { max_request_floats: BATCH_FLOATS, max_response_floats: BATCH_FLOATS };
                 let mut client = bus.batch_client("bench/rollout", config).unwrap();
                 ready.receive_timeout(TIMEOUT).unwrap().expect("peer ready");
                 assert!(client.wait_for_server(TIMEOUT).unwrap());
@@ -197,23 +152,16 @@ fn run_case(case: &str, iterations: usize, warmup: usize) {
                     let start = Instant::now();
                     let loaned;
                     if zeroed {
-                        let mut loan = client
-                            .loan_request(RolloutHeader::default(), BATCH_FLOATS)
-                            .unwrap();
+                        let mut loan = client.loan_request(RolloutHeader::default(), BATCH_FLOATS).unwrap();
                         loaned = start.elapsed();
                         loan.payload_mut().copy_from_slice(&source);
                         loan.send().unwrap();
                     } else {
-                        let loan = client
-                            .loan_request_uninit(RolloutHeader::default(), BATCH_FLOATS)
-                            .unwrap();
+                        let loan = client.loan_request_uninit(RolloutHeader::default(), BATCH_FLOATS).unwrap();
                         loaned = start.elapsed();
                         loan.write_from_slice(&source).unwrap().send().unwrap();
                     }
-                    let response = client
-                        .receive_response_timeout(TIMEOUT)
-                        .unwrap()
-                        .expect("response");
+                    let response = client.receive_response_timeout(TIMEOUT).unwrap().expect("response");
                     let checksum = response.data()[BATCH_FLOATS - 1];
                     drop(response);
                     let rtt = start.elapsed();
@@ -237,19 +185,8 @@ fn run_case(case: &str, iterations: usize, warmup: usize) {
                 let source: Vec<u8> = (0..BATCH_FLOATS * 4).map(|i| i as u8).collect();
                 for i in 0..warmup + iterations {
                     let start = Instant::now();
-                    requests
-                        .publish_bytes(
-                            &source,
-                            MsgHeader {
-                                seq: i as u64,
-                                publish_time_ns: 0,
-                            },
-                        )
-                        .unwrap();
-                    let sample = responses
-                        .receive_timeout(TIMEOUT)
-                        .unwrap()
-                        .expect("response");
+                    requests.publish_bytes(&source, MsgHeader { seq: i as u64, publish_time_ns: 0 }).unwrap();
+                    let sample = responses.receive_timeout(TIMEOUT).unwrap().expect("response");
                     let last = sample.bytes()[source.len() - 1];
                     drop(sample);
                     let rtt = start.elapsed();
@@ -279,9 +216,7 @@ fn main() {
     // `cargo bench` passes --bench; `cargo test --benches` passes nothing: run a short smoke pass.
     let full = std::env::args().any(|a| a == "--bench");
     let (n, warmup, n_big) = if full { (5000, 500, 500) } else { (50, 5, 10) };
-    println!(
-        "bus round trips, two processes, event-driven waits (shared 2-core machine: numbers are noisy)"
-    );
+    println!("bus round trips, two processes, event-driven waits (shared 2-core machine: numbers are noisy)");
     run_case("obs_action", n, warmup);
     run_case("batch_2mb_rr", n_big, warmup.min(50));
     run_case("batch_2mb_rr_uninit", n_big, warmup.min(50));

@@ -14,13 +14,10 @@
 //! in the crate README.
 
 use crate::pubsub::{
-    attribute_verifier, describe_attributes, found_attributes, listener, notifier, now_ns,
-    wait_listener, with_retries,
+    attribute_verifier, describe_attributes, found_attributes, listener, notifier, now_ns, wait_listener, with_retries,
 };
 use crate::qos;
 use crate::{Bus, BusError, Deadline, Ipc, Result, service_name};
-use mb2c_msgs::rollout::{ROLLOUT_SCHEMA_VERSION, ROLLOUT_TYPE_NAME};
-use mb2c_msgs::{RolloutHeader, RolloutLayout};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::pending_response::PendingResponse;
 use iceoryx2::port::client::Client;
@@ -33,9 +30,9 @@ use iceoryx2::request_mut_uninit::RequestMutUninit;
 use iceoryx2::response::Response;
 use iceoryx2::response_mut::ResponseMut;
 use iceoryx2::response_mut_uninit::ResponseMutUninit;
-use iceoryx2::service::builder::request_response::{
-    RequestResponseOpenError, RequestResponseOpenOrCreateError,
-};
+use iceoryx2::service::builder::request_response::{RequestResponseOpenError, RequestResponseOpenOrCreateError};
+use mb2c_msgs::rollout::{ROLLOUT_SCHEMA_VERSION, ROLLOUT_TYPE_NAME};
+use mb2c_msgs::{RolloutHeader, RolloutLayout};
 use std::mem::MaybeUninit;
 use std::time::Duration;
 
@@ -54,31 +51,20 @@ pub struct BatchConfig {
 
 impl Default for BatchConfig {
     fn default() -> Self {
-        Self {
-            max_request_floats: qos::BATCH_DEFAULT_MAX_FLOATS,
-            max_response_floats: qos::BATCH_DEFAULT_MAX_FLOATS,
-        }
+        Self { max_request_floats: qos::BATCH_DEFAULT_MAX_FLOATS, max_response_floats: qos::BATCH_DEFAULT_MAX_FLOATS }
     }
 }
 
 impl BatchConfig {
     /// Exactly enough for `layout`.
     pub fn for_layout(layout: &RolloutLayout) -> Self {
-        Self {
-            max_request_floats: layout.request_len().max(1),
-            max_response_floats: layout.response_len().max(1),
-        }
+        Self { max_request_floats: layout.request_len().max(1), max_response_floats: layout.response_len().max(1) }
     }
 }
 
 type Pending = PendingResponse<Ipc, [f32], RolloutHeader, [f32], RolloutHeader>;
-type RrService = iceoryx2::service::port_factory::request_response::PortFactory<
-    Ipc,
-    [f32],
-    RolloutHeader,
-    [f32],
-    RolloutHeader,
->;
+type RrService =
+    iceoryx2::service::port_factory::request_response::PortFactory<Ipc, [f32], RolloutHeader, [f32], RolloutHeader>;
 
 fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
     let service = service_name(name)?;
@@ -107,8 +93,7 @@ fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
                 e,
                 RequestResponseOpenOrCreateError::SystemInFlux
                     | RequestResponseOpenOrCreateError::RequestResponseOpenError(
-                        RequestResponseOpenError::IsMarkedForDestruction
-                            | RequestResponseOpenError::HangsInCreation
+                        RequestResponseOpenError::IsMarkedForDestruction | RequestResponseOpenError::HangsInCreation
                     )
             )
         },
@@ -135,9 +120,13 @@ fn open_batch_service(bus: &Bus, name: &str) -> Result<RrService> {
 fn check_segment(name: &str, port: &'static str, floats: usize) -> Result<()> {
     let payload_bytes = (floats as u64).saturating_mul(4);
     let segment_bytes = payload_bytes.saturating_mul(qos::BATCH_SEGMENT_SLOTS);
-    let too_large = |limit: String| BusError::SegmentTooLarge { topic: name.into(), port, payload_bytes, segment_bytes, limit };
+    let too_large =
+        |limit: String| BusError::SegmentTooLarge { topic: name.into(), port, payload_bytes, segment_bytes, limit };
     if payload_bytes > qos::BATCH_MAX_PAYLOAD_BYTES {
-        return Err(too_large(format!("payloads are limited to {} bytes (mb2c_bus::qos)", qos::BATCH_MAX_PAYLOAD_BYTES)));
+        return Err(too_large(format!(
+            "payloads are limited to {} bytes (mb2c_bus::qos)",
+            qos::BATCH_MAX_PAYLOAD_BYTES
+        )));
     }
     if let Some(free) = shm_free_bytes() {
         if segment_bytes > free {
@@ -163,11 +152,7 @@ fn shm_free_bytes() -> Option<u64> {
 }
 
 fn io(name: &str, operation: &'static str, e: impl std::fmt::Debug) -> BusError {
-    BusError::Io {
-        topic: name.into(),
-        operation,
-        reason: format!("{e:?}"),
-    }
+    BusError::Io { topic: name.into(), operation, reason: format!("{e:?}") }
 }
 
 /// The planner's side: one request in flight at a time.
@@ -184,10 +169,7 @@ pub struct BatchClient {
 
 impl std::fmt::Debug for BatchClient {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BatchClient")
-            .field("name", &self.name)
-            .field("in_flight", &self.pending.is_some())
-            .finish()
+        f.debug_struct("BatchClient").field("name", &self.name).field("in_flight", &self.pending.is_some()).finish()
     }
 }
 
@@ -202,11 +184,7 @@ impl BatchClient {
             .initial_max_slice_len(config.max_request_floats.max(1))
             .allocation_strategy(AllocationStrategy::Static)
             .create()
-            .map_err(|e| BusError::Port {
-                topic: name.into(),
-                port: "client",
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(|e| BusError::Port { topic: name.into(), port: "client", reason: format!("{e:?}") })?;
         Ok(Self {
             service,
             client,
@@ -248,43 +226,26 @@ impl BatchClient {
     /// flight (receive its response or [`cancel`](Self::cancel) it first).
     pub fn loan_request(&mut self, header: RolloutHeader, len: usize) -> Result<RequestLoan<'_>> {
         self.check_can_loan(len)?;
-        let mut request = self
-            .client
-            .loan_slice(len)
-            .map_err(|e| io(&self.name, "loaning a request", e))?;
+        let mut request = self.client.loan_slice(len).map_err(|e| io(&self.name, "loaning a request", e))?;
         *request.user_header_mut() = header;
-        Ok(RequestLoan {
-            request,
-            client: self,
-        })
+        Ok(RequestLoan { request, client: self })
     }
 
     /// Like [`loan_request`](Self::loan_request) without zeroing the slice first (saves a memset
     /// of the whole payload, ~80 µs per 2 MiB here): write every element, then
     /// [`RequestLoanUninit::write_from_slice`] or `assume_init`.
-    pub fn loan_request_uninit(
-        &mut self,
-        header: RolloutHeader,
-        len: usize,
-    ) -> Result<RequestLoanUninit<'_>> {
+    pub fn loan_request_uninit(&mut self, header: RolloutHeader, len: usize) -> Result<RequestLoanUninit<'_>> {
         self.check_can_loan(len)?;
-        let mut request = self
-            .client
-            .loan_slice_uninit(len)
-            .map_err(|e| io(&self.name, "loaning a request", e))?;
+        let mut request = self.client.loan_slice_uninit(len).map_err(|e| io(&self.name, "loaning a request", e))?;
         *request.user_header_mut() = header;
-        Ok(RequestLoanUninit {
-            request,
-            client: self,
-        })
+        Ok(RequestLoanUninit { request, client: self })
     }
 
     fn check_can_loan(&self, len: usize) -> Result<()> {
         if self.pending.is_some() {
             return Err(BusError::Protocol {
                 topic: self.name.clone(),
-                reason: "a request is still in flight; receive its response or cancel it first"
-                    .into(),
+                reason: "a request is still in flight; receive its response or cancel it first".into(),
             });
         }
         if len > self.max_request_floats {
@@ -327,29 +288,19 @@ impl BatchClient {
     /// The response to the in-flight request if it has arrived; never blocks.
     pub fn try_receive_response(&mut self) -> Result<Option<BatchResponse>> {
         let Some(pending) = self.pending.as_ref() else {
-            return Err(BusError::Protocol {
-                topic: self.name.clone(),
-                reason: "no request in flight".into(),
-            });
+            return Err(BusError::Protocol { topic: self.name.clone(), reason: "no request in flight".into() });
         };
-        if let Some(response) = pending
-            .receive()
-            .map_err(|e| io(&self.name, "receiving a response", e))?
-        {
+        if let Some(response) = pending.receive().map_err(|e| io(&self.name, "receiving a response", e))? {
             self.pending = None;
             return Ok(Some(BatchResponse { response }));
         }
         if !pending.is_connected() {
             // The server may have responded and closed the stream in between: look once more.
-            let last = pending
-                .receive()
-                .map_err(|e| io(&self.name, "receiving a response", e))?;
+            let last = pending.receive().map_err(|e| io(&self.name, "receiving a response", e))?;
             self.pending = None;
             return match last {
                 Some(response) => Ok(Some(BatchResponse { response })),
-                None => Err(BusError::NoServer {
-                    topic: self.name.clone(),
-                }),
+                None => Err(BusError::NoServer { topic: self.name.clone() }),
             };
         }
         Ok(None)
@@ -396,21 +347,13 @@ impl RequestLoan<'_> {
         let header = self.request.user_header_mut();
         header.request_id = id;
         header.send_time_ns = now_ns();
-        let pending = self
-            .request
-            .send()
-            .map_err(|e| io(&client.name, "sending a request", e))?;
+        let pending = self.request.send().map_err(|e| io(&client.name, "sending a request", e))?;
         if pending.number_of_server_connections() == 0 {
-            return Err(BusError::NoServer {
-                topic: client.name.clone(),
-            });
+            return Err(BusError::NoServer { topic: client.name.clone() });
         }
         client.next_request_id += 1;
         client.pending = Some(pending);
-        client
-            .request_notifier
-            .notify()
-            .map_err(|e| io(&client.name, "notifying the server", e))?;
+        client.request_notifier.notify().map_err(|e| io(&client.name, "notifying the server", e))?;
         Ok(id)
     }
 }
@@ -433,25 +376,15 @@ impl<'c> RequestLoanUninit<'c> {
         if values.len() != self.request.payload().len() {
             return Err(BusError::Protocol {
                 topic: self.client.name.clone(),
-                reason: format!(
-                    "{} values for a request of {}",
-                    values.len(),
-                    self.request.payload().len()
-                ),
+                reason: format!("{} values for a request of {}", values.len(), self.request.payload().len()),
             });
         }
-        Ok(RequestLoan {
-            request: self.request.write_from_slice(values),
-            client: self.client,
-        })
+        Ok(RequestLoan { request: self.request.write_from_slice(values), client: self.client })
     }
     /// # Safety
     /// Every element of [`payload_mut`](Self::payload_mut) must have been written.
     pub unsafe fn assume_init(self) -> RequestLoan<'c> {
-        RequestLoan {
-            request: unsafe { self.request.assume_init() },
-            client: self.client,
-        }
+        RequestLoan { request: unsafe { self.request.assume_init() }, client: self.client }
     }
 }
 
@@ -471,10 +404,7 @@ impl BatchResponse {
 
 impl std::fmt::Debug for BatchResponse {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BatchResponse")
-            .field("header", self.header())
-            .field("len", &self.data().len())
-            .finish()
+        f.debug_struct("BatchResponse").field("header", self.header()).field("len", &self.data().len()).finish()
     }
 }
 
@@ -489,9 +419,7 @@ pub struct BatchServer {
 
 impl std::fmt::Debug for BatchServer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BatchServer")
-            .field("name", &self.name)
-            .finish()
+        f.debug_struct("BatchServer").field("name", &self.name).finish()
     }
 }
 
@@ -506,11 +434,7 @@ impl BatchServer {
             .initial_max_slice_len(config.max_response_floats.max(1))
             .allocation_strategy(AllocationStrategy::Static)
             .create()
-            .map_err(|e| BusError::Port {
-                topic: name.into(),
-                port: "server",
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(|e| BusError::Port { topic: name.into(), port: "server", reason: format!("{e:?}") })?;
         // Wake clients blocked in wait_for_server.
         response_notifier
             .notify_with_custom_event_id(EventId::new(SERVER_READY_EVENT))
@@ -529,21 +453,13 @@ impl BatchServer {
     }
 
     pub fn has_requests(&self) -> Result<bool> {
-        self.server
-            .has_requests()
-            .map_err(|e| io(&self.name, "checking for requests", e))
+        self.server.has_requests().map_err(|e| io(&self.name, "checking for requests", e))
     }
 
     /// The next request if one is waiting; never blocks.
     pub fn try_receive(&self) -> Result<Option<BatchRequest<'_>>> {
-        let request = self
-            .server
-            .receive()
-            .map_err(|e| io(&self.name, "receiving a request", e))?;
-        Ok(request.map(|active| BatchRequest {
-            active,
-            server: self,
-        }))
+        let request = self.server.receive().map_err(|e| io(&self.name, "receiving a request", e))?;
+        Ok(request.map(|active| BatchRequest { active, server: self }))
     }
 
     /// Waits (event-driven) for a request for at most `timeout`.
@@ -595,18 +511,9 @@ impl BatchRequest<'_> {
                 max: self.server.max_response_floats * 4,
             });
         }
-        let mut response = self
-            .active
-            .loan_slice(len)
-            .map_err(|e| io(name, "loaning a response", e))?;
-        *response.user_header_mut() = RolloutHeader {
-            status: 0,
-            ..*self.header()
-        };
-        Ok(ResponseLoan {
-            response,
-            server: self.server,
-        })
+        let mut response = self.active.loan_slice(len).map_err(|e| io(name, "loaning a response", e))?;
+        *response.user_header_mut() = RolloutHeader { status: 0, ..*self.header() };
+        Ok(ResponseLoan { response, server: self.server })
     }
 
     /// Like [`loan_response`](Self::loan_response) without zeroing the slice first.
@@ -619,18 +526,9 @@ impl BatchRequest<'_> {
                 max: self.server.max_response_floats * 4,
             });
         }
-        let mut response = self
-            .active
-            .loan_slice_uninit(len)
-            .map_err(|e| io(name, "loaning a response", e))?;
-        *response.user_header_mut() = RolloutHeader {
-            status: 0,
-            ..*self.header()
-        };
-        Ok(ResponseLoanUninit {
-            response,
-            server: self.server,
-        })
+        let mut response = self.active.loan_slice_uninit(len).map_err(|e| io(name, "loaning a response", e))?;
+        *response.user_header_mut() = RolloutHeader { status: 0, ..*self.header() };
+        Ok(ResponseLoanUninit { response, server: self.server })
     }
 
     /// Sends an empty response with a nonzero `status` (the request could not be served).
@@ -658,13 +556,8 @@ impl ResponseLoan<'_> {
     pub fn send(mut self) -> Result<()> {
         let name = &self.server.name;
         self.response.user_header_mut().send_time_ns = now_ns();
-        self.response
-            .send()
-            .map_err(|e| io(name, "sending a response", e))?;
-        self.server
-            .response_notifier
-            .notify()
-            .map_err(|e| io(name, "notifying the client", e))?;
+        self.response.send().map_err(|e| io(name, "sending a response", e))?;
+        self.server.response_notifier.notify().map_err(|e| io(name, "notifying the client", e))?;
         Ok(())
     }
 }
@@ -687,24 +580,14 @@ impl<'s> ResponseLoanUninit<'s> {
         if values.len() != self.response.payload().len() {
             return Err(BusError::Protocol {
                 topic: self.server.name.clone(),
-                reason: format!(
-                    "{} values for a response of {}",
-                    values.len(),
-                    self.response.payload().len()
-                ),
+                reason: format!("{} values for a response of {}", values.len(), self.response.payload().len()),
             });
         }
-        Ok(ResponseLoan {
-            response: self.response.write_from_slice(values),
-            server: self.server,
-        })
+        Ok(ResponseLoan { response: self.response.write_from_slice(values), server: self.server })
     }
     /// # Safety
     /// Every element of [`payload_mut`](Self::payload_mut) must have been written.
     pub unsafe fn assume_init(self) -> ResponseLoan<'s> {
-        ResponseLoan {
-            response: unsafe { self.response.assume_init() },
-            server: self.server,
-        }
+        ResponseLoan { response: unsafe { self.response.assume_init() }, server: self.server }
     }
 }

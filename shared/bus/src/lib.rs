@@ -58,12 +58,10 @@ mod signals;
 mod wait;
 
 pub use batch::{
-    BatchClient, BatchConfig, BatchRequest, BatchResponse, BatchServer, RequestLoan,
-    RequestLoanUninit, ResponseLoan, ResponseLoanUninit,
+    BatchClient, BatchConfig, BatchRequest, BatchResponse, BatchServer, RequestLoan, RequestLoanUninit, ResponseLoan,
+    ResponseLoanUninit,
 };
-pub use pubsub::{
-    MsgHeader, Publisher, RawPublisher, RawSample, RawSubscriber, RawTopic, Subscriber, now_ns,
-};
+pub use pubsub::{MsgHeader, Publisher, RawPublisher, RawSample, RawSubscriber, RawTopic, Subscriber, now_ns};
 pub use signals::{request_termination, signal_exit_code, termination_requested, termination_signal};
 pub use wait::{ReadySet, Waitable, Waiter, WaiterSet, Wake};
 
@@ -81,59 +79,25 @@ pub enum BusError {
     #[error("invalid domain {domain:?}: {reason}")]
     InvalidDomain { domain: String, reason: String },
     #[error("invalid name {name:?} for {what}: {reason}")]
-    InvalidName {
-        what: &'static str,
-        name: String,
-        reason: String,
-    },
+    InvalidName { what: &'static str, name: String, reason: String },
     #[error("cannot create iceoryx2 node {node:?} in domain {domain:?}: {reason}")]
-    Node {
-        domain: String,
-        node: String,
-        reason: String,
-    },
+    Node { domain: String, node: String, reason: String },
     #[error(
         "topic {topic:?}: the existing service was created with different attributes (this process expects {expected}; the service has {found}) — the processes were built from different message definitions"
     )]
-    AttributeMismatch {
-        topic: String,
-        expected: String,
-        found: String,
-    },
+    AttributeMismatch { topic: String, expected: String, found: String },
     #[error("topic {topic:?}: cannot open or create the {pattern} service: {reason}")]
-    Service {
-        topic: String,
-        pattern: &'static str,
-        reason: String,
-    },
+    Service { topic: String, pattern: &'static str, reason: String },
     #[error(
         "topic {topic:?}: a {port} for payloads of {payload_bytes} bytes needs about {segment_bytes} bytes of shared memory; {limit}"
     )]
-    SegmentTooLarge {
-        topic: String,
-        port: &'static str,
-        payload_bytes: u64,
-        segment_bytes: u64,
-        limit: String,
-    },
+    SegmentTooLarge { topic: String, port: &'static str, payload_bytes: u64, segment_bytes: u64, limit: String },
     #[error("topic {topic:?}: cannot create a {port}: {reason}")]
-    Port {
-        topic: String,
-        port: &'static str,
-        reason: String,
-    },
+    Port { topic: String, port: &'static str, reason: String },
     #[error("topic {topic:?}: {operation} failed: {reason}")]
-    Io {
-        topic: String,
-        operation: &'static str,
-        reason: String,
-    },
+    Io { topic: String, operation: &'static str, reason: String },
     #[error("topic {topic:?}: message of {len} bytes exceeds the topic's maximum of {max} bytes")]
-    TooLarge {
-        topic: String,
-        len: usize,
-        max: usize,
-    },
+    TooLarge { topic: String, len: usize, max: usize },
     #[error("topic {topic:?}: {source}")]
     Codec {
         topic: String,
@@ -174,37 +138,25 @@ pub struct BusConfig {
 
 impl BusConfig {
     pub fn new(domain: impl Into<String>) -> Self {
-        Self {
-            domain: domain.into(),
-            handle_signals: true,
-        }
+        Self { domain: domain.into(), handle_signals: true }
     }
 
     /// The iceoryx2 configuration of this domain. Starts from iceoryx2's built-in defaults (not
     /// from a config file that may or may not exist on the machine), so every process agrees.
     pub fn iceoryx_config(&self) -> Result<Config> {
-        let bad = |reason: &str| BusError::InvalidDomain {
-            domain: self.domain.clone(),
-            reason: reason.into(),
-        };
+        let bad = |reason: &str| BusError::InvalidDomain { domain: self.domain.clone(), reason: reason.into() };
         if self.domain.is_empty() {
             return Err(bad("empty"));
         }
         if self.domain.len() > 64 {
             return Err(bad("longer than 64 bytes"));
         }
-        if !self
-            .domain
-            .bytes()
-            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
-        {
-            return Err(bad(
-                "only ASCII letters, digits, '-', '_' and '.' are allowed",
-            ));
+        if !self.domain.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.')) {
+            return Err(bad("only ASCII letters, digits, '-', '_' and '.' are allowed"));
         }
         let mut config = Config::default();
-        config.global.prefix = FileName::new(self.domain.as_bytes())
-            .map_err(|e| bad(&format!("not a valid file name prefix ({e:?})")))?;
+        config.global.prefix =
+            FileName::new(self.domain.as_bytes()).map_err(|e| bad(&format!("not a valid file name prefix ({e:?})")))?;
         Ok(config)
     }
 }
@@ -221,10 +173,7 @@ pub struct Bus {
 
 impl std::fmt::Debug for Bus {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Bus")
-            .field("domain", &self.domain)
-            .field("node", &self.node.name().as_str())
-            .finish()
+        f.debug_struct("Bus").field("domain", &self.domain).field("node", &self.node.name().as_str()).finish()
     }
 }
 
@@ -258,11 +207,7 @@ impl Bus {
                 reason: format!("{e:?}"),
             })?;
         restrict_management_segment(&config.domain);
-        Ok(Self {
-            node,
-            config: iox_config,
-            domain: config.domain.clone(),
-        })
+        Ok(Self { node, config: iox_config, domain: config.domain.clone() })
     }
 
     pub fn domain(&self) -> &str {
@@ -397,15 +342,8 @@ pub struct CleanupReport {
 /// nodes and services are then left alone. Do not call it while a process of the domain is being
 /// started (the check for live nodes and the removal are not atomic).
 pub fn cleanup_domain(domain: &str) -> Result<CleanupReport> {
-    let config = BusConfig {
-        domain: domain.into(),
-        handle_signals: false,
-    }
-    .iceoryx_config()?;
-    let err = |reason: String| BusError::Cleanup {
-        domain: domain.into(),
-        reason,
-    };
+    let config = BusConfig { domain: domain.into(), handle_signals: false }.iceoryx_config()?;
+    let err = |reason: String| BusError::Cleanup { domain: domain.into(), reason };
     let mut report = CleanupReport::default();
     let mut dead = Vec::new();
     Node::<Ipc>::list(&config, |state| {
@@ -465,8 +403,7 @@ pub fn cleanup_domain(domain: &str) -> Result<CleanupReport> {
         }
         // SAFETY: no live node exists in this domain (checked above), so no process uses it.
         report.management_segment_removed =
-            unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) }
-                .unwrap_or(false);
+            unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(&config) }.unwrap_or(false);
     }
     Ok(report)
 }
@@ -484,9 +421,7 @@ impl Deadline {
     pub(crate) fn remaining(&self) -> Option<Duration> {
         match self.0 {
             None => Some(Duration::MAX),
-            Some(at) => at
-                .checked_duration_since(std::time::Instant::now())
-                .filter(|d| !d.is_zero()),
+            Some(at) => at.checked_duration_since(std::time::Instant::now()).filter(|d| !d.is_zero()),
         }
     }
 }

@@ -1,17 +1,13 @@
 //! Typed and raw publish-subscribe over `[u8]` with a [`MsgHeader`], paired with an event service.
 
 use crate::qos::{self, TopicQos};
-use crate::{
-    Bus, BusError, Deadline, Ipc, Result, service_name, signal_slice, termination_requested,
-};
+use crate::{Bus, BusError, Deadline, Ipc, Result, service_name, signal_slice, termination_requested};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
-use iceoryx2::service::builder::publish_subscribe::{
-    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
-};
+use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
 use mb2c_msgs::Message;
 use std::marker::PhantomData;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -29,10 +25,7 @@ pub struct MsgHeader {
 
 /// Wall-clock time in ns since the Unix epoch (bus timestamps only; cores use simulated time).
 pub fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
 /// Which service a raw port connects to: the topic plus what the attributes must say.
@@ -45,16 +38,11 @@ pub struct RawTopic {
 
 impl RawTopic {
     pub fn of<M: Message>() -> Self {
-        Self {
-            topic: M::TOPIC,
-            type_name: M::TYPE_NAME,
-            schema_version: M::SCHEMA_VERSION,
-        }
+        Self { topic: M::TOPIC, type_name: M::TYPE_NAME, schema_version: M::SCHEMA_VERSION }
     }
 }
 
-type PubSubService =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], MsgHeader>;
+type PubSubService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], MsgHeader>;
 
 pub(crate) fn attribute_verifier(
     topic: &str,
@@ -68,11 +56,9 @@ pub(crate) fn attribute_verifier(
         reason: format!("{e:?}"),
     };
     let mut verifier = AttributeVerifier::new();
-    for (key, value) in [
-        ("type", type_name.to_string()),
-        ("codec", codec.to_string()),
-        ("schema_version", schema_version.to_string()),
-    ] {
+    for (key, value) in
+        [("type", type_name.to_string()), ("codec", codec.to_string()), ("schema_version", schema_version.to_string())]
+    {
         let k = key.try_into().map_err(|e| bad(key, &e))?;
         let v = value.as_str().try_into().map_err(|e| bad(&value, &e))?;
         verifier = verifier.require(&k, &v).map_err(|e| bad(key, &e))?;
@@ -81,23 +67,12 @@ pub(crate) fn attribute_verifier(
 }
 
 pub(crate) fn describe_attributes(set: &AttributeSet) -> String {
-    let parts: Vec<String> = set
-        .iter()
-        .map(|a| format!("{}={}", a.key(), a.value()))
-        .collect();
-    if parts.is_empty() {
-        "no attributes".into()
-    } else {
-        parts.join(", ")
-    }
+    let parts: Vec<String> = set.iter().map(|a| format!("{}={}", a.key(), a.value())).collect();
+    if parts.is_empty() { "no attributes".into() } else { parts.join(", ") }
 }
 
 pub(crate) fn found_attributes(bus: &Bus, topic: &str, pattern: MessagingPattern) -> String {
-    match service_name(topic).ok().and_then(|name| {
-        Ipc::details(&name, bus.iceoryx_config(), pattern)
-            .ok()
-            .flatten()
-    }) {
+    match service_name(topic).ok().and_then(|name| Ipc::details(&name, bus.iceoryx_config(), pattern).ok().flatten()) {
         Some(details) => describe_attributes(details.static_details.attributes()),
         None => "unknown attributes (the service vanished)".into(),
     }
@@ -122,12 +97,7 @@ pub(crate) fn with_retries<T, E: Copy>(
 
 fn open_pubsub(bus: &Bus, topic: RawTopic, q: &TopicQos) -> Result<PubSubService> {
     let name = service_name(topic.topic)?;
-    let verifier = attribute_verifier(
-        topic.topic,
-        topic.type_name,
-        mb2c_codec::CODEC_ID,
-        topic.schema_version,
-    )?;
+    let verifier = attribute_verifier(topic.topic, topic.type_name, mb2c_codec::CODEC_ID, topic.schema_version)?;
     let expected = describe_attributes(verifier.required_attributes());
     let result = with_retries(
         || {
@@ -149,31 +119,33 @@ fn open_pubsub(bus: &Bus, topic: RawTopic, q: &TopicQos) -> Result<PubSubService
                 e,
                 PublishSubscribeOpenOrCreateError::SystemInFlux
                     | PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                        PublishSubscribeOpenError::IsMarkedForDestruction
-                            | PublishSubscribeOpenError::HangsInCreation
+                        PublishSubscribeOpenError::IsMarkedForDestruction | PublishSubscribeOpenError::HangsInCreation
                     )
             )
         },
     );
     result.map_err(|e| match e {
-        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::IncompatibleAttributes) => {
-            BusError::AttributeMismatch {
-                topic: topic.topic.into(),
-                expected,
-                found: found_attributes(bus, topic.topic, MessagingPattern::PublishSubscribe),
-            }
-        }
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            PublishSubscribeOpenError::IncompatibleAttributes,
+        ) => BusError::AttributeMismatch {
+            topic: topic.topic.into(),
+            expected,
+            found: found_attributes(bus, topic.topic, MessagingPattern::PublishSubscribe),
+        },
         PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::IncompatibleTypes) => {
             BusError::Service {
                 topic: topic.topic.into(),
                 pattern: "publish-subscribe",
-                reason: "the existing service has a different payload or header type (not [u8] + mb2c_bus::MsgHeader)".into(),
+                reason: "the existing service has a different payload or header type (not [u8] + mb2c_bus::MsgHeader)"
+                    .into(),
             }
         }
         other => BusError::Service {
             topic: topic.topic.into(),
             pattern: "publish-subscribe",
-            reason: format!("{other:?} (the existing service may use different QoS; all processes must use mb2c_bus::qos)"),
+            reason: format!(
+                "{other:?} (the existing service may use different QoS; all processes must use mb2c_bus::qos)"
+            ),
         },
     })
 }
@@ -203,54 +175,37 @@ pub(crate) fn open_event(bus: &Bus, name: &str) -> Result<EventService> {
             )
         },
     )
-    .map_err(|e| BusError::Service {
+    .map_err(|e| BusError::Service { topic: name.into(), pattern: "event", reason: format!("{e:?}") })
+}
+
+pub(crate) fn notifier(bus: &Bus, name: &str) -> Result<Notifier<Ipc>> {
+    open_event(bus, name)?.notifier_builder().create().map_err(|e| BusError::Port {
         topic: name.into(),
-        pattern: "event",
+        port: "notifier",
         reason: format!("{e:?}"),
     })
 }
 
-pub(crate) fn notifier(bus: &Bus, name: &str) -> Result<Notifier<Ipc>> {
-    open_event(bus, name)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| BusError::Port {
-            topic: name.into(),
-            port: "notifier",
-            reason: format!("{e:?}"),
-        })
-}
-
 pub(crate) fn listener(bus: &Bus, name: &str) -> Result<Listener<Ipc>> {
-    open_event(bus, name)?
-        .listener_builder()
-        .create()
-        .map_err(|e| BusError::Port {
-            topic: name.into(),
-            port: "listener",
-            reason: format!("{e:?}"),
-        })
+    open_event(bus, name)?.listener_builder().create().map_err(|e| BusError::Port {
+        topic: name.into(),
+        port: "listener",
+        reason: format!("{e:?}"),
+    })
 }
 
 /// Consumes every pending notification of `listener` (so a WaitSet does not wake again for them).
 pub(crate) fn drain(listener: &Listener<Ipc>, topic: &str) -> Result<()> {
-    listener
-        .try_wait(|_| {})
-        .map(|_| ())
-        .map_err(|e| BusError::Io {
-            topic: topic.into(),
-            operation: "draining events",
-            reason: format!("{e:?}"),
-        })
+    listener.try_wait(|_| {}).map(|_| ()).map_err(|e| BusError::Io {
+        topic: topic.into(),
+        operation: "draining events",
+        reason: format!("{e:?}"),
+    })
 }
 
 /// Blocks on `listener` for at most `timeout` (in signal-check slices). Returns Ok(()) when a
 /// notification arrived or time is up; the caller re-checks its data source either way.
-pub(crate) fn wait_listener(
-    listener: &Listener<Ipc>,
-    topic: &str,
-    timeout: Duration,
-) -> Result<()> {
+pub(crate) fn wait_listener(listener: &Listener<Ipc>, topic: &str, timeout: Duration) -> Result<()> {
     use iceoryx2::port::listener::ListenerWaitError;
     if termination_requested() {
         return Err(BusError::TerminationRequested);
@@ -265,11 +220,9 @@ pub(crate) fn wait_listener(
                 Ok(())
             }
         }
-        Err(e) => Err(BusError::Io {
-            topic: topic.into(),
-            operation: "waiting for an event",
-            reason: format!("{e:?}"),
-        }),
+        Err(e) => {
+            Err(BusError::Io { topic: topic.into(), operation: "waiting for an event", reason: format!("{e:?}") })
+        }
     }
 }
 
@@ -290,9 +243,7 @@ pub(crate) const NEW_PUBLISHER_EVENT: usize = 1;
 
 impl std::fmt::Debug for RawPublisher {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RawPublisher")
-            .field("topic", &self.topic.topic)
-            .finish()
+        f.debug_struct("RawPublisher").field("topic", &self.topic.topic).finish()
     }
 }
 
@@ -320,29 +271,16 @@ impl RawPublisher {
                 }
             })
             .create()
-            .map_err(|e| BusError::Port {
-                topic: name.into(),
-                port: "publisher",
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(|e| BusError::Port { topic: name.into(), port: "publisher", reason: format!("{e:?}") })?;
         let notifier = notifier(bus, name)?;
         // Waiting subscribers wake, attach to this publisher and so get back-pressure semantics
         // before the first burst (see "Connections" in the crate docs).
-        notifier
-            .notify_with_custom_event_id(EventId::new(NEW_PUBLISHER_EVENT))
-            .map_err(|e| BusError::Io {
-                topic: name.into(),
-                operation: "announcing the publisher",
-                reason: format!("{e:?}"),
-            })?;
-        Ok(Self {
-            publisher,
-            notifier,
-            service,
-            topic,
-            max_bytes: q.max_bytes,
-            undelivered: 0,
-        })
+        notifier.notify_with_custom_event_id(EventId::new(NEW_PUBLISHER_EVENT)).map_err(|e| BusError::Io {
+            topic: name.into(),
+            operation: "announcing the publisher",
+            reason: format!("{e:?}"),
+        })?;
+        Ok(Self { publisher, notifier, service, topic, max_bytes: q.max_bytes, undelivered: 0 })
     }
 
     pub fn topic(&self) -> RawTopic {
@@ -363,13 +301,11 @@ impl RawPublisher {
     /// (sending does this too). Call it after a late subscriber joined if nothing is sent soon.
     pub fn update_connections(&self) -> Result<()> {
         use iceoryx2::port::update_connections::UpdateConnections;
-        self.publisher
-            .update_connections()
-            .map_err(|e| BusError::Io {
-                topic: self.topic.topic.into(),
-                operation: "updating connections",
-                reason: format!("{e:?}"),
-            })
+        self.publisher.update_connections().map_err(|e| BusError::Io {
+            topic: self.topic.topic.into(),
+            operation: "updating connections",
+            reason: format!("{e:?}"),
+        })
     }
 
     /// Sends `bytes` with exactly `header` (replay keeps the recorded seq and publish time).
@@ -392,20 +328,13 @@ impl RawPublisher {
     ) -> Result<()> {
         let topic = self.topic.topic;
         if len > self.max_bytes {
-            return Err(BusError::TooLarge {
-                topic: topic.into(),
-                len,
-                max: self.max_bytes,
-            });
+            return Err(BusError::TooLarge { topic: topic.into(), len, max: self.max_bytes });
         }
-        let mut sample = self
-            .publisher
-            .loan_slice_uninit(len)
-            .map_err(|e| BusError::Io {
-                topic: topic.into(),
-                operation: "loaning a sample",
-                reason: format!("{e:?}"),
-            })?;
+        let mut sample = self.publisher.loan_slice_uninit(len).map_err(|e| BusError::Io {
+            topic: topic.into(),
+            operation: "loaning a sample",
+            reason: format!("{e:?}"),
+        })?;
         let written = fill(sample.payload_mut())?;
         if written != len {
             return Err(BusError::Protocol {
@@ -419,10 +348,7 @@ impl RawPublisher {
         let delivered = sample.send().map_err(|e| BusError::Io {
             topic: topic.into(),
             operation: "sending",
-            reason: format!(
-                "{e:?} (a subscriber did not read for {:?})",
-                qos::DELIVERY_TIMEOUT
-            ),
+            reason: format!("{e:?} (a subscriber did not read for {:?})", qos::DELIVERY_TIMEOUT),
         })?;
         let subscribers = self.service.dynamic_config().number_of_subscribers();
         if delivered < subscribers {
@@ -458,36 +384,22 @@ pub struct Publisher<M: Message> {
 
 impl<M: Message> std::fmt::Debug for Publisher<M> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Publisher")
-            .field("topic", &M::TOPIC)
-            .field("next_seq", &self.next_seq)
-            .finish()
+        f.debug_struct("Publisher").field("topic", &M::TOPIC).field("next_seq", &self.next_seq).finish()
     }
 }
 
 impl<M: Message> Publisher<M> {
     pub(crate) fn new(bus: &Bus) -> Result<Self> {
-        Ok(Self {
-            raw: RawPublisher::new(bus, RawTopic::of::<M>())?,
-            next_seq: 0,
-            _message: PhantomData,
-        })
+        Ok(Self { raw: RawPublisher::new(bus, RawTopic::of::<M>())?, next_seq: 0, _message: PhantomData })
     }
 
     /// Encodes and sends `message`; returns the header it was sent with.
     pub fn publish(&mut self, message: &M) -> Result<MsgHeader> {
-        let codec_err = |source| BusError::Codec {
-            topic: M::TOPIC.into(),
-            source,
-        };
+        let codec_err = |source| BusError::Codec { topic: M::TOPIC.into(), source };
         let len = mb2c_codec::encoded_size(message).map_err(codec_err)?;
-        let header = MsgHeader {
-            seq: self.next_seq,
-            publish_time_ns: now_ns(),
-        };
-        self.raw.publish_with(len, header, |out| {
-            mb2c_codec::encode_into_uninit_slice(message, out).map_err(codec_err)
-        })?;
+        let header = MsgHeader { seq: self.next_seq, publish_time_ns: now_ns() };
+        self.raw
+            .publish_with(len, header, |out| mb2c_codec::encode_into_uninit_slice(message, out).map_err(codec_err))?;
         self.next_seq += 1;
         Ok(header)
     }
@@ -524,10 +436,7 @@ impl RawSample {
 
 impl std::fmt::Debug for RawSample {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RawSample")
-            .field("header", &self.header())
-            .field("len", &self.bytes().len())
-            .finish()
+        f.debug_struct("RawSample").field("header", &self.header()).field("len", &self.bytes().len()).finish()
     }
 }
 
@@ -540,9 +449,7 @@ pub struct RawSubscriber {
 
 impl std::fmt::Debug for RawSubscriber {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RawSubscriber")
-            .field("topic", &self.topic.topic)
-            .finish()
+        f.debug_struct("RawSubscriber").field("topic", &self.topic.topic).finish()
     }
 }
 
@@ -552,21 +459,11 @@ impl RawSubscriber {
         let service = open_pubsub(bus, topic, &q)?;
         // The listener first: a notification sent between the two creations is not lost.
         let listener = listener(bus, topic.topic)?;
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(q.subscriber_buffer)
-            .history_request(q.history)
-            .create()
-            .map_err(|e| BusError::Port {
-                topic: topic.topic.into(),
-                port: "subscriber",
-                reason: format!("{e:?}"),
-            })?;
-        Ok(Self {
-            subscriber,
-            listener,
-            topic,
-        })
+        let subscriber =
+            service.subscriber_builder().buffer_size(q.subscriber_buffer).history_request(q.history).create().map_err(
+                |e| BusError::Port { topic: topic.topic.into(), port: "subscriber", reason: format!("{e:?}") },
+            )?;
+        Ok(Self { subscriber, listener, topic })
     }
 
     pub fn topic(&self) -> RawTopic {
@@ -602,13 +499,11 @@ impl RawSubscriber {
     /// `has_samples` and [`crate::Waiter`] do this too; see the crate docs ("Connections").
     pub fn update_connections(&self) -> Result<()> {
         use iceoryx2::port::update_connections::UpdateConnections;
-        self.subscriber
-            .update_connections()
-            .map_err(|e| BusError::Io {
-                topic: self.topic.topic.into(),
-                operation: "updating connections",
-                reason: format!("{e:?}"),
-            })
+        self.subscriber.update_connections().map_err(|e| BusError::Io {
+            topic: self.topic.topic.into(),
+            operation: "updating connections",
+            reason: format!("{e:?}"),
+        })
     }
 
     /// True if a sample is buffered.
@@ -633,27 +528,19 @@ pub struct Subscriber<M: Message> {
 
 impl<M: Message> std::fmt::Debug for Subscriber<M> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Subscriber")
-            .field("topic", &M::TOPIC)
-            .finish()
+        f.debug_struct("Subscriber").field("topic", &M::TOPIC).finish()
     }
 }
 
 impl<M: Message> Subscriber<M> {
     pub(crate) fn new(bus: &Bus) -> Result<Self> {
-        Ok(Self {
-            raw: RawSubscriber::new(bus, RawTopic::of::<M>())?,
-            _message: PhantomData,
-        })
+        Ok(Self { raw: RawSubscriber::new(bus, RawTopic::of::<M>())?, _message: PhantomData })
     }
 
     fn decode(sample: RawSample) -> Result<(MsgHeader, M)> {
         let header = sample.header();
-        let message =
-            mb2c_codec::decode::<M>(sample.bytes()).map_err(|source| BusError::Codec {
-                topic: format!("{} (seq {})", M::TOPIC, header.seq),
-                source,
-            })?;
+        let message = mb2c_codec::decode::<M>(sample.bytes())
+            .map_err(|source| BusError::Codec { topic: format!("{} (seq {})", M::TOPIC, header.seq), source })?;
         Ok((header, message))
     }
 
@@ -673,10 +560,7 @@ impl<M: Message> Subscriber<M> {
     }
 
     pub fn receive_timeout_with_header(&self, timeout: Duration) -> Result<Option<(MsgHeader, M)>> {
-        self.raw
-            .receive_timeout(timeout)?
-            .map(Self::decode)
-            .transpose()
+        self.raw.receive_timeout(timeout)?.map(Self::decode).transpose()
     }
 
     pub fn has_samples(&self) -> Result<bool> {

@@ -53,29 +53,13 @@ const SMALL: TopicQos = TopicQos {
 pub const fn for_topic(topic: &str) -> TopicQos {
     match topic.as_bytes() {
         // Once per run; everybody, including a recorder that starts late, needs it.
-        b"building" => TopicQos {
-            subscriber_buffer: 16,
-            history: 1,
-            ..SMALL
-        },
+        b"building" => TopicQos { subscriber_buffer: 16, history: 1, ..SMALL },
         // Start/End markers: a late subscriber still learns that an episode started.
-        b"episode" => TopicQos {
-            subscriber_buffer: 32,
-            history: 2,
-            initial_max_bytes: 8 * KIB,
-            ..SMALL
-        },
+        b"episode" => TopicQos { subscriber_buffer: 32, history: 2, initial_max_bytes: 8 * KIB, ..SMALL },
         // Up to one per step (obs, action, plan, weights, prediction); the recorder may lag a little.
-        b"obs" | b"action" | b"weights" | b"prediction" => TopicQos {
-            subscriber_buffer: 256,
-            ..SMALL
-        },
+        b"obs" | b"action" | b"weights" | b"prediction" => TopicQos { subscriber_buffer: 256, ..SMALL },
         // H environment steps: ~1.3 kB for H = 20 and 5 zones.
-        b"forecast" | b"plan" => TopicQos {
-            subscriber_buffer: 256,
-            initial_max_bytes: 16 * KIB,
-            ..SMALL
-        },
+        b"forecast" | b"plan" => TopicQos { subscriber_buffer: 256, initial_max_bytes: 16 * KIB, ..SMALL },
         // Whole model files (a few MB); rare, so a small buffer keeps shared memory modest.
         b"model" => TopicQos {
             subscriber_buffer: 4,

@@ -2,9 +2,7 @@
 //! event listeners).
 
 use crate::pubsub::{RawSubscriber, Subscriber, drain};
-use crate::{
-    BatchClient, BatchServer, BusError, Deadline, Ipc, Result, signal_slice, termination_requested,
-};
+use crate::{BatchClient, BatchServer, BusError, Deadline, Ipc, Result, signal_slice, termination_requested};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -133,9 +131,7 @@ pub struct Waiter {
 
 impl std::fmt::Debug for Waiter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Waiter")
-            .field("attachments", &self.waitset.len())
-            .finish()
+        f.debug_struct("Waiter").field("attachments", &self.waitset.len()).finish()
     }
 }
 
@@ -145,34 +141,24 @@ impl Waiter {
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
-            .map_err(|e| BusError::Wait {
-                reason: format!("cannot create a WaitSet: {e:?}"),
-            })?;
+            .map_err(|e| BusError::Wait { reason: format!("cannot create a WaitSet: {e:?}") })?;
         Ok(Self { waitset })
     }
 
     /// Attaches `sources` (at most 64); their positions are the indices a [`ReadySet`] reports.
     pub fn attach<'w, 'a>(&'w self, sources: &[&'a dyn Waitable]) -> Result<WaiterSet<'w, 'a>> {
         if sources.is_empty() || sources.len() > 64 {
-            return Err(BusError::Wait {
-                reason: format!("can wait on 1 to 64 sources, not {}", sources.len()),
-            });
+            return Err(BusError::Wait { reason: format!("can wait on 1 to 64 sources, not {}", sources.len()) });
         }
         let mut guards = Vec::with_capacity(sources.len());
         for source in sources {
             let guard = self
                 .waitset
                 .attach_notification(source.event_listener())
-                .map_err(|e| BusError::Wait {
-                    reason: format!("cannot attach {:?}: {e:?}", source.wait_name()),
-                })?;
+                .map_err(|e| BusError::Wait { reason: format!("cannot attach {:?}: {e:?}", source.wait_name()) })?;
             guards.push(guard);
         }
-        Ok(WaiterSet {
-            waiter: self,
-            _guards: guards,
-            sources: sources.to_vec(),
-        })
+        Ok(WaiterSet { waiter: self, _guards: guards, sources: sources.to_vec() })
     }
 }
 
@@ -221,13 +207,8 @@ impl WaiterSet<'_, '_> {
             let result = self
                 .waiter
                 .waitset
-                .wait_and_process_once_with_timeout(
-                    |_| CallbackProgression::Continue,
-                    signal_slice(left),
-                )
-                .map_err(|e| BusError::Wait {
-                    reason: format!("WaitSet failed: {e:?}"),
-                })?;
+                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, signal_slice(left))
+                .map_err(|e| BusError::Wait { reason: format!("WaitSet failed: {e:?}") })?;
             match result {
                 WaitSetRunResult::Interrupt
                 | WaitSetRunResult::TerminationRequest

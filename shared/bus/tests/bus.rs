@@ -25,35 +25,18 @@ impl Drop for TestDomain {
 }
 
 fn domain() -> TestDomain {
-    TestDomain(format!(
-        "t{}_{}_",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::SeqCst)
-    ))
+    TestDomain(format!("t{}_{}_", std::process::id(), COUNTER.fetch_add(1, Ordering::SeqCst)))
 }
 
 fn stamp(step: u64) -> Stamp {
-    Stamp {
-        run_id: "test".into(),
-        step,
-        sim_time_s: step * 900,
-    }
+    Stamp { run_id: "test".into(), step, sim_time_s: step * 900 }
 }
 
 fn observation(step: u64) -> Observation {
     Observation {
         stamp: stamp(step),
-        zones: vec![
-            ZoneState {
-                air_temperature_c: 20.0 + step as f64,
-                ..Default::default()
-            };
-            5
-        ],
-        environment: EnvironmentStep {
-            environment: Environment::default(),
-            occupied: vec![true; 5],
-        },
+        zones: vec![ZoneState { air_temperature_c: 20.0 + step as f64, ..Default::default() }; 5],
+        environment: EnvironmentStep { environment: Environment::default(), occupied: vec![true; 5] },
         occupants: vec![1.0; 5],
         hvac_electricity_kwh: 0.5,
         applied: Setpoints::uniform(5, 21.1, 23.3),
@@ -75,10 +58,7 @@ fn typed_round_trip_in_order_with_headers() {
         assert_eq!(header.seq, step);
     }
     for step in 0..5 {
-        let (header, obs) = sub
-            .receive_timeout_with_header(SHORT)
-            .unwrap()
-            .expect("message before deadline");
+        let (header, obs) = sub.receive_timeout_with_header(SHORT).unwrap().expect("message before deadline");
         assert_eq!(header.seq, step);
         assert!(header.publish_time_ns > 0);
         assert_eq!(obs, observation(step));
@@ -96,12 +76,8 @@ fn blocking_receive_wakes_on_publish_from_another_thread() {
         let a = Bus::new(&d2, "pub").unwrap();
         let mut p = a.publisher::<Action>().unwrap();
         std::thread::sleep(Duration::from_millis(50));
-        p.publish(&Action {
-            stamp: stamp(3),
-            setpoints: Setpoints::uniform(2, 20.0, 24.0),
-            controller: "x".into(),
-        })
-        .unwrap();
+        p.publish(&Action { stamp: stamp(3), setpoints: Setpoints::uniform(2, 20.0, 24.0), controller: "x".into() })
+            .unwrap();
         // Keep the publisher alive until the receiver is done.
         std::thread::sleep(Duration::from_millis(300));
     });
@@ -121,18 +97,12 @@ fn raw_round_trip_keeps_bytes_and_header() {
     let typed_sub = b.subscriber::<Observation>().unwrap();
     let mut raw_pub = a.raw_publisher(RawTopic::of::<Observation>()).unwrap();
     let bytes = mb2c_codec::encode(&observation(9)).unwrap();
-    let header = MsgHeader {
-        seq: 41,
-        publish_time_ns: 1_700_000_000_000_000_000,
-    };
+    let header = MsgHeader { seq: 41, publish_time_ns: 1_700_000_000_000_000_000 };
     raw_pub.publish_bytes(&bytes, header).unwrap();
     let sample = raw_sub.receive_timeout(SHORT).unwrap().expect("raw sample");
     assert_eq!(sample.header(), header);
     assert_eq!(sample.bytes(), &bytes[..]);
-    let (h, obs) = typed_sub
-        .receive_timeout_with_header(SHORT)
-        .unwrap()
-        .expect("typed");
+    let (h, obs) = typed_sub.receive_timeout_with_header(SHORT).unwrap().expect("typed");
     assert_eq!((h, obs), (header, observation(9)));
 }
 
@@ -160,41 +130,22 @@ fn garbage_payload_is_a_decode_error_naming_topic_and_seq() {
     let a = Bus::new(&d, "a").unwrap();
     let sub = a.subscriber::<Observation>().unwrap();
     let mut raw_pub = a.raw_publisher(RawTopic::of::<Observation>()).unwrap();
-    raw_pub
-        .publish_bytes(
-            &[1, 2, 3],
-            MsgHeader {
-                seq: 7,
-                publish_time_ns: 1,
-            },
-        )
-        .unwrap();
+    raw_pub.publish_bytes(&[1, 2, 3], MsgHeader { seq: 7, publish_time_ns: 1 }).unwrap();
     let err = sub.receive_timeout(SHORT).unwrap_err();
     let text = err.to_string();
-    assert!(
-        text.contains("obs") && text.contains("seq 7") && text.contains("Observation"),
-        "{text}"
-    );
+    assert!(text.contains("obs") && text.contains("seq 7") && text.contains("Observation"), "{text}");
 }
 
 #[test]
 fn attribute_mismatch_fails_loudly() {
     let d = domain();
     let a = Bus::new(&d, "old").unwrap();
-    let wrong = RawTopic {
-        topic: Observation::TOPIC,
-        type_name: "mb2c_msgs::Observation",
-        schema_version: 99,
-    };
+    let wrong = RawTopic { topic: Observation::TOPIC, type_name: "mb2c_msgs::Observation", schema_version: 99 };
     let _old = a.raw_publisher(wrong).unwrap();
     let b = Bus::new(&d, "new").unwrap();
     let err = b.subscriber::<Observation>().unwrap_err();
     match &err {
-        BusError::AttributeMismatch {
-            topic,
-            expected,
-            found,
-        } => {
+        BusError::AttributeMismatch { topic, expected, found } => {
             assert_eq!(topic, "obs");
             assert!(expected.contains("schema_version=1"), "{expected}");
             assert!(found.contains("schema_version=99"), "{found}");
@@ -210,11 +161,7 @@ fn deadline_expiry_returns_none_in_time() {
     let a = Bus::new(&d, "a").unwrap();
     let sub = a.subscriber::<Forecast>().unwrap();
     let start = Instant::now();
-    assert!(
-        sub.receive_timeout(Duration::from_millis(150))
-            .unwrap()
-            .is_none()
-    );
+    assert!(sub.receive_timeout(Duration::from_millis(150)).unwrap().is_none());
     let waited = start.elapsed();
     assert!(waited >= Duration::from_millis(150), "{waited:?}");
     assert!(waited < Duration::from_millis(600), "{waited:?}");
@@ -232,12 +179,7 @@ fn domains_do_not_cross_talk() {
     let mut p = a.publisher::<Observation>().unwrap();
     p.publish(&observation(1)).unwrap();
     assert!(same_domain.receive_timeout(SHORT).unwrap().is_some());
-    assert!(
-        other_domain
-            .receive_timeout(Duration::from_millis(100))
-            .unwrap()
-            .is_none()
-    );
+    assert!(other_domain.receive_timeout(Duration::from_millis(100)).unwrap().is_none());
 }
 
 #[test]
@@ -283,32 +225,19 @@ fn waiter_reports_which_source_is_ready() {
     assert!(start.elapsed() >= Duration::from_millis(100));
 
     let mut p = a.publisher::<Action>().unwrap();
-    p.publish(&Action {
-        stamp: stamp(1),
-        setpoints: Setpoints::uniform(1, 20.0, 24.0),
-        controller: "c".into(),
-    })
-    .unwrap();
-    p.publish(&Action {
-        stamp: stamp(2),
-        setpoints: Setpoints::uniform(1, 20.0, 24.0),
-        controller: "c".into(),
-    })
-    .unwrap();
+    p.publish(&Action { stamp: stamp(1), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() })
+        .unwrap();
+    p.publish(&Action { stamp: stamp(2), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() })
+        .unwrap();
     match set.wait(SHORT).unwrap() {
         Wake::Ready(ready) => {
-            assert!(
-                ready.contains(1) && !ready.contains(0) && ready.len() == 1,
-                "{ready:?}"
-            );
+            assert!(ready.contains(1) && !ready.contains(0) && ready.len() == 1, "{ready:?}");
         }
         other => panic!("expected Ready, got {other:?}"),
     }
     assert_eq!(actions.try_receive().unwrap().unwrap().stamp.step, 1);
     // The second action is still buffered although its notification was consumed: still ready.
-    assert!(
-        matches!(set.wait(Duration::from_millis(100)).unwrap(), Wake::Ready(r) if r.contains(1))
-    );
+    assert!(matches!(set.wait(Duration::from_millis(100)).unwrap(), Wake::Ready(r) if r.contains(1)));
     assert_eq!(actions.try_receive().unwrap().unwrap().stamp.step, 2);
     assert_eq!(set.wait(Duration::from_millis(50)).unwrap(), Wake::Timeout);
 }
@@ -338,13 +267,7 @@ fn waiter_wakes_across_threads() {
 }
 
 fn rollout_layout() -> RolloutLayout {
-    RolloutLayout {
-        samples: 64,
-        horizon: 8,
-        state_dim: 25,
-        action_dim: 10,
-        env_dim: 12,
-    }
+    RolloutLayout { samples: 64, horizon: 8, state_dim: 25, action_dim: 10, env_dim: 12 }
 }
 
 #[test]
@@ -397,52 +320,26 @@ fn batch_request_response_round_trip_in_place() {
         let id = client
             .send_request_with(header, layout.request_len(), |payload| {
                 let (state, env, actions) = layout.split_request_mut(payload).unwrap();
-                state
-                    .iter_mut()
-                    .enumerate()
-                    .for_each(|(i, v)| *v = i as f32);
+                state.iter_mut().enumerate().for_each(|(i, v)| *v = i as f32);
                 env.fill(-1.0);
-                actions
-                    .iter_mut()
-                    .enumerate()
-                    .for_each(|(i, v)| *v = (i % 7) as f32 + iteration as f32);
+                actions.iter_mut().enumerate().for_each(|(i, v)| *v = (i % 7) as f32 + iteration as f32);
             })
             .unwrap();
         assert!(client.in_flight());
-        assert!(
-            client.loan_request(header, 1).is_err(),
-            "only one request in flight"
-        );
-        let response = client
-            .receive_response_timeout(SHORT)
-            .unwrap()
-            .expect("response");
+        assert!(client.loan_request(header, 1).is_err(), "only one request in flight");
+        let response = client.receive_response_timeout(SHORT).unwrap().expect("response");
         let rh = *response.header();
-        assert_eq!(
-            (
-                rh.request_id,
-                rh.step,
-                rh.iteration,
-                rh.model_version,
-                rh.status
-            ),
-            (id, 11, iteration, 7, 0)
-        );
+        assert_eq!((rh.request_id, rh.step, rh.iteration, rh.model_version, rh.status), (id, 11, iteration, 7, 0));
         assert_eq!(response.data().len(), layout.response_len());
         // Check one sample against the same formula.
         let k = 5;
         let mut acc = 0.0f32;
         for h in 0..layout.horizon {
-            let flat = layout.state_dim
-                + layout.horizon * layout.env_dim
-                + (k * layout.horizon + h) * layout.action_dim;
-            acc += ((flat - layout.state_dim - layout.horizon * layout.env_dim) % 7) as f32
-                + iteration as f32;
+            let flat =
+                layout.state_dim + layout.horizon * layout.env_dim + (k * layout.horizon + h) * layout.action_dim;
+            acc += ((flat - layout.state_dim - layout.horizon * layout.env_dim) % 7) as f32 + iteration as f32;
             for s in 0..layout.state_dim {
-                assert_eq!(
-                    response.data()[(k * layout.horizon + h) * layout.state_dim + s],
-                    s as f32 + acc
-                );
+                assert_eq!(response.data()[(k * layout.horizon + h) * layout.state_dim + s], s as f32 + acc);
             }
         }
     }
@@ -453,39 +350,26 @@ fn batch_request_response_round_trip_in_place() {
 fn batch_without_server_is_an_error_not_a_hang() {
     let d = domain();
     let bus = Bus::new(&d, "planner").unwrap();
-    let config = BatchConfig {
-        max_request_floats: 16,
-        max_response_floats: 16,
-    };
+    let config = BatchConfig { max_request_floats: 16, max_response_floats: 16 };
     let mut client = bus.batch_client("rollout", config).unwrap();
     assert!(!client.wait_for_server(Duration::from_millis(50)).unwrap());
-    let err = client
-        .send_request_with(RolloutHeader::default(), 4, |p| p.fill(1.0))
-        .unwrap_err();
+    let err = client.send_request_with(RolloutHeader::default(), 4, |p| p.fill(1.0)).unwrap_err();
     assert!(matches!(err, BusError::NoServer { .. }), "{err}");
-    assert!(matches!(
-        client.loan_request(RolloutHeader::default(), 17),
-        Err(BusError::TooLarge { .. })
-    ));
+    assert!(matches!(client.loan_request(RolloutHeader::default(), 17), Err(BusError::TooLarge { .. })));
 }
 
 #[test]
 fn batch_server_can_be_waited_on_with_subscribers() {
     let d = domain();
     let bus = Bus::new(&d, "predictor").unwrap();
-    let config = BatchConfig {
-        max_request_floats: 8,
-        max_response_floats: 8,
-    };
+    let config = BatchConfig { max_request_floats: 8, max_response_floats: 8 };
     let server = bus.batch_server("rollout", config).unwrap();
     let obs = bus.subscriber::<Observation>().unwrap();
     let planner = Bus::new(&d, "planner").unwrap();
     let mut client = planner.batch_client("rollout", config).unwrap();
     let waiter = bus.waiter().unwrap();
     let mut set = waiter.attach(&[&obs, &server]).unwrap();
-    client
-        .send_request_with(RolloutHeader::default(), 8, |p| p.fill(2.0))
-        .unwrap();
+    client.send_request_with(RolloutHeader::default(), 8, |p| p.fill(2.0)).unwrap();
     assert!(matches!(set.wait(SHORT).unwrap(), Wake::Ready(r) if r.contains(1) && !r.contains(0)));
     let request = server.try_receive().unwrap().unwrap();
     assert_eq!(request.data(), &[2.0; 8]);
@@ -499,42 +383,14 @@ fn batch_server_can_be_waited_on_with_subscribers() {
 #[test]
 fn batch_uninit_loans_round_trip() {
     let d = domain();
-    let config = BatchConfig {
-        max_request_floats: 6,
-        max_response_floats: 6,
-    };
+    let config = BatchConfig { max_request_floats: 6, max_response_floats: 6 };
     let bus = Bus::new(&d, "both").unwrap();
     let server = bus.batch_server("rollout", config).unwrap();
     let mut client = bus.batch_client("rollout", config).unwrap();
-    let loan = client
-        .loan_request_uninit(
-            RolloutHeader {
-                step: 9,
-                ..Default::default()
-            },
-            6,
-        )
-        .unwrap();
-    assert!(
-        matches!(
-            loan.write_from_slice(&[1.0; 5]),
-            Err(BusError::Protocol { .. })
-        ),
-        "length is checked"
-    );
-    let loan = client
-        .loan_request_uninit(
-            RolloutHeader {
-                step: 9,
-                ..Default::default()
-            },
-            6,
-        )
-        .unwrap();
-    loan.write_from_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-        .unwrap()
-        .send()
-        .unwrap();
+    let loan = client.loan_request_uninit(RolloutHeader { step: 9, ..Default::default() }, 6).unwrap();
+    assert!(matches!(loan.write_from_slice(&[1.0; 5]), Err(BusError::Protocol { .. })), "length is checked");
+    let loan = client.loan_request_uninit(RolloutHeader { step: 9, ..Default::default() }, 6).unwrap();
+    loan.write_from_slice(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]).unwrap().send().unwrap();
     let request = server.receive_timeout(SHORT).unwrap().unwrap();
     assert_eq!(request.header().step, 9);
     let mut response = request.loan_response_uninit(3).unwrap();
@@ -559,11 +415,8 @@ fn full_subscriber_buffer_back_pressures_instead_of_dropping() {
     // More messages than the subscriber buffer holds (256): the publisher must wait, not drop.
     let total = qos::for_topic("action").subscriber_buffer as u64 + 100;
     let (attached_tx, attached_rx) = std::sync::mpsc::channel::<()>();
-    let action = |step| Action {
-        stamp: stamp(step),
-        setpoints: Setpoints::uniform(1, 20.0, 24.0),
-        controller: "c".into(),
-    };
+    let action =
+        |step| Action { stamp: stamp(step), setpoints: Setpoints::uniform(1, 20.0, 24.0), controller: "c".into() };
     let sender = std::thread::spawn(move || {
         let a = Bus::new(&d2, "fast-planner").unwrap();
         let mut p = a.publisher::<Action>().unwrap();
@@ -583,17 +436,11 @@ fn full_subscriber_buffer_back_pressures_instead_of_dropping() {
     // Let the publisher fill the buffer and block, then read everything.
     std::thread::sleep(Duration::from_millis(300));
     for step in 1..total {
-        let action = sub
-            .receive_timeout(SHORT)
-            .unwrap()
-            .unwrap_or_else(|| panic!("lost step {step}"));
+        let action = sub.receive_timeout(SHORT).unwrap().unwrap_or_else(|| panic!("lost step {step}"));
         assert_eq!(action.stamp.step, step);
     }
     let (blocked, undelivered) = sender.join().unwrap();
-    assert!(
-        blocked >= Duration::from_millis(250),
-        "publisher should have waited for the reader, took {blocked:?}"
-    );
+    assert!(blocked >= Duration::from_millis(250), "publisher should have waited for the reader, took {blocked:?}");
     assert_eq!(undelivered, 0);
 }
 
@@ -623,14 +470,7 @@ fn a_waiting_subscriber_attaches_when_a_publisher_appears() {
         p.raw_undelivered()
     });
     for step in 0..300 {
-        assert_eq!(
-            sub.receive_timeout(SHORT)
-                .unwrap()
-                .expect("no loss")
-                .stamp
-                .step,
-            step
-        );
+        assert_eq!(sub.receive_timeout(SHORT).unwrap().expect("no loss").stamp.step, step);
     }
     assert_eq!(sender.join().unwrap(), 0);
 }
@@ -639,10 +479,7 @@ fn a_waiting_subscriber_attaches_when_a_publisher_appears() {
 fn client_waiting_for_a_server_wakes_when_it_appears() {
     let d = domain();
     let bus = Bus::new(&d, "planner").unwrap();
-    let config = BatchConfig {
-        max_request_floats: 4,
-        max_response_floats: 4,
-    };
+    let config = BatchConfig { max_request_floats: 4, max_response_floats: 4 };
     let client = bus.batch_client("rollout", config).unwrap();
     let d2 = d.to_string();
     let server_thread = std::thread::spawn(move || {
@@ -653,11 +490,7 @@ fn client_waiting_for_a_server_wakes_when_it_appears() {
     });
     let start = Instant::now();
     assert!(client.wait_for_server(SHORT).unwrap());
-    assert!(
-        start.elapsed() < Duration::from_millis(450),
-        "woken by the server's announcement: {:?}",
-        start.elapsed()
-    );
+    assert!(start.elapsed() < Duration::from_millis(450), "woken by the server's announcement: {:?}", start.elapsed());
     assert_eq!(client.servers(), 1);
     server_thread.join().unwrap();
 }
@@ -674,19 +507,10 @@ fn unbounded_timeouts_do_not_overflow() {
 
 #[test]
 fn invalid_names_are_errors() {
-    assert!(matches!(
-        Bus::new("", "x"),
-        Err(BusError::InvalidDomain { .. })
-    ));
-    assert!(matches!(
-        Bus::new("bad/domain", "x"),
-        Err(BusError::InvalidDomain { .. })
-    ));
+    assert!(matches!(Bus::new("", "x"), Err(BusError::InvalidDomain { .. })));
+    assert!(matches!(Bus::new("bad/domain", "x"), Err(BusError::InvalidDomain { .. })));
     let d = domain();
-    assert!(matches!(
-        Bus::new(&d, &"n".repeat(200)),
-        Err(BusError::InvalidName { .. })
-    ));
+    assert!(matches!(Bus::new(&d, &"n".repeat(200)), Err(BusError::InvalidName { .. })));
 }
 
 // ---- cross-process tests: the test binary re-runs itself as the child ----
@@ -749,23 +573,12 @@ fn dead_nodes_of_a_crashed_process_are_cleaned_up() {
     assert_eq!(sub.receive_timeout(SHORT).unwrap().unwrap().stamp.step, 2);
     drop((sub, p, bus));
     let again = cleanup_domain(&d).unwrap();
-    assert_eq!(
-        (again.alive_nodes, again.dead_nodes_removed),
-        (0, 0),
-        "{again:?}"
-    );
+    assert_eq!((again.alive_nodes, again.dead_nodes_removed), (0, 0), "{again:?}");
     assert!(again.management_segment_removed, "{again:?}");
     let leftovers: Vec<_> = std::fs::read_dir("/dev/shm")
-        .map(|dir| {
-            dir.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
+        .map(|dir| dir.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
         .unwrap_or_default();
-    assert!(
-        !leftovers.iter().any(|f| f.starts_with(&*d)),
-        "left in /dev/shm: {leftovers:?}"
-    );
+    assert!(!leftovers.iter().any(|f| f.starts_with(&*d)), "left in /dev/shm: {leftovers:?}");
 }
 
 /// Child: blocks in a long receive and must come back with TerminationRequested on SIGTERM.
@@ -777,14 +590,7 @@ fn child_waiting_for_sigterm() {
     let bus = Bus::new(&domain, "waiter").unwrap();
     let sub = bus.subscriber::<Action>().unwrap();
     let mut ready = bus.publisher::<EpisodeEvent>().unwrap();
-    ready
-        .publish(&EpisodeEvent {
-            stamp: stamp(0),
-            kind: EpisodeEventKind::Start,
-            kpis: None,
-            reason: None,
-        })
-        .unwrap();
+    ready.publish(&EpisodeEvent { stamp: stamp(0), kind: EpisodeEventKind::Start, kpis: None, reason: None }).unwrap();
     let start = Instant::now();
     let err = sub.receive_timeout(Duration::from_secs(30)).unwrap_err();
     assert!(err.is_termination(), "{err}");
@@ -808,10 +614,7 @@ fn sigterm_ends_a_blocking_wait_cleanly() {
     assert!(announced.is_some(), "child never announced itself");
     std::thread::sleep(Duration::from_millis(100));
     let sent = Instant::now();
-    let kill = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
+    let kill = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
     assert!(kill.success());
     let status = wait_child(&mut child, Duration::from_secs(10));
     let output = child.wait_with_output().unwrap();
@@ -821,11 +624,7 @@ fn sigterm_ends_a_blocking_wait_cleanly() {
         String::from_utf8_lossy(&output.stdout),
         String::from_utf8_lossy(&output.stderr)
     );
-    assert!(
-        sent.elapsed() < Duration::from_secs(3),
-        "took {:?}",
-        sent.elapsed()
-    );
+    assert!(sent.elapsed() < Duration::from_secs(3), "took {:?}", sent.elapsed());
 }
 
 /// iceoryx2 0.10 creates a domain's management segment world-writable (0666, hard-coded); the
@@ -874,7 +673,9 @@ fn an_oversized_batch_is_refused_before_any_shared_memory_exists() {
     let err = bus.batch_server("rollout", huge).unwrap_err();
     assert!(matches!(err, BusError::SegmentTooLarge { port: "server", .. }), "{err}");
     assert!(err.to_string().contains("rollout") && err.to_string().contains("limited to"), "{err}");
-    let err = bus.batch_client("rollout", BatchConfig { max_request_floats: usize::MAX, max_response_floats: 16 }).unwrap_err();
+    let err = bus
+        .batch_client("rollout", BatchConfig { max_request_floats: usize::MAX, max_response_floats: 16 })
+        .unwrap_err();
     assert!(matches!(err, BusError::SegmentTooLarge { port: "client", .. }), "{err}");
     assert_eq!(shm_bytes(&d), before, "nothing was created for the refused ports");
 }
@@ -887,14 +688,19 @@ fn batch_segment_size_matches_the_estimate() {
     let bus = Bus::new(&d, "predictor").unwrap();
     let floats = 1 << 20;
     let before = shm_bytes(&d);
-    let server = bus.batch_server("rollout", BatchConfig { max_request_floats: 16, max_response_floats: floats }).unwrap();
+    let server =
+        bus.batch_server("rollout", BatchConfig { max_request_floats: 16, max_response_floats: floats }).unwrap();
     let with_server = shm_bytes(&d) - before;
-    let client = bus.batch_client("rollout", BatchConfig { max_request_floats: floats, max_response_floats: 16 }).unwrap();
+    let client =
+        bus.batch_client("rollout", BatchConfig { max_request_floats: floats, max_response_floats: 16 }).unwrap();
     let with_client = shm_bytes(&d) - before - with_server;
     let payload = 4 * floats as u64;
     for (port, bytes) in [("server", with_server), ("client", with_client)] {
         assert!(bytes >= payload, "{port}: {bytes} bytes for a payload of {payload}");
-        assert!(bytes <= payload * qos::BATCH_SEGMENT_SLOTS + (1 << 20), "{port}: {bytes} bytes, more than the estimate");
+        assert!(
+            bytes <= payload * qos::BATCH_SEGMENT_SLOTS + (1 << 20),
+            "{port}: {bytes} bytes, more than the estimate"
+        );
     }
     drop((server, client));
 }

@@ -28,11 +28,8 @@ pub const CODEC_ID: &str = "bincode-2.0.1-standard";
 pub const DECODE_LIMIT_BYTES: usize = 1 << 30;
 
 const ENCODE_CONFIG: Configuration = config::standard();
-const DECODE_CONFIG: Configuration<
-    config::LittleEndian,
-    config::Varint,
-    Limit<DECODE_LIMIT_BYTES>,
-> = config::standard().with_limit::<DECODE_LIMIT_BYTES>();
+const DECODE_CONFIG: Configuration<config::LittleEndian, config::Varint, Limit<DECODE_LIMIT_BYTES>> =
+    config::standard().with_limit::<DECODE_LIMIT_BYTES>();
 
 /// What went wrong, and for which Rust type.
 #[derive(Debug, thiserror::Error)]
@@ -43,14 +40,8 @@ pub enum CodecError {
         #[source]
         source: EncodeError,
     },
-    #[error(
-        "cannot encode {type_name} into a buffer of {available} bytes: it needs {needed} bytes"
-    )]
-    BufferTooSmall {
-        type_name: &'static str,
-        needed: usize,
-        available: usize,
-    },
+    #[error("cannot encode {type_name} into a buffer of {available} bytes: it needs {needed} bytes")]
+    BufferTooSmall { type_name: &'static str, needed: usize, available: usize },
     #[error("cannot decode {type_name} from {len} bytes with {CODEC_ID}: {source}")]
     Decode {
         type_name: &'static str,
@@ -59,32 +50,22 @@ pub enum CodecError {
         source: DecodeError,
     },
     #[error("decoding {type_name} used {used} of {len} bytes: {} trailing bytes (wrong type or corrupted payload)", len - used)]
-    TrailingBytes {
-        type_name: &'static str,
-        used: usize,
-        len: usize,
-    },
+    TrailingBytes { type_name: &'static str, used: usize, len: usize },
 }
 
 pub type Result<T, E = CodecError> = std::result::Result<T, E>;
 
 /// Encodes `value` into a new vector (for cold paths; the bus encodes straight into shared memory).
 pub fn encode<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>> {
-    bincode::serde::encode_to_vec(value, ENCODE_CONFIG).map_err(|source| CodecError::Encode {
-        type_name: std::any::type_name::<T>(),
-        source,
-    })
+    bincode::serde::encode_to_vec(value, ENCODE_CONFIG)
+        .map_err(|source| CodecError::Encode { type_name: std::any::type_name::<T>(), source })
 }
 
 /// Number of bytes `value` encodes to, computed without allocating.
 pub fn encoded_size<T: Serialize + ?Sized>(value: &T) -> Result<usize> {
     let mut size = bincode::enc::write::SizeWriter::default();
-    bincode::serde::encode_into_writer(value, &mut size, ENCODE_CONFIG).map_err(|source| {
-        CodecError::Encode {
-            type_name: std::any::type_name::<T>(),
-            source,
-        }
-    })?;
+    bincode::serde::encode_into_writer(value, &mut size, ENCODE_CONFIG)
+        .map_err(|source| CodecError::Encode { type_name: std::any::type_name::<T>(), source })?;
     Ok(size.bytes_written)
 }
 
@@ -98,20 +79,14 @@ pub fn encode_into_slice<T: Serialize + ?Sized>(value: &T, out: &mut [u8]) -> Re
             needed: encoded_size(value)?,
             available: out.len(),
         }),
-        Err(source) => Err(CodecError::Encode {
-            type_name: std::any::type_name::<T>(),
-            source,
-        }),
+        Err(source) => Err(CodecError::Encode { type_name: std::any::type_name::<T>(), source }),
     }
 }
 
 /// Encodes `value` into uninitialised memory (a freshly loaned shared-memory slice) and returns
 /// the number of bytes written; exactly those leading bytes are initialised afterwards. Saves
 /// zeroing the buffer first.
-pub fn encode_into_uninit_slice<T: Serialize + ?Sized>(
-    value: &T,
-    out: &mut [MaybeUninit<u8>],
-) -> Result<usize> {
+pub fn encode_into_uninit_slice<T: Serialize + ?Sized>(value: &T, out: &mut [MaybeUninit<u8>]) -> Result<usize> {
     let available = out.len();
     let mut writer = UninitSliceWriter { out, written: 0 };
     match bincode::serde::encode_into_writer(value, &mut writer, ENCODE_CONFIG) {
@@ -121,10 +96,7 @@ pub fn encode_into_uninit_slice<T: Serialize + ?Sized>(
             needed: encoded_size(value)?,
             available,
         }),
-        Err(source) => Err(CodecError::Encode {
-            type_name: std::any::type_name::<T>(),
-            source,
-        }),
+        Err(source) => Err(CodecError::Encode { type_name: std::any::type_name::<T>(), source }),
     }
 }
 
@@ -151,20 +123,10 @@ impl bincode::enc::write::Writer for UninitSliceWriter<'_> {
 /// Decodes a `T` that must fill `bytes` exactly.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T> {
     let type_name = std::any::type_name::<T>();
-    let (value, used) =
-        bincode::serde::decode_from_slice::<T, _>(bytes, DECODE_CONFIG).map_err(|source| {
-            CodecError::Decode {
-                type_name,
-                len: bytes.len(),
-                source,
-            }
-        })?;
+    let (value, used) = bincode::serde::decode_from_slice::<T, _>(bytes, DECODE_CONFIG)
+        .map_err(|source| CodecError::Decode { type_name, len: bytes.len(), source })?;
     if used != bytes.len() {
-        return Err(CodecError::TrailingBytes {
-            type_name,
-            used,
-            len: bytes.len(),
-        });
+        return Err(CodecError::TrailingBytes { type_name, used, len: bytes.len() });
     }
     Ok(value)
 }
@@ -175,11 +137,7 @@ mod tests {
     use mb2c_msgs::*;
 
     fn stamp(step: u64) -> Stamp {
-        Stamp {
-            run_id: "run-42".into(),
-            step,
-            sim_time_s: step * 900,
-        }
+        Stamp { run_id: "run-42".into(), step, sim_time_s: step * 900 }
     }
 
     fn observation(zones: usize) -> Observation {
@@ -222,10 +180,7 @@ mod tests {
         let mut uninit = vec![MaybeUninit::<u8>::uninit(); bytes.len() + 3];
         let written = encode_into_uninit_slice(value, &mut uninit).unwrap();
         assert_eq!(written, bytes.len());
-        let initialised: Vec<u8> = uninit[..written]
-            .iter()
-            .map(|b| unsafe { b.assume_init() })
-            .collect();
+        let initialised: Vec<u8> = uninit[..written].iter().map(|b| unsafe { b.assume_init() }).collect();
         assert_eq!(initialised, bytes);
         let back: T = decode(&bytes).unwrap();
         assert_eq!(&back, value);
@@ -240,18 +195,11 @@ mod tests {
             setpoints: Setpoints::uniform(5, 20.0, 24.0),
             controller: "mppi".into(),
         });
-        round_trip(&Forecast {
-            stamp: stamp(1),
-            steps: vec![observation(5).environment; 20],
-        });
+        round_trip(&Forecast { stamp: stamp(1), steps: vec![observation(5).environment; 20] });
         round_trip(&EpisodeEvent {
             stamp: stamp(96),
             kind: EpisodeEventKind::End,
-            kpis: Some(EpisodeKpis {
-                steps: 96,
-                zones: vec![ZoneKpis::default(); 5],
-                ..Default::default()
-            }),
+            kpis: Some(EpisodeKpis { steps: 96, zones: vec![ZoneKpis::default(); 5], ..Default::default() }),
             reason: None,
         });
         round_trip(&EpisodeEvent {
@@ -310,15 +258,9 @@ mod tests {
         let mut bytes = encode(&observation(2)).unwrap();
         bytes.extend_from_slice(&[0, 0, 0]);
         let err = decode::<Observation>(&bytes).unwrap_err();
-        assert!(
-            matches!(err, CodecError::TrailingBytes { used, len, .. } if len == used + 3),
-            "{err}"
-        );
+        assert!(matches!(err, CodecError::TrailingBytes { used, len, .. } if len == used + 3), "{err}");
         let text = err.to_string();
-        assert!(
-            text.contains("mb2c_msgs::Observation") && text.contains("3 trailing bytes"),
-            "{text}"
-        );
+        assert!(text.contains("mb2c_msgs::Observation") && text.contains("3 trailing bytes"), "{text}");
     }
 
     #[test]
@@ -334,10 +276,7 @@ mod tests {
         huge.extend_from_slice(b"run-42");
         huge.push(253);
         huge.extend_from_slice(&(1u64 << 60).to_le_bytes());
-        assert!(matches!(
-            decode::<ModelUpdate>(&huge),
-            Err(CodecError::Decode { .. })
-        ));
+        assert!(matches!(decode::<ModelUpdate>(&huge), Err(CodecError::Decode { .. })));
         let mut bad_string = vec![2u8, 0xff, 0xfe];
         bad_string.extend_from_slice(&[0, 0]);
         assert!(decode::<Stamp>(&bad_string).is_err());
@@ -349,11 +288,7 @@ mod tests {
         let needed = encoded_size(&obs).unwrap();
         let mut small = vec![0u8; needed - 1];
         match encode_into_slice(&obs, &mut small) {
-            Err(CodecError::BufferTooSmall {
-                needed: n,
-                available,
-                ..
-            }) => {
+            Err(CodecError::BufferTooSmall { needed: n, available, .. }) => {
                 assert_eq!((n, available), (needed, needed - 1));
             }
             other => panic!("expected BufferTooSmall, got {other:?}"),

@@ -169,9 +169,10 @@ impl Reward {
             (NormaliserKind::Fitted, ..) => {
                 return Err(ControlError::InvalidConfig {
                     what: "reward.normaliser",
-                    reason: "\"fitted\" without reward.pmv_range and reward.energy_range_kwh: run it through mb2c run, \
+                    reason:
+                        "\"fitted\" without reward.pmv_range and reward.energy_range_kwh: run it through mb2c run, \
                              compare or frontier (which fit them on the training data) or give both"
-                        .into(),
+                            .into(),
                 });
             }
         };

@@ -14,10 +14,42 @@ use rand_chacha::ChaCha8Rng;
 
 /// Numbers that break size computations, ranges and float parsing.
 const EDGE_NUMBERS: &[&str] = &[
-    "0", "-0", "1", "-1", "2", "255", "65535", "4294967295", "4294967296", "4000000000", "2147483648",
-    "18446744073709551615", "18446744073709551616", "9223372036854775807", "-9223372036854775808", "1e6",
-    "1000000", "100000000", "1e30", "-1e30", "1e308", "-1e308", "1e309", "1e-320", "5e-324", "0.0000001",
-    "NaN", "nan", "inf", "-inf", "+inf", "1.7976931348623157e308", "99.9", "9999", "999999", "-999",
+    "0",
+    "-0",
+    "1",
+    "-1",
+    "2",
+    "255",
+    "65535",
+    "4294967295",
+    "4294967296",
+    "4000000000",
+    "2147483648",
+    "18446744073709551615",
+    "18446744073709551616",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "1e6",
+    "1000000",
+    "100000000",
+    "1e30",
+    "-1e30",
+    "1e308",
+    "-1e308",
+    "1e309",
+    "1e-320",
+    "5e-324",
+    "0.0000001",
+    "NaN",
+    "nan",
+    "inf",
+    "-inf",
+    "+inf",
+    "1.7976931348623157e308",
+    "99.9",
+    "9999",
+    "999999",
+    "-999",
     "99999999999999999999999999",
 ];
 
@@ -98,7 +130,8 @@ impl Mutator {
     fn interesting_byte(&mut self, data: &mut [u8]) {
         if !data.is_empty() {
             let at = self.position(data.len());
-            data[at] = *[0u8, 1, 0x7f, 0x80, 0xff, b'-', b'9', b'"', b'\n', b','].choose(&mut self.rng).expect("non-empty");
+            data[at] =
+                *[0u8, 1, 0x7f, 0x80, 0xff, b'-', b'9', b'"', b'\n', b','].choose(&mut self.rng).expect("non-empty");
         }
     }
 
@@ -115,7 +148,11 @@ impl Mutator {
     fn truncate(&mut self, data: &mut Vec<u8>) {
         // Mostly near the end (footers, last records), sometimes anywhere.
         let len = data.len();
-        let cut = if self.rng.random_bool(0.5) { len.saturating_sub(self.rng.random_range(1..=64)) } else { self.position(len) };
+        let cut = if self.rng.random_bool(0.5) {
+            len.saturating_sub(self.rng.random_range(1..=64))
+        } else {
+            self.position(len)
+        };
         data.truncate(cut);
     }
 
@@ -257,7 +294,12 @@ mod tests {
         let run = |seed| {
             let mut m = Mutator::new(seed, true);
             let mut out = Vec::new();
-            (0..50).map(|_| { m.next_input(&seeds, &mut out); out.clone() }).collect::<Vec<_>>()
+            (0..50)
+                .map(|_| {
+                    m.next_input(&seeds, &mut out);
+                    out.clone()
+                })
+                .collect::<Vec<_>>()
         };
         assert_eq!(run(3), run(3));
         let inputs = run(3);

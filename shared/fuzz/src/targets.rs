@@ -5,9 +5,9 @@
 //! year, building, recording, model or bus message). Errors are the expected outcome; a panic, an
 //! abort or a hang is a bug.
 
-use mb2c_msgs::*;
 use mb2c_building::Building;
 use mb2c_building::building::{BUILTIN_BUILDING, BUILTIN_BUILDING_NAME, BUILTIN_SIZING, BUILTIN_SIZING_NAME};
+use mb2c_msgs::*;
 use std::path::PathBuf;
 
 /// One parser under test.
@@ -47,7 +47,9 @@ fn text(input: &[u8]) -> std::borrow::Cow<'_, str> {
 fn scenario_seeds() -> Vec<Vec<u8>> {
     use mb2c_scenario::{ControllerKind, Scenario};
     let mut seeds = vec![Scenario::default().to_toml().into_bytes()];
-    for kind in [ControllerKind::RuleBased, ControllerKind::Exploration, ControllerKind::RandomShooting, ControllerKind::Cem] {
+    for kind in
+        [ControllerKind::RuleBased, ControllerKind::Exploration, ControllerKind::RandomShooting, ControllerKind::Cem]
+    {
         let mut s = Scenario::default();
         s.controller.kind = kind;
         s.model.path = Some("models/a.enn".into());
@@ -120,7 +122,8 @@ fn simulated_messages() -> (BuildingInfo, Vec<(Observation, Forecast, Action)>) 
         let obs = sim.observation().clone();
         sim.forecast_into(4, &mut forecast);
         forecast.stamp = obs.stamp.clone();
-        let action = Action { stamp: obs.stamp.clone(), setpoints: obs.applied.clone(), controller: "rule-based".into() };
+        let action =
+            Action { stamp: obs.stamp.clone(), setpoints: obs.applied.clone(), controller: "rule-based".into() };
         sim.step(&action.setpoints, false).expect("a step with the applied setpoints");
         steps.push((obs, forecast.clone(), action));
     }
@@ -130,7 +133,12 @@ fn simulated_messages() -> (BuildingInfo, Vec<(Observation, Forecast, Action)>) 
 fn recording_seeds() -> Vec<Vec<u8>> {
     let (info, steps) = simulated_messages();
     let path = scratch("seed.mcap");
-    let run = mb2c_recording::RunMetadata { run_id: "fuzz".into(), seed: 1, scenario_toml: "seed = 1\n".into(), ..Default::default() };
+    let run = mb2c_recording::RunMetadata {
+        run_id: "fuzz".into(),
+        seed: 1,
+        scenario_toml: "seed = 1\n".into(),
+        ..Default::default()
+    };
     let mut writer = mb2c_recording::RecordingWriter::create(&path, &run).expect("a recording can be created");
     writer.write(&info, 0, 1, 1).expect("write");
     for (i, (obs, forecast, action)) in steps.iter().enumerate() {
@@ -236,7 +244,15 @@ fn message_seeds() -> Vec<Vec<u8>> {
         tagged(1, enc(&obs)),
         tagged(2, enc(&forecast)),
         tagged(3, enc(&action)),
-        tagged(4, enc(&EpisodeEvent { stamp: stamp.clone(), kind: EpisodeEventKind::Start, kpis: None, reason: Some("fuzz".into()) })),
+        tagged(
+            4,
+            enc(&EpisodeEvent {
+                stamp: stamp.clone(),
+                kind: EpisodeEventKind::Start,
+                kpis: None,
+                reason: Some("fuzz".into()),
+            }),
+        ),
         tagged(
             5,
             enc(&Plan {
@@ -255,8 +271,24 @@ fn message_seeds() -> Vec<Vec<u8>> {
                 fallback: None,
             }),
         ),
-        tagged(6, enc(&EnsembleWeights { stamp: stamp.clone(), model_version: 1, weights: vec![0.5, 0.5], member_errors: vec![0.1, 0.2] })),
-        tagged(7, enc(&Prediction { stamp: stamp.clone(), model_version: 1, predicted_state: vec![21.0; 10], member_predictions: vec![21.0; 20] })),
+        tagged(
+            6,
+            enc(&EnsembleWeights {
+                stamp: stamp.clone(),
+                model_version: 1,
+                weights: vec![0.5, 0.5],
+                member_errors: vec![0.1, 0.2],
+            }),
+        ),
+        tagged(
+            7,
+            enc(&Prediction {
+                stamp: stamp.clone(),
+                model_version: 1,
+                predicted_state: vec![21.0; 10],
+                member_predictions: vec![21.0; 20],
+            }),
+        ),
         tagged(
             8,
             enc(&ModelUpdate {
@@ -293,7 +325,9 @@ fn run_message(input: &[u8]) {
             if let Ok(obs) = mb2c_codec::decode::<Observation>(payload) {
                 let zones = obs.zones.len();
                 if (1..1000).contains(&zones) {
-                    if let Ok(mut kpis) = mb2c_control::KpiAccumulator::new(zones, 900, mb2c_control::Reward::PAPER, 0.7) {
+                    if let Ok(mut kpis) =
+                        mb2c_control::KpiAccumulator::new(zones, 900, mb2c_control::Reward::PAPER, 0.7)
+                    {
                         let _ = kpis.push(&obs);
                         let _ = kpis.finish();
                     }

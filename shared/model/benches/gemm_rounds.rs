@@ -19,7 +19,22 @@ fn run(candidate: usize, a: &[f32], b: &[f32], out: &mut [f32], (m, k, n): (usiz
         0 => matmul(out, MatRef::row_major(a, m, k), MatRef::row_major(b, k, n), false),
         // SAFETY: the slices hold m×k, k×n and m×n row-major values.
         1 => unsafe {
-            matrixmultiply::sgemm(m, k, n, 1.0, a.as_ptr(), k as isize, 1, b.as_ptr(), n as isize, 1, 0.0, out.as_mut_ptr(), n as isize, 1)
+            matrixmultiply::sgemm(
+                m,
+                k,
+                n,
+                1.0,
+                a.as_ptr(),
+                k as isize,
+                1,
+                b.as_ptr(),
+                n as isize,
+                1,
+                0.0,
+                out.as_mut_ptr(),
+                n as isize,
+                1,
+            )
         },
         _ => faer::linalg::matmul::matmul(
             faer::MatMut::from_row_major_slice_mut(out, m, n),

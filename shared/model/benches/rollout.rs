@@ -5,7 +5,9 @@
 //! `cargo bench -p mb2c-model --bench rollout`
 
 use criterion::{Criterion, Throughput, criterion_group};
-use mb2c_model::{Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
+use mb2c_model::{
+    Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
@@ -30,7 +32,13 @@ fn ensemble() -> Ensemble {
     let norm = Normalisation::from_rows(&data, &rows);
     let shape = MlpShape::new(s + a + e, vec![200, 200], s);
     let members = (0..MEMBERS).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
-    let info = TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+    let info = TrainingInfo {
+        config: TrainConfig::default(),
+        data_range: None,
+        train_rows: 0,
+        validation_rows: 0,
+        metrics: None,
+    };
     Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
 }
 
@@ -47,12 +55,15 @@ fn decision(c: &mut Criterion) {
     let mut group = c.benchmark_group("rollout");
     group.sample_size(30);
     group.throughput(Throughput::Elements(flops as u64));
-    group.bench_function(format!("decision M{MEMBERS} K{SAMPLES} H{HORIZON} threads{}", rayon::current_num_threads()), |b| {
-        b.iter(|| {
-            model.rollout_into(&state, &env, black_box(&actions), SAMPLES, HORIZON, &mut out).unwrap();
-            black_box(&out);
-        })
-    });
+    group.bench_function(
+        format!("decision M{MEMBERS} K{SAMPLES} H{HORIZON} threads{}", rayon::current_num_threads()),
+        |b| {
+            b.iter(|| {
+                model.rollout_into(&state, &env, black_box(&actions), SAMPLES, HORIZON, &mut out).unwrap();
+                black_box(&out);
+            })
+        },
+    );
     group.finish();
 }
 

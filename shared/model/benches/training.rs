@@ -22,11 +22,8 @@ fn dataset(rows: usize) -> Dataset {
         let action: Vec<f32> = (0..a).map(|_| rng.random_range(18.0..27.0)).collect();
         let env: Vec<f32> = (0..e).map(|_| rng.random_range(0.0..40.0)).collect();
         // A smooth nonlinear response so that the losses are those of real learning.
-        let next: Vec<f32> = state
-            .iter()
-            .enumerate()
-            .map(|(j, &x)| x + 0.1 * (env[j % e] - x) + (action[j % a] - x).tanh())
-            .collect();
+        let next: Vec<f32> =
+            state.iter().enumerate().map(|(j, &x)| x + 0.1 * (env[j % e] - x) + (action[j % a] - x).tanh()).collect();
         data.push(i, i * 900, &state, &action, &env, &next).unwrap();
     }
     data

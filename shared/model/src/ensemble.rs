@@ -243,7 +243,13 @@ impl Ensemble {
     }
 
     /// The ensemble's one-step prediction of the next state (S) with the current weights.
-    pub fn predict_into(&mut self, state: &[f32], action: &[f32], environment: &[f32], out: &mut [f32]) -> Result<(), ShapeError> {
+    pub fn predict_into(
+        &mut self,
+        state: &[f32],
+        action: &[f32],
+        environment: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), ShapeError> {
         self.predict_batch_into(state, action, environment, 1, out)
     }
 
@@ -276,7 +282,12 @@ impl Ensemble {
     }
 
     /// [`Self::predict_members_into`] into a new vector.
-    pub fn predict_members(&mut self, state: &[f32], action: &[f32], environment: &[f32]) -> Result<Vec<f32>, ShapeError> {
+    pub fn predict_members(
+        &mut self,
+        state: &[f32],
+        action: &[f32],
+        environment: &[f32],
+    ) -> Result<Vec<f32>, ShapeError> {
         let mut out = vec![0.0; self.members.len() * self.state_dim()];
         self.predict_members_into(state, action, environment, &mut out)?;
         Ok(out)
@@ -305,7 +316,15 @@ impl Ensemble {
         Ok(VariableErrors { normalised_mse, mse })
     }
 
-    fn run(&mut self, start: Start<'_>, environment: &[f32], actions: &[f32], samples: usize, horizon: usize, out: &mut [f32]) {
+    fn run(
+        &mut self,
+        start: Start<'_>,
+        environment: &[f32],
+        actions: &[f32],
+        samples: usize,
+        horizon: usize,
+        out: &mut [f32],
+    ) {
         if samples == 0 || horizon == 0 {
             return;
         }
@@ -369,7 +388,15 @@ fn run_parts(
     );
 }
 
-fn write_input_row(norm: &Normalisation, state: &[f32], action: &[f32], environment: &[f32], s: usize, a: usize, row: &mut [f32]) {
+fn write_input_row(
+    norm: &Normalisation,
+    state: &[f32],
+    action: &[f32],
+    environment: &[f32],
+    s: usize,
+    a: usize,
+    row: &mut [f32],
+) {
     let (so, rest) = row.split_at_mut(s);
     let (ao, eo) = rest.split_at_mut(a);
     norm.normalise_input_part(state, 0, so);

@@ -12,12 +12,12 @@
 //! named as such; the payload is then checked for consistency (shapes, finite numbers) before an
 //! [`Ensemble`] is built, so that no later prediction can fail on what was loaded.
 
-use mb2c_hash::fnv1a;
 use crate::dataset::{LayoutMismatch, Normalisation, VariableNames};
 use crate::ensemble::Ensemble;
 use crate::info::TrainingInfo;
 use crate::mlp::{Mlp, MlpShape};
 use crate::weighting::EnsembleMode;
+use mb2c_hash::fnv1a;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

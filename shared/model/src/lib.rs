@@ -27,10 +27,11 @@ pub mod weighting;
 pub use dataset::{DataRange, Dataset, DatasetError, LayoutMismatch, Normalisation, VariableNames, split_rows};
 pub use ensemble::Ensemble;
 pub use file::{FORMAT_VERSION, FrameError, ModelFileError, ModelPayload, frame, unframe};
-pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
 pub use info::{
-    EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo, ValidationMetrics, VariableErrors,
+    EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo, ValidationMetrics,
+    VariableErrors,
 };
+pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
 pub use train::{TrainProgress, train};
 pub use weighting::{EnsembleMode, EnsembleWeighter, ShapeError, WeightingConfig, weights_from_errors};
 

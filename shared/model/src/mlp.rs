@@ -110,8 +110,11 @@ impl Mlp {
 
     /// A network with the given parameters; `None` if their count does not fit the shape.
     pub fn from_parameters(shape: MlpShape, params: Vec<f32>) -> Option<Self> {
-        (shape.validate().is_ok() && params.len() == shape.parameter_count())
-            .then(|| Self { spans: spans(&shape), shape, params })
+        (shape.validate().is_ok() && params.len() == shape.parameter_count()).then(|| Self {
+            spans: spans(&shape),
+            shape,
+            params,
+        })
     }
 
     pub fn shape(&self) -> &MlpShape {
@@ -246,7 +249,12 @@ impl Mlp {
     fn check(&self, input: &[f32], batch: usize, ws: &Workspace) {
         assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
         assert!(ws.widths == self.shape.widths(), "workspace was made for another network shape");
-        assert!(input.len() >= batch * self.shape.input, "input holds {} values, needs {}", input.len(), batch * self.shape.input);
+        assert!(
+            input.len() >= batch * self.shape.input,
+            "input holds {} values, needs {}",
+            input.len(),
+            batch * self.shape.input
+        );
     }
 }
 

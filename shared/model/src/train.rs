@@ -53,7 +53,8 @@ impl Prepared {
         let matrix = |rows: &[usize]| {
             let mut x = vec![0.0f32; rows.len() * input_width];
             let mut y = vec![0.0f32; rows.len() * output_width];
-            for ((&r, xr), yr) in rows.iter().zip(x.chunks_exact_mut(input_width)).zip(y.chunks_exact_mut(output_width)) {
+            for ((&r, xr), yr) in rows.iter().zip(x.chunks_exact_mut(input_width)).zip(y.chunks_exact_mut(output_width))
+            {
                 data.write_input(r, norm, xr);
                 data.write_target(r, norm, yr);
             }
@@ -80,12 +81,18 @@ struct TrainedMember {
 
 /// Trains an ensemble on `data` (80/20 split by default). `progress` is called from the worker
 /// threads after every epoch of every member.
-pub fn train(data: &Dataset, config: &TrainConfig, progress: &(dyn Fn(&TrainProgress) + Sync)) -> Result<Ensemble, TrainError> {
+pub fn train(
+    data: &Dataset,
+    config: &TrainConfig,
+    progress: &(dyn Fn(&TrainProgress) + Sync),
+) -> Result<Ensemble, TrainError> {
     config.validate()?;
     let rows = data.len();
     let needed = if config.validation_fraction > 0.0 { 2 } else { 1 };
     if rows < needed {
-        return Err(DatasetError::TooSmall { rows, needed, why: "one training row, and one validation row if asked" }.into());
+        return Err(
+            DatasetError::TooSmall { rows, needed, why: "one training row, and one validation row if asked" }.into()
+        );
     }
     let (train_rows, val_rows) = split_rows(rows, config.validation_fraction, config.seed);
     let norm = Normalisation::from_rows(data, &train_rows);
@@ -107,7 +114,8 @@ pub fn train(data: &Dataset, config: &TrainConfig, progress: &(dyn Fn(&TrainProg
         .into_par_iter()
         .map(|member| train_member(member, &shape, &prepared, config, progress))
         .collect::<Result<_, _>>()?;
-    let metrics = (prepared.val_rows() > 0).then(|| validation_metrics(&members, &shape, &prepared, &norm, &names, config));
+    let metrics =
+        (prepared.val_rows() > 0).then(|| validation_metrics(&members, &shape, &prepared, &norm, &names, config));
     let info = TrainingInfo {
         config: config.clone(),
         data_range: data.range(),
@@ -146,7 +154,8 @@ fn train_member(
     } else {
         (0..n).collect()
     };
-    let mut rollout = data.sequences.as_ref().map(|_| (RolloutLoss::new(shape, config.rollout_steps, batch), vec![0usize; batch]));
+    let mut rollout =
+        data.sequences.as_ref().map(|_| (RolloutLoss::new(shape, config.rollout_steps, batch), vec![0usize; batch]));
     let mut best: Option<(f64, Vec<f32>)> = None;
     let mut since_best = 0;
     let mut train_loss = f64::NAN;
@@ -282,7 +291,12 @@ fn validation_metrics(
         .zip(&predictions)
         .map(|(m, p)| {
             let errors = errors(&|i| p[i] as f64);
-            MemberMetrics { epochs_trained: m.epochs_trained, train_loss: m.train_loss, validation_loss: loss(&errors), errors }
+            MemberMetrics {
+                epochs_trained: m.epochs_trained,
+                train_loss: m.train_loss,
+                validation_loss: loss(&errors),
+                errors,
+            }
         })
         .collect();
     let count = members.len() as f64;

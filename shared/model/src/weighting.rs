@@ -122,7 +122,12 @@ impl EnsembleWeighter {
 
     /// Records one step: `member_predictions` (member-major, M × S) of the state that was then
     /// observed as `actual` (S), with `delta_std` (S) the model's Δstate standard deviations.
-    pub fn record_prediction(&mut self, member_predictions: &[f32], actual: &[f32], delta_std: &[f32]) -> Result<(), ShapeError> {
+    pub fn record_prediction(
+        &mut self,
+        member_predictions: &[f32],
+        actual: &[f32],
+        delta_std: &[f32],
+    ) -> Result<(), ShapeError> {
         let s = actual.len();
         if member_predictions.len() != self.members * s {
             return Err(ShapeError::Length {
@@ -132,7 +137,9 @@ impl EnsembleWeighter {
             });
         }
         if delta_std.len() != s {
-            return Err(ShapeError::Length { what: "Δstate standard deviations", found: delta_std.len(), expected: s });
+            return Err(ShapeError::Length {
+                what: "Δstate standard deviations", found: delta_std.len(), expected: s
+            });
         }
         let slot = self.next;
         for (i, prediction) in member_predictions.chunks_exact(s).enumerate() {

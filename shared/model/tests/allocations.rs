@@ -11,8 +11,6 @@ use mb2c_model::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-
-
 #[global_allocator]
 static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
 
@@ -35,7 +33,13 @@ fn ensemble(members: usize, hidden: Vec<usize>) -> Ensemble {
     let norm = Normalisation::from_rows(&data, &(0..16).collect::<Vec<_>>());
     let shape = MlpShape::new(s + a + e, hidden, s);
     let members = (0..members).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
-    let info = TrainingInfo { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None };
+    let info = TrainingInfo {
+        config: TrainConfig::default(),
+        data_range: None,
+        train_rows: 0,
+        validation_rows: 0,
+        metrics: None,
+    };
     Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
 }
 
@@ -72,7 +76,8 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
 
     let mut one = vec![0.0f32; members * s];
     model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap();
-    let predict = allocations_during(|| model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap());
+    let predict =
+        allocations_during(|| model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap());
     assert!(predict <= members * (hidden.len() + 1), "one-step prediction allocated {predict} times");
 
     // A training step: forward, backward (two products per layer but the first) and Adam.

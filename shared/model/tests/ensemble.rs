@@ -30,7 +30,8 @@ fn step(s: &[f32], a: &[f32], e: &[f32]) -> Vec<f32> {
         let dt = 0.08 * (t_out - t) + 0.9 * q_heat - 0.9 * q_cool + 0.002 * solar + 0.3 * occupied;
         next[z * 5] = t + dt;
         next[z * 5 + 1] = s[z * 5 + 1] + 0.2 * (rh_out - s[z * 5 + 1]);
-        next[z * 5 + 2] = if occupied > 0.5 { 0.4 * (next[z * 5] - 22.5) + 0.05 * (next[z * 5] - 22.5).powi(3) } else { 0.0 };
+        next[z * 5 + 2] =
+            if occupied > 0.5 { 0.4 * (next[z * 5] - 22.5) + 0.05 * (next[z * 5] - 22.5).powi(3) } else { 0.0 };
         next[z * 5 + 3] = 1.5 * q_heat;
         next[z * 5 + 4] = 1.2 * q_cool;
     }
@@ -52,9 +53,7 @@ fn random_environment(rng: &mut ChaCha8Rng) -> Vec<f32> {
 }
 
 fn random_state(rng: &mut ChaCha8Rng) -> Vec<f32> {
-    (0..ZONES)
-        .flat_map(|_| [rng.random_range(15.0..30.0), rng.random_range(20.0..80.0), 0.0, 0.0, 0.0])
-        .collect()
+    (0..ZONES).flat_map(|_| [rng.random_range(15.0..30.0), rng.random_range(20.0..80.0), 0.0, 0.0, 0.0]).collect()
 }
 
 fn random_action(rng: &mut ChaCha8Rng) -> Vec<f32> {
@@ -89,7 +88,8 @@ fn training_lowers_validation_error_on_a_nonlinear_system() {
     let reports = reports.into_inner().unwrap();
     assert_eq!(reports.len(), 2 * 30, "one report per member and epoch");
     for member in 0..2 {
-        let curve: Vec<f64> = reports.iter().filter(|r| r.member == member).map(|r| r.validation_loss.unwrap()).collect();
+        let curve: Vec<f64> =
+            reports.iter().filter(|r| r.member == member).map(|r| r.validation_loss.unwrap()).collect();
         assert_eq!(curve.len(), 30);
         let (first, last) = (curve[0], curve[29]);
         assert!(last < 0.2 * first, "member {member}: validation loss {first} → {last}");
@@ -172,7 +172,11 @@ fn rollout_equals_step_by_step_prediction() {
         }
         model.predict_batch_into(&states, &step_actions, &env[step * 9..(step + 1) * 9], k, &mut next).unwrap();
         for sample in 0..k {
-            assert_eq!(&out[(sample * h + step) * 10..][..10], &next[sample * 10..][..10], "sample {sample} step {step}");
+            assert_eq!(
+                &out[(sample * h + step) * 10..][..10],
+                &next[sample * 10..][..10],
+                "sample {sample} step {step}"
+            );
         }
         std::mem::swap(&mut states, &mut next);
     }
@@ -180,14 +184,19 @@ fn rollout_equals_step_by_step_prediction() {
     for sample in [0, 37, 99] {
         let mut s = s0.clone();
         for step in 0..h {
-            let members = model.predict_members(&s, &actions[(sample * h + step) * 4..][..4], &env[step * 9..][..9]).unwrap();
+            let members =
+                model.predict_members(&s, &actions[(sample * h + step) * 4..][..4], &env[step * 9..][..9]).unwrap();
             let w = model.member_weights().to_vec();
             for j in 0..10 {
                 s[j] = (0..3).map(|i| w[i] * members[i * 10 + j]).sum();
             }
             for j in 0..10 {
                 let got = out[(sample * h + step) * 10 + j];
-                assert!((got - s[j]).abs() <= 2e-4 * s[j].abs().max(1.0), "sample {sample} step {step} var {j}: {got} vs {}", s[j]);
+                assert!(
+                    (got - s[j]).abs() <= 2e-4 * s[j].abs().max(1.0),
+                    "sample {sample} step {step} var {j}: {got} vs {}",
+                    s[j]
+                );
             }
         }
     }
@@ -207,13 +216,8 @@ fn weighter_drives_the_ensemble_weights() {
     }
     let w = weighter.weights().to_vec();
     assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-    let worst = weighter
-        .discounted_errors()
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(i, _)| i)
-        .unwrap();
+    let worst =
+        weighter.discounted_errors().iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap();
     assert_eq!(w[worst], 0.0, "the least accurate member gets weight 0");
     model.set_member_weights(&w).unwrap();
 }
@@ -273,9 +277,14 @@ fn model_files_round_trip_and_refuse_damage() {
     // Another building: a clear layout error.
     let other = VariableNames::for_zones(&["Z1".to_string(), "Z9".to_string()]);
     let err = E::from_bytes_for(&bytes, &other).unwrap_err();
-    assert!(err.to_string().contains("state variable 5 is `Z2/air_temperature_c` in the model but `Z9/air_temperature_c`"), "{err}");
+    assert!(
+        err.to_string().contains("state variable 5 is `Z2/air_temperature_c` in the model but `Z9/air_temperature_c`"),
+        "{err}"
+    );
     let three = VariableNames::for_zones(&["Z1".to_string(), "Z2".to_string(), "Z3".to_string()]);
-    assert!(E::from_bytes_for(&bytes, &three).unwrap_err().to_string().contains("10 state variables, the building has 15"));
+    assert!(
+        E::from_bytes_for(&bytes, &three).unwrap_err().to_string().contains("10 state variables, the building has 15")
+    );
     let _ = model.predict_members(s, a, e).unwrap();
 }
 
@@ -284,7 +293,10 @@ fn single_network_mode_and_bad_configs() {
     let data = synthetic(300, 7);
     let config = TrainConfig { hidden: vec![32], batch_size: 64, epochs: 2, ..TrainConfig::single_network() };
     let model = train(&data, &config, &|_| {}).unwrap();
-    assert_eq!((model.member_count(), model.mode(), model.member_weights()), (1, EnsembleMode::SingleNetwork, &[1.0f32][..]));
+    assert_eq!(
+        (model.member_count(), model.mode(), model.member_weights()),
+        (1, EnsembleMode::SingleNetwork, &[1.0f32][..])
+    );
     let bad = TrainConfig { members: 2, ..config.clone() };
     assert!(matches!(train(&data, &bad, &|_| {}), Err(TrainError::Config { field: "members", .. })));
     let bad = TrainConfig { validation_fraction: 1.0, ..config.clone() };
@@ -335,8 +347,13 @@ fn rollout_loss_and_bootstrap_are_deterministic_and_kept_in_the_file() {
     let b = pool.install(|| train(&data, &config, &|_| {}).unwrap());
     let bytes = a.to_bytes().unwrap();
     assert!(bytes == b.to_bytes().unwrap(), "retraining with the rollout loss changed the model file");
-    for other in [TrainConfig { rollout_steps: 1, ..config.clone() }, TrainConfig { bootstrap: false, ..config.clone() }] {
-        assert!(train(&data, &other, &|_| {}).unwrap().to_bytes().unwrap() != bytes, "{other:?} trained the same model");
+    for other in
+        [TrainConfig { rollout_steps: 1, ..config.clone() }, TrainConfig { bootstrap: false, ..config.clone() }]
+    {
+        assert!(
+            train(&data, &other, &|_| {}).unwrap().to_bytes().unwrap() != bytes,
+            "{other:?} trained the same model"
+        );
     }
     let loaded = mb2c_model::Ensemble::from_bytes(&bytes).unwrap();
     assert_eq!((loaded.info().config.rollout_steps, loaded.info().config.bootstrap), (3, true));

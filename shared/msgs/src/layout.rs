@@ -121,7 +121,8 @@ impl Layout {
 
     /// Reads an action vector into existing setpoints (allocation-free; as many zones as both have).
     pub fn read_action_into<T: FlatValue>(&self, action: &[T], setpoints: &mut Setpoints) {
-        let pairs = action.chunks_exact(ACTION_VARIABLES.len()).zip(&mut setpoints.heating_c).zip(&mut setpoints.cooling_c);
+        let pairs =
+            action.chunks_exact(ACTION_VARIABLES.len()).zip(&mut setpoints.heating_c).zip(&mut setpoints.cooling_c);
         for ((pair, heating), cooling) in pairs {
             *heating = pair[0].to_f64();
             *cooling = pair[1].to_f64();
@@ -196,8 +197,20 @@ mod tests {
     fn state_and_action_round_trip() {
         let l = Layout::new(2);
         let zones = vec![
-            ZoneState { air_temperature_c: 21.0, relative_humidity_pct: 40.0, pmv: -0.3, heating_kwh: 1.0, cooling_kwh: 0.0 },
-            ZoneState { air_temperature_c: 23.0, relative_humidity_pct: 45.0, pmv: 0.2, heating_kwh: 0.0, cooling_kwh: 2.0 },
+            ZoneState {
+                air_temperature_c: 21.0,
+                relative_humidity_pct: 40.0,
+                pmv: -0.3,
+                heating_kwh: 1.0,
+                cooling_kwh: 0.0,
+            },
+            ZoneState {
+                air_temperature_c: 23.0,
+                relative_humidity_pct: 45.0,
+                pmv: 0.2,
+                heating_kwh: 0.0,
+                cooling_kwh: 2.0,
+            },
         ];
         let mut v = vec![0.0; l.state_dim()];
         l.write_state(&zones, &mut v);
@@ -213,8 +226,20 @@ mod tests {
     fn f32_vectors_are_the_f64_ones_rounded() {
         let l = Layout::new(2);
         let zones = vec![
-            ZoneState { air_temperature_c: 21.1, relative_humidity_pct: 40.3, pmv: -0.3, heating_kwh: 1.7, cooling_kwh: 0.0 },
-            ZoneState { air_temperature_c: 23.9, relative_humidity_pct: 45.1, pmv: 0.2, heating_kwh: 0.0, cooling_kwh: 2.1 },
+            ZoneState {
+                air_temperature_c: 21.1,
+                relative_humidity_pct: 40.3,
+                pmv: -0.3,
+                heating_kwh: 1.7,
+                cooling_kwh: 0.0,
+            },
+            ZoneState {
+                air_temperature_c: 23.9,
+                relative_humidity_pct: 45.1,
+                pmv: 0.2,
+                heating_kwh: 0.0,
+                cooling_kwh: 2.1,
+            },
         ];
         let step = EnvironmentStep {
             environment: Environment { outdoor_temperature_c: -3.3, wind_direction_deg: 271.7, ..Default::default() },

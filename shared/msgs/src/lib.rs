@@ -80,13 +80,7 @@ pub struct SetpointBounds {
 impl Default for SetpointBounds {
     /// Heating 65–72 °F, cooling 72–80 °F (the paper), 0.5 K minimum deadband.
     fn default() -> Self {
-        Self {
-            heating_min_c: 18.3,
-            heating_max_c: 22.2,
-            cooling_min_c: 22.2,
-            cooling_max_c: 26.7,
-            min_deadband_k: 0.5,
-        }
+        Self { heating_min_c: 18.3, heating_max_c: 22.2, cooling_min_c: 22.2, cooling_max_c: 26.7, min_deadband_k: 0.5 }
     }
 }
 
@@ -491,10 +485,7 @@ mod tests {
             b.validate(&Setpoints::uniform(4, 21.0, 24.0), 5),
             Err(SetpointError::ZoneCount { expected: 5, .. })
         ));
-        assert!(matches!(
-            b.validate(&Setpoints::uniform(5, 22.2, 22.3), 5),
-            Err(SetpointError::Deadband { .. })
-        ));
+        assert!(matches!(b.validate(&Setpoints::uniform(5, 22.2, 22.3), 5), Err(SetpointError::Deadband { .. })));
         let mut nan = Setpoints::uniform(5, 21.0, 24.0);
         nan.cooling_c[3] = f64::NAN;
         assert!(matches!(b.validate(&nan, 5), Err(SetpointError::CoolingOutOfBounds { zone: 3, .. })));

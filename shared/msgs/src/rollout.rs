@@ -106,10 +106,7 @@ impl RolloutLayout {
         self.samples * self.horizon * self.state_dim
     }
     /// (initial state, environment, actions) of a request payload.
-    pub fn split_request<'a>(
-        &self,
-        payload: &'a [f32],
-    ) -> Option<(&'a [f32], &'a [f32], &'a [f32])> {
+    pub fn split_request<'a>(&self, payload: &'a [f32]) -> Option<(&'a [f32], &'a [f32], &'a [f32])> {
         if payload.len() != self.request_len() {
             return None;
         }

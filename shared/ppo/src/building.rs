@@ -110,7 +110,10 @@ impl PolicyLayout {
             ));
         }
         if self.bounds != expected.bounds {
-            return Err(format!("the policy was trained for setpoint bounds {:?}, the building's are {:?}", self.bounds, expected.bounds));
+            return Err(format!(
+                "the policy was trained for setpoint bounds {:?}, the building's are {:?}",
+                self.bounds, expected.bounds
+            ));
         }
         if self.features.forecast_offsets != expected.features.forecast_offsets {
             return Err(format!(

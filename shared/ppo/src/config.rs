@@ -90,7 +90,12 @@ impl PpoConfig {
         positive("max_grad_norm", self.max_grad_norm as f64)?;
         positive("clip_observation", self.clip_observation as f64)?;
         positive("clip_reward", self.clip_reward as f64)?;
-        for (name, v) in [("n_steps", self.n_steps), ("n_envs", self.n_envs), ("batch_size", self.batch_size), ("n_epochs", self.n_epochs)] {
+        for (name, v) in [
+            ("n_steps", self.n_steps),
+            ("n_envs", self.n_envs),
+            ("batch_size", self.batch_size),
+            ("n_epochs", self.n_epochs),
+        ] {
             if v == 0 {
                 return Err(format!("ppo.{name} must be at least 1"));
             }

@@ -113,14 +113,28 @@ impl PolicyFile {
         let bad = |m: String| Err(PolicyFileError::Inconsistent(m));
         let features = &p.layout.features;
         if features.zones != p.layout.zone_names.len() || features.forecast_offsets.is_empty() {
-            return bad(format!("{} zone names for {} zones, {} forecast offsets", p.layout.zone_names.len(), features.zones, features.forecast_offsets.len()));
+            return bad(format!(
+                "{} zone names for {} zones, {} forecast offsets",
+                p.layout.zone_names.len(),
+                features.zones,
+                features.forecast_offsets.len()
+            ));
         }
-        if p.shape.hidden.len() > MAX_HIDDEN_LAYERS || p.shape.hidden.iter().any(|&w| w > MAX_WIDTH) || features.zones > MAX_WIDTH {
-            return bad(format!("network of hidden layers {:?} exceeds {MAX_HIDDEN_LAYERS} layers of {MAX_WIDTH}", p.shape.hidden));
+        if p.shape.hidden.len() > MAX_HIDDEN_LAYERS
+            || p.shape.hidden.iter().any(|&w| w > MAX_WIDTH)
+            || features.zones > MAX_WIDTH
+        {
+            return bad(format!(
+                "network of hidden layers {:?} exceeds {MAX_HIDDEN_LAYERS} layers of {MAX_WIDTH}",
+                p.shape.hidden
+            ));
         }
         let (od, ad) = (features.observation_dim(), features.action_dim());
         if p.shape.input != od || p.shape.output != ad {
-            return bad(format!("network {}→{} does not fit {od} observations and {ad} actions", p.shape.input, p.shape.output));
+            return bad(format!(
+                "network {}→{} does not fit {od} observations and {ad} actions",
+                p.shape.input, p.shape.output
+            ));
         }
         if p.log_std.len() != ad || p.observation_mean.len() != od || p.observation_var.len() != od {
             return bad(format!(
@@ -138,8 +152,9 @@ impl PolicyFile {
         }
         let count = p.shape.parameter_count();
         let len = p.actor.len();
-        let actor = Mlp::from_parameters(p.shape, p.actor)
-            .ok_or_else(|| PolicyFileError::Inconsistent(format!("the network has {len} parameters, its shape needs {count}")))?;
+        let actor = Mlp::from_parameters(p.shape, p.actor).ok_or_else(|| {
+            PolicyFileError::Inconsistent(format!("the network has {len} parameters, its shape needs {count}"))
+        })?;
         Ok(Self {
             layout: p.layout,
             actor,
@@ -166,7 +181,8 @@ impl PolicyFile {
     /// Reads the policy file at `path` for a building of `expected`'s layout; errors name the file.
     pub fn load_for(path: &Path, expected: &PolicyLayout) -> Result<Self, PolicyFileError> {
         let bytes = std::fs::read(path).map_err(|source| PolicyFileError::Io { path: path.to_path_buf(), source })?;
-        Self::from_bytes_for(&bytes, expected).map_err(|e| PolicyFileError::InFile { path: path.to_path_buf(), source: Box::new(e) })
+        Self::from_bytes_for(&bytes, expected)
+            .map_err(|e| PolicyFileError::InFile { path: path.to_path_buf(), source: Box::new(e) })
     }
 
     /// A controller's buffers for this policy.

@@ -6,7 +6,15 @@
 /// nothing is bootstrapped across it; a time-limit truncation has already added γ V(s_final) to
 /// r_t) and V_T = `last_value`, the value of the observation after the rollout. Returns the
 /// advantages in `advantages`; the value targets are `advantages + values`.
-pub fn gae(rewards: &[f64], values: &[f64], dones: &[bool], last_value: f64, gamma: f64, lambda: f64, advantages: &mut [f64]) {
+pub fn gae(
+    rewards: &[f64],
+    values: &[f64],
+    dones: &[bool],
+    last_value: f64,
+    gamma: f64,
+    lambda: f64,
+    advantages: &mut [f64],
+) {
     let t = rewards.len();
     assert!(values.len() == t && dones.len() == t && advantages.len() == t, "GAE: inputs of unequal length");
     let mut next_advantage = 0.0;

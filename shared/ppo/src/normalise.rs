@@ -82,7 +82,13 @@ pub struct ReturnScaler {
 
 impl ReturnScaler {
     pub fn new(envs: usize, gamma: f64, clip: f32) -> Self {
-        Self { returns: vec![0.0; envs], stats: RunningMeanStd::new(1), gamma, clip: clip as f64, batch: vec![0.0; envs] }
+        Self {
+            returns: vec![0.0; envs],
+            stats: RunningMeanStd::new(1),
+            gamma,
+            clip: clip as f64,
+            batch: vec![0.0; envs],
+        }
     }
 
     /// Scales one step's rewards of every environment in place; `ended[i]` restarts env i's return.

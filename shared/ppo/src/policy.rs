@@ -19,7 +19,13 @@ impl GaussianPolicy {
     /// Xavier-initialised networks; the action layer scaled by 0.01 so that the first mean action
     /// is near 0, the middle of the action space (SB3 uses orthogonal initialisation, gain 0.01 on
     /// that layer, for the same purpose).
-    pub fn new(observation_dim: usize, action_dim: usize, hidden: &[usize], log_std_init: f32, rng: &mut ChaCha8Rng) -> Self {
+    pub fn new(
+        observation_dim: usize,
+        action_dim: usize,
+        hidden: &[usize],
+        log_std_init: f32,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
         let mut actor = Mlp::xavier(MlpShape::new(observation_dim, hidden.to_vec(), action_dim), rng);
         actor.scale_output_layer(0.01);
         let critic = Mlp::xavier(MlpShape::new(observation_dim, hidden.to_vec(), 1), rng);

@@ -91,7 +91,8 @@ impl Ppo {
         let mut shuffle = ChaCha8Rng::seed_from_u64(config.seed);
         shuffle.set_stream(crate::SHUFFLE_STREAM);
         let policy = GaussianPolicy::new(observation_dim, action_dim, &config.hidden, config.log_std_init, &mut init);
-        let adam = AdamConfig { learning_rate: config.learning_rate, epsilon: config.adam_epsilon, ..AdamConfig::default() };
+        let adam =
+            AdamConfig { learning_rate: config.learning_rate, epsilon: config.adam_epsilon, ..AdamConfig::default() };
         let (n, t) = (config.n_envs, config.n_steps);
         let rows = n * t;
         let b = config.batch_size.min(rows);
@@ -162,7 +163,10 @@ impl Ppo {
         total_steps: u64,
         mut after: impl FnMut(&Self, &UpdateStats) -> Result<(), EnvError>,
     ) -> Result<(), EnvError> {
-        if envs.len() != self.config.n_envs || envs.observation_dim() != self.policy.observation_dim() || envs.action_dim() != self.policy.action_dim() {
+        if envs.len() != self.config.n_envs
+            || envs.observation_dim() != self.policy.observation_dim()
+            || envs.action_dim() != self.policy.action_dim()
+        {
             return Err(format!(
                 "{} environments of {} observations and {} actions; the trainer was built for {} of {} and {}",
                 envs.len(),
@@ -241,7 +245,12 @@ impl Ppo {
                 self.returns.scale(&mut s.rewards, &s.ended);
             }
             if envs.transitions.iter().any(|tr| tr.end == EpisodeEnd::Truncated) {
-                Self::normalise(&self.observation_stats, &self.config, &envs.final_observations, &mut s.final_normalised);
+                Self::normalise(
+                    &self.observation_stats,
+                    &self.config,
+                    &envs.final_observations,
+                    &mut s.final_normalised,
+                );
                 let final_values = self.policy.value(&s.final_normalised, n, &mut s.infer_critic);
                 for (i, tr) in envs.transitions.iter().enumerate() {
                     if tr.end == EpisodeEnd::Truncated {
@@ -373,7 +382,13 @@ impl Ppo {
         let max = cfg.max_grad_norm as f64;
         if norm > max {
             let scale = (max / (norm + 1e-6)) as f32;
-            for g in s.train_actor.gradient_mut().iter_mut().chain(s.train_critic.gradient_mut()).chain(s.d_log_std.iter_mut()) {
+            for g in s
+                .train_actor
+                .gradient_mut()
+                .iter_mut()
+                .chain(s.train_critic.gradient_mut())
+                .chain(s.d_log_std.iter_mut())
+            {
                 *g *= scale;
             }
         }

@@ -2,7 +2,9 @@
 
 use mb2c_model::Workspace;
 use mb2c_msgs::SetpointBounds;
-use mb2c_ppo::{Env, EnvError, EpisodeEnd, PolicyFile, PolicyFileError, PolicyLayout, Ppo, PpoConfig, Transition, VecEnv};
+use mb2c_ppo::{
+    Env, EnvError, EpisodeEnd, PolicyFile, PolicyFileError, PolicyLayout, Ppo, PpoConfig, Transition, VecEnv,
+};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -132,7 +134,12 @@ fn the_same_seed_gives_the_same_policy_bit_for_bit() {
 fn policy_file(zones: &[&str]) -> (PolicyLayout, PolicyFile) {
     let layout = PolicyLayout::new(zones.iter().map(|z| z.to_string()).collect(), SetpointBounds::default());
     let features = &layout.features;
-    let ppo = Ppo::new(PpoConfig { n_envs: 1, n_steps: 8, ..PpoConfig::default() }, features.observation_dim(), features.action_dim()).unwrap();
+    let ppo = Ppo::new(
+        PpoConfig { n_envs: 1, n_steps: 8, ..PpoConfig::default() },
+        features.observation_dim(),
+        features.action_dim(),
+    )
+    .unwrap();
     let file = PolicyFile::from_trainer(&ppo, layout.clone(), "test".into());
     (layout, file)
 }
@@ -169,7 +176,10 @@ fn the_policy_file_round_trips_and_refuses_what_does_not_fit() {
     let (four, _) = policy_file(&zones[..4]);
     let err = PolicyFile::from_bytes_for(&bytes, &four).unwrap_err();
     assert!(err.to_string().contains("zones"), "{err}");
-    let wider = PolicyLayout::new(layout.zone_names.clone(), SetpointBounds { heating_min_c: 15.0, ..SetpointBounds::default() });
+    let wider = PolicyLayout::new(
+        layout.zone_names.clone(),
+        SetpointBounds { heating_min_c: 15.0, ..SetpointBounds::default() },
+    );
     assert!(matches!(PolicyFile::from_bytes_for(&bytes, &wider), Err(PolicyFileError::Layout(_))));
 
     // A file whose network does not fit its own layout (written by hand, valid header).

@@ -11,11 +11,7 @@ use std::time::Instant;
 
 fn observation(step: u64) -> Observation {
     Observation {
-        stamp: Stamp {
-            run_id: "bench-run".into(),
-            step,
-            sim_time_s: step * 900,
-        },
+        stamp: Stamp { run_id: "bench-run".into(), step, sim_time_s: step * 900 },
         zones: (0..5)
             .map(|z| ZoneState {
                 air_temperature_c: 20.0 + (step % 97) as f64 * 0.05 + z as f64 * 0.3,
@@ -45,11 +41,7 @@ fn observation(step: u64) -> Observation {
 }
 
 fn run(messages: u64, background: bool, payloads: &[Vec<u8>], dir: &std::path::Path) -> (f64, f64) {
-    let path = dir.join(if background {
-        "bench-bg.mcap"
-    } else {
-        "bench.mcap"
-    });
+    let path = dir.join(if background { "bench-bg.mcap" } else { "bench.mcap" });
     let writer = RecordingWriter::create(&path, &RunMetadata::default()).unwrap();
     let start = Instant::now();
     let mut bytes = 0u64;
@@ -73,18 +65,14 @@ fn run(messages: u64, background: bool, payloads: &[Vec<u8>], dir: &std::path::P
     let seconds = start.elapsed().as_secs_f64();
     let file = std::fs::metadata(&path).unwrap().len();
     let _ = std::fs::remove_file(&path);
-    eprintln!(
-        "    {messages} messages, {bytes} payload bytes -> {file} bytes on disk in {seconds:.3} s"
-    );
+    eprintln!("    {messages} messages, {bytes} payload bytes -> {file} bytes on disk in {seconds:.3} s");
     (messages as f64 / seconds, bytes as f64 / seconds / 1e6)
 }
 
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
     let (messages, runs) = if full { (500_000, 5) } else { (2_000, 1) };
-    let payloads: Vec<Vec<u8>> = (0..1024)
-        .map(|s| mb2c_codec::encode(&observation(s)).unwrap())
-        .collect();
+    let payloads: Vec<Vec<u8>> = (0..1024).map(|s| mb2c_codec::encode(&observation(s)).unwrap()).collect();
     let dir = std::env::temp_dir().join(format!("mb2c-recording-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     println!(
@@ -92,9 +80,7 @@ fn main() {
         payloads[0].len()
     );
     for background in [false, true] {
-        let mut results: Vec<(f64, f64)> = (0..runs)
-            .map(|_| run(messages, background, &payloads, &dir))
-            .collect();
+        let mut results: Vec<(f64, f64)> = (0..runs).map(|_| run(messages, background, &payloads, &dir)).collect();
         results.sort_by(|a, b| a.0.total_cmp(&b.0));
         let median = results[results.len() / 2];
         println!(

@@ -65,10 +65,7 @@ fn csv_writer<W: std::io::Write>(out: W) -> ::csv::Writer<W> {
 /// Columns: `log_time_ns`, `publish_time_ns`, `sequence`, then the flattened message in the order
 /// fields first appear (later-appearing columns, e.g. an `Option` that becomes `Some`, are
 /// appended; rows lacking a column leave it empty). Returns the files with their row counts.
-pub fn export_csv(
-    path: impl AsRef<Path>,
-    dir: impl AsRef<Path>,
-) -> Result<Vec<(String, PathBuf, u64)>> {
+pub fn export_csv(path: impl AsRef<Path>, dir: impl AsRef<Path>) -> Result<Vec<(String, PathBuf, u64)>> {
     let recording = Recording::open(path.as_ref())?;
     let dir = dir.as_ref();
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
@@ -96,7 +93,8 @@ pub fn export_csv(
         let file = std::fs::File::create(&file_path).map_err(io_err(&file_path))?;
         let csv_err = |e: ::csv::Error| io_err(&file_path)(e.into());
         let mut out = csv_writer(file);
-        let header = ["log_time_ns", "publish_time_ns", "sequence"].into_iter().chain(columns.iter().map(String::as_str));
+        let header =
+            ["log_time_ns", "publish_time_ns", "sequence"].into_iter().chain(columns.iter().map(String::as_str));
         out.write_record(header).map_err(csv_err)?;
         let mut row = vec![String::new(); columns.len()];
         let mut rows = 0u64;
@@ -136,11 +134,7 @@ fn flatten_message(
         None => {
             return Err(RecordingError::Invalid {
                 path: recording.path().to_path_buf(),
-                reason: format!(
-                    "topic {:?}: unknown message type {:?}",
-                    message.topic(),
-                    message.type_name()
-                ),
+                reason: format!("topic {:?}: unknown message type {:?}", message.topic(), message.type_name()),
             });
         }
     };

@@ -129,13 +129,9 @@ pub fn export_foxglove(path: impl AsRef<Path>, out: impl AsRef<Path>) -> Result<
     let mut recorded: Vec<_> = recording.mcap_summary().channels.values().cloned().collect();
     recorded.sort_by_key(|c| c.id);
     for channel in recorded {
-        let count = summary
-            .topics
-            .iter()
-            .find(|t| format!("/{}", t.topic) == channel.topic)
-            .map_or(0, |t| t.message_count);
-        let Some(schema) = channel.schema.as_ref().filter(|_| channel.message_encoding == BINCODE_ENCODING)
-        else {
+        let count =
+            summary.topics.iter().find(|t| format!("/{}", t.topic) == channel.topic).map_or(0, |t| t.message_count);
+        let Some(schema) = channel.schema.as_ref().filter(|_| channel.message_encoding == BINCODE_ENCODING) else {
             skipped.push((channel.topic.clone(), count));
             continue;
         };
@@ -147,9 +143,7 @@ pub fn export_foxglove(path: impl AsRef<Path>, out: impl AsRef<Path>) -> Result<
         let mut metadata = channel.metadata.clone();
         metadata.insert("source_encoding".into(), channel.message_encoding.clone());
         metadata.remove("codec");
-        let id = writer
-            .add_channel(schema_id, &channel.topic, JSON_ENCODING, &metadata)
-            .map_err(mcap_err(out))?;
+        let id = writer.add_channel(schema_id, &channel.topic, JSON_ENCODING, &metadata).map_err(mcap_err(out))?;
         channels.insert(channel.id, (id, topics.len()));
         topics.push(FoxgloveTopic { topic: channel.topic.clone(), type_name: schema.name.clone(), messages: 0 });
     }
@@ -183,16 +177,13 @@ pub fn export_foxglove(path: impl AsRef<Path>, out: impl AsRef<Path>) -> Result<
             sequence: message.sequence,
             source,
         };
-        let unknown = || invalid(format!("topic {:?}: unknown message type {:?}", message.topic(), message.type_name()));
+        let unknown =
+            || invalid(format!("topic {:?}: unknown message type {:?}", message.topic(), message.type_name()));
         let stamp = decode_stamp(message.type_name(), &message.data).ok_or_else(unknown)?.map_err(decode_err)?;
         let value = decode_json(message.type_name(), &message.data).ok_or_else(unknown)?.map_err(decode_err)?;
         let time = simulated_unix_ns(epoch_year, stamp.sim_time_s);
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: message.sequence,
-            log_time: time,
-            publish_time: time,
-        };
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: message.sequence, log_time: time, publish_time: time };
         let data = serde_json::to_vec(&value).expect("a JSON value serialises");
         writer.write_to_known_channel(&header, &data).map_err(mcap_err(out))?;
         topics[topic_index].messages += 1;

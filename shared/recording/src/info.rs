@@ -44,11 +44,10 @@ impl Info {
     /// observation was recorded).
     pub fn period(&self) -> Option<(u64, u64, u64, u64)> {
         let pick = |t: &&TopicInfo| t.first_step.is_some();
-        let topics: Vec<&TopicInfo> =
-            match self.topics.iter().find(|t| t.topic == "obs").filter(pick) {
-                Some(obs) => vec![obs],
-                None => self.topics.iter().filter(pick).collect(),
-            };
+        let topics: Vec<&TopicInfo> = match self.topics.iter().find(|t| t.topic == "obs").filter(pick) {
+            Some(obs) => vec![obs],
+            None => self.topics.iter().filter(pick).collect(),
+        };
         Some((
             topics.iter().filter_map(|t| t.first_step).min()?,
             topics.iter().filter_map(|t| t.last_step).max()?,
@@ -115,11 +114,7 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info> {
         start_log_time_ns: summary.start_log_time,
         end_log_time_ns: summary.end_log_time,
         topics,
-        metadata: recording
-            .metadata()
-            .iter()
-            .map(|m| (m.name.clone(), m.metadata.clone()))
-            .collect(),
+        metadata: recording.metadata().iter().map(|m| (m.name.clone(), m.metadata.clone())).collect(),
     })
 }
 
@@ -134,11 +129,7 @@ impl fmt::Display for Info {
             self.attachments
         )?;
         let span = self.end_log_time_ns.saturating_sub(self.start_log_time_ns) as f64 / 1e9;
-        writeln!(
-            f,
-            "messages   {} over {span:.3} s of wall-clock time",
-            self.messages
-        )?;
+        writeln!(f, "messages   {} over {span:.3} s of wall-clock time", self.messages)?;
         if let Some((first, last, t0, t1)) = self.period() {
             writeln!(
                 f,
@@ -158,10 +149,7 @@ impl fmt::Display for Info {
                 (Some(a), Some(b)) => format!("{a}..={b}"),
                 _ => "-".into(),
             };
-            let version = t
-                .schema_version
-                .map(|v| v.to_string())
-                .unwrap_or_else(|| "-".into());
+            let version = t.schema_version.map(|v| v.to_string()).unwrap_or_else(|| "-".into());
             writeln!(
                 f,
                 "  {:<12} {:>9}  {:<28} {:<11} {:>7} {:>10}  {steps}",
@@ -175,12 +163,7 @@ impl fmt::Display for Info {
                 let shown = if v.contains('\n') || v.len() > 80 {
                     format!(
                         "{} … ({} bytes)",
-                        v.lines()
-                            .next()
-                            .unwrap_or("")
-                            .chars()
-                            .take(60)
-                            .collect::<String>(),
+                        v.lines().next().unwrap_or("").chars().take(60).collect::<String>(),
                         v.len()
                     )
                 } else {

@@ -85,11 +85,7 @@ pub enum RecordingError {
     #[error("{path}: {reason}")]
     Invalid { path: PathBuf, reason: String },
     #[error("{path}: topic {topic:?} is not recorded by this writer (known: {known})")]
-    UnknownTopic {
-        path: PathBuf,
-        topic: String,
-        known: String,
-    },
+    UnknownTopic { path: PathBuf, topic: String, known: String },
     #[error("the background writer of {path} stopped: {reason}")]
     WriterGone { path: PathBuf, reason: String },
 }
@@ -97,17 +93,11 @@ pub enum RecordingError {
 pub type Result<T, E = RecordingError> = std::result::Result<T, E>;
 
 pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RecordingError + '_ {
-    move |source| RecordingError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| RecordingError::Io { path: path.to_path_buf(), source }
 }
 
 pub(crate) fn mcap_err(path: &Path) -> impl FnOnce(mcap::McapError) -> RecordingError + '_ {
-    move |source| RecordingError::Mcap {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| RecordingError::Mcap { path: path.to_path_buf(), source }
 }
 
 /// Run-level context stored in the `mb2c.run` metadata record.
@@ -148,21 +138,14 @@ impl RunMetadata {
 
     /// Parses the record written by [`Self::to_map`]; `path` only names the file in errors.
     pub fn from_map(path: &Path, map: &BTreeMap<String, String>) -> Result<Self> {
-        let invalid = |reason: String| RecordingError::Invalid {
-            path: path.to_path_buf(),
-            reason,
-        };
+        let invalid = |reason: String| RecordingError::Invalid { path: path.to_path_buf(), reason };
         let get = |key: &str| {
-            map.get(key)
-                .cloned()
-                .ok_or_else(|| invalid(format!("{RUN_METADATA_NAME}: missing key {key:?}")))
+            map.get(key).cloned().ok_or_else(|| invalid(format!("{RUN_METADATA_NAME}: missing key {key:?}")))
         };
         let number = |key: &str| -> Result<u64> {
-            get(key)?.parse().map_err(|e| {
-                invalid(format!(
-                    "{RUN_METADATA_NAME}: key {key:?} is not an unsigned integer: {e}"
-                ))
-            })
+            get(key)?
+                .parse()
+                .map_err(|e| invalid(format!("{RUN_METADATA_NAME}: key {key:?} is not an unsigned integer: {e}")))
         };
         let mut crate_versions = BTreeMap::new();
         let mut extra = BTreeMap::new();

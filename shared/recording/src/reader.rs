@@ -1,12 +1,8 @@
 //! Reading finished recordings: metadata, summary, messages in log-time order (raw or typed).
 
-use crate::{
-    BINCODE_ENCODING, RUN_METADATA_NAME, RecordingError, Result, RunMetadata, io_err, mcap_err,
-};
+use crate::{BINCODE_ENCODING, RUN_METADATA_NAME, RecordingError, Result, RunMetadata, io_err, mcap_err};
 use mb2c_msgs::Message;
-use mcap::sans_io::indexed_reader::{
-    IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder,
-};
+use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -31,11 +27,7 @@ impl RawMessage {
     }
     /// Schema name (the message type), or "" for schema-less channels.
     pub fn type_name(&self) -> &str {
-        self.channel
-            .schema
-            .as_ref()
-            .map(|s| s.name.as_str())
-            .unwrap_or("")
+        self.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("")
     }
     pub fn message_encoding(&self) -> &str {
         &self.channel.message_encoding
@@ -76,10 +68,7 @@ pub struct Recording {
 
 impl std::fmt::Debug for Recording {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Recording")
-            .field("path", &self.path)
-            .field("bytes", &self.bytes.len())
-            .finish()
+        f.debug_struct("Recording").field("path", &self.path).field("bytes", &self.bytes.len()).finish()
     }
 }
 
@@ -118,12 +107,7 @@ impl Recording {
         for index in &summary.metadata_indexes {
             metadata.push(mcap::read::metadata(&bytes, index).map_err(mcap_err(&path))?);
         }
-        Ok(Self {
-            path,
-            bytes,
-            summary,
-            metadata,
-        })
+        Ok(Self { path, bytes, summary, metadata })
     }
 
     pub fn path(&self) -> &Path {
@@ -162,22 +146,11 @@ impl Recording {
             .into_iter()
             .map(|c| TopicSummary {
                 topic: c.topic.trim_start_matches('/').to_string(),
-                type_name: c
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default(),
+                type_name: c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
                 message_encoding: c.message_encoding.clone(),
-                schema_version: c
-                    .metadata
-                    .get("schema_version")
-                    .and_then(|v| v.parse().ok()),
+                schema_version: c.metadata.get("schema_version").and_then(|v| v.parse().ok()),
                 codec: c.metadata.get("codec").cloned(),
-                message_count: stats
-                    .channel_message_counts
-                    .get(&c.id)
-                    .copied()
-                    .unwrap_or(0),
+                message_count: stats.channel_message_counts.get(&c.id).copied().unwrap_or(0),
             })
             .collect();
         RecordingSummary {
@@ -198,13 +171,8 @@ impl Recording {
         if !topics.is_empty() {
             options = options.include_topics(topics.iter().map(|t| normalise_topic(t)));
         }
-        let reader = IndexedReader::new_with_options(&self.summary, options)
-            .map_err(mcap_err(&self.path))?;
-        Ok(RawMessages {
-            recording: self,
-            reader,
-            done: false,
-        })
+        let reader = IndexedReader::new_with_options(&self.summary, options).map_err(mcap_err(&self.path))?;
+        Ok(RawMessages { recording: self, reader, done: false })
     }
 
     /// Decoded messages of `M`'s topic, in log-time order. The channel's schema name and
@@ -215,15 +183,8 @@ impl Recording {
             if channel.topic != normalise_topic(M::TOPIC) {
                 continue;
             }
-            let invalid = |reason: String| RecordingError::Invalid {
-                path: self.path.clone(),
-                reason,
-            };
-            let type_name = channel
-                .schema
-                .as_ref()
-                .map(|s| s.name.as_str())
-                .unwrap_or("");
+            let invalid = |reason: String| RecordingError::Invalid { path: self.path.clone(), reason };
+            let type_name = channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or("");
             if type_name != M::TYPE_NAME || channel.message_encoding != BINCODE_ENCODING {
                 return Err(invalid(format!(
                     "topic {:?} holds {type_name:?} as {:?}, not {} as {BINCODE_ENCODING}",
@@ -232,11 +193,7 @@ impl Recording {
                     M::TYPE_NAME
                 )));
             }
-            let version = channel
-                .metadata
-                .get("schema_version")
-                .map(String::as_str)
-                .unwrap_or("?");
+            let version = channel.metadata.get("schema_version").map(String::as_str).unwrap_or("?");
             if version != M::SCHEMA_VERSION.to_string() {
                 return Err(invalid(format!(
                     "topic {:?} was recorded with schema version {version}, this build reads version {}",
@@ -245,10 +202,7 @@ impl Recording {
                 )));
             }
         }
-        Ok(Messages {
-            raw: self.raw_messages(&[M::TOPIC])?,
-            _message: PhantomData,
-        })
+        Ok(Messages { raw: self.raw_messages(&[M::TOPIC])?, _message: PhantomData })
     }
 }
 
@@ -282,16 +236,11 @@ impl Iterator for RawMessages<'_> {
                 IndexedReadEvent::ReadChunkRequest { offset, length } => {
                     let bytes = &self.recording.bytes;
                     let start = offset as usize;
-                    let Some(chunk) = start
-                        .checked_add(length)
-                        .and_then(|end| bytes.get(start..end))
-                    else {
+                    let Some(chunk) = start.checked_add(length).and_then(|end| bytes.get(start..end)) else {
                         self.done = true;
                         return Some(Err(RecordingError::Invalid {
                             path: path.clone(),
-                            reason: format!(
-                                "chunk index points outside the file (offset {offset}, length {length})"
-                            ),
+                            reason: format!("chunk index points outside the file (offset {offset}, length {length})"),
                         }));
                     };
                     if let Err(e) = self.reader.insert_chunk_record_data(offset, chunk) {
@@ -300,8 +249,7 @@ impl Iterator for RawMessages<'_> {
                     }
                 }
                 IndexedReadEvent::Message { header, data } => {
-                    let Some(channel) = self.recording.summary.channels.get(&header.channel_id)
-                    else {
+                    let Some(channel) = self.recording.summary.channels.get(&header.channel_id) else {
                         self.done = true;
                         return Some(Err(RecordingError::Invalid {
                             path: path.clone(),

@@ -52,21 +52,13 @@ impl std::fmt::Display for RecoveryReport {
             "input:  {} ({} bytes, {})",
             self.input.display(),
             self.input_bytes,
-            if self.input_complete {
-                "complete"
-            } else {
-                "incomplete"
-            }
+            if self.input_complete { "complete" } else { "incomplete" }
         )?;
         if let Some(reason) = &self.damage {
             writeln!(f, "        damaged: {reason}")?;
         }
         if let Some(reason) = &self.stopped_early {
-            writeln!(
-                f,
-                "        stopped after reading {} bytes: {reason}",
-                self.bytes_read
-            )?;
+            writeln!(f, "        stopped after reading {} bytes: {reason}", self.bytes_read)?;
         }
         writeln!(f, "output: {}", self.output.display())?;
         writeln!(
@@ -89,10 +81,7 @@ impl std::fmt::Display for RecoveryReport {
 /// a chunk counts only if it is complete and its CRC matches — and writes everything readable to
 /// `output` as a valid, finished recording (fresh indexes and statistics). Works on finished files
 /// too (then it is a verified copy).
-pub fn check_and_recover(
-    input: impl AsRef<Path>,
-    output: impl AsRef<Path>,
-) -> Result<RecoveryReport> {
+pub fn check_and_recover(input: impl AsRef<Path>, output: impl AsRef<Path>) -> Result<RecoveryReport> {
     let input = input.as_ref();
     let output = output.as_ref();
     if input == output {
@@ -116,12 +105,7 @@ pub fn check_and_recover(
         schemas: HashMap::new(),
         channels: HashMap::new(),
         footer_seen: false,
-        report: RecoveryReport {
-            input: input.into(),
-            output: output.into(),
-            input_bytes,
-            ..Default::default()
-        },
+        report: RecoveryReport { input: input.into(), output: output.into(), input_bytes, ..Default::default() },
     };
     // A partial chunk must not yield anything: validate each chunk before reading from it.
     let options = LinearReaderOptions::default()
@@ -156,9 +140,8 @@ pub fn check_and_recover(
                 let record = match mcap::parse_record(opcode, data) {
                     Ok(record) => record,
                     Err(e) => {
-                        salvage.report.stopped_early = Some(format!(
-                            "record with opcode {opcode:#04x} does not parse: {e}"
-                        ));
+                        salvage.report.stopped_early =
+                            Some(format!("record with opcode {opcode:#04x} does not parse: {e}"));
                         break;
                     }
                 };
@@ -169,8 +152,7 @@ pub fn check_and_recover(
     let Salvage { mut writer, mut report, footer_seen, .. } = salvage;
     report.bytes_read = consumed;
     if !footer_seen && report.stopped_early.is_none() {
-        report.stopped_early =
-            Some("the file ends without a footer (its writer did not finish)".into());
+        report.stopped_early = Some("the file ends without a footer (its writer did not finish)".into());
     }
     if footer_seen && report.stopped_early.is_none() {
         match verify(input, report.messages) {
@@ -208,33 +190,18 @@ impl Salvage {
             }
             Record::Channel(channel) => {
                 // Schema 0 = no schema; an unknown schema id means the schema record was lost.
-                let schema_id = if channel.schema_id == 0 {
-                    Some(0)
-                } else {
-                    self.schemas.get(&channel.schema_id).copied()
-                };
+                let schema_id =
+                    if channel.schema_id == 0 { Some(0) } else { self.schemas.get(&channel.schema_id).copied() };
                 if let Some(schema_id) = schema_id {
-                    let id = writer.add_channel(
-                        schema_id,
-                        &channel.topic,
-                        &channel.message_encoding,
-                        &channel.metadata,
-                    )?;
-                    self.channels.insert(
-                        channel.id,
-                        (id, channel.topic.trim_start_matches('/').to_string()),
-                    );
+                    let id =
+                        writer.add_channel(schema_id, &channel.topic, &channel.message_encoding, &channel.metadata)?;
+                    self.channels.insert(channel.id, (id, channel.topic.trim_start_matches('/').to_string()));
                 }
             }
             Record::Message { header, data } => {
                 if let Some((id, topic)) = self.channels.get(&header.channel_id) {
-                    writer.write_to_known_channel(
-                        &mcap::records::MessageHeader {
-                            channel_id: *id,
-                            ..header
-                        },
-                        &data,
-                    )?;
+                    writer
+                        .write_to_known_channel(&mcap::records::MessageHeader { channel_id: *id, ..header }, &data)?;
                     report.messages += 1;
                     let t = report.per_topic.entry(topic.clone()).or_default();
                     if t.messages == 0 {
@@ -243,8 +210,7 @@ impl Salvage {
                     t.messages += 1;
                     t.first_log_time = t.first_log_time.min(header.log_time);
                     t.last_log_time = t.last_log_time.max(header.log_time);
-                    report.intact_until_log_time =
-                        report.intact_until_log_time.max(header.log_time);
+                    report.intact_until_log_time = report.intact_until_log_time.max(header.log_time);
                 }
             }
             Record::Metadata(metadata) => {

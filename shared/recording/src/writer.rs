@@ -2,8 +2,8 @@
 //! thread behind a bounded queue, so that disk stalls never stall the bus reader directly).
 
 use crate::{
-    BINCODE_ENCODING, F32_ENCODING, FLUSH_INTERVAL, PROFILE, RUN_METADATA_NAME, RecordingError,
-    Result, RunMetadata, SCHEMA_ENCODING, io_err, mcap_err,
+    BINCODE_ENCODING, F32_ENCODING, FLUSH_INTERVAL, PROFILE, RUN_METADATA_NAME, RecordingError, Result, RunMetadata,
+    SCHEMA_ENCODING, io_err, mcap_err,
 };
 use mb2c_msgs::Message;
 use std::borrow::Cow;
@@ -45,10 +45,7 @@ pub struct RecordingWriter {
 
 impl std::fmt::Debug for RecordingWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RecordingWriter")
-            .field("path", &self.path)
-            .field("stats", &self.stats)
-            .finish()
+        f.debug_struct("RecordingWriter").field("path", &self.path).field("stats", &self.stats).finish()
     }
 }
 
@@ -101,10 +98,7 @@ impl RecordingWriter {
             return Err(mcap_err(&path)(e));
         }
         writer
-            .write_metadata(&mcap::records::Metadata {
-                name: RUN_METADATA_NAME.into(),
-                metadata: run.to_map(),
-            })
+            .write_metadata(&mcap::records::Metadata { name: RUN_METADATA_NAME.into(), metadata: run.to_map() })
             .map_err(mcap_err(&path))?;
         // Make the header, schemas and run metadata durable right away.
         writer.flush().map_err(mcap_err(&path))?;
@@ -129,24 +123,14 @@ impl RecordingWriter {
 
     /// Adds a channel of raw little-endian `f32` arrays (`x-f32le`, no schema) for a batch topic
     /// recorded in full; `metadata` should describe the shape/layout (e.g. `shape=K,H,S`).
-    pub fn add_f32_topic(
-        &mut self,
-        topic: &str,
-        metadata: &BTreeMap<String, String>,
-    ) -> Result<()> {
+    pub fn add_f32_topic(&mut self, topic: &str, metadata: &BTreeMap<String, String>) -> Result<()> {
         let mut metadata = metadata.clone();
         metadata.insert("dtype".into(), "f32".into());
         metadata.insert("byte_order".into(), "little-endian".into());
-        metadata.insert(
-            "iceoryx2.service".into(),
-            topic.trim_start_matches('/').into(),
-        );
-        let id = self
-            .writer
-            .add_channel(0, &mcap_topic(topic), F32_ENCODING, &metadata)
-            .map_err(mcap_err(&self.path))?;
-        self.channels
-            .insert(topic.trim_start_matches('/').to_string(), id);
+        metadata.insert("iceoryx2.service".into(), topic.trim_start_matches('/').into());
+        let id =
+            self.writer.add_channel(0, &mcap_topic(topic), F32_ENCODING, &metadata).map_err(mcap_err(&self.path))?;
+        self.channels.insert(topic.trim_start_matches('/').to_string(), id);
         Ok(())
     }
 
@@ -154,11 +138,7 @@ impl RecordingWriter {
         self.channels.get(topic).copied().ok_or_else(|| {
             let mut known: Vec<&str> = self.channels.keys().map(String::as_str).collect();
             known.sort_unstable();
-            RecordingError::UnknownTopic {
-                path: self.path.clone(),
-                topic: topic.into(),
-                known: known.join(", "),
-            }
+            RecordingError::UnknownTopic { path: self.path.clone(), topic: topic.into(), known: known.join(", ") }
         })
     }
 
@@ -180,9 +160,7 @@ impl RecordingWriter {
             log_time: log_time_ns,
             publish_time: publish_time_ns,
         };
-        self.writer
-            .write_to_known_channel(&header, data)
-            .map_err(mcap_err(&self.path))?;
+        self.writer.write_to_known_channel(&header, data).map_err(mcap_err(&self.path))?;
         self.unflushed = true;
         self.stats.messages += 1;
         self.stats.payload_bytes += data.len() as u64;
@@ -235,13 +213,7 @@ impl RecordingWriter {
     }
 
     /// Stores a file (config, model) as an MCAP attachment. Closes the current chunk.
-    pub fn attach(
-        &mut self,
-        name: &str,
-        media_type: &str,
-        data: &[u8],
-        time_ns: u64,
-    ) -> Result<()> {
+    pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8], time_ns: u64) -> Result<()> {
         self.writer
             .attach(&mcap::Attachment {
                 log_time: time_ns,
@@ -272,11 +244,7 @@ impl RecordingWriter {
     }
 
     pub(crate) fn until_flush_due(&self) -> std::time::Duration {
-        if self.unflushed {
-            FLUSH_INTERVAL.saturating_sub(self.last_flush.elapsed())
-        } else {
-            FLUSH_INTERVAL
-        }
+        if self.unflushed { FLUSH_INTERVAL.saturating_sub(self.last_flush.elapsed()) } else { FLUSH_INTERVAL }
     }
 
     /// Writes the summary section (indexes, statistics) and the footer.
@@ -287,13 +255,7 @@ impl RecordingWriter {
 }
 
 enum Command {
-    Message {
-        topic: &'static str,
-        sequence: u64,
-        publish_time_ns: u64,
-        log_time_ns: u64,
-        data: Vec<u8>,
-    },
+    Message { topic: &'static str, sequence: u64, publish_time_ns: u64, log_time_ns: u64, data: Vec<u8> },
     Flush,
 }
 
@@ -319,9 +281,7 @@ pub struct BackgroundWriter {
 
 impl std::fmt::Debug for BackgroundWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BackgroundWriter")
-            .field("path", &self.path)
-            .finish()
+        f.debug_struct("BackgroundWriter").field("path", &self.path).finish()
     }
 }
 
@@ -336,13 +296,7 @@ impl BackgroundWriter {
             .name("mcap-writer".into())
             .spawn(move || run_writer(writer, rx, recycle_tx))
             .map_err(io_err(&path))?;
-        Ok(Self {
-            path,
-            tx: Some(tx),
-            recycled,
-            thread: Some(thread),
-            queue_full_waits: 0,
-        })
+        Ok(Self { path, tx: Some(tx), recycled, thread: Some(thread), queue_full_waits: 0 })
     }
 
     /// Queues one message (the bytes are copied into a recycled buffer). Blocks while the queue
@@ -358,13 +312,7 @@ impl BackgroundWriter {
         let mut buffer = self.recycled.try_recv().unwrap_or_default();
         buffer.clear();
         buffer.extend_from_slice(data);
-        self.send(Command::Message {
-            topic,
-            sequence,
-            publish_time_ns,
-            log_time_ns,
-            data: buffer,
-        })
+        self.send(Command::Message { topic, sequence, publish_time_ns, log_time_ns, data: buffer })
     }
 
     /// Asks the thread to close the current chunk now.
@@ -392,10 +340,7 @@ impl BackgroundWriter {
     }
 
     fn gone(&self, reason: String) -> RecordingError {
-        RecordingError::WriterGone {
-            path: self.path.clone(),
-            reason,
-        }
+        RecordingError::WriterGone { path: self.path.clone(), reason }
     }
 
     /// The thread ended early: report its error.
@@ -414,13 +359,8 @@ impl BackgroundWriter {
         let Some(thread) = self.thread.take() else {
             return Err(self.gone("already finished".into()));
         };
-        let writer = thread
-            .join()
-            .map_err(|_| self.gone("the writer thread panicked".into()))??;
-        Ok(BackgroundWriterStats {
-            writer,
-            queue_full_waits: self.queue_full_waits,
-        })
+        let writer = thread.join().map_err(|_| self.gone("the writer thread panicked".into()))??;
+        Ok(BackgroundWriterStats { writer, queue_full_waits: self.queue_full_waits })
     }
 }
 
@@ -436,20 +376,10 @@ impl Drop for BackgroundWriter {
     }
 }
 
-fn run_writer(
-    mut writer: RecordingWriter,
-    rx: Receiver<Command>,
-    recycle: SyncSender<Vec<u8>>,
-) -> Result<WriterStats> {
+fn run_writer(mut writer: RecordingWriter, rx: Receiver<Command>, recycle: SyncSender<Vec<u8>>) -> Result<WriterStats> {
     loop {
         match rx.recv_timeout(writer.until_flush_due()) {
-            Ok(Command::Message {
-                topic,
-                sequence,
-                publish_time_ns,
-                log_time_ns,
-                data,
-            }) => {
+            Ok(Command::Message { topic, sequence, publish_time_ns, log_time_ns, data }) => {
                 writer.write_raw(topic, sequence, publish_time_ns, log_time_ns, &data)?;
                 // Hand the buffer back; if the pool is full it is simply freed.
                 let _ = recycle.try_send(data);

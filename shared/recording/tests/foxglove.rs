@@ -194,11 +194,13 @@ fn decode_and_validate(path: &Path) -> Decoded {
         let validator = validators.entry(channel.topic.clone()).or_insert_with(|| {
             let json: Value = serde_json::from_slice(&schema.data).unwrap();
             schemas.insert(channel.topic.clone(), json.clone());
-            jsonschema::validator_for(&json).unwrap_or_else(|e| panic!("{}: schema does not compile: {e}", channel.topic))
+            jsonschema::validator_for(&json)
+                .unwrap_or_else(|e| panic!("{}: schema does not compile: {e}", channel.topic))
         });
         let value: Value = serde_json::from_slice(&message.data)
             .unwrap_or_else(|e| panic!("{} seq {}: not JSON: {e}", channel.topic, message.sequence));
-        let errors: Vec<String> = validator.iter_errors(&value).map(|e| format!("{} at {}", e, e.instance_path())).collect();
+        let errors: Vec<String> =
+            validator.iter_errors(&value).map(|e| format!("{} at {}", e, e.instance_path())).collect();
         assert!(errors.is_empty(), "{} seq {}: {errors:?}", channel.topic, message.sequence);
         assert_eq!(message.log_time, message.publish_time);
         messages.entry(channel.topic.clone()).or_default().push((message.log_time, value));
@@ -218,7 +220,8 @@ fn every_exported_message_validates_against_its_channel_schema() {
     let total: usize = decoded.messages.values().map(Vec::len).sum();
     assert_eq!(total as u64, export.messages);
     assert_eq!(export.messages, 2 + 4 * 6 + 2 + 2, "every bincode message, no f32 batch");
-    for topic in ["/building", "/obs", "/forecast", "/action", "/plan", "/weights", "/prediction", "/model", "/episode"] {
+    for topic in ["/building", "/obs", "/forecast", "/action", "/plan", "/weights", "/prediction", "/model", "/episode"]
+    {
         assert!(decoded.messages.contains_key(topic), "{topic} missing");
     }
 
@@ -248,11 +251,8 @@ fn every_exported_message_validates_against_its_channel_schema() {
     // The run metadata is carried over.
     let bytes = std::fs::read(&out).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let names: Vec<String> = summary
-        .metadata_indexes
-        .iter()
-        .map(|i| mcap::read::metadata(&bytes, i).unwrap().name)
-        .collect();
+    let names: Vec<String> =
+        summary.metadata_indexes.iter().map(|i| mcap::read::metadata(&bytes, i).unwrap().name).collect();
     assert_eq!(names, [RUN_METADATA_NAME, FOXGLOVE_METADATA_NAME]);
     assert!(decoded.schemas.contains_key("/obs"));
 }
@@ -340,7 +340,8 @@ fn the_shipped_layouts_plots_show_exported_numbers() {
         for path in config["paths"].as_array().unwrap() {
             assert_eq!(path["timestampMethod"], "receiveTime", "{id}: plotted on the (simulated) log time");
             let value = path["value"].as_str().unwrap();
-            let found = resolve(&decoded.messages, value).unwrap_or_else(|| panic!("{id}: {value} is not in the export"));
+            let found =
+                resolve(&decoded.messages, value).unwrap_or_else(|| panic!("{id}: {value} is not in the export"));
             assert!(found.is_number(), "{id}: {value} is {found}, not a number");
             plotted += 1;
         }

@@ -43,11 +43,7 @@ fn run() -> RunMetadata {
 }
 
 fn stamp(step: u64) -> Stamp {
-    Stamp {
-        run_id: "run-7".into(),
-        step,
-        sim_time_s: step * 900,
-    }
+    Stamp { run_id: "run-7".into(), step, sim_time_s: step * 900 }
 }
 
 fn observation(step: u64) -> Observation {
@@ -63,10 +59,7 @@ fn observation(step: u64) -> Observation {
             })
             .collect(),
         environment: EnvironmentStep {
-            environment: Environment {
-                outdoor_temperature_c: -2.5,
-                ..Default::default()
-            },
+            environment: Environment { outdoor_temperature_c: -2.5, ..Default::default() },
             occupied: vec![step.is_multiple_of(2); 5],
         },
         occupants: vec![2.0; 5],
@@ -77,11 +70,7 @@ fn observation(step: u64) -> Observation {
 }
 
 fn action(step: u64) -> Action {
-    Action {
-        stamp: stamp(step),
-        setpoints: Setpoints::uniform(5, 20.5, 24.0),
-        controller: "rule-based, v1".into(),
-    }
+    Action { stamp: stamp(step), setpoints: Setpoints::uniform(5, 20.5, 24.0), controller: "rule-based, v1".into() }
 }
 
 const T0: u64 = 1_700_000_000_000_000_000;
@@ -90,20 +79,8 @@ const T0: u64 = 1_700_000_000_000_000_000;
 fn write_run(path: &std::path::Path, steps: u64, flush_every: u64) -> RecordingWriter {
     let mut w = RecordingWriter::create(path, &run()).unwrap();
     for step in 0..steps {
-        w.write(
-            &observation(step),
-            step,
-            T0 + step * 1000,
-            T0 + step * 1000 + 10,
-        )
-        .unwrap();
-        w.write(
-            &action(step),
-            step,
-            T0 + step * 1000 + 500,
-            T0 + step * 1000 + 510,
-        )
-        .unwrap();
+        w.write(&observation(step), step, T0 + step * 1000, T0 + step * 1000 + 10).unwrap();
+        w.write(&action(step), step, T0 + step * 1000 + 500, T0 + step * 1000 + 510).unwrap();
         if (step + 1) % flush_every == 0 {
             w.flush().unwrap();
         }
@@ -128,39 +105,20 @@ fn write_read_round_trip() {
     assert_eq!(obs_topic.type_name, Observation::TYPE_NAME);
     assert_eq!(obs_topic.message_encoding, BINCODE_ENCODING);
     assert_eq!(obs_topic.codec.as_deref(), Some(mb2c_codec::CODEC_ID));
-    assert_eq!(
-        (obs_topic.schema_version, obs_topic.message_count),
-        (Some(1), 30)
-    );
+    assert_eq!((obs_topic.schema_version, obs_topic.message_count), (Some(1), 30));
     // Every message type has its channel, with the JSON Schema as its schema.
     assert_eq!(summary.topics.len(), MESSAGE_TOPICS.len());
-    let channel = rec
-        .mcap_summary()
-        .channels
-        .values()
-        .find(|c| c.topic == "/obs")
-        .unwrap();
+    let channel = rec.mcap_summary().channels.values().find(|c| c.topic == "/obs").unwrap();
     let schema = channel.schema.as_ref().unwrap();
-    assert_eq!(
-        (schema.name.as_str(), schema.encoding.as_str()),
-        (Observation::TYPE_NAME, SCHEMA_ENCODING)
-    );
+    assert_eq!((schema.name.as_str(), schema.encoding.as_str()), (Observation::TYPE_NAME, SCHEMA_ENCODING));
     assert_eq!(&schema.data[..], json_schema::<Observation>().as_bytes());
     assert_eq!(summary.start_log_time, T0 + 10);
 
-    let observations: Vec<_> = rec
-        .messages::<Observation>()
-        .unwrap()
-        .map(Result::unwrap)
-        .collect();
+    let observations: Vec<_> = rec.messages::<Observation>().unwrap().map(Result::unwrap).collect();
     assert_eq!(observations.len(), 30);
     for (i, (raw, obs)) in observations.iter().enumerate() {
         assert_eq!(obs, &observation(i as u64));
-        assert_eq!(
-            raw.data,
-            mb2c_codec::encode(&observation(i as u64)).unwrap(),
-            "exact bus bytes"
-        );
+        assert_eq!(raw.data, mb2c_codec::encode(&observation(i as u64)).unwrap(), "exact bus bytes");
         assert_eq!(
             (raw.sequence, raw.publish_time, raw.log_time),
             (i as u32, T0 + i as u64 * 1000, T0 + i as u64 * 1000 + 10)
@@ -179,40 +137,18 @@ fn f32_topics_and_attachments_round_trip() {
     let dir = TempDir::new();
     let path = dir.path("f32.mcap");
     let mut w = RecordingWriter::create(&path, &run()).unwrap();
-    w.add_f32_topic(
-        "rollout/response",
-        &BTreeMap::from([("layout".into(), "K,H,S".into())]),
-    )
-    .unwrap();
+    w.add_f32_topic("rollout/response", &BTreeMap::from([("layout".into(), "K,H,S".into())])).unwrap();
     let values: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5).collect();
-    w.write_f32("rollout/response", 3, T0, T0 + 1, &values)
-        .unwrap();
-    w.attach(
-        "config/scenario.toml",
-        "application/toml",
-        b"[episode]\n",
-        T0,
-    )
-    .unwrap();
-    assert!(matches!(
-        w.write_raw("nope", 0, 0, 0, b"x"),
-        Err(RecordingError::UnknownTopic { .. })
-    ));
+    w.write_f32("rollout/response", 3, T0, T0 + 1, &values).unwrap();
+    w.attach("config/scenario.toml", "application/toml", b"[episode]\n", T0).unwrap();
+    assert!(matches!(w.write_raw("nope", 0, 0, 0, b"x"), Err(RecordingError::UnknownTopic { .. })));
     w.finish().unwrap();
     let rec = Recording::open(&path).unwrap();
-    let msgs: Vec<_> = rec
-        .raw_messages(&["rollout/response"])
-        .unwrap()
-        .map(Result::unwrap)
-        .collect();
+    let msgs: Vec<_> = rec.raw_messages(&["rollout/response"]).unwrap().map(Result::unwrap).collect();
     assert_eq!(msgs.len(), 1);
     assert_eq!(msgs[0].message_encoding(), F32_ENCODING);
     assert_eq!(msgs[0].channel.metadata["layout"], "K,H,S");
-    let back: Vec<f32> = msgs[0]
-        .data
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-        .collect();
+    let back: Vec<f32> = msgs[0].data.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
     assert_eq!(back, values);
     assert_eq!(rec.summary().attachment_count, 1);
 }
@@ -223,17 +159,13 @@ fn decode_error_names_file_topic_and_sequence() {
     let path = dir.path("bad.mcap");
     let mut w = RecordingWriter::create(&path, &run()).unwrap();
     w.write(&observation(0), 0, T0, T0).unwrap();
-    w.write_raw("obs", 5, T0 + 1, T0 + 1, &[0xff, 0x01])
-        .unwrap();
+    w.write_raw("obs", 5, T0 + 1, T0 + 1, &[0xff, 0x01]).unwrap();
     w.finish().unwrap();
     let rec = Recording::open(&path).unwrap();
     let results: Vec<_> = rec.messages::<Observation>().unwrap().collect();
     assert!(results[0].is_ok());
     let text = results[1].as_ref().unwrap_err().to_string();
-    assert!(
-        text.contains("bad.mcap") && text.contains("\"obs\"") && text.contains("sequence 5"),
-        "{text}"
-    );
+    assert!(text.contains("bad.mcap") && text.contains("\"obs\"") && text.contains("sequence 5"), "{text}");
 }
 
 /// (end offset, last log time) of every chunk of `path`, by offset.
@@ -255,12 +187,8 @@ fn truncated_files_recover_every_complete_chunk() {
     let full = dir.path("full.mcap");
     write_run(&full, 40, 5).finish().unwrap();
     let bytes = std::fs::read(&full).unwrap();
-    let log_times: Vec<u64> = Recording::open(&full)
-        .unwrap()
-        .raw_messages(&[])
-        .unwrap()
-        .map(|m| m.unwrap().log_time)
-        .collect();
+    let log_times: Vec<u64> =
+        Recording::open(&full).unwrap().raw_messages(&[]).unwrap().map(|m| m.unwrap().log_time).collect();
     assert_eq!(log_times.len(), 80);
     let ends = chunk_ends(&full);
     assert!(ends.len() >= 8, "{ends:?}");
@@ -276,42 +204,23 @@ fn truncated_files_recover_every_complete_chunk() {
         let out = dir.path("cut.recovered.mcap");
         let report = check_and_recover(&truncated, &out).unwrap();
         // Exactly the messages of the chunks that end before the cut.
-        let complete_until = ends
-            .iter()
-            .filter(|(end, _)| *end <= cut)
-            .map(|&(_, t)| t)
-            .max()
-            .unwrap_or(0);
+        let complete_until = ends.iter().filter(|(end, _)| *end <= cut).map(|&(_, t)| t).max().unwrap_or(0);
         let expected = log_times.iter().filter(|&&t| t <= complete_until).count() as u64;
         if cut < data_end {
             assert_eq!(report.messages, expected, "cut at {cut}: {report}");
             assert!(!report.input_complete && report.stopped_early.is_some());
         } else {
-            assert_eq!(
-                report.messages, 80,
-                "cut at {cut} (summary section): {report}"
-            );
+            assert_eq!(report.messages, 80, "cut at {cut} (summary section): {report}");
         }
         // The output is a valid, finished recording with exactly those messages, in order.
         let rec = Recording::open(&out).unwrap();
         assert_eq!(rec.summary().message_count, report.messages);
-        let steps: Vec<u64> = rec
-            .messages::<Observation>()
-            .unwrap()
-            .map(|m| m.unwrap().1.stamp.step)
-            .collect();
-        assert_eq!(
-            steps,
-            (0..report.messages / 2).collect::<Vec<_>>(),
-            "cut at {cut}"
-        );
+        let steps: Vec<u64> = rec.messages::<Observation>().unwrap().map(|m| m.unwrap().1.stamp.step).collect();
+        assert_eq!(steps, (0..report.messages / 2).collect::<Vec<_>>(), "cut at {cut}");
         if report.messages > 0 {
             assert_eq!(rec.run_metadata().unwrap().unwrap(), run(), "cut at {cut}");
             assert_eq!(report.per_topic["obs"].messages, report.messages / 2);
-            assert_eq!(
-                report.intact_until_log_time,
-                complete_until.max(report.intact_until_log_time)
-            );
+            assert_eq!(report.intact_until_log_time, complete_until.max(report.intact_until_log_time));
         }
     }
 }
@@ -322,16 +231,10 @@ fn finished_file_recovers_completely() {
     let full = dir.path("full.mcap");
     write_run(&full, 12, 5).finish().unwrap();
     let report = check_and_recover(&full, dir.path("copy.mcap")).unwrap();
-    assert!(
-        report.input_complete && report.stopped_early.is_none(),
-        "{report}"
-    );
+    assert!(report.input_complete && report.stopped_early.is_none(), "{report}");
     assert_eq!((report.messages, report.metadata_records), (24, 1));
     assert_eq!(report.intact_until_log_time, T0 + 11 * 1000 + 510);
-    assert!(
-        check_and_recover(&full, &full).is_err(),
-        "refuses to overwrite its input"
-    );
+    assert!(check_and_recover(&full, &full).is_err(), "refuses to overwrite its input");
 }
 
 /// Whether the reader (what `info`, `export` and `train` use) reads every message of `path`.
@@ -395,7 +298,10 @@ fn check_calls_complete_only_files_the_reader_reads_in_full() {
         // a flipped bit in a channel record that still parses is copied as it is).
         assert!(Recording::open(dir.path("out.mcap")).is_ok(), "{what}");
     }
-    println!("{} damaged files, {reader_rejected} of them rejected by the reader, all incomplete for check", damaged.len());
+    println!(
+        "{} damaged files, {reader_rejected} of them rejected by the reader, all incomplete for check",
+        damaged.len()
+    );
     assert!(reader_rejected > 39, "{reader_rejected} of {} damaged files rejected by the reader", damaged.len());
 }
 
@@ -409,22 +315,12 @@ fn killed_writer_leaves_a_recoverable_file() {
     w.write(&action(10), 10, T0, T0 + 20_010).unwrap();
     // Simulates SIGKILL: no drop, no finish (the writer's Drop would write the summary).
     std::mem::forget(w);
-    assert!(matches!(
-        Recording::open(&path),
-        Err(RecordingError::NoSummary { .. })
-    ));
+    assert!(matches!(Recording::open(&path), Err(RecordingError::NoSummary { .. })));
     let out = dir.path("killed.recovered.mcap");
     let report = check_and_recover(&path, &out).unwrap();
     assert_eq!(report.messages, 20, "{report}");
     assert!(!report.input_complete);
-    assert_eq!(
-        Recording::open(&out)
-            .unwrap()
-            .messages::<Action>()
-            .unwrap()
-            .count(),
-        10
-    );
+    assert_eq!(Recording::open(&out).unwrap().messages::<Action>().unwrap().count(), 10);
 }
 
 /// Takes ~2.5 s: waits for the background writer's idle flush.
@@ -432,8 +328,7 @@ fn killed_writer_leaves_a_recoverable_file() {
 fn background_writer_flushes_when_idle_and_finishes() {
     let dir = TempDir::new();
     let path = dir.path("bg.mcap");
-    let mut w =
-        BackgroundWriter::spawn(RecordingWriter::create(&path, &run()).unwrap(), 4).unwrap();
+    let mut w = BackgroundWriter::spawn(RecordingWriter::create(&path, &run()).unwrap(), 4).unwrap();
     let bytes = mb2c_codec::encode(&observation(1)).unwrap();
     for seq in 0..50 {
         w.write_raw("obs", seq, T0 + seq, T0 + seq, &bytes).unwrap();
@@ -464,22 +359,10 @@ fn csv_export_of_observations() {
     let header: Vec<&str> = lines[0].split(',').collect();
     assert_eq!(
         &header[..6],
-        &[
-            "log_time_ns",
-            "publish_time_ns",
-            "sequence",
-            "stamp.run_id",
-            "stamp.step",
-            "stamp.sim_time_s"
-        ]
+        &["log_time_ns", "publish_time_ns", "sequence", "stamp.run_id", "stamp.step", "stamp.sim_time_s"]
     );
     assert_eq!(header[6], "zones.0.air_temperature_c");
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .unwrap_or_else(|| panic!("no column {name}"))
-    };
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
     for name in [
         "zones.4.cooling_kwh",
         "environment.environment.outdoor_temperature_c",
@@ -494,23 +377,14 @@ fn csv_export_of_observations() {
     assert_eq!(row2.len(), header.len());
     assert_eq!(row2[col("stamp.step")], "2");
     assert_eq!(
-        row2[col("zones.3.air_temperature_c")]
-            .parse::<f64>()
-            .unwrap(),
+        row2[col("zones.3.air_temperature_c")].parse::<f64>().unwrap(),
         observation(2).zones[3].air_temperature_c
     );
     assert_eq!(row2[col("environment.occupied.0")], "true");
     assert_eq!(row2[col("sequence")], "2");
     // A string with a comma is quoted.
     let action_text = std::fs::read_to_string(out.join("action.csv")).unwrap();
-    assert!(
-        action_text
-            .lines()
-            .nth(1)
-            .unwrap()
-            .ends_with(",\"rule-based, v1\""),
-        "{action_text}"
-    );
+    assert!(action_text.lines().nth(1).unwrap().ends_with(",\"rule-based, v1\""), "{action_text}");
 }
 
 #[test]
@@ -518,15 +392,10 @@ fn flattening_summarises_huge_arrays() {
     let value = serde_json::json!({"a": {"b": [1, 2]}, "blob": vec![0u8; MAX_ARRAY_COLUMNS + 1], "none": null});
     let mut cells = Vec::new();
     flatten_json(&value, &mut cells);
-    let expected: Vec<(String, String)> = [
-        ("a.b.0", "1"),
-        ("a.b.1", "2"),
-        ("blob.len", "257"),
-        ("none", ""),
-    ]
-    .iter()
-    .map(|(a, b)| (a.to_string(), b.to_string()))
-    .collect();
+    let expected: Vec<(String, String)> = [("a.b.0", "1"), ("a.b.1", "2"), ("blob.len", "257"), ("none", "")]
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
     assert_eq!(cells, expected);
 }
 
@@ -538,25 +407,15 @@ fn info_reports_topics_period_and_metadata() {
     let info = info(&path).unwrap();
     assert_eq!(info.messages, 16);
     let obs = info.topics.iter().find(|t| t.topic == "obs").unwrap();
-    assert_eq!(
-        (obs.messages, obs.first_step, obs.last_step),
-        (8, Some(0), Some(7))
-    );
+    assert_eq!((obs.messages, obs.first_step, obs.last_step), (8, Some(0), Some(7)));
     assert_eq!(obs.last_sim_time_s, Some(7 * 900));
     let largest = (0..8).map(|s| mb2c_codec::encode(&observation(s)).unwrap().len() as u64).max().unwrap();
     assert_eq!(obs.max_bytes, largest);
     assert_eq!(info.period(), Some((0, 7, 0, 6300)));
     let text = info.to_string();
-    for needle in [
-        "obs",
-        "mb2c_msgs::Observation",
-        "steps 0..=7",
-        "mb2c.run",
-        "run-7",
-        "abc123-dirty",
-        "x-bincode2",
-        "max bytes",
-    ] {
+    for needle in
+        ["obs", "mb2c_msgs::Observation", "steps 0..=7", "mb2c.run", "run-7", "abc123-dirty", "x-bincode2", "max bytes"]
+    {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }
 }

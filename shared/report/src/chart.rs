@@ -132,7 +132,13 @@ pub struct Plot {
 }
 
 impl Plot {
-    pub fn new(id: impl Into<String>, title: impl Into<String>, year: i32, x: (f64, f64), y_desc: impl Into<String>) -> Self {
+    pub fn new(
+        id: impl Into<String>,
+        title: impl Into<String>,
+        year: i32,
+        x: (f64, f64),
+        y_desc: impl Into<String>,
+    ) -> Self {
         Self {
             id: id.into(),
             title: title.into(),
@@ -289,7 +295,8 @@ pub fn thin(points: &[(f64, f64)], width: f64) -> Vec<(f64, f64)> {
     if points.len() <= 4 || !(width > 0.0) {
         return points.to_vec();
     }
-    let mut out = Vec::with_capacity(points.len().min(4 * (1 + ((points[points.len() - 1].0 - points[0].0) / width) as usize)));
+    let mut out =
+        Vec::with_capacity(points.len().min(4 * (1 + ((points[points.len() - 1].0 - points[0].0) / width) as usize)));
     let mut start = 0;
     while start < points.len() {
         let column = (points[start].0 / width).floor();
@@ -455,7 +462,12 @@ mod tests {
     #[test]
     fn a_plot_renders_its_marks_as_svg() {
         let plot = Plot::new("t", "Test", 1991, (0.0, 2.0), "°C")
-            .mark(Mark::Spans { label: Some("occupied".into()), color: Color::OCCUPIED, opacity: 0.3, spans: vec![(0.3, 0.7)] })
+            .mark(Mark::Spans {
+                label: Some("occupied".into()),
+                color: Color::OCCUPIED,
+                opacity: 0.3,
+                spans: vec![(0.3, 0.7)],
+            })
             .mark(Mark::line("air", Color::TEMPERATURE, 2, vec![(0.0, 20.0), (1.0, 22.0), (2.0, 21.0)]))
             .mark(Mark::Bars { label: None, color: Color::HEATING, bars: vec![(0.1, 0.9, 5.0)] });
         let html = plot.to_html().unwrap();

@@ -127,7 +127,8 @@ impl Report {
         let (first, last) = p.first_last_s();
         let days = (last - first) as f64 / 86_400.0;
         let (y, m, d) = civil_date(ctx.year(), (first / 86_400) as i64);
-        let title = format!("mb2c report: {}", ctx.runs.iter().map(|r| r.label.as_str()).collect::<Vec<_>>().join(" vs "));
+        let title =
+            format!("mb2c report: {}", ctx.runs.iter().map(|r| r.label.as_str()).collect::<Vec<_>>().join(" vs "));
         let subtitle = format!(
             "{} building, {} backend, weather {}; {y:04}-{m:02}-{d:02}, {days:.1} days of {}-minute steps; run {}",
             b.building,

@@ -243,7 +243,14 @@ impl Default for MppiSection {
         // λ and ρ from a sweep on the embedded building (Chicago, 8–14 January, model trained on
         // the 60 days before; services/planner/README.md): white noise and λ = 1 lost to the
         // rule-based policy on the paper's reward, λ = 0.2 with ρ = 0.9 beat it.
-        Self { sigma_c: 1.0, lambda: 0.2, iterations: 1, projected_update: false, noise_correlation: 0.9, target_ess: None }
+        Self {
+            sigma_c: 1.0,
+            lambda: 0.2,
+            iterations: 1,
+            projected_update: false,
+            noise_correlation: 0.9,
+            target_ess: None,
+        }
     }
 }
 
@@ -527,10 +534,8 @@ impl Default for RunSection {
 impl Scenario {
     /// Parses scenario TOML; `origin` names the source in errors (a path or `<inline>`).
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            origin: origin.to_string(),
-            message: describe_toml_error(text, &e),
-        })?;
+        let scenario: Scenario = toml::from_str(text)
+            .map_err(|e| ScenarioError::Parse { origin: origin.to_string(), message: describe_toml_error(text, &e) })?;
         scenario.check().map_err(|(key, message)| ScenarioError::Invalid {
             origin: origin.to_string(),
             line: key_line(text, key).or_else(|| related_keys(key).iter().find_map(|k| key_line(text, k))),
@@ -552,8 +557,8 @@ impl Scenario {
     }
 
     pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: path.to_path_buf(), source })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -604,7 +609,10 @@ impl Scenario {
             ));
         }
         if self.controller.kind == ControllerKind::Ppo && self.controller.policy.is_none() {
-            return Err(invalid("controller.policy", "is missing: controller.kind = \"ppo\" needs a policy file".into()));
+            return Err(invalid(
+                "controller.policy",
+                "is missing: controller.kind = \"ppo\" needs a policy file".into(),
+            ));
         }
         if self.controller.samples == 0 {
             return Err(invalid("controller.samples", "must be at least 1".into()));
@@ -700,7 +708,10 @@ impl Scenario {
             }
         }
         if r.normaliser == NormaliserKind::Fitted && r.pmv_range.is_some() != r.energy_range_kwh.is_some() {
-            return Err(("reward.normaliser", "\"fitted\" needs both pmv_range and energy_range_kwh, or neither (then the launcher fits them)".into()));
+            return Err((
+                "reward.normaliser",
+                "\"fitted\" needs both pmv_range and energy_range_kwh, or neither (then the launcher fits them)".into(),
+            ));
         }
         Ok(())
     }
@@ -709,7 +720,12 @@ impl Scenario {
         let b = &self.baseline;
         let pairs = [
             ("baseline.occupied_heating_c", b.occupied_heating_c, "baseline.occupied_cooling_c", b.occupied_cooling_c),
-            ("baseline.unoccupied_heating_c", b.unoccupied_heating_c, "baseline.unoccupied_cooling_c", b.unoccupied_cooling_c),
+            (
+                "baseline.unoccupied_heating_c",
+                b.unoccupied_heating_c,
+                "baseline.unoccupied_cooling_c",
+                b.unoccupied_cooling_c,
+            ),
         ];
         for (heating_key, heating, cooling_key, cooling) in pairs {
             for (key, value) in [(heating_key, heating), (cooling_key, cooling)] {
@@ -723,7 +739,10 @@ impl Scenario {
         }
         let step = BaselineSection::STEP_MIN;
         if b.optimal_start_min % step != 0 {
-            return Err(("baseline.optimal_start_min", format!("{} must be a multiple of the {step}-minute step", b.optimal_start_min)));
+            return Err((
+                "baseline.optimal_start_min",
+                format!("{} must be a multiple of the {step}-minute step", b.optimal_start_min),
+            ));
         }
         if b.optimal_start_steps() >= self.controller.horizon {
             return Err((
@@ -863,7 +882,10 @@ mod tests {
         let s = Scenario::default();
         let r = &s.reward;
         assert_eq!((r.rho_occupied, r.rho_unoccupied, r.pmv_limit), (4.0, 0.1, 0.7));
-        assert_eq!((r.normaliser, r.objective, r.comfort_band()), (NormaliserKind::Default, Objective::Linear, (0.0, 1.0)));
+        assert_eq!(
+            (r.normaliser, r.objective, r.comfort_band()),
+            (NormaliserKind::Default, Objective::Linear, (0.0, 1.0))
+        );
         let b = &s.baseline;
         assert_eq!(
             (b.occupied_heating_c, b.occupied_cooling_c, b.unoccupied_heating_c, b.unoccupied_cooling_c),
@@ -884,12 +906,19 @@ mod tests {
             ("[reward]\npmv_range = [0.0, 2.0]\n", 2, "reward.pmv_range"),
             ("[reward]\nnormaliser = \"fitted\"\nenergy_range_kwh = [1.0, 1.0]\n", 3, "reward.energy_range_kwh"),
             ("[baseline]\noccupied_heating_c = 24.0\n", 2, "baseline.occupied_heating_c"),
-            ("[controller]\nhorizon = 20\n[baseline]\nunoccupied_cooling_c = 40.0\n", 4, "baseline.unoccupied_cooling_c"),
+            (
+                "[controller]\nhorizon = 20\n[baseline]\nunoccupied_cooling_c = 40.0\n",
+                4,
+                "baseline.unoccupied_cooling_c",
+            ),
             ("[baseline]\noptimal_start_min = 20\n", 2, "baseline.optimal_start_min"),
             ("[baseline]\noptimal_start_min = 300\n", 2, "baseline.optimal_start_min"),
         ] {
             let msg = Scenario::from_toml(text, "bad.toml").unwrap_err().to_string();
-            assert!(msg.contains("bad.toml") && msg.contains(&format!("line {line}")) && msg.contains(key), "{text:?} gave {msg}");
+            assert!(
+                msg.contains("bad.toml") && msg.contains(&format!("line {line}")) && msg.contains(key),
+                "{text:?} gave {msg}"
+            );
         }
         // Mistyped or unknown keys in the new sections are named with their line by the parser.
         let msg = Scenario::from_toml("[reward]\nobjective = \"quadratic\"\n", "bad.toml").unwrap_err().to_string();

@@ -90,7 +90,9 @@ pub fn check_sizes(s: &Scenario) -> Check {
             ),
         ));
     }
-    for (key, iterations) in [("controller.mppi.iterations", c.mppi.iterations), ("controller.cem.iterations", c.cem.iterations)] {
+    for (key, iterations) in
+        [("controller.mppi.iterations", c.mppi.iterations), ("controller.cem.iterations", c.cem.iterations)]
+    {
         if iterations == 0 {
             return Err((key, "must be at least 1".into()));
         }
@@ -104,7 +106,11 @@ pub fn check_sizes(s: &Scenario) -> Check {
     let work = sample_steps as u64 * u64::from(iterations);
     if c.kind.needs_model() && work > MAX_DECISION_WORK {
         return Err((
-            if c.kind == crate::ControllerKind::Cem { "controller.cem.iterations" } else { "controller.mppi.iterations" },
+            if c.kind == crate::ControllerKind::Cem {
+                "controller.cem.iterations"
+            } else {
+                "controller.mppi.iterations"
+            },
             format!(
                 "× samples × horizon is {iterations} × {} × {} = {work} sample-steps per decision, at most \
                  {MAX_DECISION_WORK} (≈ the default action deadline's worth; docs/limits.md)",

@@ -19,7 +19,12 @@ fn assert_names(text: &str, line: usize, key: &str, bound: &str) {
 #[test]
 fn issue15_weight_history_of_u64_max_is_refused_not_a_capacity_overflow() {
     assert_names("[model]\nweight_history = 18446744073709551615\n", 2, "model.weight_history", "at most 35136");
-    assert_names("seed = 2\n\n[model]\nmembers = 3\nweight_history = 1000000000\n", 5, "model.weight_history", "at most 35136");
+    assert_names(
+        "seed = 2\n\n[model]\nmembers = 3\nweight_history = 1000000000\n",
+        5,
+        "model.weight_history",
+        "at most 35136",
+    );
 }
 
 #[test]
@@ -38,8 +43,18 @@ fn issue15_four_billion_days_are_refused_in_the_file_and_on_the_command_line() {
 fn issue15_samples_and_horizons_that_made_terabyte_segments_are_refused() {
     assert_names("[controller]\nsamples = 1000000\n", 2, "controller.samples", "at most 100000");
     assert_names("[controller]\nsamples = 100000000\n", 2, "controller.samples", "at most 100000");
-    assert_names("[simulator]\nforecast_steps = 1000000\n[controller]\nhorizon = 1000000\n", 2, "simulator.forecast_steps", "at most 672");
-    assert_names("[simulator]\nforecast_steps = 600\n[controller]\nhorizon = 600\n", 4, "controller.samples", "at most 200000");
+    assert_names(
+        "[simulator]\nforecast_steps = 1000000\n[controller]\nhorizon = 1000000\n",
+        2,
+        "simulator.forecast_steps",
+        "at most 672",
+    );
+    assert_names(
+        "[simulator]\nforecast_steps = 600\n[controller]\nhorizon = 600\n",
+        4,
+        "controller.samples",
+        "at most 200000",
+    );
 }
 
 #[test]

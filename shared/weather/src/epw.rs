@@ -934,7 +934,12 @@ impl Epw {
         let mut rows = parse_rows(source, lines)?;
         let was_missing: Vec<u64> = rows.iter().map(|r| field_mask(r, false)).collect();
         let filled = fill_missing(source, &location, &mut rows)?;
-        let hours = rows.iter().zip(&was_missing).enumerate().map(|(i, (row, &missing))| weather_hour(i, row, missing)).collect();
+        let hours = rows
+            .iter()
+            .zip(&was_missing)
+            .enumerate()
+            .map(|(i, (row, &missing))| weather_hour(i, row, missing))
+            .collect();
         Ok(Self {
             source: source.to_string(),
             location,

@@ -175,7 +175,8 @@ pub fn cases(request: &FrontierRequest) -> anyhow::Result<(Vec<Case>, Vec<(Strin
                         b.occupied_heating_c = round2(b.occupied_heating_c + dh);
                         b.occupied_cooling_c = round2(b.occupied_cooling_c + dc);
                         b.optimal_start_min = lead;
-                        let label = format!("{:.1} / {:.1} °C, lead {lead} min", b.occupied_heating_c, b.occupied_cooling_c);
+                        let label =
+                            format!("{:.1} / {:.1} °C, lead {lead} min", b.occupied_heating_c, b.occupied_cooling_c);
                         let (h, c) = (b.occupied_heating_c, b.occupied_cooling_c);
                         if h > bounds.heating_max_c || c < bounds.cooling_min_c || c - h < bounds.min_deadband_k {
                             skipped.push((label, format!("outside the setpoint bounds ({bounds:?})")));
@@ -184,7 +185,14 @@ pub fn cases(request: &FrontierRequest) -> anyhow::Result<(Vec<Case>, Vec<(Strin
                         s.name = format!("{}-rb-h{h}-c{c}-l{lead}", base.name);
                         let scenario = Scenario::from_toml(&s.to_toml(), "a rule-based frontier case")
                             .with_context(|| format!("rule-based {label}"))?;
-                        cases.push(Case { site: site.clone(), month: *month, family: Config::RuleBased, label, knob: None, scenario });
+                        cases.push(Case {
+                            site: site.clone(),
+                            month: *month,
+                            family: Config::RuleBased,
+                            label,
+                            knob: None,
+                            scenario,
+                        });
                     }
                 }
             }
@@ -194,12 +202,22 @@ pub fn cases(request: &FrontierRequest) -> anyhow::Result<(Vec<Case>, Vec<(Strin
         for knob in &request.knobs {
             for (site, month, base) in &months {
                 if family == Config::GtMppi && base.simulator.backend != BackendKind::Embedded {
-                    skipped.push((format!("{site} {month:02} GT-MPPI {}", knob.label()), "the perfect model exists only for the embedded simulator".into()));
+                    skipped.push((
+                        format!("{site} {month:02} GT-MPPI {}", knob.label()),
+                        "the perfect model exists only for the embedded simulator".into(),
+                    ));
                     continue;
                 }
                 let mut s = base.clone();
                 knob.apply(&mut s);
-                cases.push(Case { site: site.clone(), month: *month, family, label: knob.label(), knob: Some(*knob), scenario: s });
+                cases.push(Case {
+                    site: site.clone(),
+                    month: *month,
+                    family,
+                    label: knob.label(),
+                    knob: Some(*knob),
+                    scenario: s,
+                });
             }
         }
     }
@@ -220,7 +238,11 @@ pub fn scenario_hash(scenario: &Scenario) -> String {
 fn data_key(base: &Scenario) -> anyhow::Result<String> {
     let mut c = crate::job::collection_scenario(base)?;
     let defaults = Scenario::default();
-    c.controller = mb2c_scenario::ControllerSection { kind: c.controller.kind, exploration: c.controller.exploration.clone(), ..defaults.controller };
+    c.controller = mb2c_scenario::ControllerSection {
+        kind: c.controller.kind,
+        exploration: c.controller.exploration.clone(),
+        ..defaults.controller
+    };
     c.reward = defaults.reward;
     c.recording = defaults.recording;
     Ok(scenario_hash(&c))
@@ -261,7 +283,11 @@ pub fn run(request: &FrontierRequest, on_event: &(dyn Fn(&str) + Sync)) -> anyho
                     match outcome {
                         Ok(None) => r.pending += 1,
                         Ok(Some((outcome, cached))) => {
-                            if cached { r.cached += 1 } else { r.ran += 1 }
+                            if cached {
+                                r.cached += 1
+                            } else {
+                                r.ran += 1
+                            }
                             say(&format!(
                                 "[{}/{total}] {} {:02} {} {}: {:.1} kWh, {:.2} % violations{}",
                                 index + 1,
@@ -276,8 +302,21 @@ pub fn run(request: &FrontierRequest, on_event: &(dyn Fn(&str) + Sync)) -> anyho
                             r.outcomes.push(outcome);
                         }
                         Err(e) => {
-                            say(&format!("[{}/{total}] {} {:02} {} {} FAILED: {e:#}", index + 1, case.site, case.month, case.family.name(), case.label));
-                            r.failures.push((case.site.clone(), case.month, case.family.name().into(), case.label.clone(), format!("{e:#}")));
+                            say(&format!(
+                                "[{}/{total}] {} {:02} {} {} FAILED: {e:#}",
+                                index + 1,
+                                case.site,
+                                case.month,
+                                case.family.name(),
+                                case.label
+                            ));
+                            r.failures.push((
+                                case.site.clone(),
+                                case.month,
+                                case.family.name().into(),
+                                case.label.clone(),
+                                format!("{e:#}"),
+                            ));
                         }
                     }
                     progress.inc(1);
@@ -302,7 +341,8 @@ fn run_case(
 ) -> anyhow::Result<Option<(Outcome, bool)>> {
     // A knob value the scenario rejects fails this case only.
     let mut scenario = Scenario::from_toml(&case.scenario.to_toml(), "the case's scenario")?;
-    let needs_data = !matches!(case.family, Config::RuleBased | Config::GtMppi) || scenario.reward.normaliser == NormaliserKind::Fitted;
+    let needs_data = !matches!(case.family, Config::RuleBased | Config::GtMppi)
+        || scenario.reward.normaliser == NormaliserKind::Fitted;
     if needs_data {
         let Some(models) = models_for(request, &case.scenario, slot, say)? else { return Ok(None) };
         scenario = case.family.scenario(&scenario, &models);
@@ -341,7 +381,8 @@ fn run_case(
         wall_s: started.elapsed().as_secs_f64(),
     };
     let tmp = cache.with_extension("partial");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&outcome)?).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::write(&tmp, serde_json::to_string_pretty(&outcome)?)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, &cache).with_context(|| format!("cannot write {}", cache.display()))?;
     Ok(Some((outcome, false)))
 }
@@ -400,16 +441,19 @@ pub fn write_reports(request: &FrontierRequest, result: &SweepResult) -> anyhow:
     let mut index = format!("# Energy–comfort frontier ({backend} simulator)\n\n");
     for site in &request.sites {
         for &month in &request.months {
-            let outcomes: Vec<&Outcome> = result.outcomes.iter().filter(|o| &o.site == site && o.month == month).collect();
+            let outcomes: Vec<&Outcome> =
+                result.outcomes.iter().filter(|o| &o.site == site && o.month == month).collect();
             if outcomes.is_empty() {
                 continue;
             }
             let title = format!("{site}, month {month:02} ({backend})");
             let stem = format!("frontier-{backend}-{site}-m{month:02}");
             let svg = plot::svg(&title, &outcomes)?;
-            std::fs::write(request.out.join(format!("{stem}.svg")), svg).with_context(|| format!("cannot write {stem}.svg"))?;
+            std::fs::write(request.out.join(format!("{stem}.svg")), svg)
+                .with_context(|| format!("cannot write {stem}.svg"))?;
             let table = format!("{}\n![{title}]({stem}.svg)\n", report::site_month(&title, &outcomes));
-            std::fs::write(request.out.join(format!("{stem}.md")), &table).with_context(|| format!("cannot write {stem}.md"))?;
+            std::fs::write(request.out.join(format!("{stem}.md")), &table)
+                .with_context(|| format!("cannot write {stem}.md"))?;
             let _ = std::fmt::Write::write_fmt(&mut index, format_args!("- [{title}]({stem}.md)\n"));
             groups.push((title, outcomes));
         }

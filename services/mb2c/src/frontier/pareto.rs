@@ -18,7 +18,8 @@ pub struct Point {
 
 /// The Pareto-efficient points of `points`, by increasing violation rate (hence decreasing energy).
 pub fn efficient(points: &[Point]) -> Vec<Point> {
-    let mut sorted: Vec<Point> = points.iter().copied().filter(|p| p.violation.is_finite() && p.energy.is_finite()).collect();
+    let mut sorted: Vec<Point> =
+        points.iter().copied().filter(|p| p.violation.is_finite() && p.energy.is_finite()).collect();
     sorted.sort_by(|a, b| a.violation.total_cmp(&b.violation).then(a.energy.total_cmp(&b.energy)));
     let mut frontier: Vec<Point> = Vec::new();
     for p in sorted {

@@ -1,8 +1,8 @@
 //! The frontier plot of one site-month (SVG, readable in any browser): HVAC electricity against
 //! the violation rate and against discomfort, each run a point, each family a line.
 
-use super::pareto::{self, Point};
 use super::Outcome;
+use super::pareto::{self, Point};
 use plotters::prelude::*;
 
 /// A family's runs on one panel: (x, y) points in the order they are joined.
@@ -57,7 +57,8 @@ fn series(outcomes: &[&Outcome], x: impl Fn(&Outcome) -> f64) -> Vec<Series> {
             points: rule.iter().map(|o| (x(o), energy(o))).collect(),
             points_only: true,
         });
-        let efficient = pareto::efficient(&rule.iter().map(|o| Point { violation: x(o), energy: energy(o) }).collect::<Vec<_>>());
+        let efficient =
+            pareto::efficient(&rule.iter().map(|o| Point { violation: x(o), energy: energy(o) }).collect::<Vec<_>>());
         out.push(Series {
             name: "rule-based frontier".into(),
             color: RULE_BASED,
@@ -79,7 +80,12 @@ fn series(outcomes: &[&Outcome], x: impl Fn(&Outcome) -> f64) -> Vec<Series> {
             continue;
         }
         runs.sort_by(|a, b| knob_value(a).total_cmp(&knob_value(b)));
-        out.push(Series { name: family.into(), color, points: runs.iter().map(|o| (x(o), energy(o))).collect(), points_only: false });
+        out.push(Series {
+            name: family.into(),
+            color,
+            points: runs.iter().map(|o| (x(o), energy(o))).collect(),
+            points_only: false,
+        });
     }
     out
 }
@@ -91,7 +97,11 @@ fn knob_value(o: &Outcome) -> f64 {
     }
 }
 
-fn panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, series: &[Series], x_label: &str) -> anyhow::Result<()> {
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    series: &[Series],
+    x_label: &str,
+) -> anyhow::Result<()> {
     let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).collect();
     if all.is_empty() {
         return Ok(());
@@ -119,9 +129,8 @@ fn panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, ser
     for s in series {
         let color = s.color;
         let size = if s.points_only { 3 } else { 5 };
-        let drawn = chart
-            .draw_series(s.points.iter().map(|&p| Circle::new(p, size, color.filled())))
-            .map_err(plot_error)?;
+        let drawn =
+            chart.draw_series(s.points.iter().map(|&p| Circle::new(p, size, color.filled()))).map_err(plot_error)?;
         if s.points_only {
             drawn.label(s.name.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
         } else {

@@ -24,8 +24,12 @@ fn describe(reading: &Option<Reading>, unit: &str, scale: f64) -> String {
     let at = |p: &Point| format!("{:.2} % / {:.1} kWh", 100.0 * p.violation, p.energy);
     match reading {
         None => "no rule-based runs".into(),
-        Some(Reading::On { value, between }) if between.0 == between.1 => format!("{:.2}{unit} (at the run {})", value * scale, at(&between.0)),
-        Some(Reading::On { value, between }) => format!("{:.2}{unit} (between {} and {})", value * scale, at(&between.0), at(&between.1)),
+        Some(Reading::On { value, between }) if between.0 == between.1 => {
+            format!("{:.2}{unit} (at the run {})", value * scale, at(&between.0))
+        }
+        Some(Reading::On { value, between }) => {
+            format!("{:.2}{unit} (between {} and {})", value * scale, at(&between.0), at(&between.1))
+        }
         Some(Reading::Beyond { nearest }) => format!("beyond the frontier (its end: {})", at(nearest)),
         Some(Reading::Short { nearest }) => format!("short of the frontier (its end: {})", at(nearest)),
     }
@@ -56,11 +60,16 @@ pub fn site_month(title: &str, outcomes: &[&Outcome]) -> String {
     let mut sorted: Vec<&Outcome> = outcomes.to_vec();
     // Families apart, each by its knob, the rule-based runs by energy (the frontier reads top to bottom).
     let energy = |o: &Outcome| o.kpis.hvac_electricity_kwh;
-    sorted.sort_by(|a, b| a.family.cmp(&b.family).then(knob_order(a).total_cmp(&knob_order(b))).then(energy(a).total_cmp(&energy(b))));
+    sorted.sort_by(|a, b| {
+        a.family.cmp(&b.family).then(knob_order(a).total_cmp(&knob_order(b))).then(energy(a).total_cmp(&energy(b)))
+    });
     for o in &sorted {
         let k = &o.kpis;
         let delta = paper.map_or("–".into(), |p| {
-            format!("{:+.2} %", 100.0 * (k.hvac_electricity_kwh - p.kpis.hvac_electricity_kwh) / p.kpis.hvac_electricity_kwh)
+            format!(
+                "{:+.2} %",
+                100.0 * (k.hvac_electricity_kwh - p.kpis.hvac_electricity_kwh) / p.kpis.hvac_electricity_kwh
+            )
         });
         let efficient = if o.family == "rule-based" && frontier.contains(&point(o)) { "yes" } else { "" };
         let _ = writeln!(
@@ -84,13 +93,23 @@ pub fn site_month(title: &str, outcomes: &[&Outcome]) -> String {
             frontier.len(),
             outcomes.iter().filter(|o| o.family == "rule-based").count()
         );
-        let _ = writeln!(out, "| family | setting | frontier kWh at its violation rate | saving | frontier violation % at its energy | violation reduction (points) | vs MB-DNN-RS, same setting |");
+        let _ = writeln!(
+            out,
+            "| family | setting | frontier kWh at its violation rate | saving | frontier violation % at its energy | violation reduction (points) | vs MB-DNN-RS, same setting |"
+        );
         let _ = writeln!(out, "|---|---|---|---:|---|---:|---:|");
         for o in &models {
             let s = pareto::standing(&frontier, point(o));
-            let dnn = same_knob(outcomes, "MB-DNN-RS", o.knob)
-                .filter(|_| o.family != "MB-DNN-RS")
-                .map_or("–".into(), |d| format!("{:+.2} %", 100.0 * (o.kpis.hvac_electricity_kwh - d.kpis.hvac_electricity_kwh) / d.kpis.hvac_electricity_kwh));
+            let dnn = same_knob(outcomes, "MB-DNN-RS", o.knob).filter(|_| o.family != "MB-DNN-RS").map_or(
+                "–".into(),
+                |d| {
+                    format!(
+                        "{:+.2} %",
+                        100.0 * (o.kpis.hvac_electricity_kwh - d.kpis.hvac_electricity_kwh)
+                            / d.kpis.hvac_electricity_kwh
+                    )
+                },
+            );
             let _ = writeln!(
                 out,
                 "| {} | {} | {} | {} | {} | {} | {dnn} |",
@@ -123,19 +142,26 @@ pub fn summary(groups: &[(String, Vec<&Outcome>)], result: &SweepResult) -> Stri
             let saving = match (&s.saving, &s.at_equal_violation) {
                 (Some(v), _) => format!("{:+.2} %", 100.0 * v),
                 (None, Some(Reading::Beyond { .. })) => "beyond (fewer violations than any rule-based run)".into(),
-                (None, Some(Reading::Short { .. })) => "short (more violations than the cheapest rule-based run)".into(),
+                (None, Some(Reading::Short { .. })) => {
+                    "short (more violations than the cheapest rule-based run)".into()
+                }
                 _ => "–".into(),
             };
             let reduction = s.violation_reduction_pp.map_or_else(
                 || match s.at_equal_energy {
                     Some(Reading::Beyond { .. }) => "beyond (less energy than any rule-based run)".into(),
-                    Some(Reading::Short { .. }) => "short (more energy than the most comfortable rule-based run)".into(),
+                    Some(Reading::Short { .. }) => {
+                        "short (more energy than the most comfortable rule-based run)".into()
+                    }
                     _ => "–".into(),
                 },
                 |v| format!("{v:+.2}"),
             );
             let dnn = same_knob(outcomes, "MB-DNN-RS", o.knob).map_or("–".into(), |d| {
-                format!("{:+.2} %", 100.0 * (o.kpis.hvac_electricity_kwh - d.kpis.hvac_electricity_kwh) / d.kpis.hvac_electricity_kwh)
+                format!(
+                    "{:+.2} %",
+                    100.0 * (o.kpis.hvac_electricity_kwh - d.kpis.hvac_electricity_kwh) / d.kpis.hvac_electricity_kwh
+                )
             });
             let gt = same_knob(outcomes, "GT-MPPI", o.knob).map_or("–".into(), |g| {
                 format!("{:.1} kWh, {:.2} %", g.kpis.hvac_electricity_kwh, 100.0 * g.kpis.building.violation_rate)

@@ -22,12 +22,5 @@ impl BatchDynamics for Cheap {
 
 /// One iteration of K × H with uncorrelated σ = 1 °C noise and λ = 1.
 pub fn mppi_config(samples: usize, horizon: usize) -> MppiConfig {
-    MppiConfig {
-        samples,
-        horizon,
-        temperature: 1.0,
-        noise_correlation: 0.0,
-        seed: 1,
-        ..MppiConfig::default()
-    }
+    MppiConfig { samples, horizon, temperature: 1.0, noise_correlation: 0.0, seed: 1, ..MppiConfig::default() }
 }

@@ -4,9 +4,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mb2c_msgs::{ENVIRONMENT_VARIABLES, SetpointBounds, Setpoints};
-use mb2c_planner::{
-    BatchDynamics, DynamicsRollout, PlanInput, QuadraticCost, RolloutDims, RolloutError, StepView,
-};
+use mb2c_planner::{BatchDynamics, DynamicsRollout, PlanInput, QuadraticCost, RolloutDims, RolloutError, StepView};
 use nalgebra::{DMatrix, DVector};
 
 /// x' = A x + B (a − a_ref): the state is a deviation, the action absolute setpoints.
@@ -101,7 +99,11 @@ impl Linear {
 
 impl BatchDynamics for Linear {
     fn dims(&self) -> RolloutDims {
-        RolloutDims { state: self.a.nrows(), action: self.b.ncols(), environment: ENVIRONMENT_VARIABLES.len() + self.zones }
+        RolloutDims {
+            state: self.a.nrows(),
+            action: self.b.ncols(),
+            environment: ENVIRONMENT_VARIABLES.len() + self.zones,
+        }
     }
 
     fn step(&mut self, view: &mut StepView<'_>) -> Result<(), RolloutError> {

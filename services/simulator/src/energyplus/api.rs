@@ -115,7 +115,9 @@ pub(crate) fn load(dir: &Path) -> Result<&'static Api, EnergyPlusError> {
     // constructors. The symbols are EnergyPlus's C API with the declared signatures.
     let library = unsafe { libloading::Library::new(&library_path) }.map_err(|source| EnergyPlusError::Load {
         path: library_path.clone(),
-        message: format!("{source} (on Debian/Ubuntu the official build also needs the package libx11-6; {INSTALL_HINT})"),
+        message: format!(
+            "{source} (on Debian/Ubuntu the official build also needs the package libx11-6; {INSTALL_HINT})"
+        ),
     })?;
     let api = unsafe { Api::resolve(&library, &library_path) }?;
     // Kept for the life of the process (see LOADED).

@@ -32,7 +32,9 @@ use super::output;
 pub(crate) enum Command {
     None,
     /// Apply `Slot::setpoints` for one step.
-    Step { fallback: bool },
+    Step {
+        fallback: bool,
+    },
     /// End the run now (`stopSimulation`).
     Stop,
 }
@@ -43,7 +45,9 @@ pub(crate) enum RunEnd {
     /// Every step of the episode ran and EnergyPlus finished normally.
     Completed,
     /// Stopped on request before the end.
-    Stopped { steps: u64 },
+    Stopped {
+        steps: u64,
+    },
     Failed(String),
 }
 
@@ -305,7 +309,10 @@ impl Engine {
         }
         let mut people = Vec::with_capacity(self.spec.people.len());
         for p in &self.spec.people {
-            people.push(PeopleHandles { pmv: variable(PMV_VARIABLE, &p.name)?, schedule: variable(SCHEDULE_VARIABLE, &p.schedule_name)? });
+            people.push(PeopleHandles {
+                pmv: variable(PMV_VARIABLE, &p.name)?,
+                schedule: variable(SCHEDULE_VARIABLE, &p.schedule_name)?,
+            });
         }
         let mut site = [0; 7];
         for (h, name) in site.iter_mut().zip(SITE_VARIABLES) {
@@ -422,9 +429,8 @@ impl Engine {
         let expected = self.spec.calendar.step_time(self.step);
         let (api, s) = (self.api, self.state);
         // SAFETY: plain queries.
-        let (month, day, hour, timestep) = unsafe {
-            ((api.month)(s), (api.day_of_month)(s), (api.hour)(s), (api.zone_timestep_num)(s))
-        };
+        let (month, day, hour, timestep) =
+            unsafe { ((api.month)(s), (api.day_of_month)(s), (api.hour)(s), (api.zone_timestep_num)(s)) };
         let got = (month as i64, day as i64, hour as i64, timestep as i64);
         let want = (
             i64::from(expected.day.month),
@@ -468,7 +474,10 @@ impl Engine {
             for (p, ph) in self.spec.people.iter().zip(&h.people).filter(|(p, _)| p.zone == zone) {
                 // SAFETY: handles from this state.
                 let (pmv, fraction) = unsafe {
-                    ((self.api.get_variable_value)(self.state, ph.pmv), (self.api.get_variable_value)(self.state, ph.schedule))
+                    (
+                        (self.api.get_variable_value)(self.state, ph.pmv),
+                        (self.api.get_variable_value)(self.state, ph.schedule),
+                    )
                 };
                 let w = p.design_count * fraction;
                 weighted += w * pmv;
@@ -477,7 +486,13 @@ impl Engine {
                 count += 1;
             }
             // One People object (the usual case): its PMV exactly, without the weighting's rounding.
-            state.pmv = if count == 1 { only } else if weight > 0.0 { weighted / weight } else { 0.0 };
+            state.pmv = if count == 1 {
+                only
+            } else if weight > 0.0 {
+                weighted / weight
+            } else {
+                0.0
+            };
         }
     }
 
@@ -567,7 +582,8 @@ impl Engine {
         }
         // SAFETY: meter handle from this state. At the end of the zone step it holds the whole
         // step's total (summing it per HVAC sub-step would overcount).
-        self.staging.hvac_electricity_kwh = unsafe { (api.get_meter_value)(state, h.hvac_electricity) } / JOULES_PER_KWH;
+        self.staging.hvac_electricity_kwh =
+            unsafe { (api.get_meter_value)(state, h.hvac_electricity) } / JOULES_PER_KWH;
         let flags = std::mem::take(&mut self.staging.environment.occupied);
         self.write_pmv(&flags);
         self.staging.environment.occupied = flags;
@@ -587,7 +603,6 @@ impl Engine {
         self.publish(self.step);
         Ok(())
     }
-
 }
 
 /// The body of the EnergyPlus thread: one run, start to end, then report how it ended.

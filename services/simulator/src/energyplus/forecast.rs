@@ -26,7 +26,11 @@ pub(crate) struct ForecastTable {
 }
 
 impl ForecastTable {
-    pub(crate) fn build(building: &Building, calendar: &Calendar, weather_file: &Path) -> Result<Self, EnergyPlusError> {
+    pub(crate) fn build(
+        building: &Building,
+        calendar: &Calendar,
+        weather_file: &Path,
+    ) -> Result<Self, EnergyPlusError> {
         let epw = Epw::from_path(weather_file)
             .map_err(|e| EnergyPlusError::Weather { path: weather_file.to_path_buf(), message: e.to_string() })?;
         let steps = calendar.episode_steps() as usize;
@@ -68,7 +72,10 @@ impl ForecastTable {
         let len = horizon.min(self.weather.len() - from);
         out.steps.truncate(len);
         while out.steps.len() < len {
-            out.steps.push(EnvironmentStep { environment: Environment::default(), occupied: Vec::with_capacity(self.zones) });
+            out.steps.push(EnvironmentStep {
+                environment: Environment::default(),
+                occupied: Vec::with_capacity(self.zones),
+            });
         }
         for (k, step) in out.steps.iter_mut().enumerate() {
             let i = from + k;

@@ -80,14 +80,21 @@ impl Building {
             Some(t) => {
                 let n = t.num_or("number_of_timesteps_per_hour", 6.0)?;
                 if !(1.0..=60.0).contains(&n) || n.fract() != 0.0 || 60 % (n as u32) != 0 {
-                    return Err(t.field_error("number_of_timesteps_per_hour", format!("{n} does not divide the hour into whole minutes")));
+                    return Err(t.field_error(
+                        "number_of_timesteps_per_hour",
+                        format!("{n} does not divide the hour into whole minutes"),
+                    ));
                 }
                 n as u32
             }
         };
         for sc in doc.objects("SimulationControl") {
-            if sc.str_opt("run_simulation_for_weather_file_run_periods")?.is_some_and(|v| v.eq_ignore_ascii_case("No")) {
-                return Err(sc.field_error("run_simulation_for_weather_file_run_periods", "is No: the backend needs the weather-file run"));
+            if sc.str_opt("run_simulation_for_weather_file_run_periods")?.is_some_and(|v| v.eq_ignore_ascii_case("No"))
+            {
+                return Err(sc.field_error(
+                    "run_simulation_for_weather_file_run_periods",
+                    "is No: the backend needs the weather-file run",
+                ));
             }
         }
 
@@ -96,7 +103,10 @@ impl Building {
         for t in doc.objects("ZoneControl:Thermostat") {
             let zone = t.str("zone_or_zonelist_name")?;
             if doc.find("Zone", zone).is_none() {
-                return Err(t.field_error("zone_or_zonelist_name", format!("\"{zone}\" is not a Zone (zone lists are not supported)")));
+                return Err(t.field_error(
+                    "zone_or_zonelist_name",
+                    format!("\"{zone}\" is not a Zone (zone lists are not supported)"),
+                ));
             }
             controlled.push(zone);
         }
@@ -122,7 +132,11 @@ impl Building {
                 Some(v) if v > 0.0 => v,
                 _ => match z.sized_opt("ceiling_height")? {
                     Some(h) if h > 0.0 => floor_area_m2 * h,
-                    _ => return Err(z.error("neither volume nor ceiling_height is given (autocalculated volumes are not supported)")),
+                    _ => {
+                        return Err(z.error(
+                            "neither volume nor ceiling_height is given (autocalculated volumes are not supported)",
+                        ));
+                    }
                 },
             };
             zones.push(ZoneInfo { name: z.name.to_string(), floor_area_m2, volume_m3, design_occupants: 0.0 });
@@ -140,7 +154,10 @@ impl Building {
                 if doc.find("Zone", zone_name).is_some() {
                     continue; // people in an uncontrolled zone do not matter here
                 }
-                return Err(p.field_error(field, format!("\"{zone_name}\" is not a Zone (lists and spaces are not supported)")));
+                return Err(p.field_error(
+                    field,
+                    format!("\"{zone_name}\" is not a Zone (lists and spaces are not supported)"),
+                ));
             };
             let method = p.str_opt("number_of_people_calculation_method")?.unwrap_or("People");
             let area = zones[zone].floor_area_m2;
@@ -155,11 +172,17 @@ impl Building {
                     let per = non_negative("floor_area_per_person")?;
                     if per > 0.0 { area / per } else { 0.0 }
                 }
-                other => return Err(p.field_error("number_of_people_calculation_method", format!("unknown method \"{other}\""))),
+                other => {
+                    return Err(
+                        p.field_error("number_of_people_calculation_method", format!("unknown method \"{other}\""))
+                    );
+                }
             };
             let mut fanger = false;
             for i in 1..=7 {
-                fanger |= p.str_opt(&format!("thermal_comfort_model_{i}_type"))?.is_some_and(|t| t.eq_ignore_ascii_case("Fanger"));
+                fanger |= p
+                    .str_opt(&format!("thermal_comfort_model_{i}_type"))?
+                    .is_some_and(|t| t.eq_ignore_ascii_case("Fanger"));
             }
             if !fanger {
                 return Err(p.error("has no Fanger thermal comfort model: add thermal_comfort_model_1_type \"Fanger\" (the observation needs PMV)"));
@@ -188,7 +211,9 @@ impl Building {
         let mut doc = self.document.clone();
         // Keep the file's own run-period options (holidays, daylight saving, …); only the dates change.
         let mut period = match doc.get("RunPeriod") {
-            Some(Value::Object(periods)) => periods.values().next().and_then(Value::as_object).cloned().unwrap_or_default(),
+            Some(Value::Object(periods)) => {
+                periods.values().next().and_then(Value::as_object).cloned().unwrap_or_default()
+            }
             _ => Map::new(),
         };
         let (first, last) = (calendar.first_day(), calendar.last_day());
@@ -278,8 +303,14 @@ mod tests {
         let periods = copy["RunPeriod"].as_object().unwrap();
         assert_eq!(periods.len(), 1);
         let p = &periods["mb2c episode"];
-        assert_eq!((p["begin_year"].as_i64(), p["begin_month"].as_u64(), p["begin_day_of_month"].as_u64()), (Some(1993), Some(7), Some(30)));
-        assert_eq!((p["end_year"].as_i64(), p["end_month"].as_u64(), p["end_day_of_month"].as_u64()), (Some(1993), Some(8), Some(3)));
+        assert_eq!(
+            (p["begin_year"].as_i64(), p["begin_month"].as_u64(), p["begin_day_of_month"].as_u64()),
+            (Some(1993), Some(7), Some(30))
+        );
+        assert_eq!(
+            (p["end_year"].as_i64(), p["end_month"].as_u64(), p["end_day_of_month"].as_u64()),
+            (Some(1993), Some(8), Some(3))
+        );
         assert_eq!(p["day_of_week_for_start_day"], "Friday");
         assert_eq!(p["use_weather_file_daylight_saving_period"], "Yes");
         assert_eq!(copy["Output:Variable"].as_object().unwrap().len(), CHECK_VARIABLES.len());

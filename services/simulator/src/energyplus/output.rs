@@ -37,8 +37,10 @@ pub struct Eso {
 
 impl Eso {
     pub fn read(path: &Path) -> Result<Self, EnergyPlusError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| EnergyPlusError::Output { path: path.to_path_buf(), message: format!("cannot read it: {e}") })?;
+        let text = std::fs::read_to_string(path).map_err(|e| EnergyPlusError::Output {
+            path: path.to_path_buf(),
+            message: format!("cannot read it: {e}"),
+        })?;
         Self::parse(&text).map_err(|message| EnergyPlusError::Output { path: path.to_path_buf(), message })
     }
 
@@ -93,7 +95,12 @@ impl Eso {
                     }
                     let int = |s: &str| s.parse::<u32>().map_err(|_| at("bad time-step stamp"));
                     let minute = f[6].parse::<f64>().map_err(|_| at("bad end minute"))?;
-                    eso.stamps.push(EsoStamp { month: int(f[1])?, day: int(f[2])?, hour: int(f[4])?, end_minute: minute.round() as u32 });
+                    eso.stamps.push(EsoStamp {
+                        month: int(f[1])?,
+                        day: int(f[2])?,
+                        hour: int(f[4])?,
+                        end_minute: minute.round() as u32,
+                    });
                 }
                 _ => {
                     let id: u32 = id.parse().map_err(|_| at("bad id"))?;
@@ -178,10 +185,13 @@ End of Data
     fn time_step_series_are_read() {
         let eso = Eso::parse(ESO).unwrap();
         assert_eq!(eso.environment, "RUNPERIOD 1");
-        assert_eq!(eso.stamps, [
-            EsoStamp { month: 1, day: 1, hour: 1, end_minute: 15 },
-            EsoStamp { month: 1, day: 1, hour: 1, end_minute: 30 }
-        ]);
+        assert_eq!(
+            eso.stamps,
+            [
+                EsoStamp { month: 1, day: 1, hour: 1, end_minute: 15 },
+                EsoStamp { month: 1, day: 1, hour: 1, end_minute: 30 }
+            ]
+        );
         assert_eq!(eso.values("space1-1", "Zone Air Temperature"), Some(&[15.875258089648934, 15.66][..]));
         assert_eq!(eso.values("SPACE1-1 People 1", "Zone Thermal Comfort Fanger Model PMV").unwrap()[1], -2.28);
         assert_eq!(eso.values("", "Electricity:HVAC").unwrap()[0], 1812050.6401824795);

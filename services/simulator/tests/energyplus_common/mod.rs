@@ -9,10 +9,10 @@
 use std::path::{Path, PathBuf};
 
 use mb2c_control::kpi::KpiAccumulator;
-use mb2c_control::reward::Reward;
 use mb2c_control::kpi::PMV_LIMIT;
+use mb2c_control::reward::Reward;
 use mb2c_control::rule_based::RuleBased;
-use mb2c_msgs::{BuildingInfo, EpisodeKpis, EnvironmentStep, Forecast, Observation, Setpoints};
+use mb2c_msgs::{BuildingInfo, EnvironmentStep, EpisodeKpis, Forecast, Observation, Setpoints};
 use mb2c_simulator::energyplus::{EnergyPlusBackend, EnergyPlusConfig, RunSummary, WarmupPolicy, locate_engine};
 use mb2c_simulator::{Backend, Period};
 
@@ -93,13 +93,7 @@ pub fn constant_policy() -> (RuleBased, WarmupPolicy) {
 }
 
 pub fn kpis(run: &Run) -> EpisodeKpis {
-    let mut acc = KpiAccumulator::new(
-        run.info.zones.len(),
-        run.info.step_seconds,
-        Reward::PAPER,
-        PMV_LIMIT,
-    )
-    .unwrap();
+    let mut acc = KpiAccumulator::new(run.info.zones.len(), run.info.step_seconds, Reward::PAPER, PMV_LIMIT).unwrap();
     for obs in &run.observations {
         acc.push(obs).unwrap();
     }

@@ -41,7 +41,8 @@ fn weights_plot(ctx: &Context, i: usize, run: &Run) -> Result<String, ReportErro
         }
         current.2 += 1;
     }
-    let mut plot = ctx.plot(format!("ensemble-weights-{i}"), format!("{}: ensemble weights, daily mean", run.label), "weight");
+    let mut plot =
+        ctx.plot(format!("ensemble-weights-{i}"), format!("{}: ensemble weights, daily mean", run.label), "weight");
     for m in 0..members {
         let line = step_line(days.iter().map(|(day, sums, n)| (*day as f64, *day as f64 + 1.0, sums[m] / *n as f64)));
         plot = plot.mark(Mark::line(format!("member {m}"), Color::series(m), 2, line));
@@ -70,7 +71,12 @@ fn version_plot(ctx: &Context, i: usize, run: &Run) -> Result<String, ReportErro
         .plot(format!("ensemble-version-{i}"), format!("{}: model version in use", run.label), "version")
         .mark(Mark::line("model version", Color::TEMPERATURE, 2, versions));
     if !rejected.is_empty() {
-        plot = plot.mark(Mark::Spans { label: Some("retraining rejected".into()), color: Color::ALERT, opacity: 0.7, spans: rejected });
+        plot = plot.mark(Mark::Spans {
+            label: Some("retraining rejected".into()),
+            color: Color::ALERT,
+            opacity: 0.7,
+            spans: rejected,
+        });
     }
     plot.y = Some((0.0, newest + 1.0));
     plot.height = 130;
@@ -90,8 +96,13 @@ fn verdicts_table(ctx: &Context, run: &Run) -> String {
             let minute = v.sim_time_s % 86_400 / 60;
             // The headline metrics only: per-member and per-variable ones would fill the page.
             let headline = |k: &str| !k.contains('/') || (k.starts_with("holdout/") && k.matches('/').count() == 1);
-            let metrics =
-                v.metrics.iter().filter(|(k, _)| headline(k)).map(|(k, x)| format!("{k} {x:.4}")).collect::<Vec<_>>().join(", ");
+            let metrics = v
+                .metrics
+                .iter()
+                .filter(|(k, _)| headline(k))
+                .map(|(k, x)| format!("{k} {x:.4}"))
+                .collect::<Vec<_>>()
+                .join(", ");
             let verdict = match &v.rejected {
                 Some(why) => (format!("rejected: {why}"), "worse"),
                 None => ("new model".to_string(), "better"),

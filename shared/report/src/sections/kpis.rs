@@ -54,7 +54,8 @@ fn end_text(run: &Run) -> &'static str {
 }
 
 fn runs_table(ctx: &Context) -> String {
-    let header = ["run", "run id", "controller", "episode", "seed", "|PMV| limit", "revision", "recording"].map(String::from);
+    let header =
+        ["run", "run id", "controller", "episode", "seed", "|PMV| limit", "revision", "recording"].map(String::from);
     let rows: Vec<Vec<(String, &'static str)>> = ctx
         .runs
         .iter()
@@ -113,7 +114,10 @@ fn kpi_table(ctx: &Context) -> String {
         .collect();
     let mut out = String::from("<h3>KPIs</h3>\n");
     if let Some(b) = ctx.baseline() {
-        out.push_str(&format!("<p>In brackets: the change from {} (green: better, red: worse).</p>\n", html::escape(&b.label)));
+        out.push_str(&format!(
+            "<p>In brackets: the change from {} (green: better, red: worse).</p>\n",
+            html::escape(&b.label)
+        ));
     }
     out.push_str(&html::table(&header, &rows));
     out

@@ -18,7 +18,6 @@ pub use zones::Zones;
 
 use crate::{Context, ReportError};
 
-
 /// One part of the page.
 pub trait Section {
     /// The section's anchor (unique in the page).

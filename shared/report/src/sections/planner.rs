@@ -38,7 +38,11 @@ fn latency_plot(ctx: &Context, i: usize, run: &Run) -> Result<String, ReportErro
         .mark(Mark::line("model inference", Color(150, 150, 150), 1, series(|l| l.inference_ms)))
         .mark(Mark::line("total", Color::series(i), 1, series(|l| l.total_ms)));
     if let Some(deadline) = run.action_deadline_ms() {
-        plot = plot.mark(Mark::Level { label: Some(format!("action deadline {deadline:.0} ms")), color: Color::ALERT, y: deadline });
+        plot = plot.mark(Mark::Level {
+            label: Some(format!("action deadline {deadline:.0} ms")),
+            color: Color::ALERT,
+            y: deadline,
+        });
     }
     plot.height = 190;
     plot.note = Some(format!(
@@ -80,7 +84,8 @@ impl Section for Fallback {
         "Fallback steps"
     }
     fn render(&self, ctx: &Context) -> Result<Option<String>, ReportError> {
-        let mut plot = ctx.plot("fallback", "Steps on which no action arrived in time (rule-based fallback applied)", "steps");
+        let mut plot =
+            ctx.plot("fallback", "Steps on which no action arrived in time (rule-based fallback applied)", "steps");
         let primary = ctx.primary();
         let marked = spans(primary.step_s(), primary.observations.iter().map(|o| (o.stamp.sim_time_s, o.fallback)));
         if !marked.is_empty() {

@@ -25,7 +25,8 @@ impl Section for Weather {
                 .collect()
         };
         let outdoor = series(|e| e.outdoor_temperature_c);
-        let (lo, hi) = outdoor.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        let (lo, hi) =
+            outdoor.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
         let mut temperature = ctx
             .plot("weather-temperature", format!("Outdoor air temperature ({})", run.building.weather), "°C")
             .mark(Mark::line("outdoor dry-bulb", Color(90, 60, 160), 1, outdoor));

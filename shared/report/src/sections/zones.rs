@@ -51,7 +51,10 @@ fn temperature_plot(ctx: &Context, zone: usize) -> Result<String, ReportError> {
         }))
     };
     let temperature = |r: &Run| -> Vec<(f64, f64)> {
-        r.observations.iter().map(|o| (ctx.x(o.stamp.sim_time_s), o.zones.get(zone).map_or(f64::NAN, |z| z.air_temperature_c))).collect()
+        r.observations
+            .iter()
+            .map(|o| (ctx.x(o.stamp.sim_time_s), o.zones.get(zone).map_or(f64::NAN, |z| z.air_temperature_c)))
+            .collect()
     };
     let mut plot = ctx
         .plot(format!("zone-{zone}-temperature"), format!("{name}: air temperature and setpoints"), "°C")
@@ -99,13 +102,23 @@ fn pmv_plot(ctx: &Context, zone: usize) -> Result<String, ReportError> {
     let limit = run.pmv_limit();
     let mut plot = ctx
         .plot(format!("zone-{zone}-pmv"), format!("{name}: PMV while occupied"), "PMV")
-        .mark(Mark::Band { label: Some(format!("|PMV| ≤ {limit}")), color: Color::COMFORT, opacity: 0.13, y: (-limit, limit) })
+        .mark(Mark::Band {
+            label: Some(format!("|PMV| ≤ {limit}")),
+            color: Color::COMFORT,
+            opacity: 0.13,
+            y: (-limit, limit),
+        })
         .mark(Mark::Level { label: None, color: Color::COMFORT, y: 0.0 });
     let mut note = Vec::new();
     let runs: Vec<&Run> = ctx.baseline().into_iter().chain(std::iter::once(run)).collect();
     for r in runs {
         let color = if std::ptr::eq(r, run) { Color::series(ctx.primary) } else { Color::BASELINE };
-        plot = plot.mark(Mark::Line { label: Some(r.label.clone()), color, width: 1, segments: occupied_pmv(ctx, r, zone) });
+        plot = plot.mark(Mark::Line {
+            label: Some(r.label.clone()),
+            color,
+            width: 1,
+            segments: occupied_pmv(ctx, r, zone),
+        });
         if let Some(k) = r.kpis.zones.get(zone) {
             note.push(format!(
                 "{}: {:.2} % of occupied steps beyond ±{limit}, PMV mean {:.2} ± {:.2}, {:.2} PMV·h",
