@@ -629,7 +629,7 @@ pub fn format_table(report: &ShadowReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mb2c_model::{EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
+    use mb2c_model::{EnsembleMode, Mlp, MlpShape, Normalisation, TrainingInfo, VariableNames};
     use mb2c_msgs::{EnvironmentStep, Stamp, ZoneState};
 
     /// A one-zone model that predicts s' = s + `delta` whatever the input: every network parameter
@@ -646,13 +646,7 @@ mod tests {
             delta_mean: delta.to_vec(),
             delta_std: vec![1.0; s],
         };
-        let info = TrainingInfo {
-            config: TrainConfig::default(),
-            data_range: None,
-            train_rows: 0,
-            validation_rows: 0,
-            metrics: None,
-        };
+        let info = TrainingInfo::untrained();
         Ensemble::new(names, shape, normalisation, vec![member], EnsembleMode::SingleNetwork, info).unwrap()
     }
 

@@ -17,7 +17,7 @@ mod common;
 use common::Cheap;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use mb2c_control::Reward;
-use mb2c_model::{Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
+use mb2c_model::{Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainingInfo, VariableNames};
 use mb2c_msgs::{Layout, SetpointBounds};
 use mb2c_planner::{
     Cem, CemConfig, DynamicsRollout, EnsembleRollout, Mppi, PlanInput, Planner, RandomShooting, RandomShootingConfig,
@@ -153,13 +153,7 @@ fn paper_ensemble() -> Ensemble {
         delta_mean: vec![0.0; states],
         delta_std: vec![0.05; states],
     };
-    let info = TrainingInfo {
-        config: TrainConfig::default(),
-        data_range: None,
-        train_rows: 0,
-        validation_rows: 0,
-        metrics: None,
-    };
+    let info = TrainingInfo::untrained();
     Ensemble::new(names, shape, normalisation, members, EnsembleMode::Weighted, info).expect("a valid ensemble")
 }
 

@@ -80,7 +80,7 @@ impl RolloutModel for EnsembleRollout {
 
 #[cfg(test)]
 mod tests {
-    use mb2c_model::{EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames};
+    use mb2c_model::{EnsembleMode, Mlp, MlpShape, Normalisation, TrainingInfo, VariableNames};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -98,13 +98,7 @@ mod tests {
             delta_mean: vec![0.0; states],
             delta_std: vec![1.0; states],
         };
-        let info = TrainingInfo {
-            config: TrainConfig::default(),
-            data_range: None,
-            train_rows: 0,
-            validation_rows: 0,
-            metrics: None,
-        };
+        let info = TrainingInfo::untrained();
         Ensemble::new(names, shape, normalisation, members, EnsembleMode::Uniform, info).unwrap()
     }
 

@@ -5,9 +5,7 @@
 //! `cargo bench -p mb2c-model --bench rollout`
 
 use criterion::{Criterion, Throughput, criterion_group};
-use mb2c_model::{
-    Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo, VariableNames,
-};
+use mb2c_model::{Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainingInfo, VariableNames};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
@@ -32,13 +30,7 @@ fn ensemble() -> Ensemble {
     let norm = Normalisation::from_rows(&data, &rows);
     let shape = MlpShape::new(s + a + e, vec![200, 200], s);
     let members = (0..MEMBERS).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
-    let info = TrainingInfo {
-        config: TrainConfig::default(),
-        data_range: None,
-        train_rows: 0,
-        validation_rows: 0,
-        metrics: None,
-    };
+    let info = TrainingInfo::untrained();
     Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
 }
 

@@ -19,6 +19,14 @@ pub struct TrainingInfo {
     pub metrics: Option<ValidationMetrics>,
 }
 
+impl TrainingInfo {
+    /// The record of an ensemble that was not trained (built from given weights: tests, benches,
+    /// test doubles).
+    pub fn untrained() -> Self {
+        Self { config: TrainConfig::default(), data_range: None, train_rows: 0, validation_rows: 0, metrics: None }
+    }
+}
+
 /// Stop a member when its validation loss has not improved for `patience` epochs, and keep its
 /// best weights.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -5,8 +5,8 @@
 //! This binary counts every heap allocation of the process with a counting global allocator.
 
 use mb2c_model::{
-    Adam, AdamConfig, Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainConfig, TrainingInfo,
-    VariableNames, Workspace,
+    Adam, AdamConfig, Dataset, Ensemble, EnsembleMode, Mlp, MlpShape, Normalisation, TrainingInfo, VariableNames,
+    Workspace,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -33,13 +33,7 @@ fn ensemble(members: usize, hidden: Vec<usize>) -> Ensemble {
     let norm = Normalisation::from_rows(&data, &(0..16).collect::<Vec<_>>());
     let shape = MlpShape::new(s + a + e, hidden, s);
     let members = (0..members).map(|_| Mlp::xavier(shape.clone(), &mut rng)).collect();
-    let info = TrainingInfo {
-        config: TrainConfig::default(),
-        data_range: None,
-        train_rows: 0,
-        validation_rows: 0,
-        metrics: None,
-    };
+    let info = TrainingInfo::untrained();
     Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
 }
 
