@@ -181,6 +181,17 @@ pub fn cleanup(domain: &str) {
     let _ = mb2c_bus::cleanup_domain(domain);
 }
 
+/// Cleans the domain up when dropped, also when the test fails. Declare it before the test's
+/// `Bus` and `Service`s, so that it drops after them: a domain is only removed once no node in
+/// it is alive.
+pub struct CleanupOnDrop(pub String);
+
+impl Drop for CleanupOnDrop {
+    fn drop(&mut self) {
+        cleanup(&self.0);
+    }
+}
+
 /// Every message of `M`'s topic in a recording, decoded, in order.
 pub fn read_all<M: mb2c_msgs::Message>(rec: &mb2c_recording::Recording) -> Vec<M> {
     rec.messages::<M>()

@@ -56,8 +56,8 @@ struct Run {
     _bus: Bus,
 }
 
-fn start_run(scratch: &Scratch, tag: &str, days: u32, deadline_ms: u64) -> Run {
-    let domain = unique_domain(tag);
+fn start_run(scratch: &Scratch, domain: &str, tag: &str, days: u32, deadline_ms: u64) -> Run {
+    let domain = domain.to_string();
     let scenario = scenario(scratch, days, deadline_ms);
     let recording = scratch.path("run.mcap");
     let common = ["--domain", &domain, "--run-id", tag, "--scenario", scenario.to_str().unwrap()];
@@ -75,8 +75,10 @@ fn start_run(scratch: &Scratch, tag: &str, days: u32, deadline_ms: u64) -> Run {
 #[test]
 fn a_killed_planner_leaves_the_simulator_on_the_fallback() {
     let scratch = Scratch::new("killed-planner");
+    let kp_domain = unique_domain("kp");
+    let _cleanup = mb2c_e2e::CleanupOnDrop(kp_domain.clone());
     let Run { domain, recording, obs, mut recorder, mut planner, mut simulator, _bus } =
-        start_run(&scratch, "kp", 2, 30);
+        start_run(&scratch, &kp_domain, "kp", 2, 30);
 
     wait_for_step(&obs, 40, Duration::from_secs(60));
     signal(planner.pid(), libc::SIGKILL);
@@ -147,8 +149,10 @@ fn the_launcher_names_a_killed_planner() {
 #[test]
 fn a_killed_recorder_leaves_a_recoverable_file() {
     let scratch = Scratch::new("killed-recorder");
+    let kr_domain = unique_domain("kr");
+    let _cleanup = mb2c_e2e::CleanupOnDrop(kr_domain.clone());
     let Run { domain, recording, obs, mut recorder, planner: _planner, simulator: _simulator, _bus } =
-        start_run(&scratch, "kr", 60, 2000);
+        start_run(&scratch, &kr_domain, "kr", 60, 2000);
     let exe = Path::new(EXE);
 
     wait_for_step(&obs, 300, Duration::from_secs(60));

@@ -9,7 +9,7 @@
 //!   the scenario record the same messages.
 
 use mb2c_bus::Bus;
-use mb2c_e2e::{Scratch, Service, cleanup, read_all, unique_domain};
+use mb2c_e2e::{Scratch, Service, read_all, unique_domain};
 use mb2c_model::{Ensemble, VariableNames};
 use mb2c_msgs::{BuildingInfo, EnsembleWeights, FILE_MODEL_VERSION, ModelUpdate, Observation, Plan};
 use mb2c_recording::{RawMessage, Recording};
@@ -23,6 +23,7 @@ const READY: Duration = Duration::from_secs(60);
 fn the_trainer_publishes_a_model_that_the_recording_holds() {
     let scratch = Scratch::new("trainer");
     let domain = unique_domain("tr");
+    let _cleanup = mb2c_e2e::CleanupOnDrop(domain.clone());
     // Six days, retraining every day on a small network (fast), the newest day held out.
     let scenario = scratch.write(
         "scenario.toml",
@@ -88,7 +89,6 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
     assert!(range.last_step < 96, "{range:?}");
     let obs_count = rec.messages::<Observation>().unwrap().count();
     assert_eq!(obs_count, 6 * 96 + 1);
-    cleanup(&domain);
 }
 
 /// The messages of every topic but `plan` (its latencies are wall-clock), per topic in order.
