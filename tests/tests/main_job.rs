@@ -170,4 +170,10 @@ fn shadow_of_the_run(scratch: &Scratch, recording: &Path, model: &Path, retraine
         assert_eq!(track["actions"]["steps"], 96);
     }
     assert!(stdout.contains("in use") && stdout.contains("candidate"), "{stdout}");
+    // ... and its report: the recorded run's plots with the shadow's after them.
+    let html = std::fs::read_to_string(scratch.path("shadow.html")).expect("the shadow's report beside its JSON");
+    assert!(stdout.lines().any(|l| l.starts_with("report: ") && l.contains("shadow.html")), "{stdout}");
+    for id in ["zone-0-temperature", "shadow-temperature-error", "shadow-zone-4-prediction", "shadow-zone-4-actions"] {
+        assert!(html.contains(&format!("id=\"{id}\"")), "no figure {id} in the shadow's report");
+    }
 }

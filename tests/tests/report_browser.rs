@@ -222,4 +222,47 @@ fn the_report_renders_in_headless_chromium_without_errors() {
     // The KPI table beside the baseline is on the page.
     let text = tab.evaluate("document.body.innerText", false).unwrap().value.unwrap();
     assert!(text.as_str().unwrap().contains("HVAC electricity (kWh)"));
+    tab.close(true).unwrap();
+
+    // The shadow evaluation of that day renders too: a candidate model and MPPI over it beside
+    // the model in use and the recorded actions.
+    let shadow = shadow_report(&scratch);
+    let (tab, complaints) = open(&browser, &shadow);
+    let complaints = complaints.0.lock().unwrap().clone();
+    assert!(complaints.is_empty(), "the shadow's report complained: {complaints:#?}");
+    let shadow_figures = self::figures(&tab);
+    let ids: Vec<&str> = shadow_figures.iter().map(|f| f.id.as_str()).collect();
+    for expected in ["zone-0-temperature", "shadow-temperature-error", "shadow-pmv-error"] {
+        assert!(ids.contains(&expected), "no figure {expected} in {ids:?}");
+    }
+    for zone in 0..5 {
+        for kind in ["prediction", "actions"] {
+            let id = format!("shadow-zone-{zone}-{kind}");
+            assert!(ids.contains(&id.as_str()), "no figure {id} in {ids:?}");
+        }
+    }
+    for f in shadow_figures.iter().filter(|f| f.id.starts_with("shadow-")) {
+        assert!(f.width > 200.0 && f.height > 100.0, "{} is not laid out: {f:?}", f.id);
+        // Every shadow figure has a line per model and the measured or recorded line(s).
+        assert!(f.marks >= 3 && f.drawn >= f.marks, "{} draws {} elements for {} data marks", f.id, f.drawn, f.marks);
+    }
+    let text = tab.evaluate("document.body.innerText", false).unwrap().value.unwrap();
+    let text = text.as_str().unwrap();
+    assert!(text.contains("candidate") && text.contains("in use") && text.contains("recorded predictions"), "{text}");
+}
+
+/// `mb2c shadow` of the MPPI day with a candidate trained on the same exploration days.
+fn shadow_report(scratch: &Scratch) -> PathBuf {
+    let deadline = Duration::from_secs(240);
+    let args = ["train", "--from", "explore.mcap", "--out", "candidate.enn", "--members", "2", "--hidden", "16"];
+    let more = ["--epochs", "3", "--batch", "64", "--seed", "5", "--validation-days", "1", "--quiet"];
+    let args: Vec<&str> = args.iter().chain(&more).copied().collect();
+    let train = run_mb2c(Path::new(EXE), &args, &scratch.0, deadline);
+    assert!(train.status.success(), "train: {}", String::from_utf8_lossy(&train.stderr));
+    let args = ["shadow", "mppi.mcap", "--model", "candidate.enn", "--controller", "mppi", "--horizon", "4"];
+    let run = run_mb2c(Path::new(EXE), &args, &scratch.0, deadline);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "shadow: {stdout}\n{}", String::from_utf8_lossy(&run.stderr));
+    assert!(stdout.lines().any(|l| l.starts_with("report: ") && l.contains("mppi.shadow.html")), "{stdout}");
+    scratch.path("mppi.shadow.html")
 }

@@ -222,6 +222,10 @@ struct ShadowArgs {
     /// The JSON file to write (default: `<recording stem>.shadow.json` beside the recording).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The HTML report to write: the recorded run's plots with the shadow's (default: the JSON
+    /// file's path with `.html`).
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -619,6 +623,7 @@ fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
 
 fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
     use crate::shadow::{Recorded, ShadowModel, ShadowOptions, format_table, shadow};
+    use crate::shadow_report::ShadowSection;
     use anyhow::Context;
     let recorded = Recorded::read(&args.recording)?;
     let load = |path: &std::path::Path| {
@@ -662,6 +667,10 @@ fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
     let json = serde_json::to_vec_pretty(&report).context("cannot serialise the shadow report")?;
     std::fs::write(&out, json).with_context(|| format!("cannot write {}", out.display()))?;
     println!("wrote {}", out.display());
+    let html = args.report.unwrap_or_else(|| out.with_extension("html"));
+    crate::names::check_file_name(&html)?;
+    let page = mb2c_report::Report::default().with_section(Box::new(ShadowSection::new(report)));
+    crate::report::write_sections(&page, &[args.recording], &[], None, &html)?;
     Ok(0)
 }
 

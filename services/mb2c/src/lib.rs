@@ -30,5 +30,6 @@ pub mod ppo_train;
 pub mod replay;
 pub mod report;
 pub mod shadow;
+pub mod shadow_report;
 pub mod supervisor;
 pub mod train;

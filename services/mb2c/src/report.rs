@@ -6,8 +6,19 @@ use std::time::Instant;
 /// Writes the report of `recordings` (labelled by `labels` where given; `baseline` indexes
 /// `recordings`) to `out` and prints its path, size and how long it took.
 pub fn write(recordings: &[PathBuf], labels: &[String], baseline: Option<usize>, out: &Path) -> anyhow::Result<()> {
+    write_sections(&mb2c_report::Report::default(), recordings, labels, baseline, out)
+}
+
+/// [`write`] with the sections of `report` (the default ones and, e.g., a shadow evaluation's).
+pub fn write_sections(
+    report: &mb2c_report::Report,
+    recordings: &[PathBuf],
+    labels: &[String],
+    baseline: Option<usize>,
+    out: &Path,
+) -> anyhow::Result<()> {
     let started = Instant::now();
-    let bytes = mb2c_report::write_report(recordings, labels, baseline, out)?;
+    let bytes = report.write(recordings, labels, baseline, out)?;
     println!(
         "report: {} ({:.2} MB, {:.0} ms)",
         out.display(),

@@ -806,6 +806,43 @@ mod tests {
         assert_eq!(report.controller.as_deref(), Some("mppi"));
     }
 
+    /// The report's section: a table row per model, the error plots, and per zone the predicted
+    /// temperature and (with a shadow planner) the setpoints, each figure drawing its data.
+    #[test]
+    fn the_shadow_section_plots_every_model_and_zone() {
+        let recorded = tiny_recording();
+        let candidate = model("candidate", constant_delta_model([0.5, 0.0, 0.0, 0.0, 0.0]), false);
+        let options = ShadowOptions { steps: 0..4, horizon: 2, controller: Some(ControllerKind::RuleBased) };
+        let report = shadow(&recorded, &[candidate], &options).unwrap();
+        let observations: Vec<Observation> = recorded.observations.values().cloned().collect();
+        let html = crate::shadow_report::body(&report, &observations, 1991, 900).unwrap().unwrap();
+        for (id, data_marks) in [
+            ("shadow-temperature-error", 2),
+            ("shadow-pmv-error", 2),
+            ("shadow-zone-0-prediction", 2),
+            ("shadow-zone-0-actions", 4),
+        ] {
+            let figure = format!("<figure class=\"plot\" id=\"{id}\" data-marks=\"{data_marks}\">");
+            assert!(html.contains(&figure), "no {figure} in\n{html}");
+        }
+        assert_eq!(html.matches("<figure").count(), 4);
+        // The summary row: the candidate's 1-step RMS temperature error (0.6124 °C, as above) and its
+        // rule-based actions, all four as recorded.
+        assert!(html.contains("<td>candidate</td>") && html.contains("0.612"), "{html}");
+        assert!(html.contains("4 of 4"), "{html}");
+        // Without a planner there are no action plots; with no model, no section.
+        let report = shadow(
+            &recorded,
+            &[model("c", constant_delta_model([0.0; 5]), false)],
+            &ShadowOptions { controller: None, ..options },
+        )
+        .unwrap();
+        let html = crate::shadow_report::body(&report, &observations, 1991, 900).unwrap().unwrap();
+        assert!(!html.contains("-actions\"") && html.matches("<figure").count() == 3, "{html}");
+        let empty = ShadowReport { tracks: Vec::new(), ..report };
+        assert!(crate::shadow_report::body(&empty, &observations, 1991, 900).unwrap().is_none());
+    }
+
     #[test]
     fn days_are_ranges_of_decision_steps() {
         let mut recorded = tiny_recording();

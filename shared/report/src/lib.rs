@@ -150,22 +150,35 @@ pub fn write_report(
     baseline: Option<usize>,
     out: &Path,
 ) -> Result<u64, ReportError> {
-    let mut runs = Vec::with_capacity(recordings.len());
-    for (i, path) in recordings.iter().enumerate() {
-        let run = Run::load(path)?;
-        runs.push(match labels.get(i) {
-            Some(label) => run.with_label(label.clone()),
-            None => run,
-        });
+    Report::default().write(recordings, labels, baseline, out)
+}
+
+impl Report {
+    /// [`write_report`] with this report's sections.
+    pub fn write(
+        &self,
+        recordings: &[PathBuf],
+        labels: &[String],
+        baseline: Option<usize>,
+        out: &Path,
+    ) -> Result<u64, ReportError> {
+        let mut runs = Vec::with_capacity(recordings.len());
+        for (i, path) in recordings.iter().enumerate() {
+            let run = Run::load(path)?;
+            runs.push(match labels.get(i) {
+                Some(label) => run.with_label(label.clone()),
+                None => run,
+            });
+        }
+        unique_labels(&mut runs);
+        let ctx = Context::new(&runs, baseline)?;
+        let page = self.render(&ctx)?;
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { path: dir.to_path_buf(), source })?;
+        }
+        std::fs::write(out, &page).map_err(|source| ReportError::Io { path: out.to_path_buf(), source })?;
+        Ok(page.len() as u64)
     }
-    unique_labels(&mut runs);
-    let ctx = Context::new(&runs, baseline)?;
-    let page = Report::default().render(&ctx)?;
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| ReportError::Io { path: dir.to_path_buf(), source })?;
-    }
-    std::fs::write(out, &page).map_err(|source| ReportError::Io { path: out.to_path_buf(), source })?;
-    Ok(page.len() as u64)
 }
 
 /// Appends " (2)", " (3)", … to repeated labels, so legends and table columns stay distinct.

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# A/B of one benchmark between an earlier revision and the working tree, interleaved in the
+# same session (these VMs share their host: a before-run on Monday and an after-run on Tuesday
+# compare two machines, not two revisions).
+#
+# Usage: scripts/bench-ab.sh REV PACKAGE BENCH [ROUNDS=3] [-- BENCH ARGS…]
+#   scripts/bench-ab.sh 787356d mb2c-e2e decision_latency 3 -- --only-default --decisions 200
+#
+# Builds BENCH of PACKAGE at REV (in a git worktree under target/ab/, sharing this tree's target
+# directory, so only the workspace's own crates are rebuilt) and here, then runs
+# before, after, before, after, … ROUNDS times each, with the CPU, the load and the FMA peak
+# beside. Each run's output is kept in target/ab/out-<rev>/ (a stop loses nothing finished).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ $# -ge 3 ] || { echo "usage: $0 REV PACKAGE BENCH [ROUNDS] [-- ARGS…]" >&2; exit 2; }
+rev=$(git rev-parse --short "$1"); package=$2; bench=$3; shift 3
+rounds=3
+if [ $# -gt 0 ] && [ "$1" != "--" ]; then rounds=$1; shift; fi
+[ "${1:-}" = "--" ] && shift
+here=$(pwd)
+tree=$here/target/ab/$rev
+out=$here/target/ab/out-$rev
+mkdir -p "$out"
+[ -d "$tree" ] || git worktree add --detach "$tree" "$rev" > /dev/null
+
+# The executable cargo built for BENCH, from its JSON messages.
+executable() {
+    (cd "$1" && CARGO_TARGET_DIR=$here/target cargo bench -q -p "$package" --bench "$bench" --no-run \
+        --message-format json) |
+        grep '"executable":"' | grep "\"name\":\"$bench\"" | sed -E 's/.*"executable":"([^"]+)".*/\1/' | tail -1
+}
+before=$(executable "$tree")
+after=$(executable "$here")
+[ -x "$before" ] && [ -x "$after" ] || { echo "no bench executable (before: '$before', after: '$after')" >&2; exit 1; }
+{
+    echo "before: $rev ($before)"
+    echo "after: working tree of $(git rev-parse --short HEAD) ($after)"
+    grep -m1 'model name' /proc/cpuinfo
+    echo "cores: $(nproc)"
+    if [ -x ../shared/tools/fma-peak ]; then ../shared/tools/fma-peak || true; fi
+} | tee "$out/machine.txt"
+for i in $(seq 1 "$rounds"); do
+    for side in before after; do
+        log=$out/$side-$i.txt
+        [ -s "$log" ] && { echo "kept: $log"; continue; }
+        exe=$before; [ $side = after ] && exe=$after
+        echo "load before $side $i: $(cat /proc/loadavg)" | tee -a "$out/machine.txt"
+        (cd "$(dirname "$exe")" && "$exe" --bench "$@") > "$log.part" 2>&1
+        mv "$log.part" "$log"
+        echo "== $side $i" && cat "$log"
+    done
+done
+echo "outputs in $out"
