@@ -9,7 +9,9 @@
 # Builds BENCH of PACKAGE at REV (in a git worktree under target/ab/, sharing this tree's target
 # directory, so only the workspace's own crates are rebuilt) and here, then runs
 # before, after, before, after, … ROUNDS times each, with the CPU, the load and the FMA peak
-# beside. Each run's output is kept in target/ab/out-<rev>/ (a stop loses nothing finished).
+# beside. Each run's output is kept in target/ab/out-<rev>[-hog<CPU>]/ (a stop loses nothing
+# finished). HOG=CPU runs a busy loop pinned to that CPU during every run: a core the host takes
+# half away, as a neighbour on a shared host does.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 3 ] || { echo "usage: $0 REV PACKAGE BENCH [ROUNDS] [-- ARGS…]" >&2; exit 2; }
@@ -19,7 +21,7 @@ if [ $# -gt 0 ] && [ "$1" != "--" ]; then rounds=$1; shift; fi
 [ "${1:-}" = "--" ] && shift
 here=$(pwd)
 tree=$here/target/ab/$rev
-out=$here/target/ab/out-$rev
+out=$here/target/ab/out-$rev${HOG:+-hog$HOG}
 mkdir -p "$out"
 [ -d "$tree" ] || git worktree add --detach "$tree" "$rev" > /dev/null
 
@@ -39,13 +41,20 @@ after=$(executable "$here")
     echo "cores: $(nproc)"
     if [ -x ../shared/tools/fma-peak ]; then ../shared/tools/fma-peak || true; fi
 } | tee "$out/machine.txt"
+hog=""
+trap '[ -n "$hog" ] && kill "$hog" 2> /dev/null' EXIT
 for i in $(seq 1 "$rounds"); do
     for side in before after; do
         log=$out/$side-$i.txt
         [ -s "$log" ] && { echo "kept: $log"; continue; }
         exe=$before; [ $side = after ] && exe=$after
         echo "load before $side $i: $(cat /proc/loadavg)" | tee -a "$out/machine.txt"
+        if [ -n "${HOG:-}" ]; then
+            taskset -c "$HOG" sh -c 'while :; do :; done' &
+            hog=$!
+        fi
         (cd "$(dirname "$exe")" && "$exe" --bench "$@") > "$log.part" 2>&1
+        if [ -n "$hog" ]; then kill "$hog"; hog=""; fi
         mv "$log.part" "$log"
         echo "== $side $i" && cat "$log"
     done

@@ -71,9 +71,17 @@ impl Part {
     }
 }
 
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 struct RolloutEngine {
     parts: Vec<Part>,
+    /// Shares per pool thread of a large batch ([`PARTS_PER_THREAD`] unless a bench sets it).
+    parts_per_thread: usize,
+}
+
+impl Default for RolloutEngine {
+    fn default() -> Self {
+        Self { parts: Vec::new(), parts_per_thread: PARTS_PER_THREAD }
+    }
 }
 
 impl Ensemble {
@@ -183,11 +191,23 @@ impl Ensemble {
         Ok(())
     }
 
+    /// How many contiguous shares a rollout of `samples` is cut into on the current rayon pool.
+    pub fn rollout_parts(&self, samples: usize) -> usize {
+        parts_for(samples, self.engine.parts_per_thread)
+    }
+
+    /// Sets the shares per pool thread of a large rollout (at least 1; [`PARTS_PER_THREAD`] by
+    /// default): `benches/rollout_split.rs` compares one with four. The results do not change,
+    /// only how the work balances when a core is slowed.
+    pub fn set_rollout_parts_per_thread(&mut self, parts_per_thread: usize) {
+        self.engine.parts_per_thread = parts_per_thread.max(1);
+    }
+
     /// Allocates the rollout buffers for up to `max_samples` samples per call, split across the
     /// threads of the current rayon pool. Called by [`Self::rollout_into`] when needed; call it
     /// up front so that the first decision does not pay for it.
     pub fn prepare_rollouts(&mut self, max_samples: usize) {
-        let parts = parts_for(max_samples);
+        let parts = parts_for(max_samples, self.engine.parts_per_thread);
         let capacity = max_samples.div_ceil(parts) + 1;
         let fits = self.engine.parts.len() == parts && self.engine.parts.iter().all(|p| p.capacity >= capacity);
         if !fits {
@@ -201,9 +221,9 @@ impl Ensemble {
     /// writes the predicted states (`samples × horizon × S`, sample-major: `out[k][h]` is the state
     /// after applying action h of sample k) into `out`.
     ///
-    /// The samples are split into one contiguous share per thread of the rayon pool (two on this
-    /// machine), each run single-threaded through every member. No allocation once the buffers
-    /// are prepared. Results are deterministic for a given thread count.
+    /// The samples are split into contiguous shares per thread of the rayon pool (see
+    /// [`PARTS_PER_THREAD`]), each run single-threaded through every member. No allocation once
+    /// the buffers are prepared. A sample's result does not depend on the split or the pool.
     pub fn rollout_into(
         &mut self,
         initial_state: &[f32],
@@ -328,7 +348,7 @@ impl Ensemble {
         if samples == 0 || horizon == 0 {
             return;
         }
-        let needed = parts_for(samples);
+        let needed = parts_for(samples, self.engine.parts_per_thread);
         let per_part = samples.div_ceil(needed) + 1;
         if self.engine.parts.len() < needed || self.engine.parts[..needed].iter().any(|p| p.capacity < per_part) {
             tracing::debug!(samples, "allocating rollout buffers");
@@ -348,10 +368,22 @@ impl Ensemble {
     }
 }
 
-/// Contiguous shares, one per thread of the pool, unless the batch is too small to be worth it.
-fn parts_for(samples: usize) -> usize {
+/// Contiguous shares per pool thread of a large batch. More than one would let an idle thread
+/// steal a slowed core's waiting shares, but measured here (`benches/rollout_split.rs`, AMD EPYC
+/// Zen 3 VM) four per thread were 0.5–2.6 % slower at the median and no faster with a busy loop on
+/// one core (the kernel then balances the threads itself), so it stays one until a host shows the
+/// gain. Results do not depend on the split (`tests/ensemble.rs`).
+const PARTS_PER_THREAD: usize = 1;
+
+/// How many contiguous shares a batch of `samples` is cut into: one per thread (or fewer) for
+/// small batches, then a multiple of the thread count up to `per_thread` per thread.
+fn parts_for(samples: usize, per_thread: usize) -> usize {
     let threads = rayon::current_num_threads().max(1);
-    (samples / MIN_SAMPLES_PER_PART).clamp(1, threads)
+    let parts = samples / MIN_SAMPLES_PER_PART;
+    if threads == 1 || parts <= threads {
+        return parts.clamp(1, threads);
+    }
+    threads * (parts / threads).min(per_thread)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -369,7 +401,7 @@ fn run_parts(
         rollout_part(model, &mut parts[0], start, environment, actions, samples, horizon, out);
         return;
     }
-    // Recursive halving with rayon::join: no allocation, one share per thread.
+    // Recursive halving with rayon::join: no allocation; an idle thread steals waiting halves.
     let half = parts.len() / 2;
     let first = samples * half / parts.len();
     let (parts_a, parts_b) = parts.split_at_mut(half);

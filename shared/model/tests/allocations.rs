@@ -49,14 +49,14 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     let mut out = vec![0.0f32; k * h * s];
     model.prepare_rollouts(k);
     // Warm-up: gemm's thread-local packing slab is made on a thread's first product, and one
-    // warm-up call may leave a pool thread idle (the other ran both halves).
+    // warm-up call may leave a pool thread idle (the other ran every share).
     for _ in 0..5 {
         model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
     }
     let rollout = allocations_during(|| model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap());
     // What the members' forward passes alone allocate (inside gemm) on one share of the samples.
-    let parts = rayon::current_num_threads().clamp(1, k / 32);
-    let rows = k / parts;
+    let parts = model.rollout_parts(k);
+    let rows = k.div_ceil(parts);
     let mut ws = Workspace::for_inference(model.shape(), rows);
     let x = vec![0.5f32; rows * model.shape().input];
     model.members()[0].forward(&x, rows, &mut ws);

@@ -364,3 +364,28 @@ fn rollout_loss_and_bootstrap_are_deterministic_and_kept_in_the_file() {
     let bad = TrainConfig { rollout_steps: 0, ..config };
     assert!(train(&data, &bad, &|_| {}).unwrap_err().to_string().contains("rollout_steps"));
 }
+
+/// A sample's rollout does not depend on how the batch is cut into parts (one per thread of a
+/// 1-, 2- or 3-thread pool, of 1000 or of 999 samples): each row's products accumulate in the
+/// same order whatever the number of rows beside it, so the split is free to follow the pool.
+#[test]
+fn a_samples_rollout_does_not_depend_on_the_split() {
+    let mut model = mb2c_testkit::random_ensemble(5, &[200, 200], 5, 7);
+    let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
+    let (k, h) = (1000, 4);
+    let state: Vec<f32> = (0..s).map(|i| 20.0 + (i % 5) as f32 * 0.1).collect();
+    let environment: Vec<f32> = (0..h * e).map(|i| ((i * 7 % 11) as f32 - 5.0) / 3.0).collect();
+    let actions: Vec<f32> = (0..k * h * a).map(|i| 18.0 + (i * 13 % 17) as f32 * 0.5).collect();
+    let mut run = |threads: usize, samples: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut out = vec![0.0f32; samples * h * s];
+        pool.install(|| model.rollout_into(&state, &environment, &actions[..samples * h * a], samples, h, &mut out))
+            .unwrap();
+        out
+    };
+    let one = run(1, k);
+    for threads in [2, 3] {
+        assert!(one == run(threads, k), "{threads} threads changed a rollout");
+    }
+    assert!(one[..999 * h * s] == run(2, 999)[..], "a batch of 999 changed a rollout");
+}
