@@ -32,8 +32,11 @@ fn a_day_of_a_ppo_policy_through_the_processes() {
     let policy = scratch.path("policy.ppo");
     let mut points = Vec::new();
     let outcome = ppo_train::train(&day, &run, &policy, true, |e| points.push(e.steps)).unwrap();
-    assert_eq!(points, vec![192, 384]);
-    assert_eq!(outcome.evaluations.len(), 2);
+    // The untrained policy first, then after each rollout that crosses a multiple of 192.
+    assert_eq!(points, vec![0, 192, 384]);
+    assert_eq!(outcome.evaluations.len(), 3);
+    assert_eq!(outcome.evaluations[0].training_episode_reward, None, "no rollout before the first evaluation");
+    assert!(outcome.evaluations[1].training_episode_reward.is_some_and(f64::is_finite));
 
     let scenario = ppo_train::ppo_scenario(&day, &policy).unwrap();
     let scenario_path = scratch.write("ppo.toml", &scenario.to_toml());
@@ -56,7 +59,7 @@ fn a_day_of_a_ppo_policy_through_the_processes() {
     let reference = mb2c::inprocess::run(&scenario, &mb2c::launch::run_id(&scenario)).unwrap();
     assert_eq!(actions, reference.actions);
     assert_eq!(observations, reference.observations);
-    assert_eq!(reference.kpis.reward, outcome.evaluations[1].kpis.reward, "the last evaluation is this run");
+    assert_eq!(reference.kpis.reward, outcome.evaluations[2].kpis.reward, "the last evaluation is this run");
 
     // A policy file of another building is refused before the run starts, naming the file.
     let mut broken = std::fs::read(&policy).unwrap();

@@ -2,7 +2,8 @@
 //! method used, on fixed evaluation months (the paper's convergence figure).
 //!
 //! - rule-based: one run of the evaluation month (a line);
-//! - PPO: trained in the days before the month, evaluated every `evaluate_every` steps;
+//! - PPO: trained in the days before the month, evaluated untrained (0 steps) and every
+//!   `evaluate_every` steps;
 //! - MB-ENN-MPPI and MB-DNN-RS: for each amount of data (7 … 365 days, 96 steps a day), that many
 //!   days collected just before the month (exploration around the rule-based policy, or the
 //!   rule-based policy alone), a model trained on all of it, the month controlled through the

@@ -71,6 +71,40 @@ fn ratio(a: Option<u64>, b: Option<u64>) -> String {
     }
 }
 
+/// PPO against MB2C on `data`: parity with the rule-based reward, convergence, and the steps PPO
+/// needs to hold MB2C's best reward (what parity cannot say when an untrained policy already
+/// beats the rule-based reward).
+fn comparison(ppo: &Series, mb2c: &Series, data: &str, baseline: f64) -> String {
+    let (pp, mp) = (parity_point(&ppo.points, baseline), parity_point(&mb2c.points, baseline));
+    let (pc, mc) = (convergence_point(&ppo.points, 0.01), convergence_point(&mb2c.points, 0.01));
+    let mut out = format!(
+        "\nPPO / MB2C ({data} data): parity {} / {} = {}, convergence {} / {} = {}.",
+        steps_text(pp),
+        steps_text(mp),
+        ratio(pp, mp),
+        steps_text(pc),
+        steps_text(mc),
+        ratio(pc, mc),
+    );
+    if pp == Some(0) {
+        out.push_str(
+            " PPO's untrained policy already beats the rule-based reward: parity with it says nothing about data here.",
+        );
+    }
+    if let Some(best) = mb2c.points.iter().max_by(|a, b| a.kpis.reward.total_cmp(&b.kpis.reward)) {
+        let reach = parity_point(&ppo.points, best.kpis.reward - 1e-9);
+        out.push_str(&format!(
+            " PPO holds MB2C's best reward ({:.1}, after {}) from {} on: {}.",
+            best.kpis.reward,
+            steps_text(Some(best.steps)),
+            steps_text(reach),
+            ratio(reach, Some(best.steps))
+        ));
+    }
+    out.push('\n');
+    out
+}
+
 /// The whole report as Markdown.
 pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String, f64)], failures: &[String]) -> String {
     let mut out = String::new();
@@ -83,7 +117,7 @@ pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String,
     );
     let _ = writeln!(
         out,
-        "PPO: {} steps, evaluated every {} steps, trained on the {} days before the month (episodes of {} days); \
+        "PPO: {} steps, evaluated untrained and every {} steps, trained on the {} days before the month (episodes of {} days); \
          configuration `{}`.\n",
         request.ppo.steps,
         request.ppo.evaluate_every,
@@ -135,16 +169,7 @@ pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String,
         if let Some(ppo) = find("PPO", "") {
             for data in ["exploration", "rule-based"] {
                 if let Some(mb2c) = find("MB-ENN-MPPI", data) {
-                    let _ = writeln!(
-                        out,
-                        "\nPPO / MB2C ({data} data): parity {} / {} = {}, convergence {} / {} = {}.",
-                        steps_text(parity_point(&ppo.points, baseline)),
-                        steps_text(parity_point(&mb2c.points, baseline)),
-                        ratio(parity_point(&ppo.points, baseline), parity_point(&mb2c.points, baseline)),
-                        steps_text(convergence_point(&ppo.points, 0.01)),
-                        steps_text(convergence_point(&mb2c.points, 0.01)),
-                        ratio(convergence_point(&ppo.points, 0.01), convergence_point(&mb2c.points, 0.01)),
-                    );
+                    out.push_str(&comparison(ppo, mb2c, data, baseline));
                 }
             }
         }
@@ -217,7 +242,7 @@ pub fn plot(points: &[Point], site: &str, month: u32, path: &Path) -> anyhow::Re
         .map_err(|e| draw(&e))?;
     chart
         .configure_mesh()
-        .x_desc("environment steps (15 min each; 96 = one day)")
+        .x_desc("environment steps (15 min each; 96 = one day; PPO's untrained policy at the left edge)")
         .y_desc("month reward")
         .x_label_formatter(&|x| format!("{x:.0e}"))
         .draw()
@@ -282,5 +307,22 @@ mod tests {
         assert_eq!(convergence_point(&refs, 0.10), Some(20));
         assert_eq!(ratio(Some(40), Some(10)), "4.00×");
         assert_eq!(ratio(None, Some(10)), "–");
+    }
+
+    #[test]
+    fn ppo_is_compared_with_mb2c_by_parity_and_by_mb2cs_best_reward() {
+        let ppo = [p(0, -95.0), p(16, -97.0), p(32, -80.0), p(48, -70.0)];
+        let mb2c = [p(7, -99.0), p(14, -75.0), p(30, -78.0)];
+        fn series<'a>(method: &'a str, pts: &'a [Point]) -> Series<'a> {
+            Series { method, data: "", points: pts.iter().collect() }
+        }
+        let text = comparison(&series("PPO", &ppo), &series("MB-ENN-MPPI", &mb2c), "exploration", -100.0);
+        // Both beat −100 from their first point: PPO's untrained policy does, so parity is void.
+        assert!(text.contains("parity 0 (0.0 d) / 7 (0.1 d) = 0.00×"), "{text}");
+        assert!(text.contains("untrained policy already beats"), "{text}");
+        // MB2C's best is −75 at 14 steps; PPO holds it from 48 on: 48 / 14.
+        assert!(text.contains("best reward (-75.0, after 14 (0.1 d)) from 48 (0.5 d) on: 3.43×"), "{text}");
+        let text = comparison(&series("PPO", &ppo[1..]), &series("MB-ENN-MPPI", &mb2c), "exploration", -96.0);
+        assert!(!text.contains("untrained"), "{text}");
     }
 }

@@ -38,8 +38,9 @@ impl Default for PpoRun {
 pub struct Evaluation {
     pub steps: u64,
     pub kpis: EpisodeKpis,
-    /// Mean reward of the training episodes of the last rollout (raw, per episode).
-    pub training_episode_reward: f64,
+    /// Mean reward of the training episodes of the last rollout (raw, per episode); `None` before
+    /// the first rollout (the untrained policy) or when no episode ended in it.
+    pub training_episode_reward: Option<f64>,
 }
 
 /// The trained policy's file and its evaluations, in order of steps.
@@ -78,17 +79,19 @@ pub fn train(
     let bar = progress(quiet, run.steps);
     let started = std::time::Instant::now();
     let mut evaluations = Vec::new();
-    let mut next = run.evaluate_every;
-    let mut evaluate = |ppo: &Ppo, stats: &UpdateStats| -> anyhow::Result<()> {
-        if stats.steps < next && stats.steps < run.steps {
+    // The untrained policy first (0 steps): whether parity needs any training at all.
+    let mut next = 0;
+    let mut evaluate = |ppo: &Ppo, steps: u64, episode_reward: f64| -> anyhow::Result<()> {
+        if steps < next && steps < run.steps {
             return Ok(());
         }
-        next = (stats.steps / run.evaluate_every + 1) * run.evaluate_every;
+        next = (steps / run.evaluate_every + 1) * run.evaluate_every;
         PolicyFile::from_trainer(ppo, layout.clone(), trained_on.clone()).save(policy_path)?;
         let kpis = evaluate_policy(evaluation, policy_path)?;
-        let e = Evaluation { steps: stats.steps, kpis, training_episode_reward: stats.episode_reward };
+        let training_episode_reward = episode_reward.is_finite().then_some(episode_reward);
+        let e = Evaluation { steps, kpis, training_episode_reward };
         if let Some(bar) = &bar {
-            bar.set_position(stats.steps);
+            bar.set_position(steps);
             bar.set_message(format!("eval reward {:.0}", e.kpis.reward));
         }
         tracing::info!(
@@ -101,8 +104,11 @@ pub fn train(
         evaluations.push(e);
         Ok(())
     };
-    ppo.learn(&mut envs, run.steps, |ppo, stats| evaluate(ppo, stats).map_err(|e| format!("{e:#}").into()))
-        .map_err(|e| anyhow::anyhow!("PPO training for {}: {e}", evaluation.name))?;
+    evaluate(&ppo, 0, f64::NAN)?;
+    ppo.learn(&mut envs, run.steps, |ppo, stats: &UpdateStats| {
+        evaluate(ppo, stats.steps, stats.episode_reward).map_err(|e| format!("{e:#}").into())
+    })
+    .map_err(|e| anyhow::anyhow!("PPO training for {}: {e}", evaluation.name))?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
