@@ -157,8 +157,17 @@ fn fingerprint(text: &str) -> String {
     format!("{:016x}", mb2c_hash::fnv1a(text.as_bytes()))
 }
 
+/// The base scenario's fingerprint without the folders its runs write to (the cache's own
+/// `recordings/` and `models/`): a cache moved or copied elsewhere keeps its keys.
+fn base_fingerprint(base: &Scenario) -> String {
+    let mut base = base.clone();
+    base.recording.dir = PathBuf::new();
+    base.model.dir = PathBuf::new();
+    fingerprint(&base.to_toml())
+}
+
 fn case_key(request: &CurveRequest, case: &Case) -> String {
-    let base = fingerprint(&request.base.to_toml());
+    let base = base_fingerprint(&request.base);
     let m = request.month;
     match case {
         Case::RuleBased { site } => format!("{site}-m{m:02}-rule-based-{base}"),
@@ -355,4 +364,23 @@ fn write_outputs(request: &CurveRequest, results: &[CaseResult], failures: &[Str
         crate::learning_report::plot(&points, site, request.month, &svg)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cache_keys_do_not_depend_on_where_the_cache_is() {
+        let at = |dir: &str| {
+            let mut s = Scenario::default();
+            s.recording.dir = PathBuf::from(dir).join("recordings");
+            s.model.dir = PathBuf::from(dir).join("models");
+            base_fingerprint(&s)
+        };
+        assert_eq!(at("cache"), at("/elsewhere/cache-copy"));
+        let mut other = Scenario::default();
+        other.seed += 1;
+        assert_ne!(at("cache"), base_fingerprint(&other), "what the runs are still counts");
+    }
 }
