@@ -2,6 +2,8 @@
 //! H = 20 steps, 47 → 200 → 200 → 25 (5 zones), split across the rayon pool (both cores).
 //! 5.44 × 10⁹ multiply-adds; throughput is reported as FLOP/s. Target ≈ 42 ms, floor ≈ 26 ms.
 //!
+//! The `decision+disagreement` case adds the members' disagreement per sample and step.
+//!
 //! `cargo bench -p mb2c-model --bench rollout`
 
 use criterion::{Criterion, Throughput, criterion_group};
@@ -53,6 +55,28 @@ fn decision(c: &mut Criterion) {
             b.iter(|| {
                 model.rollout_into(&state, &env, black_box(&actions), SAMPLES, HORIZON, &mut out).unwrap();
                 black_box(&out);
+            })
+        },
+    );
+    // The same decision with the members' disagreement (the planner's penalty on).
+    let mut disagreement = vec![0.0f32; SAMPLES * HORIZON];
+    group.bench_function(
+        format!("decision+disagreement M{MEMBERS} K{SAMPLES} H{HORIZON} threads{}", rayon::current_num_threads()),
+        |b| {
+            b.iter(|| {
+                let actions = black_box(&actions);
+                model
+                    .rollout_with_disagreement_into(
+                        &state,
+                        &env,
+                        actions,
+                        SAMPLES,
+                        HORIZON,
+                        &mut out,
+                        &mut disagreement,
+                    )
+                    .unwrap();
+                black_box((&out, &disagreement));
             })
         },
     );

@@ -4,6 +4,13 @@
 //! s' = s + Σ_i W_i · (σ ⊙ f_i + μ) = s + σ ⊙ (Σ_i W_i f_i) + μ · Σ_i W_i, with (μ, σ) the Δstate
 //! statistics of the training data. In a rollout every member steps from the same, combined
 //! state, as in the paper.
+//!
+//! On request a rollout also reports how much the members disagree about each step: the
+//! W-weighted variance of their normalised predictions f_i (before de-normalisation, so every
+//! variable counts in units of its own Δ standard deviation), averaged over all state variables.
+//! All of them, not only temperature and PMV: the reward charges energy directly, and humidity
+//! and temperature errors reach PMV at the next steps; the model does not know which variable
+//! the cost reads.
 
 use crate::dataset::{Dataset, LayoutMismatch, Normalisation, VariableNames};
 use crate::info::{TrainingInfo, VariableErrors};
@@ -55,7 +62,10 @@ struct Part {
     capacity: usize,
     input: Vec<f32>,
     state: Vec<f32>,
+    /// Σ_i W_i f_i per sample and state variable.
     combined: Vec<f32>,
+    /// Σ_i W_i f_i² per sample and state variable (only filled when the disagreement is asked for).
+    squares: Vec<f32>,
     workspace: Workspace,
 }
 
@@ -66,6 +76,7 @@ impl Part {
             input: vec![0.0; capacity * shape.input],
             state: vec![0.0; capacity * states],
             combined: vec![0.0; capacity * states],
+            squares: vec![0.0; capacity * states],
             workspace: Workspace::for_inference(shape, capacity),
         }
     }
@@ -213,13 +224,49 @@ impl Ensemble {
         horizon: usize,
         out: &mut [f32],
     ) -> Result<(), ShapeError> {
+        self.check_rollout(initial_state, environment, actions, samples, horizon, out)?;
+        self.run(Start::Shared(initial_state), environment, actions, samples, horizon, out, None);
+        Ok(())
+    }
+
+    /// [`Self::rollout_into`] that also writes the members' disagreement about every step into
+    /// `disagreement` (`samples × horizon`, sample-major: `disagreement[k * horizon + h]` is about
+    /// `out[k][h]`): the mean over the state variables of Σ_i W_i f_i² / ΣW − (Σ_i W_i f_i / ΣW)²,
+    /// the W-weighted variance of the members' normalised Δstate predictions (see the module
+    /// docs), accumulated in the same pass. A member with weight 0 counts for nothing (W = (1, 0)
+    /// gives 0). The predicted states are bit for bit those of [`Self::rollout_into`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn rollout_with_disagreement_into(
+        &mut self,
+        initial_state: &[f32],
+        environment: &[f32],
+        actions: &[f32],
+        samples: usize,
+        horizon: usize,
+        out: &mut [f32],
+        disagreement: &mut [f32],
+    ) -> Result<(), ShapeError> {
+        self.check_rollout(initial_state, environment, actions, samples, horizon, out)?;
+        check_len("disagreement (samples × horizon)", disagreement, samples * horizon)?;
+        let d = Some(disagreement);
+        self.run(Start::Shared(initial_state), environment, actions, samples, horizon, out, d);
+        Ok(())
+    }
+
+    fn check_rollout(
+        &self,
+        initial_state: &[f32],
+        environment: &[f32],
+        actions: &[f32],
+        samples: usize,
+        horizon: usize,
+        out: &[f32],
+    ) -> Result<(), ShapeError> {
         let (s, a, e) = (self.state_dim(), self.action_dim(), self.environment_dim());
         check_len("initial state", initial_state, s)?;
         check_len("environment (horizon × E)", environment, horizon * e)?;
         check_len("actions (samples × horizon × A)", actions, samples * horizon * a)?;
-        check_len("output (samples × horizon × S)", out, samples * horizon * s)?;
-        self.run(Start::Shared(initial_state), environment, actions, samples, horizon, out);
-        Ok(())
+        check_len("output (samples × horizon × S)", out, samples * horizon * s)
     }
 
     /// One step for a batch: state `states[k]` (K × S) with action `actions[k]` (K × A) under
@@ -238,7 +285,7 @@ impl Ensemble {
         check_len("actions (samples × A)", actions, samples * a)?;
         check_len("environment", environment, e)?;
         check_len("output (samples × S)", out, samples * s)?;
-        self.run(Start::PerSample(states), environment, actions, samples, 1, out);
+        self.run(Start::PerSample(states), environment, actions, samples, 1, out, None);
         Ok(())
     }
 
@@ -316,6 +363,8 @@ impl Ensemble {
         Ok(VariableErrors { normalised_mse, mse })
     }
 
+    /// `disagreement`: `samples × horizon` values, or `None` when not wanted (not computed).
+    #[allow(clippy::too_many_arguments)]
     fn run(
         &mut self,
         start: Start<'_>,
@@ -324,6 +373,7 @@ impl Ensemble {
         samples: usize,
         horizon: usize,
         out: &mut [f32],
+        disagreement: Option<&mut [f32]>,
     ) {
         if samples == 0 || horizon == 0 {
             return;
@@ -344,7 +394,7 @@ impl Ensemble {
             e: self.names.environment_dim(),
         };
         let parts = &mut self.engine.parts[..needed];
-        run_parts(&model, parts, start, environment, actions, samples, horizon, out);
+        run_parts(&model, parts, start, environment, actions, samples, horizon, out, disagreement);
     }
 }
 
@@ -364,9 +414,10 @@ fn run_parts(
     samples: usize,
     horizon: usize,
     out: &mut [f32],
+    disagreement: Option<&mut [f32]>,
 ) {
     if parts.len() == 1 {
-        rollout_part(model, &mut parts[0], start, environment, actions, samples, horizon, out);
+        rollout_part(model, &mut parts[0], start, environment, actions, samples, horizon, out, disagreement);
         return;
     }
     // Recursive halving with rayon::join: no allocation, one share per thread.
@@ -375,6 +426,13 @@ fn run_parts(
     let (parts_a, parts_b) = parts.split_at_mut(half);
     let (actions_a, actions_b) = actions.split_at(first * horizon * model.a);
     let (out_a, out_b) = out.split_at_mut(first * horizon * model.s);
+    let (d_a, d_b) = match disagreement {
+        Some(d) => {
+            let (x, y) = d.split_at_mut(first * horizon);
+            (Some(x), Some(y))
+        }
+        None => (None, None),
+    };
     let (start_a, start_b) = match start {
         Start::Shared(s) => (Start::Shared(s), Start::Shared(s)),
         Start::PerSample(s) => {
@@ -383,8 +441,8 @@ fn run_parts(
         }
     };
     rayon::join(
-        || run_parts(model, parts_a, start_a, environment, actions_a, first, horizon, out_a),
-        || run_parts(model, parts_b, start_b, environment, actions_b, samples - first, horizon, out_b),
+        || run_parts(model, parts_a, start_a, environment, actions_a, first, horizon, out_a, d_a),
+        || run_parts(model, parts_b, start_b, environment, actions_b, samples - first, horizon, out_b, d_b),
     );
 }
 
@@ -404,7 +462,8 @@ fn write_input_row(
     norm.normalise_input_part(environment, s + a, eo);
 }
 
-/// One core's share: `samples` rows through `horizon` steps, single-threaded.
+/// One core's share: `samples` rows through `horizon` steps, single-threaded; the members'
+/// disagreement about each step into `disagreement` (`samples × horizon`) when it is given.
 #[allow(clippy::too_many_arguments)]
 fn rollout_part(
     model: &Model<'_>,
@@ -415,6 +474,7 @@ fn rollout_part(
     samples: usize,
     horizon: usize,
     out: &mut [f32],
+    mut disagreement: Option<&mut [f32]>,
 ) {
     let Model { members, normalisation: norm, weights, weight_sum, s, a, e } = *model;
     let input_width = s + a + e;
@@ -438,13 +498,34 @@ fn rollout_part(
         }
         let combined = &mut part.combined[..samples * s];
         combined.fill(0.0);
+        // The squares only when the disagreement is wanted: otherwise exactly the loop without it.
+        let mut squares = if disagreement.is_some() { Some(&mut part.squares[..samples * s]) } else { None };
+        if let Some(q) = squares.as_deref_mut() {
+            q.fill(0.0);
+        }
         for (member, &w) in members.iter().zip(weights) {
             if w == 0.0 {
                 continue;
             }
             let f = member.forward(&part.input, samples, &mut part.workspace);
-            for (c, &v) in combined.iter_mut().zip(f) {
-                *c += w * v;
+            match squares.as_deref_mut() {
+                None => {
+                    for (c, &v) in combined.iter_mut().zip(f) {
+                        *c += w * v;
+                    }
+                }
+                Some(q) => {
+                    for ((c, q), &v) in combined.iter_mut().zip(q.iter_mut()).zip(f) {
+                        let wv = w * v;
+                        *c += wv;
+                        *q += wv * v;
+                    }
+                }
+            }
+        }
+        if let (Some(d), Some(q)) = (disagreement.as_deref_mut(), squares) {
+            for (k, (c, q)) in combined.chunks_exact(s).zip(q.chunks_exact(s)).enumerate() {
+                d[k * horizon + h] = mean_variance(c, q, weight_sum);
             }
         }
         for (k, (st, c)) in state.chunks_exact_mut(s).zip(combined.chunks_exact(s)).enumerate() {
@@ -455,4 +536,16 @@ fn rollout_part(
             }
         }
     }
+}
+
+/// The mean over the variables of Σw f² / W − (Σw f / W)², from the sums Σw f and Σw f² and
+/// W = Σw > 0 (the weights are validated to sum to 1). Clamped at 0: rounding can leave a
+/// variance of agreeing members a hair below it.
+fn mean_variance(sums: &[f32], squares: &[f32], weight_sum: f32) -> f32 {
+    let mut total = 0.0f32;
+    for (&m1, &m2) in sums.iter().zip(squares) {
+        let mean = m1 / weight_sum;
+        total += (m2 / weight_sum - mean * mean).max(0.0);
+    }
+    total / sums.len().max(1) as f32
 }

@@ -205,6 +205,42 @@ fn rollout_equals_step_by_step_prediction() {
     assert!(model.rollout_into(&s0, &env, &actions, k, h, &mut out[1..]).is_err());
 }
 
+/// The hand-set pair of `mb2c_testkit::disagreeing_pair`: the disagreement is the weighted
+/// variance w₀ w₁ (spread · (heating − 20))² at every step (the members read only the action),
+/// 0 where they agree and when member 1 has weight 0, in the right place for every sample of a
+/// batch split across threads; the states are bit for bit those of `rollout_into`.
+#[test]
+fn disagreement_is_the_members_weighted_variance() {
+    let spread = 2.0f32;
+    let mut model = mb2c_testkit::disagreeing_pair(spread);
+    let (s, e) = (model.state_dim(), model.environment_dim());
+    let (k, h) = (100, 3);
+    let heating: Vec<f32> = (0..k).map(|i| 18.5 + 0.035 * i as f32).collect();
+    let state = vec![1.0f32; s];
+    let env = vec![0.5f32; h * e];
+    let actions: Vec<f32> = heating.iter().flat_map(|&x| (0..h).flat_map(move |_| [x, 25.0])).collect();
+    let (mut out, mut plain, mut d) = (vec![0.0; k * h * s], vec![0.0; k * h * s], vec![f32::NAN; k * h]);
+    for w in [[0.5, 0.5], [0.25, 0.75], [1.0, 0.0]] {
+        model.set_member_weights(&w).unwrap();
+        model.rollout_with_disagreement_into(&state, &env, &actions, k, h, &mut out, &mut d).unwrap();
+        model.rollout_into(&state, &env, &actions, k, h, &mut plain).unwrap();
+        assert_eq!(out, plain, "W {w:?}: the disagreement must not change the states");
+        for (sample, &x) in heating.iter().enumerate() {
+            let f = f64::from(spread) * f64::from(x - 20.0).max(0.0);
+            let expected = w[0] * w[1] * f * f;
+            for step in 0..h {
+                let got = f64::from(d[sample * h + step]);
+                assert!(
+                    (got - expected).abs() <= 1e-5 * expected + 1e-7,
+                    "W {w:?}, sample {sample} (heating {x}), step {step}: {got} vs {expected}"
+                );
+            }
+        }
+    }
+    assert!(d.iter().all(|&v| v == 0.0), "W = (1, 0): member 1 counts for nothing");
+    assert!(model.rollout_with_disagreement_into(&state, &env, &actions, k, h, &mut out, &mut d[1..]).is_err());
+}
+
 #[test]
 fn weighter_drives_the_ensemble_weights() {
     let data = synthetic(800, 5);

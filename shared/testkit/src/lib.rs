@@ -3,7 +3,9 @@
 //! [`building`] is a `BuildingInfo` of `zones` identical zones named like the 5-zone office's
 //! (`SPACE1-1`, …), for tests and benchmarks that need a building but no simulator;
 //! [`random_members`] and [`random_ensemble`] are Xavier-initialised networks with statistics
-//! from plausible random rows, for code whose results do not depend on a model's accuracy.
+//! from plausible random rows, for code whose results do not depend on a model's accuracy;
+//! [`disagreeing_pair`] is a two-member ensemble set by hand whose members disagree by a known
+//! amount above a heating setpoint and agree below it.
 //!
 //! [`CountingAllocator`] counts every allocation and reallocation of the process, so a test can
 //! show that a hot path allocates nothing. Install it in its own test binary (it is global):
@@ -102,5 +104,40 @@ pub fn random_ensemble(zones: usize, hidden: &[usize], count: usize, seed: u64) 
         metrics: None,
     };
     mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info)
+        .expect("consistent shapes")
+}
+
+/// The heating setpoint above which the members of [`disagreeing_pair`] disagree (°C).
+pub const DISAGREEMENT_THRESHOLD_C: f32 = 20.0;
+
+/// Two members for one zone (`SPACE1-1`), set by hand, under identity statistics (input mean 0
+/// and std 1, Δ mean 0 and std 1, so the normalised Δ are the Δ themselves): member 0 predicts
+/// Δ = 0 for every variable; member 1 predicts Δ = `spread` · max(0, heating − 20 °C) for every
+/// variable (one ReLU unit reading the heating setpoint). Below 20 °C they agree; above it, with
+/// weights (w₀, w₁) summing to 1, their weighted variance of every variable is
+/// w₀ w₁ (`spread` · (heating − 20))². Uniform weights to start with.
+pub fn disagreeing_pair(spread: f32) -> mb2c_model::Ensemble {
+    let names = mb2c_model::VariableNames::for_zones(&zone_names(1));
+    let (s, a, e) = (names.state_dim(), names.action_dim(), names.environment_dim());
+    let shape = mb2c_model::MlpShape::new(s + a + e, vec![1], s);
+    let member = |out_weight: f32| {
+        // Layer 0 (in × 1 weights, then 1 bias): the unit reads the heating setpoint (input s).
+        let mut params = vec![0.0f32; s + a + e];
+        params[s] = 1.0;
+        params.push(-DISAGREEMENT_THRESHOLD_C);
+        // Layer 1 (1 × S weights, then S biases).
+        params.extend(std::iter::repeat_n(out_weight, s));
+        params.extend(std::iter::repeat_n(0.0, s));
+        mb2c_model::Mlp::from_parameters(shape.clone(), params).expect("the parameter count of the shape")
+    };
+    let normalisation = mb2c_model::Normalisation {
+        input_mean: vec![0.0; s + a + e],
+        input_std: vec![1.0; s + a + e],
+        delta_mean: vec![0.0; s],
+        delta_std: vec![1.0; s],
+    };
+    let members = vec![member(0.0), member(spread)];
+    let info = mb2c_model::TrainingInfo::untrained();
+    mb2c_model::Ensemble::new(names, shape, normalisation, members, mb2c_model::EnsembleMode::Weighted, info)
         .expect("consistent shapes")
 }
