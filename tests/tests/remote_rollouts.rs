@@ -1,12 +1,13 @@
 //! The planner's `RemoteRollouts` against the predictor's serving code over a real iceoryx2
 //! batch service (server on its own thread and node): the predictions are the in-process
-//! ones, bad requests come back as errors naming the status, and the bus time is measured.
+//! ones (with the members' disagreement when the planner asks for it), bad requests come back
+//! as errors naming the status, and the bus time is measured.
 
-use mb2c_bus::{Bus, BusError, qos};
+use mb2c_bus::{BatchConfig, Bus, BusError, qos};
 use mb2c_model::Ensemble;
-use mb2c_msgs::{BuildingInfo, Layout};
-use mb2c_planner::remote::{RemoteRollouts, batch_config};
-use mb2c_planner::{RolloutDims, RolloutError, RolloutModel, RolloutRequest};
+use mb2c_msgs::{BuildingInfo, Layout, RolloutLayout};
+use mb2c_planner::remote::RemoteRollouts;
+use mb2c_planner::{EnsembleRollout, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -34,7 +35,16 @@ fn spawn_server(domain: String, model: Ensemble, zones: usize, stop: Arc<AtomicB
     let handle = std::thread::spawn(move || {
         let bus = Bus::new(&domain, "predictor").unwrap();
         let dims = RolloutDims::for_layout(Layout::new(zones));
-        let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(dims, 64, 8)).unwrap();
+        // Room for the members' disagreement too (one test asks for it).
+        let layout = RolloutLayout {
+            samples: 64,
+            horizon: 8,
+            state_dim: dims.state,
+            action_dim: dims.action,
+            env_dim: dims.environment,
+            disagreement: true,
+        };
+        let server = bus.batch_server(qos::ROLLOUT_SERVICE, BatchConfig::for_layout(&layout)).unwrap();
         let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 9, 64).unwrap();
         ready_tx.send(()).unwrap();
         while !stop.load(Ordering::Relaxed) {
@@ -95,6 +105,71 @@ fn remote_rollouts_equal_the_in_process_ensemble() {
     let request = RolloutRequest { initial_state: &state, environment: &env, samples, horizon, step: 5, iteration: 0 };
     let err = remote.rollout_copy(&request, &actions, &mut expected).unwrap_err();
     assert!(matches!(err, RolloutError::Model(_)), "{err}");
+    drop(remote);
+    drop(bus);
+    let _ = mb2c_bus::cleanup_domain(&d);
+}
+
+/// A planner's side that asks for the disagreement and keeps what it is lent.
+struct Wanting {
+    actions: Vec<f32>,
+    predicted: Vec<f32>,
+    disagreement: Option<Vec<f32>>,
+}
+
+impl RolloutIo for Wanting {
+    fn write_actions(&mut self, actions: &mut [f32]) {
+        actions.copy_from_slice(&self.actions);
+    }
+    fn read_predictions(&mut self, predicted: &[f32]) {
+        self.read_rollout(predicted, None);
+    }
+    fn wants_disagreement(&self) -> bool {
+        true
+    }
+    fn read_rollout(&mut self, predicted: &[f32], disagreement: Option<&[f32]>) {
+        self.predicted = predicted.to_vec();
+        self.disagreement = disagreement.map(<[f32]>::to_vec);
+    }
+}
+
+/// The disagreement the predictor appends to its response over the bus is the in-process
+/// computation's, bit for bit (the ensemble's own and `EnsembleRollout`'s).
+#[test]
+fn remote_disagreement_equals_the_in_process_one() {
+    let zones = 2;
+    let d = domain();
+    let model = ensemble(zones, 3);
+    let mut reference = model.clone();
+    let mut in_process = EnsembleRollout::new(model.clone(), 9, 64, 8);
+    let stop = Arc::new(AtomicBool::new(false));
+    let server = spawn_server(d.clone(), model, zones, stop.clone());
+    let bus = Bus::new(&d, "planner").unwrap();
+    let dims = RolloutDims::for_layout(Layout::new(zones));
+    let mut remote = RemoteRollouts::connect(&bus, dims, 64, 8, Duration::from_secs(10)).unwrap();
+    assert!(remote.wait_for_server(Duration::from_secs(10)).unwrap());
+
+    let (samples, horizon) = (40, 6);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let state: Vec<f32> = (0..dims.state).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..horizon * dims.environment).map(|_| rng.random_range(0.0..30.0)).collect();
+    let actions: Vec<f32> = (0..samples * horizon * dims.action).map(|_| rng.random_range(18.0..27.0)).collect();
+    let mut expected = vec![0.0f32; samples * horizon * dims.state];
+    let mut spread = vec![0.0f32; samples * horizon];
+    reference
+        .rollout_with_disagreement_into(&state, &env, &actions, samples, horizon, &mut expected, &mut spread)
+        .unwrap();
+    assert!(spread.iter().all(|&v| v > 0.0), "random members disagree");
+
+    let request = RolloutRequest { initial_state: &state, environment: &env, samples, horizon, step: 4, iteration: 0 };
+    for model in [&mut remote as &mut dyn RolloutModel, &mut in_process] {
+        let mut io = Wanting { actions: actions.clone(), predicted: Vec::new(), disagreement: None };
+        model.rollout(&request, &mut io).unwrap();
+        assert_eq!(io.predicted, expected);
+        assert_eq!(io.disagreement.as_deref(), Some(&spread[..]));
+    }
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
     drop(remote);
     drop(bus);
     let _ = mb2c_bus::cleanup_domain(&d);

@@ -7,13 +7,15 @@ use crate::rollout::{
     RolloutBuffers, RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats,
 };
 
-/// An [`Ensemble`] with the two buffers a rollout call lends out (grown to the largest request
-/// seen, then reused).
+/// An [`Ensemble`] with the two buffers a rollout call lends out, and the members' disagreement
+/// when the planner wants it (grown to the largest request seen, then reused).
 #[derive(Debug)]
 pub struct EnsembleRollout {
     ensemble: Ensemble,
     version: u64,
     buffers: RolloutBuffers,
+    /// `samples × horizon`.
+    disagreement: Vec<f32>,
 }
 
 impl EnsembleRollout {
@@ -22,7 +24,8 @@ impl EnsembleRollout {
     pub fn new(mut ensemble: Ensemble, version: u64, max_samples: usize, max_horizon: usize) -> Self {
         ensemble.prepare_rollouts(max_samples);
         let dims = dims_of(&ensemble);
-        Self { buffers: RolloutBuffers::for_steps(max_samples * max_horizon, dims), ensemble, version }
+        let steps = max_samples * max_horizon;
+        Self { buffers: RolloutBuffers::for_steps(steps, dims), disagreement: vec![0.0; steps], ensemble, version }
     }
     pub fn ensemble(&self) -> &Ensemble {
         &self.ensemble
@@ -62,18 +65,22 @@ impl RolloutModel for EnsembleRollout {
     fn rollout(&mut self, request: &RolloutRequest<'_>, io: &mut dyn RolloutIo) -> Result<RolloutStats, RolloutError> {
         let dims = self.dims();
         request.check(dims)?;
+        let (samples, horizon) = (request.samples, request.horizon);
+        let (state, env) = (request.initial_state, request.environment);
         let (actions, predicted) = self.buffers.prepare(request, dims, io);
-        self.ensemble
-            .rollout_into(
-                request.initial_state,
-                request.environment,
-                actions,
-                request.samples,
-                request.horizon,
-                predicted,
-            )
-            .map_err(shape_error)?;
-        io.read_predictions(predicted);
+        if io.wants_disagreement() {
+            if self.disagreement.len() < samples * horizon {
+                self.disagreement.resize(samples * horizon, 0.0);
+            }
+            let disagreement = &mut self.disagreement[..samples * horizon];
+            self.ensemble
+                .rollout_with_disagreement_into(state, env, actions, samples, horizon, predicted, disagreement)
+                .map_err(shape_error)?;
+            io.read_rollout(predicted, Some(disagreement));
+        } else {
+            self.ensemble.rollout_into(state, env, actions, samples, horizon, predicted).map_err(shape_error)?;
+            io.read_predictions(predicted);
+        }
         Ok(RolloutStats { model_version: self.version, bus_ns: None })
     }
 }

@@ -1,8 +1,8 @@
 //! What every planner takes and returns, and the errors it reports.
 
 use mb2c_msgs::{
-    ENVIRONMENT_VARIABLES, EnvironmentStep, Forecast, Latency, Layout, Observation, Plan, SetpointBounds,
-    SetpointError, Setpoints, Stamp,
+    ENVIRONMENT_VARIABLES, EnvironmentStep, Forecast, Latency, Layout, Observation, Plan, PlanDisagreement,
+    SetpointBounds, SetpointError, Setpoints, Stamp,
 };
 
 use crate::rollout::{RolloutDims, RolloutError, RolloutModel};
@@ -157,6 +157,9 @@ pub struct PlanOutput {
     pub model_version: u64,
     /// Seed of this step's sampling noise (regenerates every sample bit for bit).
     pub noise_seed: u64,
+    /// The members' disagreement along the last iteration's samples, when the cost penalised it
+    /// (zero from a model without members); `None` otherwise.
+    pub disagreement: Option<PlanDisagreement>,
     pub timing: Timing,
 }
 
@@ -199,6 +202,7 @@ impl PlanOutput {
             },
             noise_seed: self.noise_seed,
             fallback: None,
+            disagreement: self.disagreement,
         }
     }
 
@@ -219,6 +223,7 @@ impl PlanOutput {
             latency: Latency { total_ms, ..Latency::default() },
             noise_seed: 0,
             fallback: Some(reason),
+            disagreement: None,
         }
     }
 

@@ -3,8 +3,9 @@
 //! One call = one request in flight: loan the request in shared memory, write the initial state
 //! and the forecast into it, lend its action part to the planner (`io.write_actions`), send,
 //! wait for the response (event-driven, with a deadline), lend the response payload to the
-//! planner (`io.read_predictions`) and drop it. Nothing is copied or serialised; nothing is
-//! allocated per call.
+//! planner (`io.read_predictions`, or `io.read_rollout` with the members' disagreement when the
+//! planner wants it: a header flag asks the predictor to append it) and drop it. Nothing is
+//! copied or serialised; nothing is allocated per call.
 //!
 //! Bus time: (server receive − request send) + (client receive − response send), from the
 //! headers' wall-clock stamps (`send_time_ns` both ways, `receive_time_ns` set by the server).
@@ -12,7 +13,7 @@
 
 use crate::rollout::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
 use mb2c_bus::{BatchClient, BatchConfig, Bus, BusError, now_ns, qos};
-use mb2c_msgs::{RolloutHeader, RolloutLayout, rollout_status};
+use mb2c_msgs::{RolloutHeader, RolloutLayout, rollout_flags, rollout_status};
 use std::time::Duration;
 
 /// The predictor's rollouts through a [`BatchClient`].
@@ -38,13 +39,21 @@ impl std::fmt::Debug for RemoteRollouts {
     }
 }
 
-/// The request/response capacity for up to `max_samples × max_horizon` rollouts of `dims`.
+/// The request/response capacity for up to `max_samples × max_horizon` rollouts of `dims`
+/// (responses without the disagreement).
 pub fn batch_config(dims: RolloutDims, max_samples: usize, max_horizon: usize) -> BatchConfig {
-    BatchConfig::for_layout(&layout(dims, max_samples, max_horizon))
+    BatchConfig::for_layout(&layout(dims, max_samples, max_horizon, false))
 }
 
-fn layout(dims: RolloutDims, samples: usize, horizon: usize) -> RolloutLayout {
-    RolloutLayout { samples, horizon, state_dim: dims.state, action_dim: dims.action, env_dim: dims.environment }
+fn layout(dims: RolloutDims, samples: usize, horizon: usize, disagreement: bool) -> RolloutLayout {
+    RolloutLayout {
+        samples,
+        horizon,
+        state_dim: dims.state,
+        action_dim: dims.action,
+        env_dim: dims.environment,
+        disagreement,
+    }
 }
 
 impl RemoteRollouts {
@@ -111,7 +120,8 @@ impl RolloutModel for RemoteRollouts {
             // The answer to an earlier request that timed out: it is of no use any more.
             self.client.cancel();
         }
-        let layout = layout(self.dims, samples, horizon);
+        let disagreement = io.wants_disagreement();
+        let layout = layout(self.dims, samples, horizon, disagreement);
         let header = RolloutHeader {
             step: request.step,
             iteration: request.iteration,
@@ -121,6 +131,7 @@ impl RolloutModel for RemoteRollouts {
             state_dim: self.dims.state as u32,
             action_dim: self.dims.action as u32,
             env_dim: self.dims.environment as u32,
+            flags: if disagreement { rollout_flags::DISAGREEMENT } else { 0 },
             ..RolloutHeader::default()
         };
         let mut loan =
@@ -161,15 +172,17 @@ impl RolloutModel for RemoteRollouts {
                 rollout_status::describe(h.status)
             )));
         }
-        let predicted = response.data();
-        if predicted.len() != layout.response_len() {
+        let Some((predicted, spread)) = layout.split_response(response.data()) else {
             return Err(RolloutError::Length {
-                what: "predicted states from the predictor",
+                what: "predicted states (and disagreement) from the predictor",
                 expected: layout.response_len(),
-                got: predicted.len(),
+                got: response.data().len(),
             });
+        };
+        match spread {
+            Some(_) => io.read_rollout(predicted, spread),
+            None => io.read_predictions(predicted),
         }
-        io.read_predictions(predicted);
         drop(response);
         let bus_ns = match h.receive_time_ns {
             0 => None,

@@ -26,6 +26,14 @@
 //! its own copy of what it sampled, since the request buffer is gone once sent.
 //!
 //! `predicted[k][t]` is the state *after* applying action `t` of sequence `k`, i.e. ŝ_{t+1}.
+//!
+//! # The ensemble's disagreement
+//! A planner that penalises it says so with [`RolloutIo::wants_disagreement`]; a model with
+//! members to disagree (the learned ensemble, in process or served) then returns it with the
+//! predictions through [`RolloutIo::read_rollout`]: `samples × horizon` values, `[k][t]` about
+//! `predicted[k][t]` (see `mb2c_model::Ensemble::rollout_with_disagreement_into`). A model
+//! without members (the ground truth, any [`BatchDynamics`]) has none and calls
+//! `read_predictions`, which the planner reads as no disagreement (zero).
 
 use rayon::prelude::*;
 
@@ -86,6 +94,17 @@ pub trait RolloutIo {
     fn write_actions(&mut self, actions: &mut [f32]);
     /// Reads the `samples × horizon × state` predictions (only valid during the call).
     fn read_predictions(&mut self, predicted: &[f32]);
+    /// Whether the planner also wants the members' disagreement (see the module docs). Off by
+    /// default: computing it costs the model a little on every call.
+    fn wants_disagreement(&self) -> bool {
+        false
+    }
+    /// The predictions with the members' disagreement (`samples × horizon`), called instead of
+    /// [`Self::read_predictions`] by a model that has one.
+    fn read_rollout(&mut self, predicted: &[f32], disagreement: Option<&[f32]>) {
+        let _ = disagreement;
+        self.read_predictions(predicted);
+    }
 }
 
 /// What a model reports about one rollout call besides the predictions.

@@ -4,7 +4,9 @@
 //!   [`EnsembleWeighter`]. After every real step it compares each member's one-step prediction
 //!   of the state just observed with the observation and updates the weights (the paper's
 //!   weighting, `weighted` or `uniform`); it answers rollout requests by running
-//!   [`Ensemble::rollout_into`] straight into the caller's (shared-memory) output slice; and it
+//!   [`Ensemble::rollout_into`] straight into the caller's (shared-memory) output slice (with the
+//!   members' disagreement appended, [`Ensemble::rollout_with_disagreement_into`], when the
+//!   request's header asks for it); and it
 //!   swaps in a new model at a step boundary, restarting the weighting history.
 //! - [`order::StepOrder`] feeds it the observations, forecasts and actions in step order however
 //!   they arrived, and counts any step that gets no `weights` or `prediction`.
@@ -26,7 +28,7 @@ use mb2c_model::{
 };
 use mb2c_msgs::{
     Action, BuildingInfo, EnsembleWeights, Forecast, Layout, Observation, Prediction, RolloutHeader, RolloutLayout,
-    rollout_status,
+    rollout_flags, rollout_status,
 };
 use mb2c_scenario::{Scenario, Weighting};
 
@@ -367,6 +369,12 @@ impl PredictorCore {
                 ),
             ));
         }
+        if header.flags & !rollout_flags::KNOWN != 0 {
+            return Err(ServeError::new(
+                rollout_status::BAD_REQUEST,
+                format!("request {}: unknown flags {:#x}", header.request_id, header.flags & !rollout_flags::KNOWN),
+            ));
+        }
         if layout.samples == 0 || layout.horizon == 0 {
             return Err(ServeError::new(
                 rollout_status::BAD_REQUEST,
@@ -395,20 +403,21 @@ impl PredictorCore {
     }
 
     /// Serves one request: runs the rollout straight into `out` (the loaned response payload,
-    /// `samples × horizon × S`). No allocation once the buffers fit the batch.
+    /// `samples × horizon × S`, then `samples × horizon` of disagreement if the header asks for
+    /// it: [`RolloutLayout`]). No allocation once the buffers fit the batch.
     pub fn serve(&mut self, header: &RolloutHeader, request: &[f32], out: &mut [f32]) -> Result<(), ServeError> {
         let layout = self.check_request(header, request.len())?;
-        if out.len() != layout.response_len() {
+        let out_len = out.len();
+        let Some((out, disagreement)) = layout.split_response_mut(out) else {
             return Err(ServeError::new(
                 rollout_status::CAPACITY,
                 format!(
-                    "request {}: response buffer has {} values, needs {}",
+                    "request {}: response buffer has {out_len} values, needs {}",
                     header.request_id,
-                    out.len(),
                     layout.response_len()
                 ),
             ));
-        }
+        };
         let (state, env, actions) = layout
             .split_request(request)
             .ok_or_else(|| ServeError::new(rollout_status::BAD_REQUEST, "payload does not split".into()))?;
@@ -417,8 +426,12 @@ impl PredictorCore {
             tracing::warn!(samples = layout.samples, prepared = self.max_samples, "rollout larger than prepared for");
             self.max_samples = layout.samples;
         }
-        self.model
-            .rollout_into(state, env, actions, layout.samples, layout.horizon, out)
+        let (samples, horizon) = (layout.samples, layout.horizon);
+        let rolled_out = match disagreement {
+            None => self.model.rollout_into(state, env, actions, samples, horizon, out),
+            Some(d) => self.model.rollout_with_disagreement_into(state, env, actions, samples, horizon, out, d),
+        };
+        rolled_out
             .map_err(|e| ServeError::new(rollout_status::FAILED, format!("request {}: {e}", header.request_id)))?;
         // A broken model (or weights) must not reach the planner as numbers: say so here.
         if let Some(at) = out.iter().position(|v| !v.is_finite()) {

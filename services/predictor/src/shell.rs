@@ -36,7 +36,8 @@ use std::time::Duration;
 
 pub const SERVICE: &str = "predictor";
 
-/// The batch server's capacity for a scenario: K × H of the controller for `layout`'s building.
+/// The batch server's capacity for a scenario: K × H of the controller for `layout`'s building,
+/// with room for the members' disagreement when the planner penalises it.
 pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
     let batch = scenario.controller.rollout_batch();
     BatchConfig::for_layout(&RolloutLayout {
@@ -45,6 +46,7 @@ pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
         state_dim: layout.state_dim(),
         action_dim: layout.action_dim(),
         env_dim: layout.environment_dim(),
+        disagreement: scenario.controller.disagreement_penalty > 0.0,
     })
 }
 

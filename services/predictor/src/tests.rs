@@ -227,6 +227,7 @@ fn header_for(layout: &RolloutLayout) -> RolloutHeader {
         state_dim: layout.state_dim as u32,
         action_dim: layout.action_dim as u32,
         env_dim: layout.env_dim as u32,
+        flags: if layout.disagreement { mb2c_msgs::rollout_flags::DISAGREEMENT } else { 0 },
         ..Default::default()
     }
 }
@@ -254,6 +255,7 @@ fn a_served_rollout_equals_the_in_process_one() {
         state_dim: l.state_dim(),
         action_dim: l.action_dim(),
         env_dim: l.environment_dim(),
+        disagreement: false,
     };
     let request = random_request(&layout, 2);
     let mut served = vec![f32::NAN; layout.response_len()];
@@ -262,6 +264,44 @@ fn a_served_rollout_equals_the_in_process_one() {
     let mut expected = vec![0.0f32; layout.response_len()];
     reference.rollout_into(state, env, actions, layout.samples, layout.horizon, &mut expected).unwrap();
     assert_eq!(served, expected);
+}
+
+/// With the header's flag the response carries the members' disagreement after the states,
+/// exactly the in-process computation's; an unknown flag is refused, and a response buffer
+/// without room for the disagreement is a capacity error.
+#[test]
+fn a_served_disagreement_equals_the_in_process_one() {
+    let zones = 2;
+    let model = ensemble(zones, 3, 11);
+    let mut reference = model.clone();
+    let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 4, 100).unwrap();
+    let l = Layout::new(zones);
+    let layout = RolloutLayout {
+        samples: 100,
+        horizon: 6,
+        state_dim: l.state_dim(),
+        action_dim: l.action_dim(),
+        env_dim: l.environment_dim(),
+        disagreement: true,
+    };
+    let request = random_request(&layout, 2);
+    let mut served = vec![f32::NAN; layout.response_len()];
+    core.serve(&header_for(&layout), &request, &mut served).unwrap();
+    let (state, env, actions) = layout.split_request(&request).unwrap();
+    let (k, h) = (layout.samples, layout.horizon);
+    let (mut states, mut disagreement) = (vec![0.0f32; layout.predicted_len()], vec![0.0f32; k * h]);
+    reference.rollout_with_disagreement_into(state, env, actions, k, h, &mut states, &mut disagreement).unwrap();
+    let (served_states, served_disagreement) = layout.split_response(&served).unwrap();
+    assert_eq!(served_states, &states[..]);
+    assert_eq!(served_disagreement, Some(&disagreement[..]));
+    assert!(disagreement.iter().all(|&d| d > 0.0), "random members disagree everywhere");
+
+    let mut odd = header_for(&layout);
+    odd.flags |= 4;
+    let e = core.serve(&odd, &request, &mut served).unwrap_err();
+    assert!(e.status == rollout_status::BAD_REQUEST && e.message.contains("flags"), "{e}");
+    let short = &mut served[..layout.predicted_len()];
+    assert_eq!(core.serve(&header_for(&layout), &request, short).unwrap_err().status, rollout_status::CAPACITY);
 }
 
 #[test]
@@ -276,6 +316,7 @@ fn bad_requests_get_an_error_status_not_a_panic() {
         state_dim: l.state_dim(),
         action_dim: l.action_dim(),
         env_dim: l.environment_dim(),
+        disagreement: false,
     };
     let request = random_request(&layout, 1);
     let mut out = vec![0.0f32; layout.response_len()];
@@ -322,6 +363,7 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
         state_dim: l.state_dim(),
         action_dim: l.action_dim(),
         env_dim: l.environment_dim(),
+        disagreement: false,
     };
     let request = random_request(&layout, 6);
     let (state, env, actions) = layout.split_request(&request).unwrap();
@@ -479,6 +521,7 @@ fn a_rollout_that_predicts_nan_is_refused_with_its_own_status() {
         state_dim: l.state_dim(),
         action_dim: l.action_dim(),
         env_dim: l.environment_dim(),
+        disagreement: false,
     };
     let request = random_request(&layout, 1);
     let mut out = vec![0.0f32; layout.response_len()];

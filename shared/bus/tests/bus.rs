@@ -267,7 +267,7 @@ fn waiter_wakes_across_threads() {
 }
 
 fn rollout_layout() -> RolloutLayout {
-    RolloutLayout { samples: 64, horizon: 8, state_dim: 25, action_dim: 10, env_dim: 12 }
+    RolloutLayout { samples: 64, horizon: 8, state_dim: 25, action_dim: 10, env_dim: 12, disagreement: false }
 }
 
 #[test]

@@ -178,8 +178,7 @@ fn run_recording(input: &[u8]) {
         if let Ok(messages) = recording.raw_messages(&[]) {
             for m in messages.take(1000) {
                 if let Ok(m) = m {
-                    let type_name = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
-                    let _ = mb2c_recording::decode_json(type_name, &m.data);
+                    let _ = mb2c_recording::decode_json(&m);
                 }
             }
         }
@@ -269,6 +268,7 @@ fn message_seeds() -> Vec<Vec<u8>> {
                 latency: Latency::default(),
                 noise_seed: 7,
                 fallback: None,
+                disagreement: Some(mb2c_msgs::PlanDisagreement { horizon_sum: 0.5, first_step: 0.1 }),
             }),
         ),
         tagged(

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize, de::DeserializeOwned};
 pub mod layout;
 pub mod rollout;
 pub use layout::{ENVIRONMENT_VARIABLES, Layout, ZONE_STATE_VARIABLES};
-pub use rollout::{RolloutHeader, RolloutLayout, rollout_status};
+pub use rollout::{RolloutHeader, RolloutLayout, rollout_flags, rollout_status};
 
 /// Identifies a message in a run: which run, which control step, which simulated instant.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, Default, Serialize, Deserialize, JsonSchema)]
@@ -40,19 +40,33 @@ pub trait Message: Serialize + DeserializeOwned + JsonSchema + Clone + Send + 's
     const TYPE_NAME: &'static str;
     /// Bumped on any change of the serialised layout (bincode is positional).
     const SCHEMA_VERSION: u16;
+    /// The schema version before [`Self::SCHEMA_VERSION`] that recordings may still hold and this
+    /// build still reads, as [`Self::Previous`] converted; `None` if there is none.
+    const PREVIOUS_VERSION: Option<u16>;
+    /// The layout of [`Self::PREVIOUS_VERSION`] (`Self` when there is none). Bincode is positional,
+    /// so a field added at the end cannot default when an old payload is read as the new type.
+    type Previous: DeserializeOwned + Into<Self>;
     fn stamp(&self) -> &Stamp;
 }
 
 macro_rules! message {
-    ($ty:ident, $topic:literal, $version:literal) => {
+    (@impl $ty:ident, $topic:literal, $version:literal, $previous:ty, $previous_version:expr) => {
         impl Message for $ty {
             const TOPIC: &'static str = $topic;
             const TYPE_NAME: &'static str = concat!("mb2c_msgs::", stringify!($ty));
             const SCHEMA_VERSION: u16 = $version;
+            const PREVIOUS_VERSION: Option<u16> = $previous_version;
+            type Previous = $previous;
             fn stamp(&self) -> &Stamp {
                 &self.stamp
             }
         }
+    };
+    ($ty:ident, $topic:literal, $version:literal) => {
+        message!(@impl $ty, $topic, $version, $ty, None);
+    };
+    ($ty:ident, $topic:literal, $version:literal, reads $previous:ty as $previous_version:literal) => {
+        message!(@impl $ty, $topic, $version, $previous, Some($previous_version));
     };
 }
 
@@ -361,8 +375,66 @@ pub struct Plan {
     /// fallback and marks its observation): a planning error, a rollout that came too late, a
     /// non-finite plan, or a step it could not reach in time. `None` for an ordinary plan.
     pub fallback: Option<String>,
+    /// How much the ensemble's members disagreed about the sampled trajectories, when the planner
+    /// penalised it (`controller.disagreement_penalty` > 0); `None` otherwise, and in recordings
+    /// of schema version 2.
+    pub disagreement: Option<PlanDisagreement>,
 }
-message!(Plan, "plan", 2);
+message!(Plan, "plan", 3, reads PlanV2 as 2);
+
+/// The members' disagreement along a plan. Per step of a sample it is √v, v the mean over the
+/// state variables of the members' W-weighted variance of their normalised Δstate predictions:
+/// the members' spread in units of each variable's Δ standard deviation (0 for a model without
+/// members, the ground truth). What `controller.disagreement_penalty` multiplies is the sum
+/// over the horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
+pub struct PlanDisagreement {
+    /// Σ over the horizon, averaged over the last iteration's samples with the planner's weights
+    /// (MPPI: the importance weights; CEM: the elites equally; random shooting: the chosen one).
+    pub horizon_sum: f64,
+    /// The same for the first step alone (the action applied now).
+    pub first_step: f64,
+}
+
+/// [`Plan`] as schema version 2 recorded it (before [`Plan::disagreement`]): read from older
+/// recordings and converted, with no disagreement.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct PlanV2 {
+    pub stamp: Stamp,
+    pub planner: String,
+    pub sequence: Vec<Setpoints>,
+    pub iterations: u32,
+    pub samples: u32,
+    pub cost_min: f64,
+    pub cost_mean: f64,
+    pub cost_max: f64,
+    pub effective_sample_size: f64,
+    pub model_version: u64,
+    pub latency: Latency,
+    pub noise_seed: u64,
+    pub fallback: Option<String>,
+}
+
+impl From<PlanV2> for Plan {
+    fn from(p: PlanV2) -> Self {
+        Plan {
+            stamp: p.stamp,
+            planner: p.planner,
+            sequence: p.sequence,
+            iterations: p.iterations,
+            samples: p.samples,
+            cost_min: p.cost_min,
+            cost_mean: p.cost_mean,
+            cost_max: p.cost_max,
+            effective_sample_size: p.effective_sample_size,
+            model_version: p.model_version,
+            latency: p.latency,
+            noise_seed: p.noise_seed,
+            fallback: p.fallback,
+            disagreement: None,
+        }
+    }
+}
 
 /// Ensemble weights in use after the update at `stamp.step`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]

@@ -9,8 +9,8 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 /// `type` attribute of batch services. The names keep their `mb2c_bus::` prefix from when these
 /// types lived in the bus crate: they identify the service to iceoryx2, not a Rust path.
 pub const ROLLOUT_TYPE_NAME: &str = "mb2c_bus::Rollout";
-/// Bumped whenever [`RolloutHeader`] or [`RolloutLayout`] changes.
-pub const ROLLOUT_SCHEMA_VERSION: u16 = 2;
+/// Bumped whenever [`RolloutHeader`] or [`RolloutLayout`] changes (3: the disagreement flag).
+pub const ROLLOUT_SCHEMA_VERSION: u16 = 3;
 
 /// Header of rollout requests and responses. The response echoes `request_id`, `step`,
 /// `iteration` and the dimensions, and sets `model_version` to the model that produced it.
@@ -38,6 +38,7 @@ pub struct RolloutHeader {
     /// Response: 0 = ok, anything else = the server could not compute it (payload is empty); see
     /// [`rollout_status`].
     pub status: u32,
+    /// Request: what to return besides the predicted states ([`rollout_flags`]); echoed.
     pub flags: u32,
     /// Response: the server's wall clock when it took the request (ns since the epoch; 0 = not
     /// measured). With the two `send_time_ns` it splits the round trip into bus time and compute.
@@ -73,6 +74,15 @@ pub mod rollout_status {
     }
 }
 
+/// Bits of [`RolloutHeader::flags`].
+pub mod rollout_flags {
+    /// Also return the ensemble members' disagreement about every sample and step (see
+    /// [`super::RolloutLayout`]); costs the server a little, so only a planner that uses it asks.
+    pub const DISAGREEMENT: u32 = 1;
+    /// Every bit a server understands; a request with others is refused.
+    pub const KNOWN: u32 = DISAGREEMENT;
+}
+
 impl RolloutHeader {
     pub fn layout(&self) -> RolloutLayout {
         RolloutLayout {
@@ -81,6 +91,7 @@ impl RolloutHeader {
             state_dim: self.state_dim as usize,
             action_dim: self.action_dim as usize,
             env_dim: self.env_dim as usize,
+            disagreement: self.flags & rollout_flags::DISAGREEMENT != 0,
         }
     }
 }
@@ -88,7 +99,9 @@ impl RolloutHeader {
 /// Where things are in the flat `[f32]` payloads (all row-major):
 /// - request: initial state `[S]`, then the environment forecast `[H][E]`, then the action
 ///   samples `[K][H][A]`;
-/// - response: predicted states `[K][H][S]` (state after applying step h's action).
+/// - response: predicted states `[K][H][S]` (state after applying step h's action), then, if
+///   `disagreement`, the members' disagreement about every step `[K][H]`
+///   (`mb2c_model::Ensemble::rollout_with_disagreement_into`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RolloutLayout {
     pub samples: usize,
@@ -96,6 +109,8 @@ pub struct RolloutLayout {
     pub state_dim: usize,
     pub action_dim: usize,
     pub env_dim: usize,
+    /// The response carries the disagreement ([`rollout_flags::DISAGREEMENT`]).
+    pub disagreement: bool,
 }
 
 impl RolloutLayout {
@@ -103,7 +118,26 @@ impl RolloutLayout {
         self.state_dim + self.horizon * self.env_dim + self.samples * self.horizon * self.action_dim
     }
     pub fn response_len(&self) -> usize {
+        self.predicted_len() + if self.disagreement { self.samples * self.horizon } else { 0 }
+    }
+    /// The predicted states' part of a response.
+    pub fn predicted_len(&self) -> usize {
         self.samples * self.horizon * self.state_dim
+    }
+    /// (predicted states, the disagreement if the layout has it) of a response payload.
+    pub fn split_response<'a>(&self, payload: &'a [f32]) -> Option<(&'a [f32], Option<&'a [f32]>)> {
+        if payload.len() != self.response_len() {
+            return None;
+        }
+        let (predicted, rest) = payload.split_at(self.predicted_len());
+        Some((predicted, self.disagreement.then_some(rest)))
+    }
+    pub fn split_response_mut<'a>(&self, payload: &'a mut [f32]) -> Option<(&'a mut [f32], Option<&'a mut [f32]>)> {
+        if payload.len() != self.response_len() {
+            return None;
+        }
+        let (predicted, rest) = payload.split_at_mut(self.predicted_len());
+        Some((predicted, self.disagreement.then_some(rest)))
     }
     /// (initial state, environment, actions) of a request payload.
     pub fn split_request<'a>(&self, payload: &'a [f32]) -> Option<(&'a [f32], &'a [f32], &'a [f32])> {

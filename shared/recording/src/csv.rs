@@ -121,7 +121,7 @@ fn flatten_message(
     message: &crate::RawMessage,
     cells: &mut Vec<(String, String)>,
 ) -> Result<()> {
-    let value = match decode_json(message.type_name(), &message.data) {
+    let value = match decode_json(message) {
         Some(Ok(value)) => value,
         Some(Err(source)) => {
             return Err(RecordingError::Decode {

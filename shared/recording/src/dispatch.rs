@@ -3,6 +3,8 @@
 use mb2c_codec::CodecError;
 use mb2c_msgs::*;
 
+use crate::reader::{RawMessage, decode_recorded};
+
 /// Calls `$f::<M>()` for the message type whose `TYPE_NAME` is `$name`, or evaluates `$none`.
 macro_rules! with_message_type {
     ($name:expr, $f:ident, $none:expr) => {
@@ -21,30 +23,30 @@ macro_rules! with_message_type {
     };
 }
 
-/// Decodes `bytes` as the message type named `type_name` and returns its JSON form. `None` if
-/// the type is not an mb2c message type.
-pub fn decode_json(type_name: &str, bytes: &[u8]) -> Option<Result<serde_json::Value, CodecError>> {
-    fn one<M: Message>(bytes: &[u8]) -> Result<serde_json::Value, CodecError> {
-        let message: M = mb2c_codec::decode(bytes)?;
+/// Decodes `message` as the message type its channel names (in the channel's schema version)
+/// and returns its JSON form. `None` if the type is not an mb2c message type.
+pub fn decode_json(message: &RawMessage) -> Option<Result<serde_json::Value, CodecError>> {
+    fn one<M: Message>(version: Option<u16>, bytes: &[u8]) -> Result<serde_json::Value, CodecError> {
+        let message: M = decode_recorded(version, bytes)?;
         // Serialising plain data structs to a JSON value cannot fail (no maps with non-string keys).
         Ok(serde_json::to_value(&message).unwrap_or(serde_json::Value::Null))
     }
-    fn select<M: Message>() -> fn(&[u8]) -> Result<serde_json::Value, CodecError> {
+    fn select<M: Message>() -> fn(Option<u16>, &[u8]) -> Result<serde_json::Value, CodecError> {
         one::<M>
     }
-    let f = with_message_type!(type_name, select, return None);
-    Some(f(bytes))
+    let f = with_message_type!(message.type_name(), select, return None);
+    Some(f(message.schema_version(), &message.data))
 }
 
-/// Decodes `bytes` as the message type named `type_name` and returns its stamp.
-pub fn decode_stamp(type_name: &str, bytes: &[u8]) -> Option<Result<Stamp, CodecError>> {
-    fn one<M: Message>(bytes: &[u8]) -> Result<Stamp, CodecError> {
-        let message: M = mb2c_codec::decode(bytes)?;
+/// Decodes `message` as the message type its channel names and returns its stamp.
+pub fn decode_stamp(message: &RawMessage) -> Option<Result<Stamp, CodecError>> {
+    fn one<M: Message>(version: Option<u16>, bytes: &[u8]) -> Result<Stamp, CodecError> {
+        let message: M = decode_recorded(version, bytes)?;
         Ok(message.stamp().clone())
     }
-    fn select<M: Message>() -> fn(&[u8]) -> Result<Stamp, CodecError> {
+    fn select<M: Message>() -> fn(Option<u16>, &[u8]) -> Result<Stamp, CodecError> {
         one::<M>
     }
-    let f = with_message_type!(type_name, select, return None);
-    Some(f(bytes))
+    let f = with_message_type!(message.type_name(), select, return None);
+    Some(f(message.schema_version(), &message.data))
 }

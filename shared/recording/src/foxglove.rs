@@ -179,8 +179,8 @@ pub fn export_foxglove(path: impl AsRef<Path>, out: impl AsRef<Path>) -> Result<
         };
         let unknown =
             || invalid(format!("topic {:?}: unknown message type {:?}", message.topic(), message.type_name()));
-        let stamp = decode_stamp(message.type_name(), &message.data).ok_or_else(unknown)?.map_err(decode_err)?;
-        let value = decode_json(message.type_name(), &message.data).ok_or_else(unknown)?.map_err(decode_err)?;
+        let stamp = decode_stamp(&message).ok_or_else(unknown)?.map_err(decode_err)?;
+        let value = decode_json(&message).ok_or_else(unknown)?.map_err(decode_err)?;
         let time = simulated_unix_ns(epoch_year, stamp.sim_time_s);
         let header =
             mcap::records::MessageHeader { channel_id, sequence: message.sequence, log_time: time, publish_time: time };

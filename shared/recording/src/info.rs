@@ -95,11 +95,11 @@ pub fn info(path: impl AsRef<Path>) -> Result<Info> {
     for topic in &mut topics {
         topic.max_bytes = max_bytes.get(&topic.topic).copied().unwrap_or(0);
         if let Some((first, last)) = ends.get(&topic.topic) {
-            if let Some(Ok(stamp)) = decode_stamp(first.type_name(), &first.data) {
+            if let Some(Ok(stamp)) = decode_stamp(first) {
                 topic.first_step = Some(stamp.step);
                 topic.first_sim_time_s = Some(stamp.sim_time_s);
             }
-            if let Some(Ok(stamp)) = decode_stamp(last.type_name(), &last.data) {
+            if let Some(Ok(stamp)) = decode_stamp(last) {
                 topic.last_step = Some(stamp.step);
                 topic.last_sim_time_s = Some(stamp.sim_time_s);
             }

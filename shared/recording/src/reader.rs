@@ -1,6 +1,7 @@
 //! Reading finished recordings: metadata, summary, messages in log-time order (raw or typed).
 
 use crate::{BINCODE_ENCODING, RUN_METADATA_NAME, RecordingError, Result, RunMetadata, io_err, mcap_err};
+use mb2c_codec::CodecError;
 use mb2c_msgs::Message;
 use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions, ReadOrder};
 use std::marker::PhantomData;
@@ -31,6 +32,21 @@ impl RawMessage {
     }
     pub fn message_encoding(&self) -> &str {
         &self.channel.message_encoding
+    }
+    /// The channel's `schema_version` metadata, if it has one.
+    pub fn schema_version(&self) -> Option<u16> {
+        self.channel.metadata.get("schema_version").and_then(|v| v.parse().ok())
+    }
+}
+
+/// Decodes a recorded payload of `M` written with schema `version` (the channel's; `None`: no
+/// version recorded, read as this build's): this build's layout, or [`Message::Previous`]
+/// converted when it is `M`'s previous version.
+pub(crate) fn decode_recorded<M: Message>(version: Option<u16>, bytes: &[u8]) -> std::result::Result<M, CodecError> {
+    if version.is_some() && version == M::PREVIOUS_VERSION {
+        Ok(mb2c_codec::decode::<M::Previous>(bytes)?.into())
+    } else {
+        mb2c_codec::decode::<M>(bytes)
     }
 }
 
@@ -175,9 +191,10 @@ impl Recording {
         Ok(RawMessages { recording: self, reader, done: false })
     }
 
-    /// Decoded messages of `M`'s topic, in log-time order. The channel's schema name and
-    /// version must be `M`'s; a payload that does not decode is an error naming the file, the
-    /// topic and the sequence number.
+    /// Decoded messages of `M`'s topic, in log-time order. The channel's schema name must be
+    /// `M`'s and its version `M`'s or `M`'s previous one (converted, see [`Message::Previous`]);
+    /// a payload that does not decode is an error naming the file, the topic and the sequence
+    /// number.
     pub fn messages<M: Message>(&self) -> Result<Messages<'_, M>> {
         for channel in self.summary.channels.values() {
             if channel.topic != normalise_topic(M::TOPIC) {
@@ -194,9 +211,11 @@ impl Recording {
                 )));
             }
             let version = channel.metadata.get("schema_version").map(String::as_str).unwrap_or("?");
-            if version != M::SCHEMA_VERSION.to_string() {
+            let readable = |v: Option<u16>| v.is_some_and(|v| version == v.to_string());
+            if !readable(Some(M::SCHEMA_VERSION)) && !readable(M::PREVIOUS_VERSION) {
+                let previous = M::PREVIOUS_VERSION.map(|v| format!(" (and {v})")).unwrap_or_default();
                 return Err(invalid(format!(
-                    "topic {:?} was recorded with schema version {version}, this build reads version {}",
+                    "topic {:?} was recorded with schema version {version}, this build reads version {}{previous}",
                     M::TOPIC,
                     M::SCHEMA_VERSION
                 )));
@@ -283,7 +302,7 @@ impl<M: Message> Iterator for Messages<'_, M> {
             Ok(raw) => raw,
             Err(e) => return Some(Err(e)),
         };
-        Some(match mb2c_codec::decode::<M>(&raw.data) {
+        Some(match decode_recorded::<M>(raw.schema_version(), &raw.data) {
             Ok(message) => Ok((raw, message)),
             Err(source) => Err(RecordingError::Decode {
                 path: self.raw.recording.path.clone(),
@@ -292,5 +311,45 @@ impl<M: Message> Iterator for Messages<'_, M> {
                 source,
             }),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decode_recorded;
+    use mb2c_msgs::{Latency, Plan, PlanDisagreement, Stamp};
+
+    fn plan(disagreement: Option<PlanDisagreement>) -> Plan {
+        Plan {
+            stamp: Stamp { run_id: "r".into(), step: 3, sim_time_s: 2700 },
+            planner: "mppi".into(),
+            sequence: Vec::new(),
+            iterations: 1,
+            samples: 10,
+            cost_min: 1.0,
+            cost_mean: 2.0,
+            cost_max: 3.0,
+            effective_sample_size: 4.5,
+            model_version: 2,
+            latency: Latency::default(),
+            noise_seed: 7,
+            fallback: None,
+            disagreement,
+        }
+    }
+
+    /// A plan of schema version 2 is this one's without the trailing `disagreement` (bincode
+    /// writes `None` as one 0 byte): read as version 2 it is the plan with no disagreement, read
+    /// as version 3 it is cut short.
+    #[test]
+    fn plans_of_the_previous_schema_version_still_read() {
+        let current = mb2c_codec::encode(&plan(None)).unwrap();
+        let v2 = &current[..current.len() - 1];
+        assert_eq!(decode_recorded::<Plan>(Some(2), v2).unwrap(), plan(None));
+        assert_eq!(decode_recorded::<Plan>(Some(3), &current).unwrap(), plan(None));
+        assert_eq!(decode_recorded::<Plan>(None, &current).unwrap(), plan(None));
+        assert!(decode_recorded::<Plan>(Some(3), v2).is_err());
+        let with = plan(Some(PlanDisagreement { horizon_sum: 0.5, first_step: 0.01 }));
+        assert_eq!(decode_recorded::<Plan>(Some(3), &mb2c_codec::encode(&with).unwrap()).unwrap(), with);
     }
 }

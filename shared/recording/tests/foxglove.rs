@@ -111,6 +111,7 @@ fn write_recording(path: &Path, nan: bool) {
             latency: Latency { inference_ms: 40.0, selection_ms: 5.0, bus_ms: 0.1, total_ms: 45.1 },
             noise_seed: u64::MAX,
             fallback: Some("a test reason".into()),
+            disagreement: (step % 2 == 1).then_some(PlanDisagreement { horizon_sum: 1.5, first_step: 0.1 }),
         };
         w.write(&plan, step, t(10 * step + 5), t(10 * step + 5)).unwrap();
         let weights = EnsembleWeights {

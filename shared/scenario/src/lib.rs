@@ -18,6 +18,7 @@
 //!
 //! [controller]
 //! kind = "mppi"             # mppi (default) | rule-based | exploration | random-shooting | cem
+//! disagreement_penalty = 0  # cost per step per Δ-std of ensemble disagreement (0 = off)
 //!
 //! [reward]                  # what every planner optimises and the KPIs score
 //! rho_occupied = 4.0        # the paper's ρ
@@ -192,6 +193,13 @@ pub struct ControllerSection {
     pub horizon: usize,
     /// The policy file of `kind = "ppo"` (relative paths: to the working directory).
     pub policy: Option<PathBuf>,
+    /// Cost units per step per unit of the ensemble members' disagreement (their spread in Δ
+    /// standard deviations, `mb2c_msgs::PlanDisagreement`), added to every sampled trajectory's
+    /// cost by the sampling planners: uncertainty-aware planning keeps to where the members agree.
+    /// 0 (the default) = off, today's plans bit for bit. Not written out when 0, so scenario files
+    /// and the caches keyed on them stay as they were.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub disagreement_penalty: f64,
     pub mppi: MppiSection,
     pub cem: CemSection,
     pub exploration: ExplorationSection,
@@ -205,11 +213,16 @@ impl Default for ControllerSection {
             samples: DEFAULT_SAMPLES,
             horizon: DEFAULT_HORIZON,
             policy: None,
+            disagreement_penalty: 0.0,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
         }
     }
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }
 
 impl ControllerSection {
@@ -634,6 +647,10 @@ impl Scenario {
         {
             return Err(invalid("controller.mppi.target_ess", "must be within 1..=controller.samples".into()));
         }
+        let penalty = self.controller.disagreement_penalty;
+        if !(penalty.is_finite() && penalty >= 0.0) {
+            return Err(invalid("controller.disagreement_penalty", format!("{penalty} must be a finite number ≥ 0")));
+        }
         if self.controller.cem.elites == 0 || self.controller.cem.elites > self.controller.samples {
             return Err(invalid("controller.cem.elites", "must be within 1..=controller.samples".into()));
         }
@@ -925,6 +942,25 @@ mod tests {
         assert!(msg.contains("line 2") && msg.contains("quadratic"), "{msg}");
         let msg = Scenario::from_toml("[baseline]\n\nlead = 2\n", "bad.toml").unwrap_err().to_string();
         assert!(msg.contains("line 3") && msg.contains("lead"), "{msg}");
+    }
+
+    #[test]
+    fn the_disagreement_penalty_is_off_by_default_validated_and_not_written_when_off() {
+        let s = Scenario::from_toml("[controller]\ndisagreement_penalty = 0.5\n", "<inline>").unwrap();
+        assert_eq!(s.controller.disagreement_penalty, 0.5);
+        assert!(s.to_toml().contains("disagreement_penalty = 0.5"));
+        assert_eq!(Scenario::default().controller.disagreement_penalty, 0.0);
+        assert!(!Scenario::default().to_toml().contains("disagreement_penalty"));
+        let explicit_zero = Scenario::from_toml("[controller]\ndisagreement_penalty = 0.0\n", "<inline>").unwrap();
+        assert_eq!(explicit_zero, Scenario::default());
+        for value in ["-1.0", "inf", "nan"] {
+            let text = format!("seed = 2\n[controller]\ndisagreement_penalty = {value}\n");
+            let msg = Scenario::from_toml(&text, "p.toml").unwrap_err().to_string();
+            assert!(
+                msg.contains("p.toml") && msg.contains("line 3") && msg.contains("controller.disagreement_penalty"),
+                "{value}: {msg}"
+            );
+        }
     }
 
     #[test]
