@@ -5,6 +5,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use mb2c_msgs::PlanDisagreement;
+
 use crate::cost::Cost;
 use crate::plan::{Clock, CostStats, PlanError, PlanInput, Stopwatch};
 use crate::rollout::{RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats, check_len};
@@ -51,8 +53,12 @@ pub(crate) struct SampleBatch {
     /// The planner's own copy of what it sent (a sent request belongs to the server).
     samples: Vec<f32>,
     costs: Vec<f64>,
+    /// The members' spread per sample (when the cost penalises it): (Σ_t √v_t, √v_0).
+    spreads: Vec<(f64, f64)>,
     /// (samples, horizon) of the last evaluation.
     shape: (usize, usize),
+    /// Whether the last evaluation asked for the disagreement (the cost penalises it).
+    penalised: bool,
 }
 
 pub(crate) struct Evaluation {
@@ -69,7 +75,9 @@ impl SampleBatch {
             max_horizon,
             samples: vec![0.0; max_samples * max_horizon * action],
             costs: vec![0.0; max_samples],
+            spreads: vec![(0.0, 0.0); max_samples],
             shape: (0, 0),
+            penalised: false,
         }
     }
 
@@ -82,6 +90,22 @@ impl SampleBatch {
     /// Costs of the last evaluation (non-finite ones replaced by +∞).
     pub fn costs(&self) -> &[f64] {
         &self.costs[..self.shape.0]
+    }
+
+    /// The members' disagreement along the last evaluation's samples, averaged with `weights`
+    /// (sample, weight) summing to 1, or `None` if the cost did not penalise it. Samples with
+    /// weight 0 (e.g. a non-finite cost) are left out.
+    pub fn disagreement(&self, weights: impl Iterator<Item = (usize, f64)>) -> Option<PlanDisagreement> {
+        if !self.penalised {
+            return None;
+        }
+        let mut mean = PlanDisagreement::default();
+        for (k, w) in weights.filter(|&(_, w)| w != 0.0) {
+            let (sum, first) = self.spreads[k];
+            mean.horizon_sum += w * sum;
+            mean.first_step += w * first;
+        }
+        Some(mean)
     }
 
     /// Fills `samples` sequences with `fill(k, sequence)` (each sequence must be feasible) straight
@@ -100,6 +124,7 @@ impl SampleBatch {
         let rollout_err = |source| PlanError::Rollout { iteration, source };
         let seq_len = horizon * self.action;
         self.shape = (samples, horizon);
+        self.penalised = cost.disagreement_penalty() > 0.0;
         let request = RolloutRequest {
             initial_state: problem.state,
             environment: problem.environment,
@@ -116,6 +141,8 @@ impl SampleBatch {
             action: self.action,
             own: &mut self.samples[..samples * seq_len],
             costs: &mut self.costs[..samples],
+            spreads: &mut self.spreads[..samples],
+            penalty: cost.disagreement_penalty(),
             clock: watch.clock(),
             callback_ns: 0,
             wrote: false,
@@ -162,6 +189,10 @@ struct BatchIo<'a, F, C: ?Sized> {
     /// The planner's own copy of what it sent (a sent request belongs to the server).
     own: &'a mut [f32],
     costs: &'a mut [f64],
+    /// (Σ_t √v_t, √v_0) per sample, filled when `penalty` > 0.
+    spreads: &'a mut [(f64, f64)],
+    /// The cost's disagreement penalty (0: not asked for).
+    penalty: f64,
     clock: Option<Clock<'a>>,
     /// Time spent in these callbacks (selection time, not model time).
     callback_ns: u64,
@@ -205,6 +236,14 @@ where
     }
 
     fn read_predictions(&mut self, predicted: &[f32]) {
+        self.read_rollout(predicted, None);
+    }
+
+    fn wants_disagreement(&self) -> bool {
+        self.penalty > 0.0
+    }
+
+    fn read_rollout(&mut self, predicted: &[f32], disagreement: Option<&[f32]>) {
         let start = self.now();
         let p = self.problem;
         let (horizon, zones, state, action, seq_len) = (p.horizon, p.zones, p.state.len(), self.action, self.seq_len);
@@ -212,8 +251,15 @@ where
             self.error = Some(e);
             return;
         }
-        let (own, cost, occupied) = (&*self.own, self.cost, p.occupied);
-        self.costs.par_iter_mut().with_min_len(COST_MIN_LEN).enumerate().for_each(|(k, c)| {
+        if let Some(Err(e)) =
+            disagreement.map(|d| check_len("disagreement from the model", p.samples * horizon, d.len()))
+        {
+            self.error = Some(e);
+            return;
+        }
+        let (own, cost, occupied, penalty) = (&*self.own, self.cost, p.occupied, self.penalty);
+        let costs = self.costs.par_iter_mut().zip(self.spreads.par_iter_mut());
+        costs.with_min_len(COST_MIN_LEN).enumerate().for_each(|(k, (c, spread))| {
             let trajectory = &predicted[k * horizon * state..(k + 1) * horizon * state];
             let sequence = &own[k * seq_len..(k + 1) * seq_len];
             // Fixed order within a sample: step 0 first.
@@ -226,11 +272,23 @@ where
                     &occupied[t * zones..(t + 1) * zones],
                 );
             }
+            if penalty > 0.0 {
+                // A model without members returns none: no disagreement.
+                *spread = disagreement.map_or((0.0, 0.0), |d| spread_of(&d[k * horizon..(k + 1) * horizon]));
+                total += penalty * spread.0;
+            }
             *c = if total.is_finite() { total } else { f64::INFINITY };
         });
         self.read = true;
         self.callback_ns += self.now().saturating_sub(start);
     }
+}
+
+/// (Σ_t √v_t, √v_0) of one sample's per-step disagreement v (a variance, ≥ 0; a negative or NaN
+/// value from a broken model stays NaN and makes the cost non-finite).
+fn spread_of(variances: &[f32]) -> (f64, f64) {
+    let root = |v: f32| f64::from(v).sqrt();
+    (variances.iter().map(|&v| root(v)).sum(), variances.first().map_or(0.0, |&v| root(v)))
 }
 
 /// The seed of a step's sampling noise, from the planner's seed and the step (a SplitMix64 mix,

@@ -205,6 +205,9 @@ impl<C: Cost, P: BasePolicy> Planner for Cem<C, P> {
         out.invalid_samples = evaluation.invalid;
         out.model_version = evaluation.stats.model_version;
         out.noise_seed = seed;
+        // The last refit left the elites' indices at the front of `order`.
+        let share = 1.0 / elites as f64;
+        out.disagreement = self.batch.disagreement(self.order[..elites].iter().map(|&k| (k, share)));
         out.timing = watch.finish();
         Ok(&self.output)
     }

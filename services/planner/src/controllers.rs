@@ -72,9 +72,11 @@ fn baseline(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<CampusRu
 }
 
 /// The scenario's `[reward]` as the cost (the paper's reward with the default normaliser unless
-/// it says otherwise; a fitted normaliser arrives in the scenario, filled in by the launcher).
+/// it says otherwise; a fitted normaliser arrives in the scenario, filled in by the launcher),
+/// with `controller.disagreement_penalty`.
 fn reward_cost(scenario: &Scenario) -> anyhow::Result<RewardCost> {
-    Ok(RewardCost::new(&Reward::from_scenario(&scenario.reward)?)?)
+    let cost = RewardCost::new(&Reward::from_scenario(&scenario.reward)?)?;
+    Ok(cost.with_disagreement_penalty(scenario.controller.disagreement_penalty)?)
 }
 
 /// `controller.samples`, `horizon`, `mppi.sigma_c`, `mppi.lambda`, `mppi.iterations`; the noise

@@ -2,6 +2,16 @@
 //!
 //! For the building this is the paper's reward with the sign flipped ([`RewardCost`]); any other
 //! per-step cost (e.g. the quadratic cost of the tests and benchmarks) plugs in the same way.
+//!
+//! # The disagreement penalty
+//! A cost may also charge the ensemble members' disagreement ([`Cost::disagreement_penalty`],
+//! `controller.disagreement_penalty`): a trajectory then costs Σ_t c_t + p · Σ_t √v_t, v_t the
+//! mean over the state variables of the members' weighted variance of their normalised Δstate
+//! predictions at step t. The root, not the variance: √v is the members' spread in units of the
+//! variables' Δ standard deviations, so the penalty grows linearly with it, like the lower
+//! confidence bound mean + β·σ of uncertainty-aware planning, and p reads as "cost units per
+//! step per Δ-std of spread". For scale: with the paper's reward an occupied zone at |PMV| 0.75
+//! costs ρ · 0.75/3 = 1 per step, and a step of 1.1 kWh of one zone's heating 0.5.
 
 use mb2c_control::{Reward, RewardF32};
 use mb2c_msgs::ZONE_STATE_VARIABLES;
@@ -18,6 +28,12 @@ pub trait Cost: Sync {
 
     /// Checks that the cost can read vectors of these sizes (called before every plan; cheap).
     fn check(&self, dims: RolloutDims, zones: usize) -> Result<(), String>;
+
+    /// Cost units per step per unit of the members' spread √v (see the module docs); 0, the
+    /// default, asks the model for no disagreement at all.
+    fn disagreement_penalty(&self) -> f64 {
+        0.0
+    }
 }
 
 /// The reward's cost: −R(ŝ_{t+1}, occupancy_t) = Σ_zones ρ·Norm(|PMV|) + Norm(E) per step for the
@@ -26,6 +42,7 @@ pub trait Cost: Sync {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardCost {
     reward: RewardF32,
+    disagreement_penalty: f64,
 }
 
 impl RewardCost {
@@ -40,13 +57,29 @@ impl RewardCost {
         if !(c.band.is_finite() && c.band >= 0.0 && c.steepness.is_finite() && c.steepness > 0.0) {
             return Err(PlanError::config("reward.band", format!("{c:?}: the band must be ≥ 0 and the steepness > 0")));
         }
-        Ok(Self { reward: RewardF32::new(reward) })
+        Ok(Self { reward: RewardF32::new(reward), disagreement_penalty: 0.0 })
+    }
+
+    /// The same cost charging `penalty` per step per unit of the members' spread (see the module
+    /// docs); errors unless it is a finite number ≥ 0.
+    pub fn with_disagreement_penalty(self, penalty: f64) -> Result<Self, PlanError> {
+        if !(penalty.is_finite() && penalty >= 0.0) {
+            return Err(PlanError::config(
+                "controller.disagreement_penalty",
+                format!("{penalty} is not a finite number ≥ 0"),
+            ));
+        }
+        Ok(Self { disagreement_penalty: penalty, ..self })
     }
 }
 
 impl Cost for RewardCost {
     fn step_cost(&self, _step: usize, next_state: &[f32], _action: &[f32], occupied: &[bool]) -> f64 {
         -f64::from(self.reward.step(next_state, occupied))
+    }
+
+    fn disagreement_penalty(&self) -> f64 {
+        self.disagreement_penalty
     }
 
     fn check(&self, dims: RolloutDims, zones: usize) -> Result<(), String> {
@@ -131,5 +164,17 @@ mod tests {
         assert!(cost.check(RolloutDims { state: 9, ..dims }, 2).unwrap_err().contains("9"));
         let empty = Reward { normaliser: RewardNormaliser { pmv_abs: (1.0, 1.0), ..normaliser }, ..reward };
         assert!(matches!(RewardCost::new(&empty), Err(PlanError::Config { .. })));
+        assert_eq!(cost.disagreement_penalty(), 0.0);
+        let penalised = cost.with_disagreement_penalty(2.5).unwrap();
+        assert_eq!(
+            (penalised.disagreement_penalty(), penalised.step_cost(0, &state, &[0.0; 4], &[true, false])),
+            (2.5, c)
+        );
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                cost.with_disagreement_penalty(bad),
+                Err(PlanError::Config { field: "controller.disagreement_penalty", .. })
+            ));
+        }
     }
 }

@@ -371,6 +371,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         out.invalid_samples = evaluation.invalid;
         out.model_version = evaluation.stats.model_version;
         out.noise_seed = seed;
+        out.disagreement = self.batch.disagreement(self.weights[..samples].iter().copied().enumerate());
         out.timing = watch.finish();
         Ok(&self.output)
     }

@@ -115,6 +115,7 @@ impl<C: Cost> Planner for RandomShooting<C> {
         out.invalid_samples = evaluation.invalid;
         out.model_version = evaluation.stats.model_version;
         out.noise_seed = seed;
+        out.disagreement = self.batch.disagreement(std::iter::once((best, 1.0)));
         out.timing = watch.finish();
         Ok(&self.output)
     }

@@ -1,6 +1,6 @@
 //! What the planner did: decision latency against the action deadline, the effective sample
-//! size of its importance weights, and the steps where the simulator fell back to the rule-based
-//! policy.
+//! size of its importance weights, the ensemble's disagreement along its plans when it penalised
+//! it, and the steps where the simulator fell back to the rule-based policy.
 
 use super::{Section, quantile, spans};
 use crate::{Color, Context, Mark, ReportError, Run, html, step_line};
@@ -22,6 +22,9 @@ impl Section for Planner {
             out.push_str(&latency_plot(ctx, i, run)?);
             if run.plans.iter().any(|p| p.effective_sample_size > 0.0) {
                 out.push_str(&ess_plot(ctx, i, run)?);
+            }
+            if run.plans.iter().any(|p| p.disagreement.is_some()) {
+                out.push_str(&disagreement_plot(ctx, i, run)?);
             }
         }
         Ok((!out.is_empty()).then_some(out))
@@ -69,6 +72,27 @@ fn ess_plot(ctx: &Context, i: usize, run: &Run) -> Result<String, ReportError> {
         quantile(&ess, 0.5),
         quantile(&ess, 0.05),
         quantile(&ess, 0.95)
+    ));
+    plot.to_html()
+}
+
+/// The members' spread along the plans (`mb2c_msgs::PlanDisagreement`), of runs that penalised it.
+fn disagreement_plot(ctx: &Context, i: usize, run: &Run) -> Result<String, ReportError> {
+    let plans = || run.plans.iter().filter_map(|p| p.disagreement.map(|d| (p.stamp.sim_time_s, d)));
+    let sums: Vec<f64> = plans().map(|(_, d)| d.horizon_sum).collect();
+    let points = plans().map(|(t, d)| (ctx.x(t), d.horizon_sum)).collect();
+    let mut plot = ctx
+        .plot(
+            format!("planner-disagreement-{i}"),
+            format!("{}: ensemble disagreement along the plan", run.label),
+            "Δ-std",
+        )
+        .mark(Mark::line("Σ over the horizon", Color::series(i), 1, points));
+    plot.height = 160;
+    plot.note = Some(format!(
+        "members' spread in Δ standard deviations, summed over the horizon (what the penalty multiplies): median {:.3}, 95th percentile {:.3}",
+        quantile(&sums, 0.5),
+        quantile(&sums, 0.95)
     ));
     plot.to_html()
 }
