@@ -178,10 +178,64 @@ fn rounds(rounds: usize) {
     }
 }
 
+/// What the disagreement costs: decisions without and with it, interleaved on a one-thread pool
+/// (CPU time of one thread is what the work costs, whatever else the machine runs).
+fn disagreement_rounds(rounds: usize) {
+    let mut model = ensemble();
+    let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let state: Vec<f32> = (0..s).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..HORIZON * e).map(|_| rng.random_range(0.0..30.0)).collect();
+    let actions: Vec<f32> = (0..SAMPLES * HORIZON * a).map(|_| rng.random_range(18.0..27.0)).collect();
+    let (mut out, mut disagreement) = (vec![0.0f32; SAMPLES * HORIZON * s], vec![0.0f32; SAMPLES * HORIZON]);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    pool.install(|| model.prepare_rollouts(SAMPLES));
+    let mut cpu = [Vec::new(), Vec::new()];
+    for round in 0..2 * rounds {
+        let with = round % 2 == 1;
+        let start = process_cpu_seconds();
+        pool.install(|| {
+            if with {
+                model.rollout_with_disagreement_into(
+                    &state,
+                    &env,
+                    &actions,
+                    SAMPLES,
+                    HORIZON,
+                    &mut out,
+                    &mut disagreement,
+                )
+            } else {
+                model.rollout_into(&state, &env, black_box(&actions), SAMPLES, HORIZON, &mut out)
+            }
+        })
+        .unwrap();
+        if let (Some(a), Some(b)) = (start, process_cpu_seconds()) {
+            cpu[usize::from(with)].push(b - a);
+        }
+        black_box((&out, &disagreement));
+    }
+    println!("disagreement rounds: {rounds} interleaved decisions each on 1 thread (CPU time, 10 ms ticks)");
+    for (label, t) in ["without", "with"].iter().zip(&mut cpu) {
+        t.sort_by(f64::total_cmp);
+        if let (Some(first), Some(last)) = (t.first(), t.last()) {
+            let mean = t.iter().sum::<f64>() / t.len() as f64;
+            println!(
+                "  {label:7} disagreement: median {:6.1} ms, mean {:6.1} ms, min–max {:6.1}–{:6.1} ms",
+                t[t.len() / 2] * 1e3,
+                mean * 1e3,
+                first * 1e3,
+                last * 1e3
+            );
+        }
+    }
+}
+
 criterion_group!(benches, decision);
 
 fn main() {
     benches();
     rounds(40);
+    disagreement_rounds(20);
     Criterion::default().configure_from_args().final_summary();
 }
