@@ -560,16 +560,23 @@ impl RolloutModel for CoreRollouts {
         let dims = self.dims();
         request.check(dims)?;
         let layout = self.core.borrow().layout();
-        let header = rollout_header(layout, request.samples, request.horizon, request.step);
+        let mut header = rollout_header(layout, request.samples, request.horizon, request.step);
+        // A planner with a disagreement penalty gets the members' spread, as from the service.
+        let disagreement = io.wants_disagreement();
+        if disagreement {
+            header.flags = mb2c_msgs::rollout_flags::DISAGREEMENT;
+        }
         let fixed = dims.state + request.horizon * dims.environment;
         self.request.resize(fixed + request.action_len(dims), 0.0);
         self.request[..dims.state].copy_from_slice(request.initial_state);
         self.request[dims.state..fixed].copy_from_slice(request.environment);
         io.write_actions(&mut self.request[fixed..]);
-        self.predicted.resize(request.predicted_len(dims), 0.0);
+        let spread = if disagreement { request.samples * request.horizon } else { 0 };
+        self.predicted.resize(request.predicted_len(dims) + spread, 0.0);
         let mut core = self.core.borrow_mut();
         core.serve(&header, &self.request, &mut self.predicted).map_err(|e| RolloutError::Model(e.to_string()))?;
-        io.read_predictions(&self.predicted);
+        let (predicted, spread) = self.predicted.split_at(request.predicted_len(dims));
+        io.read_rollout(predicted, disagreement.then_some(spread));
         Ok(RolloutStats { model_version: core.model_version(), bus_ns: None })
     }
 }
@@ -804,6 +811,35 @@ mod tests {
             recorded.building.bounds.validate(step.action.as_ref().unwrap(), 1).unwrap();
         }
         assert_eq!(report.controller.as_deref(), Some("mppi"));
+    }
+
+    /// A shadow planner with the run's disagreement penalty gets the members' spread from the
+    /// shadow's predictor core, as the service would serve it: over two members that agree only
+    /// below 20 °C heating, the penalised plans stay there and differ from the unpenalised ones.
+    #[test]
+    fn a_shadow_planner_is_penalised_for_the_members_disagreement() {
+        let heating = |penalty: f64| -> Vec<f64> {
+            // Cold and occupied throughout, so that the reward asks for heat.
+            let mut recorded = tiny_recording();
+            for obs in recorded.observations.values_mut() {
+                obs.zones[0].pmv = -2.0;
+                obs.environment.occupied = vec![true];
+            }
+            for forecast in recorded.forecasts.values_mut() {
+                forecast.steps.iter_mut().for_each(|e| e.occupied = vec![true]);
+            }
+            recorded.scenario.controller.samples = 64;
+            recorded.scenario.controller.cem.elites = 8;
+            recorded.scenario.controller.disagreement_penalty = penalty;
+            let pair = model("pair", mb2c_testkit::disagreeing_pair(2.0), false);
+            let options = ShadowOptions { steps: 0..4, horizon: 2, controller: Some(ControllerKind::Mppi) };
+            let report = shadow(&recorded, &[pair], &options).unwrap();
+            report.tracks[0].steps.iter().map(|s| s.action.as_ref().unwrap().heating_c[0]).collect()
+        };
+        let (free, penalised) = (heating(0.0), heating(50.0));
+        println!("heating without the penalty {free:?}, with it {penalised:?}");
+        assert!(free.iter().all(|&h| h > 20.5), "unpenalised heating {free:?}: the reward should ask for heat");
+        assert!(penalised.iter().all(|&h| h <= 20.5), "penalised heating {penalised:?} (unpenalised {free:?})");
     }
 
     /// The report's section: a table row per model, the error plots, and per zone the predicted
