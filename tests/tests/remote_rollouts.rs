@@ -60,6 +60,15 @@ fn spawn_server(domain: String, model: Ensemble, zones: usize, stop: Arc<AtomicB
     handle
 }
 
+/// A random initial state, forecast and action samples (seed 8) for `samples × horizon` rollouts.
+fn random_inputs(dims: RolloutDims, samples: usize, horizon: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let state: Vec<f32> = (0..dims.state).map(|_| rng.random_range(0.0..30.0)).collect();
+    let env: Vec<f32> = (0..horizon * dims.environment).map(|_| rng.random_range(0.0..30.0)).collect();
+    let actions: Vec<f32> = (0..samples * horizon * dims.action).map(|_| rng.random_range(18.0..27.0)).collect();
+    (state, env, actions)
+}
+
 #[test]
 fn remote_rollouts_equal_the_in_process_ensemble() {
     let zones = 2;
@@ -75,10 +84,7 @@ fn remote_rollouts_equal_the_in_process_ensemble() {
     assert!(remote.wait_for_server(Duration::from_secs(10)).unwrap());
 
     let (samples, horizon) = (40, 6);
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
-    let state: Vec<f32> = (0..dims.state).map(|_| rng.random_range(0.0..30.0)).collect();
-    let env: Vec<f32> = (0..horizon * dims.environment).map(|_| rng.random_range(0.0..30.0)).collect();
-    let actions: Vec<f32> = (0..samples * horizon * dims.action).map(|_| rng.random_range(18.0..27.0)).collect();
+    let (state, env, actions) = random_inputs(dims, samples, horizon);
     let mut expected = vec![0.0f32; samples * horizon * dims.state];
     reference.rollout_into(&state, &env, &actions, samples, horizon, &mut expected).unwrap();
 
@@ -150,10 +156,7 @@ fn remote_disagreement_equals_the_in_process_one() {
     assert!(remote.wait_for_server(Duration::from_secs(10)).unwrap());
 
     let (samples, horizon) = (40, 6);
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
-    let state: Vec<f32> = (0..dims.state).map(|_| rng.random_range(0.0..30.0)).collect();
-    let env: Vec<f32> = (0..horizon * dims.environment).map(|_| rng.random_range(0.0..30.0)).collect();
-    let actions: Vec<f32> = (0..samples * horizon * dims.action).map(|_| rng.random_range(18.0..27.0)).collect();
+    let (state, env, actions) = random_inputs(dims, samples, horizon);
     let mut expected = vec![0.0f32; samples * horizon * dims.state];
     let mut spread = vec![0.0f32; samples * horizon];
     reference

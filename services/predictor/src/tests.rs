@@ -249,14 +249,7 @@ fn a_served_rollout_equals_the_in_process_one() {
     let mut reference = model.clone();
     let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 4, 100).unwrap();
     let l = Layout::new(zones);
-    let layout = RolloutLayout {
-        samples: 100,
-        horizon: 6,
-        state_dim: l.state_dim(),
-        action_dim: l.action_dim(),
-        env_dim: l.environment_dim(),
-        disagreement: false,
-    };
+    let layout = RolloutLayout::for_zones(l, 100, 6, false);
     let request = random_request(&layout, 2);
     let mut served = vec![f32::NAN; layout.response_len()];
     core.serve(&header_for(&layout), &request, &mut served).unwrap();
@@ -276,14 +269,7 @@ fn a_served_disagreement_equals_the_in_process_one() {
     let mut reference = model.clone();
     let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 4, 100).unwrap();
     let l = Layout::new(zones);
-    let layout = RolloutLayout {
-        samples: 100,
-        horizon: 6,
-        state_dim: l.state_dim(),
-        action_dim: l.action_dim(),
-        env_dim: l.environment_dim(),
-        disagreement: true,
-    };
+    let layout = RolloutLayout::for_zones(l, 100, 6, true);
     let request = random_request(&layout, 2);
     let mut served = vec![f32::NAN; layout.response_len()];
     core.serve(&header_for(&layout), &request, &mut served).unwrap();
@@ -310,14 +296,7 @@ fn bad_requests_get_an_error_status_not_a_panic() {
     let mut core =
         PredictorCore::new(&building(zones), PredictorSettings::default(), ensemble(zones, 2, 1), 1, 10).unwrap();
     let l = Layout::new(zones);
-    let layout = RolloutLayout {
-        samples: 4,
-        horizon: 3,
-        state_dim: l.state_dim(),
-        action_dim: l.action_dim(),
-        env_dim: l.environment_dim(),
-        disagreement: false,
-    };
+    let layout = RolloutLayout::for_zones(l, 4, 3, false);
     let request = random_request(&layout, 1);
     let mut out = vec![0.0f32; layout.response_len()];
 
@@ -357,14 +336,7 @@ fn a_hot_swap_takes_effect_at_its_step_and_restarts_the_weighting() {
     old_ref.set_member_weights(core.weights()).unwrap();
 
     let l = Layout::new(zones);
-    let layout = RolloutLayout {
-        samples: 16,
-        horizon: 2,
-        state_dim: l.state_dim(),
-        action_dim: l.action_dim(),
-        env_dim: l.environment_dim(),
-        disagreement: false,
-    };
+    let layout = RolloutLayout::for_zones(l, 16, 2, false);
     let request = random_request(&layout, 6);
     let (state, env, actions) = layout.split_request(&request).unwrap();
     let rollout = |m: &mut Ensemble| {
@@ -515,14 +487,7 @@ fn a_rollout_that_predicts_nan_is_refused_with_its_own_status() {
     let model = Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info()).unwrap();
     let mut core = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 1, 10).unwrap();
     let l = Layout::new(zones);
-    let layout = RolloutLayout {
-        samples: 4,
-        horizon: 3,
-        state_dim: l.state_dim(),
-        action_dim: l.action_dim(),
-        env_dim: l.environment_dim(),
-        disagreement: false,
-    };
+    let layout = RolloutLayout::for_zones(l, 4, 3, false);
     let request = random_request(&layout, 1);
     let mut out = vec![0.0f32; layout.response_len()];
     let e = core.serve(&header_for(&layout), &request, &mut out).unwrap_err();

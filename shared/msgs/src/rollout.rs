@@ -114,6 +114,17 @@ pub struct RolloutLayout {
 }
 
 impl RolloutLayout {
+    /// `samples × horizon` rollouts of the zones of `layout`.
+    pub fn for_zones(layout: crate::Layout, samples: usize, horizon: usize, disagreement: bool) -> Self {
+        Self {
+            samples,
+            horizon,
+            state_dim: layout.state_dim(),
+            action_dim: layout.action_dim(),
+            env_dim: layout.environment_dim(),
+            disagreement,
+        }
+    }
     pub fn request_len(&self) -> usize {
         self.state_dim + self.horizon * self.env_dim + self.samples * self.horizon * self.action_dim
     }
