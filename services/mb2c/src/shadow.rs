@@ -78,7 +78,8 @@ impl Recorded {
         let meta = recording
             .run_metadata()?
             .with_context(|| format!("{}: no run metadata (not an mb2c run recording)", path.display()))?;
-        let scenario = Scenario::from_toml(&meta.scenario_toml, &format!("{} (run metadata)", path.display()))?;
+        let scenario =
+            Scenario::from_recorded_toml(&meta.scenario_toml, &format!("{} (run metadata)", path.display()))?;
         let building = match recording.messages::<BuildingInfo>()?.next() {
             Some(first) => first?.1,
             None => bail!("{}: no `building` message", path.display()),

@@ -141,9 +141,9 @@ fn penalised_plans_are_deterministic_on_one_and_two_threads() {
     }
 }
 
-/// The scenario's controller with `controller.disagreement_penalty` absent or 0 plans exactly as
-/// before (the model is asked for no disagreement, the plan records none); with a penalty it
-/// records the disagreement and plans differently.
+/// The scenario's controller with `controller.disagreement_penalty = 0` plans exactly as before the
+/// penalty (the model is asked for no disagreement, the plan records none); without the key it
+/// takes the default penalty, records the disagreement and plans differently.
 #[test]
 fn without_a_penalty_the_scenarios_plans_are_unchanged() {
     let info = mb2c_testkit::building("embedded", 1);
@@ -155,12 +155,15 @@ fn without_a_penalty_the_scenarios_plans_are_unchanged() {
         let mut model = toy(200, 4);
         planner.plan(&problem.input(2), &mut model).unwrap().clone()
     };
-    let absent = plan("");
-    assert_eq!(plan("disagreement_penalty = 0.0\n"), absent);
-    assert_eq!(absent.disagreement, None);
+    let off = plan("disagreement_penalty = 0.0\n");
+    assert_eq!(off.disagreement, None);
+    let default = plan("");
+    let explicit = format!("disagreement_penalty = {:?}\n", mb2c_scenario::DEFAULT_DISAGREEMENT_PENALTY);
+    assert_eq!(plan(&explicit), default);
+    assert!(default.disagreement.is_some());
     let penalised = plan("disagreement_penalty = 5.0\n");
     assert!(penalised.disagreement.is_some_and(|d| d.horizon_sum >= d.first_step && d.first_step >= 0.0));
-    assert_ne!(penalised.sequence, absent.sequence);
+    assert_ne!(penalised.sequence, off.sequence);
 }
 
 /// A model without members (any `BatchDynamics`, like the ground truth) has no disagreement: the

@@ -18,7 +18,7 @@
 //!
 //! [controller]
 //! kind = "mppi"             # mppi (default) | rule-based | exploration | random-shooting | cem
-//! disagreement_penalty = 0  # cost per step per Δ-std of ensemble disagreement (0 = off)
+//! disagreement_penalty = 3  # cost per step per Δ-std of ensemble disagreement (0 = off)
 //!
 //! [reward]                  # what every planner optimises and the KPIs score
 //! rho_occupied = 4.0        # the paper's ρ
@@ -177,6 +177,11 @@ pub const DEFAULT_SAMPLES: usize = 1000;
 /// open-loop evaluation horizon).
 pub const DEFAULT_HORIZON: usize = 20;
 
+/// The ensemble-disagreement penalty of the main job (`controller.disagreement_penalty`): the best
+/// of 0, 0.3, 1, 3 and 10 on the two tuning fortnights that are never reported (Chicago 1–14 March,
+/// Fresno 1–14 November; `services/planner/README.md`). Not in the paper (its value would be 0).
+pub const DEFAULT_DISAGREEMENT_PENALTY: f64 = 3.0;
+
 /// K × H: the largest rollout batch of one planner call, from [`ControllerSection::rollout_batch`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RolloutBatch {
@@ -196,9 +201,9 @@ pub struct ControllerSection {
     /// Cost units per step per unit of the ensemble members' disagreement (their spread in Δ
     /// standard deviations, `mb2c_msgs::PlanDisagreement`), added to every sampled trajectory's
     /// cost by the sampling planners: uncertainty-aware planning keeps to where the members agree.
-    /// 0 (the default) = off, today's plans bit for bit. Not written out when 0, so scenario files
-    /// and the caches keyed on them stay as they were.
-    #[serde(skip_serializing_if = "is_zero")]
+    /// [`DEFAULT_DISAGREEMENT_PENALTY`] by default; 0 = off, the plans of the code before the
+    /// penalty bit for bit. Always written out: a recording made while the default was 0 left the
+    /// key out, which [`Scenario::from_recorded_toml`] reads as 0.
     pub disagreement_penalty: f64,
     pub mppi: MppiSection,
     pub cem: CemSection,
@@ -213,16 +218,12 @@ impl Default for ControllerSection {
             samples: DEFAULT_SAMPLES,
             horizon: DEFAULT_HORIZON,
             policy: None,
-            disagreement_penalty: 0.0,
+            disagreement_penalty: DEFAULT_DISAGREEMENT_PENALTY,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
         }
     }
-}
-
-fn is_zero(value: &f64) -> bool {
-    *value == 0.0
 }
 
 impl ControllerSection {
@@ -567,6 +568,17 @@ impl Scenario {
                 Err(ScenarioError::Invalid { origin: origin.to_string(), line: None, key: key.to_string(), message })
             }
         }
+    }
+
+    /// Parses the scenario a recording's run metadata holds. Recordings made while the
+    /// disagreement penalty defaulted to 0 wrote no `controller.disagreement_penalty` key when it
+    /// was 0, so here an absent key means 0, not today's default.
+    pub fn from_recorded_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let mut scenario = Self::from_toml(text, origin)?;
+        if key_line(text, "controller.disagreement_penalty").is_none() {
+            scenario.controller.disagreement_penalty = 0.0;
+        }
+        Ok(scenario)
     }
 
     pub fn from_path(path: &Path) -> Result<Self, ScenarioError> {
@@ -945,14 +957,17 @@ mod tests {
     }
 
     #[test]
-    fn the_disagreement_penalty_is_off_by_default_validated_and_not_written_when_off() {
+    fn the_disagreement_penalty_defaults_to_the_tuned_value_is_validated_and_always_written() {
         let s = Scenario::from_toml("[controller]\ndisagreement_penalty = 0.5\n", "<inline>").unwrap();
         assert_eq!(s.controller.disagreement_penalty, 0.5);
         assert!(s.to_toml().contains("disagreement_penalty = 0.5"));
-        assert_eq!(Scenario::default().controller.disagreement_penalty, 0.0);
-        assert!(!Scenario::default().to_toml().contains("disagreement_penalty"));
-        let explicit_zero = Scenario::from_toml("[controller]\ndisagreement_penalty = 0.0\n", "<inline>").unwrap();
-        assert_eq!(explicit_zero, Scenario::default());
+        assert_eq!(Scenario::default().controller.disagreement_penalty, DEFAULT_DISAGREEMENT_PENALTY);
+        assert_eq!(Scenario::from_toml("", "<inline>").unwrap(), Scenario::default());
+        assert!(Scenario::default().to_toml().contains("disagreement_penalty = 3"));
+        let off = Scenario::from_toml("[controller]\ndisagreement_penalty = 0.0\n", "<inline>").unwrap();
+        assert_eq!(off.controller.disagreement_penalty, 0.0);
+        assert!(off.to_toml().contains("disagreement_penalty = 0.0"), "0 is written out: {}", off.to_toml());
+        assert_eq!(Scenario::from_toml(&off.to_toml(), "<again>").unwrap(), off);
         for value in ["-1.0", "inf", "nan"] {
             let text = format!("seed = 2\n[controller]\ndisagreement_penalty = {value}\n");
             let msg = Scenario::from_toml(&text, "p.toml").unwrap_err().to_string();
@@ -961,6 +976,20 @@ mod tests {
                 "{value}: {msg}"
             );
         }
+    }
+
+    /// A recording made while the default was 0 has no key when the penalty was off; one made
+    /// since has it whatever its value.
+    #[test]
+    fn a_recorded_scenario_without_the_penalty_key_was_unpenalised() {
+        let old = Scenario::from_recorded_toml("seed = 3\n[controller]\nkind = \"mppi\"\n", "<old>").unwrap();
+        assert_eq!(old.controller.disagreement_penalty, 0.0);
+        let new = Scenario::default().to_toml();
+        assert_eq!(Scenario::from_recorded_toml(&new, "<new>").unwrap(), Scenario::default());
+        let dotted = Scenario::from_recorded_toml("controller.disagreement_penalty = 1.5\n", "<dotted>").unwrap();
+        assert_eq!(dotted.controller.disagreement_penalty, 1.5);
+        let msg = Scenario::from_recorded_toml("[controller]\nsamples = 0\n", "rec.mcap").unwrap_err().to_string();
+        assert!(msg.contains("rec.mcap") && msg.contains("controller.samples"), "{msg}");
     }
 
     #[test]
