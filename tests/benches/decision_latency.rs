@@ -4,9 +4,14 @@
 //! iceoryx2 shared-memory batch service.
 //!
 //! `cargo bench -p mb2c-e2e --bench decision_latency [-- --decisions N] [-- --only-default]
-//! [-- --steady-weights]`: with `--steady-weights` the predictor first sees two observations, so
-//! its weights are the paper's steady state (the member with the largest recent error weighs 0
-//! and is skipped), instead of the uniform weights of a predictor that has seen nothing yet.
+//! [-- --steady-weights] [-- --penalty P] [-- --penalty-ab ROUNDS]`: with `--steady-weights` the
+//! predictor first sees two observations, so its weights are the paper's steady state (the member
+//! with the largest recent error weighs 0 and is skipped), instead of the uniform weights of a
+//! predictor that has seen nothing yet. `--penalty P` is the ensemble-disagreement penalty
+//! (`controller.disagreement_penalty`; default the main job's, with p > 0 the predictor also
+//! returns the members' disagreement); `--penalty-ab ROUNDS` measures only K = 1000, H = 20,
+//! alternating p = 0 and the penalty, ROUNDS times each, so that the penalty's cost is read within
+//! one run on one machine state.
 //!
 //! Prints, per configuration (K, H): p50, p99, min and max of the decision time, the median
 //! model/selection/bus split, the bus's share of the decision, and GFLOP/s at the p50
@@ -14,10 +19,13 @@
 //! H = 20 (10.9 GFLOP); then the sweeps K ∈ {10, 100, 1000, 10000} × H = 20 and
 //! H ∈ {5, 10, 20, 40} × K = 1000.
 
+use anyhow::Context;
+use mb2c_bus::BatchConfig;
 use mb2c_bus::{Bus, BusError, qos};
 use mb2c_model::Ensemble;
+use mb2c_msgs::RolloutLayout;
 use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds};
-use mb2c_planner::remote::{RemoteRollouts, batch_config};
+use mb2c_planner::remote::RemoteRollouts;
 use mb2c_planner::{Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
 use rand::{Rng, SeedableRng};
@@ -82,7 +90,10 @@ fn observe_two_steps(core: &mut PredictorCore) -> anyhow::Result<Vec<f64>> {
 fn serve(domain: &str, model_path: &str, steady_weights: bool) -> anyhow::Result<()> {
     let model = Ensemble::load(std::path::Path::new(model_path))?;
     let bus = Bus::new(domain, "predictor")?;
-    let server = bus.batch_server(qos::ROLLOUT_SERVICE, batch_config(dims(), MAX_SAMPLES, MAX_HORIZON))?;
+    // Room for the members' disagreement, which a penalised planner asks for (as the predictor
+    // service makes room when the scenario's penalty is above 0).
+    let layout = RolloutLayout::for_zones(Layout::new(ZONES), MAX_SAMPLES, MAX_HORIZON, true);
+    let server = bus.batch_server(qos::ROLLOUT_SERVICE, BatchConfig::for_layout(&layout))?;
     let mut core = PredictorCore::new(&building(), PredictorSettings::default(), model, 1, MAX_SAMPLES)?;
     if steady_weights {
         let weights = observe_two_steps(&mut core)?;
@@ -130,6 +141,7 @@ fn measure(
     decisions: usize,
     multiply_adds: usize,
     evaluated_members: usize,
+    penalty: f64,
 ) -> anyhow::Result<()> {
     let config = MppiConfig {
         samples,
@@ -142,7 +154,7 @@ fn measure(
         noise_correlation: 0.0,
         ..MppiConfig::default()
     };
-    let cost = RewardCost::new(&mb2c_control::Reward::PAPER)?;
+    let cost = RewardCost::new(&mb2c_control::Reward::PAPER)?.with_disagreement_penalty(penalty)?;
     let mut mppi = Mppi::new(config, ZONES, cost)?;
     let d = dims();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -178,7 +190,7 @@ fn measure(
     // Only members with a weight are rolled out (a running predictor gives the worst one 0).
     let gflop = 2.0 * (evaluated_members * samples * horizon * multiply_adds) as f64 / 1e9;
     println!(
-        "| {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
+        "| {penalty:>3} | {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
         s.p50,
         s.p99,
         s.min,
@@ -203,6 +215,11 @@ fn main() -> anyhow::Result<()> {
     };
     let decisions = value("--decisions").unwrap_or(40);
     let only_default = args.iter().any(|a| a == "--only-default");
+    let penalty = match args.iter().position(|a| a == "--penalty") {
+        Some(i) => args.get(i + 1).and_then(|v| v.parse::<f64>().ok()).context("--penalty takes a number")?,
+        None => mb2c_scenario::DEFAULT_DISAGREEMENT_PENALTY,
+    };
+    let ab_rounds = value("--penalty-ab");
 
     let model = ensemble();
     let multiply_adds = model.shape().multiply_adds();
@@ -232,28 +249,36 @@ fn main() -> anyhow::Result<()> {
         // The steady state's zero weight skips one member (see `observe_two_steps`).
         let evaluated = if steady_weights { MEMBERS - 1 } else { MEMBERS };
         println!(
-            "decision latency, planner (MPPI, 1 iteration) ↔ predictor child process, M = {MEMBERS} ({evaluated} with a weight), {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
+            "decision latency, planner (MPPI, 1 iteration, disagreement penalty p) ↔ predictor child process, M = {MEMBERS} ({evaluated} with a weight), {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
             dims().state + dims().action + dims().environment,
             HIDDEN,
             dims().state,
             rayon::current_num_threads()
         );
         println!(
-            "|     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
+            "|   p |     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
         );
         println!(
-            "|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
+            "|----:|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
         );
-        measure(&mut remote, 1000, 20, decisions, multiply_adds, evaluated)?;
+        let mut measure = |k, h, n, p| measure(&mut remote, k, h, n, multiply_adds, evaluated, p);
+        if let Some(rounds) = ab_rounds {
+            for _ in 0..rounds {
+                measure(1000, 20, decisions, 0.0)?;
+                measure(1000, 20, decisions, penalty)?;
+            }
+            return Ok(());
+        }
+        measure(1000, 20, decisions, penalty)?;
         if only_default {
             return Ok(());
         }
         for k in [10, 100, 1000, 10_000] {
             let n = if k >= 10_000 { decisions.div_ceil(4) } else { decisions };
-            measure(&mut remote, k, 20, n, multiply_adds, evaluated)?;
+            measure(k, 20, n, penalty)?;
         }
         for h in [5, 10, 20, 40] {
-            measure(&mut remote, 1000, h, decisions, multiply_adds, evaluated)?;
+            measure(1000, h, decisions, penalty)?;
         }
         Ok(())
     })();
