@@ -39,6 +39,9 @@ pub struct PredictorSettings {
     pub mode: EnsembleMode,
     /// History C and discount φ.
     pub weighting: WeightingConfig,
+    /// Shares per pool thread of a large rollout (`Ensemble::set_rollout_parts_per_thread`);
+    /// `None` keeps the model library's default. The results do not depend on it.
+    pub rollout_parts_per_thread: Option<usize>,
 }
 
 impl PredictorSettings {
@@ -54,13 +57,20 @@ impl PredictorSettings {
                 history: scenario.model.weight_history,
                 discount: scenario.model.weight_discount,
             },
+            rollout_parts_per_thread: None,
+        }
+    }
+
+    fn split(&self, model: &mut Ensemble) {
+        if let Some(parts) = self.rollout_parts_per_thread {
+            model.set_rollout_parts_per_thread(parts);
         }
     }
 }
 
 impl Default for PredictorSettings {
     fn default() -> Self {
-        Self { mode: EnsembleMode::Weighted, weighting: WeightingConfig::default() }
+        Self { mode: EnsembleMode::Weighted, weighting: WeightingConfig::default(), rollout_parts_per_thread: None }
     }
 }
 
@@ -175,6 +185,7 @@ impl PredictorCore {
     ) -> Result<Self, PredictorError> {
         check_model(&model, "in use", version, info)?;
         let layout = Layout::new(info.zones.len());
+        settings.split(&mut model);
         model.prepare_rollouts(max_samples.max(1));
         let weighter = weighter_for(&model, &settings);
         let mut core = Self {
@@ -232,6 +243,7 @@ impl PredictorCore {
     ) -> Result<(), PredictorError> {
         check_model(&model, origin, version, &self.info)?;
         // Prepared here (on whichever thread stages it), not at the swap.
+        self.settings.split(&mut model);
         model.prepare_rollouts(self.max_samples);
         if let Some((_, replaced, _)) = &self.staged {
             tracing::warn!(replaced, by = version, "a staged model is replaced before its step");

@@ -36,6 +36,24 @@ use std::time::Duration;
 
 pub const SERVICE: &str = "predictor";
 
+/// `MB2C_ROLLOUT_PARTS_PER_THREAD=N` cuts each rollout into N shares per thread instead of the
+/// library's default, for the A/B of `scripts/tail-latency.sh` (a performance setting: the
+/// predictions do not depend on it, so it is not part of the scenario). A value that is not a
+/// whole number from 1 to 64 is ignored with a warning (empty = unset).
+fn rollout_parts_from_env() -> Option<usize> {
+    let text = std::env::var("MB2C_ROLLOUT_PARTS_PER_THREAD").ok().filter(|t| !t.trim().is_empty())?;
+    match text.trim().parse::<usize>() {
+        Ok(parts @ 1..=64) => {
+            tracing::info!(parts, "rollout shares per thread from MB2C_ROLLOUT_PARTS_PER_THREAD");
+            Some(parts)
+        }
+        _ => {
+            tracing::warn!(value = %text, "MB2C_ROLLOUT_PARTS_PER_THREAD is not a whole number from 1 to 64: ignored");
+            None
+        }
+    }
+}
+
 /// The batch server's capacity for a scenario: K × H of the controller for `layout`'s building,
 /// with room for the members' disagreement when the planner penalises it.
 pub fn batch_config(scenario: &Scenario, layout: Layout) -> BatchConfig {
@@ -89,7 +107,8 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
         Err(e) => return Err(e.into()),
     };
     crate::check_model(&first, &origin, version, &info)?;
-    let settings = PredictorSettings::from_scenario(&scenario);
+    let mut settings = PredictorSettings::from_scenario(&scenario);
+    settings.rollout_parts_per_thread = rollout_parts_from_env();
     let max_samples = scenario.controller.rollout_batch().samples;
     let mut core = PredictorCore::new(&info, settings, first, version, max_samples)?;
     tracing::info!(members = core.member_count(), version, zones = info.zones.len(), "serving rollouts");

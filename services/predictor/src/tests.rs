@@ -259,6 +259,34 @@ fn a_served_rollout_equals_the_in_process_one() {
     assert_eq!(served, expected);
 }
 
+/// Cutting a rollout into more shares per thread (`MB2C_ROLLOUT_PARTS_PER_THREAD`) changes how
+/// the work balances, never the response, on one thread or two.
+#[test]
+fn the_rollout_split_setting_does_not_change_the_response() {
+    let zones = 2;
+    let layout = RolloutLayout::for_zones(Layout::new(zones), 300, 5, true);
+    let request = random_request(&layout, 8);
+    let serve = |parts: Option<usize>, threads: usize| {
+        let settings = PredictorSettings { rollout_parts_per_thread: parts, ..PredictorSettings::default() };
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut core = PredictorCore::new(&building(zones), settings, ensemble(zones, 3, 11), 4, 300).unwrap();
+            let parts_in_use = core.model().rollout_parts(300);
+            let mut first = vec![f32::NAN; layout.response_len()];
+            core.serve(&header_for(&layout), &request, &mut first).unwrap();
+            (first, parts_in_use)
+        })
+    };
+    let (reference, default_parts) = serve(None, 2);
+    // 300 samples make at most 9 shares of 32 or more, whatever is asked for.
+    assert_eq!(default_parts, 2, "one share per thread by default");
+    for (parts, threads, shares) in [(Some(1), 1, 1), (Some(4), 1, 1), (Some(4), 2, 8), (Some(16), 2, 8)] {
+        let (served, parts_in_use) = serve(parts, threads);
+        assert_eq!(served, reference, "{parts:?} shares per thread on {threads} thread(s)");
+        assert_eq!(parts_in_use, shares, "{parts:?} on {threads} thread(s)");
+    }
+}
+
 /// With the header's flag the response carries the members' disagreement after the states,
 /// exactly the in-process computation's; an unknown flag is refused, and a response buffer
 /// without room for the disagreement is a capacity error.
