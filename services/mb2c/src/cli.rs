@@ -181,7 +181,8 @@ struct FrontierArgs {
     /// Rule-based: optimal-start leads (minutes).
     #[arg(long, value_delimiter = ',', default_value = "0,30,60,120")]
     leads: Vec<u32>,
-    /// The model-based families' comfort knob: `rho:V,…` (ρ while occupied) or `band:V,…`.
+    /// The model-based families' comfort knob: `rho:V,…` (ρ while occupied), `band:V,…`, or
+    /// `penalty:V,…` (the ensemble-disagreement penalty at the base scenario's objective).
     #[arg(long, default_value = "rho:2,4,8")]
     knob: String,
     /// Runs, recordings, training data and models, kept between sweeps (the cache).

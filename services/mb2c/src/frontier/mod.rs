@@ -33,6 +33,9 @@ pub enum Knob {
     Rho(f64),
     /// The comfort-band objective with this band (the scenario's steepness).
     Band(f64),
+    /// The ensemble-disagreement penalty (`controller.disagreement_penalty`), at the base
+    /// scenario's objective: puts MB2C without the penalty (0) on the same frontier.
+    Penalty(f64),
 }
 
 impl Knob {
@@ -40,6 +43,7 @@ impl Knob {
         match self {
             Knob::Rho(rho) => format!("ρ = {rho}"),
             Knob::Band(band) => format!("band {band}"),
+            Knob::Penalty(p) => format!("p = {p}"),
         }
     }
 
@@ -50,12 +54,20 @@ impl Knob {
                 scenario.reward.objective = Objective::Band;
                 scenario.reward.band = band;
             }
+            Knob::Penalty(p) => scenario.controller.disagreement_penalty = p,
         }
     }
 
-    /// `rho:2,4,8` or `band:0.3,0.5`.
+    /// Its value, which orders a family's runs.
+    pub fn value(&self) -> f64 {
+        match *self {
+            Knob::Rho(v) | Knob::Band(v) | Knob::Penalty(v) => v,
+        }
+    }
+
+    /// `rho:2,4,8`, `band:0.3,0.5` or `penalty:0,3`.
     pub fn parse_list(text: &str) -> anyhow::Result<Vec<Knob>> {
-        let (kind, values) = text.split_once(':').context("a knob is `rho:V,V,…` or `band:V,V,…`")?;
+        let (kind, values) = text.split_once(':').context("a knob is `rho:V,V,…`, `band:V,V,…` or `penalty:V,V,…`")?;
         values
             .split(',')
             .map(|v| {
@@ -63,7 +75,8 @@ impl Knob {
                 match kind {
                     "rho" => Ok(Knob::Rho(v)),
                     "band" => Ok(Knob::Band(v)),
-                    other => anyhow::bail!("unknown knob `{other}` (rho or band)"),
+                    "penalty" => Ok(Knob::Penalty(v)),
+                    other => anyhow::bail!("unknown knob `{other}` (rho, band or penalty)"),
                 }
             })
             .collect()
@@ -462,4 +475,26 @@ pub fn write_reports(request: &FrontierRequest, result: &SweepResult) -> anyhow:
     index.push_str(&report::summary(&groups, result));
     std::fs::write(request.out.join(format!("frontier-{backend}.md")), &index).context("cannot write the summary")?;
     Ok(index)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn knobs_parse_and_set_their_scenario_key() {
+        assert_eq!(Knob::parse_list("rho:2,4").unwrap(), vec![Knob::Rho(2.0), Knob::Rho(4.0)]);
+        assert_eq!(Knob::parse_list("penalty:0, 3").unwrap(), vec![Knob::Penalty(0.0), Knob::Penalty(3.0)]);
+        for bad in ["rho", "temperature:1", "penalty:x"] {
+            assert!(Knob::parse_list(bad).is_err(), "{bad}");
+        }
+        let mut s = Scenario::default();
+        Knob::Penalty(0.0).apply(&mut s);
+        assert_eq!(s.controller.disagreement_penalty, 0.0);
+        assert_eq!((s.reward.rho_occupied, s.reward.objective), (4.0, Objective::Linear), "the objective stays");
+        Knob::Band(0.3).apply(&mut s);
+        assert_eq!((s.reward.objective, s.reward.band), (Objective::Band, 0.3));
+        assert_eq!(Knob::Penalty(0.0).label(), "p = 0");
+        assert_eq!(Knob::Rho(8.0).value(), 8.0);
+    }
 }

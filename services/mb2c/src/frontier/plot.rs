@@ -80,19 +80,35 @@ fn series(outcomes: &[&Outcome], x: impl Fn(&Outcome) -> f64) -> Vec<Series> {
             continue;
         }
         runs.sort_by(|a, b| knob_value(a).total_cmp(&knob_value(b)));
-        out.push(Series {
-            name: family.into(),
-            color,
-            points: runs.iter().map(|o| (x(o), energy(o))).collect(),
-            points_only: false,
-        });
+        // The comfort knob's runs make the family's line; a run at another penalty is a point of
+        // its own (a lighter shade), not a step along that line.
+        let (extra, line): (Vec<&Outcome>, Vec<&Outcome>) =
+            runs.into_iter().partition(|o| matches!(o.knob, Some(super::Knob::Penalty(_))));
+        if !line.is_empty() {
+            out.push(Series {
+                name: family.into(),
+                color,
+                points: line.iter().map(|o| (x(o), energy(o))).collect(),
+                points_only: false,
+            });
+        }
+        let RGBColor(r, g, b) = color;
+        let light = RGBColor(r / 2 + 128, g / 2 + 128, b / 2 + 128);
+        for o in extra {
+            out.push(Series {
+                name: format!("{family}, {}", o.label),
+                color: light,
+                points: vec![(x(o), energy(o))],
+                points_only: true,
+            });
+        }
     }
     out
 }
 
 fn knob_value(o: &Outcome) -> f64 {
     match o.knob {
-        Some(super::Knob::Rho(v)) | Some(super::Knob::Band(v)) => v,
+        Some(knob) => knob.value(),
         None => 0.0,
     }
 }

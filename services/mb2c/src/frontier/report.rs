@@ -41,7 +41,7 @@ fn same_knob<'a>(outcomes: &[&'a Outcome], family: &str, knob: Option<Knob>) -> 
 
 fn knob_order(o: &Outcome) -> f64 {
     match o.knob {
-        Some(Knob::Rho(v)) | Some(Knob::Band(v)) => v,
+        Some(knob) => knob.value(),
         None => f64::NAN,
     }
 }
