@@ -279,7 +279,7 @@ fn the_rollout_split_setting_does_not_change_the_response() {
     };
     let (reference, default_parts) = serve(None, 2);
     // 300 samples make at most 9 shares of 32 or more, whatever is asked for.
-    assert_eq!(default_parts, 2, "one share per thread by default");
+    assert_eq!(default_parts, 2 * mb2c_model::PARTS_PER_THREAD.min(4), "the library's default");
     for (parts, threads, shares) in [(Some(1), 1, 1), (Some(4), 1, 1), (Some(4), 2, 8), (Some(16), 2, 8)] {
         let (served, parts_in_use) = serve(parts, threads);
         assert_eq!(served, reference, "{parts:?} shares per thread on {threads} thread(s)");

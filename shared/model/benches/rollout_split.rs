@@ -1,5 +1,5 @@
 //! How a rollout's split across the rayon pool copes with a slowed core: the paper's decision
-//! (M = 5, K = 1000, H = 20, 47 → 200 → 200 → 25) with one share per pool thread (the default)
+//! (M = 5, K = 1000, H = 20, 47 → 200 → 200 → 25) with one share per pool thread (the default before 2026-12-23)
 //! against four per thread (which an idle thread steals from a slowed one), measured
 //! decision by decision in alternation (A B, B A, …) so that the machine's load falls on both
 //! alike; first as it is, then with a busy loop pinned to the last CPU (`taskset`), as when the

@@ -418,12 +418,14 @@ impl Ensemble {
     }
 }
 
-/// Contiguous shares per pool thread of a large batch. More than one would let an idle thread
-/// steal a slowed core's waiting shares, but measured here (`benches/rollout_split.rs`, AMD EPYC
-/// Zen 3 VM) four per thread were 0.5–2.6 % slower at the median and no faster with a busy loop on
-/// one core (the kernel then balances the threads itself), so it stays one until a host shows the
-/// gain. Results do not depend on the split (`tests/ensemble.rs`).
-const PARTS_PER_THREAD: usize = 1;
+/// Contiguous shares per pool thread of a large batch. More than one lets an idle thread take a
+/// slowed core's waiting shares. In a real month (`scripts/tail-latency.sh`, the `plan` topic of
+/// the main job's January, AMD EPYC Zen 3 VM, interleaved runs) four per thread cut the decisions'
+/// p99 from 140.9 / 143.1 ms to 96.7 / 100.5 ms at the same p50 (62.4 / 67.6 against 63.2 /
+/// 77.8 ms): the host slows the vCPUs unevenly for seconds at a time. In isolation
+/// (`benches/rollout_split.rs`, under load) four cost 0.5–2.6 % more CPU time at the median.
+/// Results do not depend on the split (`tests/ensemble.rs`).
+pub const PARTS_PER_THREAD: usize = 4;
 
 /// How many contiguous shares a batch of `samples` is cut into: one per thread (or fewer) for
 /// small batches, then a multiple of the thread count up to `per_thread` per thread.

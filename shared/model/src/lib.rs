@@ -25,7 +25,7 @@ pub mod train;
 pub mod weighting;
 
 pub use dataset::{DataRange, Dataset, DatasetError, LayoutMismatch, Normalisation, VariableNames, split_rows};
-pub use ensemble::Ensemble;
+pub use ensemble::{Ensemble, PARTS_PER_THREAD};
 pub use file::{FORMAT_VERSION, FrameError, ModelFileError, ModelPayload, frame, unframe};
 pub use info::{
     EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo, ValidationMetrics,
