@@ -176,15 +176,16 @@ struct FrontierArgs {
     #[arg(long, value_delimiter = ',', default_value = "0,0.5,1.1", allow_hyphen_values = true)]
     heating_offsets: Vec<f64>,
     /// Rule-based: offsets (K) added to the occupied cooling setpoint.
-    #[arg(long, value_delimiter = ',', default_value = "-0.6,0,0.5,1,1.5", allow_hyphen_values = true)]
+    #[arg(long, value_delimiter = ',', default_value = "-0.6,0,0.5,1,1.5,2", allow_hyphen_values = true)]
     cooling_offsets: Vec<f64>,
     /// Rule-based: optimal-start leads (minutes).
-    #[arg(long, value_delimiter = ',', default_value = "0,30,60,120")]
+    #[arg(long, value_delimiter = ',', default_value = "0,30,60,120,180")]
     leads: Vec<u32>,
     /// The model-based families' comfort knob: `rho:V,…` (ρ while occupied), `band:V,…`, or
-    /// `penalty:V,…` (the ensemble-disagreement penalty at the base scenario's objective).
+    /// `penalty:V,…` (the ensemble-disagreement penalty at the base scenario's objective);
+    /// repeat the option for several (`--knob rho:2,4,8 --knob penalty:0`).
     #[arg(long, default_value = "rho:2,4,8")]
-    knob: String,
+    knob: Vec<String>,
     /// Runs, recordings, training data and models, kept between sweeps (the cache).
     #[arg(long, default_value = "frontier")]
     work: PathBuf,
@@ -561,7 +562,7 @@ fn frontier(args: FrontierArgs) -> anyhow::Result<i32> {
         heating_offsets: args.heating_offsets,
         cooling_offsets: args.cooling_offsets,
         leads_min: args.leads,
-        knobs: crate::frontier::Knob::parse_list(&args.knob)?,
+        knobs: args.knob.iter().map(|k| crate::frontier::Knob::parse_list(k)).collect::<Result<Vec<_>, _>>()?.concat(),
         out: args.out.unwrap_or_else(|| args.work.join("report")),
         work: args.work,
         jobs: args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
