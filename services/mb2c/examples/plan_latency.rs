@@ -78,7 +78,7 @@ fn main() -> anyhow::Result<()> {
         let start_us = end_us.saturating_sub((plan.latency.total_ms * 1000.0) as u64);
         let machine = cpu.as_ref().and_then(|c| c.shares(start_us, end_us));
         decisions.push(Decision {
-            latency: plan.latency.clone(),
+            latency: plan.latency,
             weighted: weighted.get(&plan.stamp.step).copied(),
             machine,
         });
