@@ -77,11 +77,7 @@ fn main() -> anyhow::Result<()> {
         let end_us = raw.publish_time / 1000;
         let start_us = end_us.saturating_sub((plan.latency.total_ms * 1000.0) as u64);
         let machine = cpu.as_ref().and_then(|c| c.shares(start_us, end_us));
-        decisions.push(Decision {
-            latency: plan.latency,
-            weighted: weighted.get(&plan.stamp.step).copied(),
-            machine,
-        });
+        decisions.push(Decision { latency: plan.latency, weighted: weighted.get(&plan.stamp.step).copied(), machine });
         if busy { during.push(plan.latency.total_ms) } else { outside.push(plan.latency.total_ms) }
     }
     let secs: Vec<String> = windows.iter().map(|(s, e)| format!("{:.1} s", (e - s) as f64 / 1e9)).collect();

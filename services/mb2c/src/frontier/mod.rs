@@ -136,6 +136,13 @@ pub struct Outcome {
     pub wall_s: f64,
 }
 
+impl Outcome {
+    /// Its knob's value (NaN for the rule-based runs, which have none): orders a family's runs.
+    pub fn knob_value(&self) -> f64 {
+        self.knob.map_or(f64::NAN, |k| k.value())
+    }
+}
+
 /// What a sweep did.
 #[derive(Debug, Default)]
 pub struct SweepResult {

@@ -79,7 +79,7 @@ fn series(outcomes: &[&Outcome], x: impl Fn(&Outcome) -> f64) -> Vec<Series> {
         if runs.is_empty() {
             continue;
         }
-        runs.sort_by(|a, b| knob_value(a).total_cmp(&knob_value(b)));
+        runs.sort_by(|a, b| a.knob_value().total_cmp(&b.knob_value()));
         // The comfort knob's runs make the family's line; a run at another penalty is a point of
         // its own (a lighter shade), not a step along that line.
         let (extra, line): (Vec<&Outcome>, Vec<&Outcome>) =
@@ -104,13 +104,6 @@ fn series(outcomes: &[&Outcome], x: impl Fn(&Outcome) -> f64) -> Vec<Series> {
         }
     }
     out
-}
-
-fn knob_value(o: &Outcome) -> f64 {
-    match o.knob {
-        Some(knob) => knob.value(),
-        None => 0.0,
-    }
 }
 
 fn panel<DB: DrawingBackend>(

@@ -39,13 +39,6 @@ fn same_knob<'a>(outcomes: &[&'a Outcome], family: &str, knob: Option<Knob>) -> 
     outcomes.iter().copied().find(|o| o.family == family && o.knob == knob)
 }
 
-fn knob_order(o: &Outcome) -> f64 {
-    match o.knob {
-        Some(knob) => knob.value(),
-        None => f64::NAN,
-    }
-}
-
 /// The markdown of one site-month: every run, then each model-based run against the frontier.
 pub fn site_month(title: &str, outcomes: &[&Outcome]) -> String {
     let mut out = String::new();
@@ -61,7 +54,7 @@ pub fn site_month(title: &str, outcomes: &[&Outcome]) -> String {
     // Families apart, each by its knob, the rule-based runs by energy (the frontier reads top to bottom).
     let energy = |o: &Outcome| o.kpis.hvac_electricity_kwh;
     sorted.sort_by(|a, b| {
-        a.family.cmp(&b.family).then(knob_order(a).total_cmp(&knob_order(b))).then(energy(a).total_cmp(&energy(b)))
+        a.family.cmp(&b.family).then(a.knob_value().total_cmp(&b.knob_value())).then(energy(a).total_cmp(&energy(b)))
     });
     for o in &sorted {
         let k = &o.kpis;
@@ -136,7 +129,7 @@ pub fn summary(groups: &[(String, Vec<&Outcome>)], result: &SweepResult) -> Stri
     for (title, outcomes) in groups {
         let frontier = rule_frontier(outcomes);
         let mut mb2c: Vec<&Outcome> = outcomes.iter().copied().filter(|o| o.family == "MB-ENN-MPPI").collect();
-        mb2c.sort_by(|a, b| knob_order(a).total_cmp(&knob_order(b)));
+        mb2c.sort_by(|a, b| a.knob_value().total_cmp(&b.knob_value()));
         for o in mb2c {
             let s = pareto::standing(&frontier, point(o));
             let saving = match (&s.saving, &s.at_equal_violation) {
