@@ -4,7 +4,8 @@
 //! iceoryx2 shared-memory batch service.
 //!
 //! `cargo bench -p mb2c-e2e --bench decision_latency [-- --decisions N] [-- --only-default]
-//! [-- --steady-weights] [-- --penalty P] [-- --penalty-ab ROUNDS]`: with `--steady-weights` the
+//! [-- --steady-weights] [-- --penalty P] [-- --penalty-ab ROUNDS]` (the predictor child reads
+//! `MB2C_ROLLOUT_PARTS_PER_THREAD` as the service does): with `--steady-weights` the
 //! predictor first sees two observations, so its weights are the paper's steady state (the member
 //! with the largest recent error weighs 0 and is skipped), instead of the uniform weights of a
 //! predictor that has seen nothing yet. `--penalty P` is the ensemble-disagreement penalty
@@ -94,7 +95,13 @@ fn serve(domain: &str, model_path: &str, steady_weights: bool) -> anyhow::Result
     // service makes room when the scenario's penalty is above 0).
     let layout = RolloutLayout::for_zones(Layout::new(ZONES), MAX_SAMPLES, MAX_HORIZON, true);
     let server = bus.batch_server(qos::ROLLOUT_SERVICE, BatchConfig::for_layout(&layout))?;
-    let mut core = PredictorCore::new(&building(), PredictorSettings::default(), model, 1, MAX_SAMPLES)?;
+    // The service's own setting: `MB2C_ROLLOUT_PARTS_PER_THREAD` cuts each rollout into that many
+    // shares per thread (the A/B of the tail latency).
+    let settings = PredictorSettings {
+        rollout_parts_per_thread: mb2c_predictor::shell::rollout_parts_from_env(),
+        ..Default::default()
+    };
+    let mut core = PredictorCore::new(&building(), settings, model, 1, MAX_SAMPLES)?;
     if steady_weights {
         let weights = observe_two_steps(&mut core)?;
         eprintln!("predictor: steady-state weights {weights:.3?}");

@@ -172,14 +172,15 @@ struct FrontierArgs {
     /// Families, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "rule-based,mb-enn-mppi,mb-dnn-rs,gt-mppi")]
     families: Vec<crate::compare::Config>,
-    /// Rule-based: offsets (K) added to the occupied heating setpoint.
-    #[arg(long, value_delimiter = ',', default_value = "0,0.5,1.1", allow_hyphen_values = true)]
+    /// Rule-based: offsets (K) added to the occupied heating setpoint. The defaults reach the
+    /// setpoint bounds (heating 22.2 °C, cooling 26.7 °C) so that no frontier ends at the grid's edge.
+    #[arg(long, value_delimiter = ',', default_value = "-1.1,-0.5,0,0.5,1.1", allow_hyphen_values = true)]
     heating_offsets: Vec<f64>,
     /// Rule-based: offsets (K) added to the occupied cooling setpoint.
-    #[arg(long, value_delimiter = ',', default_value = "-0.6,0,0.5,1,1.5,2", allow_hyphen_values = true)]
+    #[arg(long, value_delimiter = ',', default_value = "-0.6,0,0.5,1,1.5,2,2.5,3,3.4", allow_hyphen_values = true)]
     cooling_offsets: Vec<f64>,
     /// Rule-based: optimal-start leads (minutes).
-    #[arg(long, value_delimiter = ',', default_value = "0,30,60,120,180")]
+    #[arg(long, value_delimiter = ',', default_value = "0,30,60,120,180,240")]
     leads: Vec<u32>,
     /// The model-based families' comfort knob: `rho:V,…` (ρ while occupied), `band:V,…`, or
     /// `penalty:V,…` (the ensemble-disagreement penalty at the base scenario's objective);

@@ -40,7 +40,7 @@ pub const SERVICE: &str = "predictor";
 /// library's default, for the A/B of `scripts/tail-latency.sh` (a performance setting: the
 /// predictions do not depend on it, so it is not part of the scenario). A value that is not a
 /// whole number from 1 to 64 is ignored with a warning (empty = unset).
-fn rollout_parts_from_env() -> Option<usize> {
+pub fn rollout_parts_from_env() -> Option<usize> {
     let text = std::env::var("MB2C_ROLLOUT_PARTS_PER_THREAD").ok().filter(|t| !t.trim().is_empty())?;
     match text.trim().parse::<usize>() {
         Ok(parts @ 1..=64) => {
