@@ -7,8 +7,9 @@
 # The machine's CPU time (steal included) is sampled every 20 ms beside each run, so that slow
 # decisions can be set against the hypervisor's steal time.
 # Usage: [MODES="idle normal"] scripts/tail-latency.sh [OUT_DIR] [runs=1] [extra `mb2c run` args...]
-# Modes: idle (as shipped: the retraining in the idle scheduling class), normal (the trainer at
-# normal priority), parts4 (as shipped, each rollout cut into 4 shares per thread instead of 1).
+# Modes: idle (as shipped: the retraining in the idle scheduling class, four rollout shares per
+# thread), normal (the trainer at normal priority), partsN (each rollout cut into N shares per
+# thread, e.g. parts1, the default before 2026-12-23, or parts8).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-$(mktemp -d)}
@@ -32,8 +33,8 @@ for i in $(seq 1 "$runs"); do
     case $mode in
       idle) ;;
       normal) prio=normal ;;
-      parts4) parts=4 ;;
-      *) echo "unknown mode $mode (idle, normal, parts4)" >&2; exit 2 ;;
+      parts[1-9]*) parts=${mode#parts} ;;
+      *) echo "unknown mode $mode (idle, normal, partsN)" >&2; exit 2 ;;
     esac
     scripts/lib/cpu-sampler.sh "$out/cpu-$tag.txt" &
     sampler=$!
