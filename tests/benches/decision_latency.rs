@@ -4,7 +4,7 @@
 //! iceoryx2 shared-memory batch service.
 //!
 //! `cargo bench -p mb2c-e2e --bench decision_latency [-- --decisions N] [-- --only-default]
-//! [-- --steady-weights] [-- --penalty P] [-- --penalty-ab ROUNDS]` (the predictor child reads
+//! [-- --steady-weights] [-- --penalty P] [-- --penalty-ab ROUNDS] [-- --planner-ab ROUNDS]` (the predictor child reads
 //! `MB2C_ROLLOUT_PARTS_PER_THREAD` as the service does): with `--steady-weights` the
 //! predictor first sees two observations, so its weights are the paper's steady state (the member
 //! with the largest recent error weighs 0 and is skipped), instead of the uniform weights of a
@@ -12,7 +12,9 @@
 //! (`controller.disagreement_penalty`; default the main job's, with p > 0 the predictor also
 //! returns the members' disagreement); `--penalty-ab ROUNDS` measures only K = 1000, H = 20,
 //! alternating p = 0 and the penalty, ROUNDS times each, so that the penalty's cost is read within
-//! one run on one machine state.
+//! one run on one machine state; `--planner-ab ROUNDS` likewise alternates the paper's MPPI (one
+//! iteration of K = 1000) with the converged candidates at the same 1000 rollouts per decision
+//! (five iterations of 200: MPPI with λ and σ adapted, and CEM), ROUNDS times each.
 //!
 //! Prints, per configuration (K, H): p50, p99, min and max of the decision time, the median
 //! model/selection/bus split, the bus's share of the decision, and GFLOP/s at the p50
@@ -27,7 +29,7 @@ use mb2c_model::Ensemble;
 use mb2c_msgs::RolloutLayout;
 use mb2c_msgs::{BuildingInfo, Layout, SetpointBounds};
 use mb2c_planner::remote::RemoteRollouts;
-use mb2c_planner::{Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
+use mb2c_planner::{Cem, CemConfig, Mppi, MppiConfig, NoiseStd, PlanInput, Planner, RewardCost, RolloutDims};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -140,9 +142,76 @@ fn median(v: &[f64]) -> f64 {
     stats(v.to_vec()).p50
 }
 
-/// Runs `decisions` MPPI decisions of K × H (after 3 warm-up ones) and prints one table row.
+/// The planners the bench measures: the paper's MPPI (one iteration of K samples), and the
+/// converged candidates at the same K rollouts per decision split over five iterations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Variant {
+    /// One MPPI iteration of K samples (the main job's default planner).
+    Mppi,
+    /// Five MPPI iterations of K / 5 samples, λ adapted to 20 effective samples, σ adapted
+    /// between the iterations (floor 0.05 °C).
+    MppiConverged,
+    /// Five CEM iterations of K / 5 samples, the best 10 % as elites.
+    Cem,
+}
+
+impl Variant {
+    fn label(self) -> &'static str {
+        match self {
+            Variant::Mppi => "mppi 1×K",
+            Variant::MppiConverged => "mppi 5×K/5 adapted",
+            Variant::Cem => "cem 5×K/5",
+        }
+    }
+
+    fn planner(self, samples: usize, horizon: usize, cost: RewardCost) -> anyhow::Result<Box<dyn Planner>> {
+        let mppi = MppiConfig {
+            samples,
+            horizon,
+            noise_std: NoiseStd::Uniform(1.0),
+            temperature: 1.0,
+            iterations: 1,
+            seed: 7,
+            projected_update: false,
+            noise_correlation: 0.0,
+            ..MppiConfig::default()
+        };
+        Ok(match self {
+            Variant::Mppi => Box::new(Mppi::new(mppi, ZONES, cost)?),
+            Variant::MppiConverged => Box::new(Mppi::new(
+                MppiConfig {
+                    samples: samples / 5,
+                    iterations: 5,
+                    target_ess: Some(20.0),
+                    adapted_sigma_floor_c: Some(0.05),
+                    noise_correlation: 0.9,
+                    ..mppi
+                },
+                ZONES,
+                cost,
+            )?),
+            Variant::Cem => Box::new(Cem::new(
+                CemConfig {
+                    samples: samples / 5,
+                    horizon,
+                    elites: samples / 50,
+                    iterations: 5,
+                    seed: 7,
+                    ..CemConfig::default()
+                },
+                ZONES,
+                cost,
+            )?),
+        })
+    }
+}
+
+/// Runs `decisions` decisions of K rollouts of H steps (after 3 warm-up ones) and prints one
+/// table row.
+#[allow(clippy::too_many_arguments)]
 fn measure(
     remote: &mut RemoteRollouts,
+    variant: Variant,
     samples: usize,
     horizon: usize,
     decisions: usize,
@@ -150,19 +219,8 @@ fn measure(
     evaluated_members: usize,
     penalty: f64,
 ) -> anyhow::Result<()> {
-    let config = MppiConfig {
-        samples,
-        horizon,
-        noise_std: NoiseStd::Uniform(1.0),
-        temperature: 1.0,
-        iterations: 1,
-        seed: 7,
-        projected_update: false,
-        noise_correlation: 0.0,
-        ..MppiConfig::default()
-    };
     let cost = RewardCost::new(&mb2c_control::Reward::PAPER)?.with_disagreement_penalty(penalty)?;
-    let mut mppi = Mppi::new(config, ZONES, cost)?;
+    let mut planner = variant.planner(samples, horizon, cost)?;
     let d = dims();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let state: Vec<f32> = (0..d.state).map(|_| rng.random_range(0.0..30.0)).collect();
@@ -181,7 +239,7 @@ fn measure(
             zones: ZONES,
             clock: Some(&clock),
         };
-        let out = mppi.plan(&input, remote)?;
+        let out = planner.plan(&input, remote)?;
         if step < 3 {
             continue;
         }
@@ -197,7 +255,8 @@ fn measure(
     // Only members with a weight are rolled out (a running predictor gives the worst one 0).
     let gflop = 2.0 * (evaluated_members * samples * horizon * multiply_adds) as f64 / 1e9;
     println!(
-        "| {penalty:>3} | {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
+        "| {:<18} | {penalty:>3} | {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
+        variant.label(),
         s.p50,
         s.p99,
         s.min,
@@ -227,6 +286,7 @@ fn main() -> anyhow::Result<()> {
         None => mb2c_scenario::DEFAULT_DISAGREEMENT_PENALTY,
     };
     let ab_rounds = value("--penalty-ab");
+    let planner_rounds = value("--planner-ab");
 
     let model = ensemble();
     let multiply_adds = model.shape().multiply_adds();
@@ -256,36 +316,44 @@ fn main() -> anyhow::Result<()> {
         // The steady state's zero weight skips one member (see `observe_two_steps`).
         let evaluated = if steady_weights { MEMBERS - 1 } else { MEMBERS };
         println!(
-            "decision latency, planner (MPPI, 1 iteration, disagreement penalty p) ↔ predictor child process, M = {MEMBERS} ({evaluated} with a weight), {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
+            "decision latency, planner (MPPI, 1 iteration, unless named; disagreement penalty p) ↔ predictor child process, M = {MEMBERS} ({evaluated} with a weight), {} → {:?} → {} ({multiply_adds} multiply-adds per pass), rayon threads {}",
             dims().state + dims().action + dims().environment,
             HIDDEN,
             dims().state,
             rayon::current_num_threads()
         );
         println!(
-            "|   p |     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
+            "| planner            |   p |     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
         );
         println!(
-            "|----:|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
+            "|:-------------------|----:|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
         );
-        let mut measure = |k, h, n, p| measure(&mut remote, k, h, n, multiply_adds, evaluated, p);
+        let mut measure = |v, k, h, n, p| measure(&mut remote, v, k, h, n, multiply_adds, evaluated, p);
         if let Some(rounds) = ab_rounds {
             for _ in 0..rounds {
-                measure(1000, 20, decisions, 0.0)?;
-                measure(1000, 20, decisions, penalty)?;
+                measure(Variant::Mppi, 1000, 20, decisions, 0.0)?;
+                measure(Variant::Mppi, 1000, 20, decisions, penalty)?;
             }
             return Ok(());
         }
-        measure(1000, 20, decisions, penalty)?;
+        if let Some(rounds) = planner_rounds {
+            for _ in 0..rounds {
+                for variant in [Variant::Mppi, Variant::MppiConverged, Variant::Cem] {
+                    measure(variant, 1000, 20, decisions, penalty)?;
+                }
+            }
+            return Ok(());
+        }
+        measure(Variant::Mppi, 1000, 20, decisions, penalty)?;
         if only_default {
             return Ok(());
         }
         for k in [10, 100, 1000, 10_000] {
             let n = if k >= 10_000 { decisions.div_ceil(4) } else { decisions };
-            measure(k, 20, n, penalty)?;
+            measure(Variant::Mppi, k, 20, n, penalty)?;
         }
         for h in [5, 10, 20, 40] {
-            measure(1000, h, decisions, penalty)?;
+            measure(Variant::Mppi, 1000, h, decisions, penalty)?;
         }
         Ok(())
     })();

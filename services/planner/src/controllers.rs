@@ -93,6 +93,7 @@ pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
         projected_update: c.mppi.projected_update,
         noise_correlation: c.mppi.noise_correlation,
         target_ess: c.mppi.target_ess,
+        adapted_sigma_floor_c: c.mppi.adapted_sigma_floor_c,
         ..MppiConfig::default()
     }
 }

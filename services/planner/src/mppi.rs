@@ -41,31 +41,40 @@ use mb2c_control::RuleBased as CampusRule;
 /// Largest action vector the correlated noise supports (its recursion state lives on the stack).
 const MAX_ACTION: usize = 64;
 
-/// The perturbation of sample `k` in `iteration`, step by step: ε_0 = σ n_0 and
-/// ε_t = ρ ε_{t−1} + √(1 − ρ²) σ n_t (a stationary AR(1) with standard deviation σ at every step;
-/// ρ = 0 is white noise). Calls `f(i, ε)` for i over the `horizon × action` values in order.
-/// Sampling and the raw-noise update both draw through here, so they see the same ε.
+/// The perturbation of sample `k` in `iteration`, step by step: ε_0 = σ_0 n_0 and
+/// ε_t = ρ ε_{t−1} + √(1 − ρ²) σ_t n_t (with one σ for every step a stationary AR(1) with standard
+/// deviation σ at every step; ρ = 0 is white noise). `sigma` is σ per action dimension, repeated
+/// for every step, or one σ per (step, dimension) when it is as long as `len` (the adapted σ).
+/// Calls `f(i, ε)` for i over the `horizon × action` values in order. Sampling and the raw-noise
+/// update both draw through here, so they see the same ε.
 #[inline]
 fn perturbation(
     key: &NoiseKey,
     iteration: u32,
     k: usize,
-    sigma: &[f64],
+    (sigma, action): (&[f64], usize),
     rho: f64,
     len: usize,
     mut f: impl FnMut(usize, f64),
 ) {
     let mut rng = key.rng(iteration, k);
-    let action = sigma.len();
     let mut previous = [0.0f64; MAX_ACTION];
     let innovation = (1.0 - rho * rho).sqrt();
+    let per_step = sigma.len() >= len;
     for i in 0..len {
         let d = i % action;
+        let s = if per_step { sigma[i] } else { sigma[d] };
         let n: f64 = rng.sample(StandardNormal);
-        let e = if i < action { sigma[d] * n } else { rho * previous[d] + innovation * sigma[d] * n };
+        let e = if i < action { s * n } else { rho * previous[d] + innovation * s * n };
         previous[d] = e;
         f(i, e);
     }
+}
+
+/// The σ the samples of an iteration are drawn with: per action dimension, or per (step,
+/// dimension) when adapted (`len` = horizon × action values).
+fn sampling_sigma<'a>(config: &MppiConfig, sigma: &'a [f64], step_sigma: &'a [f64], len: usize) -> &'a [f64] {
+    if config.adapted_sigma_floor_c.is_some() { &step_sigma[..len] } else { sigma }
 }
 
 /// Samples per partial sum of the update. Fixed (not per thread), so that the sum is taken in
@@ -97,6 +106,12 @@ pub struct MppiConfig {
     /// (within [`ESS_TOLERANCE`]); `temperature` is then only the fallback when no λ in
     /// [`LAMBDA_RANGE`] reaches it. `None`: the fixed `temperature` (the paper).
     pub target_ess: Option<f64>,
+    /// Adapt σ between iterations: after each update, σ of every (step, dimension) becomes the
+    /// importance-weighted standard deviation of the samples' perturbations around the update, never
+    /// below this floor (°C); every plan starts again from `noise_std`. With several iterations
+    /// this narrows the search onto the optimum the way the cross-entropy method's refit does,
+    /// with MPPI's soft weights instead of hard elites. `None`: σ fixed (the paper).
+    pub adapted_sigma_floor_c: Option<f64>,
 }
 
 /// Relative tolerance of the adapted λ's effective sample size.
@@ -119,6 +134,7 @@ impl Default for MppiConfig {
             projected_update: false,
             noise_correlation: 0.9,
             target_ess: None,
+            adapted_sigma_floor_c: None,
         }
     }
 }
@@ -127,12 +143,15 @@ pub struct Mppi<C, P = CampusRule> {
     config: MppiConfig,
     zones: usize,
     sigma: Vec<f64>,
+    /// σ per (step, dimension) of the current iteration when σ is adapted (`horizon × action`).
+    step_sigma: Vec<f64>,
     cost: C,
     policy: P,
     batch: SampleBatch,
     mean: MeanSequence,
     weights: Vec<f64>,
-    /// One `horizon × action` partial sum per UPDATE_CHUNK samples.
+    /// One `horizon × action` partial sum per UPDATE_CHUNK samples; with an adapted σ followed by
+    /// the partial sums of ω ε² (a second `horizon × action` block per chunk).
     partials: Vec<f64>,
     /// The mean projected into the bounds: the planned sequence.
     planned: Vec<f64>,
@@ -172,20 +191,27 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
                 format!("{target} is not within 1..=samples ({})", config.samples),
             ));
         }
+        if let Some(floor) = config.adapted_sigma_floor_c
+            && !(floor.is_finite() && floor > 0.0)
+        {
+            return Err(PlanError::config("mppi.adapted_sigma_floor_c", format!("{floor} is not a positive number")));
+        }
         if 2 * zones > MAX_ACTION {
             return Err(PlanError::config("zones", format!("{zones} zones: at most {} supported", MAX_ACTION / 2)));
         }
         let sigma = config.noise_std.resolve(zones, "mppi.noise_std")?;
         let action = 2 * zones;
         let (k, h) = (config.samples, config.horizon);
+        let blocks = if config.adapted_sigma_floor_c.is_some() { 2 } else { 1 };
         Ok(Self {
             sigma,
+            step_sigma: vec![0.0; if blocks == 2 { h * action } else { 0 }],
             cost,
             policy,
             batch: SampleBatch::new(k, h, action),
             mean: MeanSequence::new(h, action),
             weights: vec![0.0; k],
-            partials: vec![0.0; k.div_ceil(UPDATE_CHUNK) * h * action],
+            partials: vec![0.0; k.div_ceil(UPDATE_CHUNK) * blocks * h * action],
             planned: vec![0.0; h * action],
             output: PlanOutput { planner: "mppi", ..PlanOutput::default() },
             zones,
@@ -266,44 +292,79 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
 
     /// mean_t += Σ_k ω_k ε^k_t, in fixed sample chunks reduced in order. ε^k is the raw noise
     /// (redrawn from its stream: the same draws as when sampling), or with `projected_update` the
-    /// projected perturbation sample^k − mean.
+    /// projected perturbation sample^k − mean. With an adapted σ the same pass sums ω ε², and σ
+    /// becomes the weighted spread √(Σ ω ε² − Δ²) around the update Δ.
     fn update(&mut self, samples: usize, horizon: usize, bounds: &SetpointBounds, key: &NoiseKey, iteration: u32) {
-        let len = horizon * 2 * self.zones;
+        let action = 2 * self.zones;
+        let len = horizon * action;
         let chunks = samples.div_ceil(UPDATE_CHUNK);
+        let floor = self.config.adapted_sigma_floor_c;
+        let block = if floor.is_some() { 2 * len } else { len };
         let mean = &self.mean.values()[..len];
-        let (batch, weights, sigma) = (&self.batch, &self.weights[..samples], &self.sigma);
+        let sigma = sampling_sigma(&self.config, &self.sigma, &self.step_sigma, len);
+        let (batch, weights) = (&self.batch, &self.weights[..samples]);
         let (projected, rho) = (self.config.projected_update, self.config.noise_correlation);
-        self.partials[..chunks * len].par_chunks_exact_mut(len).enumerate().for_each(|(c, partial)| {
+        self.partials[..chunks * block].par_chunks_exact_mut(block).enumerate().for_each(|(c, partial)| {
             partial.fill(0.0);
+            let (sums, squares) = partial.split_at_mut(len);
+            let mut add = |i: usize, w: f64, e: f64| {
+                sums[i] += w * e;
+                if let Some(q) = squares.get_mut(i) {
+                    *q += w * e * e;
+                }
+            };
             let end = ((c + 1) * UPDATE_CHUNK).min(samples);
             for (k, &w) in weights.iter().enumerate().take(end).skip(c * UPDATE_CHUNK) {
                 if w == 0.0 {
                     continue;
                 }
                 if projected {
-                    for ((p, &s), &m) in partial.iter_mut().zip(batch.sample(k)).zip(mean) {
-                        *p += w * (f64::from(s) - m);
+                    for (i, (&s, &m)) in batch.sample(k).iter().zip(mean).enumerate() {
+                        add(i, w, f64::from(s) - m);
                     }
                 } else {
-                    perturbation(key, iteration, k, sigma, rho, len, |i, e| partial[i] += w * e);
+                    perturbation(key, iteration, k, (sigma, action), rho, len, |i, e| add(i, w, e));
                 }
             }
         });
-        let (partials, mean) = (&self.partials, &mut self.mean.values_mut()[..len]);
-        for partial in partials[..chunks * len].chunks_exact(len) {
-            for (m, &p) in mean.iter_mut().zip(partial) {
-                *m += p;
+        match floor {
+            None => {
+                let (partials, mean) = (&self.partials, &mut self.mean.values_mut()[..len]);
+                for partial in partials[..chunks * len].chunks_exact(len) {
+                    for (m, &p) in mean.iter_mut().zip(partial) {
+                        *m += p;
+                    }
+                }
             }
+            Some(floor) => self.apply_adapted(chunks, len, floor),
         }
         // Keep the mean within reach of the bounds (two σ beyond them at most), so that a long
         // stretch on a bound cannot carry it far away.
-        for (pair, s) in mean.chunks_exact_mut(2).zip(sigma.chunks_exact(2).cycle()) {
+        let mean = &mut self.mean.values_mut()[..len];
+        for (pair, s) in mean.chunks_exact_mut(2).zip(self.sigma.chunks_exact(2).cycle()) {
             pair[0] = pair[0].clamp(bounds.heating_min_c - 2.0 * s[0], bounds.heating_max_c + 2.0 * s[0]);
             pair[1] = pair[1].clamp(bounds.cooling_min_c - 2.0 * s[1], bounds.cooling_max_c + 2.0 * s[1]);
         }
         if projected {
             // Rounding could leave the convex combination a hair outside the bounds.
             project_sequence(mean, bounds);
+        }
+    }
+
+    /// Reduces the chunks' (Σ ω ε, Σ ω ε²) into the first chunk in order, moves the mean by
+    /// Δ = Σ ω ε and sets σ = max(floor, √(Σ ω ε² − Δ²)) (the weights sum to one).
+    fn apply_adapted(&mut self, chunks: usize, len: usize, floor: f64) {
+        let (first, rest) = self.partials[..chunks * 2 * len].split_at_mut(2 * len);
+        for partial in rest.chunks_exact(2 * len) {
+            for (a, &b) in first.iter_mut().zip(partial) {
+                *a += b;
+            }
+        }
+        let (sums, squares) = first.split_at(len);
+        let mean = &mut self.mean.values_mut()[..len];
+        for (((m, s), &delta), &square) in mean.iter_mut().zip(&mut self.step_sigma[..len]).zip(sums).zip(squares) {
+            *m += delta;
+            *s = (square - delta * delta).max(0.0).sqrt().max(floor);
         }
     }
 }
@@ -331,15 +392,22 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
         let key = NoiseKey::new(seed);
         let problem = Problem::new(input, dims.environment, zones, horizon, samples);
         let (mut ess, mut lambda) = (0.0, self.config.temperature);
+        if self.config.adapted_sigma_floor_c.is_some() {
+            for row in self.step_sigma.chunks_exact_mut(action) {
+                row.copy_from_slice(&self.sigma);
+            }
+        }
         let mut last = None;
         for iteration in 0..self.config.iterations {
-            let (mean, sigma) = (&self.mean.values()[..horizon * action], &self.sigma);
+            let len = horizon * action;
+            let (mean, sigma) =
+                (&self.mean.values()[..len], sampling_sigma(&self.config, &self.sigma, &self.step_sigma, len));
             let rho = self.config.noise_correlation;
             let evaluation =
                 self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence| {
                     // Perturb, then project each (heating, cooling) pair once both are drawn.
                     let mut heating = 0.0;
-                    perturbation(&key, iteration, k, sigma, rho, sequence.len(), |i, e| {
+                    perturbation(&key, iteration, k, (sigma, action), rho, sequence.len(), |i, e| {
                         let value = mean[i] + e;
                         if i % 2 == 0 {
                             heating = value;
@@ -391,7 +459,7 @@ mod tests {
             let mut e = vec![0.0; horizon * 2];
             let (mut var, mut cov) = ([0.0f64; 2], [0.0f64; 2]);
             for k in 0..samples {
-                perturbation(&key, 0, k, &sigma, rho, e.len(), |i, x| e[i] = x);
+                perturbation(&key, 0, k, (&sigma, 2), rho, e.len(), |i, x| e[i] = x);
                 for d in 0..2 {
                     // The last two steps of the horizon: stationary, so σ² and ρσ².
                     let (a, b) = (e[(horizon - 2) * 2 + d], e[(horizon - 1) * 2 + d]);

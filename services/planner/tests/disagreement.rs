@@ -77,6 +77,7 @@ fn mppi(penalty: f64, samples: usize, horizon: usize) -> Mppi<WarmIsBetter> {
         projected_update: false,
         noise_correlation: 0.0,
         target_ess: None,
+        adapted_sigma_floor_c: None,
     };
     Mppi::new(config, 1, WarmIsBetter { penalty }).unwrap()
 }

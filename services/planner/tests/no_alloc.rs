@@ -32,12 +32,16 @@ fn steady_state_plans_do_not_allocate() {
         projected_update: false,
         noise_correlation: 0.0,
         target_ess: None,
+        adapted_sigma_floor_c: None,
     };
     // λ adapted to the effective sample size: the bisection reuses the weight buffer.
     let adapted = MppiConfig { target_ess: Some(20.0), ..mppi_config.clone() };
+    // …and σ adapted between the iterations: the squares share the partial-sum buffer.
+    let converged = MppiConfig { adapted_sigma_floor_c: Some(0.05), ..adapted.clone() };
     let mut planners: Vec<Box<dyn Planner + Send>> = vec![
         Box::new(Mppi::new(mppi_config, 2, cost.clone()).unwrap()),
         Box::new(Mppi::new(adapted, 2, cost.clone()).unwrap()),
+        Box::new(Mppi::new(converged, 2, cost.clone()).unwrap()),
         Box::new(
             Cem::new(
                 CemConfig { samples: 300, horizon, elites: 30, iterations: 2, ..CemConfig::default() },

@@ -31,6 +31,7 @@ fn mppi_config(samples: usize, horizon: usize, sigma: f64, temperature: f64, ite
         projected_update: false,
         noise_correlation: 0.0,
         target_ess: None,
+        adapted_sigma_floor_c: None,
     }
 }
 
@@ -317,27 +318,73 @@ fn adapted_lambda_reaches_the_target_effective_sample_size() {
     assert!(matches!(Mppi::new(bad, 2, cost), Err(PlanError::Config { .. })));
 }
 
-/// The adapted, several-iteration MPPI gives bit-identical plans for the same seed and step,
+/// σ adapted between iterations narrows the search onto the optimum: closed loop on the linear
+/// system, warm-started from step to step, at a budget of 5 iterations × 200 samples from σ = 1 °C
+/// (the scenario's default), the adapted planner's first actions stay closer to the LQR optimum
+/// (mean error over steps 10–24) than the same planner's with σ fixed, at every target effective
+/// sample size tried (measured: 0.21 against 0.54 °C at 5, 0.17 / 0.29 at 20, 0.15 / 0.24 at 50).
+#[test]
+fn adapted_sigma_tracks_the_optimum_closer_at_the_same_budget() {
+    let horizon = 8;
+    let late_error = |ess: f64, floor: Option<f64>| {
+        let reference = Linear::two_zone();
+        let mut rollout = model(Linear::two_zone());
+        let config = MppiConfig {
+            target_ess: Some(ess),
+            adapted_sigma_floor_c: floor,
+            ..mppi_config(200, horizon, 1.0, 0.1, 5)
+        };
+        let mut mppi = Mppi::new(config, 2, reference.cost(Q, R)).unwrap();
+        let mut x = X0.to_vec();
+        let mut late = 0.0;
+        for step in 0..25u64 {
+            let problem = Problem::new(&x, horizon, 2, SetpointBounds::default());
+            let action = first(mppi.plan(&problem.input(step), &mut rollout).unwrap());
+            if step >= 10 {
+                late += max_abs_diff(&action, &reference.lqr_sequence(Q, R, horizon, &x)[0]) / 15.0;
+            }
+            x = reference.step_state(&x, &action);
+        }
+        late
+    };
+    for ess in [5.0, 20.0, 50.0] {
+        let (fixed, adapted) = (late_error(ess, None), late_error(ess, Some(0.01)));
+        assert!(adapted < 0.75 * fixed, "ESS {ess}: mean late error adapted {adapted:.4} °C, σ fixed {fixed:.4} °C");
+    }
+    let bad = MppiConfig { adapted_sigma_floor_c: Some(0.0), ..mppi_config(200, horizon, 1.0, 0.1, 5) };
+    assert!(matches!(Mppi::new(bad, 2, Linear::two_zone().cost(Q, R)), Err(PlanError::Config { .. })));
+}
+
+/// The adapted (λ, and λ with σ), several-iteration MPPI gives bit-identical plans for the same seed and step,
 /// whatever the thread count, and another plan for another seed.
 #[test]
 fn adapted_multi_iteration_mppi_is_deterministic() {
     let horizon = 6;
-    let run = |seed: u64| {
+    let run = |seed: u64, floor: Option<f64>| {
         let system = Linear::two_zone();
         let cost = system.cost(Q, R);
         let mut rollout = model(system);
         let problem = Problem::new(&X0, horizon, 2, SetpointBounds::default());
-        let config = MppiConfig { target_ess: Some(20.0), seed, ..mppi_config(300, horizon, 0.5, 0.1, 3) };
+        let config = MppiConfig {
+            target_ess: Some(20.0),
+            seed,
+            adapted_sigma_floor_c: floor,
+            ..mppi_config(300, horizon, 0.5, 0.1, 3)
+        };
         let mut mppi = Mppi::new(config, 2, cost).unwrap();
         let out = mppi.plan(&problem.input(7), &mut rollout).unwrap();
         (out.sequence.clone(), out.temperature, out.effective_sample_size)
     };
     let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
-    let one = pool(1).install(|| run(4));
-    let three = pool(3).install(|| run(4));
-    assert_eq!(one, three);
-    assert_eq!(one, run(4));
-    assert_ne!(one.0, run(5).0);
+    // σ fixed, and σ adapted between the iterations.
+    for floor in [None, Some(0.05)] {
+        let one = pool(1).install(|| run(4, floor));
+        let three = pool(3).install(|| run(4, floor));
+        assert_eq!(one, three);
+        assert_eq!(one, run(4, floor));
+        assert_ne!(one.0, run(5, floor).0);
+    }
+    assert_ne!(run(4, None).0, run(4, Some(0.05)).0, "adapting σ changes the plan");
 }
 
 /// Dynamics that predict NaN for some samples.

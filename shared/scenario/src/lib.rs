@@ -250,6 +250,9 @@ pub struct MppiSection {
     /// Adapt λ at every iteration so that the importance weights have this many effective samples
     /// (1..=controller.samples); absent: the fixed `lambda`.
     pub target_ess: Option<f64>,
+    /// Adapt σ between iterations to the importance-weighted spread of the perturbations, per step
+    /// and setpoint, never below this floor (°C); absent: σ fixed at `sigma_c`.
+    pub adapted_sigma_floor_c: Option<f64>,
 }
 
 impl Default for MppiSection {
@@ -264,6 +267,7 @@ impl Default for MppiSection {
             projected_update: false,
             noise_correlation: 0.9,
             target_ess: None,
+            adapted_sigma_floor_c: None,
         }
     }
 }
@@ -659,6 +663,11 @@ impl Scenario {
         {
             return Err(invalid("controller.mppi.target_ess", "must be within 1..=controller.samples".into()));
         }
+        if let Some(floor) = self.controller.mppi.adapted_sigma_floor_c
+            && !(floor.is_finite() && floor > 0.0)
+        {
+            return Err(invalid("controller.mppi.adapted_sigma_floor_c", format!("{floor} must be a positive number")));
+        }
         let penalty = self.controller.disagreement_penalty;
         if !(penalty.is_finite() && penalty >= 0.0) {
             return Err(invalid("controller.disagreement_penalty", format!("{penalty} must be a finite number ≥ 0")));
@@ -1007,6 +1016,7 @@ mod tests {
             ("[simulator]\ndays = 0\n", "simulator.days"),
             ("[controller]\nsamples = 0\n", "controller.samples"),
             ("[controller.mppi]\nlambda = -1.0\n", "controller.mppi.lambda"),
+            ("[controller.mppi]\nadapted_sigma_floor_c = 0.0\n", "controller.mppi.adapted_sigma_floor_c"),
             ("[model]\nhidden = []\n", "model.hidden"),
             ("[controller]\nhorizon = 80\n", "simulator.forecast_steps"),
             ("[controller.exploration]\nmin_hold_steps = 20\n", "controller.exploration.min_hold_steps"),
