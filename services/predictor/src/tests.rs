@@ -264,23 +264,23 @@ fn a_served_rollout_equals_the_in_process_one() {
 #[test]
 fn the_rollout_split_setting_does_not_change_the_response() {
     let zones = 2;
-    let layout = RolloutLayout::for_zones(Layout::new(zones), 300, 5, true);
+    let layout = RolloutLayout::for_zones(Layout::new(zones), 1000, 5, true);
     let request = random_request(&layout, 8);
     let serve = |parts: Option<usize>, threads: usize| {
         let settings = PredictorSettings { rollout_parts_per_thread: parts, ..PredictorSettings::default() };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let mut core = PredictorCore::new(&building(zones), settings, ensemble(zones, 3, 11), 4, 300).unwrap();
-            let parts_in_use = core.model().rollout_parts(300);
+            let mut core = PredictorCore::new(&building(zones), settings, ensemble(zones, 3, 11), 4, 1000).unwrap();
+            let parts_in_use = core.model().rollout_parts(1000);
             let mut first = vec![f32::NAN; layout.response_len()];
             core.serve(&header_for(&layout), &request, &mut first).unwrap();
             (first, parts_in_use)
         })
     };
     let (reference, default_parts) = serve(None, 2);
-    // 300 samples make at most 9 shares of 32 or more, whatever is asked for.
+    // 1000 samples make at most 10 shares of 100 or more (two threads), whatever is asked for.
     assert_eq!(default_parts, 2 * mb2c_model::PARTS_PER_THREAD.min(4), "the library's default");
-    for (parts, threads, shares) in [(Some(1), 1, 1), (Some(4), 1, 1), (Some(4), 2, 8), (Some(16), 2, 8)] {
+    for (parts, threads, shares) in [(Some(1), 1, 1), (Some(4), 1, 1), (Some(4), 2, 8), (Some(16), 2, 10)] {
         let (served, parts_in_use) = serve(parts, threads);
         assert_eq!(served, reference, "{parts:?} shares per thread on {threads} thread(s)");
         assert_eq!(parts_in_use, shares, "{parts:?} on {threads} thread(s)");

@@ -5,7 +5,8 @@
 //! alike; first as it is, then with a busy loop pinned to the last CPU (`taskset`), as when the
 //! host gives one of the VM's cores to a neighbour.
 //!
-//! `cargo bench -p mb2c-model --bench rollout_split [-- --decisions N] [-- --no-hog]`
+//! `cargo bench -p mb2c-model --bench rollout_split [-- --decisions N] [-- --no-hog] [-- --samples K]`
+//! (`--samples 200`: one iteration of the five-iteration planners at the same 1000 rollouts).
 //!
 //! Prints per phase and split: median, p90, p99 and max of the decision's rollout time, and the
 //! GFLOP/s at the median; then the ratio of the medians and of the p90s (four / one share).
@@ -16,29 +17,31 @@ use std::time::Instant;
 
 const ZONES: usize = 5;
 const MEMBERS: usize = 5;
-const SAMPLES: usize = 1000;
+const DEFAULT_SAMPLES: usize = 1000;
 const HORIZON: usize = 20;
 
 struct Inputs {
+    samples: usize,
     state: Vec<f32>,
     environment: Vec<f32>,
     actions: Vec<f32>,
     out: Vec<f32>,
 }
 
-fn inputs(model: &Ensemble) -> Inputs {
+fn inputs(model: &Ensemble, samples: usize) -> Inputs {
     let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
     Inputs {
+        samples,
         state: (0..s).map(|i| 20.0 + (i % 5) as f32 * 0.1).collect(),
         environment: (0..HORIZON * e).map(|i| ((i * 7 % 11) as f32 - 5.0) / 3.0).collect(),
-        actions: (0..SAMPLES * HORIZON * a).map(|i| 18.0 + (i * 13 % 17) as f32 * 0.5).collect(),
-        out: vec![0.0; SAMPLES * HORIZON * s],
+        actions: (0..samples * HORIZON * a).map(|i| 18.0 + (i * 13 % 17) as f32 * 0.5).collect(),
+        out: vec![0.0; samples * HORIZON * s],
     }
 }
 
 fn decide(model: &mut Ensemble, x: &mut Inputs) -> f64 {
     let start = Instant::now();
-    model.rollout_into(&x.state, &x.environment, &x.actions, SAMPLES, HORIZON, &mut x.out).expect("shapes");
+    model.rollout_into(&x.state, &x.environment, &x.actions, x.samples, HORIZON, &mut x.out).expect("shapes");
     start.elapsed().as_secs_f64() * 1e3
 }
 
@@ -109,22 +112,28 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(60);
     let hog = !args.iter().any(|a| a == "--no-hog");
+    let samples: usize = args
+        .iter()
+        .position(|a| a == "--samples")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(DEFAULT_SAMPLES);
     let base = mb2c_testkit::random_ensemble(ZONES, &[200, 200], MEMBERS, 1);
-    let flop = 2.0 * (MEMBERS * SAMPLES * HORIZON * base.shape().multiply_adds()) as f64;
+    let flop = 2.0 * (MEMBERS * samples * HORIZON * base.shape().multiply_adds()) as f64;
     let mut one = base.clone();
     one.set_rollout_parts_per_thread(1);
     let mut four = base;
     four.set_rollout_parts_per_thread(4);
     let mut models = vec![
-        (format!("one share per thread ({})", one.rollout_parts(SAMPLES)), one),
-        (format!("four per thread ({})", four.rollout_parts(SAMPLES)), four),
+        (format!("one share per thread ({})", one.rollout_parts(samples)), one),
+        (format!("four per thread ({})", four.rollout_parts(samples)), four),
     ];
     for (_, m) in models.iter_mut() {
-        m.prepare_rollouts(SAMPLES);
+        m.prepare_rollouts(samples);
     }
-    let mut x = inputs(&models[0].1);
+    let mut x = inputs(&models[0].1, samples);
     println!(
-        "rollout split, M = {MEMBERS}, K = {SAMPLES}, H = {HORIZON}, {:.2} GFLOP per decision, rayon threads {}",
+        "rollout split, M = {MEMBERS}, K = {samples}, H = {HORIZON}, {:.2} GFLOP per decision, rayon threads {}",
         flop / 1e9,
         rayon::current_num_threads()
     );

@@ -207,6 +207,12 @@ impl Ensemble {
         parts_for(samples, self.engine.parts_per_thread)
     }
 
+    /// The prepared rollout buffers: (shares, samples each share holds). A rollout of `k` samples
+    /// runs without allocating when `rollout_parts(k)` shares of `k.div_ceil(parts) + 1` fit.
+    pub fn rollout_buffers(&self) -> (usize, usize) {
+        (self.engine.parts.len(), self.engine.parts.iter().map(|p| p.capacity).min().unwrap_or(0))
+    }
+
     /// Sets the shares per pool thread of a large rollout (at least 1; [`PARTS_PER_THREAD`] by
     /// default): `benches/rollout_split.rs` compares one with four. The results do not change,
     /// only how the work balances when a core is slowed.
@@ -218,8 +224,11 @@ impl Ensemble {
     /// threads of the current rayon pool. Called by [`Self::rollout_into`] when needed; call it
     /// up front so that the first decision does not pay for it.
     pub fn prepare_rollouts(&mut self, max_samples: usize) {
-        let parts = parts_for(max_samples, self.engine.parts_per_thread);
-        let capacity = max_samples.div_ceil(parts) + 1;
+        // Sized for every batch up to `max_samples`: a smaller batch may be cut into fewer,
+        // larger shares (each at least MIN_SAMPLES_PER_SHARE), and must not allocate.
+        let per_thread = self.engine.parts_per_thread;
+        let parts = (1..=max_samples.max(1)).map(|k| parts_for(k, per_thread)).max().unwrap_or(1);
+        let capacity = (1..=max_samples.max(1)).map(|k| k.div_ceil(parts_for(k, per_thread))).max().unwrap_or(1) + 1;
         let fits = self.engine.parts.len() == parts && self.engine.parts.iter().all(|p| p.capacity >= capacity);
         if !fits {
             let s = self.state_dim();
@@ -427,15 +436,23 @@ impl Ensemble {
 /// Results do not depend on the split (`tests/ensemble.rs`).
 pub const PARTS_PER_THREAD: usize = 4;
 
+/// A second share per thread only when every share keeps this many samples: the matrix products
+/// of small shares waste their tiles. Measured (`benches/rollout_split.rs -- --samples 200`, AMD
+/// EPYC Zen 3, 2 threads, under load): a batch of 200 (one iteration of the five-iteration
+/// planners) took 11.7 % longer at the median in six shares of 34 than in two of 100; batches of
+/// 1000 still get four shares of 125 per thread.
+const MIN_SAMPLES_PER_SHARE: usize = 100;
+
 /// How many contiguous shares a batch of `samples` is cut into: one per thread (or fewer) for
-/// small batches, then a multiple of the thread count up to `per_thread` per thread.
+/// small batches, then a multiple of the thread count up to `per_thread` per thread, each share
+/// at least [`MIN_SAMPLES_PER_SHARE`] samples.
 fn parts_for(samples: usize, per_thread: usize) -> usize {
     let threads = rayon::current_num_threads().max(1);
     let parts = samples / MIN_SAMPLES_PER_PART;
     if threads == 1 || parts <= threads {
         return parts.clamp(1, threads);
     }
-    threads * (parts / threads).min(per_thread)
+    threads * (samples / (threads * MIN_SAMPLES_PER_SHARE)).clamp(1, per_thread)
 }
 
 #[allow(clippy::too_many_arguments)]

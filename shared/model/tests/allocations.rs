@@ -91,3 +91,27 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     let products = shape.layers() + 2 * shape.layers() - 1;
     assert!(step <= 2 * products, "a training step allocated {step} times for {products} matrix products");
 }
+
+/// Buffers prepared for K samples fit every smaller batch too (fewer, larger shares included), so
+/// the planners' iterations of K / 5 and the last short batches never allocate them again.
+#[test]
+fn buffers_prepared_for_k_fit_every_smaller_batch() {
+    let mut model = ensemble(2, vec![16]);
+    for pool_threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(pool_threads).build().unwrap();
+        pool.install(|| {
+            for max in [1, 63, 200, 1000, 2500] {
+                model.prepare_rollouts(max);
+                let (shares, each) = model.rollout_buffers();
+                for k in 1..=max {
+                    let parts = model.rollout_parts(k);
+                    assert!(
+                        parts <= shares && k.div_ceil(parts) < each,
+                        "{pool_threads} threads, prepared for {max}: {k} samples need {parts} shares of {}, have {shares} of {each}",
+                        k.div_ceil(parts) + 1
+                    );
+                }
+            }
+        });
+    }
+}
