@@ -418,7 +418,7 @@ fn run(args: RunArgs) -> anyhow::Result<i32> {
         None => Scenario::default(),
     };
     if let Some(c) = args.controller {
-        scenario.controller.kind = c.into();
+        scenario.controller.switch_kind(c.into());
     }
     if let Some(w) = args.weather {
         scenario.simulator.weather = w;

@@ -61,9 +61,10 @@ impl Config {
 
     /// `base` set up for this configuration, with the trained models of its site and month (and
     /// the data they were trained on, which starts the in-situ trainer's window).
-    /// CEM gets the same rollout budget per decision as RS and MPPI (K·iterations = K of the
-    /// base, with the best 10 % as elites), so the comparison is between planners, not between
-    /// amounts of computation.
+    /// Every sampling planner gets the base's rollout budget per decision
+    /// ([`mb2c_scenario::ControllerSection::switch_kind`]): RS all of it in one batch, CEM split
+    /// over its iterations with the best 10 % as elites, so the comparison is between planners,
+    /// not between amounts of computation.
     pub fn scenario(self, base: &Scenario, models: &TrainedModels) -> Scenario {
         let mut s = base.clone();
         s.name = format!("{}-{}", base.name, self.name().to_ascii_lowercase());
@@ -78,25 +79,20 @@ impl Config {
                 s.model.path = None;
             }
             Config::MbDnnRs => {
-                c.kind = ControllerKind::RandomShooting;
+                c.switch_kind(ControllerKind::RandomShooting);
                 s.model.path = Some(models.single.clone());
                 s.model.members = 1;
             }
-            Config::MbEnnRs => c.kind = ControllerKind::RandomShooting,
-            Config::MbEnnCem => {
-                c.kind = ControllerKind::Cem;
-                let iterations = c.cem.iterations.max(1) as usize;
-                c.samples = (c.samples / iterations).max(1);
-                c.cem.elites = (c.samples / 10).max(1);
-            }
-            Config::MbEnnMppi => c.kind = ControllerKind::Mppi,
+            Config::MbEnnRs => c.switch_kind(ControllerKind::RandomShooting),
+            Config::MbEnnCem => c.switch_kind(ControllerKind::Cem),
+            Config::MbEnnMppi => c.switch_kind(ControllerKind::Mppi),
             Config::GtMppi => {
-                c.kind = ControllerKind::Mppi;
+                c.switch_kind(ControllerKind::Mppi);
                 c.rollouts = RolloutSource::GroundTruth;
                 s.model.path = None;
             }
             Config::MbEnnMppiBand => {
-                c.kind = ControllerKind::Mppi;
+                c.switch_kind(ControllerKind::Mppi);
                 s.reward.objective = Objective::Band;
                 s.reward.band = BAND_TOLERANCE;
                 s.reward.steepness = 1.0;
@@ -532,7 +528,9 @@ mod tests {
         );
         let cem = &kinds[3].controller;
         assert_eq!(cem.kind, ControllerKind::Cem);
-        assert_eq!(cem.samples * cem.cem.iterations as usize, base.controller.samples, "equal rollout budget");
+        let budget = base.controller.rollout_budget();
+        assert_eq!(cem.samples * cem.cem.iterations as usize, budget, "equal rollout budget");
+        assert!(kinds[1..3].iter().all(|k| k.controller.samples == budget), "RS: the whole budget at once");
         assert!(cem.cem.elites <= cem.samples);
         assert_eq!(kinds[4].controller.kind, ControllerKind::Mppi);
         assert_eq!((kinds[5].controller.rollouts, kinds[5].model.path.as_ref()), (RolloutSource::GroundTruth, None));

@@ -832,6 +832,10 @@ mod tests {
             recorded.scenario.controller.samples = 64;
             recorded.scenario.controller.cem.elites = 8;
             recorded.scenario.controller.disagreement_penalty = penalty;
+            // The paper's one-iteration MPPI, whose wide σ reaches the heating that the reward
+            // asks for in one step; what is tested is the penalty, not the planner's convergence.
+            let mppi = &mut recorded.scenario.controller.mppi;
+            (mppi.iterations, mppi.target_ess, mppi.adapted_sigma_floor_c) = (1, 0.0, 0.0);
             let pair = model("pair", mb2c_testkit::disagreeing_pair(2.0), false);
             let options = ShadowOptions { steps: 0..4, horizon: 2, controller: Some(ControllerKind::Mppi) };
             let report = shadow(&recorded, &[pair], &options).unwrap();

@@ -4,7 +4,9 @@
 //! without them, from the same in-process runs: the rule-based policy over three days (Chicago
 //! January, Fresno July) and the three sampling planners over one day of ground-truth rollouts
 //! (small K and H, which only makes them fast). Each case runs twice: from the default scenario,
-//! and from its TOML with every default written out.
+//! and from its TOML with every default written out. MPPI runs at the paper's settings (one
+//! iteration, λ and σ fixed), which the converged default of 2026-12-24 leaves bit for bit as
+//! they were.
 
 use mb2c_scenario::{ControllerKind, RolloutSource, Scenario};
 
@@ -28,6 +30,11 @@ fn cases() -> Vec<(&'static str, Scenario)> {
         g.controller.cem.iterations = 2;
         g.simulator.days = 1;
         g.simulator.start = "01-02".into();
+        if kind == ControllerKind::Mppi {
+            g.controller.mppi.iterations = 1;
+            g.controller.mppi.target_ess = 0.0;
+            g.controller.mppi.adapted_sigma_floor_c = 0.0;
+        }
         out.push((kind.name(), g));
     }
     out

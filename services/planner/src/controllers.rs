@@ -92,8 +92,9 @@ pub fn mppi_config(scenario: &Scenario) -> MppiConfig {
         seed: scenario.seed_for("mppi"),
         projected_update: c.mppi.projected_update,
         noise_correlation: c.mppi.noise_correlation,
-        target_ess: c.mppi.target_ess,
-        adapted_sigma_floor_c: c.mppi.adapted_sigma_floor_c,
+        // 0 in the scenario: off (the paper's fixed λ and σ).
+        target_ess: (c.mppi.target_ess > 0.0).then_some(c.mppi.target_ess.min(c.samples as f64)),
+        adapted_sigma_floor_c: (c.mppi.adapted_sigma_floor_c > 0.0).then_some(c.mppi.adapted_sigma_floor_c),
         ..MppiConfig::default()
     }
 }

@@ -171,8 +171,19 @@ pub enum RolloutSource {
     GroundTruth,
 }
 
-/// The paper's K: action sequences sampled per planner iteration (every sampling planner's default).
+/// The paper's K: action sequences sampled per decision (the planner libraries' default, and the
+/// main job's rollout budget per decision: [`ControllerSection::rollout_budget`]).
 pub const DEFAULT_SAMPLES: usize = 1000;
+
+/// The main job's MPPI iterations per decision: the paper's K = 1000 rollouts split into 5 × 200,
+/// λ adapted to [`DEFAULT_TARGET_ESS`] effective samples and σ adapted between the iterations
+/// (floor [`DEFAULT_ADAPTED_SIGMA_FLOOR_C`]): the best of the candidates on the two tuning
+/// fortnights that are never reported (`services/planner/README.md`). The paper: 1 × 1000.
+pub const DEFAULT_MPPI_ITERATIONS: u32 = 5;
+/// See [`DEFAULT_MPPI_ITERATIONS`].
+pub const DEFAULT_TARGET_ESS: f64 = 20.0;
+/// See [`DEFAULT_MPPI_ITERATIONS`].
+pub const DEFAULT_ADAPTED_SIGMA_FLOOR_C: f64 = 0.05;
 /// The paper's H: steps of each sequence, 5 hours of 15-minute steps (also the trainer's
 /// open-loop evaluation horizon).
 pub const DEFAULT_HORIZON: usize = 20;
@@ -215,7 +226,7 @@ impl Default for ControllerSection {
         Self {
             kind: ControllerKind::Mppi,
             rollouts: RolloutSource::Learned,
-            samples: DEFAULT_SAMPLES,
+            samples: DEFAULT_SAMPLES / DEFAULT_MPPI_ITERATIONS as usize,
             horizon: DEFAULT_HORIZON,
             policy: None,
             disagreement_penalty: DEFAULT_DISAGREEMENT_PENALTY,
@@ -231,6 +242,35 @@ impl ControllerSection {
     /// buffers are both sized for: every sampling planner sends at most K samples of H steps.
     pub fn rollout_batch(&self) -> RolloutBatch {
         RolloutBatch { samples: self.samples, horizon: self.horizon }
+    }
+
+    /// Rollouts per decision of the configured sampling planner: `samples × iterations` for MPPI
+    /// (1000 by default) and CEM, `samples` for random shooting and the others.
+    pub fn rollout_budget(&self) -> usize {
+        let iterations = match self.kind {
+            ControllerKind::Mppi => self.mppi.iterations,
+            ControllerKind::Cem => self.cem.iterations,
+            _ => 1,
+        };
+        self.samples * iterations.max(1) as usize
+    }
+
+    /// Switches to `kind` at the same rollout budget per decision, so that planners are compared,
+    /// not amounts of computation: random shooting gets the whole budget in one batch, CEM the
+    /// budget split over its iterations with the best 10 % as elites, MPPI the budget split over
+    /// its iterations. Other kinds only change the kind.
+    pub fn switch_kind(&mut self, kind: ControllerKind) {
+        let budget = self.rollout_budget();
+        self.kind = kind;
+        match kind {
+            ControllerKind::RandomShooting => self.samples = budget,
+            ControllerKind::Cem => {
+                self.samples = (budget / self.cem.iterations.max(1) as usize).max(1);
+                self.cem.elites = (self.samples / 10).max(1);
+            }
+            ControllerKind::Mppi => self.samples = (budget / self.mppi.iterations.max(1) as usize).max(1),
+            _ => {}
+        }
     }
 }
 
@@ -248,26 +288,28 @@ pub struct MppiSection {
     /// Step-to-step correlation of each sample's perturbation, in [0, 1) (0 = white noise).
     pub noise_correlation: f64,
     /// Adapt λ at every iteration so that the importance weights have this many effective samples
-    /// (1..=controller.samples); absent: the fixed `lambda`.
-    pub target_ess: Option<f64>,
+    /// (≥ 1; at most `controller.samples` are used, a larger target weighs every sample alike);
+    /// 0: the fixed `lambda` (the paper).
+    pub target_ess: f64,
     /// Adapt σ between iterations to the importance-weighted spread of the perturbations, per step
-    /// and setpoint, never below this floor (°C); absent: σ fixed at `sigma_c`.
-    pub adapted_sigma_floor_c: Option<f64>,
+    /// and setpoint, never below this floor (°C); 0: σ fixed at `sigma_c` (the paper).
+    pub adapted_sigma_floor_c: f64,
 }
 
 impl Default for MppiSection {
     fn default() -> Self {
         // λ and ρ from a sweep on the embedded building (Chicago, 8–14 January, model trained on
         // the 60 days before; services/planner/README.md): white noise and λ = 1 lost to the
-        // rule-based policy on the paper's reward, λ = 0.2 with ρ = 0.9 beat it.
+        // rule-based policy on the paper's reward, λ = 0.2 with ρ = 0.9 beat it. λ is only the
+        // fallback now that it is adapted to the target effective sample size.
         Self {
             sigma_c: 1.0,
             lambda: 0.2,
-            iterations: 1,
+            iterations: DEFAULT_MPPI_ITERATIONS,
             projected_update: false,
             noise_correlation: 0.9,
-            target_ess: None,
-            adapted_sigma_floor_c: None,
+            target_ess: DEFAULT_TARGET_ESS,
+            adapted_sigma_floor_c: DEFAULT_ADAPTED_SIGMA_FLOOR_C,
         }
     }
 }
@@ -658,15 +700,19 @@ impl Scenario {
         if !(self.controller.mppi.lambda > 0.0) {
             return Err(invalid("controller.mppi.lambda", "must be positive".into()));
         }
-        if let Some(target) = self.controller.mppi.target_ess
-            && !(target >= 1.0 && target <= self.controller.samples as f64)
-        {
-            return Err(invalid("controller.mppi.target_ess", "must be within 1..=controller.samples".into()));
+        let target = self.controller.mppi.target_ess;
+        if !(target == 0.0 || (target.is_finite() && target >= 1.0)) {
+            return Err(invalid(
+                "controller.mppi.target_ess",
+                format!("{target} must be 0 (the fixed lambda) or a number of samples ≥ 1"),
+            ));
         }
-        if let Some(floor) = self.controller.mppi.adapted_sigma_floor_c
-            && !(floor.is_finite() && floor > 0.0)
-        {
-            return Err(invalid("controller.mppi.adapted_sigma_floor_c", format!("{floor} must be a positive number")));
+        let floor = self.controller.mppi.adapted_sigma_floor_c;
+        if !(floor.is_finite() && floor >= 0.0) {
+            return Err(invalid(
+                "controller.mppi.adapted_sigma_floor_c",
+                format!("{floor} must be 0 (σ fixed) or a positive number"),
+            ));
         }
         let penalty = self.controller.disagreement_penalty;
         if !(penalty.is_finite() && penalty >= 0.0) {
@@ -1016,7 +1062,8 @@ mod tests {
             ("[simulator]\ndays = 0\n", "simulator.days"),
             ("[controller]\nsamples = 0\n", "controller.samples"),
             ("[controller.mppi]\nlambda = -1.0\n", "controller.mppi.lambda"),
-            ("[controller.mppi]\nadapted_sigma_floor_c = 0.0\n", "controller.mppi.adapted_sigma_floor_c"),
+            ("[controller.mppi]\nadapted_sigma_floor_c = -1.0\n", "controller.mppi.adapted_sigma_floor_c"),
+            ("[controller.mppi]\ntarget_ess = 0.5\n", "controller.mppi.target_ess"),
             ("[model]\nhidden = []\n", "model.hidden"),
             ("[controller]\nhorizon = 80\n", "simulator.forecast_steps"),
             ("[controller.exploration]\nmin_hold_steps = 20\n", "controller.exploration.min_hold_steps"),

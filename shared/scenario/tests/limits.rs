@@ -50,7 +50,7 @@ fn issue15_samples_and_horizons_that_made_terabyte_segments_are_refused() {
         "at most 672",
     );
     assert_names(
-        "[simulator]\nforecast_steps = 600\n[controller]\nhorizon = 600\n",
+        "[simulator]\nforecast_steps = 600\n[controller]\nsamples = 1000\nhorizon = 600\n",
         4,
         "controller.samples",
         "at most 200000",
@@ -111,9 +111,9 @@ fn a_bad_value_left_at_its_default_names_the_line_of_the_key_that_made_it_bad() 
     // set it, so the error points at the horizon's line.
     let msg = error("seed = 1\n[controller]\nhorizon = 50\n");
     assert!(msg.contains("`simulator.forecast_steps`") && msg.contains("line 3"), "{msg}");
-    // Samples at their default of 1000, a horizon of 600: the product is the horizon's fault.
-    let msg = error("[simulator]\nforecast_steps = 600\n[controller]\nhorizon = 600\n");
-    assert!(msg.contains("`controller.samples`") && msg.contains("line 4"), "{msg}");
+    // CEM's elites at their default of 100, 50 samples: the elites' key, on the samples' line.
+    let msg = error("seed = 1\n[controller]\nsamples = 50\n");
+    assert!(msg.contains("`controller.cem.elites`") && msg.contains("line 3"), "{msg}");
 }
 
 #[test]
