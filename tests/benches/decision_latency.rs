@@ -148,8 +148,8 @@ fn median(v: &[f64]) -> f64 {
 enum Variant {
     /// One MPPI iteration of K samples (the main job's default planner).
     Mppi,
-    /// Five MPPI iterations of K / 5 samples, λ adapted to 20 effective samples, σ adapted
-    /// between the iterations (floor 0.05 °C).
+    /// The main job's default (`mb2c_scenario`'s): five MPPI iterations of K / 5 samples, λ
+    /// adapted to 20 effective samples, σ adapted between the iterations (floor 0.05 °C).
     MppiConverged,
     /// Five CEM iterations of K / 5 samples, the best 10 % as elites.
     Cem,
@@ -178,18 +178,16 @@ impl Variant {
         };
         Ok(match self {
             Variant::Mppi => Box::new(Mppi::new(mppi, ZONES, cost)?),
-            Variant::MppiConverged => Box::new(Mppi::new(
-                MppiConfig {
-                    samples: samples / 5,
-                    iterations: 5,
-                    target_ess: Some(20.0),
-                    adapted_sigma_floor_c: Some(0.05),
-                    noise_correlation: 0.9,
-                    ..mppi
-                },
-                ZONES,
-                cost,
-            )?),
+            // The main job's MPPI exactly as the scenario's defaults configure it, at this K and H.
+            Variant::MppiConverged => {
+                let shipped = mb2c_planner::controllers::mppi_config(&mb2c_scenario::Scenario::default());
+                let iterations = shipped.iterations as usize;
+                Box::new(Mppi::new(
+                    MppiConfig { samples: samples / iterations, horizon, seed: 7, ..shipped },
+                    ZONES,
+                    cost,
+                )?)
+            }
             Variant::Cem => Box::new(Cem::new(
                 CemConfig {
                     samples: samples / 5,
