@@ -407,6 +407,13 @@ impl EmbeddedSimulator {
         &self.state.th.air
     }
 
+    /// Every temperature of the network at the end of the last step (air, star, faces, mass nodes;
+    /// see [`Network`] for the layout): the state behind the observation, for analyses such as
+    /// how much of a learned model's error is the construction it cannot see.
+    pub fn thermal_state(&self) -> &zone::Thermal {
+        &self.state.th
+    }
+
     /// Saves the full dynamic state.
     pub fn snapshot(&self) -> Snapshot {
         Snapshot { state: self.state.clone(), obs: self.obs.clone() }

@@ -190,38 +190,32 @@ impl Mutator {
         data.extend_from_slice(&other[from..]);
     }
 
-    /// Replaces one number token (digits with sign, point and exponent) by an edge value.
+    /// Replaces one number token (digits with sign, point and exponent) by an edge value: the
+    /// first token at or after a random position (wrapping), so that a whole-year weather file
+    /// costs a short scan, not a list of its 300 000 numbers, per mutation.
     fn edge_number(&mut self, data: &mut Vec<u8>) {
-        let numbers: Vec<(usize, usize)> = number_tokens(data);
-        let Some(&(start, end)) = numbers.choose(&mut self.rng) else {
+        let from = self.position(data.len());
+        let Some((start, end)) = number_token_from(data, from).or_else(|| number_token_from(data, 0)) else {
             return self.flip_bit(data);
         };
-        let value = EDGE_NUMBERS.choose(&mut self.rng).expect("non-empty").as_bytes().to_vec();
-        data.splice(start..end, value);
+        let value = EDGE_NUMBERS.choose(&mut self.rng).expect("non-empty").as_bytes();
+        data.splice(start..end, value.iter().copied());
     }
 
-    fn lines(data: &[u8]) -> Vec<(usize, usize)> {
-        let mut out = Vec::new();
-        let mut start = 0;
-        for (i, &b) in data.iter().enumerate() {
-            if b == b'\n' {
-                out.push((start, i + 1));
-                start = i + 1;
-            }
+    /// The line (with its newline) holding a random byte of `data`; `None` when it is empty.
+    fn random_line(&mut self, data: &[u8]) -> Option<(usize, usize)> {
+        if data.is_empty() {
+            return None;
         }
-        if start < data.len() {
-            out.push((start, data.len()));
-        }
-        out
+        let at = self.position(data.len());
+        let start = data[..at].iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let end = data[at..].iter().position(|&b| b == b'\n').map_or(data.len(), |i| at + i + 1);
+        Some((start, end))
     }
 
     /// Deletes, duplicates or swaps whole lines.
     fn line_edit(&mut self, data: &mut Vec<u8>) {
-        let lines = Self::lines(data);
-        if lines.is_empty() {
-            return;
-        }
-        let (a0, a1) = lines[self.position(lines.len())];
+        let Some((a0, a1)) = self.random_line(data) else { return };
         match self.rng.random_range(0..3) {
             0 => {
                 data.drain(a0..a1);
@@ -231,7 +225,7 @@ impl Mutator {
                 data.splice(a1..a1, copy);
             }
             _ => {
-                let (b0, b1) = lines[self.position(lines.len())];
+                let (b0, b1) = self.random_line(data).expect("non-empty");
                 if b0 > a1 {
                     let (first, second) = (data[a0..a1].to_vec(), data[b0..b1].to_vec());
                     data.splice(b0..b1, first);
@@ -244,35 +238,43 @@ impl Mutator {
     /// Inserts a line of another seed (a key in the wrong section, a row in the header, …).
     fn line_from_other(&mut self, seeds: &[Vec<u8>], data: &mut Vec<u8>) {
         let other = seeds.choose(&mut self.rng).expect("at least one seed");
-        let lines = Self::lines(other);
-        if lines.is_empty() {
-            return;
-        }
-        let (s, e) = lines[self.position(lines.len())];
-        let at_lines = Self::lines(data);
-        let at = if at_lines.is_empty() { 0 } else { at_lines[self.position(at_lines.len())].0 };
-        data.splice(at..at, other[s..e].to_vec());
+        let Some((s, e)) = self.random_line(other) else { return };
+        let at = self.random_line(data).map_or(0, |(start, _)| start);
+        data.splice(at..at, other[s..e].iter().copied());
     }
 }
 
-/// Byte ranges of number tokens in text: an optional sign, digits, and an optional fraction and
-/// exponent.
-fn number_tokens(data: &[u8]) -> Vec<(usize, usize)> {
-    let mut out = Vec::new();
-    let mut i = 0;
+/// The first number token (an optional sign, digits, and an optional fraction and exponent)
+/// starting at or after byte `from`, as a byte range; a position inside a number finds the next
+/// one, not the number's tail.
+fn number_token_from(data: &[u8], from: usize) -> Option<(usize, usize)> {
+    let mut i = from;
     while i < data.len() {
         let start = i;
         if matches!(data[i], b'-' | b'+') && i + 1 < data.len() && data[i + 1].is_ascii_digit() {
             i += 1;
         }
-        if data[i].is_ascii_digit() && (start == 0 || !data[start - 1].is_ascii_alphanumeric()) {
+        if data[i].is_ascii_digit()
+            && (start == 0 || !(data[start - 1].is_ascii_alphanumeric() || data[start - 1] == b'.'))
+        {
             while i < data.len() && (data[i].is_ascii_digit() || matches!(data[i], b'.' | b'e' | b'E' | b'_')) {
                 i += 1;
             }
-            out.push((start, i));
-        } else {
-            i = start + 1;
+            return Some((start, i));
         }
+        i = start + 1;
+    }
+    None
+}
+
+/// Every number token of `data`, in order.
+#[cfg(test)]
+fn number_tokens(data: &[u8]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some((start, end)) = number_token_from(data, from) {
+        out.push((start, end));
+        from = end.max(start + 1);
     }
     out
 }
@@ -286,6 +288,20 @@ mod tests {
         let text = b"days = 31\nx = -1.5e3\nname = \"a2\"\n";
         let found: Vec<&[u8]> = number_tokens(text).into_iter().map(|(s, e)| &text[s..e]).collect();
         assert_eq!(found, vec![&b"31"[..], b"-1.5e3"]);
+    }
+
+    #[test]
+    fn a_number_is_found_only_from_its_start_and_lines_are_whole() {
+        let text = b"a1 = 12.5\nb = -3\n";
+        assert_eq!(number_token_from(text, 0), Some((5, 9)), "a1 is a name, not a number");
+        assert_eq!(number_token_from(text, 6), Some((14, 16)), "from inside 12.5: the next token");
+        assert_eq!(number_token_from(text, 16), None);
+        let mut m = Mutator::new(1, true);
+        for _ in 0..50 {
+            let (start, end) = m.random_line(text).expect("non-empty");
+            assert!(matches!((start, end), (0, 10) | (10, 17)), "{start}..{end}");
+        }
+        assert_eq!(m.random_line(b""), None);
     }
 
     #[test]

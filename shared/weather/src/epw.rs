@@ -467,6 +467,16 @@ fn excerpt(text: &str) -> String {
     }
 }
 
+/// `str::trim`, without its Unicode scan for the usual field that starts and ends in a visible
+/// ASCII character (a year has 300 000 of them).
+fn trim(text: &str) -> &str {
+    match text.as_bytes() {
+        [first, .., last] if first.is_ascii_graphic() && last.is_ascii_graphic() => text,
+        [only] if only.is_ascii_graphic() => text,
+        _ => text.trim(),
+    }
+}
+
 struct Ctx<'a> {
     file: &'a str,
     line: usize,
@@ -478,7 +488,7 @@ impl Ctx<'_> {
     }
 
     fn number(&self, text: &str, field: &'static str) -> Result<f64, EpwError> {
-        let trimmed = text.trim();
+        let trimmed = trim(text);
         match trimmed.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
             _ => Err(self.error(Some(field), EpwProblem::NotANumber { value: trimmed.to_string() })),
@@ -627,14 +637,24 @@ struct RawRow {
 }
 
 fn parse_row(ctx: &Ctx<'_>, line: &str, expected: (u32, u32, u32)) -> Result<RawRow, EpwError> {
+    // A byte loop, not `split(',')`: fields are a few characters, too short for its memchr to pay
+    // (a comma is ASCII, so every cut is a char boundary).
     let mut texts = [""; DATA_FIELDS];
     let mut count = 0;
-    for text in line.split(',') {
-        if count < DATA_FIELDS {
-            texts[count] = text;
+    let mut start = 0;
+    for (i, &b) in line.as_bytes().iter().enumerate() {
+        if b == b',' {
+            if count < DATA_FIELDS {
+                texts[count] = &line[start..i];
+            }
+            count += 1;
+            start = i + 1;
         }
-        count += 1;
     }
+    if count < DATA_FIELDS {
+        texts[count] = &line[start..];
+    }
+    count += 1;
     if count != DATA_FIELDS {
         return Err(ctx.error(None, EpwProblem::FieldCount { expected: DATA_FIELDS, found: count }));
     }
@@ -665,8 +685,8 @@ fn parse_row(ctx: &Ctx<'_>, line: &str, expected: (u32, u32, u32)) -> Result<Raw
     let mut values = [None; DATA_FIELDS];
     for spec in &NUMERIC_FIELDS {
         let name = FIELD_NAMES[spec.index];
-        let text = texts[spec.index];
-        if text.trim().is_empty() {
+        let text = trim(texts[spec.index]);
+        if text.is_empty() {
             continue;
         }
         let v = ctx.number(text, name)?;
@@ -1131,6 +1151,16 @@ impl Epw {
             direct_normal_w_m2: solar_lerp(s0.direct_normal_wh_m2, s1.direct_normal_wh_m2),
             diffuse_horizontal_w_m2: solar_lerp(s0.diffuse_horizontal_wh_m2, s1.diffuse_horizontal_wh_m2),
             sun: solar::sun_position(&self.location, day_of_year, time_of_day_h),
+        }
+    }
+}
+
+#[cfg(test)]
+mod trim_tests {
+    #[test]
+    fn the_fast_trim_is_str_trim() {
+        for text in ["", " ", "1", " 1", "1 ", "12.5", " 12.5\t", "\u{a0}3\u{2003}", "é", "-9", "\r\n7\r", "a b"] {
+            assert_eq!(super::trim(text), text.trim(), "{text:?}");
         }
     }
 }
