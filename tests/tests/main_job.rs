@@ -21,7 +21,7 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
          [simulator]\nstart = \"01-10\"\ndays = 2\naction_deadline_ms = 10000\n\
          [controller]\nkind = \"mppi\"\nsamples = 32\nhorizon = 4\n\
          [controller.cem]\nelites = 4\n\
-         [model]\ncollect_days = 2\nmembers = 2\nhidden = [16]\nepochs = 3\nbatch_size = 64\ndir = \"models\"\n\
+         [model]\ncollect_days = 2\nmembers = 2\nhidden = [16]\nepochs = 3\nmin_steps = 0\nbatch_size = 64\ndir = \"models\"\n\
          [trainer]\nretrain_every_days = 1\nwindow_days = 3\napply_after_steps = 2\n\
          [recording]\ndir = \"recordings\"\n",
     );
@@ -69,7 +69,8 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
     let train = |out: &str| {
         let args =
             ["train", "--from", collected[0].to_str().unwrap(), "--out", out, "--members", "2", "--hidden", "16"];
-        let more = ["--epochs", "3", "--batch", "64", "--seed", "3", "--validation-days", "1", "--quiet"];
+        let more =
+            ["--epochs", "3", "--min-steps", "0", "--batch", "64", "--seed", "3", "--validation-days", "1", "--quiet"];
         let args: Vec<&str> = args.iter().chain(&more).copied().collect();
         let out = run_mb2c(Path::new(EXE), &args, &scratch.0, Duration::from_secs(120));
         let stdout = String::from_utf8_lossy(&out.stdout).into_owned();

@@ -20,7 +20,7 @@ fn mppi_scenario(scratch: &Scratch, model: &Path, (samples, horizon): (usize, us
         "name = \"mppi-rel\"\nseed = 4\n\
          [controller]\nkind = \"mppi\"\nsamples = {samples}\nhorizon = {horizon}\n\
          [controller.cem]\nelites = 4\n\
-         [model]\npath = \"{}\"\nmembers = 2\nhidden = [16]\nepochs = 30\nbatch_size = 64\n\
+         [model]\npath = \"{}\"\nmembers = 2\nhidden = [16]\nepochs = 30\nmin_steps = 0\nbatch_size = 64\n\
          {extra}",
         model.display()
     );

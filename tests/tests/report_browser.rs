@@ -159,7 +159,7 @@ fn mppi_day_report(scratch: &Scratch) -> PathBuf {
         "mppi.toml",
         "name = \"browser\"\nseed = 3\n[simulator]\nstart = \"01-08\"\ndays = 1\n\
          [controller]\nkind = \"mppi\"\nsamples = 100\nhorizon = 12\n\
-         [model]\nmembers = 3\nhidden = [16]\nepochs = 10\n[trainer]\nretrain_every_days = 0\n",
+         [model]\nmembers = 3\nhidden = [16]\nepochs = 10\nmin_steps = 0\n[trainer]\nretrain_every_days = 0\n",
     );
     let run = run_mb2c(
         Path::new(EXE),
@@ -255,7 +255,8 @@ fn the_report_renders_in_headless_chromium_without_errors() {
 fn shadow_report(scratch: &Scratch) -> PathBuf {
     let deadline = Duration::from_secs(240);
     let args = ["train", "--from", "explore.mcap", "--out", "candidate.enn", "--members", "2", "--hidden", "16"];
-    let more = ["--epochs", "3", "--batch", "64", "--seed", "5", "--validation-days", "1", "--quiet"];
+    let more =
+        ["--epochs", "3", "--min-steps", "0", "--batch", "64", "--seed", "5", "--validation-days", "1", "--quiet"];
     let args: Vec<&str> = args.iter().chain(&more).copied().collect();
     let train = run_mb2c(Path::new(EXE), &args, &scratch.0, deadline);
     assert!(train.status.success(), "train: {}", String::from_utf8_lossy(&train.stderr));

@@ -29,7 +29,7 @@ fn the_trainer_publishes_a_model_that_the_recording_holds() {
         "scenario.toml",
         "name = \"trainer\"\nseed = 5\n[controller]\nkind = \"rule-based\"\n[simulator]\nstart = \"01-09\"\ndays = 6\n\
          [trainer]\nretrain_every_days = 1\nwindow_days = 2\n\
-         [model]\nmembers = 2\nhidden = [16]\nepochs = 5\nbatch_size = 64\n",
+         [model]\nmembers = 2\nhidden = [16]\nepochs = 5\nmin_steps = 0\nbatch_size = 64\n",
     );
     let recording = scratch.path("run.mcap");
     let common = ["--domain", &domain, "--run-id", "tr", "--scenario", scenario.to_str().unwrap()];
@@ -121,7 +121,7 @@ fn retrained_models_take_over_at_the_same_step_in_every_run() {
          [simulator]\nstart = \"01-09\"\ndays = 3\naction_deadline_ms = 10000\n\
          [controller]\nkind = \"random-shooting\"\nsamples = 16\nhorizon = 4\n\
          [controller.cem]\nelites = 4\n\
-         [model]\npath = \"{}\"\nmembers = 2\nhidden = [16]\nepochs = 30\nbatch_size = 64\n\
+         [model]\npath = \"{}\"\nmembers = 2\nhidden = [16]\nepochs = 30\nmin_steps = 0\nbatch_size = 64\n\
          [trainer]\nretrain_every_days = 1\nwindow_days = 2\napply_after_steps = 3\n",
         model_path.display()
     );

@@ -16,7 +16,7 @@ pub struct TrainArgs {
     /// The model file to write (e.g. `models/chicago.enn`).
     #[arg(long)]
     pub out: PathBuf,
-    /// Scenario whose `[model]` section gives the defaults (the paper's settings without one).
+    /// Scenario whose `[model]` section gives the defaults (the main job's without one).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Ensemble members M (1 = the single-network baseline).
@@ -27,6 +27,10 @@ pub struct TrainArgs {
     pub hidden: Option<Vec<usize>>,
     #[arg(long)]
     pub epochs: Option<usize>,
+    /// At least this many Adam steps per member: on few rows the epochs grow to give them
+    /// (0 = exactly `--epochs`, the paper's).
+    #[arg(long)]
+    pub min_steps: Option<usize>,
     /// Minibatch size.
     #[arg(long)]
     pub batch: Option<usize>,
@@ -64,6 +68,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<i32> {
     }
     if let Some(e) = args.epochs {
         scenario.model.epochs = e;
+    }
+    if let Some(m) = args.min_steps {
+        scenario.model.min_steps = m;
     }
     if let Some(b) = args.batch {
         scenario.model.batch_size = b;
@@ -113,7 +120,10 @@ pub fn train_model(from: &[PathBuf], config: &OfflineConfig, out: &Path, quiet: 
             .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
+    let members = config.train.members as u64;
     let outcome = train_offline(&data, config, &|p| {
+        // `min_steps` may lengthen training: the reports carry the epochs actually trained.
+        progress.set_length(members * p.epochs as u64);
         progress.inc(1);
         if let Some(v) = p.validation_loss {
             progress.set_message(format!("member {} epoch {}: validation loss {v:.4}", p.member, p.epoch));
@@ -124,7 +134,7 @@ pub fn train_model(from: &[PathBuf], config: &OfflineConfig, out: &Path, quiet: 
         "trained M = {}, hidden {:?}, {} epochs on {} rows in {:.1} s ({:?})",
         config.train.members,
         config.train.hidden,
-        config.train.epochs,
+        outcome.ensemble.info().config.epochs,
         outcome.train_rows,
         started.elapsed().as_secs_f64(),
         outcome.ensemble.mode()

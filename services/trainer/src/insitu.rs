@@ -399,7 +399,8 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 2;
         scenario.trainer.window_days = 3;
-        scenario.model = ModelSection { members: 2, hidden, epochs, batch_size: 64, ..ModelSection::default() };
+        scenario.model =
+            ModelSection { members: 2, hidden, epochs, batch_size: 64, min_steps: 0, ..ModelSection::default() };
         InSituConfig::from_scenario(&scenario, &testdata::building("B"))
     }
 
@@ -460,8 +461,14 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 1;
         scenario.trainer.apply_after_steps = 4;
-        scenario.model =
-            ModelSection { members: 1, hidden: vec![8], epochs: 1, batch_size: 64, ..ModelSection::default() };
+        scenario.model = ModelSection {
+            members: 1,
+            hidden: vec![8],
+            epochs: 1,
+            batch_size: 64,
+            min_steps: 0,
+            ..ModelSection::default()
+        };
         let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
         let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
         let verdicts = drive(&mut trainer, 2);
@@ -481,8 +488,14 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 1;
         scenario.trainer.window_days = 2;
-        scenario.model =
-            ModelSection { members: 1, hidden: vec![4], epochs: 1, batch_size: 64, ..ModelSection::default() };
+        scenario.model = ModelSection {
+            members: 1,
+            hidden: vec![4],
+            epochs: 1,
+            batch_size: 64,
+            min_steps: 0,
+            ..ModelSection::default()
+        };
         let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
         let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
         // Retraining 2 (the first with enough data) starts and stays running for 8 days, as on a

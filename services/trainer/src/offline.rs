@@ -18,8 +18,9 @@ pub struct OfflineConfig {
 }
 
 impl OfflineConfig {
-    /// The scenario's `[model]` section (defaults = the paper: M = 5, 2 × 200, 40 epochs, batch
-    /// 512, lr 1e-3, 80/20). One member means the single-network baseline.
+    /// The scenario's `[model]` section (defaults: the paper's M = 5, 2 × 200, 40 epochs, batch
+    /// 512, lr 1e-3, 80/20, with at least `min_steps` Adam steps and the two-step loss). One
+    /// member means the single-network baseline.
     pub fn from_model_section(model: &ModelSection, seed: u64) -> Self {
         let mode = if model.members == 1 {
             EnsembleMode::SingleNetwork
@@ -36,6 +37,7 @@ impl OfflineConfig {
                 adam: AdamConfig { learning_rate: model.learning_rate as f32, ..AdamConfig::default() },
                 batch_size: model.batch_size,
                 epochs: model.epochs,
+                min_steps: model.min_steps,
                 validation_fraction: model.validation_fraction,
                 seed,
                 early_stopping: None,
@@ -171,8 +173,14 @@ mod tests {
     }
 
     fn small(epochs: usize) -> OfflineConfig {
-        let model =
-            ModelSection { members: 2, hidden: vec![32, 32], epochs, batch_size: 64, ..ModelSection::default() };
+        let model = ModelSection {
+            members: 2,
+            hidden: vec![32, 32],
+            epochs,
+            batch_size: 64,
+            min_steps: 0,
+            ..ModelSection::default()
+        };
         let mut config = OfflineConfig::from_model_section(&model, 3);
         config.validation_days = 1;
         config

@@ -23,7 +23,8 @@ use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"MB2C-ENN";
 /// Bumped on any change of [`ModelPayload`] (bincode is positional).
-pub const FORMAT_VERSION: u32 = 2;
+/// 3: the training settings gained `min_steps`.
+pub const FORMAT_VERSION: u32 = 3;
 const HEADER_LEN: usize = 28;
 /// Sanity limits on a loaded network (far above any real model); policy files use them too.
 pub const MAX_HIDDEN_LAYERS: usize = 64;

@@ -40,6 +40,9 @@ pub struct EarlyStopping {
 /// Longest multi-step loss (each step keeps a workspace of activations for the backward pass).
 pub const MAX_ROLLOUT_STEPS: usize = 48;
 
+/// Largest [`TrainConfig::min_steps`] (hours of training per member on any data).
+pub const MAX_MIN_STEPS: usize = 1_000_000;
+
 /// Hyper-parameters of training (defaults: the paper's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -48,6 +51,11 @@ pub struct TrainConfig {
     pub adam: AdamConfig,
     pub batch_size: usize,
     pub epochs: usize,
+    /// At least this many Adam steps per member: when `epochs` passes over the training rows give
+    /// fewer, the epochs grow to ⌈min_steps / batches per epoch⌉ (0: exactly `epochs`, the
+    /// paper's). A fixed 40 epochs is 40 steps on a week of data and 2 200 on a year; the model
+    /// file records the epochs trained.
+    pub min_steps: usize,
     /// Share of rows held out for validation (seeded random split).
     pub validation_fraction: f64,
     pub seed: u64,
@@ -72,6 +80,7 @@ impl Default for TrainConfig {
             adam: AdamConfig::default(),
             batch_size: 512,
             epochs: 40,
+            min_steps: 0,
             validation_fraction: 0.2,
             seed: 0,
             early_stopping: None,
@@ -83,6 +92,13 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// The epochs a member trains on `train_rows` rows: `epochs`, or more when that gives fewer
+    /// than `min_steps` Adam steps (one step per batch; the last batch of an epoch may be short).
+    pub fn epochs_for(&self, train_rows: usize) -> usize {
+        let batches = train_rows.div_ceil(self.batch_size.clamp(1, train_rows.max(1))).max(1);
+        self.epochs.max(self.min_steps.div_ceil(batches))
+    }
+
     /// The "MB-DNN" baseline: one deterministic network.
     pub fn single_network() -> Self {
         Self { members: 1, mode: EnsembleMode::SingleNetwork, ..Self::default() }
@@ -105,6 +121,9 @@ impl TrainConfig {
         }
         if self.epochs == 0 {
             return bad("epochs", "must be at least 1".into());
+        }
+        if self.min_steps > MAX_MIN_STEPS {
+            return bad("min_steps", format!("{} is above {MAX_MIN_STEPS}", self.min_steps));
         }
         if !(1..=MAX_ROLLOUT_STEPS).contains(&self.rollout_steps) {
             return bad("rollout_steps", format!("{} is not within 1..={MAX_ROLLOUT_STEPS}", self.rollout_steps));

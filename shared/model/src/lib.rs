@@ -28,8 +28,8 @@ pub use dataset::{DataRange, Dataset, DatasetError, LayoutMismatch, Normalisatio
 pub use ensemble::{Ensemble, PARTS_PER_THREAD};
 pub use file::{FORMAT_VERSION, FrameError, ModelFileError, ModelPayload, frame, unframe};
 pub use info::{
-    EarlyStopping, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo, ValidationMetrics,
-    VariableErrors,
+    EarlyStopping, MAX_MIN_STEPS, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo,
+    ValidationMetrics, VariableErrors,
 };
 pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
 pub use train::{TrainProgress, train};

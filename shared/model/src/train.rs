@@ -95,6 +95,8 @@ pub fn train(
         );
     }
     let (train_rows, val_rows) = split_rows(rows, config.validation_fraction, config.seed);
+    // From here on the epochs are the ones trained (and recorded in the file).
+    let config = &TrainConfig { epochs: config.epochs_for(train_rows.len()), ..config.clone() };
     let norm = Normalisation::from_rows(data, &train_rows);
     let prepared = Prepared::new(data, &norm, &train_rows, &val_rows, config.rollout_steps);
     let names = data.names().clone();
@@ -104,6 +106,7 @@ pub fn train(
         train_rows = train_rows.len(),
         validation_rows = val_rows.len(),
         epochs = config.epochs,
+        min_steps = config.min_steps,
         rollout_steps = config.rollout_steps,
         bootstrap = config.bootstrap,
         "training the ensemble"

@@ -394,11 +394,45 @@ fn rollout_loss_and_bootstrap_are_deterministic_and_kept_in_the_file() {
     let loaded = mb2c_model::Ensemble::from_bytes(&bytes).unwrap();
     assert_eq!((loaded.info().config.rollout_steps, loaded.info().config.bootstrap), (3, true));
     let mut old = bytes.clone();
-    old[8..12].copy_from_slice(&1u32.to_le_bytes());
+    old[8..12].copy_from_slice(&2u32.to_le_bytes());
     let err = mb2c_model::Ensemble::from_bytes(&old).unwrap_err();
-    assert!(err.to_string().contains("format version 1 is not supported (this build reads version 2)"), "{err}");
+    assert!(err.to_string().contains("format version 2 is not supported (this build reads version 3)"), "{err}");
     let bad = TrainConfig { rollout_steps: 0, ..config };
     assert!(train(&data, &bad, &|_| {}).unwrap_err().to_string().contains("rollout_steps"));
+}
+
+/// `min_steps` lengthens training on few rows to that many Adam steps, leaves it alone where the
+/// epochs already give more, records the epochs trained, and is deterministic.
+#[test]
+fn min_steps_trains_small_data_longer_and_the_file_records_the_epochs() {
+    let data = trajectory(800, 8);
+    // 800 rows, 80 % = 640 training rows in batches of 128: 5 steps per epoch.
+    let base = TrainConfig { min_steps: 0, ..small_config(2, 3) };
+    assert_eq!((base.epochs_for(640), base.epochs_for(1)), (3, 3));
+    let longer = TrainConfig { min_steps: 47, ..base.clone() };
+    assert_eq!((longer.epochs_for(640), longer.epochs_for(641), longer.epochs_for(64_000)), (10, 8, 3));
+    assert_eq!(longer.epochs_for(1), 47, "one row: one step per epoch");
+    let epochs_seen = Mutex::new(std::collections::BTreeSet::new());
+    let mut a = train(&data, &longer, &|p| {
+        epochs_seen.lock().unwrap().insert((p.epoch, p.epochs));
+    })
+    .unwrap();
+    assert_eq!(a.info().train_rows, 640);
+    assert_eq!((a.info().config.epochs, a.info().config.min_steps), (10, 47));
+    assert_eq!(epochs_seen.into_inner().unwrap().last(), Some(&(10, 10)), "progress counts the epochs trained");
+    let again = train(&data, &longer, &|_| {}).unwrap();
+    assert!(again.to_bytes().unwrap() == a.to_bytes().unwrap(), "the same settings trained another model");
+    // Ten epochs from min_steps are ten epochs asked for: the same networks, only the setting differs.
+    let mut b = train(&data, &TrainConfig { epochs: 10, ..base.clone() }, &|_| {}).unwrap();
+    let s = a.state_dim();
+    let (mut pa, mut pb) = (vec![0.0f32; s], vec![0.0f32; s]);
+    for r in [0, 399, 799] {
+        a.predict_into(data.state(r), data.action(r), data.environment(r), &mut pa).unwrap();
+        b.predict_into(data.state(r), data.action(r), data.environment(r), &mut pb).unwrap();
+        assert_eq!(pa, pb, "row {r}: min_steps trained differently from the same number of epochs");
+    }
+    let bad = TrainConfig { min_steps: mb2c_model::MAX_MIN_STEPS + 1, ..base };
+    assert!(train(&data, &bad, &|_| {}).unwrap_err().to_string().contains("min_steps"));
 }
 
 /// A sample's rollout does not depend on how the batch is cut into parts (one per thread of a

@@ -175,6 +175,13 @@ pub enum RolloutSource {
 /// main job's rollout budget per decision: [`ControllerSection::rollout_budget`]).
 pub const DEFAULT_SAMPLES: usize = 1000;
 
+/// The main job's least Adam steps per member (`model.min_steps`): the paper's fixed 40 epochs are
+/// 360 steps on its two months of data (batch 512) and 40 on a week; the 20-step held-out
+/// temperature error of the 60-day Chicago collection falls from 0.390 to 0.305 °C at 120 epochs
+/// and no further at 240, and giving the model the construction's true temperatures gains
+/// nothing (`services/trainer/README.md`). 0 is the paper's.
+pub const DEFAULT_MIN_STEPS: usize = 1000;
+
 /// The main job's MPPI iterations per decision: the paper's K = 1000 rollouts split into 5 × 200,
 /// λ adapted to [`DEFAULT_TARGET_ESS`] effective samples and σ adapted between the iterations
 /// (floor [`DEFAULT_ADAPTED_SIGMA_FLOOR_C`]): the best of the candidates on the two tuning
@@ -373,6 +380,9 @@ pub struct ModelSection {
     pub members: usize,
     pub hidden: Vec<usize>,
     pub epochs: usize,
+    /// At least this many Adam steps per member: on few rows the epochs grow until they give
+    /// them (0: exactly `epochs`, the paper's). See [`DEFAULT_MIN_STEPS`].
+    pub min_steps: usize,
     pub batch_size: usize,
     pub learning_rate: f64,
     pub validation_fraction: f64,
@@ -396,6 +406,7 @@ impl Default for ModelSection {
             members: 5,
             hidden: vec![200, 200],
             epochs: 40,
+            min_steps: DEFAULT_MIN_STEPS,
             batch_size: 512,
             learning_rate: 1e-3,
             validation_fraction: 0.2,

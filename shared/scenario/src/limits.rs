@@ -42,6 +42,8 @@ pub const MAX_UNITS: usize = 4096;
 pub const MAX_WEIGHTS: u64 = 250_000_000;
 /// `model.epochs`.
 pub const MAX_EPOCHS: usize = 100_000;
+/// `model.min_steps` (the model library's own bound).
+pub const MAX_MIN_STEPS: usize = 1_000_000;
 /// `model.batch_size`; members × batch × widest layer activations ≤ [`MAX_WEIGHTS`] as well.
 pub const MAX_BATCH_SIZE: usize = 65_536;
 /// Every `*_ms` duration: a day. Larger values overflow `Instant + Duration` on some platforms
@@ -141,6 +143,7 @@ fn check_model(m: &crate::ModelSection) -> Check {
     let weights = (m.members * widest * widest) as u64;
     at_most("model.hidden", weights, MAX_WEIGHTS, "members × widest layer², the largest weight block")?;
     at_most("model.epochs", m.epochs, MAX_EPOCHS, "epochs")?;
+    at_most("model.min_steps", m.min_steps, MAX_MIN_STEPS, "Adam steps per member")?;
     if m.batch_size == 0 {
         return Err(("model.batch_size", "must be at least 1".into()));
     }
