@@ -456,19 +456,24 @@ mod tests {
         }
     }
 
+    /// One member of one hidden layer, one epoch: training that costs nothing.
+    fn one_epoch_model(width: usize) -> ModelSection {
+        ModelSection {
+            members: 1,
+            hidden: vec![width],
+            epochs: 1,
+            batch_size: 64,
+            min_steps: 0,
+            ..ModelSection::default()
+        }
+    }
+
     #[test]
     fn every_scheduled_retraining_gets_a_verdict_even_without_data() {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 1;
         scenario.trainer.apply_after_steps = 4;
-        scenario.model = ModelSection {
-            members: 1,
-            hidden: vec![8],
-            epochs: 1,
-            batch_size: 64,
-            min_steps: 0,
-            ..ModelSection::default()
-        };
+        scenario.model = one_epoch_model(8);
         let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
         let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
         let verdicts = drive(&mut trainer, 2);
@@ -488,14 +493,7 @@ mod tests {
         let mut scenario = Scenario::default();
         scenario.trainer.retrain_every_days = 1;
         scenario.trainer.window_days = 2;
-        scenario.model = ModelSection {
-            members: 1,
-            hidden: vec![4],
-            epochs: 1,
-            batch_size: 64,
-            min_steps: 0,
-            ..ModelSection::default()
-        };
+        scenario.model = one_epoch_model(4);
         let config = InSituConfig::from_scenario(&scenario, &testdata::building("B"));
         let mut trainer = InSituTrainer::new(config, testdata::building("B"), None);
         // Retraining 2 (the first with enough data) starts and stays running for 8 days, as on a
