@@ -3,8 +3,10 @@
 //! `scripts/fuzz.sh` runs longer campaigns.
 //!
 //! The whole-year EPW parser is the slow one (8760 rows per input: 10⁴ inputs took 231 s on a
-//! 2-core AMD EPYC Zen 3 at load 6, as long as all the other targets together took there), so it
-//! runs in a process of its own beside the others; `.config/nextest.toml` gives this test 10 min.
+//! 2-core AMD EPYC Zen 3 at load 6, as long as all the other targets together took there; 40 % less
+//! CPU per input since 2026-12-24, when the mutator stopped listing every token of the file per
+//! mutation), so it runs in a process of its own beside the others; `.config/nextest.toml` gives
+//! this test 10 min.
 
 use std::path::Path;
 use std::process::{Command, Output};
