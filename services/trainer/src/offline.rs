@@ -200,6 +200,13 @@ mod tests {
     }
 
     #[test]
+    fn the_scenario_bounds_min_steps_as_the_model_library_does() {
+        assert_eq!(mb2c_scenario::limits::MAX_MIN_STEPS, mb2c_model::MAX_MIN_STEPS);
+        let config = OfflineConfig::from_model_section(&ModelSection::default(), 1);
+        assert_eq!(config.train.min_steps, mb2c_scenario::DEFAULT_MIN_STEPS);
+    }
+
+    #[test]
     fn training_lowers_the_error_on_held_out_days() {
         let data = recorded(6);
         let brief = train_offline(&data, &small(1), &|_| {}).unwrap();

@@ -89,6 +89,7 @@ fn every_other_size_is_bounded_too() {
         ("[model]\nhidden = [100000]\n", "model.hidden"),
         ("[model]\nhidden = [4096, 4096]\nmembers = 20\n", "model.hidden"),
         ("[model]\nepochs = 18446744073709551615\n", "model.epochs"),
+        ("[model]\nmin_steps = 1000001\n", "model.min_steps"),
         ("[model]\nbatch_size = 0\n", "model.batch_size"),
         ("[model]\nbatch_size = 10000000\n", "model.batch_size"),
         ("[model]\nlearning_rate = inf\n", "model.learning_rate"),
