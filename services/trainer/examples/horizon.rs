@@ -201,6 +201,10 @@ fn resimulate(
         }
         let mut features = Vec::with_capacity(names.len());
         hidden_features(&sim, args.hidden, &mut features);
+        // The names and the values are written by two functions: they must agree column for column.
+        if features.len() != names.len() {
+            return Err(format!("{} hidden values for {} names", features.len(), names.len()).into());
+        }
         per_step.push(features);
     }
     Ok((names, per_step))
