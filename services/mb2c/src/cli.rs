@@ -279,18 +279,8 @@ struct LearningCurveArgs {
     /// Evaluate PPO every this many steps.
     #[arg(long, default_value_t = 16_384)]
     ppo_eval_every: u64,
-    /// Environments stepped together.
-    #[arg(long, default_value_t = 8)]
-    ppo_envs: usize,
-    /// PPO's Adam step size (Stable-Baselines3: 3e-4).
-    #[arg(long, default_value_t = 3e-4)]
-    ppo_learning_rate: f32,
-    /// Steps per environment per rollout (Stable-Baselines3: 2048).
-    #[arg(long, default_value_t = 2048)]
-    ppo_n_steps: usize,
-    /// Discount (Stable-Baselines3: 0.99).
-    #[arg(long, default_value_t = 0.99)]
-    ppo_gamma: f64,
+    #[command(flatten)]
+    ppo: PpoArgs,
     /// Days before the month PPO trains in.
     #[arg(long, default_value_t = 60)]
     ppo_train_days: u32,
@@ -305,6 +295,64 @@ struct LearningCurveArgs {
     out: PathBuf,
     #[arg(long)]
     quiet: bool,
+}
+
+/// PPO's hyper-parameters on the command line; every default is [`mb2c_ppo::PpoConfig`]'s
+/// (Stable-Baselines3's unless the field says otherwise), so the flags only name what a run changes.
+#[derive(Debug, clap::Args)]
+struct PpoArgs {
+    /// Environments stepped together.
+    #[arg(long = "ppo-envs", default_value_t = mb2c_ppo::PpoConfig::default().n_envs)]
+    n_envs: usize,
+    /// Adam's step size (Stable-Baselines3: 3e-4).
+    #[arg(long = "ppo-learning-rate", default_value_t = mb2c_ppo::PpoConfig::default().learning_rate)]
+    learning_rate: f32,
+    /// Steps per environment per rollout (Stable-Baselines3: 2048).
+    #[arg(long = "ppo-n-steps", default_value_t = mb2c_ppo::PpoConfig::default().n_steps)]
+    n_steps: usize,
+    /// Discount (Stable-Baselines3: 0.99).
+    #[arg(long = "ppo-gamma", default_value_t = mb2c_ppo::PpoConfig::default().gamma)]
+    gamma: f64,
+    /// GAE's λ (Stable-Baselines3: 0.95).
+    #[arg(long = "ppo-gae-lambda", default_value_t = mb2c_ppo::PpoConfig::default().gae_lambda)]
+    gae_lambda: f64,
+    /// Minibatch size (Stable-Baselines3: 64).
+    #[arg(long = "ppo-batch-size", default_value_t = mb2c_ppo::PpoConfig::default().batch_size)]
+    batch_size: usize,
+    /// Passes over each rollout (Stable-Baselines3: 10).
+    #[arg(long = "ppo-epochs", default_value_t = mb2c_ppo::PpoConfig::default().n_epochs)]
+    n_epochs: usize,
+    /// Clipping ε of the probability ratio (Stable-Baselines3: 0.2).
+    #[arg(long = "ppo-clip-range", default_value_t = mb2c_ppo::PpoConfig::default().clip_range)]
+    clip_range: f32,
+    /// Entropy bonus (Stable-Baselines3: 0).
+    #[arg(long = "ppo-ent-coef", default_value_t = mb2c_ppo::PpoConfig::default().ent_coef)]
+    ent_coef: f32,
+    /// Initial log σ of every action dimension, in the policy's [−1, 1] units (Stable-Baselines3: 0).
+    #[arg(long = "ppo-log-std-init", default_value_t = mb2c_ppo::PpoConfig::default().log_std_init, allow_negative_numbers = true)]
+    log_std_init: f32,
+}
+
+impl PpoArgs {
+    /// The configuration these flags name; `seed` is the scenario's, not a flag.
+    fn config(&self, seed: u64) -> Result<mb2c_ppo::PpoConfig, String> {
+        let config = mb2c_ppo::PpoConfig {
+            n_envs: self.n_envs,
+            learning_rate: self.learning_rate,
+            n_steps: self.n_steps,
+            gamma: self.gamma,
+            gae_lambda: self.gae_lambda,
+            batch_size: self.batch_size,
+            n_epochs: self.n_epochs,
+            clip_range: self.clip_range,
+            ent_coef: self.ent_coef,
+            log_std_init: self.log_std_init,
+            seed,
+            ..mb2c_ppo::PpoConfig::default()
+        };
+        config.validate()?;
+        Ok(config)
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -584,15 +632,7 @@ fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
     };
     base.recording.dir = args.cache.join("recordings");
     base.model.dir = args.cache.join("models");
-    let config = mb2c_ppo::PpoConfig {
-        n_envs: args.ppo_envs,
-        learning_rate: args.ppo_learning_rate,
-        n_steps: args.ppo_n_steps,
-        gamma: args.ppo_gamma,
-        seed: base.seed_for("ppo"),
-        ..mb2c_ppo::PpoConfig::default()
-    };
-    config.validate().map_err(|e| anyhow::anyhow!(e))?;
+    let config = args.ppo.config(base.seed_for("ppo")).map_err(|e| anyhow::anyhow!(e))?;
     let ppo = crate::ppo_train::PpoRun {
         config,
         steps: args.ppo_steps,
@@ -717,5 +757,37 @@ fn recordings(command: RecordingsCommand) -> anyhow::Result<i32> {
             }
             Ok(0)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ppo_args(flags: &[&str]) -> PpoArgs {
+        let cli = Cli::try_parse_from(["mb2c", "learning-curve"].iter().chain(flags)).expect("parses");
+        match cli.command {
+            Command::LearningCurve(args) => args.ppo,
+            other => panic!("parsed as {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_ppo_flags_default_to_the_library_and_change_only_what_they_name() {
+        let seed = 17;
+        assert_eq!(ppo_args(&[]).config(seed).unwrap(), mb2c_ppo::PpoConfig { seed, ..mb2c_ppo::PpoConfig::default() });
+        let config = ppo_args(&["--ppo-ent-coef", "0.01", "--ppo-log-std-init", "-1", "--ppo-batch-size", "256"])
+            .config(seed)
+            .unwrap();
+        let expected = mb2c_ppo::PpoConfig {
+            ent_coef: 0.01,
+            log_std_init: -1.0,
+            batch_size: 256,
+            seed,
+            ..mb2c_ppo::PpoConfig::default()
+        };
+        assert_eq!(config, expected);
+        let error = ppo_args(&["--ppo-epochs", "0"]).config(seed).unwrap_err();
+        assert!(error.contains("ppo.n_epochs"), "{error}");
     }
 }
