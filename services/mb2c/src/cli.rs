@@ -295,6 +295,10 @@ struct LearningCurveArgs {
     out: PathBuf,
     #[arg(long)]
     quiet: bool,
+    /// Run nothing: the table and plots of the cases already in the cache, the others listed as
+    /// not run (to read a sweep while it is still going, or what a stopped one left).
+    #[arg(long)]
+    cached_only: bool,
 }
 
 /// PPO's hyper-parameters on the command line; every default is [`mb2c_ppo::PpoConfig`]'s
@@ -651,17 +655,19 @@ fn learning_curve(args: LearningCurveArgs) -> anyhow::Result<i32> {
         cache: args.cache,
         out: args.out,
         quiet: args.quiet,
+        cached_only: args.cached_only,
     };
     let started = std::time::Instant::now();
-    let (points, failures) = run(&request)?;
+    let (points, skipped) = run(&request)?;
     println!(
-        "{} points, {} failed cases; wrote {} ({:.0} s)",
+        "{} points, {} failed cases, {} not run; wrote {} ({:.0} s)",
         points.len(),
-        failures.len(),
+        skipped.failed.len(),
+        skipped.not_run.len(),
         request.out.join("learning-curve.md").display(),
         started.elapsed().as_secs_f64()
     );
-    Ok(if failures.is_empty() { 0 } else { 2 })
+    Ok(if skipped.failed.is_empty() { 0 } else { 2 })
 }
 
 fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {

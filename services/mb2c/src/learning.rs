@@ -74,6 +74,8 @@ pub struct CurveRequest {
     /// Where the table (`learning-curve.md`) and plots go.
     pub out: PathBuf,
     pub quiet: bool,
+    /// Run nothing: tabulate the cached cases and list the others as not run.
+    pub cached_only: bool,
 }
 
 /// One point of a curve.
@@ -181,12 +183,22 @@ fn case_key(request: &CurveRequest, case: &Case) -> String {
     }
 }
 
-/// Runs every case not in the cache yet; returns every point (cached and new) and the failures.
-pub fn run(request: &CurveRequest) -> anyhow::Result<(Vec<Point>, Vec<String>)> {
+/// What a run left out of its table.
+#[derive(Debug, Default)]
+pub struct Skipped {
+    /// Cases that failed, with the error.
+    pub failed: Vec<String>,
+    /// Cases neither cached nor run (`cached_only`).
+    pub not_run: Vec<String>,
+}
+
+/// Runs every case not in the cache yet (none with `cached_only`); returns every point (cached
+/// and new) and the cases left out.
+pub fn run(request: &CurveRequest) -> anyhow::Result<(Vec<Point>, Skipped)> {
     std::fs::create_dir_all(&request.cache).with_context(|| format!("cannot create {}", request.cache.display()))?;
     std::fs::create_dir_all(&request.out).with_context(|| format!("cannot create {}", request.out.display()))?;
     let mut results: Vec<CaseResult> = Vec::new();
-    let mut failures = Vec::new();
+    let mut skipped = Skipped::default();
     let all = cases(request);
     for (i, case) in all.iter().enumerate() {
         let key = case_key(request, case);
@@ -194,6 +206,11 @@ pub fn run(request: &CurveRequest) -> anyhow::Result<(Vec<Point>, Vec<String>)> 
         if let Some(cached) = read_cached(&path) {
             println!("[{}/{}] {} (cached)", i + 1, all.len(), case.label());
             results.push(cached);
+            continue;
+        }
+        if request.cached_only {
+            println!("[{}/{}] {} (not cached: not run)", i + 1, all.len(), case.label());
+            skipped.not_run.push(case.label());
             continue;
         }
         println!("[{}/{}] {}", i + 1, all.len(), case.label());
@@ -213,13 +230,13 @@ pub fn run(request: &CurveRequest) -> anyhow::Result<(Vec<Point>, Vec<String>)> 
             Err(e) => {
                 let line = format!("{}: {e:#}", case.label());
                 eprintln!("  FAILED (skipped): {e:#}");
-                failures.push(line);
+                skipped.failed.push(line);
             }
         }
-        write_outputs(request, &results, &failures)?;
+        write_outputs(request, &results, &skipped)?;
     }
-    write_outputs(request, &results, &failures)?;
-    Ok((results.into_iter().flat_map(|r| r.points).collect(), failures))
+    write_outputs(request, &results, &skipped)?;
+    Ok((results.into_iter().flat_map(|r| r.points).collect(), skipped))
 }
 
 fn read_cached(path: &Path) -> Option<CaseResult> {
@@ -350,13 +367,13 @@ fn collect_and_train(
 }
 
 /// Writes the table and the plots from the results so far.
-fn write_outputs(request: &CurveRequest, results: &[CaseResult], failures: &[String]) -> anyhow::Result<()> {
+fn write_outputs(request: &CurveRequest, results: &[CaseResult], skipped: &Skipped) -> anyhow::Result<()> {
     let points: Vec<Point> = results.iter().flat_map(|r| r.points.iter().cloned()).collect();
     let throughput: Vec<(String, f64)> = results
         .iter()
         .filter_map(|r| r.steps_per_s.map(|s| (r.points.first().map(|p| p.site.clone()).unwrap_or_default(), s)))
         .collect();
-    let md = crate::learning_report::markdown(request, &points, &throughput, failures);
+    let md = crate::learning_report::markdown(request, &points, &throughput, skipped);
     let path = request.out.join("learning-curve.md");
     std::fs::write(&path, md).with_context(|| format!("cannot write {}", path.display()))?;
     for site in &request.sites {
@@ -369,6 +386,48 @@ fn write_outputs(request: &CurveRequest, results: &[CaseResult], failures: &[Str
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cached_only_runs_nothing_and_names_what_it_left_out() {
+        let dir = std::env::temp_dir().join(format!("mb2c-lc-cached-only-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let request = CurveRequest {
+            base: Scenario::default(),
+            sites: vec!["chicago".into()],
+            month: 1,
+            methods: vec![Method::MbEnnMppi],
+            data: vec![DataKind::Exploration],
+            days: vec![7],
+            ppo: PpoRun::default(),
+            cache: dir.join("cache"),
+            out: dir.join("out"),
+            quiet: true,
+            cached_only: true,
+        };
+        std::fs::create_dir_all(&request.cache).unwrap();
+        let rule = Case::RuleBased { site: "chicago".into() };
+        let key = case_key(&request, &rule);
+        let kpis = EpisodeKpis { reward: -4236.8, ..EpisodeKpis::default() };
+        let point = Point {
+            site: "chicago".into(),
+            method: "rule-based".into(),
+            data: String::new(),
+            steps: 0,
+            kpis,
+            wall_s: 1.0,
+        };
+        let cached = CaseResult { key: key.clone(), points: vec![point.clone()], steps_per_s: None };
+        std::fs::write(request.cache.join(format!("{key}.json")), serde_json::to_string(&cached).unwrap()).unwrap();
+
+        let (points, skipped) = run(&request).expect("nothing to run");
+        assert_eq!(points, vec![point]);
+        assert!(skipped.failed.is_empty());
+        assert_eq!(skipped.not_run, vec!["chicago: MB-ENN-MPPI on 7 days of exploration data".to_string()]);
+        let md = std::fs::read_to_string(request.out.join("learning-curve.md")).unwrap();
+        assert!(md.contains("-4236.8") && md.contains("## Not run") && md.contains("7 days of exploration"), "{md}");
+        assert!(!request.cache.join("recordings").exists(), "nothing was collected");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn cache_keys_do_not_depend_on_where_the_cache_is() {

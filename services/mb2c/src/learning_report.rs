@@ -1,6 +1,6 @@
 //! The learning curve's table, parity and convergence points, data-efficiency ratios and plots.
 
-use crate::learning::{CurveRequest, Point};
+use crate::learning::{CurveRequest, Point, Skipped};
 use anyhow::Context;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -106,7 +106,7 @@ fn comparison(ppo: &Series, mb2c: &Series, data: &str, baseline: f64) -> String 
 }
 
 /// The whole report as Markdown.
-pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String, f64)], failures: &[String]) -> String {
+pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String, f64)], skipped: &Skipped) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "# Learning curves, month {:02}\n", request.month);
     let _ = writeln!(
@@ -204,9 +204,15 @@ pub fn markdown(request: &CurveRequest, points: &[Point], throughput: &[(String,
             "PPO training throughput ({site}): {sps:.0} environment steps/s (training and evaluations included).\n"
         );
     }
-    if !failures.is_empty() {
+    if !skipped.failed.is_empty() {
         let _ = writeln!(out, "## Failed cases (skipped)\n");
-        for f in failures {
+        for f in &skipped.failed {
+            let _ = writeln!(out, "- {f}");
+        }
+    }
+    if !skipped.not_run.is_empty() {
+        let _ = writeln!(out, "## Not run (`--cached-only`: not in the cache)\n");
+        for f in &skipped.not_run {
             let _ = writeln!(out, "- {f}");
         }
     }
