@@ -46,7 +46,7 @@ for entry in "${settings[@]}"; do
     nice -n 19 "$exe" learning-curve --methods ppo --weather "$site" --month "$month" --ppo-steps "$steps" \
       $flags --cache "$work/cache" --out "$out" --quiet > "$out.log" 2>&1 || { echo "$name $site: failed (see $out.log)"; continue; }
     md="$out/learning-curve.md"
-    best=$(grep -E '^\| PPO \| – \| [0-9]+ \| ' "$md" | head -n1 | cut -d'|' -f5 | xargs)
+    best=$(grep -m1 -E '^\| PPO \| – \| [0-9]+ \| ' "$md" | cut -d'|' -f5 | xargs)
     last=$(grep -E '^\| PPO \| – \| [0-9]+ \| [0-9.]+ \| ' "$md" | tail -n1)
     IFS='|' read -r _ _ _ _ _ reward _ kwh viol pmvh _ <<< "$last"
     row="| $name | $site $(printf %02d "$month") | $best | $(echo $reward) | $(echo $kwh) | $(echo $viol) | $(echo $pmvh) |"
