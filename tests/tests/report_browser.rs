@@ -6,16 +6,15 @@
 //! - a screenshot of the page is not blank.
 //!
 //! The same checks run first on two pages built to fail them (a console error; an empty page),
-//! so a broken listener or a blind screenshot check cannot pass unnoticed.
+//! so a broken listener or a blind screenshot check cannot pass unnoticed. The browser is driven
+//! over the DevTools protocol by `support/cdp.rs`.
 
-use headless_chrome::protocol::cdp::Page::CaptureScreenshotFormatOption;
-use headless_chrome::protocol::cdp::Runtime::ConsoleAPICalledEventTypeOption;
-use headless_chrome::protocol::cdp::types::Event;
-use headless_chrome::{Browser, LaunchOptions, Tab};
+#[path = "support/cdp.rs"]
+mod cdp;
+
+use cdp::{Browser, Tab};
 use mb2c_e2e::{Scratch, run_mb2c};
-use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 const EXE: &str = env!("CARGO_BIN_EXE_mb2c-under-test");
@@ -32,55 +31,17 @@ fn chromium() -> PathBuf {
 }
 
 fn launch(profile: &Path) -> Browser {
-    // As the machine's probe found: without the background-networking flags Chromium keeps
-    // trying hosts this closed network refuses; as root it needs --no-sandbox.
-    let args: Vec<&OsStr> =
-        ["--disable-gpu", "--disable-quic", "--disable-component-update", "--no-default-browser-check"]
-            .map(OsStr::new)
-            .to_vec();
-    let options = LaunchOptions::default_builder()
-        .path(Some(chromium()))
-        .headless(true)
-        .sandbox(false)
-        .window_size(Some((1280, 1600)))
-        .user_data_dir(Some(profile.to_path_buf()))
-        .idle_browser_timeout(Duration::from_secs(120))
-        .args(args)
-        .build()
-        .expect("launch options");
-    Browser::new(options).expect("Chromium starts")
+    Browser::launch(&chromium(), profile, (1280, 1600)).expect("Chromium starts")
 }
 
-/// What the page said while loading: console errors, log entries of level error, exceptions.
-#[derive(Default)]
-struct Complaints(Mutex<Vec<String>>);
-
-fn open(browser: &Browser, file: &Path) -> (Arc<Tab>, Arc<Complaints>) {
+/// Opens `file` in a new tab; returns the tab and what the page complained of while loading
+/// (console errors, log entries of level error, exceptions).
+fn open(browser: &mut Browser, file: &Path) -> (Tab, Vec<String>) {
     let tab = browser.new_tab().expect("a tab");
-    tab.set_default_timeout(Duration::from_secs(60));
-    tab.enable_log().unwrap().enable_runtime().unwrap();
-    let complaints = Arc::new(Complaints::default());
-    let sink = complaints.clone();
-    tab.add_event_listener(Arc::new(move |event: &Event| {
-        let complaint = match event {
-            Event::RuntimeConsoleAPICalled(e) if e.params.Type == ConsoleAPICalledEventTypeOption::Error => {
-                Some(format!("console.error: {:?}", e.params.args.iter().map(|a| a.value.clone()).collect::<Vec<_>>()))
-            }
-            Event::RuntimeExceptionThrown(e) => Some(format!("exception: {}", e.params.exception_details.text)),
-            Event::LogEntryAdded(e) if format!("{:?}", e.params.entry.level) == "Error" => {
-                Some(format!("log error: {} ({:?})", e.params.entry.text, e.params.entry.url))
-            }
-            _ => None,
-        };
-        if let Some(c) = complaint {
-            sink.0.lock().unwrap().push(c);
-        }
-    }))
-    .unwrap();
-    let url = format!("file://{}", file.canonicalize().unwrap().display());
-    tab.navigate_to(&url).unwrap().wait_until_navigated().unwrap();
+    browser.navigate(&tab, file).unwrap();
     // Errors arrive as events after the load: give the page a moment to report them.
-    std::thread::sleep(Duration::from_millis(300));
+    browser.pump(Duration::from_millis(300)).unwrap();
+    let complaints = browser.complaints(&tab);
     (tab, complaints)
 }
 
@@ -103,8 +64,8 @@ struct FigureCheck {
     drawn: u64,
 }
 
-fn figures(tab: &Tab) -> Vec<FigureCheck> {
-    let value = tab.evaluate(FIGURES_JS, false).unwrap().value.expect("a JSON string");
+fn figures(browser: &mut Browser, tab: &Tab) -> Vec<FigureCheck> {
+    let value = browser.evaluate(tab, FIGURES_JS).unwrap();
     let list: serde_json::Value = serde_json::from_str(value.as_str().unwrap()).unwrap();
     list.as_array()
         .unwrap()
@@ -120,8 +81,8 @@ fn figures(tab: &Tab) -> Vec<FigureCheck> {
 }
 
 /// The share of the screenshot's pixels that are not the page's background (the top-left pixel).
-fn ink(tab: &Tab) -> f64 {
-    let png = tab.capture_screenshot(CaptureScreenshotFormatOption::Png, None, None, true).unwrap();
+fn ink(browser: &mut Browser, tab: &Tab) -> f64 {
+    let png = browser.screenshot(tab).unwrap();
     let mut reader = png::Decoder::new(std::io::Cursor::new(png)).read_info().unwrap();
     let mut pixels = vec![0; reader.output_buffer_size()];
     let frame = reader.next_frame(&mut pixels).unwrap();
@@ -177,28 +138,24 @@ fn mppi_day_report(scratch: &Scratch) -> PathBuf {
 fn the_report_renders_in_headless_chromium_without_errors() {
     let scratch = Scratch::new("report-browser");
     let report = mppi_day_report(&scratch);
-    let browser = launch(&scratch.path("profile"));
+    let mut browser = launch(&scratch.path("profile"));
 
     // The checks can fail: a page with a console error, and an empty page.
     let noisy = scratch.write(
         "noisy.html",
         "<!DOCTYPE html><html><body><p>x</p><script>console.error('on purpose')</script></body></html>",
     );
-    let (tab, complaints) = open(&browser, &noisy);
-    assert!(
-        complaints.0.lock().unwrap().iter().any(|c| c.contains("on purpose")),
-        "the console listener heard nothing"
-    );
-    tab.close(true).unwrap();
+    let (tab, complaints) = open(&mut browser, &noisy);
+    assert!(complaints.iter().any(|c| c.contains("on purpose")), "the console listener heard nothing");
+    browser.close_tab(tab).unwrap();
     let blank = scratch.write("blank.html", "<!DOCTYPE html><html><body></body></html>");
-    let (tab, _) = open(&browser, &blank);
-    assert_eq!(ink(&tab), 0.0, "an empty page is blank");
-    tab.close(true).unwrap();
+    let (tab, _) = open(&mut browser, &blank);
+    assert_eq!(ink(&mut browser, &tab), 0.0, "an empty page is blank");
+    browser.close_tab(tab).unwrap();
 
-    let (tab, complaints) = open(&browser, &report);
-    let complaints = complaints.0.lock().unwrap().clone();
+    let (tab, complaints) = open(&mut browser, &report);
     assert!(complaints.is_empty(), "the report complained: {complaints:#?}");
-    let figures = figures(&tab);
+    let figures = figures(&mut browser, &tab);
     let ids: Vec<&str> = figures.iter().map(|f| f.id.as_str()).collect();
     for expected in [
         "zone-0-temperature",
@@ -216,21 +173,20 @@ fn the_report_renders_in_headless_chromium_without_errors() {
         assert!(f.width > 200.0 && f.height > 100.0, "{} is not laid out: {f:?}", f.id);
         assert!(f.marks >= 1 && f.drawn >= f.marks, "{} draws {} elements for {} data marks", f.id, f.drawn, f.marks);
     }
-    let ink = ink(&tab);
+    let ink = ink(&mut browser, &tab);
     println!("{} figures laid out and drawn, {:.1} % of the screenshot inked", figures.len(), 100.0 * ink);
     assert!(ink > 0.02, "the screenshot is (nearly) blank: {:.4} of its pixels inked", ink);
     // The KPI table beside the baseline is on the page.
-    let text = tab.evaluate("document.body.innerText", false).unwrap().value.unwrap();
+    let text = browser.evaluate(&tab, "document.body.innerText").unwrap();
     assert!(text.as_str().unwrap().contains("HVAC electricity (kWh)"));
-    tab.close(true).unwrap();
+    browser.close_tab(tab).unwrap();
 
     // The shadow evaluation of that day renders too: a candidate model and MPPI over it beside
     // the model in use and the recorded actions.
     let shadow = shadow_report(&scratch);
-    let (tab, complaints) = open(&browser, &shadow);
-    let complaints = complaints.0.lock().unwrap().clone();
+    let (tab, complaints) = open(&mut browser, &shadow);
     assert!(complaints.is_empty(), "the shadow's report complained: {complaints:#?}");
-    let shadow_figures = self::figures(&tab);
+    let shadow_figures = self::figures(&mut browser, &tab);
     let ids: Vec<&str> = shadow_figures.iter().map(|f| f.id.as_str()).collect();
     for expected in ["zone-0-temperature", "shadow-temperature-error", "shadow-pmv-error"] {
         assert!(ids.contains(&expected), "no figure {expected} in {ids:?}");
@@ -246,7 +202,7 @@ fn the_report_renders_in_headless_chromium_without_errors() {
         // Every shadow figure has a line per model and the measured or recorded line(s).
         assert!(f.marks >= 3 && f.drawn >= f.marks, "{} draws {} elements for {} data marks", f.id, f.drawn, f.marks);
     }
-    let text = tab.evaluate("document.body.innerText", false).unwrap().value.unwrap();
+    let text = browser.evaluate(&tab, "document.body.innerText").unwrap();
     let text = text.as_str().unwrap();
     assert!(text.contains("candidate") && text.contains("in use") && text.contains("recorded predictions"), "{text}");
 }
