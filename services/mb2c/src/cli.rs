@@ -314,7 +314,7 @@ struct PpoArgs {
     /// Steps per environment per rollout (Stable-Baselines3: 2048).
     #[arg(long = "ppo-n-steps", default_value_t = mb2c_ppo::PpoConfig::default().n_steps)]
     n_steps: usize,
-    /// Discount (Stable-Baselines3: 0.99).
+    /// Discount (Stable-Baselines3: 0.99; tuned: 0.8, `docs/ppo.md`).
     #[arg(long = "ppo-gamma", default_value_t = mb2c_ppo::PpoConfig::default().gamma)]
     gamma: f64,
     /// GAE's λ (Stable-Baselines3: 0.95).

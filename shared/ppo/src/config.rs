@@ -1,6 +1,6 @@
 //! PPO's hyper-parameters. Defaults are Stable-Baselines3's `PPO` and `MlpPolicy` defaults
 //! (stable_baselines3/ppo/ppo.py, common/policies.py, common/vec_env/vec_normalize.py, v2.x), except
-//! where a field says otherwise.
+//! where a field says otherwise (the discount: tuned).
 
 use serde::{Deserialize, Serialize};
 
@@ -18,7 +18,10 @@ pub struct PpoConfig {
     pub batch_size: usize,
     /// Passes over each rollout (SB3: 10).
     pub n_epochs: usize,
-    /// Discount (SB3: 0.99).
+    /// Discount. 0.8, not SB3's 0.99: the one setting of the sweep on months never reported
+    /// (Chicago March, Fresno November; `scripts/tune-ppo.sh`, `docs/ppo.md`) that changed PPO's
+    /// reward by more than its seed-to-seed spread for the better: +12 % and +18 % over 0.99. The paper's reward
+    /// is paid every step, and a 15-minute step makes 0.99 a 25-hour horizon.
     pub gamma: f64,
     /// GAE's λ (SB3: 0.95).
     pub gae_lambda: f64,
@@ -55,7 +58,7 @@ impl Default for PpoConfig {
             n_envs: 8,
             batch_size: 64,
             n_epochs: 10,
-            gamma: 0.99,
+            gamma: 0.8,
             gae_lambda: 0.95,
             clip_range: 0.2,
             ent_coef: 0.0,
