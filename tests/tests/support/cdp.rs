@@ -6,7 +6,7 @@
 use base64::Engine as _;
 use serde_json::{Value, json};
 use std::net::TcpStream;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use tungstenite::{Message, WebSocket};
@@ -70,6 +70,8 @@ impl Browser {
             }
         };
         let stream = TcpStream::connect(("127.0.0.1", port)).map_err(|e| format!("DevTools port {port}: {e}"))?;
+        // A handshake that gets no answer fails instead of hanging.
+        stream.set_read_timeout(Some(TIMEOUT)).map_err(|e| e.to_string())?;
         let (ws, _) = tungstenite::client(format!("ws://127.0.0.1:{port}{path}"), stream)
             .map_err(|e| format!("DevTools handshake: {e}"))?;
         // Short reads, so that waiting for a reply can keep to its deadline.
@@ -215,7 +217,7 @@ fn complaint(event: &Value) -> Option<String> {
 }
 
 /// The port and path Chromium writes to `announced` once its DevTools server listens.
-fn wait_for_endpoint(child: &mut Child, announced: &PathBuf) -> Result<(u16, String), String> {
+fn wait_for_endpoint(child: &mut Child, announced: &Path) -> Result<(u16, String), String> {
     let deadline = Instant::now() + TIMEOUT;
     while Instant::now() < deadline {
         if let Ok(Some(status)) = child.try_wait() {
@@ -223,10 +225,10 @@ fn wait_for_endpoint(child: &mut Child, announced: &PathBuf) -> Result<(u16, Str
         }
         if let Ok(text) = std::fs::read_to_string(announced) {
             let mut lines = text.lines();
-            if let (Some(port), Some(path)) = (lines.next(), lines.next()) {
-                if let Ok(port) = port.trim().parse() {
-                    return Ok((port, path.trim().to_string()));
-                }
+            if let (Some(port), Some(path)) = (lines.next(), lines.next())
+                && let Ok(port) = port.trim().parse()
+            {
+                return Ok((port, path.trim().to_string()));
             }
         }
         std::thread::sleep(Duration::from_millis(50));
