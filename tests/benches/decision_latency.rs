@@ -14,7 +14,10 @@
 //! alternating p = 0 and the penalty, ROUNDS times each, so that the penalty's cost is read within
 //! one run on one machine state; `--planner-ab ROUNDS` likewise alternates the paper's MPPI (one
 //! iteration of K = 1000) with the converged candidates at the same 1000 rollouts per decision
-//! (five iterations of 200: MPPI with λ and σ adapted, and CEM), ROUNDS times each.
+//! (five iterations of 200: MPPI with λ and σ adapted, and CEM), ROUNDS times each;
+//! `--kernel-ab ROUNDS` alternates the main job's planner (the converged MPPI) over two predictor
+//! children, one with the dense layers through `gemm` and one through the packed AVX2 kernel
+//! (`mb2c_model::kernel`; the default where the CPU prefers it), ROUNDS times each.
 //!
 //! Prints, per configuration (K, H): p50, p99, min and max of the decision time, the median
 //! model/selection/bus split, the bus's share of the decision, and GFLOP/s at the p50
@@ -90,8 +93,14 @@ fn observe_two_steps(core: &mut PredictorCore) -> anyhow::Result<Vec<f64>> {
     Ok(core.observe(&observation(1, 21.3))?.weights)
 }
 
-fn serve(domain: &str, model_path: &str, steady_weights: bool) -> anyhow::Result<()> {
-    let model = Ensemble::load(std::path::Path::new(model_path))?;
+fn serve(domain: &str, model_path: &str, steady_weights: bool, layers: Option<&str>) -> anyhow::Result<()> {
+    let mut model = Ensemble::load(std::path::Path::new(model_path))?;
+    match layers {
+        Some("gemm") => model.set_packed_layers(false),
+        Some("packed") => model.set_packed_layers(true),
+        _ => {}
+    }
+    eprintln!("predictor on {domain}: dense layers through {}", if model.packed_layers() { "the packed kernel" } else { "gemm" });
     let bus = Bus::new(domain, "predictor")?;
     // Room for the members' disagreement, which a penalised planner asks for (as the predictor
     // service makes room when the scenario's penalty is above 0).
@@ -216,6 +225,7 @@ fn measure(
     multiply_adds: usize,
     evaluated_members: usize,
     penalty: f64,
+    tag: &str,
 ) -> anyhow::Result<()> {
     let cost = RewardCost::new(&mb2c_control::Reward::PAPER)?.with_disagreement_penalty(penalty)?;
     let mut planner = variant.planner(samples, horizon, cost)?;
@@ -253,8 +263,8 @@ fn measure(
     // Only members with a weight are rolled out (a running predictor gives the worst one 0).
     let gflop = 2.0 * (evaluated_members * samples * horizon * multiply_adds) as f64 / 1e9;
     println!(
-        "| {:<18} | {penalty:>3} | {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
-        variant.label(),
+        "| {:<25} | {penalty:>3} | {samples:>5} | {horizon:>2} | {decisions:>3} | {:>8.2} | {:>8.2} | {:>7.2} | {:>8.2} | {:>7.2} | {:>7.2} | {:>6.3} | {:>5.2} % | {:>6.2} | {:>6.1} |",
+        format!("{}{tag}", variant.label()),
         s.p50,
         s.p99,
         s.min,
@@ -272,7 +282,8 @@ fn measure(
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "--serve") {
-        return serve(&args[i + 1], &args[i + 2], args.iter().any(|a| a == "--steady-weights"));
+        let layers = args.iter().position(|a| a == "--layers").and_then(|j| args.get(j + 1)).map(String::as_str);
+        return serve(&args[i + 1], &args[i + 2], args.iter().any(|a| a == "--steady-weights"), layers);
     }
     let value = |flag: &str| {
         args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).and_then(|v| v.parse::<usize>().ok())
@@ -285,6 +296,7 @@ fn main() -> anyhow::Result<()> {
     };
     let ab_rounds = value("--penalty-ab");
     let planner_rounds = value("--planner-ab");
+    let kernel_rounds = value("--kernel-ab");
 
     let model = ensemble();
     let multiply_adds = model.shape().multiply_adds();
@@ -295,22 +307,34 @@ fn main() -> anyhow::Result<()> {
     let domain = format!("bench_dl_{}_", std::process::id());
 
     let steady_weights = args.iter().any(|a| a == "--steady-weights");
-    let mut child = Command::new(std::env::current_exe()?)
-        .args(["--serve", &domain, model_path.to_str().expect("a UTF-8 temp path")])
-        .args(steady_weights.then_some("--steady-weights"))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()?;
-    let mut lines = BufReader::new(child.stdout.take().expect("piped")).lines();
-    match lines.next() {
-        Some(Ok(line)) if line == READY => {}
-        other => anyhow::bail!("the predictor child did not start: {other:?}"),
+    let spawn = |domain: &str, layers: Option<&str>| -> anyhow::Result<std::process::Child> {
+        let mut child = Command::new(std::env::current_exe()?)
+            .args(["--serve", domain, model_path.to_str().expect("a UTF-8 temp path")])
+            .args(steady_weights.then_some("--steady-weights"))
+            .args(layers.map(|l| ["--layers", l]).into_iter().flatten())
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()?;
+        let mut lines = BufReader::new(child.stdout.take().expect("piped")).lines();
+        match lines.next() {
+            Some(Ok(line)) if line == READY => Ok(child),
+            other => anyhow::bail!("the predictor child did not start: {other:?}"),
+        }
+    };
+    let gemm_domain = format!("{domain}gemm_");
+    let mut children = vec![spawn(&domain, kernel_rounds.map(|_| "packed"))?];
+    if kernel_rounds.is_some() {
+        children.push(spawn(&gemm_domain, Some("gemm"))?);
     }
     let result = (|| -> anyhow::Result<()> {
+        let connect = |bus: &Bus| -> anyhow::Result<RemoteRollouts> {
+            let remote = RemoteRollouts::connect(bus, dims(), MAX_SAMPLES, MAX_HORIZON, Duration::from_secs(30))?;
+            anyhow::ensure!(remote.wait_for_server(Duration::from_secs(10))?, "no predictor server");
+            Ok(remote)
+        };
         let bus = Bus::new(&domain, "planner")?;
-        let mut remote = RemoteRollouts::connect(&bus, dims(), MAX_SAMPLES, MAX_HORIZON, Duration::from_secs(30))?;
-        anyhow::ensure!(remote.wait_for_server(Duration::from_secs(10))?, "no predictor server");
+        let mut remote = connect(&bus)?;
         // The steady state's zero weight skips one member (see `observe_two_steps`).
         let evaluated = if steady_weights { MEMBERS - 1 } else { MEMBERS };
         println!(
@@ -321,12 +345,24 @@ fn main() -> anyhow::Result<()> {
             rayon::current_num_threads()
         );
         println!(
-            "| planner            |   p |     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
+            "| planner                   |   p |     K |  H |   n |  p50 ms  |  p99 ms  |  min ms | max ms   | model ms | select ms | bus ms | bus share | GFLOP | GFLOP/s |"
         );
         println!(
-            "|:-------------------|----:|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
+            "|:--------------------------|----:|------:|---:|----:|---------:|---------:|--------:|---------:|--------:|--------:|-------:|--------:|-------:|-------:|"
         );
-        let mut measure = |v, k, h, n, p| measure(&mut remote, v, k, h, n, multiply_adds, evaluated, p);
+        if let Some(rounds) = kernel_rounds {
+            let gemm_bus = Bus::new(&gemm_domain, "planner")?;
+            let mut gemm_remote = connect(&gemm_bus)?;
+            for round in 0..rounds {
+                // The two orders in turn, so that neither always runs second.
+                for packed in [round % 2 == 0, round % 2 == 1] {
+                    let (r, tag) = if packed { (&mut remote, " packed") } else { (&mut gemm_remote, " gemm") };
+                    measure(r, Variant::MppiConverged, 1000, 20, decisions, multiply_adds, evaluated, penalty, tag)?;
+                }
+            }
+            return Ok(());
+        }
+        let mut measure = |v, k, h, n, p| measure(&mut remote, v, k, h, n, multiply_adds, evaluated, p, "");
         if let Some(rounds) = ab_rounds {
             for _ in 0..rounds {
                 measure(Variant::Mppi, 1000, 20, decisions, 0.0)?;
@@ -355,9 +391,12 @@ fn main() -> anyhow::Result<()> {
         }
         Ok(())
     })();
-    drop(child.stdin.take());
-    let _ = child.wait();
+    for mut child in children {
+        drop(child.stdin.take());
+        let _ = child.wait();
+    }
     let _ = mb2c_bus::cleanup_domain(&domain);
+    let _ = mb2c_bus::cleanup_domain(&gemm_domain);
     let _ = std::fs::remove_dir_all(&dir);
     result
 }

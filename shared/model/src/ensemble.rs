@@ -14,7 +14,8 @@
 
 use crate::dataset::{Dataset, LayoutMismatch, Normalisation, VariableNames};
 use crate::info::{TrainingInfo, VariableErrors};
-use crate::mlp::{Mlp, MlpShape, Workspace};
+use crate::kernel::packed_layers_preferred;
+use crate::mlp::{Mlp, MlpShape, PackedMlp, Workspace};
 use crate::weighting::{EnsembleMode, ShapeError};
 
 /// Below this many samples per core a rollout runs on the calling thread alone: splitting would
@@ -32,6 +33,8 @@ pub struct Ensemble {
     shape: MlpShape,
     normalisation: Normalisation,
     members: Vec<Mlp>,
+    /// The members packed for the AVX2 kernel when inference uses it (empty: `gemm`).
+    packed: Vec<PackedMlp>,
     mode: EnsembleMode,
     weights: Vec<f32>,
     info: TrainingInfo,
@@ -41,6 +44,7 @@ pub struct Ensemble {
 /// What a prediction needs besides the buffers (shared read-only by the cores).
 struct Model<'a> {
     members: &'a [Mlp],
+    packed: &'a [PackedMlp],
     normalisation: &'a Normalisation,
     weights: &'a [f32],
     weight_sum: f32,
@@ -131,11 +135,13 @@ impl Ensemble {
             return Err("normalisation statistics have the wrong length, a non-finite value or a std ≤ 0".into());
         }
         let m = members.len();
+        let packed = if packed_layers_preferred() { members.iter().map(|m| m.packed(names.environment_dim())).collect() } else { Vec::new() };
         Ok(Self {
             names,
             shape,
             normalisation,
             members,
+            packed,
             mode,
             weights: vec![1.0 / m as f32; m],
             info,
@@ -200,6 +206,19 @@ impl Ensemble {
             *w = (v / total) as f32;
         }
         Ok(())
+    }
+
+    /// Whether predictions run through the packed AVX2 kernel (`kernel`) rather than `gemm`: by
+    /// default where [`packed_layers_preferred`] says so. `on` elsewhere still computes the same
+    /// function (the portable loop without AVX2); benches switch it to compare the two paths.
+    pub fn set_packed_layers(&mut self, on: bool) {
+        let shared = self.environment_dim();
+        self.packed = if on { self.members.iter().map(|m| m.packed(shared)).collect() } else { Vec::new() };
+    }
+
+    /// Whether predictions use the packed layers (see [`Self::set_packed_layers`]).
+    pub fn packed_layers(&self) -> bool {
+        !self.packed.is_empty()
     }
 
     /// How many contiguous shares a rollout of `samples` is cut into on the current rayon pool.
@@ -348,8 +367,8 @@ impl Ensemble {
         let part = &mut self.engine.parts[0];
         let norm = &self.normalisation;
         write_input_row(norm, state, action, environment, s, a, &mut part.input[..self.shape.input]);
-        for (member, prediction) in self.members.iter().zip(out.chunks_exact_mut(s)) {
-            let f = member.forward(&part.input, 1, &mut part.workspace);
+        for (i, prediction) in out.chunks_exact_mut(s).enumerate() {
+            let f = forward_member(&self.members, &self.packed, i, &part.input, 1, &mut part.workspace);
             for (j, (p, &v)) in prediction.iter_mut().zip(f).enumerate() {
                 *p = state[j] + norm.denormalise_delta(j, v);
             }
@@ -415,6 +434,7 @@ impl Ensemble {
         }
         let model = Model {
             members: &self.members,
+            packed: &self.packed,
             normalisation: &self.normalisation,
             weights: &self.weights,
             weight_sum: self.weights.iter().sum(),
@@ -497,6 +517,21 @@ fn run_parts(
     );
 }
 
+/// Member `i`'s forward pass: through its packed layers when there are any, else through `gemm`.
+fn forward_member<'w>(
+    members: &[Mlp],
+    packed: &[PackedMlp],
+    i: usize,
+    input: &[f32],
+    batch: usize,
+    ws: &'w mut Workspace,
+) -> &'w [f32] {
+    match packed.get(i) {
+        Some(p) => p.forward(input, batch, ws),
+        None => members[i].forward(input, batch, ws),
+    }
+}
+
 fn write_input_row(
     norm: &Normalisation,
     state: &[f32],
@@ -527,7 +562,7 @@ fn rollout_part(
     out: &mut [f32],
     mut disagreement: Option<&mut [f32]>,
 ) {
-    let Model { members, normalisation: norm, weights, weight_sum, s, a, e } = *model;
+    let Model { members, packed, normalisation: norm, weights, weight_sum, s, a, e } = *model;
     let input_width = s + a + e;
     let state = &mut part.state[..samples * s];
     match start {
@@ -554,11 +589,11 @@ fn rollout_part(
         if let Some(q) = squares.as_deref_mut() {
             q.fill(0.0);
         }
-        for (member, &w) in members.iter().zip(weights) {
+        for (i, &w) in weights.iter().enumerate() {
             if w == 0.0 {
                 continue;
             }
-            let f = member.forward(&part.input, samples, &mut part.workspace);
+            let f = forward_member(members, packed, i, &part.input, samples, &mut part.workspace);
             match squares.as_deref_mut() {
                 None => {
                     for (c, &v) in combined.iter_mut().zip(f) {

@@ -2,7 +2,7 @@
 //! model files.
 //!
 //! - [`mlp`]: dense ReLU networks on row-major f32 batches (forward, backward, Xavier, Adam), all
-//!   buffers in a [`Workspace`] allocated once.
+//!   buffers in a [`Workspace`] allocated once; [`PackedMlp`] ([`kernel`]) the rollouts' AVX2 path.
 //! - [`Dataset`]: transitions (s, a, e, s') with variable names and step indices; [`Normalisation`]
 //!   from the training split.
 //! - [`info`]: what a model records of its training (configuration, data, validation metrics).
@@ -18,6 +18,7 @@ pub mod dataset;
 pub mod ensemble;
 pub mod file;
 pub mod info;
+pub mod kernel;
 pub mod linalg;
 pub mod mlp;
 mod rollout_loss;
@@ -31,7 +32,7 @@ pub use info::{
     EarlyStopping, MAX_MIN_STEPS, MAX_ROLLOUT_STEPS, MemberMetrics, TrainConfig, TrainError, TrainingInfo,
     ValidationMetrics, VariableErrors,
 };
-pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, Workspace};
+pub use mlp::{Adam, AdamConfig, Mlp, MlpShape, PackedMlp, Workspace};
 pub use train::{TrainProgress, train};
 pub use weighting::{EnsembleMode, EnsembleWeighter, ShapeError, WeightingConfig, weights_from_errors};
 

@@ -1,4 +1,5 @@
-//! Strided f32 matrix views and the one matrix product the dense layers use.
+//! Strided f32 matrix views and the one general matrix product the dense layers use (training,
+//! and inference where the packed kernel of `kernel` is not the CPU's preferred path).
 //!
 //! The product is `gemm` 0.19 (feature `x86-v4`), single-threaded: the callers split work across
 //! cores themselves (members in training, sample halves in rollouts), which the shared performance

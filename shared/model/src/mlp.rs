@@ -4,6 +4,7 @@
 //! All buffers live in a [`Workspace`] sized once for a maximum batch; the passes allocate nothing
 //! (the matrix product itself keeps its packing buffer as `gemm` does, see `linalg`).
 
+use crate::kernel::PackedLayer;
 use crate::linalg::{MatRef, matmul};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -146,6 +147,22 @@ impl Mlp {
         &ws.activations[self.spans.len() - 1][..batch * self.shape.output]
     }
 
+    /// This network's layers packed for inference by [`PackedMlp`] (the rollouts' path on AVX2
+    /// CPUs). The last `shared_inputs` inputs (< input) are the same in every row of a batch (a
+    /// rollout step's environment): [`PackedMlp::forward`] folds their product into the first
+    /// layer's bias once per batch instead of multiplying them row by row.
+    pub fn packed(&self, shared_inputs: usize) -> PackedMlp {
+        assert!(shared_inputs < self.shape.input, "{shared_inputs} shared inputs leave none of {} per row", self.shape.input);
+        let first = self.spans[0];
+        let own = first.inputs - shared_inputs;
+        let weights = first.weights(&self.params);
+        let mut layers = vec![PackedLayer::pack(&weights[..own * first.outputs], first.biases(&self.params), own, first.outputs)];
+        layers.extend(self.spans[1..].iter().map(|span| {
+            PackedLayer::pack(span.weights(&self.params), span.biases(&self.params), span.inputs, span.outputs)
+        }));
+        PackedMlp { shape: self.shape.clone(), layers, shared_weights: weights[own * first.outputs..].to_vec() }
+    }
+
     /// Forward and backward pass of the loss ε = (1/B) Σ_rows ½‖y − target‖² (the paper's training
     /// objective). Leaves dε/dθ in `ws.gradient()` and returns ε (summed in f64, in row order).
     pub fn forward_backward(&self, input: &[f32], target: &[f32], batch: usize, ws: &mut Workspace) -> f64 {
@@ -258,6 +275,55 @@ impl Mlp {
     }
 }
 
+/// An [`Mlp`]'s layers packed once for [`PackedLayer`]'s kernel: inference only, the same
+/// function as [`Mlp::forward`] up to rounding (the bias is the first term of each sum, and the
+/// AVX2 kernel fuses each multiply-add).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PackedMlp {
+    shape: MlpShape,
+    /// The first layer covers the inputs of each row only; the others are whole.
+    layers: Vec<PackedLayer>,
+    /// Row-major `shared inputs × first hidden width`: the first layer's weights of the inputs
+    /// every row shares.
+    shared_weights: Vec<f32>,
+}
+
+impl PackedMlp {
+    pub fn shape(&self) -> &MlpShape {
+        &self.shape
+    }
+
+    /// Forward pass of `batch` rows of `input` (row-major `batch × input`) into the buffers of
+    /// `ws` (made for this shape); returns the output rows (row-major `batch × output`). The
+    /// shared inputs (see [`Mlp::packed`]) are read from the first row alone.
+    pub fn forward<'w>(&self, input: &[f32], batch: usize, ws: &'w mut Workspace) -> &'w [f32] {
+        assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
+        assert!(ws.widths == self.shape.widths(), "workspace was made for another network shape");
+        assert!(input.len() >= batch * self.shape.input, "input holds {} values, needs {}", input.len(), batch * self.shape.input);
+        if batch == 0 {
+            return &ws.activations[self.layers.len() - 1][..0];
+        }
+        let first = &self.layers[0];
+        let n = first.outputs();
+        // b + Σ_p e_p W_p over the shared inputs e, in input order, once for the whole batch.
+        let fold = &mut ws.fold[..first.padded_bias().len()];
+        fold.copy_from_slice(first.padded_bias());
+        for (&e, w) in input[first.inputs()..self.shape.input].iter().zip(self.shared_weights.chunks_exact(n)) {
+            for (f, &w) in fold.iter_mut().zip(w) {
+                *f += e * w;
+            }
+        }
+        first.forward_with(input, self.shape.input, fold, batch, &mut ws.activations[0][..batch * n], true);
+        let last = self.layers.len() - 1;
+        for (l, layer) in self.layers.iter().enumerate().skip(1) {
+            let (done, rest) = ws.activations.split_at_mut(l);
+            let x = &done[l - 1][..batch * layer.inputs()];
+            layer.forward(x, batch, &mut rest[0][..batch * layer.outputs()], l < last);
+        }
+        &ws.activations[last][..batch * self.shape.output]
+    }
+}
+
 /// Adds the bias to every row and, for hidden layers, applies ReLU, in one pass over the output.
 fn add_bias(y: &mut [f32], bias: &[f32], relu: bool) {
     for row in y.chunks_exact_mut(bias.len()) {
@@ -284,6 +350,8 @@ pub struct Workspace {
     deltas: Vec<Vec<f32>>,
     /// dε/dθ, laid out like the parameters (training only).
     gradient: Vec<f32>,
+    /// The first layer's bias with the shared inputs folded in ([`PackedMlp::forward`]).
+    fold: Vec<f32>,
 }
 
 impl Workspace {
@@ -291,7 +359,8 @@ impl Workspace {
     pub fn for_inference(shape: &MlpShape, max_batch: usize) -> Self {
         let widths = shape.widths();
         let activations = widths[1..].iter().map(|&w| vec![0.0; w * max_batch]).collect();
-        Self { max_batch, widths, activations, deltas: Vec::new(), gradient: Vec::new() }
+        let fold = vec![0.0; widths[1].div_ceil(16) * 16];
+        Self { max_batch, widths, activations, deltas: Vec::new(), gradient: Vec::new(), fold }
     }
 
     /// Buffers for training (forward + backward).
@@ -450,6 +519,30 @@ mod tests {
         // x = 2: h = [2, 0] → 5; x = −2: h = [0, 2.5] → 8.5; x = 0.25: h = [0.25, 0.25] → 2.25.
         assert_eq!(y, &[5.0, 8.5, 2.25]);
         assert!(Mlp::from_parameters(shape, vec![0.0; 3]).is_none());
+    }
+
+    #[test]
+    fn the_packed_network_is_the_network_with_the_shared_inputs_folded_into_the_bias() {
+        let shape = MlpShape::new(47, vec![200, 200], 25);
+        let mlp = Mlp::xavier(shape.clone(), &mut ChaCha8Rng::seed_from_u64(3));
+        let rows = 13;
+        let mut input: Vec<f32> = (0..rows * 47).map(|i| ((i * 7 % 23) as f32 - 11.0) / 6.0).collect();
+        let shared: Vec<f32> = (0..12).map(|i| (i as f32 - 5.0) / 4.0).collect();
+        for row in input.chunks_exact_mut(47) {
+            row[35..].copy_from_slice(&shared);
+        }
+        let mut ws = Workspace::for_inference(&shape, rows);
+        let want = mlp.forward(&input, rows, &mut ws).to_vec();
+        for tail in [0, 12] {
+            let packed = mlp.packed(tail);
+            let got = packed.forward(&input, rows, &mut ws);
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!((g - w).abs() <= 1e-4 * (1.0 + w.abs()), "shared {tail}, [{i}]: {g} vs {w}");
+            }
+            // One row alone gives the same bits as in the batch (rollouts' determinism).
+            let alone = packed.forward(&input[5 * 47..6 * 47], 1, &mut ws).to_vec();
+            assert_eq!(alone, packed.forward(&input, rows, &mut ws)[5 * 25..6 * 25]);
+        }
     }
 
     #[test]

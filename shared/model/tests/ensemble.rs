@@ -459,3 +459,34 @@ fn a_samples_rollout_does_not_depend_on_the_split() {
     }
     assert!(one[..999 * h * s] == run(2, 999)[..], "a batch of 999 changed a rollout");
 }
+
+/// The packed AVX2 layers (the rollouts' default where the CPU prefers them) and `gemm` compute
+/// the same rollouts up to rounding, the disagreement included; switching is free of side effects.
+#[test]
+fn packed_layers_and_gemm_roll_out_the_same_states() {
+    let mut model = mb2c_testkit::random_ensemble(5, &[200, 200], 5, 11);
+    assert_eq!(model.packed_layers(), mb2c_model::kernel::packed_layers_preferred());
+    let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
+    let (k, h) = (250, 6);
+    let state: Vec<f32> = (0..s).map(|i| 20.0 + (i % 5) as f32 * 0.1).collect();
+    let environment: Vec<f32> = (0..h * e).map(|i| ((i * 7 % 11) as f32 - 5.0) / 3.0).collect();
+    let actions: Vec<f32> = (0..k * h * a).map(|i| 18.0 + (i * 13 % 17) as f32 * 0.5).collect();
+    let mut run = |packed: bool| {
+        model.set_packed_layers(packed);
+        assert_eq!(model.packed_layers(), packed);
+        let (mut out, mut d) = (vec![0.0f32; k * h * s], vec![0.0f32; k * h]);
+        model.rollout_with_disagreement_into(&state, &environment, &actions, k, h, &mut out, &mut d).unwrap();
+        (out, d)
+    };
+    let (gemm, gemm_d) = run(false);
+    let (packed, packed_d) = run(true);
+    for (i, (p, g)) in packed.iter().zip(&gemm).enumerate() {
+        assert!((p - g).abs() <= 1e-4 * g.abs().max(1.0), "state value {i}: packed {p} vs gemm {g}");
+    }
+    for (i, (p, g)) in packed_d.iter().zip(&gemm_d).enumerate() {
+        assert!((p - g).abs() <= 1e-3 * g.abs().max(1e-3), "disagreement {i}: packed {p} vs gemm {g}");
+    }
+    assert!(gemm_d.iter().any(|&d| d > 0.0), "random members disagree");
+    // Back to gemm: the same bits as before.
+    assert!(run(false).0 == gemm);
+}
