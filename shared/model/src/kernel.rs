@@ -191,8 +191,18 @@ mod avx2 {
     use super::{HALF, MR, MR_HALF, NR, PackedLayer, panel_start, panel_width};
     use std::arch::x86_64::*;
 
+    /// Calls `block::<R, V>` for the `$rem` rows left after the whole blocks (one arm per count).
+    macro_rules! remainder {
+        ($rem:expr, $v:literal, [$($r:literal),*], $args:tt) => {
+            match $rem {
+                $($r => block::<$r, $v> $args,)*
+                _ => {}
+            }
+        };
+    }
+
     /// Panel by panel (a panel of 200 inputs is 12.8 KB and stays in L1 while every block of
-    /// rows passes it), blocks of [`MR`] rows, then the 1–5 rows left.
+    /// rows passes it), blocks of [`MR`] rows (of [`MR_HALF`] on a half panel), then the rows left.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn layer(
         l: &PackedLayer,
@@ -214,61 +224,34 @@ mod avx2 {
                 let panel = panels.add(panel_start(k, n, j));
                 let bias = bias.as_ptr().add(j * NR);
                 let cols = (n - j * NR).min(NR);
-                if panel_width(n, j) == HALF {
-                    half_panel(k, xp, ldx, panel, bias, yp.add(j * NR), n, rows, cols, relu);
-                    continue;
-                }
+                let at = |i: usize| (xp.add(i * ldx), yp.add(i * n + j * NR));
                 let mut i = 0;
-                while i + MR <= rows {
-                    block::<MR>(k, xp.add(i * ldx), ldx, panel, bias, yp.add(i * n + j * NR), n, cols, relu);
-                    i += MR;
-                }
-                let (xi, yi) = (xp.add(i * ldx), yp.add(i * n + j * NR));
-                match rows - i {
-                    1 => block::<1>(k, xi, ldx, panel, bias, yi, n, cols, relu),
-                    2 => block::<2>(k, xi, ldx, panel, bias, yi, n, cols, relu),
-                    3 => block::<3>(k, xi, ldx, panel, bias, yi, n, cols, relu),
-                    4 => block::<4>(k, xi, ldx, panel, bias, yi, n, cols, relu),
-                    5 => block::<5>(k, xi, ldx, panel, bias, yi, n, cols, relu),
-                    _ => {}
+                if panel_width(n, j) == HALF {
+                    while i + MR_HALF <= rows {
+                        let (xi, yi) = at(i);
+                        block::<MR_HALF, 1>(k, xi, ldx, panel, bias, yi, n, cols, relu);
+                        i += MR_HALF;
+                    }
+                    let (xi, yi) = at(i);
+                    remainder!(rows - i, 1, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], (k, xi, ldx, panel, bias, yi, n, cols, relu));
+                } else {
+                    while i + MR <= rows {
+                        let (xi, yi) = at(i);
+                        block::<MR, 2>(k, xi, ldx, panel, bias, yi, n, cols, relu);
+                        i += MR;
+                    }
+                    let (xi, yi) = at(i);
+                    remainder!(rows - i, 2, [1, 2, 3, 4, 5], (k, xi, ldx, panel, bias, yi, n, cols, relu));
                 }
             }
         }
     }
 
-    /// All rows through a half panel: blocks of [`MR_HALF`] rows, then the rest one by one.
+    /// R rows × one panel of V registers (8 columns each): the accumulators start at the bias and
+    /// take one FMA per input; ReLU and the store (of `cols` ≤ 8 V columns) at the end.
     #[target_feature(enable = "avx2,fma")]
     #[allow(clippy::too_many_arguments)]
-    unsafe fn half_panel(
-        k: usize,
-        x: *const f32,
-        ldx: usize,
-        panel: *const f32,
-        bias: *const f32,
-        y: *mut f32,
-        ldy: usize,
-        rows: usize,
-        cols: usize,
-        relu: bool,
-    ) {
-        // SAFETY: the caller's bounds (see `layer`).
-        unsafe {
-            let mut i = 0;
-            while i + MR_HALF <= rows {
-                half_block::<MR_HALF>(k, x.add(i * ldx), ldx, panel, bias, y.add(i * ldy), ldy, cols, relu);
-                i += MR_HALF;
-            }
-            while i < rows {
-                half_block::<1>(k, x.add(i * ldx), ldx, panel, bias, y.add(i * ldy), ldy, cols, relu);
-                i += 1;
-            }
-        }
-    }
-
-    /// R rows × one half panel (8 columns, one register per row).
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn half_block<const R: usize>(
+    unsafe fn block<const R: usize, const V: usize>(
         k: usize,
         x: *const f32,
         ldx: usize,
@@ -281,74 +264,35 @@ mod avx2 {
     ) {
         // SAFETY: the caller's bounds (see `layer`).
         unsafe {
-            let mut acc = [_mm256_loadu_ps(bias); R];
+            let mut start = [_mm256_setzero_ps(); V];
+            for (v, s) in start.iter_mut().enumerate() {
+                *s = _mm256_loadu_ps(bias.add(8 * v));
+            }
+            let mut acc = [start; R];
             for p in 0..k {
-                let w = _mm256_loadu_ps(panel.add(p * HALF));
+                let mut w = [_mm256_setzero_ps(); V];
+                for (v, w) in w.iter_mut().enumerate() {
+                    *w = _mm256_loadu_ps(panel.add(p * 8 * V + 8 * v));
+                }
                 for (r, acc) in acc.iter_mut().enumerate() {
                     let a = _mm256_broadcast_ss(&*x.add(r * ldx + p));
-                    *acc = _mm256_fmadd_ps(a, w, *acc);
+                    for (acc, &w) in acc.iter_mut().zip(&w) {
+                        *acc = _mm256_fmadd_ps(a, w, *acc);
+                    }
                 }
             }
-            for (r, mut v) in acc.into_iter().enumerate() {
-                if relu {
-                    v = _mm256_max_ps(v, _mm256_setzero_ps());
+            for (r, acc) in acc.iter().enumerate() {
+                // Straight into the row when the panel's columns are all outputs, else through a
+                // buffer that keeps the padding out of the next panel's columns.
+                let mut out = [0.0f32; NR];
+                let whole = cols == 8 * V;
+                let dst = if whole { y.add(r * ldy) } else { out.as_mut_ptr() };
+                for (v, &a) in acc.iter().enumerate() {
+                    let a = if relu { _mm256_max_ps(a, _mm256_setzero_ps()) } else { a };
+                    _mm256_storeu_ps(dst.add(8 * v), a);
                 }
-                let dst = y.add(r * ldy);
-                if cols == HALF {
-                    _mm256_storeu_ps(dst, v);
-                } else {
-                    let mut tmp = [0.0f32; HALF];
-                    _mm256_storeu_ps(tmp.as_mut_ptr(), v);
-                    std::ptr::copy_nonoverlapping(tmp.as_ptr(), dst, cols);
-                }
-            }
-        }
-    }
-
-    /// R rows × one panel: the accumulators start at the bias and take one FMA per input.
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn block<const R: usize>(
-        k: usize,
-        x: *const f32,
-        ldx: usize,
-        panel: *const f32,
-        bias: *const f32,
-        y: *mut f32,
-        ldy: usize,
-        cols: usize,
-        relu: bool,
-    ) {
-        // SAFETY: the caller's bounds (see `layer`).
-        unsafe {
-            let mut lo = [_mm256_loadu_ps(bias); R];
-            let mut hi = [_mm256_loadu_ps(bias.add(8)); R];
-            for p in 0..k {
-                let w_lo = _mm256_loadu_ps(panel.add(p * NR));
-                let w_hi = _mm256_loadu_ps(panel.add(p * NR + 8));
-                for r in 0..R {
-                    let a = _mm256_broadcast_ss(&*x.add(r * ldx + p));
-                    lo[r] = _mm256_fmadd_ps(a, w_lo, lo[r]);
-                    hi[r] = _mm256_fmadd_ps(a, w_hi, hi[r]);
-                }
-            }
-            if relu {
-                let zero = _mm256_setzero_ps();
-                for r in 0..R {
-                    lo[r] = _mm256_max_ps(lo[r], zero);
-                    hi[r] = _mm256_max_ps(hi[r], zero);
-                }
-            }
-            for r in 0..R {
-                let dst = y.add(r * ldy);
-                if cols == NR {
-                    _mm256_storeu_ps(dst, lo[r]);
-                    _mm256_storeu_ps(dst.add(8), hi[r]);
-                } else {
-                    let mut tmp = [0.0f32; NR];
-                    _mm256_storeu_ps(tmp.as_mut_ptr(), lo[r]);
-                    _mm256_storeu_ps(tmp.as_mut_ptr().add(8), hi[r]);
-                    std::ptr::copy_nonoverlapping(tmp.as_ptr(), dst, cols);
+                if !whole {
+                    std::ptr::copy_nonoverlapping(out.as_ptr(), y.add(r * ldy), cols);
                 }
             }
         }
