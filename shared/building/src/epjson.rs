@@ -18,22 +18,26 @@ pub enum BuildingError {
     Field { file: String, object_type: String, object: String, field: String, message: String },
     #[error("{file}: {object_type} \"{object}\": {message}")]
     Object { file: String, object_type: String, object: String, message: String },
-    /// A number outside what the field can physically be (see [`LIMITS`]); `at` is `file:line`.
-    #[error(
-        "{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}"
-    )]
-    Range {
-        at: String,
-        object_type: String,
-        object: String,
-        field: String,
-        value: f64,
-        min: f64,
-        max: f64,
-        unit: &'static str,
-    },
+    /// A number outside what the field can physically be (see [`LIMITS`]). Boxed: it is the
+    /// largest variant, and every `Result` of the crate carries the enum's size.
+    #[error("{0}")]
+    Range(Box<OutOfRange>),
     #[error("{file}: {message}")]
     Model { file: String, message: String },
+}
+
+/// A number outside its field's physical range; `at` is `file:line`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}")]
+pub struct OutOfRange {
+    pub at: String,
+    pub object_type: String,
+    pub object: String,
+    pub field: String,
+    pub value: f64,
+    pub min: f64,
+    pub max: f64,
+    pub unit: &'static str,
 }
 
 /// The physical range of a numeric field, by field-name suffix (epJSON names a quantity the same
@@ -315,7 +319,7 @@ impl<'a> Obj<'a> {
         match limit_of(key) {
             Some((min, max, unit)) if !(min..=max).contains(&x) => {
                 let line = line_of(text, self.object_type, self.name, field);
-                Err(BuildingError::Range {
+                Err(BuildingError::Range(Box::new(OutOfRange {
                     at: match line {
                         Some(line) => format!("{file}:{line}"),
                         None => file.to_string(),
@@ -327,7 +331,7 @@ impl<'a> Obj<'a> {
                     min,
                     max,
                     unit,
-                })
+                })))
             }
             _ => Ok(x),
         }

@@ -17,7 +17,7 @@ fn read(building: &str, sizing: &str) -> Result<Building, BuildingError> {
 }
 
 fn assert_names(err: BuildingError, at: &str, object: &str, field: &str, value: &str) {
-    assert!(matches!(err, BuildingError::Range { .. }), "not a range error: {err}");
+    assert!(matches!(err, BuildingError::Range(_)), "not a range error: {err}");
     let e = err.to_string();
     assert!(e.starts_with(&format!("{at}: ")), "{e}");
     assert!(e.contains(object) && e.contains(&format!("field `{field}`")) && e.contains(value), "{e}");
