@@ -21,7 +21,7 @@ fn run_and_check(scratch: &Scratch, scenario: &Scenario, file: &str) {
     let scenario_path = scratch.write(&format!("{file}.toml"), &scenario.to_toml());
     let recording = scratch.path(&format!("{file}.mcap"));
     let (stdout, _) =
-        mb2c_e2e::run_scenario(Path::new(EXE), &scratch, &scenario_path, &recording, Duration::from_secs(240));
+        mb2c_e2e::run_scenario(Path::new(EXE), scratch, &scenario_path, &recording, Duration::from_secs(240));
     assert!(stdout.contains("recording:"), "no recording line in:\n{stdout}");
 
     let rec = Recording::open(&recording).unwrap();

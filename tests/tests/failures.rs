@@ -29,10 +29,10 @@ fn wait_for_step(obs: &mb2c_bus::Subscriber<Observation>, step: u64, deadline: D
     loop {
         let left = until.saturating_duration_since(Instant::now());
         assert!(!left.is_zero(), "step {step} not reached within {deadline:?}");
-        if let Some(o) = obs.receive_timeout(left).unwrap() {
-            if o.stamp.step >= step {
-                return;
-            }
+        if let Some(o) = obs.receive_timeout(left).unwrap()
+            && o.stamp.step >= step
+        {
+            return;
         }
     }
 }

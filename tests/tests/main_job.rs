@@ -56,7 +56,7 @@ fn run_without_a_model_collects_trains_controls_and_compares() {
     assert!(!verdicts[0].rejected.as_deref().unwrap_or("").contains("too little data"), "{:?}", verdicts[0].rejected);
 
     // 4. The baseline of the same day, and both rows with the comparison.
-    let baseline = Recording::open(&scratch.path("mppi.baseline.mcap")).unwrap();
+    let baseline = Recording::open(scratch.path("mppi.baseline.mcap")).unwrap();
     let rule_actions = mb2c_e2e::read_all::<Action>(&baseline);
     assert_eq!(rule_actions.len(), 2 * 96);
     assert!(rule_actions.iter().all(|a| a.controller == "rule-based"));

@@ -57,8 +57,7 @@ impl Launcher {
             self.log.push(line.clone());
             if let Some(rest) = line.split(&marker).nth(1) {
                 let pid = rest.split_whitespace().next().and_then(|p| p.parse().ok()).unwrap();
-                let domain =
-                    line.split("domain=").nth(1).unwrap().split(|c: char| c == '}' || c == ' ').next().unwrap();
+                let domain = line.split("domain=").nth(1).unwrap().split(['}', ' ']).next().unwrap();
                 return (pid, domain.to_string());
             }
         }

@@ -110,7 +110,7 @@ impl BuildingEnv {
             buffers: self.buffers.clone(),
             setpoints: self.setpoints.clone(),
             action: self.action.clone(),
-            reward: self.reward.clone(),
+            reward: self.reward,
         }
     }
 

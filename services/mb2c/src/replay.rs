@@ -49,10 +49,10 @@ impl std::fmt::Display for ReplayReport {
 }
 
 pub fn replay(request: &ReplayRequest<'_>) -> anyhow::Result<ReplayReport> {
-    if let Some(speed) = request.speed {
-        if !(speed > 0.0 && speed.is_finite()) {
-            bail!("--speed must be a positive number, not {speed}");
-        }
+    if let Some(speed) = request.speed
+        && !(speed > 0.0 && speed.is_finite())
+    {
+        bail!("--speed must be a positive number, not {speed}");
     }
     let recording = Recording::open(request.file).with_context(|| format!("cannot open {}", request.file.display()))?;
     let known = mb2c_recorder::all_topics();

@@ -125,14 +125,14 @@ impl Supervisor {
         std::thread::Builder::new().name(format!("wait-{name}")).spawn(move || {
             // Take the child out only to wait on it; `terminate` signals by pid meanwhile.
             let taken = waiter.lock().expect("child lock").take();
-            if let Some(mut child) = taken {
-                if let Ok(status) = child.wait() {
-                    // Every line the service wrote (its own error above all) is relayed before
-                    // its exit is reported: the readers end with the pipes.
-                    let _ = stderr_reader.join();
-                    let _ = stdout_reader.join();
-                    let _ = tx.send(ChildEvent::Exited { service, status });
-                }
+            if let Some(mut child) = taken
+                && let Ok(status) = child.wait()
+            {
+                // Every line the service wrote (its own error above all) is relayed before
+                // its exit is reported: the readers end with the pipes.
+                let _ = stderr_reader.join();
+                let _ = stdout_reader.join();
+                let _ = tx.send(ChildEvent::Exited { service, status });
             }
         })?;
         self.children.insert(name.to_string(), Running { pid, child });
@@ -163,11 +163,11 @@ impl Supervisor {
 
     /// Sends SIGTERM to one running service.
     pub fn terminate(&self, name: &str) {
-        if let Some(r) = self.children.get(name) {
-            if !self.exited.contains_key(name) {
-                // SAFETY: plain kill(2) on the pid of a child we started and have not reaped.
-                unsafe { libc::kill(r.pid as libc::pid_t, libc::SIGTERM) };
-            }
+        if let Some(r) = self.children.get(name)
+            && !self.exited.contains_key(name)
+        {
+            // SAFETY: plain kill(2) on the pid of a child we started and have not reaped.
+            unsafe { libc::kill(r.pid as libc::pid_t, libc::SIGTERM) };
         }
     }
 
@@ -237,11 +237,11 @@ impl Drop for Supervisor {
         }
         // Make sure no child outlives us even if a waiter thread never ran.
         for r in self.children.values() {
-            if let Ok(mut guard) = r.child.lock() {
-                if let Some(child) = guard.as_mut() {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                }
+            if let Ok(mut guard) = r.child.lock()
+                && let Some(child) = guard.as_mut()
+            {
+                let _ = child.kill();
+                let _ = child.wait();
             }
         }
     }

@@ -128,10 +128,10 @@ fn check_segment(name: &str, port: &'static str, floats: usize) -> Result<()> {
             qos::BATCH_MAX_PAYLOAD_BYTES
         )));
     }
-    if let Some(free) = shm_free_bytes() {
-        if segment_bytes > free {
-            return Err(too_large(format!("{SHM_DIR} has {free} bytes free")));
-        }
+    if let Some(free) = shm_free_bytes()
+        && segment_bytes > free
+    {
+        return Err(too_large(format!("{SHM_DIR} has {free} bytes free")));
     }
     Ok(())
 }
@@ -148,7 +148,7 @@ fn shm_free_bytes() -> Option<u64> {
     }
     // SAFETY: statvfs returned 0, so it filled `stat`.
     let stat = unsafe { stat.assume_init() };
-    Some(u64::from(stat.f_bavail).saturating_mul(u64::from(stat.f_frsize)))
+    Some(stat.f_bavail.saturating_mul(stat.f_frsize))
 }
 
 fn io(name: &str, operation: &'static str, e: impl std::fmt::Debug) -> BusError {

@@ -110,7 +110,7 @@ impl Mutator {
             7 => self.splice(seeds, data),
             8 => self.flip_bit(data),
             // Text formats: the token and line mutations are the ones that reach the checks.
-            9 | 10 | 11 => self.edge_number(data),
+            9..=11 => self.edge_number(data),
             12 => self.line_edit(data),
             _ => self.line_from_other(seeds, data),
         }

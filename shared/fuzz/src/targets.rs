@@ -176,10 +176,8 @@ fn run_recording(input: &[u8]) {
         let _ = recording.run_metadata();
         let _ = recording.summary();
         if let Ok(messages) = recording.raw_messages(&[]) {
-            for m in messages.take(1000) {
-                if let Ok(m) = m {
-                    let _ = mb2c_recording::decode_json(&m);
-                }
+            for m in messages.take(1000).flatten() {
+                let _ = mb2c_recording::decode_json(&m);
             }
         }
         if let Ok(m) = recording.messages::<Observation>() {
@@ -324,13 +322,12 @@ fn run_message(input: &[u8]) {
         1 => {
             if let Ok(obs) = mb2c_codec::decode::<Observation>(payload) {
                 let zones = obs.zones.len();
-                if (1..1000).contains(&zones) {
-                    if let Ok(mut kpis) =
+                if (1..1000).contains(&zones)
+                    && let Ok(mut kpis) =
                         mb2c_control::KpiAccumulator::new(zones, 900, mb2c_control::Reward::PAPER, 0.7)
-                    {
-                        let _ = kpis.push(&obs);
-                        let _ = kpis.finish();
-                    }
+                {
+                    let _ = kpis.push(&obs);
+                    let _ = kpis.finish();
                 }
             }
         }

@@ -58,7 +58,7 @@ impl FeatureLayout {
             return Err(format!("the state has {} values, the policy's layout {sd}", state.len()));
         }
         let rows = forecast_env.len() / ed;
-        if rows == 0 || forecast_env.len() % ed != 0 {
+        if rows == 0 || !forecast_env.len().is_multiple_of(ed) {
             return Err(format!("the forecast has {} values, not a positive multiple of {ed}", forecast_env.len()));
         }
         if out.len() != self.observation_dim() {

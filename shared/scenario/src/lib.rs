@@ -702,13 +702,14 @@ impl Scenario {
         if self.controller.horizon == 0 {
             return Err(invalid("controller.horizon", "must be at least 1".into()));
         }
-        if !(self.controller.mppi.sigma_c > 0.0) {
+        // `> 0` and finite, written so that NaN fails too.
+        if !(self.controller.mppi.sigma_c.is_finite() && self.controller.mppi.sigma_c > 0.0) {
             return Err(invalid("controller.mppi.sigma_c", "must be positive".into()));
         }
         if !(0.0..1.0).contains(&self.controller.mppi.noise_correlation) {
             return Err(invalid("controller.mppi.noise_correlation", "must be within [0, 1)".into()));
         }
-        if !(self.controller.mppi.lambda > 0.0) {
+        if !(self.controller.mppi.lambda.is_finite() && self.controller.mppi.lambda > 0.0) {
             return Err(invalid("controller.mppi.lambda", "must be positive".into()));
         }
         let target = self.controller.mppi.target_ess;
@@ -833,7 +834,7 @@ impl Scenario {
             }
         }
         let step = BaselineSection::STEP_MIN;
-        if b.optimal_start_min % step != 0 {
+        if !b.optimal_start_min.is_multiple_of(step) {
             return Err((
                 "baseline.optimal_start_min",
                 format!("{} must be a multiple of the {step}-minute step", b.optimal_start_min),

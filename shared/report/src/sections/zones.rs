@@ -88,7 +88,9 @@ fn occupied_pmv(ctx: &Context, run: &Run, zone: usize) -> Vec<Vec<(f64, f64)>> {
                     segments.push(Vec::new());
                     open = true;
                 }
-                segments.last_mut().map(|s| s.push((ctx.x(o.stamp.sim_time_s), z.pmv)));
+                if let Some(s) = segments.last_mut() {
+                    s.push((ctx.x(o.stamp.sim_time_s), z.pmv))
+                }
             }
             _ => open = false,
         }
