@@ -147,7 +147,7 @@ impl PolicyFile {
         let finite = p.actor.iter().chain(&p.log_std).all(|v| v.is_finite())
             && p.observation_mean.iter().all(|v| v.is_finite())
             && p.observation_var.iter().all(|v| v.is_finite() && *v >= 0.0);
-        if !finite || !(p.clip_observation > 0.0) {
+        if !finite || p.clip_observation.is_nan() || p.clip_observation <= 0.0 {
             return bad("a parameter or normalisation statistic is not finite (or a variance negative)".into());
         }
         let count = p.shape.parameter_count();

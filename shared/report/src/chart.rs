@@ -292,7 +292,7 @@ impl ValueFormatter<f64> for TimeAxis {
 /// Keeps, per x bucket of `width`, the first, lowest, highest and last point (in order): the
 /// line looks the same at the plot's resolution with at most four points per pixel column.
 pub fn thin(points: &[(f64, f64)], width: f64) -> Vec<(f64, f64)> {
-    if points.len() <= 4 || !(width > 0.0) {
+    if points.len() <= 4 || width.is_nan() || width <= 0.0 {
         return points.to_vec();
     }
     let mut out =

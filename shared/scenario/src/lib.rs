@@ -702,14 +702,14 @@ impl Scenario {
         if self.controller.horizon == 0 {
             return Err(invalid("controller.horizon", "must be at least 1".into()));
         }
-        // `> 0` and finite, written so that NaN fails too.
-        if !(self.controller.mppi.sigma_c.is_finite() && self.controller.mppi.sigma_c > 0.0) {
+        // NaN fails too.
+        if self.controller.mppi.sigma_c.is_nan() || self.controller.mppi.sigma_c <= 0.0 {
             return Err(invalid("controller.mppi.sigma_c", "must be positive".into()));
         }
         if !(0.0..1.0).contains(&self.controller.mppi.noise_correlation) {
             return Err(invalid("controller.mppi.noise_correlation", "must be within [0, 1)".into()));
         }
-        if !(self.controller.mppi.lambda.is_finite() && self.controller.mppi.lambda > 0.0) {
+        if self.controller.mppi.lambda.is_nan() || self.controller.mppi.lambda <= 0.0 {
             return Err(invalid("controller.mppi.lambda", "must be positive".into()));
         }
         let target = self.controller.mppi.target_ess;
