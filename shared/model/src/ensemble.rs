@@ -135,18 +135,19 @@ impl Ensemble {
             return Err("normalisation statistics have the wrong length, a non-finite value or a std ≤ 0".into());
         }
         let m = members.len();
-        let packed = if packed_layers_preferred() { members.iter().map(|m| m.packed(names.environment_dim())).collect() } else { Vec::new() };
-        Ok(Self {
+        let mut ensemble = Self {
             names,
             shape,
             normalisation,
             members,
-            packed,
+            packed: Vec::new(),
             mode,
             weights: vec![1.0 / m as f32; m],
             info,
             engine: RolloutEngine::default(),
-        })
+        };
+        ensemble.set_packed_layers(packed_layers_preferred());
+        Ok(ensemble)
     }
 
     pub fn names(&self) -> &VariableNames {

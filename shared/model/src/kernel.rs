@@ -1,11 +1,12 @@
 //! The rollouts' dense layers on AVX2 + FMA: each layer's weights packed once per model into
-//! 16-column panels, multiplied by a 6 × 16 register-blocked kernel that broadcasts the
-//! activations straight from their rows and fuses the bias and the ReLU into its store.
+//! 16-column panels (the last one 8 wide when no more are left), multiplied by a 6 × 16
+//! register-blocked kernel (12 × 8 on a half panel) that broadcasts the activations straight from
+//! their rows and fuses the bias and the ReLU into its store.
 //!
 //! Why not `gemm` here: its AVX2 path packs both operands on every call; the rollouts multiply
 //! batches of 100–250 rows by weights that do not change between decisions, so packing the
-//! weights once leaves the FMA units as the limit (`benches/packed.rs` measures both against
-//! `fma-peak`). On CPUs with AVX-512 the rollouts keep `gemm`'s AVX-512 kernels (measured on
+//! weights once leaves the FMA units as the limit (`benches/packed.rs` measures both against an
+//! FMA loop timed in the same round). On CPUs with AVX-512 the rollouts keep `gemm`'s AVX-512 kernels (measured on
 //! Sapphire Rapids in the shared notes; this kernel has only been measured on AVX2 machines),
 //! and without AVX2 they keep `gemm` as well: [`packed_layers_preferred`] decides, at run time.
 //!
@@ -58,7 +59,7 @@ impl PackedLayer {
                 row[..cols].copy_from_slice(&weights[p * outputs + j * NR..p * outputs + j * NR + cols]);
             }
         }
-        let mut padded = vec![0.0f32; panels * NR];
+        let mut padded = vec![0.0f32; padded_width(outputs)];
         padded[..outputs].copy_from_slice(bias);
         Self { inputs, outputs, storage, offset, bias: padded }
     }
@@ -131,6 +132,12 @@ impl PackedLayer {
         assert!(y.len() >= rows * self.outputs, "packed layer: output holds {} values, needs {}", y.len(), rows * self.outputs);
         assert_eq!(bias.len(), self.bias.len(), "packed layer: the bias is padded to {} values", self.bias.len());
     }
+}
+
+/// The length of a layer's bias padded to whole panels ([`PackedLayer::padded_bias`]): what a
+/// buffer for a folded bias holds.
+pub fn padded_width(outputs: usize) -> usize {
+    outputs.div_ceil(NR) * NR
 }
 
 /// Zeros for `len` values starting on a 64-byte boundary: (storage, offset of the start).

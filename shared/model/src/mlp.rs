@@ -4,7 +4,7 @@
 //! All buffers live in a [`Workspace`] sized once for a maximum batch; the passes allocate nothing
 //! (the matrix product itself keeps its packing buffer as `gemm` does, see `linalg`).
 
-use crate::kernel::PackedLayer;
+use crate::kernel::{PackedLayer, padded_width};
 use crate::linalg::{MatRef, matmul};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -289,10 +289,6 @@ pub struct PackedMlp {
 }
 
 impl PackedMlp {
-    pub fn shape(&self) -> &MlpShape {
-        &self.shape
-    }
-
     /// Forward pass of `batch` rows of `input` (row-major `batch × input`) into the buffers of
     /// `ws` (made for this shape); returns the output rows (row-major `batch × output`). The
     /// shared inputs (see [`Mlp::packed`]) are read from the first row alone.
@@ -359,7 +355,7 @@ impl Workspace {
     pub fn for_inference(shape: &MlpShape, max_batch: usize) -> Self {
         let widths = shape.widths();
         let activations = widths[1..].iter().map(|&w| vec![0.0; w * max_batch]).collect();
-        let fold = vec![0.0; widths[1].div_ceil(16) * 16];
+        let fold = vec![0.0; padded_width(widths[1])];
         Self { max_batch, widths, activations, deltas: Vec::new(), gradient: Vec::new(), fold }
     }
 
