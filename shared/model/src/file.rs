@@ -30,31 +30,37 @@ const HEADER_LEN: usize = 28;
 pub const MAX_HIDDEN_LAYERS: usize = 64;
 pub const MAX_WIDTH: usize = 1 << 16;
 
-/// Why a model file could not be read or written.
+/// Why a model file could not be read or written. Each message carries its cause's text, so
+/// the cause is not also given as `source()`: a report of the chain (`anyhow`'s `{:#}`) would
+/// repeat it.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelFileError {
     #[error("not a readable mb2c model file: {0}")]
-    Frame(#[from] FrameError),
+    Frame(FrameError),
     #[error("model file payload does not decode: {0}")]
-    Decode(#[source] mb2c_codec::CodecError),
+    Decode(mb2c_codec::CodecError),
     #[error("cannot encode the model: {0}")]
-    Encode(#[source] mb2c_codec::CodecError),
+    Encode(mb2c_codec::CodecError),
     #[error("model file is inconsistent: {0}")]
     Inconsistent(String),
     #[error("the model does not fit this building: {0}")]
-    Layout(#[from] LayoutMismatch),
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{path}: {source}")]
-    InFile {
-        path: PathBuf,
-        #[source]
-        source: Box<ModelFileError>,
-    },
+    Layout(LayoutMismatch),
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
+    #[error("{path}: {error}")]
+    InFile { path: PathBuf, error: Box<ModelFileError> },
+}
+
+impl From<FrameError> for ModelFileError {
+    fn from(e: FrameError) -> Self {
+        Self::Frame(e)
+    }
+}
+
+impl From<LayoutMismatch> for ModelFileError {
+    fn from(e: LayoutMismatch) -> Self {
+        Self::Layout(e)
+    }
 }
 
 /// Everything in a model file after the header.
@@ -183,12 +189,13 @@ impl Ensemble {
     /// Writes the model file to `path`.
     pub fn save(&self, path: &Path) -> Result<(), ModelFileError> {
         let bytes = self.to_bytes()?;
-        std::fs::write(path, bytes).map_err(|source| ModelFileError::Io { path: path.to_path_buf(), source })
+        std::fs::write(path, bytes).map_err(|source| ModelFileError::Io { path: path.to_path_buf(), error: source })
     }
 
     /// Reads a model file from `path`; errors name the file.
     pub fn load(path: &Path) -> Result<Self, ModelFileError> {
-        let bytes = std::fs::read(path).map_err(|source| ModelFileError::Io { path: path.to_path_buf(), source })?;
-        Self::from_bytes(&bytes).map_err(|e| ModelFileError::InFile { path: path.to_path_buf(), source: Box::new(e) })
+        let bytes =
+            std::fs::read(path).map_err(|source| ModelFileError::Io { path: path.to_path_buf(), error: source })?;
+        Self::from_bytes(&bytes).map_err(|e| ModelFileError::InFile { path: path.to_path_buf(), error: Box::new(e) })
     }
 }

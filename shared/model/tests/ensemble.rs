@@ -397,6 +397,15 @@ fn rollout_loss_and_bootstrap_are_deterministic_and_kept_in_the_file() {
     old[8..12].copy_from_slice(&2u32.to_le_bytes());
     let err = mb2c_model::Ensemble::from_bytes(&old).unwrap_err();
     assert!(err.to_string().contains("format version 2 is not supported (this build reads version 3)"), "{err}");
+    // From a file the message names it once and says the cause once: it is not also the error's
+    // `source()`, which a report of the chain would print again.
+    let path = std::env::temp_dir().join(format!("mb2c-old-format-{}.enn", std::process::id()));
+    std::fs::write(&path, &old).unwrap();
+    let err = mb2c_model::Ensemble::load(&path).unwrap_err();
+    std::fs::remove_file(&path).unwrap();
+    let text = err.to_string();
+    assert!(text.starts_with(&path.display().to_string()) && text.matches("format version 2").count() == 1, "{text}");
+    assert!(std::error::Error::source(&err).is_none(), "{err:?}");
     let bad = TrainConfig { rollout_steps: 0, ..config };
     assert!(train(&data, &bad, &|_| {}).unwrap_err().to_string().contains("rollout_steps"));
 }

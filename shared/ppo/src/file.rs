@@ -17,27 +17,25 @@ pub const FORMAT_VERSION: u32 = 1;
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyFileError {
     #[error("not a readable mb2c policy file: {0}")]
-    Frame(#[from] FrameError),
+    Frame(FrameError),
     #[error("policy file payload does not decode: {0}")]
-    Decode(#[source] mb2c_codec::CodecError),
+    Decode(mb2c_codec::CodecError),
     #[error("cannot encode the policy: {0}")]
-    Encode(#[source] mb2c_codec::CodecError),
+    Encode(mb2c_codec::CodecError),
     #[error("policy file is inconsistent: {0}")]
     Inconsistent(String),
     #[error("the policy does not fit this building: {0}")]
     Layout(String),
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{path}: {source}")]
-    InFile {
-        path: PathBuf,
-        #[source]
-        source: Box<PolicyFileError>,
-    },
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
+    #[error("{path}: {error}")]
+    InFile { path: PathBuf, error: Box<PolicyFileError> },
+}
+
+impl From<FrameError> for PolicyFileError {
+    fn from(e: FrameError) -> Self {
+        Self::Frame(e)
+    }
 }
 
 /// How the policy was trained.
@@ -175,14 +173,15 @@ impl PolicyFile {
 
     pub fn save(&self, path: &Path) -> Result<(), PolicyFileError> {
         let bytes = self.to_bytes()?;
-        std::fs::write(path, bytes).map_err(|source| PolicyFileError::Io { path: path.to_path_buf(), source })
+        std::fs::write(path, bytes).map_err(|source| PolicyFileError::Io { path: path.to_path_buf(), error: source })
     }
 
     /// Reads the policy file at `path` for a building of `expected`'s layout; errors name the file.
     pub fn load_for(path: &Path, expected: &PolicyLayout) -> Result<Self, PolicyFileError> {
-        let bytes = std::fs::read(path).map_err(|source| PolicyFileError::Io { path: path.to_path_buf(), source })?;
+        let bytes =
+            std::fs::read(path).map_err(|source| PolicyFileError::Io { path: path.to_path_buf(), error: source })?;
         Self::from_bytes_for(&bytes, expected)
-            .map_err(|e| PolicyFileError::InFile { path: path.to_path_buf(), source: Box::new(e) })
+            .map_err(|e| PolicyFileError::InFile { path: path.to_path_buf(), error: Box::new(e) })
     }
 
     /// A controller's buffers for this policy.
