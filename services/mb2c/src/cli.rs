@@ -222,6 +222,13 @@ struct ShadowArgs {
     /// Steps of the open-loop prediction.
     #[arg(long, default_value_t = 20)]
     horizon: usize,
+    /// Shadow the candidate with the predictor's bias correction (`model.bias_half_life_days`),
+    /// residuals counting half after this many days; the model in use keeps the run's setting.
+    #[arg(long)]
+    bias_half_life_days: Option<f64>,
+    /// With `--bias-half-life-days`: the correction's `model.bias_prior_samples`.
+    #[arg(long, default_value_t = 4.0)]
+    bias_prior_samples: f64,
     /// The JSON file to write (default: `<recording stem>.shadow.json` beside the recording).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -675,9 +682,7 @@ fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
     use crate::shadow_report::ShadowSection;
     use anyhow::Context;
     let recorded = Recorded::read(&args.recording)?;
-    let load = |path: &std::path::Path| {
-        mb2c_model::Ensemble::load(path).with_context(|| format!("cannot load the model {}", path.display()))
-    };
+    let load = |path: &std::path::Path| mb2c_model::Ensemble::load(path).context("cannot load a model file");
     let mut models = Vec::new();
     let in_use = args
         .in_use
@@ -691,6 +696,7 @@ fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
             model,
             version: mb2c_msgs::FILE_MODEL_VERSION,
             follow_updates: true,
+            bias: None,
         });
     }
     models.push(ShadowModel {
@@ -699,6 +705,10 @@ fn shadow(args: ShadowArgs) -> anyhow::Result<i32> {
         model: load(&args.model)?,
         version: mb2c_msgs::FILE_MODEL_VERSION,
         follow_updates: false,
+        bias: args.bias_half_life_days.map(|half_life_days| mb2c_predictor::bias::BiasConfig {
+            half_life_days,
+            prior_samples: args.bias_prior_samples,
+        }),
     });
     let steps = match args.day {
         Some(day) => recorded.day_steps(day)?,

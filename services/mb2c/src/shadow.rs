@@ -37,6 +37,7 @@ use mb2c_msgs::{
 };
 use mb2c_planner::controllers::ControlCore;
 use mb2c_planner::{RolloutDims, RolloutError, RolloutIo, RolloutModel, RolloutRequest, RolloutStats};
+use mb2c_predictor::bias::BiasConfig;
 use mb2c_predictor::{PredictorCore, PredictorSettings};
 use mb2c_recording::Recording;
 use mb2c_scenario::{ControllerKind, Scenario};
@@ -142,6 +143,8 @@ pub struct ShadowModel {
     /// Swap in the recording's `model` updates at their steps (the model in use), or keep this
     /// one throughout (a candidate).
     pub follow_updates: bool,
+    /// The predictor's bias correction for this model's rollouts instead of the run's setting.
+    pub bias: Option<BiasConfig>,
 }
 
 /// What to evaluate.
@@ -338,7 +341,10 @@ fn run_track(
     model: &ShadowModel,
     options: &ShadowOptions,
 ) -> anyhow::Result<(Track, PredictionCheck)> {
-    let settings = PredictorSettings::from_scenario(&recorded.scenario);
+    let mut settings = PredictorSettings::from_scenario(&recorded.scenario);
+    if let Some(bias) = model.bias {
+        settings.bias = Some((bias, options.horizon));
+    }
     let samples = recorded.scenario.controller.samples;
     let core = PredictorCore::new(&recorded.building, settings, model.model.clone(), model.version, samples)?;
     let core = Rc::new(RefCell::new(core));
@@ -637,25 +643,10 @@ pub fn format_table(report: &ShadowReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mb2c_model::{EnsembleMode, Mlp, MlpShape, Normalisation, TrainingInfo, VariableNames};
     use mb2c_msgs::{EnvironmentStep, Stamp, ZoneState};
 
-    /// A one-zone model that predicts s' = s + `delta` whatever the input: every network parameter
-    /// 0 (so the normalised output is 0) and the output's mean set to `delta`.
     fn constant_delta_model(delta: [f32; 5]) -> Ensemble {
-        let names = VariableNames::for_zones(&["SPACE1-1".to_string()]);
-        let (s, a, e) = (names.state_dim(), names.action_dim(), names.environment_dim());
-        let shape = MlpShape::new(s + a + e, vec![4], s);
-        let mut member = Mlp::xavier(shape.clone(), &mut rand::SeedableRng::seed_from_u64(1));
-        member.parameters_mut().iter_mut().for_each(|p| *p = 0.0);
-        let normalisation = Normalisation {
-            input_mean: vec![0.0; s + a + e],
-            input_std: vec![1.0; s + a + e],
-            delta_mean: delta.to_vec(),
-            delta_std: vec![1.0; s],
-        };
-        let info = TrainingInfo::untrained();
-        Ensemble::new(names, shape, normalisation, vec![member], EnsembleMode::SingleNetwork, info).unwrap()
+        mb2c_testkit::constant_delta_model(1, delta)
     }
 
     fn stamp(step: u64) -> Stamp {
@@ -708,7 +699,14 @@ mod tests {
     }
 
     fn model(label: &str, model: Ensemble, follow_updates: bool) -> ShadowModel {
-        ShadowModel { label: label.into(), origin: format!("{label}.enn"), model, version: 1, follow_updates }
+        ShadowModel {
+            label: label.into(),
+            origin: format!("{label}.enn"),
+            model,
+            version: 1,
+            follow_updates,
+            bias: None,
+        }
     }
 
     fn close(a: f64, b: f64) -> bool {
@@ -748,6 +746,25 @@ mod tests {
         assert_eq!(report.recorded_actions.len(), 4);
         assert!(report.prediction_check.is_none(), "no track follows the model topic");
         assert!(format_table(&report).contains("candidate"));
+    }
+
+    #[test]
+    fn a_candidate_can_be_shadowed_with_the_bias_correction() {
+        let recorded = tiny_recording();
+        let delta = constant_delta_model([0.5, 0.0, 0.0, 0.0, 0.0]);
+        let bias = BiasConfig { half_life_days: 1e6, prior_samples: 0.0 };
+        let corrected = ShadowModel { bias: Some(bias), ..model("corrected", delta.clone(), false) };
+        let options = ShadowOptions { steps: 0..4, horizon: 1, controller: None };
+        let report = shadow(&recorded, &[model("plain", delta, false), corrected], &options).unwrap();
+        let errors = |track: &Track| track.steps.iter().map(|s| s.horizon.unwrap().temperature_c).collect::<Vec<_>>();
+        // Predicted T_t + 0.5 against T_{t+1} = 20.5, 21.5, 21.0, 21.0.
+        let plain = errors(&report.tracks[0]);
+        // The residuals of steps 2 and 3 (+0.5, then −1.0, both occupied) correct the occupied
+        // steps after them: +0.5 at step 2, their mean −0.25 at step 3; nothing seen before.
+        let corrected = errors(&report.tracks[1]);
+        for (got, want) in plain.iter().zip([0.0, 0.5, 1.0, 0.5]).chain(corrected.iter().zip([0.0, 0.5, 1.5, 0.25])) {
+            assert!(close(*got, want), "{plain:?} {corrected:?}");
+        }
     }
 
     #[test]
@@ -796,7 +813,7 @@ mod tests {
         let candidate = model("candidate", constant_delta_model([0.0; 5]), false);
         // The rule-based policy decides from the forecast's occupancy, as the recorded actions did.
         let options = ShadowOptions { steps: 0..4, horizon: 2, controller: Some(ControllerKind::RuleBased) };
-        let report = shadow(&recorded, &[candidate.clone()], &options).unwrap();
+        let report = shadow(&recorded, std::slice::from_ref(&candidate), &options).unwrap();
         let actions = report.tracks[0].actions.unwrap();
         assert_eq!((actions.steps, actions.same_steps), (4, 4), "{actions:?}");
         assert_eq!(actions.mean_abs_heating_k, 0.0);

@@ -20,8 +20,11 @@
 //! step t+1, equal to `Forecast::steps[0]` of step t). The members are deterministic, so this is
 //! exactly the prediction published at step t whenever the planner's action was applied.
 
+pub mod bias;
 pub mod order;
 pub mod shell;
+
+use bias::{BiasConfig, HorizonBias};
 
 use mb2c_model::{
     Ensemble, EnsembleMode, EnsembleWeighter, LayoutMismatch, ModelFileError, VariableNames, WeightingConfig,
@@ -42,6 +45,9 @@ pub struct PredictorSettings {
     /// Shares per pool thread of a large rollout (`Ensemble::set_rollout_parts_per_thread`);
     /// `None` keeps the model library's default. The results do not depend on it.
     pub rollout_parts_per_thread: Option<usize>,
+    /// The online correction of the rollouts' systematic error ([`bias`]) over this many steps
+    /// ahead; `None`: the model's rollouts as they are.
+    pub bias: Option<(BiasConfig, usize)>,
 }
 
 impl PredictorSettings {
@@ -58,6 +64,13 @@ impl PredictorSettings {
                 discount: scenario.model.weight_discount,
             },
             rollout_parts_per_thread: None,
+            bias: (scenario.model.bias_half_life_days > 0.0).then(|| {
+                let config = BiasConfig {
+                    half_life_days: scenario.model.bias_half_life_days,
+                    prior_samples: scenario.model.bias_prior_samples,
+                };
+                (config, scenario.controller.horizon)
+            }),
         }
     }
 
@@ -70,7 +83,12 @@ impl PredictorSettings {
 
 impl Default for PredictorSettings {
     fn default() -> Self {
-        Self { mode: EnsembleMode::Weighted, weighting: WeightingConfig::default(), rollout_parts_per_thread: None }
+        Self {
+            mode: EnsembleMode::Weighted,
+            weighting: WeightingConfig::default(),
+            rollout_parts_per_thread: None,
+            bias: None,
+        }
     }
 }
 
@@ -154,6 +172,9 @@ pub struct PredictorCore {
     /// Largest rollout (samples) the buffers are prepared for.
     max_samples: usize,
     observed: Option<Observed>,
+    /// The last observation's simulated time (the bias correction's clock).
+    observed_time_s: u64,
+    bias: Option<HorizonBias>,
     // Scratch of the per-step computations, sized once per model.
     next_state: Vec<f32>,
     action: Vec<f32>,
@@ -188,6 +209,13 @@ impl PredictorCore {
         settings.split(&mut model);
         model.prepare_rollouts(max_samples.max(1));
         let weighter = weighter_for(&model, &settings);
+        let bias = match settings.bias {
+            Some((config, horizon)) => {
+                let bias = HorizonBias::new(config, horizon, layout.zones, info.step_seconds, layout.action_dim());
+                Some(bias.map_err(|message| PredictorError::Message { message, field: "model.bias_half_life_days" })?)
+            }
+            None => None,
+        };
         let mut core = Self {
             layout,
             info: info.clone(),
@@ -198,6 +226,8 @@ impl PredictorCore {
             staged: None,
             max_samples: max_samples.max(1),
             observed: None,
+            observed_time_s: 0,
+            bias,
             next_state: vec![0.0; layout.state_dim()],
             action: vec![0.0; layout.action_dim()],
             environment: vec![0.0; layout.environment_dim()],
@@ -306,6 +336,18 @@ impl PredictorCore {
         if scored {
             self.apply_weights();
         }
+        if let Some(bias) = &mut self.bias {
+            bias.observe(
+                &mut self.model,
+                step,
+                obs.stamp.sim_time_s,
+                &self.next_state,
+                &self.action,
+                &self.environment,
+            )
+            .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "bias" })?;
+        }
+        self.observed_time_s = obs.stamp.sim_time_s;
         match &mut self.observed {
             Some(o) => {
                 o.step = step;
@@ -445,6 +487,10 @@ impl PredictorCore {
         };
         rolled_out
             .map_err(|e| ServeError::new(rollout_status::FAILED, format!("request {}: {e}", header.request_id)))?;
+        let start_s = self.time_of(header.step);
+        if let Some(bias) = &mut self.bias {
+            bias.correct(start_s, env, out);
+        }
         // A broken model (or weights) must not reach the planner as numbers: say so here.
         if let Some(at) = out.iter().position(|v| !v.is_finite()) {
             let s = layout.state_dim;
@@ -458,6 +504,13 @@ impl PredictorCore {
             ));
         }
         Ok(())
+    }
+
+    /// The simulated time at which step `step` starts, from the last observation's.
+    fn time_of(&self, step: u64) -> u64 {
+        let last = self.observed.as_ref().map_or(0, |o| o.step);
+        let dt = u64::from(self.info.step_seconds);
+        (self.observed_time_s + step.saturating_sub(last) * dt).saturating_sub(last.saturating_sub(step) * dt)
     }
 
     fn apply_weights(&mut self) {

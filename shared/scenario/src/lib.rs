@@ -394,6 +394,13 @@ pub struct ModelSection {
     pub rollout_steps: usize,
     /// Each member trains on its own bootstrap resample of the training rows.
     pub bootstrap: bool,
+    /// The predictor's online correction of the rollouts' systematic error, per lead, hour of
+    /// day and occupancy (`mb2c_predictor::bias`): residuals count half after this many days;
+    /// 0 turns it off.
+    pub bias_half_life_days: f64,
+    /// Pseudo-samples of "no error" in every bin of that correction (shrinkage while a bin has
+    /// few residuals).
+    pub bias_prior_samples: f64,
 }
 
 impl Default for ModelSection {
@@ -417,6 +424,8 @@ impl Default for ModelSection {
             // (Chicago, the main job's 60-day collection; services/trainer/README.md).
             rollout_steps: 2,
             bootstrap: false,
+            bias_half_life_days: 0.0,
+            bias_prior_samples: 4.0,
         }
     }
 }
@@ -768,6 +777,12 @@ impl Scenario {
         }
         if !(self.model.validation_fraction > 0.0 && self.model.validation_fraction < 1.0) {
             return Err(invalid("model.validation_fraction", "must be within (0, 1)".into()));
+        }
+        if !(self.model.bias_half_life_days.is_finite() && self.model.bias_half_life_days >= 0.0) {
+            return Err(invalid("model.bias_half_life_days", "must be a number ≥ 0 (0: no correction)".into()));
+        }
+        if !(self.model.bias_prior_samples.is_finite() && self.model.bias_prior_samples >= 0.0) {
+            return Err(invalid("model.bias_prior_samples", "must be a number ≥ 0".into()));
         }
         if !(0.0..=1.0).contains(&self.model.weight_discount) {
             return Err(invalid("model.weight_discount", "must be within [0, 1]".into()));

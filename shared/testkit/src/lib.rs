@@ -107,6 +107,26 @@ pub fn random_ensemble(zones: usize, hidden: &[usize], count: usize, seed: u64) 
         .expect("consistent shapes")
 }
 
+/// A single network for `zones` zones (named by [`zone_names`]) that predicts s' = s + `delta`
+/// (per state variable, the same in every zone) whatever the input: every network parameter 0, so
+/// the normalised output is 0, and the Δ mean set to `delta`.
+pub fn constant_delta_model(zones: usize, delta: [f32; 5]) -> mb2c_model::Ensemble {
+    let names = mb2c_model::VariableNames::for_zones(&zone_names(zones));
+    let (s, a, e) = (names.state_dim(), names.action_dim(), names.environment_dim());
+    let shape = mb2c_model::MlpShape::new(s + a + e, vec![4], s);
+    let parameters = vec![0.0; shape.parameter_count()];
+    let member = mb2c_model::Mlp::from_parameters(shape.clone(), parameters).expect("the parameter count of the shape");
+    let normalisation = mb2c_model::Normalisation {
+        input_mean: vec![0.0; s + a + e],
+        input_std: vec![1.0; s + a + e],
+        delta_mean: delta.iter().copied().cycle().take(s).collect(),
+        delta_std: vec![1.0; s],
+    };
+    let info = mb2c_model::TrainingInfo::untrained();
+    mb2c_model::Ensemble::new(names, shape, normalisation, vec![member], mb2c_model::EnsembleMode::SingleNetwork, info)
+        .expect("consistent shapes")
+}
+
 /// The heating setpoint above which the members of [`disagreeing_pair`] disagree (°C).
 pub const DISAGREEMENT_THRESHOLD_C: f32 = 20.0;
 

@@ -265,6 +265,9 @@ fn data_key(base: &Scenario) -> anyhow::Result<String> {
     };
     c.reward = defaults.reward;
     c.recording = defaults.recording;
+    // The predictor's bias correction acts on served rollouts, not on what is collected or trained.
+    c.model.bias_half_life_days = defaults.model.bias_half_life_days;
+    c.model.bias_prior_samples = defaults.model.bias_prior_samples;
     Ok(scenario_hash(&c))
 }
 
@@ -503,5 +506,18 @@ mod tests {
         assert_eq!((s.reward.objective, s.reward.band), (Objective::Band, 0.3));
         assert_eq!(Knob::Penalty(0.0).label(), "p = 0");
         assert_eq!(Knob::Rho(8.0).value(), 8.0);
+    }
+
+    #[test]
+    fn the_data_key_ignores_what_does_not_change_the_data_or_its_training() {
+        let base = Scenario::default();
+        let mut other = base.clone();
+        other.controller.samples = 400;
+        other.controller.disagreement_penalty = 0.0;
+        other.reward.rho_occupied = 8.0;
+        other.model.bias_half_life_days = 4.0;
+        assert_eq!(data_key(&base).unwrap(), data_key(&other).unwrap());
+        other.model.min_steps = 10;
+        assert_ne!(data_key(&base).unwrap(), data_key(&other).unwrap(), "the training settings count");
     }
 }
