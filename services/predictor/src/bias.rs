@@ -118,10 +118,6 @@ impl HorizonBias {
         })
     }
 
-    pub fn horizon(&self) -> usize {
-        self.horizon
-    }
-
     fn bin(&self, lead: usize, hour: usize, occupied: bool) -> usize {
         ((lead * HOURS + hour) * 2 + usize::from(occupied)) * self.state_dim
     }
@@ -181,12 +177,10 @@ impl HorizonBias {
             // The step that produced the state started one step before it was observed.
             let hour = self.hour(target.sim_time_s.saturating_sub(self.step_seconds));
             for zone in 0..self.zones {
-                let bin = self.bin(lead, hour, self.occupied(&target.environment, zone)) + zone * per;
-                let vars = zone * per..(zone + 1) * per;
-                let predicted = &self.predicted[lead * s + zone * per..lead * s + (zone + 1) * per];
-                for ((j, truth), guess) in vars.clone().zip(&target.state[vars]).zip(predicted) {
-                    self.sums[bin + j - zone * per] += truth - guess;
-                    self.counts[bin + j - zone * per] += 1.0;
+                let bin = self.bin(lead, hour, self.occupied(&target.environment, zone));
+                for j in zone * per..(zone + 1) * per {
+                    self.sums[bin + j] += target.state[j] - self.predicted[lead * s + j];
+                    self.counts[bin + j] += 1.0;
                 }
             }
         }
@@ -210,10 +204,10 @@ impl HorizonBias {
             let hour = self.hour(sim_time_s + k as u64 * self.step_seconds);
             let lead = k.min(self.horizon - 1);
             for zone in 0..self.zones {
-                let bin = self.bin(lead, hour, self.occupied(&environment[k * e..(k + 1) * e], zone)) + zone * per;
-                for j in 0..per {
+                let bin = self.bin(lead, hour, self.occupied(&environment[k * e..(k + 1) * e], zone));
+                for j in zone * per..(zone + 1) * per {
                     let c = self.sums[bin + j] / (self.counts[bin + j] + self.config.prior_samples as f32);
-                    self.correction[k * s + zone * per + j] = if c.is_finite() { c } else { 0.0 };
+                    self.correction[k * s + j] = if c.is_finite() { c } else { 0.0 };
                 }
             }
         }
