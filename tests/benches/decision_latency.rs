@@ -100,7 +100,10 @@ fn serve(domain: &str, model_path: &str, steady_weights: bool, layers: Option<&s
         Some("packed") => model.set_packed_layers(true),
         _ => {}
     }
-    eprintln!("predictor on {domain}: dense layers through {}", if model.packed_layers() { "the packed kernel" } else { "gemm" });
+    eprintln!(
+        "predictor on {domain}: dense layers through {}",
+        if model.packed_layers() { "the packed kernel" } else { "gemm" }
+    );
     let bus = Bus::new(domain, "predictor")?;
     // Room for the members' disagreement, which a penalised planner asks for (as the predictor
     // service makes room when the scenario's penalty is above 0).

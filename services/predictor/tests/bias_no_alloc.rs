@@ -46,5 +46,8 @@ fn observing_and_correcting_do_not_allocate() {
     let before = mb2c_testkit::allocations();
     bias.correct(3600, &env, &mut out);
     assert_eq!(mb2c_testkit::allocations() - before, 0, "correcting a rollout allocated");
-    assert!(out.iter().all(|v| v.is_finite()) && out.iter().any(|&v| v != 0.0), "the replays gave residuals to correct");
+    assert!(
+        out.iter().all(|v| v.is_finite()) && out.iter().any(|&v| v != 0.0),
+        "the replays gave residuals to correct"
+    );
 }

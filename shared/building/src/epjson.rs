@@ -28,7 +28,9 @@ pub enum BuildingError {
 
 /// A number outside its field's physical range; `at` is `file:line`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}")]
+#[error(
+    "{at}: {object_type} \"{object}\", field `{field}`: {value} is outside the physical range {min} to {max}{unit}"
+)]
 pub struct OutOfRange {
     pub at: String,
     pub object_type: String,

@@ -150,6 +150,10 @@ fn per_layer(batch: usize) {
             rates.push((2 * k * n * batch * REPEAT) as f64 / t / 1e9);
         }
         let peak = fma_peak();
-        println!("batch {batch:4} layer {k:3}→{n:3}: {:.1} GFLOP/s, {:.3} of the FMA peak", median(&mut rates), median(&mut rates) / peak);
+        println!(
+            "batch {batch:4} layer {k:3}→{n:3}: {:.1} GFLOP/s, {:.3} of the FMA peak",
+            median(&mut rates),
+            median(&mut rates) / peak
+        );
     }
 }

@@ -126,10 +126,19 @@ impl PackedLayer {
 
     fn check(&self, x: &[f32], row_stride: usize, bias: &[f32], rows: usize, y: &[f32]) {
         // Internal invariant (shapes come from this crate): the kernel reads raw pointers.
-        assert!(row_stride >= self.inputs, "packed layer: rows {row_stride} apart hold fewer than {} inputs", self.inputs);
+        assert!(
+            row_stride >= self.inputs,
+            "packed layer: rows {row_stride} apart hold fewer than {} inputs",
+            self.inputs
+        );
         let needs = if rows == 0 { 0 } else { (rows - 1) * row_stride + self.inputs };
         assert!(x.len() >= needs, "packed layer: input holds {} values, needs {needs}", x.len());
-        assert!(y.len() >= rows * self.outputs, "packed layer: output holds {} values, needs {}", y.len(), rows * self.outputs);
+        assert!(
+            y.len() >= rows * self.outputs,
+            "packed layer: output holds {} values, needs {}",
+            y.len(),
+            rows * self.outputs
+        );
         assert_eq!(bias.len(), self.bias.len(), "packed layer: the bias is padded to {} values", self.bias.len());
     }
 }
@@ -171,7 +180,11 @@ fn panel_width(outputs: usize, j: usize) -> usize {
 
 /// Where panel j starts (every panel before it is whole: only the last can be half).
 fn panel_start(inputs: usize, outputs: usize, j: usize) -> usize {
-    if j == outputs.div_ceil(NR) { (0..j).map(|i| panel_width(outputs, i)).sum::<usize>() * inputs } else { j * inputs * NR }
+    if j == outputs.div_ceil(NR) {
+        (0..j).map(|i| panel_width(outputs, i)).sum::<usize>() * inputs
+    } else {
+        j * inputs * NR
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -240,7 +253,12 @@ mod avx2 {
                         i += MR_HALF;
                     }
                     let (xi, yi) = at(i);
-                    remainder!(rows - i, 1, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11], (k, xi, ldx, panel, bias, yi, n, cols, relu));
+                    remainder!(
+                        rows - i,
+                        1,
+                        [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11],
+                        (k, xi, ldx, panel, bias, yi, n, cols, relu)
+                    );
                 } else {
                     while i + MR <= rows {
                         let (xi, yi) = at(i);
@@ -348,7 +366,11 @@ mod tests {
                         layer.forward_portable(&x, rows, &mut portable, relu);
                         let tol = 1e-5 * (k as f64 + 1.0) * 2.0;
                         for (i, &v) in want.iter().enumerate() {
-                            assert!((fast[i] as f64 - v).abs() <= tol, "{rows}×{k}×{n} relu {relu} [{i}]: {} vs {v}", fast[i]);
+                            assert!(
+                                (fast[i] as f64 - v).abs() <= tol,
+                                "{rows}×{k}×{n} relu {relu} [{i}]: {} vs {v}",
+                                fast[i]
+                            );
                             assert!((portable[i] as f64 - v).abs() <= tol, "portable {rows}×{k}×{n} [{i}]");
                         }
                         assert_eq!(&fast[rows * n..], &[7.0; 3], "{rows}×{k}×{n}: wrote past the output");

@@ -152,11 +152,16 @@ impl Mlp {
     /// rollout step's environment): [`PackedMlp::forward`] folds their product into the first
     /// layer's bias once per batch instead of multiplying them row by row.
     pub fn packed(&self, shared_inputs: usize) -> PackedMlp {
-        assert!(shared_inputs < self.shape.input, "{shared_inputs} shared inputs leave none of {} per row", self.shape.input);
+        assert!(
+            shared_inputs < self.shape.input,
+            "{shared_inputs} shared inputs leave none of {} per row",
+            self.shape.input
+        );
         let first = self.spans[0];
         let own = first.inputs - shared_inputs;
         let weights = first.weights(&self.params);
-        let mut layers = vec![PackedLayer::pack(&weights[..own * first.outputs], first.biases(&self.params), own, first.outputs)];
+        let mut layers =
+            vec![PackedLayer::pack(&weights[..own * first.outputs], first.biases(&self.params), own, first.outputs)];
         layers.extend(self.spans[1..].iter().map(|span| {
             PackedLayer::pack(span.weights(&self.params), span.biases(&self.params), span.inputs, span.outputs)
         }));
@@ -295,7 +300,12 @@ impl PackedMlp {
     pub fn forward<'w>(&self, input: &[f32], batch: usize, ws: &'w mut Workspace) -> &'w [f32] {
         assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
         assert!(ws.widths == self.shape.widths(), "workspace was made for another network shape");
-        assert!(input.len() >= batch * self.shape.input, "input holds {} values, needs {}", input.len(), batch * self.shape.input);
+        assert!(
+            input.len() >= batch * self.shape.input,
+            "input holds {} values, needs {}",
+            input.len(),
+            batch * self.shape.input
+        );
         if batch == 0 {
             return &ws.activations[self.layers.len() - 1][..0];
         }
