@@ -434,9 +434,12 @@ pub fn summary_table(rows: &[Row]) -> String {
     out
 }
 
-/// One report per site and month: (`<site>-m<MM>`, its recordings with MB-ENN-MPPI's first,
-/// their labels, the rule-based run's index).
-pub fn report_groups(rows: &[Row]) -> Vec<(String, Vec<PathBuf>, Vec<String>, Option<usize>)> {
+/// One report of a site and month: `<site>-m<MM>`, its recordings with MB-ENN-MPPI's first,
+/// their labels, the rule-based run's index.
+pub type ReportGroup = (String, Vec<PathBuf>, Vec<String>, Option<usize>);
+
+/// One report per site and month.
+pub fn report_groups(rows: &[Row]) -> Vec<ReportGroup> {
     let mut groups: Vec<(&str, u32)> = rows.iter().map(|r| (r.site.as_str(), r.month)).collect();
     groups.dedup();
     groups

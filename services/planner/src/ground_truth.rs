@@ -188,18 +188,25 @@ impl GroundTruthRollouts {
     }
 }
 
+/// What every block of one rollout shares: the start, the vectors' layout and the horizon.
+#[derive(Clone, Copy)]
+struct Block<'a> {
+    snapshot: &'a Snapshot,
+    layout: Layout,
+    dims: RolloutDims,
+    horizon: usize,
+}
+
 impl Worker {
     /// Rolls out a block of samples (`first` is the first one's index, for errors).
     fn roll(
         &mut self,
-        snapshot: &Snapshot,
+        block: Block<'_>,
         first: usize,
-        layout: Layout,
-        dims: RolloutDims,
-        horizon: usize,
         actions: &[f32],
         predicted: &mut [f32],
     ) -> Result<(), RolloutError> {
+        let Block { snapshot, layout, dims, horizon } = block;
         let samples = actions.chunks_exact(horizon * dims.action).zip(predicted.chunks_exact_mut(horizon * dims.state));
         for (i, (sequence, trajectory)) in samples.enumerate() {
             self.sim.restore(snapshot).map_err(|e| RolloutError::Model(e.to_string()))?;
@@ -253,14 +260,14 @@ impl RolloutModel for GroundTruthRollouts {
         self.ensure_workers(rayon::current_num_threads());
         let (actions, predicted) = self.buffers.prepare(request, dims, io);
         let per_worker = samples.div_ceil(self.workers.len().min(samples));
-        let (snapshot, layout) = (&self.snapshot, self.layout);
+        let block = Block { snapshot: &self.snapshot, layout: self.layout, dims, horizon };
         self.workers
             .par_iter_mut()
             .zip(actions.par_chunks(per_worker * horizon * dims.action))
             .zip(predicted.par_chunks_mut(per_worker * horizon * dims.state))
             .enumerate()
             .try_for_each(|(w, ((worker, actions), predicted))| {
-                worker.roll(snapshot, w * per_worker, layout, dims, horizon, actions, predicted)
+                worker.roll(block, w * per_worker, actions, predicted)
             })?;
         io.read_predictions(predicted);
         Ok(RolloutStats::default())

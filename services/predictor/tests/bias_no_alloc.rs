@@ -21,7 +21,7 @@ fn observing_and_correcting_do_not_allocate() {
     let config = BiasConfig { half_life_days: 4.0, prior_samples: 4.0 };
     let mut bias = HorizonBias::new(config, horizon, zones, 900, a).unwrap();
     let (state, action, environment) = (vec![21.0f32; s], vec![22.0f32; a], vec![1.0f32; e]);
-    let mut observe = |bias: &mut HorizonBias, model: &mut mb2c_model::Ensemble, step: u64| {
+    let observe = |bias: &mut HorizonBias, model: &mut mb2c_model::Ensemble, step: u64| {
         bias.observe(model, step, step * 900, &state, &action, &environment).unwrap()
     };
     for step in 0..=horizon as u64 + 2 {

@@ -266,13 +266,13 @@ impl Ppo {
         self.steps += (n * t_max) as u64;
         let last_values = self.policy.value(&s.current, n, &mut s.infer_critic);
         let r = &mut self.rollout;
-        for i in 0..n {
+        for (i, &last_value) in last_values.iter().enumerate().take(n) {
             let span = i * t_max..(i + 1) * t_max;
             crate::gae::gae(
                 &r.rewards[span.clone()],
                 &r.values[span.clone()],
                 &r.dones[span.clone()],
-                last_values[i] as f64,
+                last_value as f64,
                 self.config.gamma,
                 self.config.gae_lambda,
                 &mut r.advantages[span.clone()],

@@ -173,9 +173,12 @@ fn month_base(request: &FrontierRequest, site: &str, month: u32) -> anyhow::Resu
     Ok(Scenario::from_toml(&base.to_toml(), "the frontier's base scenario")?)
 }
 
+/// A case the sweep leaves out: its label and why.
+pub type Skipped = (String, String);
+
 /// Every case of the sweep, cheapest family first (rule-based), then by knob so that each knob
 /// value completes for every month before the next starts.
-pub fn cases(request: &FrontierRequest) -> anyhow::Result<(Vec<Case>, Vec<(String, String)>)> {
+pub fn cases(request: &FrontierRequest) -> anyhow::Result<(Vec<Case>, Vec<Skipped>)> {
     let bounds = mb2c_msgs::SetpointBounds::default();
     let mut cases = Vec::new();
     let mut skipped = Vec::new();

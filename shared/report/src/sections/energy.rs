@@ -7,6 +7,8 @@ use mb2c_msgs::EpisodeKpis;
 
 pub struct Energy;
 
+/// A plotted quantity: its id, its title and how to read it from an episode's KPIs.
+type Quantity = (&'static str, &'static str, fn(&EpisodeKpis) -> f64);
 impl Section for Energy {
     fn id(&self) -> &'static str {
         "energy"
@@ -15,7 +17,7 @@ impl Section for Energy {
         "Energy per day"
     }
     fn render(&self, ctx: &Context) -> Result<Option<String>, ReportError> {
-        let quantities: [(&str, &str, fn(&EpisodeKpis) -> f64); 3] = [
+        let quantities: [Quantity; 3] = [
             ("heating", "Heating delivered to the zones", |k| k.building.heating_kwh),
             ("cooling", "Cooling delivered to the zones", |k| k.building.cooling_kwh),
             ("electricity", "HVAC electricity (fans, compressor, reheat)", |k| k.hvac_electricity_kwh),
