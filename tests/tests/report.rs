@@ -33,8 +33,17 @@ fn run_writes_a_self_contained_report_with_every_plot() {
     let mut ids: Vec<String> =
         (0..5).flat_map(|z| [format!("zone-{z}-temperature"), format!("zone-{z}-pmv")]).collect();
     ids.extend(
-        ["energy-heating", "energy-cooling", "energy-electricity", "weather-temperature", "weather-sun"]
-            .map(String::from),
+        [
+            "energy-heating",
+            "energy-cooling",
+            "energy-electricity",
+            "hours-comfort",
+            "hours-energy",
+            "hours-violations",
+            "weather-temperature",
+            "weather-sun",
+        ]
+        .map(String::from),
     );
     ids.extend(["planner-latency-0", "fallback"].map(String::from));
     assert_eq!(html.matches("<figure class=\"plot\"").count(), ids.len(), "one figure each, no more");

@@ -161,6 +161,8 @@ fn the_report_renders_in_headless_chromium_without_errors() {
         "zone-0-temperature",
         "zone-4-pmv",
         "energy-electricity",
+        "hours-comfort",
+        "hours-violations",
         "weather-sun",
         "ensemble-weights",
         "planner-latency-0",

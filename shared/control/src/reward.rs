@@ -187,9 +187,18 @@ impl Reward {
 
     /// One zone's term: −(ρ · s · Norm(max(0, |PMV| − b)) + Norm(heating + cooling)).
     pub fn zone(&self, zone: &ZoneState, occupied: bool) -> f64 {
+        let (comfort, energy) = self.zone_costs(zone, occupied);
+        -(comfort + energy)
+    }
+
+    /// The two costs of one zone's term, (ρ · s · Norm(max(0, |PMV| − b)), Norm(heating + cooling)):
+    /// what [`Reward::zone`] charges for comfort and for energy.
+    pub fn zone_costs(&self, zone: &ZoneState, occupied: bool) -> (f64, f64) {
         let rho = self.weights.rho(occupied) * self.comfort.steepness;
-        -(rho * self.normaliser.pmv(self.comfort.charged(zone.pmv.abs()))
-            + self.normaliser.energy(zone.heating_kwh + zone.cooling_kwh))
+        (
+            rho * self.normaliser.pmv(self.comfort.charged(zone.pmv.abs())),
+            self.normaliser.energy(zone.heating_kwh + zone.cooling_kwh),
+        )
     }
 
     /// The reward of one step over all zones (zones and occupancy paired in order; summed in zone order).

@@ -129,6 +129,8 @@ pub struct Plot {
     pub marks: Vec<Mark>,
     /// A line of text under the plot (statistics, what is not shown).
     pub note: Option<String>,
+    /// x is a time of day (0 … 1 day): the axis shows hours, no dates.
+    pub time_of_day: bool,
 }
 
 impl Plot {
@@ -149,7 +151,13 @@ impl Plot {
             height: 240,
             marks: Vec::new(),
             note: None,
+            time_of_day: false,
         }
+    }
+
+    /// A plot over the hours of one day (x from 0 to 1 day, labelled every three hours).
+    pub fn over_the_day(id: impl Into<String>, title: impl Into<String>, y_desc: impl Into<String>) -> Self {
+        Self { time_of_day: true, ..Self::new(id, title, 2001, (0.0, 1.0), y_desc) }
     }
 
     pub fn mark(mut self, mark: Mark) -> Self {
@@ -203,7 +211,8 @@ impl Plot {
         root.fill(&WHITE)?;
         let (x0, x1) = (self.x.0, self.x.1.max(self.x.0 + 1e-6));
         let (y0, y1) = self.y_range();
-        let (keys, step) = time_keys(x0, x1);
+        let (keys, step) =
+            if self.time_of_day { ((0..=8).map(|k| f64::from(k) / 8.0).collect(), 0.125) } else { time_keys(x0, x1) };
         let mut chart = ChartBuilder::on(&root)
             .margin_top(6)
             .margin_right(RIGHT_MARGIN_PX)
@@ -213,7 +222,7 @@ impl Plot {
         let year = self.year;
         chart
             .configure_mesh()
-            .x_label_formatter(&|x| date_label(year, *x, step))
+            .x_label_formatter(&|x| if self.time_of_day { clock_label(*x) } else { date_label(year, *x, step) })
             .y_label_formatter(&|y| number_label(*y, y1 - y0))
             .y_labels(6)
             .y_desc(self.y_desc.as_str())
@@ -406,6 +415,12 @@ pub fn date_label(year: i32, x: f64, step: f64) -> String {
     let (_, month, dom) = civil_date(year, day);
     let date = format!("{} {dom}", MONTHS[month as usize - 1]);
     if step < 1.0 { format!("{date} {:02}:{:02}", minute / 60, minute % 60) } else { date }
+}
+
+/// `HH:MM` of a time of day given in days.
+fn clock_label(x: f64) -> String {
+    let minutes = (x * 1440.0).round() as i64;
+    format!("{:02}:{:02}", minutes / 60, minutes % 60)
 }
 
 fn number_label(y: f64, span: f64) -> String {

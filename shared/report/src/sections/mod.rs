@@ -4,6 +4,7 @@
 
 mod energy;
 mod ensemble;
+mod hours;
 mod kpis;
 mod planner;
 mod weather;
@@ -11,6 +12,7 @@ mod zones;
 
 pub use energy::Energy;
 pub use ensemble::Ensemble;
+pub use hours::{HourlyProfile, Hours};
 pub use kpis::Kpis;
 pub use planner::{Fallback, Planner};
 pub use weather::Weather;
@@ -33,6 +35,7 @@ pub fn default_sections() -> Vec<Box<dyn Section>> {
         Box::new(Kpis),
         Box::new(Zones),
         Box::new(Energy),
+        Box::new(Hours),
         Box::new(Weather),
         Box::new(Ensemble),
         Box::new(Planner),
