@@ -156,6 +156,8 @@ fn expected_names(info: &BuildingInfo) -> VariableNames {
 #[derive(Debug, Clone)]
 struct Observed {
     step: u64,
+    /// Its simulated time (the bias correction's clock).
+    sim_time_s: u64,
     state: Vec<f32>,
 }
 
@@ -172,8 +174,6 @@ pub struct PredictorCore {
     /// Largest rollout (samples) the buffers are prepared for.
     max_samples: usize,
     observed: Option<Observed>,
-    /// The last observation's simulated time (the bias correction's clock).
-    observed_time_s: u64,
     bias: Option<HorizonBias>,
     // Scratch of the per-step computations, sized once per model.
     next_state: Vec<f32>,
@@ -226,7 +226,6 @@ impl PredictorCore {
             staged: None,
             max_samples: max_samples.max(1),
             observed: None,
-            observed_time_s: 0,
             bias,
             next_state: vec![0.0; layout.state_dim()],
             action: vec![0.0; layout.action_dim()],
@@ -347,13 +346,13 @@ impl PredictorCore {
             )
             .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "bias" })?;
         }
-        self.observed_time_s = obs.stamp.sim_time_s;
+        let sim_time_s = obs.stamp.sim_time_s;
         match &mut self.observed {
             Some(o) => {
-                o.step = step;
+                (o.step, o.sim_time_s) = (step, sim_time_s);
                 o.state.copy_from_slice(&self.next_state);
             }
-            None => self.observed = Some(Observed { step, state: self.next_state.clone() }),
+            None => self.observed = Some(Observed { step, sim_time_s, state: self.next_state.clone() }),
         }
         Ok(EnsembleWeights {
             stamp: obs.stamp.clone(),
@@ -508,9 +507,9 @@ impl PredictorCore {
 
     /// The simulated time at which step `step` starts, from the last observation's.
     fn time_of(&self, step: u64) -> u64 {
-        let last = self.observed.as_ref().map_or(0, |o| o.step);
+        let (last, time) = self.observed.as_ref().map_or((0, 0), |o| (o.step, o.sim_time_s));
         let dt = u64::from(self.info.step_seconds);
-        (self.observed_time_s + step.saturating_sub(last) * dt).saturating_sub(last.saturating_sub(step) * dt)
+        (time + step.saturating_sub(last) * dt).saturating_sub(last.saturating_sub(step) * dt)
     }
 
     fn apply_weights(&mut self) {

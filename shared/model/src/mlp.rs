@@ -269,15 +269,16 @@ impl Mlp {
     }
 
     fn check(&self, input: &[f32], batch: usize, ws: &Workspace) {
-        assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
-        assert!(ws.widths == self.shape.widths(), "workspace was made for another network shape");
-        assert!(
-            input.len() >= batch * self.shape.input,
-            "input holds {} values, needs {}",
-            input.len(),
-            batch * self.shape.input
-        );
+        check_forward(&self.shape, input, batch, ws);
     }
+}
+
+/// The preconditions of a forward pass of `batch` rows of `input` through a network of `shape`
+/// in `ws` (the same for the packed network).
+fn check_forward(shape: &MlpShape, input: &[f32], batch: usize, ws: &Workspace) {
+    assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
+    assert!(ws.widths == shape.widths(), "workspace was made for another network shape");
+    assert!(input.len() >= batch * shape.input, "input holds {} values, needs {}", input.len(), batch * shape.input);
 }
 
 /// An [`Mlp`]'s layers packed once for [`PackedLayer`]'s kernel: inference only, the same
@@ -298,14 +299,7 @@ impl PackedMlp {
     /// `ws` (made for this shape); returns the output rows (row-major `batch × output`). The
     /// shared inputs (see [`Mlp::packed`]) are read from the first row alone.
     pub fn forward<'w>(&self, input: &[f32], batch: usize, ws: &'w mut Workspace) -> &'w [f32] {
-        assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
-        assert!(ws.widths == self.shape.widths(), "workspace was made for another network shape");
-        assert!(
-            input.len() >= batch * self.shape.input,
-            "input holds {} values, needs {}",
-            input.len(),
-            batch * self.shape.input
-        );
+        check_forward(&self.shape, input, batch, ws);
         if batch == 0 {
             return &ws.activations[self.layers.len() - 1][..0];
         }
