@@ -215,7 +215,7 @@ pub fn dataset(building: &mb2c_msgs::BuildingInfo, observations: &[mb2c_msgs::Ob
         layout.write_state(&now.zones, &mut state);
         layout.write_state(&then.zones, &mut next);
         layout.write_action(&then.applied, &mut action);
-        layout.write_environment(&then.environment, &mut env);
+        layout.write_environment(&then.environment, now.stamp.sim_time_s, &mut env);
         data.push(
             now.stamp.step,
             now.stamp.sim_time_s,

@@ -328,66 +328,73 @@ fn train_models(base: &Scenario, quiet: bool) -> anyhow::Result<TrainedModels> {
 /// Whether [`train_models_in`] would reuse the data and models in `dir`.
 pub fn trained_models_exist(base: &Scenario, dir: &Path) -> bool {
     let data = dir.join("collect.mcap");
-    let model = |members| {
-        let model = mb2c_scenario::ModelSection { members, dir: dir.to_path_buf(), ..base.model.clone() };
-        crate::job::model_path(&Scenario { model, ..base.clone() }, std::slice::from_ref(&data))
-    };
-    data.exists() && model(base.model.members).exists() && model(1).exists()
+    data.exists() && model_paths(base, dir, std::slice::from_ref(&data)).iter().all(|(_, m)| has_current_layout(m))
 }
 
-/// [`train_models`] with fixed file names in `dir` (`collect.mcap`, `collect.M<m>.enn`), reused
-/// when all three exist: a sweep that is re-run does not collect and train again. Files are
-/// written under temporary names and renamed when complete, so an interrupted run leaves none
-/// that looks finished.
+/// The M = model.members and M = 1 model files of `from` in `dir`.
+fn model_paths(base: &Scenario, dir: &Path, from: &[PathBuf]) -> Vec<(usize, PathBuf)> {
+    [base.model.members, 1]
+        .into_iter()
+        .map(|members| {
+            let model = mb2c_scenario::ModelSection { members, dir: dir.to_path_buf(), ..base.model.clone() };
+            (members, crate::job::model_path(&Scenario { model, ..base.clone() }, from))
+        })
+        .collect()
+}
+
+/// Whether the model file at `path` exists and has this build's inputs: a cache of models an
+/// older mb2c trained (before the time of day, say) is trained again on its data.
+fn has_current_layout(path: &Path) -> bool {
+    let Ok(model) = mb2c_model::Ensemble::load(path) else { return false };
+    let names = model.names();
+    let zones: Vec<String> = names
+        .state
+        .iter()
+        .step_by(mb2c_msgs::ZONE_STATE_VARIABLES.len())
+        .filter_map(|n| n.rsplit_once('/').map(|(zone, _)| zone.to_string()))
+        .collect();
+    mb2c_model::VariableNames::for_zones(&zones) == *names
+}
+
+/// [`train_models`] with fixed file names in `dir` (`collect.mcap`, `collect.M<m>.enn`): the
+/// data is reused when it exists, each model when it exists with this build's inputs, so a sweep
+/// that is re-run does not collect and train again. Files are written under temporary names and
+/// renamed when complete, so an interrupted run leaves none that looks finished.
 pub fn train_models_in(base: &Scenario, dir: Option<&Path>, quiet: bool) -> anyhow::Result<TrainedModels> {
     let collection = crate::job::collection_scenario(base)?;
-    let mut model_section = base.model.clone();
+    let model_dir = dir.map_or_else(|| base.model.dir.clone(), Path::to_path_buf);
     let recording = dir.map(|d| d.join("collect.mcap"));
-    if let Some(d) = dir {
-        model_section.dir = d.to_path_buf();
-    }
-    let paths_for = |from: &[PathBuf]| -> Vec<(usize, PathBuf)> {
-        [base.model.members, 1]
-            .into_iter()
-            .map(|members| {
-                let model = mb2c_scenario::ModelSection { members, ..model_section.clone() };
-                (members, crate::job::model_path(&Scenario { model, ..base.clone() }, from))
-            })
-            .collect()
-    };
-    if let Some(rec) = &recording
-        && dir.is_some_and(|d| trained_models_exist(base, d))
-    {
-        let models = paths_for(std::slice::from_ref(rec));
-        return Ok(TrainedModels {
-            ensemble: models[0].1.clone(),
-            single: models[1].1.clone(),
-            training_data: vec![rec.clone()],
-            policy: None,
-        });
-    }
-    let partial = recording.as_ref().map(|r| r.with_extension("partial.mcap"));
-    let outcome = launch::run(&RunRequest { scenario: collection, recording: partial.clone(), quiet })
-        .context("collecting the training data")?;
-    if let Some(why) = &outcome.aborted {
-        anyhow::bail!("collecting the training data was cut short: {why}");
-    }
-    let data = match (&partial, &recording) {
-        (Some(p), Some(r)) => {
-            std::fs::rename(p, r).with_context(|| format!("cannot rename {} to {}", p.display(), r.display()))?;
-            r.clone()
+    let data = match &recording {
+        Some(r) if r.exists() => r.clone(),
+        _ => {
+            let partial = recording.as_ref().map(|r| r.with_extension("partial.mcap"));
+            let outcome = launch::run(&RunRequest { scenario: collection, recording: partial.clone(), quiet })
+                .context("collecting the training data")?;
+            if let Some(why) = &outcome.aborted {
+                anyhow::bail!("collecting the training data was cut short: {why}");
+            }
+            match (&partial, &recording) {
+                (Some(p), Some(r)) => {
+                    std::fs::rename(p, r)
+                        .with_context(|| format!("cannot rename {} to {}", p.display(), r.display()))?;
+                    r.clone()
+                }
+                _ => outcome.recording,
+            }
         }
-        _ => outcome.recording,
     };
     let from = vec![data];
     let mut paths = Vec::new();
-    for (members, out) in paths_for(&from) {
-        let model = mb2c_scenario::ModelSection { members, ..model_section.clone() };
-        let mut config = OfflineConfig::from_model_section(&model, base.seed);
-        config.validation_days = crate::job::held_out_days(base.model.collect_days);
-        let tmp = out.with_extension("partial.enn");
-        crate::train::train_model(&from, &config, &tmp, quiet)?;
-        std::fs::rename(&tmp, &out).with_context(|| format!("cannot rename {} to {}", tmp.display(), out.display()))?;
+    for (members, out) in model_paths(base, &model_dir, &from) {
+        if dir.is_none() || !has_current_layout(&out) {
+            let model = mb2c_scenario::ModelSection { members, dir: model_dir.clone(), ..base.model.clone() };
+            let mut config = OfflineConfig::from_model_section(&model, base.seed);
+            config.validation_days = crate::job::held_out_days(base.model.collect_days);
+            let tmp = out.with_extension("partial.enn");
+            crate::train::train_model(&from, &config, &tmp, quiet)?;
+            std::fs::rename(&tmp, &out)
+                .with_context(|| format!("cannot rename {} to {}", tmp.display(), out.display()))?;
+        }
         paths.push(out);
     }
     Ok(TrainedModels { ensemble: paths[0].clone(), single: paths[1].clone(), training_data: from, policy: None })
@@ -479,6 +486,25 @@ pub fn zone_tables(rows: &[Row]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cached_model_without_the_time_of_day_is_not_reused() {
+        let dir = std::env::temp_dir().join(format!("mb2c-cache-layout-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let current = mb2c_testkit::random_ensemble(3, &[8], 2, 1);
+        current.save(&dir.join("current.enn")).unwrap();
+        assert!(has_current_layout(&dir.join("current.enn")));
+        let mut names = current.names().clone();
+        names.environment.retain(|n| !mb2c_msgs::CLOCK_VARIABLES.contains(&n.as_str()));
+        let (shape, norm, members) = mb2c_testkit::random_members(&names, &[8], 2, 1);
+        let info = current.info().clone();
+        let old = mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info)
+            .unwrap();
+        old.save(&dir.join("old.enn")).unwrap();
+        assert!(!has_current_layout(&dir.join("old.enn")), "trained again, not loaded into a failing run");
+        assert!(!has_current_layout(&dir.join("absent.enn")));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn one_report_per_site_and_month_with_mb2c_first_and_rule_based_as_baseline() {

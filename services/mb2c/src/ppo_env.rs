@@ -123,7 +123,7 @@ impl BuildingEnv {
         if !self.sim.is_done() {
             self.sim.forecast_into(steps, &mut self.forecast);
         }
-        self.buffers.fill(self.layout, self.sim.observation(), &self.forecast, steps)?;
+        self.buffers.fill(self.layout, self.sim.info().step_seconds, self.sim.observation(), &self.forecast, steps)?;
         self.features.write_observation(&self.buffers.state, &self.buffers.forecast_env, out)?;
         Ok(())
     }

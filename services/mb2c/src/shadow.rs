@@ -488,8 +488,8 @@ impl HorizonBuffers {
         let (state, rest) = self.request.split_at_mut(s);
         let (environment, actions) = rest.split_at_mut(h * e);
         l.write_state(&later[0].zones, state);
-        for (k, next) in later[1..].iter().enumerate() {
-            l.write_environment(&next.environment, &mut environment[k * e..(k + 1) * e]);
+        for (k, (now, next)) in later.iter().zip(&later[1..]).enumerate() {
+            l.write_environment(&next.environment, now.stamp.sim_time_s, &mut environment[k * e..(k + 1) * e]);
             l.write_action(&next.applied, &mut actions[k * a..(k + 1) * a]);
         }
         let header = rollout_header(l, 1, h, step);

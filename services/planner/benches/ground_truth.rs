@@ -45,7 +45,7 @@ fn benches(c: &mut Criterion) {
     let layout = Layout::new(info.zones.len());
     let mut buffers = PlanInputBuffers::default();
     let forecast: Forecast = simulator.forecast(HORIZON);
-    buffers.fill(layout, simulator.observation(), &forecast, HORIZON).expect("a valid observation");
+    buffers.fill(layout, info.step_seconds, simulator.observation(), &forecast, HORIZON).expect("a valid observation");
 
     let mut group = c.benchmark_group("ground truth K1000 H20");
     group.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_secs(2));

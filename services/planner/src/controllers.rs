@@ -135,6 +135,7 @@ pub struct ControlCore {
     model: Box<dyn RolloutModel>,
     buffers: PlanInputBuffers,
     layout: Layout,
+    step_seconds: u32,
     bounds: SetpointBounds,
     horizon: usize,
 }
@@ -148,6 +149,7 @@ impl ControlCore {
             model: model.unwrap_or_else(|| Box::new(NoModel::for_layout(layout))),
             buffers: PlanInputBuffers::default(),
             layout,
+            step_seconds: info.step_seconds,
             bounds: info.bounds,
             horizon: scenario.controller.horizon,
         })
@@ -179,7 +181,7 @@ impl ControlCore {
         );
         // Idempotent for a model that has seen `obs` already (the service shell shows it each one).
         self.model.observe(obs)?;
-        self.buffers.fill(self.layout, obs, forecast, self.horizon)?;
+        self.buffers.fill(self.layout, self.step_seconds, obs, forecast, self.horizon)?;
         let mut input = self.buffers.input(forecast.stamp.step, self.bounds, self.layout.zones);
         input.clock = clock;
         // The name first: the output borrows the planner.

@@ -1,7 +1,7 @@
 //! What every planner takes and returns, and the errors it reports.
 
 use mb2c_msgs::{
-    ENVIRONMENT_VARIABLES, EnvironmentStep, Forecast, Latency, Layout, Observation, Plan, PlanDisagreement,
+    EnvironmentStep, Forecast, Latency, Layout, Observation, Plan, PlanDisagreement,
     SetpointBounds, SetpointError, Setpoints, Stamp,
 };
 
@@ -52,10 +52,12 @@ pub struct PlanInputBuffers {
 }
 
 impl PlanInputBuffers {
-    /// Fills the buffers from `obs` and the first `horizon` steps of `forecast`.
+    /// Fills the buffers from `obs` and the first `horizon` steps of `forecast` (steps of
+    /// `step_seconds`, which place each forecast step in the day).
     pub fn fill(
         &mut self,
         layout: Layout,
+        step_seconds: u32,
         obs: &Observation,
         forecast: &Forecast,
         horizon: usize,
@@ -71,7 +73,8 @@ impl PlanInputBuffers {
         self.forecast_env.clear();
         self.occupied.clear();
         for (t, step) in steps.iter().enumerate() {
-            push_environment(step, layout, t, &mut self.forecast_env, &mut self.occupied)?;
+            let start_s = forecast.stamp.sim_time_s + t as u64 * u64::from(step_seconds);
+            push_environment(step, layout, t, start_s, &mut self.forecast_env, &mut self.occupied)?;
         }
         Ok(())
     }
@@ -93,6 +96,7 @@ fn push_environment(
     step: &EnvironmentStep,
     layout: Layout,
     t: usize,
+    start_s: u64,
     env: &mut Vec<f32>,
     occupied: &mut Vec<bool>,
 ) -> Result<(), PlanError> {
@@ -105,7 +109,7 @@ fn push_environment(
     }
     let start = env.len();
     env.resize(start + layout.environment_dim(), 0.0);
-    layout.write_environment(step, &mut env[start..]);
+    layout.write_environment(step, start_s, &mut env[start..]);
     occupied.extend_from_slice(&step.occupied);
     Ok(())
 }
@@ -347,7 +351,7 @@ pub(crate) fn check_input(
         return Err(PlanError::input("zones", format!("{} zones, the planner was built for {zones}", input.zones)));
     }
     let expected =
-        RolloutDims { state: dims.state, action: 2 * zones, environment: ENVIRONMENT_VARIABLES.len() + zones };
+        RolloutDims { state: dims.state, action: 2 * zones, environment: Layout::new(zones).environment_dim() };
     if dims.action != expected.action || dims.environment != expected.environment {
         return Err(PlanError::ModelDims { expected, got: dims });
     }

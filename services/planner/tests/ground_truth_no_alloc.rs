@@ -33,7 +33,7 @@ fn ground_truth_control_steps_do_not_allocate() {
         let mut control_step = |step: u64| {
             model.observe(simulator.observation()).unwrap();
             simulator.forecast_into(s.controller.horizon, &mut forecast);
-            buffers.fill(layout, simulator.observation(), &forecast, s.controller.horizon).unwrap();
+            buffers.fill(layout, info.step_seconds, simulator.observation(), &forecast, s.controller.horizon).unwrap();
             let output = planner.plan(&buffers.input(step, info.bounds, layout.zones), &mut model).unwrap();
             // Field by field: a derived `clone_from` would allocate.
             setpoints.heating_c.copy_from_slice(&output.setpoints.heating_c);

@@ -597,7 +597,7 @@ impl BatchDynamics for Thermostat {
                 let free = t + 0.2 * (env[0] - t);
                 let (h, c) = (action[2 * zone], action[2 * zone + 1]);
                 let t_next = free.clamp(h, c);
-                let occupied = env[7 + zone] > 0.5;
+                let occupied = env[mb2c_msgs::Layout::OCCUPANCY_OFFSET + zone] > 0.5;
                 next[zone * 5..zone * 5 + 5].copy_from_slice(&[
                     t_next,
                     40.0,
@@ -620,7 +620,7 @@ fn mppi_on_the_papers_reward_heats_occupied_zones_and_sets_back_empty_ones() {
     // 10 °C outside; zone 0 occupied, zone 1 empty, at every step.
     let mut env = Vec::new();
     for _ in 0..horizon {
-        env.extend_from_slice(&[10.0f32, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        env.extend_from_slice(&[10.0f32, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0]);
     }
     let occupied: Vec<bool> = (0..horizon).flat_map(|_| [true, false]).collect();
     let input = mb2c_planner::PlanInput {
@@ -655,7 +655,7 @@ fn mppi_stays_on_a_cheapest_bound_with_flat_weights() {
     let state = [18.0f32, 40.0, 0.0, 0.0, 0.0];
     let mut env = Vec::new();
     for _ in 0..horizon {
-        env.extend_from_slice(&[0.0f32, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        env.extend_from_slice(&[0.0f32, 50.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
     }
     let occupied = vec![false; horizon];
     let mean_heating = |projected_update: bool| {

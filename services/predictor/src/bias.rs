@@ -19,7 +19,7 @@
 //! trained. Deterministic: it depends only on the observations, in step order.
 
 use mb2c_model::{Ensemble, ShapeError};
-use mb2c_msgs::{ENVIRONMENT_VARIABLES, ZONE_STATE_VARIABLES};
+use mb2c_msgs::{Layout, ZONE_STATE_VARIABLES};
 
 const HOURS: usize = 24;
 const SECONDS_PER_DAY: u64 = 86_400;
@@ -88,7 +88,7 @@ impl HorizonBias {
             return Err(format!("a bias estimate needs a horizon ({horizon}) and a step length ({step_seconds} s)"));
         }
         let state_dim = zones * ZONE_STATE_VARIABLES.len();
-        let env_dim = ENVIRONMENT_VARIABLES.len() + zones;
+        let env_dim = Layout::new(zones).environment_dim();
         let steps_per_half_life = config.half_life_days * SECONDS_PER_DAY as f64 / f64::from(step_seconds);
         let bins = horizon * HOURS * 2 * state_dim;
         let observed = || Observed {
@@ -127,7 +127,7 @@ impl HorizonBias {
     }
 
     fn occupied(&self, environment: &[f32], zone: usize) -> bool {
-        environment[ENVIRONMENT_VARIABLES.len() + zone] > 0.5
+        environment[Layout::OCCUPANCY_OFFSET + zone] > 0.5
     }
 
     /// Takes in observed step `step` (state `state`, reached through `action` under
@@ -235,7 +235,7 @@ mod tests {
     /// `steps` observations of one zone whose state moves by [`TRUE_DELTA`] every step.
     fn feed(bias: &mut HorizonBias, model: &mut Ensemble, steps: impl Iterator<Item = u64>, occupied: bool) {
         let environment: Vec<f32> =
-            (0..ENVIRONMENT_VARIABLES.len()).map(|_| 0.0).chain([f32::from(occupied)]).collect();
+            (0..Layout::OCCUPANCY_OFFSET).map(|_| 0.0).chain([f32::from(occupied)]).collect();
         for step in steps {
             let state: Vec<f32> = TRUE_DELTA.iter().map(|d| 20.0 + d * step as f32).collect();
             bias.observe(model, step, step * 900, &state, &[21.0, 24.0], &environment).unwrap();
@@ -244,7 +244,7 @@ mod tests {
 
     fn corrected(bias: &mut HorizonBias, occupied: bool) -> Vec<f32> {
         let environment: Vec<f32> =
-            (0..H).flat_map(|_| (0..ENVIRONMENT_VARIABLES.len()).map(|_| 0.0).chain([f32::from(occupied)])).collect();
+            (0..H).flat_map(|_| (0..Layout::OCCUPANCY_OFFSET).map(|_| 0.0).chain([f32::from(occupied)])).collect();
         let mut out = vec![0.0; 2 * H * 5];
         bias.correct(7 * 3600, &environment, &mut out);
         assert_eq!(out[..H * 5], out[H * 5..], "every sample gets the same correction");

@@ -320,7 +320,7 @@ impl PredictorCore {
                     });
                 }
                 self.layout.write_action(&obs.applied, &mut self.action);
-                self.layout.write_environment(&obs.environment, &mut self.environment);
+                self.layout.write_environment(&obs.environment, prev.sim_time_s, &mut self.environment);
                 self.member_predictions.resize(self.model.member_count() * s, 0.0);
                 self.model
                     .predict_members_into(&prev.state, &self.action, &self.environment, &mut self.member_predictions)
@@ -389,7 +389,7 @@ impl PredictorCore {
             });
         }
         self.layout.write_action(&action.setpoints, &mut self.action);
-        self.layout.write_environment(env, &mut self.environment);
+        self.layout.write_environment(env, forecast.stamp.sim_time_s, &mut self.environment);
         let s = self.layout.state_dim();
         self.member_predictions.resize(self.model.member_count() * s, 0.0);
         let model_err = |e: mb2c_model::ShapeError| PredictorError::Message {

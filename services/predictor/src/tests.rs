@@ -103,7 +103,7 @@ fn trajectory(truth: &mut Ensemble, zones: usize, steps: u64, seed: u64) -> Vec<
         let mut action = vec![0.0f32; layout.action_dim()];
         layout.write_action(&setpoints, &mut action);
         let env = env_step(&mut rng, zones);
-        layout.write_environment(&env, &mut env_row);
+        layout.write_environment(&env, (step - 1) * 900, &mut env_row);
         truth.predict_into(&state, &action, &env_row, &mut next).unwrap();
         state.copy_from_slice(&next);
         out.push(observation(step, &state, env, setpoints));
@@ -172,7 +172,7 @@ fn the_prediction_is_the_ensembles_and_scores_the_next_step() {
     let mut a = vec![0.0f32; layout.action_dim()];
     layout.write_action(&action.setpoints, &mut a);
     let mut e = vec![0.0f32; layout.environment_dim()];
-    layout.write_environment(&forecast.steps[0], &mut e);
+    layout.write_environment(&forecast.steps[0], forecast.stamp.sim_time_s, &mut e);
     let members = reference.predict_members(&state, &a, &e).unwrap();
     let mut combined = vec![0.0f32; layout.state_dim()];
     reference.predict_into(&state, &a, &e, &mut combined).unwrap();
@@ -216,6 +216,19 @@ fn a_model_for_another_building_is_refused_with_a_clear_error() {
     // Bytes that are not a model file name their origin.
     let err = load_model(b"definitely not a model", "models/x.enn", 1, &building(5)).unwrap_err().to_string();
     assert!(err.contains("models/x.enn") && err.contains("too short"), "{err}");
+}
+
+#[test]
+fn a_model_without_the_time_of_day_is_refused_with_a_clear_error() {
+    // The layout before the clock columns: weather, then the occupancy flags.
+    let mut names = VariableNames::for_zones(&zone_names(5));
+    names.environment.retain(|n| !mb2c_msgs::CLOCK_VARIABLES.contains(&n.as_str()));
+    assert_eq!(names.environment.len(), 12);
+    let (shape, norm, members) = members(&names, 2, 4);
+    let old = Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info()).unwrap();
+    let err = load_model(&old.to_bytes().unwrap(), "models/old.M2.enn", 1, &building(5)).unwrap_err().to_string();
+    assert!(err.contains("models/old.M2.enn") && err.contains("does not fit building `test`"), "{err}");
+    assert!(err.contains("no environment input `time_of_day_sin`") && err.contains("train it again"), "{err}");
 }
 
 fn header_for(layout: &RolloutLayout) -> RolloutHeader {

@@ -2,14 +2,12 @@
 //! seeds: the measurement behind every model change of issue 12.
 //!
 //! `cargo run --release -p mb2c-trainer --example horizon -- --from REC.mcap [--rollout-steps N]
-//! [--bootstrap] [--time-of-day] [--epochs N] [--layers 200,200] [--seeds 0,1,2] [--validation-days 2]
+//! [--bootstrap] [--epochs N] [--layers 200,200] [--seeds 0,1,2] [--validation-days 2]
 //! [--hidden radiant|full --weather NAME]`
 //!
 //! As `mb2c train`: the newest `--validation-days` days are held out (never trained on), the rest
 //! is trained on with the paper's settings plus the options given, and the held-out days are
 //! rolled out open-loop (recorded actions and environment) with the paper's online weights.
-//! `--time-of-day` appends sin/cos of the time of day to the environment columns (an experiment:
-//! the environment vector of the bus has no clock).
 //!
 //! `--hidden radiant|full` (with `--weather NAME`, the collection's site) re-simulates the
 //! recording with the embedded building (checked to reproduce every recorded zone temperature)
@@ -37,7 +35,6 @@ struct Args {
     config: TrainConfig,
     seeds: Vec<u64>,
     validation_days: u32,
-    time_of_day: bool,
     /// Lagged temperature changes as inputs (T_t − T_{t−1}, T_t − T_{t−4} per zone).
     lags: bool,
     hidden: Hidden,
@@ -63,7 +60,6 @@ fn parse() -> AnyResult<Args> {
         config: TrainConfig::default(),
         seeds: vec![0],
         validation_days: 2,
-        time_of_day: false,
         lags: false,
         hidden: Hidden::None,
         weather: "chicago".into(),
@@ -80,7 +76,6 @@ fn parse() -> AnyResult<Args> {
             "--layers" => args.config.hidden = value()?.split(',').map(str::parse).collect::<Result<_, _>>()?,
             "--lr" => args.config.adam.learning_rate = value()?.parse()?,
             "--bootstrap" => args.config.bootstrap = true,
-            "--time-of-day" => args.time_of_day = true,
             "--lags" => args.lags = true,
             "--hidden" => {
                 args.hidden = match value()?.as_str() {
@@ -101,26 +96,6 @@ fn parse() -> AnyResult<Args> {
         return Err("--from REC.mcap is required".into());
     }
     Ok(args)
-}
-
-/// The transitions with sin and cos of the time of day (of each step's start) as two more
-/// environment columns.
-fn with_time_of_day(t: &Transitions) -> Transitions {
-    let names = t.data.names();
-    let mut environment = names.environment.clone();
-    environment.extend(["time_of_day_sin".to_string(), "time_of_day_cos".to_string()]);
-    let names = VariableNames { state: names.state.clone(), action: names.action.clone(), environment };
-    let mut data = Dataset::new(names);
-    let mut env = Vec::new();
-    for r in 0..t.len() {
-        let d = &t.data;
-        let phase = (d.sim_time_s(r) % 86_400) as f32 / 86_400.0 * std::f32::consts::TAU;
-        env.clear();
-        env.extend_from_slice(d.environment(r));
-        env.extend([phase.sin(), phase.cos()]);
-        data.push(d.step(r), d.sim_time_s(r), d.state(r), d.action(r), &env, d.next_state(r)).expect("same widths");
-    }
-    Transitions { data, segments: t.segments.clone() }
 }
 
 /// The hidden temperatures of the simulator after its last step, in the order of [`hidden_names`].
@@ -333,8 +308,8 @@ fn main() -> AnyResult<()> {
     let zones = recorded.building.zones.len();
     let (mut training, mut held_out) = hold_out_days(&recorded, args.validation_days);
     if args.hidden != Hidden::None {
-        if args.lags || args.time_of_day || args.from.len() != 1 {
-            return Err("--hidden takes one recording and neither --lags nor --time-of-day".into());
+        if args.lags || args.from.len() != 1 {
+            return Err("--hidden takes one recording and not --lags".into());
         }
         let (_, observations, _) = read_observations(&args.from)?;
         let (names, per_step) = resimulate(&observations, &args, &recorded.building)?;
@@ -351,19 +326,15 @@ fn main() -> AnyResult<()> {
         (training, held_out) =
             (with_hidden(&training, &names, &per_step, observed), with_hidden(&held_out, &names, &per_step, observed));
     }
-    if args.time_of_day {
-        (training, held_out) = (with_time_of_day(&training), with_time_of_day(&held_out));
-    }
     let plain_held_out = held_out.clone();
     if args.lags {
         (training, held_out) = (with_lags(&training), with_lags(&held_out));
     }
     let c = &args.config;
     println!(
-        "rollout_steps {} bootstrap {} time_of_day {} epochs {}: {} training rows, {} held out",
+        "rollout_steps {} bootstrap {} epochs {}: {} training rows, {} held out",
         c.rollout_steps,
         c.bootstrap,
-        args.time_of_day,
         c.epochs,
         training.len(),
         held_out.len()

@@ -220,7 +220,7 @@ pub fn assemble<'a>(
             layout.write_state(&p.zones, &mut state);
             layout.write_state(&obs.zones, &mut next);
             layout.write_action(&obs.applied, &mut action);
-            layout.write_environment(&obs.environment, &mut env);
+            layout.write_environment(&obs.environment, p.stamp.sim_time_s, &mut env);
             for (dst, src) in [(&mut s32, &state), (&mut n32, &next), (&mut a32, &action), (&mut e32, &env)] {
                 for (d, &v) in dst.iter_mut().zip(src.iter()) {
                     *d = v as f32;
@@ -361,7 +361,7 @@ mod tests {
             layout.write_action(&next.applied, &mut a);
             assert!(t.data.action(row).iter().zip(&a).all(|(x, y)| *x == *y as f32));
             let mut e = vec![0.0; layout.environment_dim()];
-            layout.write_environment(&next.environment, &mut e);
+            layout.write_environment(&next.environment, now.stamp.sim_time_s, &mut e);
             assert!(t.data.environment(row).iter().zip(&e).all(|(x, y)| *x == *y as f32));
         }
     }

@@ -381,7 +381,7 @@ fn the_observation_has_the_papers_layout_and_masks_pmv_in_empty_zones() {
     assert_eq!(info.backend, "embedded");
     assert_eq!(info.building, "5ZoneAutoDXVAV_25.2");
     assert_eq!(info.zones.iter().map(|z| z.name.as_str()).collect::<Vec<_>>(), reference::ZONES);
-    assert_eq!(Layout::new(info.zones.len()).observation_dim(), 37);
+    assert_eq!(Layout::new(info.zones.len()).observation_dim(), 39, "the paper's 37 and the time of day");
     assert_eq!(info.zones.iter().map(|z| z.design_occupants).sum::<f64>(), 52.0);
     let mut saw_occupied = false;
     run_rule_based(&mut s, |s| {

@@ -1,7 +1,7 @@
 //! Transitions (s, a, e, s') for training, the seeded train/validation split and the
 //! normalisation statistics.
 
-use mb2c_msgs::Layout;
+use mb2c_msgs::{CLOCK_VARIABLES, Layout};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -61,6 +61,9 @@ impl VariableNames {
             ("action", &self.action, &expected.action),
             ("environment", &self.environment, &expected.environment),
         ] {
+            if let Some(name) = want.iter().find(|w| CLOCK_VARIABLES.contains(&w.as_str()) && !have.contains(w)) {
+                return Err(LayoutMismatch::NoClock { part, name: name.clone() });
+            }
             if have.len() != want.len() {
                 return Err(LayoutMismatch::Count { part, found: have.len(), expected: want.len() });
             }
@@ -80,6 +83,10 @@ impl VariableNames {
 /// How a model's variables differ from those expected.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LayoutMismatch {
+    #[error(
+        "the model has no {part} input `{name}`: it was trained before mb2c gave its models the time of day; train it again on its data"
+    )]
+    NoClock { part: &'static str, name: String },
     #[error("the model has {found} {part} variables, the building has {expected}")]
     Count { part: &'static str, found: usize, expected: usize },
     #[error("{part} variable {index} is `{found}` in the model but `{expected}` in the building")]
@@ -349,12 +356,13 @@ mod tests {
     #[test]
     fn rows_are_checked_and_named() {
         let n = names();
-        assert_eq!((n.state_dim(), n.action_dim(), n.environment_dim()), (10, 4, 9));
+        assert_eq!((n.state_dim(), n.action_dim(), n.environment_dim()), (10, 4, 11));
         assert_eq!(n.input_name(0), "A/air_temperature_c");
         assert_eq!(n.input_name(10), "A/heating_setpoint_c");
-        assert_eq!(n.input_name(22), "B/occupied");
+        assert_eq!(n.input_name(21), "time_of_day_sin");
+        assert_eq!(n.input_name(24), "B/occupied");
         let mut d = Dataset::new(n);
-        let (s, a, e) = ([20.0f32; 10], [21.0f32; 4], [0.5f32; 9]);
+        let (s, a, e) = ([20.0f32; 10], [21.0f32; 4], [0.5f32; 11]);
         d.push(7, 6300, &s, &a, &e, &s).unwrap();
         assert_eq!(
             d.push(8, 7200, &s, &a[..3], &e, &s),
@@ -394,7 +402,7 @@ mod tests {
             s[0] = i as f32; // 0, 1, 2, 3: mean 1.5, population std √1.25
             let mut next = s;
             next[0] += 2.0 * i as f32; // Δ = 0, 2, 4, 6
-            d.push(i, 900 * i, &s, &[20.0; 4], &[1.0; 9], &next).unwrap();
+            d.push(i, 900 * i, &s, &[20.0; 4], &[1.0; 11], &next).unwrap();
         }
         let all: Vec<usize> = (0..4).collect();
         let n = Normalisation::from_rows(&d, &all);
@@ -404,6 +412,6 @@ mod tests {
         assert!((n.delta_mean[0] - 3.0).abs() < 1e-6 && (n.delta_std[0] - 5.0f32.sqrt()).abs() < 1e-6);
         let first_two = Normalisation::from_rows(&d, &[0, 1]);
         assert!((first_two.input_mean[0] - 0.5).abs() < 1e-6);
-        assert!(n.is_valid(23, 10));
+        assert!(n.is_valid(25, 10));
     }
 }

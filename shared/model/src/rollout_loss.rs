@@ -252,7 +252,7 @@ mod tests {
         let mut loss = RolloutLoss::new(&shape, 4, 3);
         loss.loss_and_gradient(&mlp, &seq, &starts);
         let analytic = loss.gradient().to_vec();
-        let h = 1e-2f32;
+        let h = 5e-3f32; // small enough that no ReLU of these rows changes side within ±h
         let mut checked = 0;
         for i in (0..analytic.len()).step_by(7) {
             let p = mlp.parameters()[i];

@@ -24,7 +24,7 @@ fn step(s: &[f32], a: &[f32], e: &[f32]) -> Vec<f32> {
     for z in 0..ZONES {
         let t = s[z * 5];
         let (heat, cool) = (a[z * 2], a[z * 2 + 1]);
-        let occupied = e[7 + z];
+        let occupied = e[mb2c_msgs::Layout::OCCUPANCY_OFFSET + z];
         let q_heat = (2.0 * (heat - t)).tanh().max(0.0);
         let q_cool = (2.0 * (t - cool)).tanh().max(0.0);
         let dt = 0.08 * (t_out - t) + 0.9 * q_heat - 0.9 * q_cool + 0.002 * solar + 0.3 * occupied;
@@ -48,6 +48,8 @@ fn random_environment(rng: &mut ChaCha8Rng) -> Vec<f32> {
         rng.random_range(0.0..10.0),
         rng.random_range(0.0..360.0),
     ];
+    let phase: f32 = rng.random_range(0.0..std::f32::consts::TAU);
+    e.extend([phase.sin(), phase.cos()]);
     e.extend((0..ZONES).map(|_| if rng.random_bool(0.5) { 1.0 } else { 0.0 }));
     e
 }
@@ -170,7 +172,7 @@ fn rollout_equals_step_by_step_prediction() {
         for sample in 0..k {
             step_actions[sample * 4..(sample + 1) * 4].copy_from_slice(&actions[(sample * h + step) * 4..][..4]);
         }
-        model.predict_batch_into(&states, &step_actions, &env[step * 9..(step + 1) * 9], k, &mut next).unwrap();
+        model.predict_batch_into(&states, &step_actions, &env[step * 11..(step + 1) * 11], k, &mut next).unwrap();
         for sample in 0..k {
             assert_eq!(
                 &out[(sample * h + step) * 10..][..10],
@@ -185,7 +187,7 @@ fn rollout_equals_step_by_step_prediction() {
         let mut s = s0.clone();
         for step in 0..h {
             let members =
-                model.predict_members(&s, &actions[(sample * h + step) * 4..][..4], &env[step * 9..][..9]).unwrap();
+                model.predict_members(&s, &actions[(sample * h + step) * 4..][..4], &env[step * 11..][..11]).unwrap();
             let w = model.member_weights().to_vec();
             for j in 0..10 {
                 s[j] = (0..3).map(|i| w[i] * members[i * 10 + j]).sum();
@@ -201,7 +203,7 @@ fn rollout_equals_step_by_step_prediction() {
         }
     }
     // Wrong lengths are errors.
-    assert!(model.rollout_into(&s0, &env[..9], &actions, k, h, &mut out).is_err());
+    assert!(model.rollout_into(&s0, &env[..11], &actions, k, h, &mut out).is_err());
     assert!(model.rollout_into(&s0, &env, &actions, k, h, &mut out[1..]).is_err());
 }
 

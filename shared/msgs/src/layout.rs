@@ -1,15 +1,19 @@
 //! The flat vector layout the dynamics model, the planners and the exports use.
 //!
 //! State: per zone, zone-major, the [`ZONE_STATE_VARIABLES`] (5 per zone).
-//! Environment: the [`ENVIRONMENT_VARIABLES`] (7), then one occupancy flag per zone.
+//! Environment: the [`ENVIRONMENT_VARIABLES`] (7 weather values, then the [`CLOCK_VARIABLES`]:
+//! sine and cosine of the step's start in the day), then one occupancy flag per zone.
 //! Action: per zone, zone-major, heating then cooling setpoint.
-//! For 5 zones: 25 state + 12 environment (= the paper's 37 observation values) + 10 action.
+//! For 5 zones: 25 state + 14 environment (the paper's 37 observation values and the time of
+//! day, which a 5-hour look-ahead needs: the occupants leave through the afternoon while the
+//! occupancy flags stay on) + 10 action.
 
 use crate::{Environment, EnvironmentStep, Setpoints, ZoneState};
 
 pub const ZONE_STATE_VARIABLES: [&str; 5] =
     ["air_temperature_c", "relative_humidity_pct", "pmv", "heating_kwh", "cooling_kwh"];
-pub const ENVIRONMENT_VARIABLES: [&str; 7] = [
+/// The weather values of [`Environment`], then the [`CLOCK_VARIABLES`].
+pub const ENVIRONMENT_VARIABLES: [&str; 9] = [
     "outdoor_temperature_c",
     "outdoor_relative_humidity_pct",
     "diffuse_solar_w_m2",
@@ -17,7 +21,13 @@ pub const ENVIRONMENT_VARIABLES: [&str; 7] = [
     "solar_altitude_deg",
     "wind_speed_m_s",
     "wind_direction_deg",
+    CLOCK_VARIABLES[0],
+    CLOCK_VARIABLES[1],
 ];
+/// The time of day of a step's start as a point on the unit circle (midnight = (0, 1)), so that
+/// 23:45 and 00:00 are neighbours.
+pub const CLOCK_VARIABLES: [&str; 2] = ["time_of_day_sin", "time_of_day_cos"];
+const WEATHER_VALUES: usize = ENVIRONMENT_VARIABLES.len() - CLOCK_VARIABLES.len();
 /// Per-zone action variables.
 pub const ACTION_VARIABLES: [&str; 2] = ["heating_setpoint_c", "cooling_setpoint_c"];
 
@@ -44,12 +54,14 @@ impl Layout {
         self.zones * ZONE_STATE_VARIABLES.len()
     }
     pub const fn environment_dim(&self) -> usize {
-        ENVIRONMENT_VARIABLES.len() + self.zones
+        Self::OCCUPANCY_OFFSET + self.zones
     }
+    /// Index of the first occupancy flag in an environment row.
+    pub const OCCUPANCY_OFFSET: usize = ENVIRONMENT_VARIABLES.len();
     pub const fn action_dim(&self) -> usize {
         self.zones * ACTION_VARIABLES.len()
     }
-    /// Observation values per the paper (state + environment + occupancy).
+    /// Observation values (state + environment + occupancy).
     pub const fn observation_dim(&self) -> usize {
         self.state_dim() + self.environment_dim()
     }
@@ -91,10 +103,15 @@ impl Layout {
             .collect()
     }
 
-    /// Writes environment + occupancy into `out` (length `environment_dim`).
-    pub fn write_environment<T: FlatValue>(&self, step: &EnvironmentStep, out: &mut [T]) {
-        let (weather, occupancy) = out.split_at_mut(ENVIRONMENT_VARIABLES.len());
+    /// Writes environment, time of day and occupancy of the step starting at `start_s` (simulated
+    /// seconds, local standard time) into `out` (length `environment_dim`).
+    pub fn write_environment<T: FlatValue>(&self, step: &EnvironmentStep, start_s: u64, out: &mut [T]) {
+        let (weather, rest) = out.split_at_mut(WEATHER_VALUES);
+        let (clock, occupancy) = rest.split_at_mut(CLOCK_VARIABLES.len());
         for (o, v) in weather.iter_mut().zip(environment_values(&step.environment)) {
+            *o = T::from_f64(v);
+        }
+        for (o, v) in clock.iter_mut().zip(clock_values(start_s)) {
             *o = T::from_f64(v);
         }
         for (o, &occupied) in occupancy.iter_mut().zip(&step.occupied) {
@@ -165,7 +182,13 @@ pub fn zone_state_values(zone: &ZoneState) -> [f64; 5] {
     [zone.air_temperature_c, zone.relative_humidity_pct, zone.pmv, zone.heating_kwh, zone.cooling_kwh]
 }
 
-pub fn environment_values(e: &Environment) -> [f64; 7] {
+/// Sine and cosine of the time of day of `start_s` (simulated seconds).
+pub fn clock_values(start_s: u64) -> [f64; 2] {
+    let phase = (start_s % 86_400) as f64 / 86_400.0 * std::f64::consts::TAU;
+    [phase.sin(), phase.cos()]
+}
+
+pub fn environment_values(e: &Environment) -> [f64; WEATHER_VALUES] {
     [
         e.outdoor_temperature_c,
         e.outdoor_relative_humidity_pct,
@@ -182,15 +205,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn five_zones_give_the_papers_37_values() {
+    fn five_zones_give_the_papers_37_values_and_the_time_of_day() {
         let l = Layout::new(5);
         assert_eq!(l.state_dim(), 25);
-        assert_eq!(l.environment_dim(), 12);
-        assert_eq!(l.observation_dim(), 37);
+        assert_eq!(l.environment_dim(), 14);
+        assert_eq!(l.observation_dim(), 39);
         assert_eq!(l.action_dim(), 10);
         let names: Vec<String> = (1..=5).map(|i| format!("SPACE{i}-1")).collect();
         assert_eq!(l.state_names(&names).len(), 25);
-        assert_eq!(l.environment_names(&names)[7], "SPACE1-1/occupied");
+        let env = l.environment_names(&names);
+        assert_eq!(&env[7..9], &["time_of_day_sin", "time_of_day_cos"]);
+        assert_eq!(env[Layout::OCCUPANCY_OFFSET], "SPACE1-1/occupied");
+    }
+
+    #[test]
+    fn the_clock_is_the_time_of_day_on_the_unit_circle() {
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(close(clock_values(0), [0.0, 1.0]));
+        assert!(close(clock_values(6 * 3600), [1.0, 0.0]));
+        assert!(close(clock_values(18 * 3600), [-1.0, 0.0]));
+        // Days do not matter, only the time in the day.
+        assert!(close(clock_values(40 * 86_400 + 6 * 3600), clock_values(6 * 3600)));
     }
 
     #[test]
@@ -247,18 +282,20 @@ mod tests {
         };
         let sp = Setpoints { heating_c: vec![20.1, 21.3], cooling_c: vec![24.7, 25.9] };
         let rounded = |v: &[f64]| v.iter().map(|&v| v as f32).collect::<Vec<f32>>();
-        let (mut s64, mut e64, mut a64) = (vec![0.0f64; 10], vec![0.0f64; 9], vec![0.0f64; 4]);
-        let (mut s32, mut e32, mut a32) = (vec![0.0f32; 10], vec![0.0f32; 9], vec![0.0f32; 4]);
+        let (mut s64, mut e64, mut a64) = (vec![0.0f64; 10], vec![0.0f64; 11], vec![0.0f64; 4]);
+        let (mut s32, mut e32, mut a32) = (vec![0.0f32; 10], vec![0.0f32; 11], vec![0.0f32; 4]);
         l.write_state(&zones, &mut s64);
         l.write_state(&zones, &mut s32);
-        l.write_environment(&step, &mut e64);
-        l.write_environment(&step, &mut e32);
+        let start_s = 9 * 86_400 + 7 * 3600 + 900;
+        l.write_environment(&step, start_s, &mut e64);
+        l.write_environment(&step, start_s, &mut e32);
         l.write_action(&sp, &mut a64);
         l.write_action(&sp, &mut a32);
         assert_eq!(s32, rounded(&s64));
         assert_eq!(e32, rounded(&e64));
         assert_eq!(a32, rounded(&a64));
-        assert_eq!(&e64[7..], &[1.0, 0.0]);
+        assert_eq!(&e64[7..9], &clock_values(start_s));
+        assert_eq!(&e64[9..], &[1.0, 0.0]);
         let mut back = Setpoints::uniform(2, 0.0, 0.0);
         l.read_action_into(&a32, &mut back);
         assert_eq!(back.heating_c, vec![f64::from(20.1f32), f64::from(21.3f32)]);

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 pub mod layout;
 pub mod rollout;
-pub use layout::{ENVIRONMENT_VARIABLES, Layout, ZONE_STATE_VARIABLES};
+pub use layout::{CLOCK_VARIABLES, ENVIRONMENT_VARIABLES, Layout, ZONE_STATE_VARIABLES};
 pub use rollout::{RolloutHeader, RolloutLayout, rollout_flags, rollout_status};
 
 /// Identifies a message in a run: which run, which control step, which simulated instant.

@@ -13,7 +13,7 @@
 //! space): the clipping belongs to the environment, so the ratio of new and old probabilities
 //! stays exact.
 
-use mb2c_msgs::{ENVIRONMENT_VARIABLES, Layout, SetpointBounds};
+use mb2c_msgs::{Layout, SetpointBounds};
 use serde::{Deserialize, Serialize};
 
 /// Which forecast rows (offsets in steps from the current one) the observation holds.
@@ -31,9 +31,9 @@ impl FeatureLayout {
         Self { zones, forecast_offsets: Self::DEFAULT_OFFSETS.to_vec() }
     }
 
-    /// Values per forecast row: the weather and one occupancy flag per zone.
+    /// Values per forecast row: the weather, the time of day and one occupancy flag per zone.
     pub fn environment_dim(&self) -> usize {
-        ENVIRONMENT_VARIABLES.len() + self.zones
+        Layout::new(self.zones).environment_dim()
     }
 
     pub fn observation_dim(&self) -> usize {
