@@ -78,7 +78,7 @@ mod tests {
     use super::*;
     use crate::rollout::NoModel;
     use mb2c_control::{ExplorationConfig, RuleBased};
-    use mb2c_msgs::{ENVIRONMENT_VARIABLES, Layout, SetpointBounds};
+    use mb2c_msgs::{Layout, SetpointBounds};
 
     #[test]
     fn plans_the_exploration_policy_for_every_step_of_the_horizon() {
@@ -89,7 +89,7 @@ mod tests {
         let mut planner = Exploration::new(zones, horizon, explorer.clone()).unwrap();
         let mut model = NoModel::for_layout(Layout::new(zones));
         let state = vec![21.0f32; Layout::new(zones).state_dim()];
-        let env = vec![0.0f32; horizon * (ENVIRONMENT_VARIABLES.len() + zones)];
+        let env = vec![0.0f32; horizon * Layout::new(zones).environment_dim()];
         let mut perturbed = 0;
         let mut expected = Setpoints::default();
         for step in 0..200u64 {

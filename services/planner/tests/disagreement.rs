@@ -4,7 +4,7 @@
 //! planner keeps to where they agree, an unpenalised one plans as it always did, and both are
 //! deterministic.
 
-use mb2c_msgs::{ENVIRONMENT_VARIABLES, PlanDisagreement, SetpointBounds};
+use mb2c_msgs::{Layout, PlanDisagreement, SetpointBounds};
 use mb2c_planner::{
     BatchDynamics, Cost, DynamicsRollout, EnsembleRollout, Mppi, MppiConfig, NoiseStd, PlanInput, PlanOutput, Planner,
     RandomShooting, RandomShootingConfig, RolloutDims, RolloutError, StepView, WarmStart,
@@ -44,7 +44,7 @@ impl Problem {
     fn new(horizon: usize) -> Self {
         Self {
             state: vec![20.0, 40.0, 0.0, 0.0, 0.0],
-            env: vec![0.0; horizon * (ENVIRONMENT_VARIABLES.len() + 1)],
+            env: vec![0.0; horizon * Layout::new(1).environment_dim()],
             occupied: vec![true; horizon],
         }
     }
@@ -174,7 +174,7 @@ fn a_model_without_members_has_no_disagreement() {
     struct Still;
     impl BatchDynamics for Still {
         fn dims(&self) -> RolloutDims {
-            RolloutDims { state: 5, action: 2, environment: ENVIRONMENT_VARIABLES.len() + 1 }
+            RolloutDims { state: 5, action: 2, environment: Layout::new(1).environment_dim() }
         }
         fn step(&mut self, view: &mut StepView<'_>) -> Result<(), RolloutError> {
             view.for_each_sample(|_, state, _, _, next| next.copy_from_slice(state));

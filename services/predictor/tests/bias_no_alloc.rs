@@ -5,7 +5,7 @@
 //!
 //! Its own test binary, because it installs a counting global allocator.
 
-use mb2c_msgs::ENVIRONMENT_VARIABLES;
+use mb2c_msgs::Layout;
 use mb2c_predictor::bias::{BiasConfig, HorizonBias};
 
 #[global_allocator]
@@ -16,7 +16,7 @@ fn observing_and_correcting_do_not_allocate() {
     let (zones, horizon, samples) = (5, 20, 200);
     let mut model = mb2c_testkit::random_ensemble(zones, &[32, 32], 3, 7);
     let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
-    assert_eq!(e, ENVIRONMENT_VARIABLES.len() + zones);
+    assert_eq!(e, Layout::new(zones).environment_dim());
     model.prepare_rollouts(samples);
     let config = BiasConfig { half_life_days: 4.0, prior_samples: 4.0 };
     let mut bias = HorizonBias::new(config, horizon, zones, 900, a).unwrap();

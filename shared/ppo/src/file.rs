@@ -11,8 +11,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"MB2C-PPO";
-/// Bumped on any change of [`PolicyPayload`] (bincode is positional).
-pub const FORMAT_VERSION: u32 = 1;
+/// Bumped on any change of [`PolicyPayload`] (bincode is positional) or of what its observation
+/// means. 2: each forecast row carries the time of day (`mb2c_msgs::CLOCK_VARIABLES`).
+pub const FORMAT_VERSION: u32 = 2;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyFileError {

@@ -169,6 +169,11 @@ fn the_policy_file_round_trips_and_refuses_what_does_not_fit() {
     let mut future = bytes.clone();
     future[8..12].copy_from_slice(&99u32.to_le_bytes());
     assert!(matches!(frame(PolicyFile::from_bytes(&future)), F::UnsupportedVersion { found: 99, .. }));
+    // A policy of version 1 reads forecast rows without the time of day: refused, and said so.
+    let mut before_the_clock = bytes.clone();
+    before_the_clock[8..12].copy_from_slice(&1u32.to_le_bytes());
+    let err = PolicyFile::from_bytes(&before_the_clock).unwrap_err().to_string();
+    assert!(err.contains("format version 1 is not supported (this build reads version 2)"), "{err}");
 
     // Another building: other zone names, fewer zones, other bounds.
     let renamed = PolicyLayout::new(zones.iter().map(|z| format!("{z}x")).collect(), SetpointBounds::default());

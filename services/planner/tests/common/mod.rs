@@ -3,7 +3,7 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use mb2c_msgs::{ENVIRONMENT_VARIABLES, SetpointBounds, Setpoints};
+use mb2c_msgs::{Layout, SetpointBounds, Setpoints};
 use mb2c_planner::{BatchDynamics, DynamicsRollout, PlanInput, QuadraticCost, RolloutDims, RolloutError, StepView};
 use nalgebra::{DMatrix, DVector};
 
@@ -102,7 +102,7 @@ impl BatchDynamics for Linear {
         RolloutDims {
             state: self.a.nrows(),
             action: self.b.ncols(),
-            environment: ENVIRONMENT_VARIABLES.len() + self.zones,
+            environment: Layout::new(self.zones).environment_dim(),
         }
     }
 
@@ -148,7 +148,7 @@ impl Problem {
     pub fn new(state: &[f64], horizon: usize, zones: usize, bounds: SetpointBounds) -> Self {
         Self {
             state: state.iter().map(|&v| v as f32).collect(),
-            env: vec![0.0; horizon * (ENVIRONMENT_VARIABLES.len() + zones)],
+            env: vec![0.0; horizon * Layout::new(zones).environment_dim()],
             occupied: vec![true; horizon * zones],
             zones,
             bounds,
