@@ -37,10 +37,12 @@ pub struct ExplorationConfig {
 
 impl Default for ExplorationConfig {
     /// Holds of 1–4 h at 15-minute steps (a zone's air and furniture respond within an hour or two),
-    /// offsets up to ±3 K (enough to reach any bound from the rule-based setpoints), perturbations
-    /// in half of the windows (≈ 31 % of the steps perturbed).
+    /// offsets up to ±5 K (a setback zone heated to near the occupied setpoint: the early warm-ups a
+    /// planner wants to know about), a perturbation in every window (≈ 62 % of the steps
+    /// perturbed). Chosen on the tuning fortnights over ±3 K in half the windows
+    /// (`docs/perfect-model-gap.md`, "More exploration").
     fn default() -> Self {
-        Self { seed: 0, probability: 0.5, amplitude_k: 3.0, min_hold_steps: 4, max_hold_steps: 16 }
+        Self { seed: 0, probability: 1.0, amplitude_k: 5.0, min_hold_steps: 4, max_hold_steps: 16 }
     }
 }
 
@@ -220,9 +222,10 @@ mod tests {
                 }
             }
         }
-        // Expected perturbed share: 0.5 · E[hold] / 16 with hold uniform on 4..=16 (mean 10) = 0.3125.
+        // Expected perturbed share: probability · E[hold] / 16 with hold uniform on 4..=16 (mean 10).
+        let expected = config.probability * 10.0 / 16.0;
         let share = perturbed as f64 / (5 * steps) as f64;
-        assert!((share - 0.3125).abs() < 0.03, "{share}");
+        assert!((share - expected).abs() < 0.03, "{share} against {expected}");
         assert!(holds.contains(&4) && holds.contains(&16));
     }
 

@@ -349,10 +349,12 @@ pub struct ExplorationSection {
 
 impl Default for ExplorationSection {
     /// The same as `mb2c_control::ExplorationConfig::default()` (a planner test checks it): holds
-    /// of 1–4 h, offsets up to ±3 K, about 31 % of the zone-steps perturbed. Measured in
-    /// `services/trainer/README.md`: this data cuts the 20-step error on off-rule setpoints.
+    /// of 1–4 h, offsets up to ±5 K, a perturbation in every window (about 62 % of the zone-steps
+    /// perturbed). Measured in `services/trainer/README.md` (exploration data cuts the 20-step
+    /// error on off-rule setpoints) and in `docs/perfect-model-gap.md` ("More exploration": ±5 K in
+    /// every window controls both tuning fortnights better than ±3 K in half of them).
     fn default() -> Self {
-        Self { amplitude_k: 3.0, probability: 0.5, min_hold_steps: 4, max_hold_steps: 16 }
+        Self { amplitude_k: 5.0, probability: 1.0, min_hold_steps: 4, max_hold_steps: 16 }
     }
 }
 
