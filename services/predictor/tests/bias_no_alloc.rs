@@ -27,19 +27,24 @@ fn observing_and_correcting_do_not_allocate() {
     for step in 0..=horizon as u64 + 2 {
         observe(&mut bias, &mut model, step);
     }
+    // What ten one-sample replays allocate by themselves; the first ten also warm the buffers a
+    // matrix product keeps per thread, whichever of the pool's threads it lands on.
+    let (env, actions) = (vec![1.0f32; horizon * e], vec![22.0f32; horizon * a]);
+    let mut replayed = vec![0.0f32; horizon * s];
+    let mut replay_ten = |model: &mut mb2c_model::Ensemble| {
+        let before = mb2c_testkit::allocations();
+        for _ in 0..10 {
+            model.rollout_into(&state, &env, &actions, 1, horizon, &mut replayed).unwrap();
+        }
+        mb2c_testkit::allocations() - before
+    };
+    replay_ten(&mut model);
     let before = mb2c_testkit::allocations();
     for step in horizon as u64 + 3..horizon as u64 + 13 {
         observe(&mut bias, &mut model, step);
     }
     let observing = mb2c_testkit::allocations() - before;
-    // What ten one-sample replays allocate by themselves.
-    let (env, actions) = (vec![1.0f32; horizon * e], vec![22.0f32; horizon * a]);
-    let mut replayed = vec![0.0f32; horizon * s];
-    let before = mb2c_testkit::allocations();
-    for _ in 0..10 {
-        model.rollout_into(&state, &env, &actions, 1, horizon, &mut replayed).unwrap();
-    }
-    let replays = mb2c_testkit::allocations() - before;
+    let replays = replay_ten(&mut model);
     assert!(observing <= replays, "ten observations allocated {observing} times, their replays alone {replays}");
     let mut out = vec![0.0f32; samples * horizon * s];
     bias.correct(0, &env, &mut out);
