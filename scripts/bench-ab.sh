@@ -25,15 +25,28 @@ out=$here/target/ab/out-$rev${HOG:+-hog$HOG}
 mkdir -p "$out"
 [ -d "$tree" ] || git worktree add --detach "$tree" "$rev" > /dev/null
 
-# The executable cargo built for BENCH, from its JSON messages.
+# The executable cargo built for BENCH, from its JSON messages. The two trees share one target
+# directory and their crates the same hashes, and cargo checks freshness against the sources of the
+# tree it built last, so it would hand one tree's build out as the other's: touching the sources of
+# both makes it rebuild the workspace's crates (not the registry's) from the tree asked for.
 executable() {
+    find "$tree" -name '*.rs' -exec touch {} +
+    find "$here" -path "$here/target" -prune -o -name '*.rs' -exec touch {} +
     (cd "$1" && CARGO_TARGET_DIR=$here/target cargo bench -q -p "$package" --bench "$bench" --no-run \
         --message-format json) |
         grep '"executable":"' | grep "\"name\":\"$bench\"" | sed -E 's/.*"executable":"([^"]+)".*/\1/' | tail -1
 }
-before=$(executable "$tree")
-after=$(executable "$here")
-[ -x "$before" ] && [ -x "$after" ] || { echo "no bench executable (before: '$before', after: '$after')" >&2; exit 1; }
+# Both builds share the target directory and can land on the same file name (the package's hash does
+# not depend on where its sources are), so each is copied away as soon as it is built.
+built=$(executable "$tree")
+[ -x "$built" ] || { echo "no bench executable for $rev ('$built')" >&2; exit 1; }
+before=$out/$bench-$rev
+cp "$built" "$before"
+built=$(executable "$here")
+[ -x "$built" ] || { echo "no bench executable for the working tree ('$built')" >&2; exit 1; }
+after=$out/$bench-working-tree
+cp "$built" "$after"
+cmp -s "$before" "$after" && echo "warning: $rev and the working tree built the same executable" >&2
 {
     echo "before: $rev ($before)"
     echo "after: working tree of $(git rev-parse --short HEAD) ($after)"
@@ -53,7 +66,7 @@ for i in $(seq 1 "$rounds"); do
             taskset -c "$HOG" sh -c 'while :; do :; done' &
             hog=$!
         fi
-        (cd "$(dirname "$exe")" && "$exe" --bench "$@") > "$log.part" 2>&1
+        (cd "$here/target/release" && "$exe" --bench "$@") > "$log.part" 2>&1
         if [ -n "$hog" ]; then kill "$hog"; hog=""; fi
         mv "$log.part" "$log"
         echo "== $side $i" && cat "$log"

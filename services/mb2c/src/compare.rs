@@ -498,8 +498,8 @@ mod tests {
         names.environment.retain(|n| !mb2c_msgs::CLOCK_VARIABLES.contains(&n.as_str()));
         let (shape, norm, members) = mb2c_testkit::random_members(&names, &[8], 2, 1);
         let info = current.info().clone();
-        let old = mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info)
-            .unwrap();
+        let old =
+            mb2c_model::Ensemble::new(names, shape, norm, members, mb2c_model::EnsembleMode::Weighted, info).unwrap();
         old.save(&dir.join("old.enn")).unwrap();
         assert!(!has_current_layout(&dir.join("old.enn")), "trained again, not loaded into a failing run");
         assert!(!has_current_layout(&dir.join("absent.enn")));

@@ -1,8 +1,8 @@
 //! What every planner takes and returns, and the errors it reports.
 
 use mb2c_msgs::{
-    EnvironmentStep, Forecast, Latency, Layout, Observation, Plan, PlanDisagreement,
-    SetpointBounds, SetpointError, Setpoints, Stamp,
+    EnvironmentStep, Forecast, Latency, Layout, Observation, Plan, PlanDisagreement, SetpointBounds, SetpointError,
+    Setpoints, Stamp,
 };
 
 use crate::rollout::{RolloutDims, RolloutError, RolloutModel};

@@ -234,8 +234,7 @@ mod tests {
 
     /// `steps` observations of one zone whose state moves by [`TRUE_DELTA`] every step.
     fn feed(bias: &mut HorizonBias, model: &mut Ensemble, steps: impl Iterator<Item = u64>, occupied: bool) {
-        let environment: Vec<f32> =
-            (0..Layout::OCCUPANCY_OFFSET).map(|_| 0.0).chain([f32::from(occupied)]).collect();
+        let environment: Vec<f32> = (0..Layout::OCCUPANCY_OFFSET).map(|_| 0.0).chain([f32::from(occupied)]).collect();
         for step in steps {
             let state: Vec<f32> = TRUE_DELTA.iter().map(|d| 20.0 + d * step as f32).collect();
             bias.observe(model, step, step * 900, &state, &[21.0, 24.0], &environment).unwrap();
