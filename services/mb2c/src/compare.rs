@@ -345,15 +345,7 @@ fn model_paths(base: &Scenario, dir: &Path, from: &[PathBuf]) -> Vec<(usize, Pat
 /// Whether the model file at `path` exists and has this build's inputs: a cache of models an
 /// older mb2c trained (before the time of day, say) is trained again on its data.
 fn has_current_layout(path: &Path) -> bool {
-    let Ok(model) = mb2c_model::Ensemble::load(path) else { return false };
-    let names = model.names();
-    let zones: Vec<String> = names
-        .state
-        .iter()
-        .step_by(mb2c_msgs::ZONE_STATE_VARIABLES.len())
-        .filter_map(|n| n.rsplit_once('/').map(|(zone, _)| zone.to_string()))
-        .collect();
-    mb2c_model::VariableNames::for_zones(&zones) == *names
+    mb2c_model::Ensemble::load(path).is_ok_and(|model| model.names().is_current_layout())
 }
 
 /// [`train_models`] with fixed file names in `dir` (`collect.mcap`, `collect.M<m>.enn`): the

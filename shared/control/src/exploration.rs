@@ -37,10 +37,10 @@ pub struct ExplorationConfig {
 
 impl Default for ExplorationConfig {
     /// Holds of 1–4 h at 15-minute steps (a zone's air and furniture respond within an hour or two),
-    /// offsets up to ±5 K (a setback zone heated to near the occupied setpoint: the early warm-ups a
-    /// planner wants to know about), a perturbation in every window (≈ 62 % of the steps
-    /// perturbed). Chosen on the tuning fortnights over ±3 K in half the windows
-    /// (`docs/perfect-model-gap.md`, "More exploration").
+    /// offsets up to ±5 K (enough to reach the setpoint bounds from either of the rule's setpoints), a
+    /// perturbation in every window (≈ 62 % of the steps perturbed). Chosen on the tuning fortnights
+    /// over ±3 K in half the windows (`docs/perfect-model-gap.md`, "More exploration and the time of
+    /// day").
     fn default() -> Self {
         Self { seed: 0, probability: 1.0, amplitude_k: 5.0, min_hold_steps: 4, max_hold_steps: 16 }
     }

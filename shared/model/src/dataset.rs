@@ -54,6 +54,21 @@ impl VariableNames {
         }
     }
 
+    /// The zones the state names are of, in order (each zone's block of state variables is named
+    /// `ZONE/variable`).
+    pub fn zone_names(&self) -> Vec<String> {
+        self.state
+            .iter()
+            .step_by(mb2c_msgs::ZONE_STATE_VARIABLES.len())
+            .filter_map(|n| n.rsplit_once('/').map(|(zone, _)| zone.to_string()))
+            .collect()
+    }
+
+    /// Whether these are this build's names for their own zones ([`Self::for_zones`]).
+    pub fn is_current_layout(&self) -> bool {
+        self.check_matches(&Self::for_zones(&self.zone_names())).is_ok()
+    }
+
     /// The first difference from `expected`, as a readable error.
     pub fn check_matches(&self, expected: &VariableNames) -> Result<(), LayoutMismatch> {
         for (part, have, want) in [
@@ -361,6 +376,11 @@ mod tests {
         assert_eq!(n.input_name(10), "A/heating_setpoint_c");
         assert_eq!(n.input_name(21), "time_of_day_sin");
         assert_eq!(n.input_name(24), "B/occupied");
+        assert_eq!(n.zone_names(), ["A", "B"]);
+        assert!(n.is_current_layout());
+        let mut old = n.clone();
+        old.environment.retain(|v| !CLOCK_VARIABLES.contains(&v.as_str()));
+        assert!(!old.is_current_layout(), "no time of day: an older layout");
         let mut d = Dataset::new(n);
         let (s, a, e) = ([20.0f32; 10], [21.0f32; 4], [0.5f32; 11]);
         d.push(7, 6300, &s, &a, &e, &s).unwrap();
