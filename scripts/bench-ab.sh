@@ -9,7 +9,7 @@
 # Builds BENCH of PACKAGE at REV (in a git worktree under target/ab/, sharing this tree's target
 # directory, so only the workspace's own crates are rebuilt) and here, then runs
 # before, after, before, after, … ROUNDS times each, with the CPU, the load and the FMA peak
-# beside. Each run's output is kept in target/ab/out-<rev>[-hog<CPU>]/ (a stop loses nothing
+# beside (`../shared/tools/fma-peak` where it exists: once before, and after every run). Each run's output is kept in target/ab/out-<rev>[-hog<CPU>]/ (a stop loses nothing
 # finished). HOG=CPU runs a busy loop pinned to that CPU during every run: a core the host takes
 # half away, as a neighbour on a shared host does.
 set -euo pipefail
@@ -68,6 +68,12 @@ for i in $(seq 1 "$rounds"); do
         fi
         (cd "$here/target/release" && "$exe" --bench "$@") > "$log.part" 2>&1
         if [ -n "$hog" ]; then kill "$hog"; hog=""; fi
+        # The FMA peak right after each run: the floor of that run's figures (the host's share of
+        # the FMA units moves between runs on these VMs).
+        if [ -x ../shared/tools/fma-peak ]; then
+            echo "fma-peak after $side $i:" >> "$log.part"
+            ../shared/tools/fma-peak >> "$log.part" 2>&1 || true
+        fi
         mv "$log.part" "$log"
         echo "== $side $i" && cat "$log"
     done

@@ -16,7 +16,7 @@
 //! iteration of K = 1000) with the converged candidates at the same 1000 rollouts per decision
 //! (five iterations of 200: MPPI with λ and σ adapted, and CEM), ROUNDS times each;
 //! `--kernel-ab ROUNDS` alternates the main job's planner (the converged MPPI) over two predictor
-//! children, one with the dense layers through `gemm` and one through the packed AVX2 kernel
+//! children, one with the dense layers through `gemm` and one through the packed kernel (AVX-512 or AVX2)
 //! (`mb2c_model::kernel`; the default where the CPU prefers it), ROUNDS times each.
 //!
 //! Prints, per configuration (K, H): p50, p99, min and max of the decision time, the median

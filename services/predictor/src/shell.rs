@@ -111,7 +111,7 @@ pub fn run(args: &ServiceArgs) -> anyhow::Result<()> {
     settings.rollout_parts_per_thread = rollout_parts_from_env();
     let max_samples = scenario.controller.rollout_batch().samples;
     let mut core = PredictorCore::new(&info, settings, first, version, max_samples)?;
-    let layers = if core.model().packed_layers() { "packed-avx2" } else { "gemm" };
+    let layers = if core.model().packed_layers() { mb2c_model::kernel::Kernel::best().name() } else { "gemm" };
     tracing::info!(members = core.member_count(), version, zones = info.zones.len(), layers, "serving rollouts");
 
     let (mut loads, loader) = start_loader(&info)?;

@@ -1,18 +1,21 @@
-//! The rollouts' network on one core: `gemm` 0.19 (`Mlp::forward`) against the packed AVX2 kernel
-//! (`PackedMlp::forward`, `src/kernel.rs`), on the batch sizes the rollouts' shares have
-//! (100: a 200-sample iteration of the converged MPPI in two shares; 125: the paper's 1000
-//! samples in eight), through 47 → 200 → 200 → 25. Rounds alternate the two (A B, B A, …) so that
-//! the host's load falls on both alike, and each round also times a register-resident FMA loop on
-//! the same core: the figures are given as a fraction of that peak, measured in the same run.
+//! The rollouts' network on one core: `gemm` 0.19 (`Mlp::forward`) against the packed kernels
+//! this CPU has (`PackedMlp::forward`, `src/kernel.rs`: AVX-512, AVX2), on the batch sizes the
+//! rollouts' shares have (100: a 200-sample iteration of the converged MPPI in two shares; 125:
+//! the paper's 1000 samples in eight), through 49 → 200 → 200 → 25 (5 zones, the time of day
+//! among the inputs). Rounds rotate the paths' order (A B C, B C A, …) so that the host's load
+//! falls on all alike, and each round also times a register-resident FMA loop on the same core,
+//! as wide as the widest kernel: the figures are given as a fraction of that peak, measured in the
+//! same run.
 //!
 //! `cargo bench -p mb2c-model --bench packed [-- --rounds N] [-- --batches 100,125]`
 //!
 //! Prints per batch size and path: the median and min–max over the rounds of GFLOP/s and of the
-//! fraction of the round's FMA peak, then the ratio packed / gemm of the medians. GFLOP/s count
-//! the network's nominal 2 × 54 400 FLOP per row for both paths, although the packed one folds
-//! the 12 inputs every row of a rollout shares (the environment) into the bias once per batch
-//! and so multiplies 35 of the 47 per row.
+//! fraction of the round's FMA peak, then the ratio of each packed path's median to `gemm`'s.
+//! GFLOP/s count the network's nominal 2 × 54 800 FLOP per row for every path, although the
+//! packed ones fold the 14 inputs every row of a rollout shares (the environment) into the bias
+//! once per batch and so multiply 35 of the 49 per row.
 
+use mb2c_model::kernel::Kernel;
 use mb2c_model::{Mlp, MlpShape, Workspace};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -28,12 +31,19 @@ fn median(v: &mut [f64]) -> f64 {
 }
 
 /// FP32 GFLOP/s of a loop of independent fused multiply-adds held in registers (the same
-/// measurement as the project's `fma-peak`, one thread); 0 where the CPU has no AVX2 + FMA.
+/// measurement as the project's `fma-peak`, one thread), 16 lanes wide where the CPU has
+/// AVX-512, else 8; 0 where it has no AVX2 + FMA.
 fn fma_peak() -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA.
-        return unsafe { fma_loop() };
+    {
+        if Kernel::Avx512.available() {
+            // SAFETY: the CPU has AVX-512F.
+            return unsafe { fma_loop_512() };
+        }
+        if Kernel::Avx2.available() {
+            // SAFETY: the CPU has AVX2 and FMA.
+            return unsafe { fma_loop() };
+        }
     }
     0.0
 }
@@ -57,6 +67,25 @@ unsafe fn fma_loop() -> f64 {
     (ITERS * 12 * 8 * 2) as f64 / secs / 1e9
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fma_loop_512() -> f64 {
+    use std::arch::x86_64::*;
+    const ITERS: usize = 10_000_000;
+    let mut acc = [_mm512_set1_ps(0.0); 12];
+    let a = _mm512_set1_ps(black_box(0.999_999));
+    let b = _mm512_set1_ps(black_box(1e-7));
+    let start = Instant::now();
+    for _ in 0..ITERS {
+        for r in &mut acc {
+            *r = _mm512_fmadd_ps(*r, a, b);
+        }
+    }
+    let secs = start.elapsed().as_secs_f64();
+    black_box(&acc);
+    (ITERS * 12 * 16 * 2) as f64 / secs / 1e9
+}
+
 fn time(f: &mut dyn FnMut()) -> f64 {
     let start = Instant::now();
     for _ in 0..REPEAT {
@@ -74,71 +103,71 @@ fn main() {
         .split(',')
         .map(|b| b.parse().expect("--batches N,N"))
         .collect();
-    let shape = MlpShape::new(47, vec![200, 200], 25);
+    let shape = MlpShape::new(49, vec![200, 200], 25);
     let mlp = Mlp::xavier(shape.clone(), &mut ChaCha8Rng::seed_from_u64(7));
-    // The last 12 inputs (the environment of 5 zones) are the same in every row, as in a rollout.
-    let packed = mlp.packed(12);
+    // The last 14 inputs (the environment of 5 zones) are the same in every row, as in a rollout.
+    let shared = 14;
+    let kernels: Vec<Kernel> = Kernel::all_available().into_iter().filter(|&k| k != Kernel::Portable).collect();
+    let packed: Vec<_> = kernels.iter().map(|&k| mlp.packed(shared).on(k)).collect();
     println!(
-        "packed kernel preferred on this CPU: {} (rollouts use it then)",
-        mb2c_model::kernel::packed_layers_preferred()
+        "packed kernel preferred on this CPU: {} (rollouts use it then: {})",
+        mb2c_model::kernel::packed_layers_preferred(),
+        Kernel::best().name()
     );
     if args.iter().any(|a| a == "--layers") {
         for &batch in &batches {
             per_layer(batch);
         }
     }
+    let names: Vec<&str> = std::iter::once("gemm 0.19").chain(kernels.iter().map(|k| k.name())).collect();
     for &batch in &batches {
         let mut input: Vec<f32> = (0..batch * shape.input).map(|i| ((i * 7 % 23) as f32 - 11.0) / 6.0).collect();
         for row in input.chunks_exact_mut(shape.input) {
-            row[35..].copy_from_slice(&[0.3; 12]);
+            row[shape.input - shared..].copy_from_slice(&[0.3; 14]);
         }
         let mut ws = Workspace::for_inference(&shape, batch);
         let gflop = (2 * shape.multiply_adds() * batch * REPEAT) as f64 / 1e9;
-        let (mut gemm, mut fast, mut peak) = (Vec::new(), Vec::new(), Vec::new());
+        let mut rates = vec![Vec::new(); names.len()];
+        let mut peak = Vec::new();
         for round in 0..rounds {
-            let mut g = || {
-                black_box(mlp.forward(black_box(&input), batch, &mut ws));
-            };
-            let mut t_gemm = time(&mut g);
-            let mut p = || {
-                black_box(packed.forward(black_box(&input), batch, &mut ws));
-            };
-            let mut t_fast = time(&mut p);
-            if round % 2 == 1 {
-                // B A: the other order, so that neither always runs second.
-                t_fast = time(&mut p);
-                t_gemm = time(&mut || {
-                    black_box(mlp.forward(black_box(&input), batch, &mut ws));
-                });
+            for step in 0..names.len() {
+                let path = (round + step) % names.len();
+                let t = if path == 0 {
+                    time(&mut || {
+                        black_box(mlp.forward(black_box(&input), batch, &mut ws));
+                    })
+                } else {
+                    let net = &packed[path - 1];
+                    time(&mut || {
+                        black_box(net.forward(black_box(&input), batch, &mut ws));
+                    })
+                };
+                rates[path].push(gflop / t);
             }
-            let pk = fma_peak();
-            gemm.push(gflop / t_gemm);
-            fast.push(gflop / t_fast);
-            peak.push(pk);
+            peak.push(fma_peak());
         }
-        let frac = |v: &[f64]| -> Vec<f64> { v.iter().zip(&peak).map(|(g, p)| g / p).collect() };
-        for (name, v) in [("gemm 0.19", &gemm), ("packed AVX2", &fast)] {
-            let mut f = frac(v);
+        for (name, v) in names.iter().zip(&rates) {
+            let mut f: Vec<f64> = v.iter().zip(&peak).map(|(g, p)| g / p).collect();
             let (lo, hi) = (v.iter().copied().fold(f64::MAX, f64::min), v.iter().copied().fold(0.0, f64::max));
             let (flo, fhi) = (f.iter().copied().fold(f64::MAX, f64::min), f.iter().copied().fold(0.0, f64::max));
             println!(
-                "batch {batch:4} {name:12} GFLOP/s median {:6.1} ({lo:.1}–{hi:.1}), of the round's FMA peak {:.3} ({flo:.3}–{fhi:.3})",
+                "batch {batch:4} {name:15} GFLOP/s median {:6.1} ({lo:.1}–{hi:.1}), of the round's FMA peak {:.3} ({flo:.3}–{fhi:.3})",
                 median(&mut v.clone()),
                 median(&mut f),
             );
         }
-        println!(
-            "batch {batch:4} packed / gemm: {:.3}× at the median; FMA peak median {:.1} GFLOP/s (one thread)",
-            median(&mut fast.clone()) / median(&mut gemm.clone()),
-            median(&mut peak.clone())
-        );
+        let gemm = median(&mut rates[0].clone());
+        for (name, v) in names.iter().zip(&rates).skip(1) {
+            println!("batch {batch:4} {name} / gemm: {:.3}× at the median", median(&mut v.clone()) / gemm);
+        }
+        println!("batch {batch:4} FMA peak median {:.1} GFLOP/s (one thread)", median(&mut peak.clone()));
     }
 }
 
-/// `--layers`: each of the three layers alone through the packed kernel, GFLOP/s against the
+/// `--layers`: each of the three layers alone through the best packed kernel, GFLOP/s against the
 /// FMA peak of the same moment (where the kernel loses, if it does).
 fn per_layer(batch: usize) {
-    for (k, n, relu) in [(47, 200, true), (200, 200, true), (200, 25, false)] {
+    for (k, n, relu) in [(35, 200, true), (200, 200, true), (200, 25, false)] {
         let w: Vec<f32> = (0..k * n).map(|i| ((i * 5 % 19) as f32 - 9.0) / 30.0).collect();
         let b = vec![0.1f32; n];
         let layer = mb2c_model::kernel::PackedLayer::pack(&w, &b, k, n);

@@ -33,7 +33,7 @@ pub struct Ensemble {
     shape: MlpShape,
     normalisation: Normalisation,
     members: Vec<Mlp>,
-    /// The members packed for the AVX2 kernel when inference uses it (empty: `gemm`).
+    /// The members packed for the SIMD kernels when inference uses them (empty: `gemm`).
     packed: Vec<PackedMlp>,
     mode: EnsembleMode,
     weights: Vec<f32>,
@@ -209,9 +209,9 @@ impl Ensemble {
         Ok(())
     }
 
-    /// Whether predictions run through the packed AVX2 kernel (`kernel`) rather than `gemm`: by
+    /// Whether predictions run through the packed kernels (`kernel`) rather than `gemm`: by
     /// default where [`packed_layers_preferred`] says so. `on` elsewhere still computes the same
-    /// function (the portable loop without AVX2); benches switch it to compare the two paths.
+    /// function (the portable loop without SIMD); benches switch it to compare the two paths.
     pub fn set_packed_layers(&mut self, on: bool) {
         let shared = self.environment_dim();
         self.packed = if on { self.members.iter().map(|m| m.packed(shared)).collect() } else { Vec::new() };

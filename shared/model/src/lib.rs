@@ -2,7 +2,7 @@
 //! model files.
 //!
 //! - [`mlp`]: dense ReLU networks on row-major f32 batches (forward, backward, Xavier, Adam), all
-//!   buffers in a [`Workspace`] allocated once; [`PackedMlp`] ([`kernel`]) the rollouts' AVX2 path.
+//!   buffers in a [`Workspace`] allocated once; [`PackedMlp`] ([`kernel`]) the rollouts' AVX-512 / AVX2 path.
 //! - [`Dataset`]: transitions (s, a, e, s') with variable names and step indices; [`Normalisation`]
 //!   from the training split.
 //! - [`info`]: what a model records of its training (configuration, data, validation metrics).

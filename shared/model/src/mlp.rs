@@ -4,7 +4,7 @@
 //! All buffers live in a [`Workspace`] sized once for a maximum batch; the passes allocate nothing
 //! (the matrix product itself keeps its packing buffer as `gemm` does, see `linalg`).
 
-use crate::kernel::{PackedLayer, padded_width};
+use crate::kernel::{Kernel, PackedLayer, padded_width};
 use crate::linalg::{MatRef, matmul};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -147,7 +147,7 @@ impl Mlp {
         &ws.activations[self.spans.len() - 1][..batch * self.shape.output]
     }
 
-    /// This network's layers packed for inference by [`PackedMlp`] (the rollouts' path on AVX2
+    /// This network's layers packed for inference by [`PackedMlp`] (the rollouts' path on x86-64
     /// CPUs). The last `shared_inputs` inputs (< input) are the same in every row of a batch (a
     /// rollout step's environment): [`PackedMlp::forward`] folds their product into the first
     /// layer's bias once per batch instead of multiplying them row by row.
@@ -165,7 +165,12 @@ impl Mlp {
         layers.extend(self.spans[1..].iter().map(|span| {
             PackedLayer::pack(span.weights(&self.params), span.biases(&self.params), span.inputs, span.outputs)
         }));
-        PackedMlp { shape: self.shape.clone(), layers, shared_weights: weights[own * first.outputs..].to_vec() }
+        PackedMlp {
+            shape: self.shape.clone(),
+            layers,
+            shared_weights: weights[own * first.outputs..].to_vec(),
+            kernel: Kernel::best(),
+        }
     }
 
     /// Forward and backward pass of the loss ε = (1/B) Σ_rows ½‖y − target‖² (the paper's training
@@ -283,7 +288,7 @@ fn check_forward(shape: &MlpShape, input: &[f32], batch: usize, ws: &Workspace) 
 
 /// An [`Mlp`]'s layers packed once for [`PackedLayer`]'s kernel: inference only, the same
 /// function as [`Mlp::forward`] up to rounding (the bias is the first term of each sum, and the
-/// AVX2 kernel fuses each multiply-add).
+/// SIMD kernels fuse each multiply-add).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedMlp {
     shape: MlpShape,
@@ -292,9 +297,24 @@ pub struct PackedMlp {
     /// Row-major `shared inputs × first hidden width`: the first layer's weights of the inputs
     /// every row shares.
     shared_weights: Vec<f32>,
+    /// [`Kernel::best`] unless a bench or test chose another ([`Self::on`]).
+    kernel: Kernel,
 }
 
 impl PackedMlp {
+    /// The same network multiplied by `kernel` (which the CPU must have: [`Kernel::available`]);
+    /// for the benches and tests that compare the kernels.
+    pub fn on(mut self, kernel: Kernel) -> Self {
+        assert!(kernel.available(), "packed network: this CPU has no {}", kernel.name());
+        self.kernel = kernel;
+        self
+    }
+
+    /// The kernel the layers run on.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
     /// Forward pass of `batch` rows of `input` (row-major `batch × input`) into the buffers of
     /// `ws` (made for this shape); returns the output rows (row-major `batch × output`). The
     /// shared inputs (see [`Mlp::packed`]) are read from the first row alone.
@@ -313,12 +333,28 @@ impl PackedMlp {
                 *f += e * w;
             }
         }
-        first.forward_with(input, self.shape.input, fold, batch, &mut ws.activations[0][..batch * n], true);
+        first.forward_with(
+            self.kernel,
+            input,
+            self.shape.input,
+            fold,
+            batch,
+            &mut ws.activations[0][..batch * n],
+            true,
+        );
         let last = self.layers.len() - 1;
         for (l, layer) in self.layers.iter().enumerate().skip(1) {
             let (done, rest) = ws.activations.split_at_mut(l);
             let x = &done[l - 1][..batch * layer.inputs()];
-            layer.forward(x, batch, &mut rest[0][..batch * layer.outputs()], l < last);
+            layer.forward_with(
+                self.kernel,
+                x,
+                layer.inputs(),
+                layer.padded_bias(),
+                batch,
+                &mut rest[0][..batch * layer.outputs()],
+                l < last,
+            );
         }
         &ws.activations[last][..batch * self.shape.output]
     }

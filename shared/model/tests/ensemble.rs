@@ -471,7 +471,7 @@ fn a_samples_rollout_does_not_depend_on_the_split() {
     assert!(one[..999 * h * s] == run(2, 999)[..], "a batch of 999 changed a rollout");
 }
 
-/// The packed AVX2 layers (the rollouts' default where the CPU prefers them) and `gemm` compute
+/// The packed layers (AVX-512 or AVX2: the rollouts' default where the CPU has them) and `gemm` compute
 /// the same rollouts up to rounding, the disagreement included; switching is free of side effects.
 #[test]
 fn packed_layers_and_gemm_roll_out_the_same_states() {
