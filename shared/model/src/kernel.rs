@@ -263,7 +263,7 @@ fn avx2_fma() -> bool {
 
 /// Whether the rollouts should use [`PackedLayer`] rather than `gemm`: wherever the CPU has a SIMD
 /// kernel (AVX2 + FMA, or AVX-512). Measured: AVX2 0.81–0.90× `gemm`'s decision time on a Zen 3;
-/// AVX-512 1.29–1.31× `gemm`'s rate on one Zen 5 core (`benches/packed.rs`, where the AVX2 kernel
+/// AVX-512 1.28–1.31× `gemm`'s rate on one Zen 5 core (`benches/packed.rs`, where the AVX2 kernel
 /// alone is 0.68×) and 0.79× its decision time (`docs/measurements/avx512-kernel-2026-12-24.md`).
 /// Not measured on Sapphire Rapids, where the choice was `gemm` before this kernel existed.
 pub fn packed_layers_preferred() -> bool {
@@ -276,6 +276,7 @@ pub fn packed_layers_preferred() -> bool {
 /// functions of each instruction set (`avx2::layer`, `avx512::layer`) with their registers.
 #[cfg(target_arch = "x86_64")]
 mod simd {
+    use super::{NR, PackedLayer, panel_start};
     use std::arch::x86_64::*;
 
     /// The operations of one f32 register type that a block needs.
@@ -296,31 +297,38 @@ mod simd {
     /// AVX-512's 16-lane register (callers are compiled with `avx512f`).
     pub(super) struct Zmm;
 
+    /// The operations both register types spell alike, each with its own intrinsics.
+    macro_rules! common {
+        ($v:ty, $width:literal, $zero:ident, $load:ident, $set1:ident, $fma:ident, $max:ident) => {
+            type V = $v;
+            const WIDTH: usize = $width;
+            #[inline(always)]
+            unsafe fn zero() -> $v {
+                unsafe { $zero() }
+            }
+            #[inline(always)]
+            unsafe fn load(p: *const f32) -> $v {
+                unsafe { $load(p) }
+            }
+            #[inline(always)]
+            unsafe fn splat(p: *const f32) -> $v {
+                unsafe { $set1(*p) }
+            }
+            #[inline(always)]
+            unsafe fn fma(a: $v, b: $v, c: $v) -> $v {
+                unsafe { $fma(a, b, c) }
+            }
+            #[inline(always)]
+            unsafe fn relu(a: $v) -> $v {
+                unsafe { $max(a, $zero()) }
+            }
+        };
+    }
+
     // SAFETY (every method of both impls): the callers run on CPUs with the register's features
     // and pass pointers to at least WIDTH readable (`load`) or `cols` writable (`store`) floats.
     impl Lanes for Ymm {
-        type V = __m256;
-        const WIDTH: usize = 8;
-        #[inline(always)]
-        unsafe fn zero() -> __m256 {
-            unsafe { _mm256_setzero_ps() }
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> __m256 {
-            unsafe { _mm256_loadu_ps(p) }
-        }
-        #[inline(always)]
-        unsafe fn splat(p: *const f32) -> __m256 {
-            unsafe { _mm256_broadcast_ss(&*p) }
-        }
-        #[inline(always)]
-        unsafe fn fma(a: __m256, b: __m256, c: __m256) -> __m256 {
-            unsafe { _mm256_fmadd_ps(a, b, c) }
-        }
-        #[inline(always)]
-        unsafe fn relu(a: __m256) -> __m256 {
-            unsafe { _mm256_max_ps(a, _mm256_setzero_ps()) }
-        }
+        common!(__m256, 8, _mm256_setzero_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_fmadd_ps, _mm256_max_ps);
         #[inline(always)]
         unsafe fn store(p: *mut f32, a: __m256, cols: usize) {
             unsafe {
@@ -337,28 +345,7 @@ mod simd {
     }
 
     impl Lanes for Zmm {
-        type V = __m512;
-        const WIDTH: usize = 16;
-        #[inline(always)]
-        unsafe fn zero() -> __m512 {
-            unsafe { _mm512_setzero_ps() }
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> __m512 {
-            unsafe { _mm512_loadu_ps(p) }
-        }
-        #[inline(always)]
-        unsafe fn splat(p: *const f32) -> __m512 {
-            unsafe { _mm512_set1_ps(*p) }
-        }
-        #[inline(always)]
-        unsafe fn fma(a: __m512, b: __m512, c: __m512) -> __m512 {
-            unsafe { _mm512_fmadd_ps(a, b, c) }
-        }
-        #[inline(always)]
-        unsafe fn relu(a: __m512) -> __m512 {
-            unsafe { _mm512_max_ps(a, _mm512_setzero_ps()) }
-        }
+        common!(__m512, 16, _mm512_setzero_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_fmadd_ps, _mm512_max_ps);
         #[inline(always)]
         unsafe fn store(p: *mut f32, a: __m512, cols: usize) {
             unsafe { _mm512_mask_storeu_ps(p, ((1u32 << cols) - 1) as __mmask16, a) }
@@ -381,6 +368,44 @@ mod simd {
         pub ldy: usize,
         pub cols: usize,
         pub relu: bool,
+    }
+
+    impl Operands {
+        /// Every row of `x` and `y` from panel j of `l` on: the weights from the panel's start,
+        /// `per_register` and `per_input` apart, the bias and the output columns from j × 16,
+        /// `cols` of them written.
+        ///
+        /// # Safety
+        /// j is a panel of `l`; `x`, `bias` and `y` passed `PackedLayer::check`.
+        #[allow(clippy::too_many_arguments)]
+        #[inline(always)]
+        pub unsafe fn of_panel(
+            l: &PackedLayer,
+            j: usize,
+            (x, ldx): (&[f32], usize),
+            bias: &[f32],
+            y: &mut [f32],
+            relu: bool,
+            (per_register, per_input): (usize, usize),
+            cols: usize,
+        ) -> Self {
+            // SAFETY: the offsets of panel j's start and of column j × NR (the caller's bounds).
+            unsafe {
+                Self {
+                    k: l.inputs,
+                    x: x.as_ptr(),
+                    ldx,
+                    w: l.panels().as_ptr().add(panel_start(l.inputs, l.outputs, j)),
+                    per_register,
+                    per_input,
+                    bias: bias.as_ptr().add(j * NR),
+                    y: y.as_mut_ptr().add(j * NR),
+                    ldy: l.outputs,
+                    cols,
+                    relu,
+                }
+            }
+        }
     }
 
     /// R rows × V registers: the accumulators start at the bias and take one FMA per input, in
@@ -457,7 +482,7 @@ mod simd {
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::simd::{self, Operands, Ymm, block_of};
-    use super::{HALF, NR, PackedLayer, panel_start, panel_width};
+    use super::{HALF, NR, PackedLayer, panel_width};
 
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn layer(
@@ -488,25 +513,13 @@ mod avx2 {
         y: &mut [f32],
         relu: bool,
     ) {
-        let (k, n) = (l.inputs, l.outputs);
+        let n = l.outputs;
         let width = panel_width(n, j);
         // SAFETY (the offsets and every block): panel j holds k × width values and the bias NR
         // from j × NR; rows of x (k values each, ldx apart) and of y (n values from column j × NR,
         // `cols` of them written) lie inside the slices `check` bounded.
         unsafe {
-            let o = Operands {
-                k,
-                x: x.as_ptr(),
-                ldx,
-                w: l.panels().as_ptr().add(panel_start(k, n, j)),
-                per_register: 8,
-                per_input: width,
-                bias: bias.as_ptr().add(j * NR),
-                y: y.as_mut_ptr().add(j * NR),
-                ldy: n,
-                cols: (n - j * NR).min(width),
-                relu,
-            };
+            let o = Operands::of_panel(l, j, (x, ldx), bias, y, relu, (8, width), (n - j * NR).min(width));
             if width == HALF {
                 simd::rows(rows, 12, o, |r, o| block_of!(Ymm, 1, r, o, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]));
             } else {
@@ -524,7 +537,7 @@ mod avx2 {
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
     use super::simd::{self, Operands, Zmm, block_of};
-    use super::{HALF, NR, PackedLayer, avx2, panel_start, panel_width};
+    use super::{HALF, NR, PackedLayer, avx2, panel_width};
 
     #[target_feature(enable = "avx512f,avx2,fma")]
     pub(super) unsafe fn layer(
@@ -547,19 +560,8 @@ mod avx512 {
             // the slices `check` bounded.
             unsafe {
                 let pair = j + 1 < whole;
-                let o = Operands {
-                    k,
-                    x: x.as_ptr(),
-                    ldx,
-                    w: l.panels().as_ptr().add(panel_start(k, n, j)),
-                    per_register: k * NR,
-                    per_input: NR,
-                    bias: bias.as_ptr().add(j * NR),
-                    y: y.as_mut_ptr().add(j * NR),
-                    ldy: n,
-                    cols: (n - j * NR).min(if pair { 2 * NR } else { NR }),
-                    relu,
-                };
+                let cols = (n - j * NR).min(if pair { 2 * NR } else { NR });
+                let o = Operands::of_panel(l, j, (x, ldx), bias, y, relu, (k * NR, NR), cols);
                 if pair {
                     simd::rows(rows, 14, o, |r, o| {
                         block_of!(Zmm, 2, r, o, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14])
