@@ -9,9 +9,10 @@
 # Builds BENCH of PACKAGE at REV (in a git worktree under target/ab/, sharing this tree's target
 # directory, so only the workspace's own crates are rebuilt) and here, then runs
 # before, after, before, after, … ROUNDS times each, with the CPU, the load and the FMA peak
-# beside (`../shared/tools/fma-peak` where it exists: once before, and after every run). Each run's output is kept in target/ab/out-<rev>[-hog<CPU>]/ (a stop loses nothing
-# finished). HOG=CPU runs a busy loop pinned to that CPU during every run: a core the host takes
-# half away, as a neighbour on a shared host does.
+# beside (`../shared/tools/fma-peak` where it exists: once before, and after every run). Each
+# run's output is kept in target/ab/out-<rev>[-hog<CPU>]/ (a stop loses nothing finished).
+# HOG=CPU runs a busy loop pinned to that CPU during every run: a core the host takes half away,
+# as a neighbour on a shared host does.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 3 ] || { echo "usage: $0 REV PACKAGE BENCH [ROUNDS] [-- ARGS…]" >&2; exit 2; }

@@ -310,11 +310,6 @@ impl PackedMlp {
         self
     }
 
-    /// The kernel the layers run on.
-    pub fn kernel(&self) -> Kernel {
-        self.kernel
-    }
-
     /// Forward pass of `batch` rows of `input` (row-major `batch × input`) into the buffers of
     /// `ws` (made for this shape); returns the output rows (row-major `batch × output`). The
     /// shared inputs (see [`Mlp::packed`]) are read from the first row alone.
@@ -346,15 +341,7 @@ impl PackedMlp {
         for (l, layer) in self.layers.iter().enumerate().skip(1) {
             let (done, rest) = ws.activations.split_at_mut(l);
             let x = &done[l - 1][..batch * layer.inputs()];
-            layer.forward_with(
-                self.kernel,
-                x,
-                layer.inputs(),
-                layer.padded_bias(),
-                batch,
-                &mut rest[0][..batch * layer.outputs()],
-                l < last,
-            );
+            layer.forward_on(self.kernel, x, batch, &mut rest[0][..batch * layer.outputs()], l < last);
         }
         &ws.activations[last][..batch * self.shape.output]
     }
@@ -578,6 +565,13 @@ mod tests {
             // One row alone gives the same bits as in the batch (rollouts' determinism).
             let alone = packed.forward(&input[5 * 47..6 * 47], 1, &mut ws).to_vec();
             assert_eq!(alone, packed.forward(&input, rows, &mut ws)[5 * 25..6 * 25]);
+            // Every SIMD kernel this CPU has gives the network's bits of the best one: a recording
+            // replays alike on AVX-512 and AVX2 CPUs.
+            let best = packed.forward(&input, rows, &mut ws).to_vec();
+            for kernel in [Kernel::Avx512, Kernel::Avx2].into_iter().filter(|k| k.available()) {
+                let on = packed.clone().on(kernel);
+                assert_eq!(on.forward(&input, rows, &mut ws), &best[..], "shared {tail}, {}", kernel.name());
+            }
         }
     }
 
