@@ -142,11 +142,6 @@ impl PackedLayer {
         self.forward_with(kernel, x, self.inputs, &self.bias, rows, y, relu);
     }
 
-    /// The same product without SIMD intrinsics (CPUs without AVX2, and the tests' reference).
-    pub fn forward_portable(&self, x: &[f32], rows: usize, y: &mut [f32], relu: bool) {
-        self.forward_with(Kernel::Portable, x, self.inputs, &self.bias, rows, y, relu);
-    }
-
     /// [`Self::forward_on`] with the rows of `x` `row_stride` ≥ inputs apart (the first `inputs`
     /// values of each are read) and `bias` (padded like [`Self::padded_bias`]) in place of the
     /// layer's: what a rollout uses to fold the inputs every row shares into the bias.
@@ -746,6 +741,6 @@ mod tests {
         let layer = PackedLayer::pack(&[1.0; 6], &[0.5; 3], 2, 3);
         let mut y: [f32; 0] = [];
         layer.forward(&[], 0, &mut y, true);
-        layer.forward_portable(&[], 0, &mut y, true);
+        layer.forward_on(Kernel::Portable, &[], 0, &mut y, true);
     }
 }

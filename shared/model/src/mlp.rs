@@ -302,10 +302,9 @@ pub struct PackedMlp {
 }
 
 impl PackedMlp {
-    /// The same network multiplied by `kernel` (which the CPU must have: [`Kernel::available`]);
-    /// for the benches and tests that compare the kernels.
+    /// The same network multiplied by `kernel` (which the CPU must have: [`Kernel::available`];
+    /// each layer's product checks it); for the benches and tests that compare the kernels.
     pub fn on(mut self, kernel: Kernel) -> Self {
-        assert!(kernel.available(), "packed network: this CPU has no {}", kernel.name());
         self.kernel = kernel;
         self
     }
