@@ -20,7 +20,7 @@ fn ground_truth_control_steps_do_not_allocate() {
     .unwrap();
     // Run inside the pool, so that the parallel loops use the workers' own queues rather than
     // the global injector (whose blocks are allocated as jobs are pushed from outside).
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool = mb2c_testkit::started_pool(2);
     pool.install(|| {
         let mut simulator = mb2c_building::from_scenario(&s, "no-alloc").unwrap();
         let mut model = GroundTruthRollouts::for_scenario(&s, "no-alloc").unwrap();

@@ -57,7 +57,7 @@ fn steady_state_plans_do_not_allocate() {
     ];
     // Run inside the pool, so that the parallel loops use the workers' own queues rather than
     // the global injector (whose blocks are allocated as jobs are pushed from outside).
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool = mb2c_testkit::started_pool(2);
     // The counter sees allocations at all.
     let probe = mb2c_testkit::allocations();
     std::hint::black_box(vec![0u8; 64]);

@@ -25,7 +25,13 @@ impl MlpShape {
 
     /// `[input, hidden…, output]`.
     pub fn widths(&self) -> Vec<usize> {
-        std::iter::once(self.input).chain(self.hidden.iter().copied()).chain(std::iter::once(self.output)).collect()
+        self.width_iter().collect()
+    }
+
+    /// [`Self::widths`] without collecting them: the forward passes check their workspace with it
+    /// on every call, which must not allocate.
+    pub fn width_iter(&self) -> impl Iterator<Item = usize> + '_ {
+        std::iter::once(self.input).chain(self.hidden.iter().copied()).chain(std::iter::once(self.output))
     }
 
     pub fn layers(&self) -> usize {
@@ -282,7 +288,7 @@ impl Mlp {
 /// in `ws` (the same for the packed network).
 fn check_forward(shape: &MlpShape, input: &[f32], batch: usize, ws: &Workspace) {
     assert!(batch <= ws.max_batch, "batch of {batch} rows exceeds the workspace's {}", ws.max_batch);
-    assert!(ws.widths == shape.widths(), "workspace was made for another network shape");
+    assert!(ws.widths.iter().copied().eq(shape.width_iter()), "workspace was made for another network shape");
     assert!(input.len() >= batch * shape.input, "input holds {} values, needs {}", input.len(), batch * shape.input);
 }
 

@@ -1,7 +1,7 @@
-//! The hot paths allocate nothing of their own: once the buffers are prepared, a rollout or a
-//! training step allocates at most what its matrix products do (gemm 0.19 takes one or two
-//! packing buffers per product from the heap, depending on the shape; everything else comes from
-//! the prepared workspaces).
+//! The hot paths allocate nothing of their own: once the buffers are prepared, a rollout through
+//! the packed layers allocates nothing, and a rollout through `gemm` or a training step at most
+//! what its matrix products do (gemm 0.19 takes one or two packing buffers per product from the
+//! heap, depending on the shape; everything else comes from the prepared workspaces).
 //! This binary counts every heap allocation of the process with a counting global allocator.
 
 use mb2c_model::{
@@ -37,10 +37,53 @@ fn ensemble(members: usize, hidden: Vec<usize>) -> Ensemble {
     Ensemble::new(names, shape, norm, members, EnsembleMode::Weighted, info).unwrap()
 }
 
+/// One test in this binary: the counter is the process's, and tests of one binary run side by
+/// side on threads of that process.
 #[test]
+fn hot_paths_allocate_nothing_of_their_own() {
+    packed_rollouts_and_predictions_allocate_nothing();
+    rollouts_and_training_steps_allocate_no_more_than_their_matrix_products();
+}
+
+/// Through the packed layers (the default wherever a SIMD kernel exists, and the portable loop
+/// elsewhere when asked for) a rollout and a one-step prediction allocate nothing at all.
+fn packed_rollouts_and_predictions_allocate_nothing() {
+    let members = 3;
+    let mut model = ensemble(members, vec![64, 64]);
+    model.set_packed_layers(true);
+    let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
+    let (k, h) = (400, 5);
+    let (state, env, actions) = (vec![21.0f32; s], vec![10.0f32; h * e], vec![22.0f32; k * h * a]);
+    let mut out = vec![0.0f32; k * h * s];
+    let mut one = vec![0.0f32; members * s];
+    model.prepare_rollouts(k);
+    mb2c_testkit::started_pool(2).install(|| {
+        // Warm-up: the pool's queues (see the rounds below).
+        for _ in 0..5 {
+            model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
+            model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap();
+        }
+        let predict =
+            allocations_during(|| model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap());
+        assert_eq!(predict, 0, "a one-step prediction through the packed layers allocated");
+        // Rounds until one allocates nothing (at most 5): rayon's work-stealing deques grow their
+        // buffers when a loaded machine deschedules one worker while the other pushes jobs, in
+        // some rounds and not others; code of the rollout's that allocated would in every round.
+        let mut rounds = Vec::new();
+        while rounds.len() < 5 && rounds.last() != Some(&0) {
+            rounds.push(allocations_during(|| model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap()));
+        }
+        assert_eq!(rounds.last(), Some(&0), "a rollout through the packed layers allocated in every round: {rounds:?}");
+    });
+}
+
+/// Through `gemm`, which takes packing buffers from the heap on some CPUs.
 fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     let (members, hidden) = (3, vec![64, 64]);
     let mut model = ensemble(members, hidden.clone());
+    model.set_packed_layers(false);
+    // Every worker started before anything is measured.
+    rayon::broadcast(|_| ());
     let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
     let (k, h) = (400, 5);
     let state = vec![21.0f32; s];
@@ -90,28 +133,4 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     });
     let products = shape.layers() + 2 * shape.layers() - 1;
     assert!(step <= 2 * products, "a training step allocated {step} times for {products} matrix products");
-}
-
-/// Buffers prepared for K samples fit every smaller batch too (fewer, larger shares included), so
-/// the planners' iterations of K / 5 and the last short batches never allocate them again.
-#[test]
-fn buffers_prepared_for_k_fit_every_smaller_batch() {
-    let mut model = ensemble(2, vec![16]);
-    for pool_threads in [1, 2, 3] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(pool_threads).build().unwrap();
-        pool.install(|| {
-            for max in [1, 63, 200, 1000, 2500] {
-                model.prepare_rollouts(max);
-                let (shares, each) = model.rollout_buffers();
-                for k in 1..=max {
-                    let parts = model.rollout_parts(k);
-                    assert!(
-                        parts <= shares && k.div_ceil(parts) < each,
-                        "{pool_threads} threads, prepared for {max}: {k} samples need {parts} shares of {}, have {shares} of {each}",
-                        k.div_ceil(parts) + 1
-                    );
-                }
-            }
-        });
-    }
 }

@@ -501,3 +501,27 @@ fn packed_layers_and_gemm_roll_out_the_same_states() {
     // Back to gemm: the same bits as before.
     assert!(run(false).0 == gemm);
 }
+
+/// Buffers prepared for K samples fit every smaller batch too (fewer, larger shares included), so
+/// the planners' iterations of K / 5 and the last short batches never allocate them again.
+#[test]
+fn buffers_prepared_for_k_fit_every_smaller_batch() {
+    let mut model = mb2c_testkit::random_ensemble(2, &[16], 2, 3);
+    for pool_threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(pool_threads).build().unwrap();
+        pool.install(|| {
+            for max in [1, 63, 200, 1000, 2500] {
+                model.prepare_rollouts(max);
+                let (shares, each) = model.rollout_buffers();
+                for k in 1..=max {
+                    let parts = model.rollout_parts(k);
+                    assert!(
+                        parts <= shares && k.div_ceil(parts) < each,
+                        "{pool_threads} threads, prepared for {max}: {k} samples need {parts} shares of {}, have {shares} of {each}",
+                        k.div_ceil(parts) + 1
+                    );
+                }
+            }
+        });
+    }
+}

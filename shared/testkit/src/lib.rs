@@ -15,6 +15,8 @@
 //! static GLOBAL: mb2c_testkit::CountingAllocator = mb2c_testkit::CountingAllocator;
 //! let before = mb2c_testkit::allocations();
 //! ```
+//!
+//! Measure inside [`started_pool`], so that no worker thread is still starting.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -41,6 +43,17 @@ unsafe impl GlobalAlloc for CountingAllocator {
 /// Allocations and reallocations so far in this process (meaningful only with the allocator installed).
 pub fn allocations() -> usize {
     ALLOCATIONS.load(Ordering::SeqCst)
+}
+
+/// A rayon pool of `threads` workers that have all started: the counter is process-wide, and a
+/// worker that a loaded machine schedules late would otherwise make its start-up allocations
+/// (its deque, its thread-locals) inside a measured window. (CI once counted six such in a test
+/// of a path that runs on the calling thread alone.) Run the measured code in `pool.install`.
+pub fn started_pool(threads: usize) -> rayon::ThreadPool {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a rayon pool");
+    // Returns once every worker has run it.
+    pool.broadcast(|_| ());
+    pool
 }
 
 /// `SPACE1-1` … `SPACE<zones>-1`, the 5-zone office's zone names.
