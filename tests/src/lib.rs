@@ -55,17 +55,23 @@ pub fn run_mb2c(exe: &Path, args: &[&str], cwd: &Path, deadline: Duration) -> Ou
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn mb2c");
-    let stdout = child.stdout.take().unwrap();
-    let stderr = child.stderr.take().unwrap();
-    let out_reader = std::thread::spawn(move || std::io::read_to_string(stdout).unwrap_or_default());
-    let err_reader = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap_or_default());
-    let status = wait_with_deadline(&mut child, deadline)
-        .unwrap_or_else(|| panic!("mb2c {args:?} did not finish within {deadline:?}"));
-    Output {
-        status,
-        stdout: out_reader.join().unwrap_or_default().into_bytes(),
-        stderr: err_reader.join().unwrap_or_default().into_bytes(),
-    }
+    let read = |stream: Box<dyn std::io::Read + Send>| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || tx.send(std::io::read_to_string(stream).unwrap_or_default()));
+        rx
+    };
+    let stdout = read(Box::new(child.stdout.take().unwrap()));
+    let stderr = read(Box::new(child.stderr.take().unwrap()));
+    let Some(status) = wait_with_deadline(&mut child, deadline) else {
+        // What it said before it was killed, so that a hang can be told from a slow machine. A
+        // service it started may still hold the pipe open: wait a little, not for ever.
+        let said = stderr.recv_timeout(Duration::from_secs(5)).unwrap_or_else(|_| "(stderr still open)".into());
+        let tail: Vec<&str> = said.lines().rev().take(40).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        panic!("mb2c {args:?} did not finish within {deadline:?}; the end of its stderr:\n{}", tail.join("\n"));
+    };
+    let collect = |rx: std::sync::mpsc::Receiver<String>| rx.recv().unwrap_or_default().into_bytes();
+    Output { status, stdout: collect(stdout), stderr: collect(stderr) }
 }
 
 /// Runs `mb2c run <scenario> --out <recording> --quiet` in the scratch directory, asserts that it

@@ -52,6 +52,9 @@ pub(crate) struct SampleBatch {
     max_horizon: usize,
     /// The planner's own copy of what it sent (a sent request belongs to the server).
     samples: Vec<f32>,
+    /// What the planner drew for each sample, kept beside it (MPPI's raw noise, which its update
+    /// sums again: drawing it twice cost as much as the rest of its selection).
+    noise: Vec<f64>,
     costs: Vec<f64>,
     /// The members' spread per sample (when the cost penalises it): (Σ_t √v_t, √v_0).
     spreads: Vec<(f64, f64)>,
@@ -74,6 +77,7 @@ impl SampleBatch {
             max_samples,
             max_horizon,
             samples: vec![0.0; max_samples * max_horizon * action],
+            noise: vec![0.0; max_samples * max_horizon * action],
             costs: vec![0.0; max_samples],
             spreads: vec![(0.0, 0.0); max_samples],
             shape: (0, 0),
@@ -85,6 +89,12 @@ impl SampleBatch {
     pub fn sample(&self, k: usize) -> &[f32] {
         let len = self.shape.1 * self.action;
         &self.samples[k * len..(k + 1) * len]
+    }
+
+    /// What the fill kept for sequence `k` of the last evaluation (`horizon × action`).
+    pub fn noise(&self, k: usize) -> &[f64] {
+        let len = self.shape.1 * self.action;
+        &self.noise[k * len..(k + 1) * len]
     }
 
     /// Costs of the last evaluation (non-finite ones replaced by +∞).
@@ -108,8 +118,9 @@ impl SampleBatch {
         Some(mean)
     }
 
-    /// Fills `samples` sequences with `fill(k, sequence)` (each sequence must be feasible) straight
-    /// into the model's request buffer, rolls them out and costs them from the model's response.
+    /// Fills `samples` sequences with `fill(k, sequence, kept)` (each sequence must be feasible;
+    /// `kept`, as long, is the planner's to keep what it drew: [`Self::noise`]) straight into the
+    /// model's request buffer, rolls them out and costs them from the model's response.
     pub fn evaluate<C: Cost + ?Sized>(
         &mut self,
         model: &mut dyn RolloutModel,
@@ -117,7 +128,7 @@ impl SampleBatch {
         problem: &Problem<'_>,
         iteration: u32,
         watch: &mut Stopwatch<'_>,
-        fill: impl Fn(usize, &mut [f32]) + Sync,
+        fill: impl Fn(usize, &mut [f32], &mut [f64]) + Sync,
     ) -> Result<Evaluation, PlanError> {
         let (horizon, samples) = (problem.horizon, problem.samples);
         debug_assert!(samples <= self.max_samples && horizon <= self.max_horizon);
@@ -140,6 +151,7 @@ impl SampleBatch {
             seq_len,
             action: self.action,
             own: &mut self.samples[..samples * seq_len],
+            kept: &mut self.noise[..samples * seq_len],
             costs: &mut self.costs[..samples],
             spreads: &mut self.spreads[..samples],
             penalty: cost.disagreement_penalty(),
@@ -188,6 +200,8 @@ struct BatchIo<'a, F, C: ?Sized> {
     action: usize,
     /// The planner's own copy of what it sent (a sent request belongs to the server).
     own: &'a mut [f32],
+    /// What the fill keeps per sample.
+    kept: &'a mut [f64],
     costs: &'a mut [f64],
     /// (Σ_t √v_t, √v_0) per sample, filled when `penalty` > 0.
     spreads: &'a mut [(f64, f64)],
@@ -203,7 +217,7 @@ struct BatchIo<'a, F, C: ?Sized> {
 
 impl<F, C> BatchIo<'_, F, C>
 where
-    F: Fn(usize, &mut [f32]) + Sync,
+    F: Fn(usize, &mut [f32], &mut [f64]) + Sync,
     C: Cost + ?Sized,
 {
     fn now(&self) -> u64 {
@@ -213,7 +227,7 @@ where
 
 impl<F, C> RolloutIo for BatchIo<'_, F, C>
 where
-    F: Fn(usize, &mut [f32]) + Sync,
+    F: Fn(usize, &mut [f32], &mut [f64]) + Sync,
     C: Cost + ?Sized,
 {
     fn write_actions(&mut self, actions: &mut [f32]) {
@@ -225,12 +239,16 @@ where
         let (fill, seq_len) = (self.fill, self.seq_len);
         // Sample into our own buffer (read back later) and stream the same values into the
         // request; one task per sample, so the values do not depend on the thread count.
-        actions.par_chunks_exact_mut(seq_len).zip(self.own.par_chunks_exact_mut(seq_len)).enumerate().for_each(
-            |(k, (out, mine))| {
-                fill(k, mine);
+        let kept = self.kept.par_chunks_exact_mut(seq_len);
+        actions
+            .par_chunks_exact_mut(seq_len)
+            .zip(self.own.par_chunks_exact_mut(seq_len))
+            .zip(kept)
+            .enumerate()
+            .for_each(|(k, ((out, mine), kept))| {
+                fill(k, mine, kept);
                 out.copy_from_slice(mine);
-            },
-        );
+            });
         self.wrote = true;
         self.callback_ns += self.now().saturating_sub(start);
     }

@@ -175,7 +175,7 @@ impl<C: Cost, P: BasePolicy> Planner for Cem<C, P> {
         for iteration in 0..self.config.iterations {
             let (mean, std) = (&self.mean.values()[..len], &self.std[..len]);
             let evaluation =
-                self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence| {
+                self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence, _| {
                     let mut rng = key.rng(iteration, k);
                     for ((out, m), s) in sequence.chunks_exact_mut(2).zip(mean.chunks_exact(2)).zip(std.chunks_exact(2))
                     {

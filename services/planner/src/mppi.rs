@@ -291,19 +291,18 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
     }
 
     /// mean_t += Σ_k ω_k ε^k_t, in fixed sample chunks reduced in order. ε^k is the raw noise
-    /// (redrawn from its stream: the same draws as when sampling), or with `projected_update` the
+    /// (the draws kept beside the samples: `SampleBatch::noise`), or with `projected_update` the
     /// projected perturbation sample^k − mean. With an adapted σ the same pass sums ω ε², and σ
     /// becomes the weighted spread √(Σ ω ε² − Δ²) around the update Δ.
-    fn update(&mut self, samples: usize, horizon: usize, bounds: &SetpointBounds, key: &NoiseKey, iteration: u32) {
+    fn update(&mut self, samples: usize, horizon: usize, bounds: &SetpointBounds) {
         let action = 2 * self.zones;
         let len = horizon * action;
         let chunks = samples.div_ceil(UPDATE_CHUNK);
         let floor = self.config.adapted_sigma_floor_c;
         let block = if floor.is_some() { 2 * len } else { len };
         let mean = &self.mean.values()[..len];
-        let sigma = sampling_sigma(&self.config, &self.sigma, &self.step_sigma, len);
         let (batch, weights) = (&self.batch, &self.weights[..samples]);
-        let (projected, rho) = (self.config.projected_update, self.config.noise_correlation);
+        let projected = self.config.projected_update;
         self.partials[..chunks * block].par_chunks_exact_mut(block).enumerate().for_each(|(c, partial)| {
             partial.fill(0.0);
             let (sums, squares) = partial.split_at_mut(len);
@@ -323,7 +322,9 @@ impl<C: Cost, P: BasePolicy> Mppi<C, P> {
                         add(i, w, f64::from(s) - m);
                     }
                 } else {
-                    perturbation(key, iteration, k, (sigma, action), rho, len, |i, e| add(i, w, e));
+                    for (i, &e) in batch.noise(k).iter().enumerate() {
+                        add(i, w, e);
+                    }
                 }
             }
         });
@@ -404,10 +405,12 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
                 (&self.mean.values()[..len], sampling_sigma(&self.config, &self.sigma, &self.step_sigma, len));
             let rho = self.config.noise_correlation;
             let evaluation =
-                self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence| {
-                    // Perturb, then project each (heating, cooling) pair once both are drawn.
+                self.batch.evaluate(model, &self.cost, &problem, iteration, &mut watch, |k, sequence, noise| {
+                    // Perturb (the raw noise kept for the update), then project each (heating,
+                    // cooling) pair once both are drawn.
                     let mut heating = 0.0;
                     perturbation(&key, iteration, k, (sigma, action), rho, sequence.len(), |i, e| {
+                        noise[i] = e;
                         let value = mean[i] + e;
                         if i % 2 == 0 {
                             heating = value;
@@ -419,7 +422,7 @@ impl<C: Cost, P: BasePolicy> Planner for Mppi<C, P> {
                     });
                 })?;
             (ess, lambda) = self.weigh(samples);
-            self.update(samples, horizon, &bounds, &key, iteration);
+            self.update(samples, horizon, &bounds);
             last = Some(evaluation);
         }
         let evaluation = last.expect("iterations ≥ 1 is checked at construction");

@@ -88,7 +88,7 @@ impl<P: BasePolicy> Planner for RuleBased<P> {
             cost.check(dims, zones).map_err(PlanError::Cost)?;
             let problem = Problem::new(input, dims.environment, zones, horizon, 1);
             let sequence = &self.sequence[..horizon * action];
-            let evaluation = batch.evaluate(model, &**cost, &problem, 0, &mut watch, |_, out| {
+            let evaluation = batch.evaluate(model, &**cost, &problem, 0, &mut watch, |_, out, _| {
                 for (o, &s) in out.iter_mut().zip(sequence) {
                     *o = s as f32;
                 }

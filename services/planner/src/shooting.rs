@@ -84,7 +84,7 @@ impl<C: Cost> Planner for RandomShooting<C> {
         let seed = noise_seed(self.config.seed, input.step);
         let key = NoiseKey::new(seed);
         let problem = Problem::new(input, dims.environment, zones, horizon, samples);
-        let evaluation = self.batch.evaluate(model, &self.cost, &problem, 0, &mut watch, |k, sequence| {
+        let evaluation = self.batch.evaluate(model, &self.cost, &problem, 0, &mut watch, |k, sequence, _| {
             let mut rng = key.rng(0, k);
             for pair in sequence.chunks_exact_mut(2) {
                 let (h, c) = uniform_pair(&mut rng, &bounds);

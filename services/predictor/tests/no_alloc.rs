@@ -102,7 +102,10 @@ fn observe_and_correct(packed: bool) {
     let observing = mb2c_testkit::allocations() - before;
     let replays = replay_ten(&mut model);
     let path = if packed { "packed layers" } else { "gemm" };
-    assert!(observing <= replays, "{path}: ten observations allocated {observing} times, their replays alone {replays}");
+    assert!(
+        observing <= replays,
+        "{path}: ten observations allocated {observing} times, their replays alone {replays}"
+    );
     if packed {
         assert_eq!(replays, 0, "ten one-sample replays through the packed layers allocated");
     }
