@@ -68,21 +68,14 @@ fn steady_state_plans_do_not_allocate() {
             for step in 0..3 {
                 planner.plan(&problem.input(step), &mut rollout).unwrap();
             }
-            // Rounds of 10 plans until one allocates nothing (at most 5). Code of the planner's
-            // that allocates does so in every plan, so in every round; rayon's work-stealing
-            // deques grow (and later shrink) their buffers when a loaded machine deschedules one
-            // worker while the other pushes jobs, which happens in some rounds and not others.
-            let mut rounds = Vec::new();
-            for round in 0..5u64 {
-                let before = mb2c_testkit::allocations();
-                for step in 0..10 {
-                    planner.plan(&problem.input(3 + round * 10 + step), &mut rollout).unwrap();
+            // Rounds of 10 plans (code of the planner's that allocates does so in every plan).
+            let mut step = 3;
+            let rounds = mb2c_testkit::allocation_rounds(5, || {
+                for _ in 0..10 {
+                    planner.plan(&problem.input(step), &mut rollout).unwrap();
+                    step += 1;
                 }
-                rounds.push(mb2c_testkit::allocations() - before);
-                if rounds.last() == Some(&0) {
-                    break;
-                }
-            }
+            });
             assert_eq!(rounds.last(), Some(&0), "{} allocated in every round of 10 plans: {rounds:?}", planner.name());
         }
     });

@@ -53,15 +53,7 @@ fn serving_a_rollout() {
     for _ in 0..3 {
         core.serve(&header, &request, &mut response).unwrap();
     }
-    // Rounds until one allocates nothing (at most 5): rayon's work-stealing deques grow their
-    // buffers when a loaded machine deschedules one worker while the other pushes jobs, in some
-    // rounds and not others; code of the serving's that allocated would in every round.
-    let mut rounds = Vec::new();
-    while rounds.len() < 5 && rounds.last() != Some(&0) {
-        let before = mb2c_testkit::allocations();
-        core.serve(&header, &request, &mut response).unwrap();
-        rounds.push(mb2c_testkit::allocations() - before);
-    }
+    let rounds = mb2c_testkit::allocation_rounds(5, || core.serve(&header, &request, &mut response).unwrap());
     assert_eq!(rounds.last(), Some(&0), "serving a rollout allocated in every round: {rounds:?}");
     assert!(response.iter().all(|v| v.is_finite()), "the served rollout is finite");
 }

@@ -66,13 +66,9 @@ fn packed_rollouts_and_predictions_allocate_nothing() {
         let predict =
             allocations_during(|| model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap());
         assert_eq!(predict, 0, "a one-step prediction through the packed layers allocated");
-        // Rounds until one allocates nothing (at most 5): rayon's work-stealing deques grow their
-        // buffers when a loaded machine deschedules one worker while the other pushes jobs, in
-        // some rounds and not others; code of the rollout's that allocated would in every round.
-        let mut rounds = Vec::new();
-        while rounds.len() < 5 && rounds.last() != Some(&0) {
-            rounds.push(allocations_during(|| model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap()));
-        }
+        let rounds = mb2c_testkit::allocation_rounds(5, || {
+            model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
+        });
         assert_eq!(rounds.last(), Some(&0), "a rollout through the packed layers allocated in every round: {rounds:?}");
     });
 }

@@ -45,6 +45,20 @@ pub fn allocations() -> usize {
     ALLOCATIONS.load(Ordering::SeqCst)
 }
 
+/// The allocations of `round()` run again and again until one allocates nothing, at most `max`
+/// times: rayon's work-stealing deques grow their buffers when a loaded machine deschedules one
+/// worker while the other pushes jobs, in some rounds and not others, while code that allocates
+/// does so in every round. A test asserts that the last count is 0.
+pub fn allocation_rounds(max: usize, mut round: impl FnMut()) -> Vec<usize> {
+    let mut rounds = Vec::new();
+    while rounds.len() < max && rounds.last() != Some(&0) {
+        let before = allocations();
+        round();
+        rounds.push(allocations() - before);
+    }
+    rounds
+}
+
 /// A rayon pool of `threads` workers that have all started: the counter is process-wide, and a
 /// worker that a loaded machine schedules late would otherwise make its start-up allocations
 /// (its deque, its thread-locals) inside a measured window. (CI once counted six such in a test
