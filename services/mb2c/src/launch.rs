@@ -151,14 +151,22 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
     let mut kpis = None;
     let mut aborted = None;
     let mut episode_over = false;
+    let mut stragglers: Option<Stragglers> = None;
     let waiter = bus.waiter()?;
     let mut set = waiter.attach(&[&obs_sub, &episode_sub, &building_sub])?;
     let result: anyhow::Result<()> = loop {
         while let Some(event) = supervisor.next_event(Duration::ZERO) {
             // A service that exits after the end published the end first: read it before judging
             // the exit (under load the exit can be seen before the bus wakes us for the end).
-            if matches!(event, ChildEvent::Exited { .. }) && !episode_over {
-                episode_over = read_episode(&episode_sub, &mut kpis, &mut aborted)?;
+            if let ChildEvent::Exited { service, status } = &event {
+                if !episode_over {
+                    episode_over = read_episode(&episode_sub, &mut kpis, &mut aborted)?;
+                }
+                // The simulator exits 0 only after publishing the episode's end (or abort), which
+                // this process's subscriber can miss when the whole episode takes milliseconds:
+                // it attaches to a publisher only when it next reads the bus (crate docs of
+                // mb2c_bus, "Connections"). The KPIs then come from the recording.
+                episode_over |= service == "simulator" && status.success();
             }
             if let Err(e) = handle_child_event(event, episode_over, &progress) {
                 break_with_shutdown(&mut supervisor, &progress);
@@ -167,6 +175,13 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         }
         if episode_over && supervisor.running().is_empty() {
             break Ok(());
+        }
+        if episode_over {
+            // A service that missed the end would wait for ever: name it, then stop it.
+            if let Err(e) = stragglers.get_or_insert_with(Stragglers::since_now).check(&supervisor) {
+                break_with_shutdown(&mut supervisor, &progress);
+                return Err(e);
+            }
         }
         match set.wait(Duration::from_millis(100))? {
             Wake::Ready(_) => {
@@ -200,6 +215,10 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         handle_child_event(event, true, &progress)?;
     }
     progress.finish_and_clear();
+    if kpis.is_none() && aborted.is_none() {
+        tracing::info!("the episode's end did not reach the launcher on the bus: read from the recording");
+        (kpis, aborted) = end_of_recording(&recording)?;
+    }
     let kpis = match (kpis, &aborted) {
         (Some(kpis), _) => kpis,
         // Cut short before the simulator could say how far it got.
@@ -300,6 +319,53 @@ fn read_episode(
     Ok(over)
 }
 
+/// How long services may run on after the episode's end before the launcher names them, and
+/// before it stops them (a retraining in progress finishes first, so this is generous).
+const STRAGGLER_WARNING: Duration = Duration::from_secs(30);
+const STRAGGLER_LIMIT: Duration = Duration::from_secs(600);
+
+/// The services still running after the episode's end, watched from when it was seen.
+struct Stragglers {
+    since: Instant,
+    warned: bool,
+}
+
+impl Stragglers {
+    fn since_now() -> Self {
+        Self { since: Instant::now(), warned: false }
+    }
+
+    /// Names them once past [`STRAGGLER_WARNING`]; an error naming them past [`STRAGGLER_LIMIT`].
+    fn check(&mut self, supervisor: &Supervisor) -> anyhow::Result<()> {
+        let (elapsed, running) = (self.since.elapsed(), supervisor.running());
+        if elapsed >= STRAGGLER_LIMIT {
+            bail!("services {running:?} still ran {} s after the episode's end", elapsed.as_secs());
+        }
+        if elapsed >= STRAGGLER_WARNING && !self.warned {
+            self.warned = true;
+            tracing::warn!(services = ?running, seconds = elapsed.as_secs(), "still running after the episode's end");
+        }
+        Ok(())
+    }
+}
+
+/// The KPIs and abort reason of the last `episode` end or abort in the finished recording: what
+/// the launcher reports when its own subscriber missed the simulator's message.
+fn end_of_recording(recording: &Path) -> anyhow::Result<(Option<EpisodeKpis>, Option<String>)> {
+    let rec = mb2c_recording::Recording::open(recording)
+        .with_context(|| format!("reading the episode's end from {}", recording.display()))?;
+    let mut end = (None, None);
+    for message in rec.messages::<EpisodeEvent>()? {
+        let (_, event) = message?;
+        match event.kind {
+            EpisodeEventKind::Start => {}
+            EpisodeEventKind::End => end = (event.kpis, None),
+            EpisodeEventKind::Aborted => end = (event.kpis, Some(event.reason.unwrap_or_else(|| "aborted".into()))),
+        }
+    }
+    Ok(end)
+}
+
 /// Relays a service's log line above the progress bar, or straight to stderr when the bar is
 /// hidden (`--quiet`, or stderr not a terminal), where `ProgressBar::println` prints nothing.
 fn relay(progress: &ProgressBar, service: &str, line: &str) {
@@ -361,6 +427,49 @@ fn wait_ready(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// What the launcher reports when its own subscriber missed the episode's end: the recording's
+    /// last end or abort, its KPIs and reason.
+    #[test]
+    fn the_episode_end_is_read_back_from_the_recording() {
+        let dir = std::env::temp_dir().join(format!("mb2c-end-of-recording-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let event = |kind, step, reason: Option<&str>| EpisodeEvent {
+            stamp: mb2c_msgs::Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
+            kind,
+            kpis: (kind != EpisodeEventKind::Start).then(|| EpisodeKpis {
+                steps: step,
+                reward: -1.5,
+                ..Default::default()
+            }),
+            reason: reason.map(Into::into),
+        };
+        let write = |name: &str, events: &[EpisodeEvent]| {
+            let path = dir.join(name);
+            let run = mb2c_recording::RunMetadata { run_id: "t".into(), ..Default::default() };
+            let mut writer = mb2c_recording::RecordingWriter::create(&path, &run).unwrap();
+            for (i, e) in events.iter().enumerate() {
+                writer.write(e, i as u64, i as u64 + 1, i as u64 + 1).unwrap();
+            }
+            writer.finish().unwrap();
+            path
+        };
+        let ended =
+            write("end.mcap", &[event(EpisodeEventKind::Start, 0, None), event(EpisodeEventKind::End, 192, None)]);
+        let (kpis, aborted) = end_of_recording(&ended).unwrap();
+        assert_eq!((kpis.map(|k| (k.steps, k.reward)), aborted), (Some((192, -1.5)), None));
+        let cut = write(
+            "abort.mcap",
+            &[event(EpisodeEventKind::Start, 0, None), event(EpisodeEventKind::Aborted, 7, Some("why"))],
+        );
+        let (kpis, aborted) = end_of_recording(&cut).unwrap();
+        assert_eq!((kpis.map(|k| k.steps), aborted.as_deref()), (Some(7), Some("why")));
+        let started = write("start.mcap", &[event(EpisodeEventKind::Start, 0, None)]);
+        assert_eq!(end_of_recording(&started).unwrap(), (None, None), "no end in it");
+        let missing = end_of_recording(&dir.join("none.mcap")).unwrap_err();
+        assert!(format!("{missing:#}").contains("none.mcap"), "{missing:#}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn run_id_depends_only_on_the_scenario() {
