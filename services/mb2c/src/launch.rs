@@ -163,9 +163,10 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
                     episode_over = read_episode(&episode_sub, &mut kpis, &mut aborted)?;
                 }
                 // The simulator exits 0 only after publishing the episode's end (or abort), which
-                // this process's subscriber can miss when the whole episode takes milliseconds:
-                // it attaches to a publisher only when it next reads the bus (crate docs of
-                // mb2c_bus, "Connections"). The KPIs then come from the recording.
+                // this process's subscriber loses when the whole episode takes milliseconds: it
+                // maps a publisher's segment only when it first reads from it, and that segment is
+                // gone once the simulator has exited (crate docs of mb2c_bus, "Connections"). The
+                // KPIs then come from the recording.
                 episode_over |= service == "simulator" && status.success();
             }
             if let Err(e) = handle_child_event(event, episode_over, &progress) {
@@ -178,7 +179,8 @@ pub fn run(request: &RunRequest) -> anyhow::Result<RunOutcome> {
         }
         if episode_over {
             // A service that missed the end would wait for ever: name it, then stop it.
-            if let Err(e) = stragglers.get_or_insert_with(Stragglers::since_now).check(&supervisor) {
+            let watch = stragglers.get_or_insert_with(Stragglers::since_now);
+            if let Err(e) = watch.check(watch.since.elapsed(), &supervisor.running()) {
                 break_with_shutdown(&mut supervisor, &progress);
                 return Err(e);
             }
@@ -335,17 +337,18 @@ impl Stragglers {
         Self { since: Instant::now(), warned: false }
     }
 
-    /// Names them once past [`STRAGGLER_WARNING`]; an error naming them past [`STRAGGLER_LIMIT`].
-    fn check(&mut self, supervisor: &Supervisor) -> anyhow::Result<()> {
-        let (elapsed, running) = (self.since.elapsed(), supervisor.running());
+    /// Names the `running` services once past [`STRAGGLER_WARNING`] after the end (`elapsed`);
+    /// an error naming them past [`STRAGGLER_LIMIT`]. Returns whether it warned now.
+    fn check(&mut self, elapsed: Duration, running: &[String]) -> anyhow::Result<bool> {
         if elapsed >= STRAGGLER_LIMIT {
             bail!("services {running:?} still ran {} s after the episode's end", elapsed.as_secs());
         }
-        if elapsed >= STRAGGLER_WARNING && !self.warned {
+        let warn = elapsed >= STRAGGLER_WARNING && !self.warned;
+        if warn {
             self.warned = true;
             tracing::warn!(services = ?running, seconds = elapsed.as_secs(), "still running after the episode's end");
         }
-        Ok(())
+        Ok(warn)
     }
 }
 
@@ -469,6 +472,21 @@ mod tests {
         let missing = end_of_recording(&dir.join("none.mcap")).unwrap_err();
         assert!(format!("{missing:#}").contains("none.mcap"), "{missing:#}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A service still running after the episode's end is named once after 30 s and stopped with
+    /// an error naming it after 10 minutes, instead of the run waiting for ever.
+    #[test]
+    fn services_running_on_after_the_end_are_named_then_stopped() {
+        let running = vec!["recorder".to_string()];
+        let mut watch = Stragglers::since_now();
+        let at = |s| Duration::from_secs(s);
+        assert!(!watch.check(at(29), &running).unwrap(), "no warning before 30 s");
+        assert!(watch.check(at(30), &running).unwrap(), "a warning at 30 s");
+        assert!(!watch.check(at(31), &running).unwrap(), "only once");
+        assert!(!watch.check(at(599), &running).unwrap(), "still waiting at 599 s");
+        let err = watch.check(at(600), &running).unwrap_err().to_string();
+        assert!(err.contains("recorder") && err.contains("600 s after the episode's end"), "{err}");
     }
 
     #[test]

@@ -31,13 +31,12 @@
 //!
 //! # Connections (an iceoryx2 property to know)
 //! A subscriber attaches to a publisher that appeared after it only when it next receives, checks
-//! for samples or waits in a [`Waiter`] (iceoryx2 connects receivers lazily). What the publisher
-//! sends before that is not to be counted on: in a cross-process check (2026-12-24) a sample sent
-//! while the subscriber was busy elsewhere was not received when it read 100 ms later, though the
-//! publisher lived on for two seconds and counted it as delivered; a subscriber waiting on the
-//! bus when the publisher appeared got it. Past a full buffer
-//! ([`qos::TopicQos::subscriber_buffer`]) iceoryx2 *drops* messages to an unattached subscriber
-//! ("no connected receiver") instead of back-pressuring. Once
+//! for samples or waits in a [`Waiter`] (iceoryx2 connects receivers lazily). Until then the
+//! publisher can fill the subscriber's buffer ([`qos::TopicQos::subscriber_buffer`]), and iceoryx2
+//! *drops* further messages to it ("no connected receiver") instead of back-pressuring. But the
+//! subscriber maps the publisher's data segment only when it attaches, and the segment goes with
+//! the publisher: what a publisher sent is lost to a subscriber that first reads after the
+//! publisher's process exited (iceoryx2 logs "Lost chunk"; `tests/bus.rs`, both cases). Once
 //! attached, a full buffer back-pressures the publisher (lossless). To keep that window short, a
 //! new publisher announces itself on the topic's event service, so subscribers blocked in
 //! `receive_timeout` / `Waiter::wait` wake and attach at once (and such waits re-check at least

@@ -581,6 +581,64 @@ fn dead_nodes_of_a_crashed_process_are_cleaned_up() {
     assert!(!leftovers.iter().any(|f| f.starts_with(&*d)), "left in /dev/shm: {leftovers:?}");
 }
 
+/// Child: sends one episode end, says so on stdout, and lives on for `MB2C_BUS_TEST_LINGER_MS`.
+#[test]
+fn child_sending_one_end() {
+    let Ok(domain) = std::env::var(CHILD_ENV) else {
+        return;
+    };
+    let linger: u64 = std::env::var("MB2C_BUS_TEST_LINGER_MS").unwrap().parse().unwrap();
+    let bus = Bus::new(&domain, "sender").unwrap();
+    let mut p = bus.publisher::<EpisodeEvent>().unwrap();
+    p.publish(&EpisodeEvent { stamp: stamp(191), kind: EpisodeEventKind::End, kpis: None, reason: None }).unwrap();
+    use std::io::Write;
+    println!("SENT");
+    std::io::stdout().flush().unwrap();
+    std::thread::sleep(Duration::from_millis(linger));
+}
+
+/// What a subscriber that was not reading when a new publisher sent gets later: the sample while
+/// the publisher lives; nothing once the publisher's process has exited, because the subscriber
+/// maps its segment only when it first reads (the crate docs' "Connections"; the launcher reads
+/// the episode's end back from the recording for that case: `services/mb2c/src/launch.rs`).
+#[test]
+fn an_unattached_subscriber_gets_a_sample_while_its_publisher_lives_and_not_after() {
+    if std::env::var(CHILD_ENV).is_ok() {
+        return;
+    }
+    use std::io::BufRead;
+    for (linger_ms, alive) in [(2000, true), (0, false)] {
+        let d = domain();
+        let bus = Bus::new(&d, "reader").unwrap();
+        let sub = bus.subscriber::<EpisodeEvent>().unwrap();
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args(["--exact", "child_sending_one_end", "--nocapture", "--test-threads=1"])
+            .env(CHILD_ENV, &*d)
+            .env("MB2C_BUS_TEST_LINGER_MS", linger_ms.to_string())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // libtest prints the child's line after its own "test … ", so the line ends with it.
+        let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+        let said: Vec<String> = lines.by_ref().map_while(Result::ok).take_while(|l| !l.ends_with("SENT")).collect();
+        if !alive {
+            let rest: Vec<String> = lines.by_ref().map_while(Result::ok).collect();
+            assert!(wait_child(&mut child, Duration::from_secs(20)).success(), "child: {said:?} {rest:?}");
+        } else {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let got = sub.receive_timeout(Duration::from_millis(500)).unwrap();
+        if alive {
+            assert!(child.try_wait().unwrap().is_none(), "the publisher was to be alive when the subscriber read");
+        }
+        let rest: Vec<String> = lines.map_while(Result::ok).collect();
+        assert!(wait_child(&mut child, Duration::from_secs(20)).success(), "child: {said:?} {rest:?}");
+        assert!(child.wait().unwrap().success());
+        assert_eq!(got.is_some(), alive, "publisher alive: {alive}; received: {got:?}");
+    }
+}
+
 /// Child: blocks in a long receive and must come back with TerminationRequested on SIGTERM.
 #[test]
 fn child_waiting_for_sigterm() {

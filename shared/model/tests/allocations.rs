@@ -41,8 +41,11 @@ fn ensemble(members: usize, hidden: Vec<usize>) -> Ensemble {
 /// side on threads of that process.
 #[test]
 fn hot_paths_allocate_nothing_of_their_own() {
-    packed_rollouts_and_predictions_allocate_nothing();
-    rollouts_and_training_steps_allocate_no_more_than_their_matrix_products();
+    // Measured on a pool whose workers have all started (see `mb2c_testkit::started_pool`).
+    mb2c_testkit::started_pool(2).install(|| {
+        packed_rollouts_and_predictions_allocate_nothing();
+        rollouts_and_training_steps_allocate_no_more_than_their_matrix_products();
+    });
 }
 
 /// Through the packed layers (the default wherever a SIMD kernel exists, and the portable loop
@@ -57,20 +60,18 @@ fn packed_rollouts_and_predictions_allocate_nothing() {
     let mut out = vec![0.0f32; k * h * s];
     let mut one = vec![0.0f32; members * s];
     model.prepare_rollouts(k);
-    mb2c_testkit::started_pool(2).install(|| {
-        // Warm-up: the pool's queues (see the rounds below).
-        for _ in 0..5 {
-            model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
-            model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap();
-        }
-        let predict =
-            allocations_during(|| model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap());
-        assert_eq!(predict, 0, "a one-step prediction through the packed layers allocated");
-        let rounds = mb2c_testkit::allocation_rounds(5, || {
-            model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
-        });
-        assert_eq!(rounds.last(), Some(&0), "a rollout through the packed layers allocated in every round: {rounds:?}");
+    // Warm-up: the pool's queues (see the rounds below).
+    for _ in 0..5 {
+        model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
+        model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap();
+    }
+    let predict =
+        allocations_during(|| model.predict_members_into(&state, &actions[..a], &env[..e], &mut one).unwrap());
+    assert_eq!(predict, 0, "a one-step prediction through the packed layers allocated");
+    let rounds = mb2c_testkit::allocation_rounds(5, || {
+        model.rollout_into(&state, &env, &actions, k, h, &mut out).unwrap();
     });
+    assert_eq!(rounds.last(), Some(&0), "a rollout through the packed layers allocated in every round: {rounds:?}");
 }
 
 /// Through `gemm`, which takes packing buffers from the heap on some CPUs.
@@ -78,8 +79,6 @@ fn rollouts_and_training_steps_allocate_no_more_than_their_matrix_products() {
     let (members, hidden) = (3, vec![64, 64]);
     let mut model = ensemble(members, hidden.clone());
     model.set_packed_layers(false);
-    // Every worker started before anything is measured.
-    rayon::broadcast(|_| ());
     let (s, a, e) = (model.state_dim(), model.action_dim(), model.environment_dim());
     let (k, h) = (400, 5);
     let state = vec![21.0f32; s];
