@@ -212,6 +212,29 @@ pub fn state_errors(predicted: &[f64], actual: &Observation) -> Errors {
     }
 }
 
+/// Predicted minus recorded, of one zone.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct SignedError {
+    pub temperature_c: f64,
+    pub pmv: f64,
+}
+
+/// The signed errors of predicted state vector `predicted` (the flat layout) against the
+/// observation, one per zone.
+pub fn signed_errors(predicted: &[f64], actual: &Observation) -> Vec<SignedError> {
+    use mb2c_msgs::layout::state_index::{PMV, TEMPERATURE};
+    let per = mb2c_msgs::ZONE_STATE_VARIABLES.len();
+    actual
+        .zones
+        .iter()
+        .zip(predicted.chunks_exact(per))
+        .map(|(zone, chunk)| {
+            let truth = mb2c_msgs::layout::zone_state_values(zone);
+            SignedError { temperature_c: chunk[TEMPERATURE] - truth[TEMPERATURE], pmv: chunk[PMV] - truth[PMV] }
+        })
+        .collect()
+}
+
 /// One evaluated step of one model.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StepResult {
@@ -225,6 +248,9 @@ pub struct StepResult {
     pub predicted_temperature_c: Vec<f64>,
     /// Error of the `horizon`-step prediction of obs t+H (absent within H steps of the end).
     pub horizon: Option<Errors>,
+    /// The same prediction's signed error per zone, predicted − recorded (empty within H steps of
+    /// the end): the RMS says how far off a model is, this says which way, zone by zone.
+    pub horizon_signed: Vec<SignedError>,
     /// The shadow planner's choice for step t.
     pub action: Option<Setpoints>,
 }
@@ -380,6 +406,7 @@ fn run_track(
             one_step: None,
             predicted_temperature_c: Vec::new(),
             horizon: None,
+            horizon_signed: Vec::new(),
             action: None,
         };
         if let Some(next) = recorded.observations.get(&(step + 1)) {
@@ -397,6 +424,7 @@ fn run_track(
             let errors = state_errors(&predicted, actual);
             horizon_sums.add(errors);
             result.horizon = Some(errors);
+            result.horizon_signed = signed_errors(&predicted, actual);
         }
         if let (Some(planner), Some(forecast)) = (planner.as_mut(), recorded.forecasts.get(&step)) {
             let (action, _) = planner.decide(obs, forecast, None)?;
@@ -739,6 +767,14 @@ mod tests {
         let two: Vec<Option<f64>> = track.steps.iter().map(|s| s.horizon.map(|e| e.temperature_c)).collect();
         assert!(close(two[0].unwrap(), 0.5) && close(two[1].unwrap(), 0.5) && close(two[2].unwrap(), 1.5), "{two:?}");
         assert_eq!(two[3], None);
+        // Signed, per zone: predicted − recorded, 21.0 − 21.5 = −0.5, 21.5 − 21.0, 22.5 − 21.0; PMV
+        // predicted unchanged against +0.2 in two steps.
+        let signed: Vec<f64> = track.steps[..3].iter().map(|s| s.horizon_signed[0].temperature_c).collect();
+        for (got, want) in signed.iter().zip([-0.5, 0.5, 1.5]) {
+            assert!(close(*got, want), "{signed:?}");
+        }
+        assert!(track.steps[..3].iter().all(|s| s.horizon_signed.len() == 1 && close(s.horizon_signed[0].pmv, -0.2)));
+        assert!(track.steps[3].horizon_signed.is_empty());
         // The summary is the RMS over the steps.
         let rms = ((0.0 + 0.25 + 1.0 + 0.25) / 4.0f64).sqrt();
         assert!(close(track.one_step.temperature_c, rms), "{:?}", track.one_step);

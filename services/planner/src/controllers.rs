@@ -73,9 +73,12 @@ fn baseline(scenario: &Scenario, info: &BuildingInfo) -> anyhow::Result<CampusRu
 
 /// The scenario's `[reward]` as the cost (the paper's reward with the default normaliser unless
 /// it says otherwise; a fitted normaliser arrives in the scenario, filled in by the launcher),
-/// with `controller.disagreement_penalty`.
+/// with `controller.disagreement_penalty`, its ρ scaled by `controller.comfort_weight`.
 fn reward_cost(scenario: &Scenario) -> anyhow::Result<RewardCost> {
-    let cost = RewardCost::new(&Reward::from_scenario(&scenario.reward)?)?;
+    let mut reward = Reward::from_scenario(&scenario.reward)?;
+    reward.weights.occupied *= scenario.controller.comfort_weight;
+    reward.weights.unoccupied *= scenario.controller.comfort_weight;
+    let cost = RewardCost::new(&reward)?;
     Ok(cost.with_disagreement_penalty(scenario.controller.disagreement_penalty)?)
 }
 
@@ -201,5 +204,24 @@ mod tests {
         let scenario = Scenario::default();
         let from_scenario = ExplorationConfig { seed: 0, ..exploration_config(&scenario) };
         assert_eq!(from_scenario, ExplorationConfig::default());
+    }
+
+    #[test]
+    fn the_comfort_weight_scales_the_planners_comfort_term_and_not_their_energy() {
+        use crate::cost::Cost;
+        // One zone: T, RH, PMV, heating kWh, cooling kWh.
+        let comfort_only = [21.0f32, 40.0, -0.75, 0.0, 0.0];
+        let energy_only = [21.0f32, 40.0, 0.0, 1.1, 0.0];
+        let cost = |weight: f64, state: &[f32], occupied: bool| {
+            let mut scenario = Scenario::default();
+            scenario.controller.comfort_weight = weight;
+            reward_cost(&scenario).unwrap().step_cost(0, state, &[0.0; 2], &[occupied])
+        };
+        // The paper's reward: ρ · |PMV| / 3 = 4 · 0.25 occupied, 0.1 · 0.25 not; 1.1 / 2.2 kWh.
+        assert!((cost(1.0, &comfort_only, true) - 1.0).abs() < 1e-6);
+        assert!((cost(1.5, &comfort_only, true) - 1.5).abs() < 1e-6);
+        assert!((cost(1.5, &comfort_only, false) - 0.0375).abs() < 1e-6);
+        assert!((cost(1.5, &energy_only, true) - cost(1.0, &energy_only, true)).abs() < 1e-9);
+        assert!((cost(1.0, &energy_only, true) - 0.5).abs() < 1e-6);
     }
 }

@@ -20,10 +20,12 @@
 //! step t+1, equal to `Forecast::steps[0]` of step t). The members are deterministic, so this is
 //! exactly the prediction published at step t whenever the planner's action was applied.
 
+pub mod arrival;
 pub mod bias;
 pub mod order;
 pub mod shell;
 
+use arrival::{ArrivalConfig, ArrivalPmv};
 use bias::{BiasConfig, HorizonBias};
 
 use mb2c_model::{
@@ -48,6 +50,9 @@ pub struct PredictorSettings {
     /// The online correction of the rollouts' systematic error ([`bias`]) over this many steps
     /// ahead; `None`: the model's rollouts as they are.
     pub bias: Option<(BiasConfig, usize)>,
+    /// The zones' PMV at the start of occupancy from an online comfort map ([`arrival`]);
+    /// `None`: the ensemble's PMV everywhere.
+    pub arrival: Option<ArrivalConfig>,
 }
 
 impl PredictorSettings {
@@ -71,6 +76,10 @@ impl PredictorSettings {
                 };
                 (config, scenario.controller.horizon)
             }),
+            arrival: (scenario.model.arrival_pmv_steps > 0).then_some(ArrivalConfig {
+                steps: scenario.model.arrival_pmv_steps,
+                half_life_days: scenario.model.arrival_pmv_half_life_days,
+            }),
         }
     }
 
@@ -88,6 +97,7 @@ impl Default for PredictorSettings {
             weighting: WeightingConfig::default(),
             rollout_parts_per_thread: None,
             bias: None,
+            arrival: None,
         }
     }
 }
@@ -175,6 +185,7 @@ pub struct PredictorCore {
     max_samples: usize,
     observed: Option<Observed>,
     bias: Option<HorizonBias>,
+    arrival: Option<ArrivalPmv>,
     // Scratch of the per-step computations, sized once per model.
     next_state: Vec<f32>,
     action: Vec<f32>,
@@ -216,6 +227,13 @@ impl PredictorCore {
             }
             None => None,
         };
+        let arrival = match settings.arrival {
+            Some(config) => Some(
+                ArrivalPmv::new(config, layout.zones, info.step_seconds)
+                    .map_err(|message| PredictorError::Message { message, field: "model.arrival_pmv_steps" })?,
+            ),
+            None => None,
+        };
         let mut core = Self {
             layout,
             info: info.clone(),
@@ -227,6 +245,7 @@ impl PredictorCore {
             max_samples: max_samples.max(1),
             observed: None,
             bias,
+            arrival,
             next_state: vec![0.0; layout.state_dim()],
             action: vec![0.0; layout.action_dim()],
             environment: vec![0.0; layout.environment_dim()],
@@ -345,6 +364,9 @@ impl PredictorCore {
                 &self.environment,
             )
             .map_err(|e| PredictorError::Message { message: format!("step {step}: {e}"), field: "bias" })?;
+        }
+        if let Some(arrival) = &mut self.arrival {
+            arrival.observe(obs);
         }
         let sim_time_s = obs.stamp.sim_time_s;
         match &mut self.observed {
@@ -489,6 +511,9 @@ impl PredictorCore {
         let start_s = self.time_of(header.step);
         if let Some(bias) = &mut self.bias {
             bias.correct(start_s, env, out);
+        }
+        if let Some(arrival) = &self.arrival {
+            arrival.correct(env, horizon, out);
         }
         // A broken model (or weights) must not reach the planner as numbers: say so here.
         if let Some(at) = out.iter().position(|v| !v.is_finite()) {

@@ -536,3 +536,55 @@ fn a_rollout_that_predicts_nan_is_refused_with_its_own_status() {
     assert!(e.message.contains("step 3") && e.message.contains("sample 0"), "{e}");
     assert!(rollout_status::describe(e.status).contains("non-finite"));
 }
+
+/// With `model.arrival_pmv_steps`, a served rollout's first occupied steps after an arrival carry
+/// the PMV of the comfort map fitted on the observations, at the rollout's own temperature and
+/// humidity; every other value is the ensemble's, and without the setting all of it is.
+#[test]
+fn served_rollouts_take_the_first_occupied_pmv_from_the_fitted_map() {
+    let zones = 2;
+    let model = ensemble(zones, 3, 11);
+    let arrival = arrival::ArrivalConfig { steps: 2, half_life_days: 14.0 };
+    let settings = PredictorSettings { arrival: Some(arrival), ..PredictorSettings::default() };
+    let mut core = PredictorCore::new(&building(zones), settings, model.clone(), 4, 10).unwrap();
+    let mut plain = PredictorCore::new(&building(zones), PredictorSettings::default(), model, 4, 10).unwrap();
+    // A day of occupied observations following PMV = −5 + 0.2·T + 0.01·RH in both zones, then an
+    // empty one (PMV masked to 0): the request's step 0 comes after it.
+    let law = |t: f32, rh: f32| -5.0 + 0.2 * t + 0.01 * rh;
+    let env = |occupied: bool| EnvironmentStep { occupied: vec![occupied; zones], ..Default::default() };
+    for step in 0..=60u64 {
+        let occupied = step < 60;
+        let state: Vec<f32> = (0..zones)
+            .flat_map(|z| {
+                let (t, rh) = (19.0 + ((step + z as u64) % 7) as f32 * 0.5, 30.0 + (step % 5) as f32 * 4.0);
+                [t, rh, if occupied { law(t, rh) } else { 0.0 }, 0.0, 0.0]
+            })
+            .collect();
+        let obs = observation(step, &state, env(occupied), Setpoints::uniform(zones, 21.0, 24.0));
+        core.observe(&obs).unwrap();
+        plain.observe(&obs).unwrap();
+    }
+    let layout = RolloutLayout::for_zones(Layout::new(zones), 3, 4, false);
+    let mut request = random_request(&layout, 5);
+    let (_, env_rows, _) = layout.split_request_mut(&mut request).unwrap();
+    // Empty at step 0, occupied from step 1: an arrival at step 1 in both zones.
+    for (h, row) in env_rows.chunks_exact_mut(layout.env_dim).enumerate() {
+        row[Layout::OCCUPANCY_OFFSET..].fill(if h >= 1 { 1.0 } else { 0.0 });
+    }
+    let (mut mapped, mut raw) = (vec![0.0f32; layout.response_len()], vec![0.0f32; layout.response_len()]);
+    core.serve(&header_for(&layout), &request, &mut mapped).unwrap();
+    plain.serve(&header_for(&layout), &request, &mut raw).unwrap();
+    let s = layout.state_dim;
+    for (k, (m, r)) in mapped.chunks_exact(s).zip(raw.chunks_exact(s)).enumerate() {
+        let h = k % layout.horizon;
+        for z in 0..zones {
+            let (mz, rz) = (&m[z * 5..z * 5 + 5], &r[z * 5..z * 5 + 5]);
+            assert_eq!([mz[0], mz[1], mz[3], mz[4]], [rz[0], rz[1], rz[3], rz[4]], "only PMV changes");
+            if h == 1 || h == 2 {
+                assert!((mz[2] - law(rz[0], rz[1])).abs() < 1e-3, "step {h}: {} against {}", mz[2], law(rz[0], rz[1]));
+            } else {
+                assert_eq!(mz[2], rz[2], "step {h} is not among the first two occupied");
+            }
+        }
+    }
+}

@@ -1,5 +1,6 @@
 //! The predictor's steady state allocates nothing of its own. Serving a rollout request (with the
-//! members' disagreement and the bias correction) allocates nothing through the packed layers.
+//! members' disagreement, the bias correction and the first occupied steps' comfort map)
+//! allocates nothing through the packed layers.
 //! The bias correction: correcting a served rollout
 //! allocates nothing at all, and taking in an observation nothing through the packed layers (the
 //! default wherever a SIMD kernel exists) and no more than the one-sample replay's matrix
@@ -7,7 +8,9 @@
 //!
 //! Its own test binary, because it installs a counting global allocator.
 
-use mb2c_msgs::{Layout, RolloutHeader, RolloutLayout, rollout_flags};
+use mb2c_msgs::rollout_flags;
+use mb2c_msgs::{EnvironmentStep, Layout, Observation, RolloutHeader, RolloutLayout, Setpoints, Stamp, ZoneState};
+use mb2c_predictor::arrival::ArrivalConfig;
 use mb2c_predictor::bias::{BiasConfig, HorizonBias};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
 
@@ -26,15 +29,37 @@ fn the_steady_state_allocates_nothing_of_its_own() {
     });
 }
 
-/// 200 samples × 20 steps with the disagreement, through the packed layers, the bias on.
+/// 200 samples × 20 steps with the disagreement, through the packed layers, the bias and the
+/// comfort map on (the map fitted, and an arrival in the request).
 fn serving_a_rollout() {
     let (zones, horizon, samples) = (5, 20, 200);
     let mut model = mb2c_testkit::random_ensemble(zones, &[32, 32], 3, 7);
     model.set_packed_layers(true);
     let bias = BiasConfig { half_life_days: 4.0, prior_samples: 4.0 };
-    let settings = PredictorSettings { bias: Some((bias, horizon)), ..PredictorSettings::default() };
+    let arrival = ArrivalConfig { steps: 4, half_life_days: 14.0 };
+    let settings =
+        PredictorSettings { bias: Some((bias, horizon)), arrival: Some(arrival), ..PredictorSettings::default() };
     let building = mb2c_testkit::building("embedded", zones);
     let mut core = PredictorCore::new(&building, settings, model, 1, samples).unwrap();
+    // Occupied observations that fit the map, the last one empty.
+    for step in 0..=60u64 {
+        let occupied = step < 60;
+        let zone = |z: u64| {
+            let (t, rh) = (19.0 + ((step + z) % 7) as f64 * 0.5, 30.0 + (step % 5) as f64 * 4.0);
+            let pmv = if occupied { -5.0 + 0.2 * t + 0.01 * rh } else { 0.0 };
+            ZoneState { air_temperature_c: t, relative_humidity_pct: rh, pmv, heating_kwh: 0.1, cooling_kwh: 0.0 }
+        };
+        core.observe(&Observation {
+            stamp: Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
+            zones: (0..zones as u64).map(zone).collect(),
+            environment: EnvironmentStep { occupied: vec![occupied; zones], ..Default::default() },
+            occupants: vec![0.0; zones],
+            hvac_electricity_kwh: 0.5,
+            applied: Setpoints::uniform(zones, 21.0, 24.0),
+            fallback: false,
+        })
+        .unwrap();
+    }
     let layout = RolloutLayout::for_zones(Layout::new(zones), samples, horizon, true);
     let header = RolloutHeader {
         request_id: 1,
@@ -47,7 +72,11 @@ fn serving_a_rollout() {
         flags: rollout_flags::DISAGREEMENT,
         ..Default::default()
     };
-    let request: Vec<f32> = (0..layout.request_len()).map(|i| 18.0 + (i * 7 % 19) as f32 * 0.5).collect();
+    let mut request: Vec<f32> = (0..layout.request_len()).map(|i| 18.0 + (i * 7 % 19) as f32 * 0.5).collect();
+    let (_, env, _) = layout.split_request_mut(&mut request).unwrap();
+    for (h, row) in env.chunks_exact_mut(layout.env_dim).enumerate() {
+        row[Layout::OCCUPANCY_OFFSET..].fill(if h >= 2 { 1.0 } else { 0.0 });
+    }
     let mut response = vec![0.0f32; layout.response_len()];
     // Warm-up: the pool's queues.
     for _ in 0..3 {

@@ -19,6 +19,10 @@
 //! [controller]
 //! kind = "mppi"             # mppi (default) | rule-based | exploration | random-shooting | cem
 //! disagreement_penalty = 3  # cost per step per Δ-std of ensemble disagreement (0 = off)
+//! comfort_weight = 1.0      # the planners' comfort term in multiples of the reward's ρ
+//!
+//! [model]
+//! arrival_pmv_steps = 4     # first occupied steps whose PMV comes from the online comfort map (0 = off)
 //!
 //! [reward]                  # what every planner optimises and the KPIs score
 //! rho_occupied = 4.0        # the paper's ρ
@@ -200,6 +204,10 @@ pub const DEFAULT_HORIZON: usize = 20;
 /// Fresno 1–14 November; `services/planner/README.md`). Not in the paper (its value would be 0).
 pub const DEFAULT_DISAGREEMENT_PENALTY: f64 = 3.0;
 
+fn is_one(value: &f64) -> bool {
+    *value == 1.0
+}
+
 /// K × H: the largest rollout batch of one planner call, from [`ControllerSection::rollout_batch`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RolloutBatch {
@@ -223,6 +231,12 @@ pub struct ControllerSection {
     /// penalty bit for bit. Always written out: a recording made while the default was 0 left the
     /// key out, which [`Scenario::from_recorded_toml`] reads as 0.
     pub disagreement_penalty: f64,
+    /// The planners' comfort weight as a multiple of the reward's ρ (their cost charges
+    /// `comfort_weight · ρ · Norm(|PMV|)`; the KPIs keep the reward's ρ). 1, the default, plans on
+    /// the reward itself; more trades energy for comfort where a learned model understates what
+    /// heating or cooling does for comfort. Written only when not 1.
+    #[serde(skip_serializing_if = "is_one")]
+    pub comfort_weight: f64,
     pub mppi: MppiSection,
     pub cem: CemSection,
     pub exploration: ExplorationSection,
@@ -237,6 +251,7 @@ impl Default for ControllerSection {
             horizon: DEFAULT_HORIZON,
             policy: None,
             disagreement_penalty: DEFAULT_DISAGREEMENT_PENALTY,
+            comfort_weight: 1.0,
             mppi: MppiSection::default(),
             cem: CemSection::default(),
             exploration: ExplorationSection::default(),
@@ -403,7 +418,25 @@ pub struct ModelSection {
     /// Pseudo-samples of "no error" in every bin of that correction (shrinkage while a bin has
     /// few residuals).
     pub bias_prior_samples: f64,
+    /// Occupied steps after each arrival whose PMV the predictor takes from an online comfort
+    /// map of the zone's air temperature and humidity instead of the ensemble
+    /// (`mb2c_predictor::arrival`: the building reports no PMV before people arrive, so the
+    /// ensemble learns the first occupied PMV from a few dozen arrivals); 0 turns it off.
+    /// [`DEFAULT_ARRIVAL_PMV_STEPS`] by default. Always written: recordings made before the key
+    /// existed read as 0 ([`Scenario::from_recorded_toml`]).
+    pub arrival_pmv_steps: usize,
+    /// Days after which an occupied observation counts half in that map's fit.
+    pub arrival_pmv_half_life_days: f64,
 }
+
+/// The first occupied hour (4 steps of 15 minutes) from the comfort map: on the two tuning
+/// fortnights that are never reported 4, 8 and 16 are a plateau within 0.3 % of each other, well
+/// ahead of 0 and 1; 4 is its smallest value (`docs/perfect-model-gap.md`, "The first occupied
+/// quarter-hour").
+pub const DEFAULT_ARRIVAL_PMV_STEPS: usize = 4;
+
+/// The comfort map's memory: two weeks (clothing and the walls' state change with the season).
+pub const DEFAULT_ARRIVAL_PMV_HALF_LIFE_DAYS: f64 = 14.0;
 
 impl Default for ModelSection {
     fn default() -> Self {
@@ -428,6 +461,8 @@ impl Default for ModelSection {
             bootstrap: false,
             bias_half_life_days: 0.0,
             bias_prior_samples: 4.0,
+            arrival_pmv_steps: DEFAULT_ARRIVAL_PMV_STEPS,
+            arrival_pmv_half_life_days: DEFAULT_ARRIVAL_PMV_HALF_LIFE_DAYS,
         }
     }
 }
@@ -640,11 +675,15 @@ impl Scenario {
 
     /// Parses the scenario a recording's run metadata holds. Recordings made while the
     /// disagreement penalty defaulted to 0 wrote no `controller.disagreement_penalty` key when it
-    /// was 0, so here an absent key means 0, not today's default.
+    /// was 0, so here an absent key means 0, not today's default. The same for
+    /// `model.arrival_pmv_steps`, which recordings made before the comfort map do not have.
     pub fn from_recorded_toml(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         let mut scenario = Self::from_toml(text, origin)?;
         if key_line(text, "controller.disagreement_penalty").is_none() {
             scenario.controller.disagreement_penalty = 0.0;
+        }
+        if key_line(text, "model.arrival_pmv_steps").is_none() {
+            scenario.model.arrival_pmv_steps = 0;
         }
         Ok(scenario)
     }
@@ -740,6 +779,17 @@ impl Scenario {
         let penalty = self.controller.disagreement_penalty;
         if !(penalty.is_finite() && penalty >= 0.0) {
             return Err(invalid("controller.disagreement_penalty", format!("{penalty} must be a finite number ≥ 0")));
+        }
+        let half_life = self.model.arrival_pmv_half_life_days;
+        if !(half_life.is_finite() && half_life > 0.0) {
+            return Err(invalid(
+                "model.arrival_pmv_half_life_days",
+                format!("{half_life} must be a number of days > 0"),
+            ));
+        }
+        let weight = self.controller.comfort_weight;
+        if !(weight.is_finite() && weight > 0.0) {
+            return Err(invalid("controller.comfort_weight", format!("{weight} must be a finite number > 0")));
         }
         if self.controller.cem.elites == 0 || self.controller.cem.elites > self.controller.samples {
             return Err(invalid("controller.cem.elites", "must be within 1..=controller.samples".into()));
@@ -1041,6 +1091,38 @@ mod tests {
     }
 
     #[test]
+    fn the_arrival_comfort_map_is_on_for_the_first_occupied_hour_and_its_memory_validated() {
+        let s = Scenario::default();
+        assert_eq!((s.model.arrival_pmv_steps, s.model.arrival_pmv_half_life_days), (4, 14.0));
+        let off = Scenario::from_toml("[model]\narrival_pmv_steps = 0\n", "<inline>").unwrap();
+        assert_eq!(Scenario::from_toml(&off.to_toml(), "<again>").unwrap(), off);
+        refused_on_line_3("model.arrival_pmv_half_life_days", &["0.0", "-2.0", "inf", "nan"]);
+    }
+
+    /// Each value of `key` (`table.name`), set on line 3 of a file, is refused naming the file, the
+    /// line and the key.
+    fn refused_on_line_3(key: &str, values: &[&str]) {
+        let (table, name) = key.rsplit_once('.').unwrap();
+        for value in values {
+            let text = format!("seed = 2\n[{table}]\n{name} = {value}\n");
+            let msg = Scenario::from_toml(&text, "k.toml").unwrap_err().to_string();
+            assert!(msg.contains("k.toml") && msg.contains("line 3") && msg.contains(key), "{value}: {msg}");
+        }
+    }
+
+    #[test]
+    fn the_comfort_weight_defaults_to_the_reward_is_validated_and_written_only_when_set() {
+        assert_eq!(Scenario::default().controller.comfort_weight, 1.0);
+        // Left out at 1, so the scenarios (and hashes) of runs before the key stay what they were.
+        assert!(!Scenario::default().to_toml().contains("comfort_weight"));
+        let s = Scenario::from_toml("[controller]\ncomfort_weight = 1.5\n", "<inline>").unwrap();
+        assert_eq!(s.controller.comfort_weight, 1.5);
+        assert!(s.to_toml().contains("comfort_weight = 1.5"));
+        assert_eq!(Scenario::from_toml(&s.to_toml(), "<again>").unwrap(), s);
+        refused_on_line_3("controller.comfort_weight", &["0.0", "-1.0", "inf", "nan"]);
+    }
+
+    #[test]
     fn the_disagreement_penalty_defaults_to_the_tuned_value_is_validated_and_always_written() {
         let s = Scenario::from_toml("[controller]\ndisagreement_penalty = 0.5\n", "<inline>").unwrap();
         assert_eq!(s.controller.disagreement_penalty, 0.5);
@@ -1052,14 +1134,7 @@ mod tests {
         assert_eq!(off.controller.disagreement_penalty, 0.0);
         assert!(off.to_toml().contains("disagreement_penalty = 0.0"), "0 is written out: {}", off.to_toml());
         assert_eq!(Scenario::from_toml(&off.to_toml(), "<again>").unwrap(), off);
-        for value in ["-1.0", "inf", "nan"] {
-            let text = format!("seed = 2\n[controller]\ndisagreement_penalty = {value}\n");
-            let msg = Scenario::from_toml(&text, "p.toml").unwrap_err().to_string();
-            assert!(
-                msg.contains("p.toml") && msg.contains("line 3") && msg.contains("controller.disagreement_penalty"),
-                "{value}: {msg}"
-            );
-        }
+        refused_on_line_3("controller.disagreement_penalty", &["-1.0", "inf", "nan"]);
     }
 
     /// A recording made while the default was 0 has no key when the penalty was off; one made
@@ -1068,7 +1143,9 @@ mod tests {
     fn a_recorded_scenario_without_the_penalty_key_was_unpenalised() {
         let old = Scenario::from_recorded_toml("seed = 3\n[controller]\nkind = \"mppi\"\n", "<old>").unwrap();
         assert_eq!(old.controller.disagreement_penalty, 0.0);
+        assert_eq!(old.model.arrival_pmv_steps, 0, "recorded before the comfort map: none");
         let new = Scenario::default().to_toml();
+        assert!(new.contains("arrival_pmv_steps = 4"), "{new}");
         assert_eq!(Scenario::from_recorded_toml(&new, "<new>").unwrap(), Scenario::default());
         let dotted = Scenario::from_recorded_toml("controller.disagreement_penalty = 1.5\n", "<dotted>").unwrap();
         assert_eq!(dotted.controller.disagreement_penalty, 1.5);
