@@ -10,7 +10,7 @@
 
 use mb2c_msgs::rollout_flags;
 use mb2c_msgs::{EnvironmentStep, Layout, Observation, RolloutHeader, RolloutLayout, Setpoints, Stamp, ZoneState};
-use mb2c_predictor::arrival::ArrivalConfig;
+use mb2c_predictor::arrival::{ArrivalConfig, ArrivalPmv};
 use mb2c_predictor::bias::{BiasConfig, HorizonBias};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
 
@@ -42,24 +42,33 @@ fn serving_a_rollout() {
     let building = mb2c_testkit::building("embedded", zones);
     let mut core = PredictorCore::new(&building, settings, model, 1, samples).unwrap();
     // Occupied observations that fit the map, the last one empty.
-    for step in 0..=60u64 {
-        let occupied = step < 60;
-        let zone = |z: u64| {
-            let (t, rh) = (19.0 + ((step + z) % 7) as f64 * 0.5, 30.0 + (step % 5) as f64 * 4.0);
-            let pmv = if occupied { -5.0 + 0.2 * t + 0.01 * rh } else { 0.0 };
-            ZoneState { air_temperature_c: t, relative_humidity_pct: rh, pmv, heating_kwh: 0.1, cooling_kwh: 0.0 }
-        };
-        core.observe(&Observation {
-            stamp: Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
-            zones: (0..zones as u64).map(zone).collect(),
-            environment: EnvironmentStep { occupied: vec![occupied; zones], ..Default::default() },
-            occupants: vec![0.0; zones],
-            hvac_electricity_kwh: 0.5,
-            applied: Setpoints::uniform(zones, 21.0, 24.0),
-            fallback: false,
+    let observations: Vec<Observation> = (0..=60u64)
+        .map(|step| {
+            let occupied = step < 60;
+            let zone = |z: u64| {
+                let (t, rh) = (19.0 + ((step + z) % 7) as f64 * 0.5, 30.0 + (step % 5) as f64 * 4.0);
+                let pmv = if occupied { -5.0 + 0.2 * t + 0.01 * rh } else { 0.0 };
+                ZoneState { air_temperature_c: t, relative_humidity_pct: rh, pmv, heating_kwh: 0.1, cooling_kwh: 0.0 }
+            };
+            Observation {
+                stamp: Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
+                zones: (0..zones as u64).map(zone).collect(),
+                environment: EnvironmentStep { occupied: vec![occupied; zones], ..Default::default() },
+                occupants: vec![0.0; zones],
+                hvac_electricity_kwh: 0.5,
+                applied: Setpoints::uniform(zones, 21.0, 24.0),
+                fallback: false,
+            }
         })
-        .unwrap();
+        .collect();
+    for obs in &observations {
+        core.observe(obs).unwrap();
     }
+    // The map's own update (its fit re-solved every step, the arrival offsets included).
+    let mut map = ArrivalPmv::new(arrival, zones, 900).unwrap();
+    let rounds = mb2c_testkit::allocation_rounds(5, || observations.iter().for_each(|obs| map.observe(obs)));
+    assert_eq!(rounds.last(), Some(&0), "the comfort map's update allocated in every round: {rounds:?}");
+    assert!(map.coefficients(0).is_some(), "the map is fitted");
     let layout = RolloutLayout::for_zones(Layout::new(zones), samples, horizon, true);
     let header = RolloutHeader {
         request_id: 1,

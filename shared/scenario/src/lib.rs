@@ -435,6 +435,10 @@ pub struct ModelSection {
 /// quarter-hour").
 pub const DEFAULT_ARRIVAL_PMV_STEPS: usize = 4;
 
+/// At most a day of 15-minute steps from the comfort map (each step is an offset the map fits
+/// per zone, so its normal equations grow with the square of this).
+pub const MAX_ARRIVAL_PMV_STEPS: usize = 96;
+
 /// The comfort map's memory: two weeks (clothing and the walls' state change with the season).
 pub const DEFAULT_ARRIVAL_PMV_HALF_LIFE_DAYS: f64 = 14.0;
 
@@ -780,6 +784,12 @@ impl Scenario {
         if !(penalty.is_finite() && penalty >= 0.0) {
             return Err(invalid("controller.disagreement_penalty", format!("{penalty} must be a finite number ≥ 0")));
         }
+        if self.model.arrival_pmv_steps > MAX_ARRIVAL_PMV_STEPS {
+            return Err(invalid(
+                "model.arrival_pmv_steps",
+                format!("{} must be at most {MAX_ARRIVAL_PMV_STEPS} (a day of steps)", self.model.arrival_pmv_steps),
+            ));
+        }
         let half_life = self.model.arrival_pmv_half_life_days;
         if !(half_life.is_finite() && half_life > 0.0) {
             return Err(invalid(
@@ -1097,6 +1107,7 @@ mod tests {
         let off = Scenario::from_toml("[model]\narrival_pmv_steps = 0\n", "<inline>").unwrap();
         assert_eq!(Scenario::from_toml(&off.to_toml(), "<again>").unwrap(), off);
         refused_on_line_3("model.arrival_pmv_half_life_days", &["0.0", "-2.0", "inf", "nan"]);
+        refused_on_line_3("model.arrival_pmv_steps", &["97", "1000000000"]);
     }
 
     /// Each value of `key` (`table.name`), set on line 3 of a file, is refused naming the file, the
