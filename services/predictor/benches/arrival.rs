@@ -5,7 +5,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mb2c_msgs::{EnvironmentStep, Layout, Observation, Setpoints, Stamp, ZoneState};
+use mb2c_msgs::{Layout, Observation};
 use mb2c_predictor::arrival::{ArrivalConfig, ArrivalPmv};
 
 const ZONES: usize = 5;
@@ -13,20 +13,7 @@ const SAMPLES: usize = 200;
 const HORIZON: usize = 20;
 
 fn observation(step: u64, occupied: bool) -> Observation {
-    let zone = |z: u64| {
-        let (t, rh) = (19.0 + ((step + z) % 7) as f64 * 0.5, 30.0 + (step % 5) as f64 * 4.0);
-        let pmv = if occupied { -5.0 + 0.2 * t + 0.01 * rh } else { 0.0 };
-        ZoneState { air_temperature_c: t, relative_humidity_pct: rh, pmv, heating_kwh: 0.1, cooling_kwh: 0.0 }
-    };
-    Observation {
-        stamp: Stamp { run_id: "bench".into(), step, sim_time_s: step * 900 },
-        zones: (0..ZONES as u64).map(zone).collect(),
-        environment: EnvironmentStep { occupied: vec![occupied; ZONES], ..Default::default() },
-        occupants: vec![0.0; ZONES],
-        hvac_electricity_kwh: 0.5,
-        applied: Setpoints::uniform(ZONES, 21.0, 24.0),
-        fallback: false,
-    }
+    mb2c_testkit::comfort_law_observation(step, ZONES, occupied)
 }
 
 fn bench(c: &mut Criterion) {

@@ -9,7 +9,7 @@
 //! Its own test binary, because it installs a counting global allocator.
 
 use mb2c_msgs::rollout_flags;
-use mb2c_msgs::{EnvironmentStep, Layout, Observation, RolloutHeader, RolloutLayout, Setpoints, Stamp, ZoneState};
+use mb2c_msgs::{Layout, Observation, RolloutHeader, RolloutLayout};
 use mb2c_predictor::arrival::{ArrivalConfig, ArrivalPmv};
 use mb2c_predictor::bias::{BiasConfig, HorizonBias};
 use mb2c_predictor::{PredictorCore, PredictorSettings};
@@ -42,25 +42,8 @@ fn serving_a_rollout() {
     let building = mb2c_testkit::building("embedded", zones);
     let mut core = PredictorCore::new(&building, settings, model, 1, samples).unwrap();
     // Occupied observations that fit the map, the last one empty.
-    let observations: Vec<Observation> = (0..=60u64)
-        .map(|step| {
-            let occupied = step < 60;
-            let zone = |z: u64| {
-                let (t, rh) = (19.0 + ((step + z) % 7) as f64 * 0.5, 30.0 + (step % 5) as f64 * 4.0);
-                let pmv = if occupied { -5.0 + 0.2 * t + 0.01 * rh } else { 0.0 };
-                ZoneState { air_temperature_c: t, relative_humidity_pct: rh, pmv, heating_kwh: 0.1, cooling_kwh: 0.0 }
-            };
-            Observation {
-                stamp: Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
-                zones: (0..zones as u64).map(zone).collect(),
-                environment: EnvironmentStep { occupied: vec![occupied; zones], ..Default::default() },
-                occupants: vec![0.0; zones],
-                hvac_electricity_kwh: 0.5,
-                applied: Setpoints::uniform(zones, 21.0, 24.0),
-                fallback: false,
-            }
-        })
-        .collect();
+    let observations: Vec<Observation> =
+        (0..=60u64).map(|step| mb2c_testkit::comfort_law_observation(step, zones, step < 60)).collect();
     for obs in &observations {
         core.observe(obs).unwrap();
     }

@@ -188,3 +188,24 @@ pub fn disagreeing_pair(spread: f32) -> mb2c_model::Ensemble {
     mb2c_model::Ensemble::new(names, shape, normalisation, members, mb2c_model::EnsembleMode::Weighted, info)
         .expect("consistent shapes")
 }
+
+/// An observation of `zones` zones at `step` whose occupied PMV follows the comfort law
+/// −5 + 0.2·T + 0.01·RH exactly, T and RH varied by step and zone (0 while unoccupied, as the
+/// building reports it): what the predictor's comfort map is fitted on in its tests and bench.
+pub fn comfort_law_observation(step: u64, zones: usize, occupied: bool) -> mb2c_msgs::Observation {
+    use mb2c_msgs::{EnvironmentStep, Observation, Setpoints, Stamp, ZoneState};
+    let zone = |z: u64| {
+        let (t, rh) = (19.0 + ((step + z) % 7) as f64 * 0.5, 30.0 + (step % 5) as f64 * 4.0);
+        let pmv = if occupied { -5.0 + 0.2 * t + 0.01 * rh } else { 0.0 };
+        ZoneState { air_temperature_c: t, relative_humidity_pct: rh, pmv, heating_kwh: 0.1, cooling_kwh: 0.0 }
+    };
+    Observation {
+        stamp: Stamp { run_id: "t".into(), step, sim_time_s: step * 900 },
+        zones: (0..zones as u64).map(zone).collect(),
+        environment: EnvironmentStep { occupied: vec![occupied; zones], ..Default::default() },
+        occupants: vec![0.0; zones],
+        hvac_electricity_kwh: 0.5,
+        applied: Setpoints::uniform(zones, 21.0, 24.0),
+        fallback: false,
+    }
+}
